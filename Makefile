@@ -1,0 +1,35 @@
+# Metric Pseudo-Mesh: set-up, demo, tests, benchmarks, extension build.
+# `make demo` and `make test` create .venv on first use (Python 3.11 required: bpy 5.0.1 pins it).
+PYTHON ?= python3.11
+VENV := .venv
+PY := $(VENV)/bin/python
+STAMP := $(VENV)/.installed
+BPY ?= 5.0.1
+export NUMBA_CACHE_DIR ?= $(CURDIR)/.numba_cache
+
+.PHONY: venv demo test bench extension clean
+
+$(STAMP): requirements.txt
+	@command -v $(PYTHON) >/dev/null 2>&1 || { echo "error: $(PYTHON) not found; Metric Pseudo-Mesh needs Python 3.11 (bpy $(BPY) requires it). Set PYTHON=/path/to/python3.11." >&2; exit 2; }
+	@$(PYTHON) -c 'import sys; sys.exit(0 if sys.version_info[:2] == (3, 11) else 1)' || { echo "error: $(PYTHON) is Python $$($(PYTHON) -c 'import platform; print(platform.python_version())'); Metric Pseudo-Mesh needs Python 3.11 (bpy $(BPY) requires it). Set PYTHON=/path/to/python3.11." >&2; exit 2; }
+	$(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install -q --upgrade pip
+	$(PY) -m pip install -q -r requirements.txt $(if $(filter-out 5.0.1,$(BPY)),"bpy==$(BPY)")
+	@touch $(STAMP)
+
+venv: $(STAMP)
+
+demo: $(STAMP)
+	$(PY) scripts/demo.py
+
+test: $(STAMP)
+	$(PY) -m pytest -q tests
+
+bench: $(STAMP)
+	@for f in scripts/bench_*.py; do echo "== $$f"; $(PY) $$f || exit 1; done
+
+extension: $(STAMP)
+	$(PY) scripts/build_extension.py
+
+clean:
+	rm -rf out dist .numba_cache .pytest_cache

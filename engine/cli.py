@@ -1,0 +1,67 @@
+"""Command line: ``python -m engine {list,trace,stats,info,convert,topology,surfaces} ...``.
+
+Every :class:`engine.errors.EngineError` becomes ``error: <message>`` on stderr and exit code 2,
+with no output file left behind. Subcommands live with their idea: each module contributes
+``add_<cmd>_arguments(parser)`` and ``cmd_<cmd>(args) -> int``; this file only wires them.
+"""
+
+import argparse
+import importlib
+import sys
+
+from .errors import EngineError
+
+# command -> (module, help). The module provides add_<cmd>_arguments and cmd_<cmd>.
+COMMANDS = {
+    "list": ("engine.sources", "list the built-in analytic metrics"),
+    "trace": ("engine.placement", "trace the pseudo-mesh of a metric and write it (.npz .vtk .svg .png)"),
+    "stats": ("engine.quality", "quality of a pseudo-mesh: spacing, coverage, alignment, fragmentation (JSON)"),
+    "info": ("engine.sources", "list the fields a metric/solution file holds, with ranges"),
+    "convert": ("engine.sources", "read a metric source, apply operations, write it (.mesh/.sol, .vtu) without tracing"),
+    "topology": ("engine.topology", "degenerate points, separatrices, degenerate curves and isotropic regions (.npz)"),
+    "surfaces": ("engine.surfaces", "3-D tensor surfaces of a 3x3 metric (.npz)"),
+}
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):
+        self.print_usage(sys.stderr)
+        self.exit(2, f"error: {message}\n")
+
+
+def build_parser():
+    """The argparse parser with every subcommand whose module is importable."""
+    parser = _Parser(prog="python -m engine", description="Metric Pseudo-Mesh engine: see metric tensors as pseudo-meshes.")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    sub.required = True
+    for name, (module_name, help_text) in COMMANDS.items():
+        try:
+            module = importlib.import_module(module_name)
+        except ImportError:
+            continue
+        add = getattr(module, f"add_{name}_arguments", None)
+        run = getattr(module, f"cmd_{name}", None)
+        if add is None or run is None:
+            continue
+        p = sub.add_parser(name, help=help_text, description=help_text)
+        add(p)
+        p.set_defaults(_run=run)
+    return parser
+
+
+def main(argv=None):
+    """Entry point; returns the process exit code (0 ok, 2 bad input, 130 interrupted)."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args._run(args) or 0)
+    except EngineError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

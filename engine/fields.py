@@ -1,0 +1,567 @@
+"""2-D Riemannian metric fields: analytic (paper Eqs. 11-13), P1 on triangle meshes, bilinear grids.
+
+A field answers three questions, from Python and from numba kernels alike:
+``inside(x, y)``, the tensor ``M(x, y)`` (Euclidean coordinates; M has units of 1/length², so
+a vector d has metric length √(dᵀ M d)), and its bounding box.
+
+Tensors are stored as rows (m11, m12, m22). Target sizes are h_i = λ_i^(-1/2) (Euclidean).
+``size_scale`` s multiplies every target size by s, i.e. the field returns M / s².
+
+Kernels see a field as one *field-data tuple* (:attr:`MetricField.data`), laid out as::
+
+    (iparams int64 (4,)    [kind, interpolation, nx, ny],
+     fparams float64 (8,)  [1/s², eps, x0, y0, dx, dy, 0, 0],
+     verts   float64 (N, 2)  mesh vertices (P1) — empty otherwise,
+     tris    int64 (T, 3)    counter-clockwise triangles (P1),
+     tens    float64 (N, 3)  tensors at vertices / grid nodes (log-tensors if interpolation=log),
+     neigh   int64 (T, 3)    triangle across the edge opposite each corner, -1 on the boundary,
+     vtri    int64 (N,)      one triangle incident to each vertex (-1 if unused),
+     vtree   spatial tree of the vertices (engine.spatial))
+
+The kernel entry point is :func:`metric_at` ``(fd, x, y, hint) -> (inside, m11, m12, m22)``;
+``hint`` is a one-element int64 array holding the last triangle found (walk start).
+"""
+
+import json
+
+import numpy as np
+
+from ._jit import njit
+from .errors import MetricError, ParameterError
+from .spatial import new_tree, qt_nearest, SpatialIndex
+
+KIND_EQ11, KIND_EQ12, KIND_EQ13, KIND_P1, KIND_GRID = 0, 1, 2, 10, 11
+INTERP_LINEAR, INTERP_LOG = 0, 1
+INTERPOLATIONS = {"linear": INTERP_LINEAR, "log": INTERP_LOG}
+
+ANALYTIC = {
+    "eq11": (KIND_EQ11, "isotropic metric of paper Eq. 11 (h(y) piecewise, size 0.05 to 1)"),
+    "eq12": (KIND_EQ12, "Eq. 11 made slightly anisotropic, paper Eq. 12 (--eps, default 0.01)"),
+    "eq13": (KIND_EQ13, "anisotropic diagonal metric of paper Eq. 13 (h1(x), h2(y)); degenerate curves"),
+}
+ANALYTIC_BBOX = (0.0, 0.0, 7.0, 9.0)
+
+
+# ----------------------------------------------------------------------------------------------
+# analytic size functions (paper §4.1), Euclidean sizes
+# ----------------------------------------------------------------------------------------------
+@njit
+def h_eq11(y):
+    """Target size h(y) of Eq. 11 on y in [0, 9]."""
+    if y <= 2.0:
+        return 1.0 - 19.0 * y / 40.0
+    if y <= 4.5:
+        return 20.0 ** ((2.0 * y - 9.0) / 5.0)
+    if y <= 7.0:
+        return 5.0 ** ((9.0 - 2.0 * y) / 5.0)
+    return 0.2 + (y - 7.0) ** 4 / 20.0
+
+
+@njit
+def h1_eq13(x):
+    """Target size h1(x) of Eq. 13 on x in [0, 7]."""
+    if x <= 2.0:
+        return 1.0 - 19.0 * x / 40.0
+    if x <= 3.5:
+        return 20.0 ** ((2.0 * x - 7.0) / 3.0)
+    if x <= 5.0:
+        return 5.0 ** ((7.0 - 2.0 * x) / 3.0)
+    return 0.2 + (x - 5.0) ** 4 / 20.0
+
+
+@njit
+def h2_eq13(y):
+    """Target size h2(y) of Eq. 13 (the same profile as Eq. 11's h)."""
+    return h_eq11(y)
+
+
+# ----------------------------------------------------------------------------------------------
+# kernels
+# ----------------------------------------------------------------------------------------------
+@njit
+def sym_exp(a11, a12, a22):
+    """exp of a symmetric 2×2 matrix, via its deviator: e^t (cosh r I + sinh(r)/r D)."""
+    t = 0.5 * (a11 + a22)
+    a = 0.5 * (a11 - a22)
+    r = np.sqrt(a * a + a12 * a12)
+    et = np.exp(t)
+    c = np.cosh(r)
+    s = np.sinh(r) / r if r > 1e-300 else 1.0
+    return et * (c + s * a), et * s * a12, et * (c - s * a)
+
+
+@njit
+def sym_log(m11, m12, m22):
+    """log of a symmetric positive-definite 2×2 matrix (inverse of :func:`sym_exp`)."""
+    t = 0.5 * (m11 + m22)
+    a = 0.5 * (m11 - m22)
+    r = np.sqrt(a * a + m12 * m12)
+    l1 = np.log(t + r)
+    l2 = np.log(t - r)
+    mean = 0.5 * (l1 + l2)
+    half = 0.5 * (l1 - l2)
+    if r > 1e-300 * t:
+        s = half / r
+    else:
+        s = 1.0 / t
+    return mean + s * a, s * m12, mean - s * a
+
+
+@njit
+def _bary(verts, tris, t, x, y):
+    """Barycentric coordinates of (x, y) in counter-clockwise triangle t."""
+    i0, i1, i2 = tris[t, 0], tris[t, 1], tris[t, 2]
+    x0, y0 = verts[i0, 0], verts[i0, 1]
+    x1, y1 = verts[i1, 0], verts[i1, 1]
+    x2, y2 = verts[i2, 0], verts[i2, 1]
+    det = (x1 - x0) * (y2 - y0) - (x2 - x0) * (y1 - y0)
+    w1 = ((x - x0) * (y2 - y0) - (x2 - x0) * (y - y0)) / det
+    w2 = ((x1 - x0) * (y - y0) - (x - x0) * (y1 - y0)) / det
+    return 1.0 - w1 - w2, w1, w2
+
+
+@njit
+def _walk(verts, tris, neigh, start, x, y, max_steps):
+    """Visibility walk from triangle ``start`` towards (x, y).
+
+    Returns (triangle, w0, w1, w2) with the triangle containing the point, or (-1, ...) if the
+    walk left the mesh through a boundary edge or ran out of steps.
+    """
+    t = start
+    eps = -1e-12
+    for _ in range(max_steps):
+        w0, w1, w2 = _bary(verts, tris, t, x, y)
+        if w0 >= eps and w1 >= eps and w2 >= eps:
+            return t, w0, w1, w2
+        k = 0
+        wm = w0
+        if w1 < wm:
+            k = 1
+            wm = w1
+        if w2 < wm:
+            k = 2
+        nt = neigh[t, k]
+        if nt < 0:
+            # try the other negative edge before giving up (walk along a concave boundary)
+            alt = -1
+            for kk in range(3):
+                if kk != k and neigh[t, kk] >= 0:
+                    wk = w0 if kk == 0 else (w1 if kk == 1 else w2)
+                    if wk < eps:
+                        alt = neigh[t, kk]
+            if alt < 0:
+                return -1, 0.0, 0.0, 0.0
+            nt = alt
+        t = nt
+    return -1, 0.0, 0.0, 0.0
+
+
+@njit
+def locate(fd, x, y, hint):
+    """Triangle containing (x, y) in a P1 field and its barycentrics; (-1, ...) if outside.
+
+    Walks from ``hint[0]`` (the last triangle found), then from a triangle of the nearest
+    vertex; updates ``hint[0]`` on success.
+    """
+    verts, tris, neigh, vtri, vtree = fd[2], fd[3], fd[5], fd[6], fd[7]
+    ntri = tris.shape[0]
+    if ntri == 0:
+        return -1, 0.0, 0.0, 0.0
+    h = hint[0]
+    if h >= 0 and h < ntri:
+        t, w0, w1, w2 = _walk(verts, tris, neigh, h, x, y, 64)
+        if t >= 0:
+            hint[0] = t
+            return t, w0, w1, w2
+    v = qt_nearest(vtree, x, y)
+    if v < 0 or vtri[v] < 0:
+        return -1, 0.0, 0.0, 0.0
+    t, w0, w1, w2 = _walk(verts, tris, neigh, vtri[v], x, y, 256)
+    if t >= 0:
+        hint[0] = t
+    return t, w0, w1, w2
+
+
+@njit
+def _grid_eval(fd, x, y):
+    """Bilinear interpolation on a node grid; returns (inside, t11, t12, t22)."""
+    ip, fp, tens = fd[0], fd[1], fd[4]
+    nx, ny = ip[2], ip[3]
+    x0, y0, dx, dy = fp[2], fp[3], fp[4], fp[5]
+    u = (x - x0) / dx
+    v = (y - y0) / dy
+    if not (u >= 0.0 and v >= 0.0 and u <= nx - 1 and v <= ny - 1):
+        return False, 0.0, 0.0, 0.0
+    i = min(int(u), nx - 2)
+    j = min(int(v), ny - 2)
+    fu = u - i
+    fv = v - j
+    k00 = j * nx + i
+    k10 = k00 + 1
+    k01 = k00 + nx
+    k11 = k01 + 1
+    w00 = (1 - fu) * (1 - fv)
+    w10 = fu * (1 - fv)
+    w01 = (1 - fu) * fv
+    w11 = fu * fv
+    t11 = w00 * tens[k00, 0] + w10 * tens[k10, 0] + w01 * tens[k01, 0] + w11 * tens[k11, 0]
+    t12 = w00 * tens[k00, 1] + w10 * tens[k10, 1] + w01 * tens[k01, 1] + w11 * tens[k11, 1]
+    t22 = w00 * tens[k00, 2] + w10 * tens[k10, 2] + w01 * tens[k01, 2] + w11 * tens[k11, 2]
+    return True, t11, t12, t22
+
+
+@njit
+def metric_at(fd, x, y, hint):
+    """(inside, m11, m12, m22) of the field at (x, y); M is scaled by 1/size_scale²."""
+    ip, fp = fd[0], fd[1]
+    kind = ip[0]
+    scale = fp[0]
+    if kind <= KIND_EQ13:
+        if not (x >= 0.0 and x <= 7.0 and y >= 0.0 and y <= 9.0):
+            return False, 0.0, 0.0, 0.0
+        if kind == KIND_EQ13:
+            h1 = h1_eq13(x)
+            h2 = h2_eq13(y)
+            return True, scale / (h1 * h1), 0.0, scale / (h2 * h2)
+        h = h_eq11(y)
+        m = scale / (h * h)
+        if kind == KIND_EQ11:
+            return True, m, 0.0, m
+        e = 1.0 + fp[1]
+        return True, m, 0.0, m / (e * e)
+    if kind == KIND_P1:
+        t, w0, w1, w2 = locate(fd, x, y, hint)
+        if t < 0:
+            return False, 0.0, 0.0, 0.0
+        tris, tens = fd[3], fd[4]
+        a, b, c = tris[t, 0], tris[t, 1], tris[t, 2]
+        t11 = w0 * tens[a, 0] + w1 * tens[b, 0] + w2 * tens[c, 0]
+        t12 = w0 * tens[a, 1] + w1 * tens[b, 1] + w2 * tens[c, 1]
+        t22 = w0 * tens[a, 2] + w1 * tens[b, 2] + w2 * tens[c, 2]
+    else:
+        ok, t11, t12, t22 = _grid_eval(fd, x, y)
+        if not ok:
+            return False, 0.0, 0.0, 0.0
+    if ip[1] == INTERP_LOG:
+        t11, t12, t22 = sym_exp(t11, t12, t22)
+    return True, scale * t11, scale * t12, scale * t22
+
+
+@njit
+def _metric_many(fd, xy, out, inside):
+    hint = np.zeros(1, np.int64)
+    for k in range(xy.shape[0]):
+        ok, m11, m12, m22 = metric_at(fd, xy[k, 0], xy[k, 1], hint)
+        inside[k] = ok
+        out[k, 0] = m11
+        out[k, 1] = m12
+        out[k, 2] = m22
+
+
+@njit
+def _log_rows(tens, out):
+    for k in range(tens.shape[0]):
+        out[k, 0], out[k, 1], out[k, 2] = sym_log(tens[k, 0], tens[k, 1], tens[k, 2])
+
+
+# ----------------------------------------------------------------------------------------------
+# validation helpers
+# ----------------------------------------------------------------------------------------------
+def spd_violations(tensors):
+    """Boolean mask of rows (m11, m12, m22) that are NaN/inf or not positive-definite."""
+    t = np.asarray(tensors, dtype=np.float64)
+    m11, m12, m22 = t[:, 0], t[:, 1], t[:, 2]
+    with np.errstate(invalid="ignore", over="ignore"):
+        det = m11 * m22 - m12 * m12
+        bad = ~np.isfinite(t).all(axis=1) | ~(m11 > 0) | ~(m22 > 0) | ~(det > 1e-13 * m11 * m22)
+    return bad
+
+
+def check_spd(tensors, where, positions=None):
+    """Raise :class:`MetricError` naming how many tensors are bad and the first one.
+
+    ``where(i)`` formats the location of row i (e.g. "vertex 12" or "grid node (3, 4)").
+    """
+    bad = spd_violations(tensors)
+    n_bad = int(bad.sum())
+    if n_bad:
+        i = int(np.flatnonzero(bad)[0])
+        t = np.asarray(tensors)[i]
+        kind = "NaN or infinite" if not np.isfinite(t).all() else "not symmetric positive-definite"
+        pos = ""
+        if positions is not None:
+            pos = " at (x, y) = (%.6g, %.6g)" % tuple(np.asarray(positions)[i][:2])
+        raise MetricError(
+            f"{n_bad} of {len(bad)} metric tensors are NaN/infinite or not symmetric "
+            f"positive-definite; the first is {where(i)}{pos}: (m11, m12, m22) = "
+            f"({t[0]:.6g}, {t[1]:.6g}, {t[2]:.6g}) is {kind}"
+        )
+
+
+def _check_size_scale(size_scale):
+    s = float(size_scale)
+    if not (np.isfinite(s) and s > 0):
+        raise ParameterError(f"size_scale must be a positive number, got {size_scale!r}")
+    return s
+
+
+_EMPTY_F2 = np.zeros((0, 2))
+_EMPTY_F3 = np.zeros((0, 3))
+_EMPTY_I3 = np.zeros((0, 3), np.int64)
+_EMPTY_I1 = np.zeros(0, np.int64)
+
+
+def _empty_tree():
+    return new_tree((0.0, 0.0, 1.0, 1.0), item_capacity=1, node_capacity=1)
+
+
+# ----------------------------------------------------------------------------------------------
+# Python classes
+# ----------------------------------------------------------------------------------------------
+class MetricField:
+    """Base class. Subclasses fill :attr:`data` (the kernel tuple), :attr:`bbox` and :attr:`name`.
+
+    Attributes
+    ----------
+    data : tuple        field-data tuple for numba kernels (see module docstring)
+    bbox : ndarray (4,) xmin, ymin, xmax, ymax (Euclidean)
+    name : str          what the field is (built-in name or file)
+    size_scale : float  target sizes are multiplied by this (M / s²)
+    """
+
+    kind = None
+    name = "metric"
+    size_scale = 1.0
+
+    def metric(self, xy):
+        """Tensors (n, 3) = (m11, m12, m22) at points (n, 2); NaN rows outside the domain."""
+        xy = np.ascontiguousarray(xy, dtype=np.float64).reshape(-1, 2)
+        out = np.empty((len(xy), 3))
+        inside = np.empty(len(xy), np.bool_)
+        _metric_many(self.data, xy, out, inside)
+        out[~inside] = np.nan
+        return out
+
+    def inside(self, xy):
+        """Boolean (n,) — is each point (n, 2) inside the domain."""
+        xy = np.ascontiguousarray(xy, dtype=np.float64).reshape(-1, 2)
+        out = np.empty((len(xy), 3))
+        inside = np.empty(len(xy), np.bool_)
+        _metric_many(self.data, xy, out, inside)
+        return inside
+
+    def with_size_scale(self, size_scale):
+        """The same field with every target size multiplied by ``size_scale`` (M / s²)."""
+        s = _check_size_scale(size_scale)
+        new = object.__new__(type(self))
+        new.__dict__.update(self.__dict__)
+        fparams = self.data[1].copy()
+        fparams[0] = 1.0 / (s * s)
+        new.data = (self.data[0], fparams) + tuple(self.data[2:])
+        new.size_scale = s
+        return new
+
+    def describe(self):
+        """JSON-serialisable description (goes into the output's ``meta``)."""
+        return {"name": self.name, "kind": type(self).__name__, "size_scale": self.size_scale}
+
+    def __repr__(self):
+        return f"<{type(self).__name__} {self.name!r} bbox={tuple(np.round(self.bbox, 6))}>"
+
+
+class AnalyticField(MetricField):
+    """Built-in analytic metrics of the paper, evaluated exactly on [0, 7] × [0, 9].
+
+    ``eq11``: M = h(y)⁻² I (isotropic). ``eq12``: M = h⁻² diag(1, (1+eps)⁻²), so major lines are
+    horizontal. ``eq13``: M = diag(h1(x)⁻², h2(y)⁻²).
+    """
+
+    def __init__(self, name, eps=0.01, size_scale=1.0):
+        if name not in ANALYTIC:
+            raise ParameterError(f"unknown analytic metric {name!r}; built-ins are: {', '.join(ANALYTIC)}")
+        eps = float(eps)
+        if not (np.isfinite(eps) and eps > -1.0):
+            raise ParameterError(f"--eps must be a number > -1, got {eps!r}")
+        s = _check_size_scale(size_scale)
+        self.name = name
+        self.eps = eps
+        self.size_scale = s
+        self.bbox = np.array(ANALYTIC_BBOX)
+        ip = np.array([ANALYTIC[name][0], INTERP_LINEAR, 0, 0], np.int64)
+        fp = np.zeros(8)
+        fp[0] = 1.0 / (s * s)
+        fp[1] = eps
+        self.data = (ip, fp, _EMPTY_F2, _EMPTY_I3, _EMPTY_F3, _EMPTY_I3, _EMPTY_I1, _empty_tree())
+
+    def describe(self):
+        d = super().describe()
+        if self.name == "eq12":
+            d["eps"] = self.eps
+        return d
+
+
+def triangle_neighbours(tris):
+    """(T, 3) array: the triangle across the edge opposite corner k, -1 on the boundary.
+
+    Also raises :class:`MetricError` for non-manifold edges (shared by more than 2 triangles).
+    """
+    T = len(tris)
+    if T == 0:
+        return np.zeros((0, 3), np.int64)
+    # edge opposite corner k joins corners (k+1)%3 and (k+2)%3
+    a = np.concatenate([tris[:, 1], tris[:, 2], tris[:, 0]])
+    b = np.concatenate([tris[:, 2], tris[:, 0], tris[:, 1]])
+    lo = np.minimum(a, b)
+    hi = np.maximum(a, b)
+    owner = np.concatenate([np.arange(T)] * 3)
+    corner = np.repeat(np.arange(3), T)
+    key = lo.astype(np.int64) * (int(max(hi.max(), 0)) + 1) + hi
+    order = np.argsort(key, kind="stable")
+    ks = key[order]
+    neigh = np.full((T, 3), -1, np.int64)
+    same = ks[1:] == ks[:-1]
+    if len(same) > 1 and np.any(same[1:] & same[:-1]):
+        i = int(np.flatnonzero(same[1:] & same[:-1])[0])
+        e = order[i]
+        raise MetricError(
+            f"edge ({lo[e]}, {hi[e]}) is shared by more than two triangles (non-manifold mesh)"
+        )
+    i = np.flatnonzero(same)
+    e1, e2 = order[i], order[i + 1]
+    neigh[owner[e1], corner[e1]] = owner[e2]
+    neigh[owner[e2], corner[e2]] = owner[e1]
+    return neigh
+
+
+class P1Field(MetricField):
+    """Metric given at the vertices of a triangle mesh, interpolated linearly inside triangles.
+
+    Parameters
+    ----------
+    vertices : (N, 2) float     Euclidean vertex positions
+    triangles : (T, 3) int      vertex indices (any orientation; stored counter-clockwise)
+    tensors : (N, 3) float      (m11, m12, m22) per vertex, symmetric positive-definite
+    interpolation : "linear" (term by term, the paper's) or "log" (log-Euclidean)
+    size_scale : float          target sizes × s (M / s²)
+    name : str                  where the field came from (file name), for messages and meta
+
+    The domain is the union of the triangles, so holes (an airfoil) stay holes. Inputs are
+    copied, never modified.
+    """
+
+    def __init__(self, vertices, triangles, tensors, interpolation="linear", size_scale=1.0, name="mesh"):
+        verts = np.array(vertices, dtype=np.float64)
+        if verts.ndim != 2 or verts.shape[1] < 2:
+            raise MetricError(f"{name}: vertices must be an (N, 2) array, got shape {verts.shape}")
+        verts = np.ascontiguousarray(verts[:, :2])
+        tris = np.array(triangles, dtype=np.int64).reshape(-1, 3)
+        tens = np.array(tensors, dtype=np.float64)
+        if tens.ndim != 2 or tens.shape != (len(verts), 3):
+            raise MetricError(
+                f"{name}: tensors must be an (N, 3) array of (m11, m12, m22) with N = {len(verts)} "
+                f"vertices, got shape {tens.shape}"
+            )
+        if not np.isfinite(verts).all():
+            i = int(np.flatnonzero(~np.isfinite(verts).all(axis=1))[0])
+            raise MetricError(f"{name}: vertex {i} has a NaN or infinite coordinate")
+        if len(tris) == 0:
+            raise MetricError(f"{name}: the mesh has no triangles")
+        if tris.min() < 0 or tris.max() >= len(verts):
+            bad = int(np.flatnonzero((tris < 0).any(axis=1) | (tris >= len(verts)).any(axis=1))[0])
+            raise MetricError(f"{name}: triangle {bad} references a vertex outside 0..{len(verts) - 1}")
+        if interpolation not in INTERPOLATIONS:
+            raise ParameterError(f"interpolation must be one of {list(INTERPOLATIONS)}, got {interpolation!r}")
+        used = np.zeros(len(verts), bool)
+        used[tris.ravel()] = True
+        check_spd(np.where(used[:, None], tens, 1.0 * np.array([1.0, 0.0, 1.0])), lambda i: f"at vertex {i}", verts)
+        s = _check_size_scale(size_scale)
+        # orientation: counter-clockwise; drop zero-area triangles
+        p0, p1, p2 = verts[tris[:, 0]], verts[tris[:, 1]], verts[tris[:, 2]]
+        area2 = (p1[:, 0] - p0[:, 0]) * (p2[:, 1] - p0[:, 1]) - (p2[:, 0] - p0[:, 0]) * (p1[:, 1] - p0[:, 1])
+        flip = area2 < 0
+        tris[flip] = tris[flip][:, [0, 2, 1]]
+        keep = area2 != 0
+        self.dropped_triangles = int((~keep).sum())
+        tris = np.ascontiguousarray(tris[keep])
+        self.name = name
+        self.size_scale = s
+        self.interpolation = interpolation
+        self.vertices = verts
+        self.triangles = tris
+        self.tensors = tens
+        self.bbox = np.array([verts[used, 0].min(), verts[used, 1].min(), verts[used, 0].max(), verts[used, 1].max()])
+        neigh = triangle_neighbours(tris)
+        vtri = np.full(len(verts), -1, np.int64)
+        vtri[tris[:, 0]] = np.arange(len(tris))
+        vtri[tris[:, 1]] = np.arange(len(tris))
+        vtri[tris[:, 2]] = np.arange(len(tris))
+        # unused vertices sit on a used one in the locator (item ids must equal vertex numbers)
+        vtri[~used] = vtri[tris[0, 0]]
+        index = SpatialIndex(self.bbox, item_capacity=len(verts) + 1)
+        index.insert(np.where(used[:, None], verts, verts[tris[0, 0]]))
+        stored = tens
+        if interpolation == "log":
+            stored = np.empty_like(tens)
+            _log_rows(np.where(used[:, None], tens, np.array([1.0, 0.0, 1.0])), stored)
+        ip = np.array([KIND_P1, INTERPOLATIONS[interpolation], 0, 0], np.int64)
+        fp = np.zeros(8)
+        fp[0] = 1.0 / (s * s)
+        self.data = (ip, fp, verts, tris, np.ascontiguousarray(stored), neigh, vtri, index.tree)
+
+    def describe(self):
+        d = super().describe()
+        d.update(vertices=len(self.vertices), triangles=len(self.triangles), interpolation=self.interpolation)
+        return d
+
+
+class GridField(MetricField):
+    """Metric at the nodes of a regular grid, bilinear in each cell (images: 1 unit = 1 pixel).
+
+    Parameters
+    ----------
+    tensors : (ny, nx, 3)   (m11, m12, m22) at node (i, j) = (x0 + i·dx, y0 + j·dy); row j is y
+    origin : (x0, y0)       position of node (0, 0), Euclidean
+    spacing : (dx, dy)      node spacing, Euclidean
+    """
+
+    def __init__(self, tensors, origin=(0.0, 0.0), spacing=(1.0, 1.0), interpolation="linear", size_scale=1.0, name="grid"):
+        tens = np.array(tensors, dtype=np.float64)
+        if tens.ndim != 3 or tens.shape[2] != 3 or tens.shape[0] < 2 or tens.shape[1] < 2:
+            raise MetricError(f"{name}: grid tensors must have shape (ny >= 2, nx >= 2, 3), got {tens.shape}")
+        ny, nx = tens.shape[:2]
+        x0, y0 = (float(v) for v in origin)
+        dx, dy = (float(v) for v in spacing)
+        if not (dx > 0 and dy > 0):
+            raise ParameterError(f"{name}: grid spacing must be positive, got {spacing!r}")
+        if interpolation not in INTERPOLATIONS:
+            raise ParameterError(f"interpolation must be one of {list(INTERPOLATIONS)}, got {interpolation!r}")
+        flat = tens.reshape(-1, 3)
+        check_spd(flat, lambda k: f"at grid node (i, j) = ({k % nx}, {k // nx})")
+        s = _check_size_scale(size_scale)
+        self.name = name
+        self.size_scale = s
+        self.interpolation = interpolation
+        self.shape = (ny, nx)
+        self.origin = (x0, y0)
+        self.spacing = (dx, dy)
+        self.tensors = tens
+        self.bbox = np.array([x0, y0, x0 + (nx - 1) * dx, y0 + (ny - 1) * dy])
+        stored = np.ascontiguousarray(flat)
+        if interpolation == "log":
+            stored = np.empty_like(flat)
+            _log_rows(flat, stored)
+        ip = np.array([KIND_GRID, INTERPOLATIONS[interpolation], nx, ny], np.int64)
+        fp = np.zeros(8)
+        fp[0] = 1.0 / (s * s)
+        fp[2:6] = (x0, y0, dx, dy)
+        self.data = (ip, fp, _EMPTY_F2, _EMPTY_I3, stored, _EMPTY_I3, _EMPTY_I1, _empty_tree())
+
+    def describe(self):
+        d = super().describe()
+        d.update(shape=list(self.shape), origin=list(self.origin), spacing=list(self.spacing), interpolation=self.interpolation)
+        return d
+
+
+def field_meta_json(field):
+    """The field description as a JSON string."""
+    return json.dumps(field.describe())

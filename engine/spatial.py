@@ -1,0 +1,275 @@
+"""The engine's one spatial index: an adaptive point quadtree on flat arrays.
+
+Leaves split when they hold more than ``LEAF_CAPACITY`` items, so the tree follows the local
+density of points; it stays fast when target sizes vary by 10³ or more across the domain (a
+single uniform bucket grid does not). All coordinates are Euclidean.
+
+The tree is a tuple of arrays (numba-friendly)::
+
+    (node_box   float64 (Nc, 3)  x0, y0, side of each square node,
+     node_child int64   (Nc,)    index of the first of 4 children, -1 for a leaf,
+     node_head  int64   (Nc,)    first item of a leaf's linked list, -1 if empty,
+     node_count int64   (Nc,)    number of items in a leaf,
+     item_xy    float64 (Ic, 2)  item positions,
+     item_next  int64   (Ic,)    next item in the same leaf, -1 at the end,
+     counts     int64   (2,)     [nodes used, items used])
+
+Children of a node are numbered 0 = (low x, low y), 1 = (high x, low y), 2 = (low x, high y),
+3 = (high x, high y). Item ids are insertion order (0, 1, 2, ...), so callers keep per-item data
+in their own arrays indexed by item id.
+
+Interface: :func:`qt_insert`, :func:`qt_query_box` (collect ids in a box), :func:`qt_nearest`.
+:class:`SpatialIndex` is the Python wrapper that grows the arrays.
+"""
+
+import numpy as np
+
+from ._jit import njit
+
+LEAF_CAPACITY = 12
+MAX_DEPTH = 48
+
+
+def new_tree(bbox, item_capacity=1024, node_capacity=None):
+    """Empty tree whose root square covers ``bbox`` (xmin, ymin, xmax, ymax) with a margin."""
+    xmin, ymin, xmax, ymax = (float(v) for v in bbox)
+    side = max(xmax - xmin, ymax - ymin)
+    if not np.isfinite(side) or side <= 0.0:
+        side = 1.0
+    margin = 0.01 * side
+    side += 2.0 * margin
+    if node_capacity is None:
+        node_capacity = max(64, item_capacity // 2)
+    node_box = np.zeros((node_capacity, 3))
+    node_box[0] = (xmin - margin, ymin - margin, side)
+    node_child = np.full(node_capacity, -1, np.int64)
+    node_head = np.full(node_capacity, -1, np.int64)
+    node_count = np.zeros(node_capacity, np.int64)
+    item_xy = np.zeros((item_capacity, 2))
+    item_next = np.full(item_capacity, -1, np.int64)
+    counts = np.array([1, 0], np.int64)
+    return (node_box, node_child, node_head, node_count, item_xy, item_next, counts)
+
+
+def grow_tree(tree, min_free_items, min_free_nodes):
+    """Return ``tree`` itself, or a copy with larger arrays if fewer free slots remain."""
+    node_box, node_child, node_head, node_count, item_xy, item_next, counts = tree
+    n_nodes, n_items = int(counts[0]), int(counts[1])
+    item_cap, node_cap = len(item_xy), len(node_box)
+    if item_cap - n_items >= min_free_items and node_cap - n_nodes >= min_free_nodes:
+        return tree
+    new_items = max(item_cap, 2 * item_cap, n_items + 2 * min_free_items)
+    new_nodes = max(node_cap, 2 * node_cap, n_nodes + 2 * min_free_nodes)
+    nb = np.zeros((new_nodes, 3))
+    nb[:node_cap] = node_box
+    nc = np.full(new_nodes, -1, np.int64)
+    nc[:node_cap] = node_child
+    nh = np.full(new_nodes, -1, np.int64)
+    nh[:node_cap] = node_head
+    nn = np.zeros(new_nodes, np.int64)
+    nn[:node_cap] = node_count
+    ixy = np.zeros((new_items, 2))
+    ixy[:item_cap] = item_xy
+    inx = np.full(new_items, -1, np.int64)
+    inx[:item_cap] = item_next
+    return (nb, nc, nh, nn, ixy, inx, counts)
+
+
+@njit
+def _child_of(node_box, node, x, y):
+    """Index (0..3) of the child quadrant of ``node`` that contains (x, y)."""
+    half = 0.5 * node_box[node, 2]
+    q = 0
+    if x >= node_box[node, 0] + half:
+        q += 1
+    if y >= node_box[node, 1] + half:
+        q += 2
+    return q
+
+
+@njit
+def _split(tree, node):
+    """Split a full leaf into 4 children (if node slots remain); returns True if split."""
+    node_box, node_child, node_head, node_count, item_xy, item_next, counts = tree
+    first = counts[0]
+    if first + 4 > len(node_box):
+        return False
+    counts[0] = first + 4
+    half = 0.5 * node_box[node, 2]
+    for q in range(4):
+        c = first + q
+        node_box[c, 0] = node_box[node, 0] + half * (q & 1)
+        node_box[c, 1] = node_box[node, 1] + half * (q >> 1)
+        node_box[c, 2] = half
+        node_child[c] = -1
+        node_head[c] = -1
+        node_count[c] = 0
+    it = node_head[node]
+    while it >= 0:
+        nxt = item_next[it]
+        c = first + _child_of(node_box, node, item_xy[it, 0], item_xy[it, 1])
+        item_next[it] = node_head[c]
+        node_head[c] = it
+        node_count[c] += 1
+        it = nxt
+    node_child[node] = first
+    node_head[node] = -1
+    node_count[node] = 0
+    return True
+
+
+@njit
+def qt_insert(tree, x, y):
+    """Insert point (x, y); returns its item id, or -1 if the item arrays are full."""
+    node_box, node_child, node_head, node_count, item_xy, item_next, counts = tree
+    item = counts[1]
+    if item >= len(item_xy):
+        return -1
+    counts[1] = item + 1
+    item_xy[item, 0] = x
+    item_xy[item, 1] = y
+    node = 0
+    depth = 0
+    while node_child[node] >= 0:
+        node = node_child[node] + _child_of(node_box, node, x, y)
+        depth += 1
+    item_next[item] = node_head[node]
+    node_head[node] = item
+    node_count[node] += 1
+    while node_count[node] > LEAF_CAPACITY and depth < MAX_DEPTH:
+        if not _split(tree, node):
+            break
+        # the new item may still sit in an over-full child (clustered points): split again
+        node = node_child[node] + _child_of(node_box, node, x, y)
+        depth += 1
+    return item
+
+
+@njit
+def qt_query_box(tree, x0, y0, x1, y1, out):
+    """Write ids of items inside [x0, x1] × [y0, y1] to ``out``; returns how many there are.
+
+    If the return value exceeds ``len(out)``, only the first ``len(out)`` were written: call
+    again with a larger buffer.
+    """
+    node_box, node_child, node_head, node_count, item_xy, item_next, counts = tree
+    n = 0
+    if counts[1] == 0:
+        return 0
+    stack = np.empty(4 * MAX_DEPTH + 8, np.int64)
+    top = 0
+    stack[0] = 0
+    top = 1
+    cap = len(out)
+    while top > 0:
+        top -= 1
+        node = stack[top]
+        bx, by, bs = node_box[node, 0], node_box[node, 1], node_box[node, 2]
+        if bx > x1 or by > y1 or bx + bs < x0 or by + bs < y0:
+            continue
+        c = node_child[node]
+        if c >= 0:
+            for q in range(4):
+                stack[top] = c + q
+                top += 1
+            continue
+        it = node_head[node]
+        while it >= 0:
+            px = item_xy[it, 0]
+            py = item_xy[it, 1]
+            if px >= x0 and px <= x1 and py >= y0 and py <= y1:
+                if n < cap:
+                    out[n] = it
+                n += 1
+            it = item_next[it]
+    return n
+
+
+@njit
+def qt_nearest(tree, x, y):
+    """Id of the item nearest to (x, y) in Euclidean distance, or -1 if the tree is empty."""
+    node_box, node_child, node_head, node_count, item_xy, item_next, counts = tree
+    if counts[1] == 0:
+        return -1
+    node = 0
+    while node_child[node] >= 0:
+        node = node_child[node] + _child_of(node_box, node, x, y)
+    r = node_box[node, 2]
+    buf = np.empty(64, np.int64)
+    root_side = node_box[0, 2]
+    while True:
+        n = qt_query_box(tree, x - r, y - r, x + r, y + r, buf)
+        if n > len(buf):
+            buf = np.empty(2 * n, np.int64)
+            n = qt_query_box(tree, x - r, y - r, x + r, y + r, buf)
+        best = -1
+        best_d2 = np.inf
+        for k in range(n):
+            it = buf[k]
+            dx = item_xy[it, 0] - x
+            dy = item_xy[it, 1] - y
+            d2 = dx * dx + dy * dy
+            if d2 < best_d2:
+                best_d2 = d2
+                best = it
+        # the box of half-side r contains the disc of radius r: the best inside it is exact
+        if best >= 0 and best_d2 <= r * r:
+            return best
+        if r > 4.0 * root_side:
+            return best
+        r *= 2.0
+
+
+@njit
+def _insert_many(tree, xy, ids_out):
+    """Insert rows of ``xy``; returns how many were inserted before the item arrays filled."""
+    for k in range(xy.shape[0]):
+        it = qt_insert(tree, xy[k, 0], xy[k, 1])
+        if it < 0:
+            return k
+        ids_out[k] = it
+    return xy.shape[0]
+
+
+class SpatialIndex:
+    """Python-side owner of a quadtree: grows its arrays, inserts batches, runs queries.
+
+    >>> idx = SpatialIndex((0, 0, 1, 1)); ids = idx.insert(np.random.rand(100, 2))
+    >>> idx.query_box(0, 0, 0.5, 0.5)  # ids of items in the box
+    """
+
+    def __init__(self, bbox, item_capacity=1024):
+        self.tree = new_tree(bbox, item_capacity)
+
+    def __len__(self):
+        return int(self.tree[6][1])
+
+    def reserve(self, free_items, free_nodes=None):
+        """Make sure ``free_items`` more items (and matching nodes) fit without growing."""
+        if free_nodes is None:
+            free_nodes = free_items
+        self.tree = grow_tree(self.tree, free_items, free_nodes)
+
+    def insert(self, xy):
+        """Insert points (n, 2); returns their item ids (int64 array)."""
+        xy = np.ascontiguousarray(xy, dtype=np.float64).reshape(-1, 2)
+        ids = np.empty(len(xy), np.int64)
+        done = 0
+        while done < len(xy):
+            self.reserve(len(xy) - done)
+            k = _insert_many(self.tree, xy[done:], ids[done:])
+            done += k
+        return ids
+
+    def query_box(self, x0, y0, x1, y1):
+        """Ids of items inside the closed box [x0, x1] × [y0, y1]."""
+        buf = np.empty(256, np.int64)
+        n = qt_query_box(self.tree, x0, y0, x1, y1, buf)
+        if n > len(buf):
+            buf = np.empty(n, np.int64)
+            n = qt_query_box(self.tree, x0, y0, x1, y1, buf)
+        return buf[:n].copy()
+
+    def nearest(self, x, y):
+        """Id of the nearest item (Euclidean), -1 if empty."""
+        return int(qt_nearest(self.tree, float(x), float(y)))
