@@ -1,0 +1,455 @@
+"""Metric topology (issue 4): degenerate points, separatrices, degenerate curves, isotropic regions."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from engine import topology as T
+from engine.errors import ParameterError
+from engine.fields import AnalyticField, GridField, MetricField, P1Field, h1_eq13, h2_eq13
+
+ROOT = __import__("pathlib").Path(__file__).resolve().parents[1]
+
+
+# ----------------------------------------------------------------------------------------------
+# test fields
+# ----------------------------------------------------------------------------------------------
+class FunctionField(MetricField):
+    """A metric given by a numpy function of (x, y) on a rectangle (the "analytic" path)."""
+
+    def __init__(self, fn, bbox, name="function"):
+        self.fn = fn
+        self.bbox = np.asarray(bbox, dtype=np.float64)
+        self.name = name
+
+    def inside(self, xy):
+        xy = np.asarray(xy, dtype=np.float64).reshape(-1, 2)
+        x0, y0, x1, y1 = self.bbox
+        return (xy[:, 0] >= x0) & (xy[:, 0] <= x1) & (xy[:, 1] >= y0) & (xy[:, 1] <= y1)
+
+    def metric(self, xy):
+        xy = np.asarray(xy, dtype=np.float64).reshape(-1, 2)
+        m = self.fn(xy[:, 0], xy[:, 1])
+        m[~self.inside(xy)] = np.nan
+        return m
+
+
+def tensors_from_deviator(a, b, t):
+    """Rows (m11, m12, m22) of M = t·I + [[a, b], [b, −a]]."""
+    return np.stack([t + a, b, t - a], axis=1)
+
+
+def rotated_linear(x, y, p0, alpha, ax, ay, bx, by, t=10.0):
+    """Deviator linear about p0 with gradients (ax, ay, bx, by), then the field rotated by alpha:
+    M'(p) = R M(Rᵀ (p − p0)) Rᵀ, i.e. the deviator turns by 2·alpha."""
+    c, s = np.cos(alpha), np.sin(alpha)
+    dx, dy = x - p0[0], y - p0[1]
+    xr, yr = c * dx + s * dy, -s * dx + c * dy
+    a = ax * xr + ay * yr
+    b = bx * xr + by * yr
+    c2, s2 = np.cos(2 * alpha), np.sin(2 * alpha)
+    return tensors_from_deviator(c2 * a - s2 * b, s2 * a + c2 * b, t + 0 * x)
+
+
+def grid_mesh(x0, x1, y0, y1, nx, ny, jitter=0.0, seed=1):
+    X, Y = np.meshgrid(np.linspace(x0, x1, nx), np.linspace(y0, y1, ny))
+    V = np.stack([X.ravel(), Y.ravel()], axis=1)
+    if jitter:
+        rng = np.random.default_rng(seed)
+        hx, hy = (x1 - x0) / (nx - 1), (y1 - y0) / (ny - 1)
+        interior = (V[:, 0] > x0) & (V[:, 0] < x1) & (V[:, 1] > y0) & (V[:, 1] < y1)
+        V[interior] += rng.uniform(-jitter, jitter, (interior.sum(), 2)) * [hx, hy]
+    return V, T.grid_triangles(nx, ny)
+
+
+P0 = np.array([0.3141592653589, -0.2718281828459])   # off every vertex of the meshes below
+TRISECTOR_GRAD = (1.0, 0.0, 0.0, -1.0)                 # a = x, b = −y
+WEDGE1_GRAD = (1.0, 0.0, 0.0, 1.0)                      # a = x, b = y: one separatrix
+WEDGE3_GRAD = (1.0, 0.0, 0.0, 3.0)                      # a = x, b = 3y: three radial directions
+# major rays (degrees) of the unrotated fields, from f(θ) = b̂ cos 2θ − â sin 2θ = 0, â cos 2θ + b̂ sin 2θ > 0
+MAJOR_RAYS = {TRISECTOR_GRAD: [0.0, 120.0, 240.0], WEDGE1_GRAD: [0.0], WEDGE3_GRAD: [0.0, 30.0, 330.0]}
+KIND = {TRISECTOR_GRAD: T.TRISECTOR, WEDGE1_GRAD: T.WEDGE, WEDGE3_GRAD: T.WEDGE}
+
+
+def linear_fields(grad, alpha):
+    """The same linear-deviator field as P1 (jittered mesh), grid and analytic function field."""
+    fn = lambda x, y: rotated_linear(x, y, P0, alpha, *grad)  # noqa: E731
+    V, tris = grid_mesh(-1, 1, -1, 1, 12, 11, jitter=0.2)
+    p1 = P1Field(V, tris, fn(V[:, 0], V[:, 1]), name="p1-linear")
+    Vg, _ = grid_mesh(-1, 1, -1, 1, 10, 9)
+    grid = GridField(fn(Vg[:, 0], Vg[:, 1]).reshape(9, 10, 3), origin=(-1, -1), spacing=(2 / 9, 2 / 8))
+    func = FunctionField(fn, (-1, -1, 1, 1))
+    return {"p1": p1, "grid": grid, "function": func}
+
+
+def ray_angles_deg(rows, family):
+    sel = rows[rows[:, 2] == family]
+    return np.sort(np.mod(np.degrees(np.arctan2(sel[:, 4], sel[:, 3])), 360.0))
+
+
+def angular_match(found, expected):
+    """Largest angular distance (degrees) between sorted sets of directions, matched cyclically."""
+    found = np.sort(np.mod(found, 360.0))
+    expected = np.sort(np.mod(expected, 360.0))
+    assert len(found) == len(expected), (found, expected)
+    best = np.inf
+    for shift in range(len(found)):
+        d = np.abs((np.roll(found, shift) - expected + 180.0) % 360.0 - 180.0)
+        best = min(best, d.max())
+    return best
+
+
+def family_direction_error(field, rows, rho=1e-3):
+    """Per seed row: |sin| of the angle between its direction and its family's eigenvector at
+    a point a distance rho along the ray (a separatrix ray is an eigenvector direction)."""
+    p = rows[:, :2] + rho * rows[:, 3:5]
+    m = field.metric(p)
+    a = 0.5 * (m[:, 0] - m[:, 2])
+    phi = 0.5 * np.arctan2(m[:, 1], a)
+    e = np.where(rows[:, 2:3] == 0, np.stack([np.cos(phi), np.sin(phi)], 1),
+                 np.stack([-np.sin(phi), np.cos(phi)], 1))
+    return np.abs(e[:, 0] * rows[:, 4] - e[:, 1] * rows[:, 3])
+
+
+# ----------------------------------------------------------------------------------------------
+# isolated degenerate points
+# ----------------------------------------------------------------------------------------------
+@pytest.mark.parametrize("grad", [TRISECTOR_GRAD, WEDGE1_GRAD, WEDGE3_GRAD])
+@pytest.mark.parametrize("alpha_deg", [0.0, 17.0, 73.5])
+@pytest.mark.parametrize("kind", ["p1", "grid", "function"])
+def test_linear_point_location_kind_and_separatrices_follow_rotation(grad, alpha_deg, kind):
+    alpha = np.radians(alpha_deg)
+    field = linear_fields(grad, alpha)[kind]
+    topo = T.compute_topology(field)
+    pts = topo["degenerate_points"]
+    assert pts.shape == (1, 2)
+    assert np.hypot(*(pts[0] - P0)) <= 1e-9
+    assert topo["degenerate_kind"].tolist() == [KIND[grad]]
+    assert topo["degenerate_unstable"].tolist() == [0]
+    rows = topo["separatrix_seeds"]
+    assert np.allclose(rows[:, :2], pts[0], atol=0)
+    expected = np.array(MAJOR_RAYS[grad]) + alpha_deg
+    assert angular_match(ray_angles_deg(rows, 0), expected) <= 1e-6
+    # every major ray has the opposite minor ray
+    assert angular_match(ray_angles_deg(rows, 1), expected + 180.0) <= 1e-6
+    assert np.allclose(np.hypot(rows[:, 3], rows[:, 4]), 1.0)
+    assert family_direction_error(field, rows).max() <= 1e-6
+
+
+def test_trisector_major_separatrices_at_0_120_240():
+    field = linear_fields(TRISECTOR_GRAD, 0.0)["p1"]
+    rows = T.compute_topology(field)["separatrix_seeds"]
+    assert np.allclose(ray_angles_deg(rows, 0), [0.0, 120.0, 240.0], atol=1e-9)
+    assert np.allclose(ray_angles_deg(rows, 1), [60.0, 180.0, 300.0], atol=1e-9)
+
+
+def test_separatrix_root_search_keeps_the_90_degree_root_when_b_y_is_zero():
+    # a = y, b = x: b_y = 0, the cubic in tan θ degenerates; θ = 90° is a root
+    out = np.empty(3)
+    n = T.separatrix_angles(0.0, 1.0, 1.0, 0.0, out)
+    roots = np.sort(np.degrees(out[:n]))
+    # f(θ) = cos θ cos 2θ − sin θ sin 2θ = cos 3θ: roots 30°, 90°, 150°
+    assert np.allclose(roots, [30.0, 90.0, 150.0], atol=1e-9)
+
+
+def sine_field(t=3.0):
+    """Deviator (a, b) = (sin x, sin y): zeros at (kπ, lπ), δ = cos x cos y: a wedge where k + l is
+    even, a trisector where it is odd."""
+    return lambda x, y: tensors_from_deviator(np.sin(x), np.sin(y), t + 0 * x)
+
+
+SINE_BOX = (-0.5, -0.5, 2 * np.pi + 0.5, np.pi + 0.5)
+SINE_POINTS = np.array([(k * np.pi, l * np.pi) for k in range(3) for l in range(2)])
+SINE_KINDS = np.array([(k + l) % 2 for k in range(3) for l in range(2)])   # 0 wedge, 1 trisector
+
+
+def match_points(found, expected):
+    """Index of the nearest found point for every expected point, and the distances."""
+    d = np.hypot(found[None, :, 0] - expected[:, None, 0], found[None, :, 1] - expected[:, None, 1])
+    j = np.argmin(d, axis=1)
+    return j, d[np.arange(len(expected)), j]
+
+
+@pytest.mark.parametrize("kind,tol", [("function", 1e-9), ("p1", 2e-3), ("grid", 2e-3)])
+def test_several_points_of_both_kinds(kind, tol):
+    fn = sine_field()
+    if kind == "function":
+        field = FunctionField(fn, SINE_BOX)
+    elif kind == "p1":
+        V, tris = grid_mesh(SINE_BOX[0], SINE_BOX[2], SINE_BOX[1], SINE_BOX[3], 151, 81, jitter=0.2)
+        field = P1Field(V, tris, fn(V[:, 0], V[:, 1]))
+    else:
+        V, _ = grid_mesh(SINE_BOX[0], SINE_BOX[2], SINE_BOX[1], SINE_BOX[3], 151, 81)
+        field = GridField(fn(V[:, 0], V[:, 1]).reshape(81, 151, 3), origin=SINE_BOX[:2],
+                          spacing=((SINE_BOX[2] - SINE_BOX[0]) / 150, (SINE_BOX[3] - SINE_BOX[1]) / 80))
+    topo = T.compute_topology(field)
+    pts, kinds = topo["degenerate_points"], topo["degenerate_kind"]
+    assert len(pts) == 6
+    j, d = match_points(pts, SINE_POINTS)
+    assert len(set(j.tolist())) == 6
+    assert d.max() <= tol
+    assert np.array_equal(kinds[j], SINE_KINDS)
+    # separatrices: 3 + 3 rays per trisector; wedges of sin/sin (a_x = ±b_y) have one root
+    per_point = np.bincount(topo["separatrix_point"], minlength=6)[j]
+    assert np.array_equal(per_point, np.where(SINE_KINDS == 1, 6, 2))
+    assert family_direction_error(field, topo["separatrix_seeds"], rho=1e-4).max() <= 2e-3
+
+
+def test_poincare_index_agrees_with_delta_classification():
+    fn = sine_field()
+    V, tris = grid_mesh(SINE_BOX[0], SINE_BOX[2], SINE_BOX[1], SINE_BOX[3], 61, 31, jitter=0.25, seed=7)
+    field = P1Field(V, tris, fn(V[:, 0], V[:, 1]))
+    bg = T.background_for(field)
+    index = T.poincare_index(bg)
+    pts, grad, cell = T.locate_degenerate_points(field, bg)
+    kind, _, _ = T.classify(grad)
+    assert len(pts) == 6
+    assert np.array_equal(index[cell], np.where(kind == T.WEDGE, 0.5, -0.5))
+    others = np.ones(len(index), bool)
+    others[cell] = False
+    assert np.all(index[others] == 0.0)
+    # many random linear fields: the index of the one triangle agrees with the sign of δ
+    rng = np.random.default_rng(3)
+    tri_v = np.array([[0.0, 0.0], [1.0, 0.1], [0.2, 0.9]])
+    agree = 0
+    for _ in range(200):
+        g = rng.normal(size=4)
+        q = rng.dirichlet([1, 1, 1]) @ tri_v
+        f = P1Field(tri_v, [[0, 1, 2]], rotated_linear(tri_v[:, 0], tri_v[:, 1], q, 0.0, *g))
+        b = T.background_for(f)
+        p, gr, c = T.locate_degenerate_points(f, b)
+        assert len(p) == 1 and np.hypot(*(p[0] - q)) <= 1e-9
+        k, _, _ = T.classify(gr)
+        assert T.poincare_index(b)[0] == (0.5 if k[0] == T.WEDGE else -0.5)
+        agree += 1
+    assert agree == 200
+
+
+def test_unstable_points_are_flagged_and_not_seeded():
+    # a = x, b = 1e-5·x + 1e-6·y: δ tiny compared with |∇a|²
+    fn = lambda x, y: rotated_linear(x, y, P0, 0.0, 1.0, 0.0, 1e-5, 1e-6)  # noqa: E731
+    V, tris = grid_mesh(-1, 1, -1, 1, 12, 11, jitter=0.2)
+    field = P1Field(V, tris, fn(V[:, 0], V[:, 1]))
+    topo = T.compute_topology(field)
+    assert topo["degenerate_unstable"].tolist() == [1]
+    assert abs(topo["degenerate_delta"][0]) < T.DEFAULT_UNSTABLE_TOL
+    seeds, arrays = T.separatrix_seeds(field)
+    assert len(seeds) == 0 and len(arrays["separatrix_seeds"]) > 0
+    seeds_all, _ = T.separatrix_seeds(field, include_unstable=True)
+    assert len(seeds_all) == len(arrays["separatrix_seeds"])
+
+
+def test_log_interpolated_p1_points_are_exact_zeros_of_the_log_deviator():
+    fn = sine_field(t=4.0)
+    V, tris = grid_mesh(SINE_BOX[0], SINE_BOX[2], SINE_BOX[1], SINE_BOX[3], 41, 21, jitter=0.2)
+    field = P1Field(V, tris, fn(V[:, 0], V[:, 1]), interpolation="log")
+    pts = T.compute_topology(field)["degenerate_points"]
+    assert len(pts) == 6
+    m = field.metric(pts)
+    aniso = np.hypot(0.5 * (m[:, 0] - m[:, 2]), m[:, 1]) / (0.5 * (m[:, 0] + m[:, 2]))
+    assert aniso.max() <= 1e-12
+
+
+def test_seeds_are_deterministic():
+    field = FunctionField(sine_field(), SINE_BOX)
+    s1, t1 = T.separatrix_seeds(field)
+    s2, t2 = T.separatrix_seeds(field)
+    assert np.array_equal(s1, s2)
+    assert set(t1) == set(t2)
+    for k in t1:
+        assert np.array_equal(t1[k], t2[k])
+    assert s1.shape == (6 * 3 + 2 * 3, 5)
+
+
+# ----------------------------------------------------------------------------------------------
+# degenerate curves
+# ----------------------------------------------------------------------------------------------
+def eq13_sizes(points):
+    h1 = np.array([h1_eq13(x) for x in points[:, 0]])
+    h2 = np.array([h2_eq13(y) for y in points[:, 1]])
+    return h1, h2
+
+
+def test_eq13_degenerate_curves_are_accurate_and_complete():
+    field = AnalyticField("eq13")
+    topo = T.compute_topology(field)
+    assert len(topo["degenerate_points"]) == 0
+    pts, off = topo["degenerate_curves_points"], topo["degenerate_curves_offsets"]
+    assert len(off) >= 2 and off[0] == 0 and off[-1] == len(pts) and np.all(np.diff(off) >= 2)
+    h1, h2 = eq13_sizes(pts)
+    assert np.all(np.abs(h1 - h2) <= 1e-3 * np.minimum(h1, h2))
+    # complete: every sign change of h1(x) − h2(y) on a fine probe grid is near a curve
+    xs, ys = np.linspace(0, 7, 281), np.linspace(0, 9, 361)
+    H1 = np.array([h1_eq13(x) for x in xs])
+    H2 = np.array([h2_eq13(y) for y in ys])
+    D = H1[None, :] - H2[:, None]
+    jj, ii = np.nonzero(np.sign(D[:, 1:]) != np.sign(D[:, :-1]))
+    probe = np.stack([0.5 * (xs[ii] + xs[ii + 1]), ys[jj]], axis=1)
+    dist = np.array([np.hypot(pts[:, 0] - q[0], pts[:, 1] - q[1]).min() for q in probe])
+    seg = np.hypot(*np.diff(pts, axis=0).T).max()
+    assert dist.max() <= 0.025 + seg
+    # the paper's Fig. 7: the curve passes through the diagonal points where h1 = h2 by symmetry
+    for q in [(1.0, 1.0), (6.0, 8.0)]:
+        assert np.hypot(pts[:, 0] - q[0], pts[:, 1] - q[1]).min() <= seg
+
+
+def test_rotated_diagonal_p1_metric_has_exact_degenerate_curves():
+    # b ≡ 0 on a P1 mesh: M = diag(1 + x², 1 + y²)·(…); a = 0 on |x| = |y|
+    V, tris = grid_mesh(-1, 1, -1, 1, 23, 19, jitter=0.2)
+    m = np.stack([1.5 + V[:, 0] ** 2, 0 * V[:, 0], 1.5 + V[:, 1] ** 2], axis=1)
+    field = P1Field(V, tris, m)
+    topo = T.compute_topology(field)
+    pts, off = topo["degenerate_curves_points"], topo["degenerate_curves_offsets"]
+    assert len(pts) > 20 and len(topo["degenerate_points"]) == 0
+    mm = field.metric(pts)
+    assert np.abs(mm[:, 0] - mm[:, 2]).max() <= 1e-12 * mm[:, 0].max()
+    assert np.abs(np.abs(pts[:, 0]) - np.abs(pts[:, 1])).max() <= 0.05
+
+
+def test_no_curves_for_generic_or_uniformly_anisotropic_fields():
+    for field in (AnalyticField("eq12"), FunctionField(sine_field(), SINE_BOX)):
+        topo = T.compute_topology(field)
+        assert len(topo["degenerate_curves_offsets"]) == 1
+        assert len(topo["degenerate_curves_points"]) == 0
+
+
+# ----------------------------------------------------------------------------------------------
+# isotropic regions
+# ----------------------------------------------------------------------------------------------
+def test_eq11_is_one_isotropic_region_covering_the_domain_with_a_message():
+    topo = T.compute_topology(AnalyticField("eq11"))
+    pts, off = topo["isotropic_regions_points"], topo["isotropic_regions_offsets"]
+    assert len(off) == 2
+    assert float(topo["isotropic_area_share"]) == pytest.approx(1.0, abs=1e-12)
+    assert T.ring_areas(pts, off)[0] == pytest.approx(63.0, rel=1e-12)
+    assert np.array_equal(pts[0], pts[-1])
+    msg = T.isotropy_message(topo)
+    assert msg and "--eps" in msg and "smooth" in msg and "isotropic everywhere" in msg
+
+
+def test_eq12_has_no_isotropic_region_and_no_message():
+    topo = T.compute_topology(AnalyticField("eq12", eps=0.01))
+    assert len(topo["isotropic_regions_offsets"]) == 1
+    assert float(topo["isotropic_area_share"]) == 0.0
+    assert T.isotropy_message(topo) is None
+    # with a threshold above its anisotropy (about 0.00995) it is isotropic everywhere
+    topo = T.compute_topology(AnalyticField("eq12", eps=0.01), min_anisotropy=0.02)
+    assert float(topo["isotropic_area_share"]) == pytest.approx(1.0)
+
+
+def annulus_field(r1, r2, k=0.5, t=2.0):
+    """Isotropic exactly where r1 < ρ < r2 (ρ the distance to the origin), anisotropic elsewhere."""
+    def fn(x, y):
+        rho = np.hypot(x, y)
+        a = k * (np.maximum(r1 - rho, 0.0) + np.maximum(rho - r2, 0.0))
+        return tensors_from_deviator(a, 0.3 * a, t + 0 * x)
+    return fn
+
+
+@pytest.mark.parametrize("kind", ["function", "p1"])
+def test_isotropic_annulus_rings_orientation_and_area_share(kind):
+    r1, r2, tau = 0.3, 0.7, 1e-3
+    fn = annulus_field(r1, r2)
+    if kind == "function":
+        field = FunctionField(fn, (-1, -1, 1, 1))
+    else:
+        V, tris = grid_mesh(-1, 1, -1, 1, 161, 161, jitter=0.2)
+        field = P1Field(V, tris, fn(V[:, 0], V[:, 1]))
+    topo = T.compute_topology(field, min_anisotropy=tau)
+    pts, off = topo["isotropic_regions_points"], topo["isotropic_regions_offsets"]
+    areas = T.ring_areas(pts, off)
+    assert len(areas) == 2
+    outer, inner = areas.max(), areas.min()
+    # the threshold band widens the annulus by τ·t / (k·√(1 + 0.3²)) on each side
+    w = tau * 2.0 / (0.5 * np.hypot(1, 0.3))
+    # (P1: the interpolant of the kinked |ρ − r| is above it within a cell, so the band is narrower)
+    rel = 2e-3 if kind == "function" else 1e-2
+    assert outer == pytest.approx(np.pi * (r2 + w) ** 2, rel=rel)
+    assert inner == pytest.approx(-np.pi * (r1 - w) ** 2, rel=2.5 * rel)
+    share = float(topo["isotropic_area_share"])
+    assert share == pytest.approx((outer + inner) / 4.0, rel=1e-9)
+    # ring vertices sit on r/t = τ
+    on = pts[np.hypot(pts[:, 0], pts[:, 1]) < 0.99]
+    m = field.metric(on)
+    aniso = np.hypot(0.5 * (m[:, 0] - m[:, 2]), m[:, 1]) / (0.5 * (m[:, 0] + m[:, 2]))
+    assert np.abs(aniso - tau).max() <= 1e-9
+    msg = T.isotropy_message(topo)
+    assert msg is not None and f"{100 * share:.1f}%" in msg
+
+
+def test_isotropic_region_touching_the_boundary_is_closed_along_it():
+    # r/t = max(x − 0.25, 0) on [0, 1]²: isotropic (< 0.01) for x < 0.26, one CCW ring of area 0.26
+    fn = lambda x, y: tensors_from_deviator(np.maximum(x - 0.25, 0.0), 0 * x, 1.0 + 0 * x)  # noqa: E731
+    field = FunctionField(fn, (0, 0, 1, 1))
+    topo = T.compute_topology(field, min_anisotropy=1e-2)
+    pts, off = topo["isotropic_regions_points"], topo["isotropic_regions_offsets"]
+    assert len(off) == 2
+    assert T.ring_areas(pts, off)[0] == pytest.approx(0.26, rel=1e-9)
+    assert float(topo["isotropic_area_share"]) == pytest.approx(0.26, rel=1e-9)
+    assert len(pts) <= 8      # straight boundary runs are simplified
+
+
+def test_bad_parameters_raise_parameter_errors():
+    field = AnalyticField("eq12")
+    with pytest.raises(ParameterError, match="min_anisotropy"):
+        T.compute_topology(field, min_anisotropy=0.0)
+    with pytest.raises(ParameterError, match="min_anisotropy"):
+        T.compute_topology(field, min_anisotropy=1.5)
+    with pytest.raises(ParameterError, match="cells per size"):
+        T.graded_background(field, cells_per_size=0)
+
+
+def test_inputs_are_not_modified():
+    V, tris = grid_mesh(-1, 1, -1, 1, 12, 11, jitter=0.2)
+    m = rotated_linear(V[:, 0], V[:, 1], P0, 0.3, *TRISECTOR_GRAD)
+    field = P1Field(V, tris, m)
+    before = [a.copy() for a in (field.vertices, field.triangles, field.tensors)]
+    T.compute_topology(field)
+    for a, b in zip(before, (field.vertices, field.triangles, field.tensors)):
+        assert np.array_equal(a, b)
+
+
+# ----------------------------------------------------------------------------------------------
+# command line
+# ----------------------------------------------------------------------------------------------
+def run_cli(*args, tmp_path):
+    env = dict(__import__("os").environ, PYTHONPATH=str(ROOT))
+    return subprocess.run([sys.executable, "-m", "engine", *args], cwd=tmp_path, env=env,
+                          capture_output=True, text=True, timeout=600)
+
+
+def test_cli_topology_writes_the_npz_arrays(tmp_path):
+    out = tmp_path / "eq13.npz"
+    r = run_cli("topology", "eq13", "-o", str(out), tmp_path=tmp_path)
+    assert r.returncode == 0, r.stderr
+    summary = json.loads(r.stdout)
+    with np.load(out) as z:
+        for key, dtype in [("degenerate_points", np.float64), ("degenerate_kind", np.int8),
+                           ("degenerate_curves_points", np.float64), ("degenerate_curves_offsets", np.int64),
+                           ("isotropic_regions_points", np.float64), ("isotropic_regions_offsets", np.int64)]:
+            assert z[key].dtype == dtype, key
+        assert z["degenerate_points"].shape == (0, 2)
+        assert len(z["degenerate_curves_offsets"]) - 1 == summary["degenerate_curves"] >= 1
+        meta = json.loads(str(z["meta"]))
+        assert meta["source"]["name"] == "eq13"
+
+
+def test_cli_eq11_reports_the_isotropy_message(tmp_path):
+    out = tmp_path / "eq11.npz"
+    r = run_cli("topology", "eq11", "-o", str(out), tmp_path=tmp_path)
+    assert r.returncode == 0, r.stderr
+    summary = json.loads(r.stdout)
+    assert summary["isotropic_area_share"] == pytest.approx(1.0)
+    assert any("--eps" in m for m in summary["messages"])
+
+
+def test_cli_errors_exit_2_without_output(tmp_path):
+    out = tmp_path / "x.npz"
+    r = run_cli("topology", "eq13", "-o", str(out), "--min-anisotropy", "2", tmp_path=tmp_path)
+    assert r.returncode == 2 and r.stderr.startswith("error:") and "min_anisotropy" in r.stderr
+    assert not out.exists()
+    r = run_cli("topology", "eq13", "-o", str(tmp_path / "nodir" / "x.npz"), tmp_path=tmp_path)
+    assert r.returncode == 2 and "does not exist" in r.stderr
