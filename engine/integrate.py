@@ -1,0 +1,448 @@
+"""Tensor-line integration: one half-line at a time (paper §3.2), with the placement's stop tests.
+
+Coordinates and step sizes are Euclidean; spacing tests are in metric units (√(dᵀ M d)).
+A line follows the eigenvector field of its family (0 major, 1 minor). Eigenvectors have no
+sign, so every Runge–Kutta stage is flipped to agree with the direction of the last accepted
+step (Teem's ``_tenFiberAlign``). The scheme is Dormand–Prince 5(4), integrated in Euclidean arc
+length; the paper's normalised speed v = (r/t)² (Eq. 10) is the anisotropy test: the line stops
+where r/t falls below ``min_anisotropy``. The step is capped so that a step is at most
+``max_step`` metric units, and the error is measured relative to the local target size along the
+line, so a step never skips over a line one unit away.
+
+Lines live in the *item store* shared with placement (engine.placement): every accepted point
+is inserted at once into the one quadtree (engine.spatial) with per-item arrays::
+
+    item_line  int64 (I,)    line id, -1 for a removed item
+    item_fam   int64 (I,)    family of the line
+    item_arc   float64 (I,)  metric arc length along the line (negative on the second half)
+    item_dir   float64 (I,2) unit tangent at the item (Euclidean)
+    item_back  int64 (I,)    previous item along the line towards the seed (-1 at the seed)
+
+Parameter vector ``prm`` (float64), by index — see :data:`PRM_NAMES`.
+"""
+
+import numpy as np
+
+from ._jit import njit
+from .eigen import deviator
+from .fields import metric_at
+from .pseudomesh import (STOP_ANISOTROPY, STOP_DIRECTION, STOP_DOMAIN, STOP_LENGTH,
+                         STOP_LOOP, STOP_PROXIMITY, STOP_STEP)
+from .spatial import qt_insert, qt_query_box
+
+# indices into the parameter vector
+P_TAN_THETA = 0     # tan(θ_p): proximity cone half-angle about the normal, in metric space
+P_DP = 1            # d_p: proximity distance (metric)
+P_MIN_ANISO = 2     # min anisotropy r/t
+P_MAX_STEP = 3      # largest step (metric length)
+P_TOL = 4           # RK error tolerance, relative to the local size along the line
+P_MAX_LEN = 5       # maximum metric length of a half-line
+P_MAX_PTS = 6       # maximum number of points of a half-line
+P_COS_TURN = 7      # cos of the largest turn of the tangent within one step
+P_COS_PAR = 8       # same-family segments count only if |cos(angle)| ≥ this (parallel-ish)
+P_SELF_EXCL = 9     # own-line items closer than this along the line (metric arc) are ignored
+P_GRACE = 10        # metric arc during which a separatrix line ignores the anisotropy stop
+P_DS = 11           # seed distance d_s (metric), used by placement
+P_D_ACCEPT = 12     # a seed is traced only if its nearest same-family line is ≥ this (metric)
+P_SEED_STRIDE = 13  # metric arc between seed candidates along a line
+P_MIN_LEN = 14      # lines shorter than this (metric) are discarded
+P_MIDGAP = 15       # 1: move seeds to the middle of gaps narrower than 2 units; 0: paper
+P_PROX_TOL = 16     # metric arc a line may stay too close before it stops (0: the paper's rule)
+N_PRM = 17
+PRM_NAMES = ("tan_theta_p", "d_p", "min_anisotropy", "max_step", "rk_tol", "max_length",
+             "max_points", "cos_turn", "cos_parallel", "self_exclusion", "grace",
+             "d_s", "d_accept", "seed_stride", "min_line_length", "midgap", "proximity_tolerance")
+
+# Dormand–Prince 5(4) tableau
+_C2, _C3, _C4, _C5 = 1.0 / 5, 3.0 / 10, 4.0 / 5, 8.0 / 9
+_A21 = 1.0 / 5
+_A31, _A32 = 3.0 / 40, 9.0 / 40
+_A41, _A42, _A43 = 44.0 / 45, -56.0 / 15, 32.0 / 9
+_A51, _A52, _A53, _A54 = 19372.0 / 6561, -25360.0 / 2187, 64448.0 / 6561, -212.0 / 729
+_A61, _A62, _A63, _A64, _A65 = 9017.0 / 3168, -355.0 / 33, 46732.0 / 5247, 49.0 / 176, -5103.0 / 18656
+_B1, _B3, _B4, _B5, _B6 = 35.0 / 384, 500.0 / 1113, 125.0 / 192, -2187.0 / 6784, 11.0 / 84
+_E1, _E3, _E4, _E5, _E6, _E7 = (35.0 / 384 - 5179.0 / 57600, 500.0 / 1113 - 7571.0 / 16695,
+                                125.0 / 192 - 393.0 / 640, -2187.0 / 6784 + 92097.0 / 339200,
+                                11.0 / 84 - 187.0 / 2100, -1.0 / 40)
+
+
+@njit
+def aligned_direction(fd, family, x, y, rx, ry, hint):
+    """Unit eigenvector of ``family`` at (x, y), flipped to agree with (rx, ry).
+
+    Returns (inside, dx, dy, anisotropy r/t, m11, m12, m22).
+    """
+    ok, m11, m12, m22 = metric_at(fd, x, y, hint)
+    if not ok:
+        return False, 0.0, 0.0, 0.0, m11, m12, m22
+    t, a, b, r = deviator(m11, m12, m22)
+    phi = 0.5 * np.arctan2(b, a)
+    c, s = np.cos(phi), np.sin(phi)
+    if family == 0:
+        dx, dy = c, s
+    else:
+        dx, dy = -s, c
+    if dx * rx + dy * ry < 0.0:
+        dx, dy = -dx, -dy
+    return True, dx, dy, r / t, m11, m12, m22
+
+
+@njit
+def mnorm(m11, m12, m22, dx, dy):
+    """Metric length √(dᵀ M d) of the Euclidean vector (dx, dy)."""
+    q = m11 * dx * dx + 2.0 * m12 * dx * dy + m22 * dy * dy
+    return np.sqrt(q) if q > 0.0 else 0.0
+
+
+@njit
+def rk_step(fd, family, x, y, dx, dy, h, cos_turn, hint):
+    """One Dormand–Prince step of Euclidean length h from (x, y) along the field near (dx, dy).
+
+    Returns (status, x5, y5, err) with status 0 = ok, 1 = a stage left the domain,
+    2 = the field turned more than allowed within the step. ``err`` is the Euclidean
+    difference between the 5th- and 4th-order solutions.
+    """
+    ok, k1x, k1y, _, _, _, _ = aligned_direction(fd, family, x, y, dx, dy, hint)
+    if not ok:
+        return 1, x, y, 0.0
+    if k1x * dx + k1y * dy < cos_turn:
+        return 2, x, y, 0.0
+    ok, k2x, k2y, _, _, _, _ = aligned_direction(fd, family, x + h * _A21 * k1x, y + h * _A21 * k1y, dx, dy, hint)
+    if not ok:
+        return 1, x, y, 0.0
+    if k2x * dx + k2y * dy < cos_turn:
+        return 2, x, y, 0.0
+    ok, k3x, k3y, _, _, _, _ = aligned_direction(fd, family, x + h * (_A31 * k1x + _A32 * k2x),
+                                                 y + h * (_A31 * k1y + _A32 * k2y), dx, dy, hint)
+    if not ok:
+        return 1, x, y, 0.0
+    if k3x * dx + k3y * dy < cos_turn:
+        return 2, x, y, 0.0
+    ok, k4x, k4y, _, _, _, _ = aligned_direction(fd, family, x + h * (_A41 * k1x + _A42 * k2x + _A43 * k3x),
+                                                 y + h * (_A41 * k1y + _A42 * k2y + _A43 * k3y), dx, dy, hint)
+    if not ok:
+        return 1, x, y, 0.0
+    if k4x * dx + k4y * dy < cos_turn:
+        return 2, x, y, 0.0
+    ok, k5x, k5y, _, _, _, _ = aligned_direction(
+        fd, family, x + h * (_A51 * k1x + _A52 * k2x + _A53 * k3x + _A54 * k4x),
+        y + h * (_A51 * k1y + _A52 * k2y + _A53 * k3y + _A54 * k4y), dx, dy, hint)
+    if not ok:
+        return 1, x, y, 0.0
+    if k5x * dx + k5y * dy < cos_turn:
+        return 2, x, y, 0.0
+    ok, k6x, k6y, _, _, _, _ = aligned_direction(
+        fd, family, x + h * (_A61 * k1x + _A62 * k2x + _A63 * k3x + _A64 * k4x + _A65 * k5x),
+        y + h * (_A61 * k1y + _A62 * k2y + _A63 * k3y + _A64 * k4y + _A65 * k5y), dx, dy, hint)
+    if not ok:
+        return 1, x, y, 0.0
+    if k6x * dx + k6y * dy < cos_turn:
+        return 2, x, y, 0.0
+    x5 = x + h * (_B1 * k1x + _B3 * k3x + _B4 * k4x + _B5 * k5x + _B6 * k6x)
+    y5 = y + h * (_B1 * k1y + _B3 * k3y + _B4 * k4y + _B5 * k5y + _B6 * k6y)
+    ok, k7x, k7y, _, _, _, _ = aligned_direction(fd, family, x5, y5, dx, dy, hint)
+    if not ok:
+        return 1, x, y, 0.0
+    if k7x * dx + k7y * dy < cos_turn:
+        return 2, x, y, 0.0
+    ex = h * (_E1 * k1x + _E3 * k3x + _E4 * k4x + _E5 * k5x + _E6 * k6x + _E7 * k7x)
+    ey = h * (_E1 * k1y + _E3 * k3y + _E4 * k4y + _E5 * k5y + _E6 * k6y + _E7 * k7y)
+    return 0, x5, y5, np.sqrt(ex * ex + ey * ey)
+
+
+@njit
+def closest_on_segment(m11, m12, m22, px, py, ax, ay, bx, by):
+    """Point of segment [a, b] closest to p in the metric M; returns (cx, cy)."""
+    ux, uy = bx - ax, by - ay
+    wx, wy = px - ax, py - ay
+    uu = m11 * ux * ux + 2.0 * m12 * ux * uy + m22 * uy * uy
+    if uu <= 0.0:
+        return ax, ay
+    uw = m11 * ux * wx + m12 * (ux * wy + uy * wx) + m22 * uy * wy
+    s = uw / uu
+    if s < 0.0:
+        s = 0.0
+    elif s > 1.0:
+        s = 1.0
+    return ax + s * ux, ay + s * uy
+
+
+@njit
+def segment_candidates(tree, item_back, item_line, item_fam, item_arc, item_dir,
+                       family, px, py, dirx, diry, radius, cos_par, line, arc, excl, buf):
+    """Collect ids of same-family items near p whose segments may count (helper for queries).
+
+    Returns the number of candidate items written to ``buf`` (grows ``buf`` semantics: the
+    caller re-allocates when the count exceeds its length). Filters out removed items, items
+    of the other family, non-parallel items, and own-line items within ``excl`` metric arc.
+    """
+    n = qt_query_box(tree, px - radius, py - radius, px + radius, py + radius, buf)
+    if n > len(buf):
+        return n
+    k = 0
+    for j in range(n):
+        q = buf[j]
+        if item_line[q] < 0 or item_fam[q] != family:
+            continue
+        if abs(item_dir[q, 0] * dirx + item_dir[q, 1] * diry) < cos_par:
+            continue
+        if item_line[q] == line and abs(item_arc[q] - arc) < excl:
+            continue
+        buf[k] = q
+        k += 1
+    return k
+
+
+@njit
+def proximity_hit(tree, item_xy, item_back, item_line, item_fam, item_arc, item_dir,
+                  family, px, py, dirx, diry, m11, m12, m22, prm, line, arc, buf):
+    """Is a same-family line within d_p of p, inside the ±θ_p cone about the normal?
+
+    Distances are metric, with M = M(p); the cone is measured in metric space (for an isotropic
+    metric it is the paper's Euclidean cone). Returns the item id hit, or -1.
+    """
+    dp = prm[P_DP]
+    t, a, b, r = deviator(m11, m12, m22)
+    lam_min = t - r
+    radius = dp / np.sqrt(lam_min) if lam_min > 0.0 else 0.0
+    excl = prm[P_SELF_EXCL]
+    n = segment_candidates(tree, item_back, item_line, item_fam, item_arc, item_dir, family,
+                           px, py, dirx, diry, radius, prm[P_COS_PAR], line, arc, excl, buf)
+    if n > len(buf):
+        return -2  # caller grows the buffer and asks again
+    nx, ny = -diry, dirx
+    lt = np.sqrt(max(m11 * dirx * dirx + 2.0 * m12 * dirx * diry + m22 * diry * diry, 0.0))
+    ln = np.sqrt(max(m11 * nx * nx + 2.0 * m12 * nx * ny + m22 * ny * ny, 0.0))
+    tan_t = prm[P_TAN_THETA]
+    for j in range(n):
+        q = buf[j]
+        qx, qy = item_xy[q, 0], item_xy[q, 1]
+        cx, cy = qx, qy
+        bq = item_back[q]
+        if bq >= 0 and item_line[bq] >= 0 and not (item_line[bq] == line and abs(item_arc[bq] - arc) < excl):
+            cx, cy = closest_on_segment(m11, m12, m22, px, py, item_xy[bq, 0], item_xy[bq, 1], qx, qy)
+        wx, wy = cx - px, cy - py
+        d = mnorm(m11, m12, m22, wx, wy)
+        if d >= dp:
+            continue
+        wt = lt * (wx * dirx + wy * diry)
+        wn = ln * (wx * nx + wy * ny)
+        if abs(wt) <= tan_t * abs(wn) or d < 0.25 * dp:
+            return q
+    return -1
+
+
+@njit
+def side_distances(tree, item_xy, item_back, item_line, item_fam, item_arc, item_dir,
+                   family, px, py, dirx, diry, m11, m12, m22, dmax, cos_par, buf):
+    """Metric distances from p to the nearest same-family line on each side of the normal.
+
+    Returns (d_plus, d_minus, d_min): along +n = (−diry, dirx), along −n, and overall, each
+    capped at ``dmax``. Only parallel-ish segments count. d_min < 0 means "grow the buffer".
+    """
+    t, a, b, r = deviator(m11, m12, m22)
+    lam_min = t - r
+    radius = dmax / np.sqrt(lam_min) if lam_min > 0.0 else 0.0
+    n = segment_candidates(tree, item_back, item_line, item_fam, item_arc, item_dir, family,
+                           px, py, dirx, diry, radius, cos_par, -7, 0.0, 0.0, buf)
+    if n > len(buf):
+        return 0.0, 0.0, -1.0
+    nx, ny = -diry, dirx
+    dplus = dmax
+    dminus = dmax
+    for j in range(n):
+        q = buf[j]
+        qx, qy = item_xy[q, 0], item_xy[q, 1]
+        cx, cy = qx, qy
+        bq = item_back[q]
+        if bq >= 0 and item_line[bq] >= 0:
+            cx, cy = closest_on_segment(m11, m12, m22, px, py, item_xy[bq, 0], item_xy[bq, 1], qx, qy)
+        wx, wy = cx - px, cy - py
+        d = mnorm(m11, m12, m22, wx, wy)
+        if wx * nx + wy * ny >= 0.0:
+            if d < dplus:
+                dplus = d
+        elif d < dminus:
+            dminus = d
+    return dplus, dminus, min(dplus, dminus)
+
+
+@njit
+def any_line_within(tree, item_xy, item_back, item_line, item_fam, item_arc, item_dir,
+                    family, px, py, dirx, diry, m11, m12, m22, dist, cos_par, buf):
+    """Is some parallel-ish same-family line closer than ``dist`` (metric, M = M(p)) to p?
+
+    Returns 1 (yes), 0 (no) or -1 (grow ``buf`` and ask again). Stops at the first hit.
+    """
+    t, a, b, r = deviator(m11, m12, m22)
+    lam_min = t - r
+    radius = dist / np.sqrt(lam_min) if lam_min > 0.0 else 0.0
+    n = segment_candidates(tree, item_back, item_line, item_fam, item_arc, item_dir, family,
+                           px, py, dirx, diry, radius, cos_par, -7, 0.0, 0.0, buf)
+    if n > len(buf):
+        return -1
+    d2max = dist * dist
+    for j in range(n):
+        q = buf[j]
+        qx, qy = item_xy[q, 0], item_xy[q, 1]
+        wx, wy = qx - px, qy - py
+        if m11 * wx * wx + 2.0 * m12 * wx * wy + m22 * wy * wy < d2max:
+            return 1
+        bq = item_back[q]
+        if bq >= 0 and item_line[bq] >= 0:
+            cx, cy = closest_on_segment(m11, m12, m22, px, py, item_xy[bq, 0], item_xy[bq, 1], qx, qy)
+            wx, wy = cx - px, cy - py
+            if m11 * wx * wx + 2.0 * m12 * wx * wy + m22 * wy * wy < d2max:
+                return 1
+    return 0
+
+
+@njit
+def _boundary_point(fd, x, y, dx, dy, h, hint):
+    """Last inside point on the segment (x, y) + s·(dx, dy), s ∈ [0, h], by bisection."""
+    lo, hi = 0.0, h
+    for _ in range(40):
+        mid = 0.5 * (lo + hi)
+        ok, _, _, _ = metric_at(fd, x + mid * dx, y + mid * dy, hint)
+        if ok:
+            lo = mid
+        else:
+            hi = mid
+    return x + lo * dx, y + lo * dy, lo
+
+
+@njit
+def add_item(store, x, y, line, family, arc, dx, dy, back):
+    """Insert one accepted line point into the quadtree and the item arrays; returns its id."""
+    tree, item_line, item_fam, item_arc, item_dir, item_back = store
+    q = qt_insert(tree, x, y)
+    if q < 0:
+        return -1
+    item_line[q] = line
+    item_fam[q] = family
+    item_arc[q] = arc
+    item_dir[q, 0] = dx
+    item_dir[q, 1] = dy
+    item_back[q] = back
+    return q
+
+
+@njit
+def _truncate(store, keep_last, n_added, first_new):
+    """Remove the items added after ``keep_last`` (they stay in the tree, marked removed)."""
+    item_line = store[1]
+    for q in range(keep_last + 1, first_new + n_added):
+        item_line[q] = -1
+    return keep_last + 1 - first_new
+
+
+@njit
+def integrate_half(fd, family, store, start_item, x, y, dx, dy, arc_sign, line, prm, grace, buf, hint):
+    """Integrate one half-line from item ``start_item`` at (x, y) along ±(dx, dy).
+
+    Accepted points are appended to the store (item ids are consecutive from the current item
+    count). ``arc_sign`` is +1 for the first half (arc grows) and −1 for the second. ``grace`` > 0
+    (metric arc) disables the anisotropy stop near a degenerate point (separatrices start where
+    r/t = 0). Proximity: with ``proximity_tolerance`` L > 0 a line that comes within d_p of a
+    same-family line goes on; if it is still too close L units later it is cut back to where it
+    first came too close (paper §5: lines stop only if they stay close), otherwise it continues.
+    Returns (number of points added, stop reason, buffer) — the buffer may have been grown.
+    """
+    tree, item_line, item_fam, item_arc, item_dir, item_back = store
+    item_xy = tree[4]
+    counts = tree[6]
+    first_new = counts[1]
+    min_aniso = prm[P_MIN_ANISO]
+    max_step = prm[P_MAX_STEP]
+    tol = prm[P_TOL]
+    max_len = prm[P_MAX_LEN]
+    max_pts = int(prm[P_MAX_PTS])
+    cos_turn = prm[P_COS_TURN]
+    prox_tol = prm[P_PROX_TOL]
+    ok, m11, m12, m22 = metric_at(fd, x, y, hint)
+    if not ok:
+        return 0, STOP_DOMAIN, buf
+    size_t = 1.0 / max(mnorm(m11, m12, m22, dx, dy), 1e-300)  # Euclidean size along the line
+    h = 0.25 * max_step * size_t
+    arc = 0.0
+    back = start_item
+    sx, sy = x, y
+    n_added = 0
+    trigger = -1          # item where the line first came too close (-1: not close)
+    trigger_arc = 0.0
+    while True:
+        if n_added >= max_pts or arc >= max_len:
+            if trigger >= 0:
+                return _truncate(store, trigger, n_added, first_new), STOP_PROXIMITY, buf
+            return n_added, STOP_LENGTH, buf
+        size_t = 1.0 / max(mnorm(m11, m12, m22, dx, dy), 1e-300)
+        h = min(h, max_step * size_t)
+        h_min = 1e-6 * size_t
+        status, nx_, ny_, err = rk_step(fd, family, x, y, dx, dy, h, cos_turn, hint)
+        if status == 1:
+            if h > 0.02 * size_t:
+                h *= 0.5
+                continue
+            if trigger >= 0:
+                return _truncate(store, trigger, n_added, first_new), STOP_PROXIMITY, buf
+            bx, by, s = _boundary_point(fd, x, y, dx, dy, 4.0 * h, hint)
+            if s > 1e-3 * size_t:
+                q = add_item(store, bx, by, line, family, arc_sign * (arc + s / size_t), dx, dy, back)
+                if q >= 0:
+                    n_added += 1
+            return n_added, STOP_DOMAIN, buf
+        if status == 2:
+            if h > 1e-3 * size_t:
+                h *= 0.25
+                continue
+            if trigger >= 0:
+                return _truncate(store, trigger, n_added, first_new), STOP_PROXIMITY, buf
+            return n_added, STOP_DIRECTION, buf
+        enorm = err / (tol * size_t)
+        if enorm > 1.0:
+            h *= max(0.2, 0.9 * enorm ** -0.2)
+            if h < h_min:
+                if trigger >= 0:
+                    return _truncate(store, trigger, n_added, first_new), STOP_PROXIMITY, buf
+                return n_added, STOP_STEP, buf
+            continue
+        # accept
+        ok, ndx, ndy, aniso, n11, n12, n22 = aligned_direction(fd, family, nx_, ny_, dx, dy, hint)
+        sx_, sy_ = nx_ - x, ny_ - y
+        dl = 0.5 * (mnorm(m11, m12, m22, sx_, sy_) + mnorm(n11, n12, n22, sx_, sy_))
+        arc += dl
+        q = add_item(store, nx_, ny_, line, family, arc_sign * arc, ndx, ndy, back)
+        if q < 0:
+            return n_added, STOP_LENGTH, buf
+        n_added += 1
+        back = q
+        x, y, dx, dy = nx_, ny_, ndx, ndy
+        m11, m12, m22 = n11, n12, n22
+        if aniso < min_aniso and arc >= grace:
+            if trigger >= 0:
+                return _truncate(store, trigger, n_added, first_new), STOP_PROXIMITY, buf
+            return n_added, STOP_ANISOTROPY, buf
+        # closing a loop: back near the seed after a long way round
+        if arc > 4.0 and mnorm(m11, m12, m22, sx - x, sy - y) < 0.5 * max_step:
+            return n_added, STOP_LOOP, buf
+        while True:
+            hit = proximity_hit(tree, item_xy, item_back, item_line, item_fam, item_arc, item_dir,
+                                family, x, y, dx, dy, m11, m12, m22, prm, line, arc_sign * arc, buf)
+            if hit != -2:
+                break
+            buf = np.empty(2 * len(buf), np.int64)
+        if hit >= 0:
+            if item_line[hit] == line and abs(item_arc[hit]) < 2.0:
+                return n_added, STOP_LOOP, buf
+            if trigger < 0:
+                trigger = q
+                trigger_arc = arc
+            if arc - trigger_arc >= prox_tol:
+                return _truncate(store, trigger, n_added, first_new), STOP_PROXIMITY, buf
+        else:
+            trigger = -1
+        if enorm > 0.0:
+            h *= min(4.0, 0.9 * enorm ** -0.2)
+        else:
+            h *= 4.0
+    return n_added, STOP_LENGTH, buf

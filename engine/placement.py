@@ -1,0 +1,918 @@
+"""Pseudo-mesh saturation (paper §3.3, Algorithm 1) and the ``trace`` API and command.
+
+Algorithm, per family (0 major, 1 minor), all distances metric:
+
+1. seed lines given by the caller (separatrices of degenerate points, engine.topology) are
+   traced first, one half-line each, from their point along their direction;
+2. Algorithm 1: pop the seed whose distance to its family's lines is closest to 1 (re-checked
+   when popped: a seed whose priority got worse goes back into the heap), trace two half-lines
+   from it, discard it if its nearest same-family line is closer than ``d_accept``; every
+   ``seed_stride`` units along each new line, two candidate seeds are placed at ``d_s`` on both
+   sides (marched along the normal, integrating metric length);
+3. when the heap is empty, probes spread over the whole domain with a density of about
+   1/probe_spacing² per unit metric area (deterministic for ``seed``) become seeds wherever
+   they are farther than one unit from their family's lines; repeat 2–3 until none is.
+
+With ``midgap`` (the default, not the paper's), a seed that falls in a gap narrower than two
+units is moved to the middle of the gap, so spacing stays inside [d_p, 2·d_accept].
+
+Everything heavy is in numba kernels (engine.integrate, and below); Python only orchestrates,
+grows arrays, reports progress and checks for cancellation between batches of lines.
+"""
+
+import math
+import time
+
+import numpy as np
+
+from . import integrate as ig
+from ._jit import njit
+from .eigen import deviator
+from .errors import Cancelled, ParameterError
+from .fields import metric_at
+from .integrate import (P_COS_PAR, P_D_ACCEPT, P_DS, P_GRACE, P_MAX_PTS, P_MIDGAP, P_MIN_ANISO,
+                        P_MIN_LEN, P_SEED_STRIDE, add_item, integrate_half, mnorm, side_distances)
+from .pseudomesh import STOP_ANISOTROPY, STOP_CANCELLED, PseudoMesh
+from .spatial import grow_tree, new_tree
+
+DEFAULTS = dict(
+    seed=0,
+    theta_p=20.0,          # degrees, proximity cone half-angle about the normal
+    d_p=0.75,              # metric: a line stops closer than this to a same-family line
+    d_s=1.0,               # metric: seed distance
+    d_accept=0.8,          # metric: seeds closer than this to a same-family line are discarded
+    midgap=True,           # move seeds to the middle of gaps narrower than 2 units
+    min_anisotropy=1e-3,   # r/t below which a line stops (isotropic)
+    max_step=0.25,         # metric length of the largest integration step
+    rk_tol=1e-3,           # RK error tolerance relative to the local size along the line
+    max_length=1e4,        # metric length of a half-line
+    max_points=20000,      # points of a half-line
+    turn_angle=30.0,       # degrees: the tangent may not turn more within one step
+    parallel_angle=45.0,   # degrees: same-family segments at a larger angle are not neighbours
+    self_exclusion=2.0,    # metric arc: own-line points nearer along the line are not neighbours
+    seed_stride=1.0,       # metric arc between seed candidates along a line
+    min_line_length=0.5,   # metric: shorter lines are dropped
+    probe_spacing=0.7,     # metric spacing of the saturation probes
+    max_probe_rounds=12,
+    proximity_tolerance=1.0,  # metric arc a line may stay too close before it stops (paper: 0)
+    separatrices=True,     # seed from degenerate points (engine.topology) when available
+)
+
+PRESETS = {
+    "default": {},
+    # the paper's values: seeds at √2, proximity at 1/√2 (lines about √2 apart), no mid-gap
+    "paper": dict(d_p=1.0 / math.sqrt(2.0), d_s=math.sqrt(2.0), d_accept=1.0 / math.sqrt(2.0),
+                  midgap=False, min_line_length=0.0, proximity_tolerance=0.0),
+}
+
+DIST_CAP = 1.5  # metric: distances beyond this are "far" for seed priorities
+
+
+# ----------------------------------------------------------------------------------------------
+# seed heap (binary min-heap on (key, order)), flat arrays
+# ----------------------------------------------------------------------------------------------
+@njit
+def _heap_less(key, order, i, j):
+    return key[i] < key[j] or (key[i] == key[j] and order[i] < order[j])
+
+
+@njit
+def _heap_swap(heap, i, j):
+    key, order, hx, hy, hf, cnt = heap
+    key[i], key[j] = key[j], key[i]
+    order[i], order[j] = order[j], order[i]
+    hx[i], hx[j] = hx[j], hx[i]
+    hy[i], hy[j] = hy[j], hy[i]
+    hf[i], hf[j] = hf[j], hf[i]
+
+
+@njit
+def heap_push(heap, k, x, y, fam):
+    """Push a seed; returns False if the heap arrays are full."""
+    key, order, hx, hy, hf, cnt = heap
+    n = cnt[0]
+    if n >= len(key):
+        return False
+    key[n] = k
+    order[n] = cnt[1]
+    hx[n] = x
+    hy[n] = y
+    hf[n] = fam
+    cnt[0] = n + 1
+    cnt[1] += 1
+    i = n
+    while i > 0:
+        p = (i - 1) >> 1
+        if _heap_less(key, order, i, p):
+            _heap_swap(heap, i, p)
+            i = p
+        else:
+            break
+    return True
+
+
+@njit
+def heap_pop(heap):
+    """Pop the best seed: (key, x, y, family). The heap must not be empty."""
+    key, order, hx, hy, hf, cnt = heap
+    k, x, y, f = key[0], hx[0], hy[0], hf[0]
+    n = cnt[0] - 1
+    cnt[0] = n
+    if n > 0:
+        _heap_swap(heap, 0, n)
+        i = 0
+        while True:
+            l = 2 * i + 1
+            if l >= n:
+                break
+            c = l
+            if l + 1 < n and _heap_less(key, order, l + 1, l):
+                c = l + 1
+            if _heap_less(key, order, c, i):
+                _heap_swap(heap, c, i)
+                i = c
+            else:
+                break
+    return k, x, y, f
+
+
+def new_heap(capacity):
+    return (np.zeros(capacity), np.zeros(capacity, np.int64), np.zeros(capacity), np.zeros(capacity),
+            np.zeros(capacity, np.int64), np.zeros(2, np.int64))
+
+
+def grow_heap(heap, free):
+    key = heap[0]
+    n = int(heap[5][0])
+    if len(key) - n >= free:
+        return heap
+    cap = max(2 * len(key), n + 2 * free)
+    out = new_heap(cap)
+    for a, b in zip(out[:5], heap[:5]):
+        a[:n] = b[:n]
+    out[5][:] = heap[5]
+    return out
+
+
+# ----------------------------------------------------------------------------------------------
+# kernels
+# ----------------------------------------------------------------------------------------------
+@njit
+def _seed_direction(fd, family, x, y, hint):
+    ok, m11, m12, m22 = metric_at(fd, x, y, hint)
+    if not ok:
+        return False, 0.0, 0.0, 0.0, m11, m12, m22
+    t, a, b, r = deviator(m11, m12, m22)
+    phi = 0.5 * np.arctan2(b, a)
+    c, s = np.cos(phi), np.sin(phi)
+    if family == 0:
+        return True, c, s, r / t, m11, m12, m22
+    return True, -s, c, r / t, m11, m12, m22
+
+
+@njit
+def _distances_at(fd, store, family, x, y, dx, dy, m11, m12, m22, cos_par, buf):
+    tree, item_line, item_fam, item_arc, item_dir, item_back = store
+    while True:
+        dp, dm, dmin = side_distances(tree, tree[4], item_back, item_line, item_fam, item_arc, item_dir,
+                                      family, x, y, dx, dy, m11, m12, m22, DIST_CAP, cos_par, buf)
+        if dmin >= 0.0:
+            return dp, dm, dmin, buf
+        buf = np.empty(2 * len(buf), np.int64)
+
+
+@njit
+def _march_normal(fd, x, y, nx, ny, dist, hint):
+    """Move from (x, y) along the fixed Euclidean direction (nx, ny) by ``dist`` metric units."""
+    steps = 4
+    for _ in range(steps):
+        ok, m11, m12, m22 = metric_at(fd, x, y, hint)
+        if not ok:
+            return False, x, y
+        ln = mnorm(m11, m12, m22, nx, ny)
+        if ln <= 0.0:
+            return False, x, y
+        x += (dist / steps) * nx / ln
+        y += (dist / steps) * ny / ln
+    ok, m11, m12, m22 = metric_at(fd, x, y, hint)
+    return ok, x, y
+
+
+@njit
+def _add_line_seeds(fd, prm, store, heap, first, last, family, buf, hint):
+    """Seed candidates at d_s on both sides of items first..last-1 of a new line."""
+    tree, item_line, item_fam, item_arc, item_dir, item_back = store
+    item_xy = tree[4]
+    stride = prm[P_SEED_STRIDE]
+    ds = prm[P_DS]
+    d_accept = prm[P_D_ACCEPT]
+    cos_par = prm[P_COS_PAR]
+    min_aniso = prm[P_MIN_ANISO]
+    last_arc = -1e300
+    for q in range(first, last):
+        if item_line[q] < 0:
+            continue
+        a = item_arc[q]
+        if abs(a - last_arc) < stride and q != first:
+            continue
+        last_arc = a
+        nx, ny = -item_dir[q, 1], item_dir[q, 0]
+        for sgn in (1.0, -1.0):
+            ok, sx, sy = _march_normal(fd, item_xy[q, 0], item_xy[q, 1], sgn * nx, sgn * ny, ds, hint)
+            if not ok:
+                continue
+            ok, dx, dy, aniso, m11, m12, m22 = _seed_direction(fd, family, sx, sy, hint)
+            if not ok or aniso < min_aniso:
+                continue
+            dp, dm, dmin, buf = _distances_at(fd, store, family, sx, sy, dx, dy, m11, m12, m22, cos_par, buf)
+            if dmin < d_accept:
+                continue
+            if not heap_push(heap, abs(dmin - 1.0), sx, sy, family):
+                return buf
+    return buf
+
+
+@njit
+def _trace_line(fd, prm, store, line, x, y, family, dx, dy, both, grace, buf, hint):
+    """Trace a line from (x, y): two half-lines (``both``) or one along (dx, dy).
+
+    Returns (seed item, n first half, stop first, n second half, stop second, metric length, buf).
+    """
+    counts = store[0][6]
+    a0 = add_item(store, x, y, line, family, 0.0, dx, dy, -1)
+    n1, s1, buf = integrate_half(fd, family, store, a0, x, y, dx, dy, 1.0, line, prm, grace, buf, hint)
+    b0 = counts[1]
+    n2 = 0
+    s2 = STOP_ANISOTROPY
+    if both:
+        n2, s2, buf = integrate_half(fd, family, store, a0, x, y, -dx, -dy, -1.0, line, prm, grace, buf, hint)
+    item_arc = store[3]
+    length = 0.0
+    if n1 > 0:
+        length += item_arc[a0 + n1]
+    if n2 > 0:
+        length -= item_arc[b0 + n2 - 1]
+    return a0, n1, s1, b0, n2, s2, length, buf
+
+
+@njit
+def _record_line(lines, line, family, a0, n1, s1, b0, n2, s2, origin):
+    fam, first, n_first, second, n_second, stops, orig, cnt = lines
+    fam[line] = family
+    first[line] = a0
+    n_first[line] = n1
+    second[line] = b0
+    n_second[line] = n2
+    stops[line, 0] = s2  # the end at the start of the output polyline (second half reversed)
+    stops[line, 1] = s1
+    orig[line] = origin
+    cnt[0] = line + 1
+
+
+@njit
+def _remove_items(store, a0):
+    """Mark every item from ``a0`` to the last one inserted as removed."""
+    item_line = store[1]
+    for q in range(a0, store[0][6][1]):
+        item_line[q] = -1
+
+
+@njit
+def saturate(fd, prm, store, heap, lines, acc, max_lines, buf, hint):
+    """Algorithm 1 until the heap is empty (returns 0), ``max_lines`` were traced (1), or the
+    store/heap/lines arrays need to grow (2). ``acc`` = [metric length traced, seeds popped]."""
+    tree = store[0]
+    counts = tree[6]
+    max_pts = int(prm[P_MAX_PTS])
+    cos_par = prm[P_COS_PAR]
+    d_accept = prm[P_D_ACCEPT]
+    ds = prm[P_DS]
+    min_aniso = prm[P_MIN_ANISO]
+    min_len = prm[P_MIN_LEN]
+    midgap = prm[P_MIDGAP] > 0.0
+    done = 0
+    hkey = heap[0]
+    hcnt = heap[5]
+    while hcnt[0] > 0:
+        if done >= max_lines:
+            return 1, buf
+        line = lines[-1][0]
+        if (len(tree[4]) - counts[1] < 2 * max_pts + 4 or len(tree[0]) - counts[0] < 2 * max_pts
+                or len(hkey) - hcnt[0] < 4 * max_pts + 8 or line >= len(lines[0])):
+            return 2, buf
+        key, x, y, family = heap_pop(heap)
+        acc[1] += 1.0
+        ok, dx, dy, aniso, m11, m12, m22 = _seed_direction(fd, family, x, y, hint)
+        if not ok or aniso < min_aniso:
+            continue
+        dp, dm, dmin, buf = _distances_at(fd, store, family, x, y, dx, dy, m11, m12, m22, cos_par, buf)
+        if dmin < d_accept:
+            continue
+        if midgap and dp < ds and dm < DIST_CAP and dp + dm < 2.0 * ds:
+            # a gap narrower than two units: trace in its middle
+            shift = 0.5 * (dp - dm)
+            nx, ny = -dy, dx
+            ln = mnorm(m11, m12, m22, nx, ny)
+            x += shift * nx / ln
+            y += shift * ny / ln
+            ok, dx, dy, aniso, m11, m12, m22 = _seed_direction(fd, family, x, y, hint)
+            if not ok or aniso < min_aniso:
+                continue
+            dp, dm, dmin, buf = _distances_at(fd, store, family, x, y, dx, dy, m11, m12, m22, cos_par, buf)
+            if dmin < d_accept:
+                continue
+        elif midgap and dm < ds and dp < DIST_CAP and dp + dm < 2.0 * ds:
+            shift = -0.5 * (dm - dp)
+            nx, ny = -dy, dx
+            ln = mnorm(m11, m12, m22, nx, ny)
+            x += shift * nx / ln
+            y += shift * ny / ln
+            ok, dx, dy, aniso, m11, m12, m22 = _seed_direction(fd, family, x, y, hint)
+            if not ok or aniso < min_aniso:
+                continue
+            dp, dm, dmin, buf = _distances_at(fd, store, family, x, y, dx, dy, m11, m12, m22, cos_par, buf)
+            if dmin < d_accept:
+                continue
+        newkey = abs(min(dmin, DIST_CAP) - 1.0)
+        if newkey > key + 1e-12 and hcnt[0] > 0 and newkey > hkey[0]:
+            heap_push(heap, newkey, x, y, family)
+            continue
+        a0, n1, s1, b0, n2, s2, length, buf = _trace_line(fd, prm, store, line, x, y, family, dx, dy,
+                                                          True, 0.0, buf, hint)
+        if length < min_len or n1 + n2 == 0:
+            _remove_items(store, a0)
+            continue
+        _record_line(lines, line, family, a0, n1, s1, b0, n2, s2, 0)
+        acc[0] += length
+        done += 1
+        buf = _add_line_seeds(fd, prm, store, heap, a0, b0 + n2, family, buf, hint)
+    return 0, buf
+
+
+@njit
+def trace_seed_lines(fd, prm, store, lines, acc, seed_lines, start, max_lines, buf, hint):
+    """Trace one half-line per row (x, y, family, dx, dy) of ``seed_lines`` from row ``start``.
+
+    Returns (next row, status) with status 0 done, 1 budget, 2 grow. Lines are marked as
+    separatrices (origin 1); their start end is a degenerate point (stop reason anisotropy).
+    """
+    tree = store[0]
+    counts = tree[6]
+    max_pts = int(prm[P_MAX_PTS])
+    grace = prm[P_GRACE]
+    done = 0
+    k = start
+    while k < seed_lines.shape[0]:
+        if done >= max_lines:
+            return k, 1, buf
+        line = lines[-1][0]
+        if len(tree[4]) - counts[1] < 2 * max_pts + 4 or len(tree[0]) - counts[0] < 2 * max_pts or line >= len(lines[0]):
+            return k, 2, buf
+        x, y = seed_lines[k, 0], seed_lines[k, 1]
+        family = int(seed_lines[k, 2])
+        dx, dy = seed_lines[k, 3], seed_lines[k, 4]
+        nrm = np.sqrt(dx * dx + dy * dy)
+        k += 1
+        if nrm == 0.0:
+            continue
+        ok, m11, m12, m22 = metric_at(fd, x, y, hint)
+        if not ok:
+            continue
+        a0, n1, s1, b0, n2, s2, length, buf = _trace_line(fd, prm, store, line, x, y, family, dx / nrm,
+                                                          dy / nrm, False, grace, buf, hint)
+        if n1 == 0:
+            _remove_items(store, a0)
+            continue
+        _record_line(lines, line, family, a0, n1, s1, b0, 0, STOP_ANISOTROPY, 1)
+        acc[0] += length
+        done += 1
+    return k, 0, buf
+
+
+@njit
+def metric_probes(fd, bbox, spacing, seed):
+    """Probe points spread over the domain, about one per (spacing × h_min)² Euclidean area.
+
+    Adaptive subdivision of the bounding square: a cell is split while its side exceeds
+    ``spacing`` times the smallest target size h1 at its centre or corners; its probe is a
+    point drawn uniformly in the cell (deterministic for ``seed``). Returns (n, 2) inside points.
+    """
+    np.random.seed(seed)
+    hint = np.zeros(1, np.int64)
+    x0, y0 = bbox[0], bbox[1]
+    side = max(bbox[2] - bbox[0], bbox[3] - bbox[1])
+    if side <= 0.0:
+        side = 1.0
+    min_side = side * 2.0 ** -22
+    cap = 1024
+    out = np.empty((cap, 2))
+    n = 0
+    stack = np.empty((256, 3))
+    stack[0, 0], stack[0, 1], stack[0, 2] = x0, y0, side
+    top = 1
+    while top > 0:
+        top -= 1
+        cx, cy, s = stack[top, 0], stack[top, 1], stack[top, 2]
+        hmin = np.inf
+        for k in range(5):
+            if k == 0:
+                px, py = cx + 0.5 * s, cy + 0.5 * s
+            else:
+                px = cx + (s if (k - 1) & 1 else 0.0)
+                py = cy + (s if (k - 1) & 2 else 0.0)
+            ok, m11, m12, m22 = metric_at(fd, px, py, hint)
+            if ok:
+                t, a, b, r = deviator(m11, m12, m22)
+                h = 1.0 / np.sqrt(t + r)
+                if h < hmin:
+                    hmin = h
+        split = False
+        if hmin < np.inf:
+            split = s > spacing * hmin
+        else:
+            split = s > side / 64.0  # nothing inside seen yet: look closer, to a limit
+        if split and s > min_side and top + 4 <= stack.shape[0]:
+            half = 0.5 * s
+            for q in range(4):
+                stack[top, 0] = cx + half * (q & 1)
+                stack[top, 1] = cy + half * (q >> 1)
+                stack[top, 2] = half
+                top += 1
+            continue
+        if hmin == np.inf and not split:
+            continue
+        px = cx + s * np.random.random()
+        py = cy + s * np.random.random()
+        ok, m11, m12, m22 = metric_at(fd, px, py, hint)
+        if not ok:
+            continue
+        if n >= cap:
+            new = np.empty((2 * cap, 2))
+            new[:n] = out[:n]
+            out = new
+            cap *= 2
+        out[n, 0] = px
+        out[n, 1] = py
+        n += 1
+    return out[:n].copy()
+
+
+PROBE_UNKNOWN, PROBE_COVERED, PROBE_SKIP, PROBE_PUSHED = 0, 1, 2, 3
+
+
+@njit
+def update_probes(fd, store, probes, family, state, cos_par, min_aniso):
+    """Classify probes still PROBE_UNKNOWN: COVERED if a line of ``family`` is within one
+    metric unit, SKIP where the field is isotropic (anisotropy < min_aniso); the others stay
+    UNKNOWN (= far from every line: they become seeds). Coverage only grows, so covered
+    probes are never looked at again."""
+    tree, item_line, item_fam, item_arc, item_dir, item_back = store
+    hint = np.zeros(1, np.int64)
+    buf = np.empty(256, np.int64)
+    for k in range(probes.shape[0]):
+        if state[k] != PROBE_UNKNOWN:
+            continue
+        x, y = probes[k, 0], probes[k, 1]
+        ok, dx, dy, aniso, m11, m12, m22 = _seed_direction(fd, family, x, y, hint)
+        if not ok or aniso < min_aniso:
+            state[k] = PROBE_SKIP
+            continue
+        while True:
+            r = ig.any_line_within(tree, tree[4], item_back, item_line, item_fam, item_arc, item_dir,
+                                   family, x, y, dx, dy, m11, m12, m22, 1.0, cos_par, buf)
+            if r >= 0:
+                break
+            buf = np.empty(2 * len(buf), np.int64)
+        if r == 1:
+            state[k] = PROBE_COVERED
+
+
+@njit
+def push_seeds(heap, xy, fam, keys):
+    for k in range(xy.shape[0]):
+        if not heap_push(heap, keys[k], xy[k, 0], xy[k, 1], fam[k]):
+            return k
+    return xy.shape[0]
+
+
+# ----------------------------------------------------------------------------------------------
+# Python orchestration
+# ----------------------------------------------------------------------------------------------
+def resolve_params(preset="default", **params):
+    """Defaults, then the preset, then explicit parameters; validated. Returns a dict."""
+    if preset not in PRESETS:
+        raise ParameterError(f"unknown preset {preset!r}; presets are: {', '.join(PRESETS)}")
+    out = dict(DEFAULTS)
+    out.update(PRESETS[preset])
+    unknown = set(params) - set(DEFAULTS)
+    if unknown:
+        raise ParameterError(f"unknown trace parameter(s): {', '.join(sorted(unknown))}")
+    out.update({k: v for k, v in params.items() if v is not None})
+    out["preset"] = preset
+    _validate(out)
+    return out
+
+
+def _validate(p):
+    def num(name):
+        v = p[name]
+        try:
+            v = float(v)
+        except (TypeError, ValueError):
+            raise ParameterError(f"{name} must be a number, got {p[name]!r}") from None
+        if not math.isfinite(v):
+            raise ParameterError(f"{name} must be finite, got {v!r}")
+        return v
+
+    if not 0.0 < num("theta_p") < 90.0:
+        raise ParameterError(f"theta_p must be in (0, 90) degrees, got {p['theta_p']!r}")
+    if not num("d_p") > 0.0:
+        raise ParameterError(f"d_p must be > 0 (metric units), got {p['d_p']!r}")
+    if not num("d_s") > num("d_p"):
+        raise ParameterError(f"d_p must be smaller than d_s (got d_p = {p['d_p']}, d_s = {p['d_s']})")
+    if not num("d_p") <= num("d_accept") <= num("d_s"):
+        raise ParameterError(f"d_accept must lie in [d_p, d_s] = [{p['d_p']}, {p['d_s']}], got {p['d_accept']!r}")
+    if not 0.0 <= num("min_anisotropy") < 1.0:
+        raise ParameterError(f"min_anisotropy must be in [0, 1), got {p['min_anisotropy']!r}")
+    if not 0.0 < num("max_step") <= 1.0:
+        raise ParameterError(f"max_step must be in (0, 1] metric units, got {p['max_step']!r}")
+    if not 0.0 < num("rk_tol") < 1.0:
+        raise ParameterError(f"rk_tol must be in (0, 1), got {p['rk_tol']!r}")
+    if not num("max_length") > 0.0:
+        raise ParameterError(f"max_length must be > 0, got {p['max_length']!r}")
+    if not (int(num("max_points")) >= 2):
+        raise ParameterError(f"max_points must be an integer >= 2, got {p['max_points']!r}")
+    if not 0.0 < num("turn_angle") < 90.0:
+        raise ParameterError(f"turn_angle must be in (0, 90) degrees, got {p['turn_angle']!r}")
+    if not 0.0 < num("parallel_angle") <= 90.0:
+        raise ParameterError(f"parallel_angle must be in (0, 90] degrees, got {p['parallel_angle']!r}")
+    if not 0.05 <= num("probe_spacing") <= 1.0:
+        raise ParameterError(f"probe_spacing must be in [0.05, 1] metric units, got {p['probe_spacing']!r}")
+    for name in ("self_exclusion", "seed_stride", "min_line_length", "proximity_tolerance"):
+        if not num(name) >= 0.0:
+            raise ParameterError(f"{name} must be >= 0, got {p[name]!r}")
+    if not num("seed_stride") > 0.0:
+        raise ParameterError(f"seed_stride must be > 0, got {p['seed_stride']!r}")
+    try:
+        p["seed"] = int(p["seed"])
+    except (TypeError, ValueError):
+        raise ParameterError(f"seed must be an integer, got {p['seed']!r}") from None
+    if p["seed"] < 0:
+        raise ParameterError(f"seed must be >= 0, got {p['seed']}")
+    p["max_probe_rounds"] = int(p["max_probe_rounds"])
+
+
+def _param_vector(p):
+    v = np.zeros(ig.N_PRM)
+    v[ig.P_TAN_THETA] = math.tan(math.radians(p["theta_p"]))
+    v[ig.P_DP] = p["d_p"]
+    v[ig.P_MIN_ANISO] = p["min_anisotropy"]
+    v[ig.P_MAX_STEP] = p["max_step"]
+    v[ig.P_TOL] = p["rk_tol"]
+    v[ig.P_MAX_LEN] = p["max_length"]
+    v[ig.P_MAX_PTS] = int(p["max_points"])
+    v[ig.P_COS_TURN] = math.cos(math.radians(p["turn_angle"]))
+    v[ig.P_COS_PAR] = math.cos(math.radians(p["parallel_angle"]))
+    v[ig.P_SELF_EXCL] = p["self_exclusion"]
+    v[P_GRACE] = 1.0
+    v[P_DS] = p["d_s"]
+    v[P_D_ACCEPT] = p["d_accept"]
+    v[P_SEED_STRIDE] = p["seed_stride"]
+    v[P_MIN_LEN] = p["min_line_length"]
+    v[P_MIDGAP] = 1.0 if p["midgap"] else 0.0
+    v[ig.P_PROX_TOL] = p["proximity_tolerance"]
+    return v
+
+
+class _Saturation:
+    """Owns the growing arrays of one tracing run (item store, seed heap, line table)."""
+
+    def __init__(self, field, prm):
+        self.field = field
+        self.prm = prm
+        max_pts = int(prm[P_MAX_PTS])
+        cap = 4 * max_pts + 4096
+        tree = new_tree(field.bbox, item_capacity=cap, node_capacity=cap)
+        self.store = (tree, np.full(cap, -1, np.int64), np.zeros(cap, np.int64), np.zeros(cap),
+                      np.zeros((cap, 2)), np.full(cap, -1, np.int64))
+        self.heap = new_heap(8 * max_pts + 4096)
+        self.lines = self._new_lines(1024)
+        self.acc = np.zeros(2)
+        self.buf = np.empty(512, np.int64)
+        self.hint = np.zeros(1, np.int64)
+
+    @staticmethod
+    def _new_lines(cap):
+        """Line table: family, seed item, n first half, first item of second half, n second
+        half, stop reasons (start end, last end), origin, [count]."""
+        return (np.zeros(cap, np.int64), np.zeros(cap, np.int64), np.zeros(cap, np.int64),
+                np.zeros(cap, np.int64), np.zeros(cap, np.int64), np.zeros((cap, 2), np.int64),
+                np.zeros(cap, np.int64), np.zeros(1, np.int64))
+
+    def grow(self):
+        max_pts = int(self.prm[P_MAX_PTS])
+        tree, *items = self.store
+        n_items = int(tree[6][1])
+        tree = grow_tree(tree, 2 * max_pts + 4, 2 * max_pts)
+        cap = len(tree[4])
+        if cap != len(items[0]):
+            grown = []
+            for a, fill in zip(items, (-1, 0, 0.0, 0.0, -1)):
+                b = np.full((cap,) + a.shape[1:], fill, a.dtype)
+                b[:n_items] = a[:n_items]
+                grown.append(b)
+            items = grown
+        self.store = (tree, *items)
+        self.heap = grow_heap(self.heap, 4 * max_pts + 8)
+        n_lines = self.n_lines
+        if n_lines >= len(self.lines[0]) - 1:
+            new = self._new_lines(2 * len(self.lines[0]))
+            for a, b in zip(new[:-1], self.lines[:-1]):
+                a[:n_lines] = b[:n_lines]
+            new[-1][:] = self.lines[-1]
+            self.lines = new
+
+    @property
+    def n_lines(self):
+        return int(self.lines[-1][0])
+
+    def run_seed_lines(self, seed_lines, tick):
+        start = 0
+        while True:
+            start, status, self.buf = trace_seed_lines(self.field.data, self.prm, self.store, self.lines,
+                                                       self.acc, seed_lines, start, 64, self.buf, self.hint)
+            if status == 2:
+                self.grow()
+            elif status == 0:
+                return
+            tick()
+
+    def run_heap(self, tick):
+        while True:
+            status, self.buf = saturate(self.field.data, self.prm, self.store, self.heap, self.lines,
+                                        self.acc, 64, self.buf, self.hint)
+            if status == 2:
+                self.grow()
+            elif status == 0:
+                return
+            tick()
+
+    def push(self, xy, fam, keys):
+        self.heap = grow_heap(self.heap, len(xy) + 1)
+        push_seeds(self.heap, np.ascontiguousarray(xy), np.ascontiguousarray(fam, np.int64),
+                   np.ascontiguousarray(keys, np.float64))
+
+    def to_pseudomesh(self):
+        """Assemble the polylines: second half reversed, the seed, then the first half."""
+        tree, item_line, item_fam, item_arc, item_dir, item_back = self.store
+        fam, first, n_first, second, n_second, stops, orig, cnt = self.lines
+        L = int(cnt[0])
+        item_xy = tree[4]
+        sizes = 1 + n_first[:L] + n_second[:L]
+        offsets = np.zeros(L + 1, np.int64)
+        np.cumsum(sizes, out=offsets[1:])
+        order = np.empty(int(offsets[-1]), np.int64)
+        for i in range(L):
+            a0, n1, b0, n2 = int(first[i]), int(n_first[i]), int(second[i]), int(n_second[i])
+            o = int(offsets[i])
+            order[o:o + n2] = np.arange(b0 + n2 - 1, b0 - 1, -1)
+            order[o + n2:o + n2 + 1 + n1] = np.arange(a0, a0 + n1 + 1)
+        points = item_xy[order].copy()
+        arc = item_arc[order].copy()
+        line_of_point = np.repeat(np.arange(L), sizes)
+        if L:
+            arc -= arc[offsets[:-1]][line_of_point]
+        return points, offsets, fam[:L].astype(np.int8), stops[:L].astype(np.int8), orig[:L].astype(np.int8), arc
+
+
+def _metric_area(field, probes, spacing):
+    """∫ √det M dA estimated from the probes (each stands for (spacing·h1)² of area)."""
+    if len(probes) == 0:
+        return 0.0
+    m = field.metric(probes)
+    t = 0.5 * (m[:, 0] + m[:, 2])
+    r = np.hypot(0.5 * (m[:, 0] - m[:, 2]), m[:, 1])
+    h1 = 1.0 / np.sqrt(t + r)
+    cell = (spacing * h1) ** 2
+    return float(np.nansum(cell * np.sqrt(np.maximum(m[:, 0] * m[:, 2] - m[:, 1] ** 2, 0.0))))
+
+
+def trace(field, progress=None, cancel=None, seed_lines=None, preset="default", **params):
+    """Saturate the domain of ``field`` with tensor lines of both families.
+
+    Parameters (metric units unless noted; defaults in :data:`DEFAULTS`, ``preset="paper"``
+    for the paper's d_p = 1/√2, d_s = √2): seed, theta_p (deg), d_p, d_s, d_accept, midgap,
+    min_anisotropy, max_step, rk_tol, max_length, max_points, turn_angle (deg), parallel_angle
+    (deg), self_exclusion, seed_stride, min_line_length, probe_spacing, max_probe_rounds,
+    separatrices.
+
+    ``seed_lines``: optional (S, 5) rows (x, y, family, dx, dy): half-lines traced first from
+    those points along those directions (separatrices). When None and ``separatrices`` is true,
+    engine.topology (if present) supplies them and its arrays go into ``extras``.
+    ``progress(fraction, message)`` is called between batches; ``cancel()`` returning True
+    raises :class:`engine.errors.Cancelled`.
+
+    Returns a :class:`engine.pseudomesh.PseudoMesh`.
+    """
+    p = resolve_params(preset, **params)
+    t_start = time.perf_counter()
+    timings = {}
+    prm = _param_vector(p)
+    sat = _Saturation(field, prm)
+    extras = {}
+    messages = []
+
+    if seed_lines is None and p["separatrices"]:
+        seed_lines, topo, topo_messages = _topology_seeds(field, p)
+        extras.update(topo)
+        messages.extend(topo_messages)
+    timings["topology"] = time.perf_counter() - t_start
+
+    t0 = time.perf_counter()
+    probes = metric_probes(field.data, np.asarray(field.bbox, np.float64), p["probe_spacing"], p["seed"])
+    rng = np.random.default_rng(p["seed"])
+    probes = probes[rng.permutation(len(probes))]
+    expected = max(2.0 * _metric_area(field, probes, p["probe_spacing"]), 1e-9)
+    timings["probes"] = time.perf_counter() - t0
+
+    def tick(phase="tracing"):
+        if cancel is not None and cancel():
+            raise Cancelled("tracing cancelled")
+        if progress is not None:
+            frac = min(0.99, sat.acc[0] / expected)
+            progress(frac, f"{phase}: {sat.n_lines} lines")
+
+    tick("starting")
+    t0 = time.perf_counter()
+    if seed_lines is not None and len(seed_lines):
+        sl = np.ascontiguousarray(np.asarray(seed_lines, np.float64).reshape(-1, 5))
+        sat.run_seed_lines(sl, tick)
+    timings["separatrices"] = time.perf_counter() - t0
+
+    t0 = time.perf_counter()
+    cos_par = math.cos(math.radians(p["parallel_angle"]))
+    state = [np.zeros(len(probes), np.int8), np.zeros(len(probes), np.int8)]
+    rounds = 0
+    for rnd in range(max(1, p["max_probe_rounds"])):
+        rounds = rnd + 1
+        n_new = 0
+        for fam in (0, 1):
+            update_probes(field.data, sat.store, probes, fam, state[fam], cos_par, p["min_anisotropy"])
+            far = state[fam] == PROBE_UNKNOWN
+            if sat.n_lines == 0:
+                # start from one probe per family (the seed's permutation chooses it)
+                far &= np.cumsum(far) <= 1
+            idx = np.flatnonzero(far)
+            if len(idx):
+                state[fam][idx] = PROBE_PUSHED
+                sat.push(probes[idx], np.full(len(idx), fam), np.full(len(idx), 0.5))
+                n_new += len(idx)
+        if n_new == 0:
+            break
+        sat.run_heap(tick)
+    isotropic_share = float(np.mean(state[0] == PROBE_SKIP)) if len(probes) else 1.0
+    timings["saturation"] = time.perf_counter() - t0
+    timings["probe_rounds"] = rounds
+
+    t0 = time.perf_counter()
+    points, offsets, family, stops, origin, arc = sat.to_pseudomesh()
+    m = field.metric(points) if len(points) else np.zeros((0, 3))
+    tr = 0.5 * (m[:, 0] + m[:, 2])
+    rr = np.hypot(0.5 * (m[:, 0] - m[:, 2]), m[:, 1])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        aniso = rr / tr
+        sizes = np.stack([1.0 / np.sqrt(tr + rr), 1.0 / np.sqrt(tr - rr)], axis=1) if len(points) else np.zeros((0, 2))
+    timings["assemble"] = time.perf_counter() - t0
+    timings["total"] = time.perf_counter() - t_start
+    if len(family) == 0:
+        messages.append(
+            f"no tensor line could be traced: the metric is isotropic (anisotropy "
+            f"(λ1-λ2)/(λ1+λ2) < {p['min_anisotropy']:g}) on {100 * isotropic_share:.0f}% of the domain; "
+            "make it slightly anisotropic (e.g. eq12 with --eps) or smooth it, or lower --min-anisotropy")
+    if progress is not None:
+        progress(1.0, f"done: {len(family)} lines, {len(points)} points")
+    params_out = {k: (float(v) if isinstance(v, (np.floating,)) else v) for k, v in p.items()}
+    return PseudoMesh(points, offsets, family, field.bbox, stop_reason=stops, line_origin=origin,
+                      anisotropy=aniso, sizes=sizes, arclength=arc, params=params_out, timings=timings,
+                      source=field.describe(), extras=extras, messages=messages)
+
+
+def _topology_seeds(field, p):
+    """Separatrix seeds and topology arrays from engine.topology, if that module is present."""
+    try:
+        from . import topology
+    except ImportError:
+        return None, {}, []
+    fn = getattr(topology, "separatrix_seeds", None)
+    if fn is None:
+        return None, {}, []
+    seeds, topo = fn(field, min_anisotropy=p["min_anisotropy"])
+    msgs = []
+    msg_fn = getattr(topology, "isotropy_message", None)
+    if msg_fn is not None:
+        m = msg_fn(topo)
+        if m:
+            msgs.append(m)
+    return seeds, dict(topo), msgs
+
+
+# ----------------------------------------------------------------------------------------------
+# CLI: python -m engine trace SOURCE -o OUT
+# ----------------------------------------------------------------------------------------------
+def add_trace_arguments(parser):
+    from .sources import add_source_arguments
+
+    add_source_arguments(parser)
+    parser.add_argument("-o", "--output", required=True, metavar="OUT",
+                        help="output file: .npz (arrays), .vtk (ParaView), .svg or .png (quick look)")
+    g = parser.add_argument_group("tracing (metric units unless noted)")
+    g.add_argument("--preset", choices=sorted(PRESETS), default="default",
+                   help="'paper': d_p=1/sqrt2, d_s=sqrt2 as in the paper (lines about sqrt2 apart)")
+    g.add_argument("--seed", type=int, default=None, help="random seed (default 0)")
+    g.add_argument("--theta-p", type=float, default=None, metavar="DEG", help="proximity cone half-angle (default 20)")
+    g.add_argument("--dp", type=float, default=None, metavar="X", help="proximity distance d_p (default 0.75)")
+    g.add_argument("--ds", type=float, default=None, metavar="X", help="seed distance d_s (default 1)")
+    g.add_argument("--d-accept", type=float, default=None, metavar="X",
+                   help="seeds nearer than this to a same-family line are dropped (default 0.8)")
+    g.add_argument("--min-anisotropy", type=float, default=None, metavar="TAU",
+                   help="stop where (l1-l2)/(l1+l2) < TAU (default 1e-3)")
+    g.add_argument("--max-step", type=float, default=None, help="largest step, metric (default 0.25)")
+    g.add_argument("--max-length", type=float, default=None, help="largest half-line, metric (default 1e4)")
+    g.add_argument("--min-line-length", type=float, default=None, help="drop shorter lines (default 0.5)")
+    g.add_argument("--no-midgap", action="store_true", help="do not centre seeds in narrow gaps")
+    g.add_argument("--no-separatrices", action="store_true", help="do not seed from degenerate points")
+    g.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def params_from_args(args):
+    """Tracing parameters from parsed CLI arguments (None = default)."""
+    return dict(seed=args.seed, theta_p=args.theta_p, d_p=args.dp, d_s=args.ds, d_accept=args.d_accept,
+                min_anisotropy=args.min_anisotropy, max_step=args.max_step, max_length=args.max_length,
+                min_line_length=args.min_line_length,
+                midgap=False if args.no_midgap else None,
+                separatrices=False if args.no_separatrices else None)
+
+
+def cmd_trace(args):
+    import sys
+
+    from .sources import field_from_args
+
+    params = params_from_args(args)
+    p = resolve_params(args.preset, **params)  # validate before reading anything heavy
+    out = args.output
+    _check_output_path(out)
+    field = field_from_args(args)
+    bar = None if args.quiet else _ProgressBar()
+    t0 = time.perf_counter()
+    try:
+        pm = trace(field, progress=bar, preset=args.preset, **{k: v for k, v in p.items() if k in DEFAULTS})
+    finally:
+        if bar is not None:
+            bar.close()
+    from .output import write_pseudomesh
+
+    write_pseudomesh(pm, out)
+    for m in pm.messages:
+        print(f"note: {m}", file=sys.stderr)
+    print(f"{out}: {pm.n_lines} lines, {pm.n_points} points in {time.perf_counter() - t0:.2f} s", file=sys.stderr)
+    return 0
+
+
+def _check_output_path(path):
+    import os
+
+    from .errors import EngineError
+
+    ext = os.path.splitext(path)[1].lower()
+    if ext not in (".npz", ".vtk", ".svg", ".png"):
+        raise EngineError(f"{path}: unknown output format {ext or '(none)'!r}; use .npz, .vtk, .svg or .png")
+    d = os.path.dirname(os.path.abspath(path))
+    if not os.path.isdir(d):
+        raise EngineError(f"{path}: cannot write output: directory {d} does not exist")
+    if not os.access(d, os.W_OK):
+        raise EngineError(f"{path}: cannot write output: directory {d} is not writable")
+
+
+class _ProgressBar:
+    """A tqdm bar on stderr that only appears for runs longer than a second."""
+
+    def __init__(self):
+        self.t0 = time.perf_counter()
+        self.bar = None
+
+    def __call__(self, fraction, message):
+        if self.bar is None:
+            if time.perf_counter() - self.t0 < 1.0:
+                return
+            from tqdm import tqdm
+
+            self.bar = tqdm(total=100, unit="%", desc="tracing", leave=False,
+                            bar_format="{desc}: {percentage:3.0f}%|{bar}| {postfix} [{elapsed}]")
+        self.bar.n = int(100 * fraction)
+        self.bar.set_postfix_str(message, refresh=False)
+        self.bar.refresh()
+
+    def close(self):
+        if self.bar is not None:
+            self.bar.close()
