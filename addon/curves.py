@@ -1,0 +1,347 @@
+"""Writing a pseudo-mesh into Blender: curve objects, topology markers, isotropic regions.
+
+Everything goes into one collection per source object, ``"<source> pseudo-mesh"``, which a new
+run replaces (only objects this module created are removed; the source is never changed):
+
+- ``<source> major`` and ``<source> minor``: hair-curves objects (fast to write: 1M points in a
+  fraction of a second; Cycles renders them with their ``radius``), poly curves whose points are
+  exactly the engine's, in the source's local coordinates (z = the source plane). Per point:
+  ``anisotropy`` (λ1 − λ2)/(λ1 + λ2), ``arclength`` (metric arc length from the line's start),
+  ``h1``/``h2`` (Euclidean target sizes), ``radius`` (half the line width, local units). Per
+  curve: ``line_index`` (index into the pseudo-mesh), ``stop_start``/``stop_end`` (stop reasons),
+  ``origin`` (0 seed, 1 separatrix).
+- ``<source> degenerate points``: one vertex per degenerate point with an INT
+  ``degenerate_kind`` (0 wedge, 1 trisector); a Geometry-Nodes modifier instances a disc on
+  wedges and a triangle on trisectors.
+- ``<source> degenerate curves``: hair curves; ``<source> isotropic regions``: a mesh of polygons.
+
+All objects are parented to the source (identity parent inverse), so they follow its transform.
+"""
+
+import bpy
+import numpy as np
+
+COLLECTION_SUFFIX = " pseudo-mesh"
+OWNER_KEY = "metric_pseudomesh_source"      # custom property marking what this module made
+FAMILY_NAMES = ("major", "minor")
+FAMILY_COLORS = {0: ((0.05, 0.20, 0.75), (0.35, 0.70, 1.00)),   # anisotropy 0 → 1 colour ramp
+                 1: ((0.70, 0.05, 0.05), (1.00, 0.55, 0.25))}
+MARKER_GROUP = "Metric Degenerate Markers"
+
+
+# ------------------------------------------------------------------------------ collection
+def collection_name(source_name):
+    return f"{source_name}{COLLECTION_SUFFIX}"
+
+
+def find_collection(source):
+    """The existing pseudo-mesh collection of ``source`` (None if there is none)."""
+    coll = bpy.data.collections.get(collection_name(source.name))
+    if coll is not None and coll.get(OWNER_KEY) == source.name:
+        return coll
+    return None
+
+
+def _remove_object(obj):
+    data = obj.data
+    bpy.data.objects.remove(obj, do_unlink=True)
+    if data is not None and data.users == 0:
+        if isinstance(data, bpy.types.Mesh):
+            bpy.data.meshes.remove(data)
+        elif isinstance(data, bpy.types.Curves):
+            bpy.data.hair_curves.remove(data)
+
+
+def fresh_collection(scene, source):
+    """An empty ``"<source> pseudo-mesh"`` collection linked to the scene (old content removed)."""
+    coll = find_collection(source)
+    if coll is None:
+        coll = bpy.data.collections.new(collection_name(source.name))
+        coll[OWNER_KEY] = source.name
+    for obj in list(coll.objects):
+        if obj.get(OWNER_KEY) == source.name:
+            _remove_object(obj)
+        else:
+            coll.objects.unlink(obj)
+    if coll.name not in scene.collection.children:
+        scene.collection.children.link(coll)
+    return coll
+
+
+def remove_collection(source):
+    """Remove the pseudo-mesh collection of ``source`` and the objects this module put there."""
+    coll = find_collection(source)
+    if coll is None:
+        return
+    for obj in list(coll.objects):
+        if obj.get(OWNER_KEY) == source.name:
+            _remove_object(obj)
+    bpy.data.collections.remove(coll)
+
+
+def _new_object(name, data, coll, source):
+    obj = bpy.data.objects.new(name, data)
+    obj[OWNER_KEY] = source.name
+    coll.objects.link(obj)
+    obj.parent = source
+    obj.matrix_parent_inverse.identity()
+    return obj
+
+
+# ------------------------------------------------------------------------------ materials
+def _node_tree(mat):
+    if mat.node_tree is None:          # Blender 4.2: new materials have no node tree yet
+        mat.use_nodes = True
+    return mat.node_tree
+
+
+def line_material(name, colors, attribute="anisotropy"):
+    """An emission material coloured by a point attribute through a two-colour ramp (reused by name)."""
+    mat = bpy.data.materials.get(name)
+    if mat is not None:
+        return mat
+    mat = bpy.data.materials.new(name)
+    mat.diffuse_color = (*colors[0], 1.0)
+    nt = _node_tree(mat)
+    nt.nodes.clear()
+    attr = nt.nodes.new("ShaderNodeAttribute")
+    attr.attribute_type = "GEOMETRY"
+    attr.attribute_name = attribute
+    ramp = nt.nodes.new("ShaderNodeValToRGB")
+    ramp.color_ramp.elements[0].color = (*colors[0], 1.0)
+    ramp.color_ramp.elements[1].color = (*colors[1], 1.0)
+    emit = nt.nodes.new("ShaderNodeEmission")
+    out = nt.nodes.new("ShaderNodeOutputMaterial")
+    nt.links.new(attr.outputs["Fac"], ramp.inputs["Fac"])
+    nt.links.new(ramp.outputs["Color"], emit.inputs["Color"])
+    nt.links.new(emit.outputs["Emission"], out.inputs["Surface"])
+    for i, node in enumerate((attr, ramp, emit, out)):
+        node.location = (250 * i, 0)
+    return mat
+
+
+def flat_material(name, color, alpha=1.0):
+    """A plain emission material of one colour (reused by name)."""
+    mat = bpy.data.materials.get(name)
+    if mat is not None:
+        return mat
+    mat = bpy.data.materials.new(name)
+    mat.diffuse_color = (*color, alpha)
+    nt = _node_tree(mat)
+    nt.nodes.clear()
+    emit = nt.nodes.new("ShaderNodeEmission")
+    emit.inputs["Color"].default_value = (*color, 1.0)
+    out = nt.nodes.new("ShaderNodeOutputMaterial")
+    if alpha < 1.0:
+        transparent = nt.nodes.new("ShaderNodeBsdfTransparent")
+        mix = nt.nodes.new("ShaderNodeMixShader")
+        mix.inputs["Fac"].default_value = alpha
+        nt.links.new(transparent.outputs["BSDF"], mix.inputs[1])
+        nt.links.new(emit.outputs["Emission"], mix.inputs[2])
+        nt.links.new(mix.outputs["Shader"], out.inputs["Surface"])
+    else:
+        nt.links.new(emit.outputs["Emission"], out.inputs["Surface"])
+    return mat
+
+
+# ------------------------------------------------------------------------------ curves
+def _set_attr(data, name, domain, data_type, values):
+    attr = data.attributes.get(name)
+    if attr is None:
+        attr = data.attributes.new(name, data_type, domain)
+    key = "vector" if data_type == "FLOAT_VECTOR" else "value"
+    kind = np.float32 if data_type.startswith("FLOAT") else np.int32
+    attr.data.foreach_set(key, np.ascontiguousarray(values, dtype=kind).reshape(-1))
+
+
+def new_curves(name, points_xy, offsets, z=0.0, radius=0.01):
+    """A hair-curves datablock of poly curves: curve i is points_xy[offsets[i]:offsets[i+1]].
+
+    ``points_xy`` (P, 2) local coordinates; ``radius`` a scalar or (P,) array (local units).
+    """
+    curves = bpy.data.hair_curves.new(name)
+    sizes = np.diff(np.asarray(offsets, dtype=np.int64))
+    keep = sizes > 0
+    sizes = sizes[keep]
+    if len(sizes):
+        curves.add_curves(sizes.tolist())
+        pos = np.empty((len(points_xy), 3), np.float32)
+        pos[:, :2] = points_xy
+        pos[:, 2] = z
+        curves.attributes["position"].data.foreach_set("vector", pos.reshape(-1))
+        if hasattr(curves, "set_types"):
+            curves.set_types(type="POLY")
+        else:  # pragma: no cover  (older Blender): write the curve-type attribute directly
+            _set_attr(curves, "curve_type", "CURVE", "INT8", np.ones(len(sizes), np.int8))
+        _set_attr(curves, "radius", "POINT", "FLOAT", np.broadcast_to(np.asarray(radius, np.float32), (len(points_xy),)))
+    return curves
+
+
+def default_line_width(bbox):
+    """A line width (local units) that reads well at full view: 1/500 of the larger bbox side."""
+    xmin, ymin, xmax, ymax = (float(v) for v in bbox)
+    return max(xmax - xmin, ymax - ymin, 1e-12) / 500.0
+
+
+def family_curves(pm, family, name, z=0.0, line_width=None):
+    """Hair-curves datablock of the lines of one family, with per-point/per-curve attributes."""
+    counts = np.diff(pm.offsets)
+    sel_lines = np.flatnonzero((pm.family == family) & (counts > 0))
+    point_mask = np.repeat(pm.family == family, counts)
+    pts = pm.points[point_mask]
+    sub_counts = counts[sel_lines]
+    offsets = np.concatenate([[0], np.cumsum(sub_counts)])
+    width = default_line_width(pm.bbox) if not line_width else float(line_width)
+    curves = new_curves(name, pts, offsets, z=z, radius=0.5 * width)
+    if len(sel_lines):
+        _set_attr(curves, "anisotropy", "POINT", "FLOAT", np.nan_to_num(pm.anisotropy[point_mask]))
+        _set_attr(curves, "arclength", "POINT", "FLOAT", np.nan_to_num(pm.arclength[point_mask]))
+        _set_attr(curves, "h1", "POINT", "FLOAT", np.nan_to_num(pm.sizes[point_mask, 0]))
+        _set_attr(curves, "h2", "POINT", "FLOAT", np.nan_to_num(pm.sizes[point_mask, 1]))
+        _set_attr(curves, "line_index", "CURVE", "INT", sel_lines)
+        _set_attr(curves, "stop_start", "CURVE", "INT", pm.stop_reason[sel_lines, 0])
+        _set_attr(curves, "stop_end", "CURVE", "INT", pm.stop_reason[sel_lines, 1])
+        _set_attr(curves, "origin", "CURVE", "INT", pm.line_origin[sel_lines])
+    return curves
+
+
+# ------------------------------------------------------------------------------ topology
+def _marker_group():
+    """Geometry-Nodes group: a disc on wedges (kind 0), a triangle on trisectors (kind 1)."""
+    ng = bpy.data.node_groups.get(MARKER_GROUP)
+    if ng is not None:
+        return ng
+    ng = bpy.data.node_groups.new(MARKER_GROUP, "GeometryNodeTree")
+    ng.interface.new_socket(name="Geometry", in_out="INPUT", socket_type="NodeSocketGeometry")
+    size = ng.interface.new_socket(name="Size", in_out="INPUT", socket_type="NodeSocketFloat")
+    size.default_value = 0.05
+    size.min_value = 0.0
+    ng.interface.new_socket(name="Geometry", in_out="OUTPUT", socket_type="NodeSocketGeometry")
+    n = ng.nodes
+    gin = n.new("NodeGroupInput")
+    gout = n.new("NodeGroupOutput")
+    kind = n.new("GeometryNodeInputNamedAttribute")
+    kind.data_type = "INT"
+    kind.inputs["Name"].default_value = "degenerate_kind"
+    is_tri = n.new("FunctionNodeCompare")
+    is_tri.data_type = "INT"
+    is_tri.operation = "EQUAL"
+    is_tri.inputs["B"].default_value = 1
+    is_wedge = n.new("FunctionNodeCompare")
+    is_wedge.data_type = "INT"
+    is_wedge.operation = "EQUAL"
+    is_wedge.inputs["B"].default_value = 0
+    tri = n.new("GeometryNodeMeshCircle")
+    tri.fill_type = "NGON"
+    tri.inputs["Vertices"].default_value = 3
+    disc = n.new("GeometryNodeMeshCircle")
+    disc.fill_type = "NGON"
+    disc.inputs["Vertices"].default_value = 20
+    mat_tri = n.new("GeometryNodeSetMaterial")
+    mat_tri.inputs["Material"].default_value = flat_material("Metric trisector", (0.85, 0.1, 0.6))
+    mat_wedge = n.new("GeometryNodeSetMaterial")
+    mat_wedge.inputs["Material"].default_value = flat_material("Metric wedge", (0.1, 0.6, 0.1))
+    inst_tri = n.new("GeometryNodeInstanceOnPoints")
+    inst_wedge = n.new("GeometryNodeInstanceOnPoints")
+    join = n.new("GeometryNodeJoinGeometry")
+    realize = n.new("GeometryNodeRealizeInstances")
+    L = ng.links.new
+    L(kind.outputs["Attribute"], is_tri.inputs["A"])
+    L(kind.outputs["Attribute"], is_wedge.inputs["A"])
+    L(gin.outputs["Size"], tri.inputs["Radius"])
+    L(gin.outputs["Size"], disc.inputs["Radius"])
+    L(tri.outputs["Mesh"], mat_tri.inputs["Geometry"])
+    L(disc.outputs["Mesh"], mat_wedge.inputs["Geometry"])
+    for inst, sel, shape in ((inst_tri, is_tri, mat_tri), (inst_wedge, is_wedge, mat_wedge)):
+        L(gin.outputs["Geometry"], inst.inputs["Points"])
+        L(sel.outputs["Result"], inst.inputs["Selection"])
+        L(shape.outputs["Geometry"], inst.inputs["Instance"])
+        L(inst.outputs["Instances"], join.inputs["Geometry"])
+    L(join.outputs["Geometry"], realize.inputs["Geometry"])
+    L(realize.outputs["Geometry"], gout.inputs["Geometry"])
+    return ng
+
+
+def degenerate_points_mesh(name, points, kinds, z=0.0):
+    """A vertex-only mesh with one vertex per degenerate point and INT ``degenerate_kind``."""
+    mesh = bpy.data.meshes.new(name)
+    pts = np.asarray(points, np.float64).reshape(-1, 2)
+    mesh.vertices.add(len(pts))
+    co = np.empty((len(pts), 3), np.float32)
+    co[:, :2] = pts
+    co[:, 2] = z
+    mesh.vertices.foreach_set("co", co.reshape(-1))
+    _set_attr(mesh, "degenerate_kind", "POINT", "INT", np.asarray(kinds).reshape(-1))
+    mesh.update()
+    return mesh
+
+
+def polygons_mesh(name, points, offsets, z=0.0):
+    """A mesh with one n-gon per closed polygon points[offsets[i]:offsets[i+1]] (repeat dropped)."""
+    pts = np.asarray(points, np.float64).reshape(-1, 2)
+    offsets = np.asarray(offsets, np.int64)
+    keep = np.ones(len(pts), bool)
+    for i in range(len(offsets) - 1):
+        a, b = offsets[i], offsets[i + 1]
+        if b - a >= 2 and np.allclose(pts[a], pts[b - 1]):
+            keep[b - 1] = False
+    new_index = np.cumsum(keep) - 1
+    sizes = np.array([keep[offsets[i]:offsets[i + 1]].sum() for i in range(len(offsets) - 1)], np.int64)
+    loops = new_index[keep]
+    polys = sizes >= 3
+    mesh = bpy.data.meshes.new(name)
+    v = pts[keep]
+    mesh.vertices.add(len(v))
+    co = np.empty((len(v), 3), np.float32)
+    co[:, :2] = v
+    co[:, 2] = z
+    mesh.vertices.foreach_set("co", co.reshape(-1))
+    loop_sel = np.repeat(polys, sizes)
+    mesh.loops.add(int(sizes[polys].sum()))
+    mesh.loops.foreach_set("vertex_index", loops[loop_sel].astype(np.int32))
+    mesh.polygons.add(int(polys.sum()))
+    new_starts = np.concatenate([[0], np.cumsum(sizes[polys])])[:-1]
+    mesh.polygons.foreach_set("loop_start", new_starts.astype(np.int32))
+    mesh.update(calc_edges=True)
+    mesh.validate()
+    return mesh
+
+
+# ------------------------------------------------------------------------------ one call
+def write_pseudomesh(scene, source, pm, z=0.0, line_width=None, marker_size=None):
+    """Replace the source's pseudo-mesh collection by the curves and topology of ``pm``.
+
+    Returns {"collection": coll, "major": obj, "minor": obj, ...} for the objects written.
+    """
+    coll = fresh_collection(scene, source)
+    out = {"collection": coll}
+    for family, label in enumerate(FAMILY_NAMES):
+        name = f"{source.name} {label}"
+        data = family_curves(pm, family, name, z=z, line_width=line_width)
+        data.materials.append(line_material(f"Metric {label}", FAMILY_COLORS[family]))
+        out[label] = _new_object(name, data, coll, source)
+    ex = pm.extras
+    xmin, ymin, xmax, ymax = (float(v) for v in pm.bbox)
+    size = marker_size or max(xmax - xmin, ymax - ymin, 1e-12) / 120.0
+    if "degenerate_points" in ex and len(ex["degenerate_points"]):
+        name = f"{source.name} degenerate points"
+        kinds = ex.get("degenerate_kind", np.zeros(len(ex["degenerate_points"]), np.int8))
+        obj = _new_object(name, degenerate_points_mesh(name, ex["degenerate_points"], kinds, z), coll, source)
+        mod = obj.modifiers.new("Markers", "NODES")
+        mod.node_group = _marker_group()
+        for item in mod.node_group.interface.items_tree:
+            if getattr(item, "in_out", None) == "INPUT" and item.name == "Size":
+                mod[item.identifier] = float(size)
+        out["degenerate points"] = obj
+    if "degenerate_curves_points" in ex and len(ex["degenerate_curves_points"]):
+        name = f"{source.name} degenerate curves"
+        data = new_curves(name, ex["degenerate_curves_points"], ex["degenerate_curves_offsets"], z=z,
+                          radius=0.75 * (line_width or default_line_width(pm.bbox)))
+        data.materials.append(flat_material("Metric degenerate curve", (0.1, 0.1, 0.1)))
+        out["degenerate curves"] = _new_object(name, data, coll, source)
+    if "isotropic_regions_points" in ex and len(ex["isotropic_regions_points"]):
+        name = f"{source.name} isotropic regions"
+        data = polygons_mesh(name, ex["isotropic_regions_points"], ex["isotropic_regions_offsets"], z=z)
+        data.materials.append(flat_material("Metric isotropic region", (0.95, 0.85, 0.2), alpha=0.35))
+        out["isotropic regions"] = _new_object(name, data, coll, source)
+    return out

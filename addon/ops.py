@@ -1,0 +1,443 @@
+"""Operators (``metric_pseudomesh.*``): metrics onto meshes, tracing, glyphs, import/export.
+
+Every operator acts on the active object (or the Metric panel's source, or an object named by
+its ``source`` property) so scripts and batch renders can call them, works in background mode
+(synchronous ``execute``), supports undo, and turns every bad input into an operator report
+(``{'ERROR'}``) without changing the scene. Trace, when invoked from the UI, runs the engine in
+a worker thread (its kernels release the GIL) with progress in the status bar and Esc to cancel.
+"""
+
+import functools
+import os
+import threading
+import traceback
+
+import bpy
+import numpy as np
+from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, StringProperty
+from bpy_extras.io_utils import ExportHelper, ImportHelper
+
+from . import attributes, curves, glyphs, tracing
+from .numba_setup import engine, errors, first_run
+from .props import settings as scene_settings
+
+COMPILE_NOTICE = "Metric Pseudo-Mesh: compiling the engine (first run, up to a minute; cached afterwards)"
+
+
+def reported(method):
+    """Turn engine/input errors (and unexpected ones) into operator reports; never a traceback."""
+    @functools.wraps(method)
+    def wrapper(self, context, *args):
+        err = errors()
+        try:
+            return method(self, context, *args)
+        except err.Cancelled:
+            self.report({"WARNING"}, "cancelled: the scene is unchanged")
+            return {"CANCELLED"}
+        except err.EngineError as exc:
+            self.report({"ERROR"}, str(exc))
+            return {"CANCELLED"}
+        except Exception as exc:  # a bug: report it, keep the traceback on the console
+            traceback.print_exc()
+            self.report({"ERROR"}, f"unexpected {type(exc).__name__}: {exc} (see the console)")
+            return {"CANCELLED"}
+    return wrapper
+
+
+def _notice_compile(op):
+    if first_run():
+        op.report({"INFO"}, COMPILE_NOTICE)
+        print(COMPILE_NOTICE)
+
+
+def _link_new_object(context, obj):
+    """Link ``obj`` to the active collection, make it the only selected and the active one."""
+    coll = context.collection or context.scene.collection
+    coll.objects.link(obj)
+    view_layer = context.view_layer
+    for other in view_layer.objects.selected:
+        if other is not None:
+            other.select_set(False)
+    view_layer.objects.active = obj
+    obj.select_set(True)
+
+
+def mesh_from_arrays(name, vertices, faces_tris=None, grid_shape=None, z=0.0):
+    """A mesh with ``vertices`` (N, 2) and triangle faces (T, 3), or grid quads for (ny, nx)."""
+    v = np.asarray(vertices, np.float64).reshape(-1, 2)
+    mesh = bpy.data.meshes.new(name)
+    mesh.vertices.add(len(v))
+    co = np.empty((len(v), 3), np.float32)
+    co[:, :2] = v
+    co[:, 2] = z
+    mesh.vertices.foreach_set("co", co.reshape(-1))
+    if grid_shape is not None:
+        ny, nx = grid_shape
+        j, i = np.mgrid[0:ny - 1, 0:nx - 1]
+        k = (j * nx + i).ravel()
+        loops = np.stack([k, k + 1, k + nx + 1, k + nx], axis=1)
+    else:
+        loops = np.asarray(faces_tris, np.int64).reshape(-1, 3)
+    n_faces, corners = loops.shape
+    mesh.loops.add(n_faces * corners)
+    mesh.loops.foreach_set("vertex_index", loops.astype(np.int32).reshape(-1))
+    mesh.polygons.add(n_faces)
+    mesh.polygons.foreach_set("loop_start", (np.arange(n_faces, dtype=np.int32) * corners))
+    mesh.update(calc_edges=True)
+    return mesh
+
+
+# ---------------------------------------------------------------------------------- trace
+class MPM_OT_trace(bpy.types.Operator):
+    """Trace the pseudo-mesh of the source's metric into "<source> pseudo-mesh" curves"""
+    bl_idname = "metric_pseudomesh.trace"
+    bl_label = "Trace Pseudo-Mesh"
+    bl_options = {"REGISTER", "UNDO"}
+
+    source: StringProperty(name="Source", default="", options={"SKIP_SAVE"},
+                           description="Object name (empty: the panel's source, else the active object)")
+
+    _timer = None
+    _thread = None
+
+    def _job(self, context):
+        settings = scene_settings(context)
+        obj = tracing.resolve_source(context, settings, self.source)
+        return tracing.TraceJob(context, obj, settings)
+
+    @reported
+    def execute(self, context):
+        job = self._job(context)
+        _notice_compile(self)
+        job.run()
+        summary = job.finish(context, scene_settings(context))
+        self.report({"INFO"}, summary)
+        return {"FINISHED"}
+
+    def invoke(self, context, event):
+        if bpy.app.background or context.window is None:
+            return self.execute(context)
+        return self._start_modal(context)
+
+    @reported
+    def _start_modal(self, context):
+        job = self._job(context)
+        _notice_compile(self)
+        self._state = {"fraction": 0.0, "message": "starting", "cancel": False, "error": None, "done": False}
+        state = self._state
+
+        def progress(fraction, message):
+            state["fraction"], state["message"] = fraction, message
+
+        def work():
+            try:
+                job.run(progress=progress, cancel=lambda: state["cancel"])
+            except BaseException as exc:  # reported in the main thread
+                state["error"] = exc
+            state["done"] = True
+
+        self._job_obj = job
+        self._thread = threading.Thread(target=work, name="metric-pseudomesh-trace", daemon=True)
+        self._thread.start()
+        wm = context.window_manager
+        self._timer = wm.event_timer_add(0.1, window=context.window)
+        wm.progress_begin(0, 1000)
+        wm.modal_handler_add(self)
+        return {"RUNNING_MODAL"}
+
+    def _cleanup(self, context):
+        wm = context.window_manager
+        if self._timer is not None:
+            wm.event_timer_remove(self._timer)
+            self._timer = None
+        wm.progress_end()
+        if context.workspace is not None:
+            context.workspace.status_text_set(None)
+
+    def modal(self, context, event):
+        state = self._state
+        if event.type == "ESC" and event.value == "PRESS":
+            state["cancel"] = True
+        if event.type != "TIMER":
+            return {"PASS_THROUGH"}
+        if not state["done"]:
+            context.window_manager.progress_update(int(1000 * state["fraction"]))
+            if context.workspace is not None:
+                context.workspace.status_text_set(
+                    f"Tracing pseudo-mesh: {100 * state['fraction']:.0f}% ({state['message']}) — Esc to cancel")
+            return {"PASS_THROUGH"}
+        self._thread.join()
+        self._cleanup(context)
+        return self._finish_modal(context)
+
+    @reported
+    def _finish_modal(self, context):
+        if self._state["error"] is not None:
+            raise self._state["error"]
+        summary = self._job_obj.finish(context, scene_settings(context))
+        self.report({"INFO"}, summary)
+        return {"FINISHED"}
+
+    def cancel(self, context):
+        self._state["cancel"] = True
+        if self._thread is not None:
+            self._thread.join()
+        self._cleanup(context)
+
+
+class MPM_OT_clear_pseudomesh(bpy.types.Operator):
+    """Remove the source's "<source> pseudo-mesh" collection and its objects"""
+    bl_idname = "metric_pseudomesh.clear"
+    bl_label = "Clear Pseudo-Mesh"
+    bl_options = {"REGISTER", "UNDO"}
+
+    @reported
+    def execute(self, context):
+        obj = tracing.resolve_source(context, scene_settings(context))
+        attributes.mesh_of(obj)
+        curves.remove_collection(obj)
+        return {"FINISHED"}
+
+
+# ---------------------------------------------------------------------------------- metrics
+class MPM_OT_add_analytic_metric(bpy.types.Operator):
+    """Add a grid mesh over [0, 7] × [0, 9] with a `metric` attribute sampled from a paper metric"""
+    bl_idname = "metric_pseudomesh.add_analytic_metric"
+    bl_label = "Add Analytic Metric"
+    bl_options = {"REGISTER", "UNDO"}
+
+    metric: EnumProperty(name="Metric", default="eq13", items=[
+        ("eq11", "Eq. 11", "Isotropic, size h(y) from 1 to 0.05"),
+        ("eq12", "Eq. 12", "Eq. 11 made slightly anisotropic (ε)"),
+        ("eq13", "Eq. 13", "Anisotropic diagonal metric diag(h1(x)⁻², h2(y)⁻²)")])
+    eps: FloatProperty(name="ε", default=0.01, min=-0.99, soft_max=1.0, description="Anisotropy of Eq. 12")
+    cells_per_unit: IntProperty(name="Cells per Unit", default=10, min=1, soft_max=100,
+                                description="Grid resolution (the grid spans 7 × 9 units)")
+
+    @reported
+    def execute(self, context):
+        fields = engine("fields")
+        _notice_compile(self)
+        field = fields.AnalyticField(self.metric, eps=self.eps)
+        xmin, ymin, xmax, ymax = (float(v) for v in field.bbox)
+        nx = int(round((xmax - xmin) * self.cells_per_unit)) + 1
+        ny = int(round((ymax - ymin) * self.cells_per_unit)) + 1
+        xs, ys = np.linspace(xmin, xmax, nx), np.linspace(ymin, ymax, ny)
+        gx, gy = np.meshgrid(xs, ys)
+        xy = np.stack([gx.ravel(), gy.ravel()], axis=1)
+        tens = field.metric(xy)
+        mesh = mesh_from_arrays(self.metric, xy, grid_shape=(ny, nx))
+        attributes.write_vector_attribute(mesh, attributes.METRIC_ATTRIBUTE, tens)
+        obj = bpy.data.objects.new(self.metric, mesh)
+        _link_new_object(context, obj)
+        self.report({"INFO"}, f"{obj.name}: {nx} × {ny} vertices with attribute 'metric' ({self.metric})")
+        return {"FINISHED"}
+
+
+def _attribute_data(kind, arr):
+    """(Blender data type, values) for an engine field of kind scalar/vector/tensor."""
+    a = np.asarray(arr, np.float64)
+    if kind == "scalar" or a.ndim == 1:
+        return "FLOAT", a.reshape(-1)
+    a = a.reshape(len(a), -1)
+    if a.shape[1] == 2 and kind == "vector":
+        return "FLOAT2", a
+    out = np.zeros((len(a), 3))
+    k = min(3, a.shape[1])
+    out[:, :k] = a[:, :k]
+    return "FLOAT_VECTOR", out
+
+
+def _write_attribute(mesh, name, data_type, values):
+    """Write a point attribute, renaming it ``field_<name>`` if Blender reserves ``name``."""
+    existing = mesh.attributes.get(name)
+    if existing is not None:
+        name = f"field_{name}"
+    try:
+        attr = mesh.attributes.new(name, data_type, "POINT")
+    except RuntimeError:
+        name = f"field_{name}"
+        attr = mesh.attributes.new(name, data_type, "POINT")
+    key = "value" if data_type == "FLOAT" else "vector"
+    attr.data.foreach_set(key, np.ascontiguousarray(values, np.float32).reshape(-1))
+    return attr.name
+
+
+class MPM_OT_import_metric(bpy.types.Operator, ImportHelper):
+    """Import a metric or solution file (Medit .mesh/.sol, SU2, Gmsh, VTK, images) as a mesh with point attributes"""
+    bl_idname = "metric_pseudomesh.import_metric"
+    bl_label = "Import Metric"
+    bl_options = {"REGISTER", "UNDO"}
+
+    filter_glob: StringProperty(default="*.mesh;*.su2;*.msh;*.pos;*.vtu;*.vtk;*.png;*.jpg;*.jpeg", options={"HIDDEN"})
+    metric_field: StringProperty(name="Metric Field", default="",
+                                 description="Tensor field copied to the `metric` attribute (empty: the first tensor field)")
+
+    @reported
+    def execute(self, context):
+        io = engine("io")
+        data = io.read_source(self.filepath)
+        tensors = [n for n in data.fields if data.kinds.get(n) == "tensor"]
+        if self.metric_field and self.metric_field not in tensors:
+            raise attributes.MeshInputError(
+                f"{self.filepath}: no tensor field {self.metric_field!r}; tensor fields: {', '.join(tensors) or '(none)'}")
+        name = os.path.splitext(os.path.basename(self.filepath))[0]
+        mesh = mesh_from_arrays(name, data.vertices, data.triangles if data.grid_shape is None else None,
+                                grid_shape=data.grid_shape)
+        written = []
+        metric_name = self.metric_field or (tensors[0] if tensors else None)
+        if metric_name is not None:
+            dtype, vals = _attribute_data("tensor", data.fields[metric_name])
+            attributes.write_vector_attribute(mesh, attributes.METRIC_ATTRIBUTE, vals)
+            written.append(f"metric (= {metric_name})")
+        for field_name, arr in data.fields.items():
+            if field_name == attributes.METRIC_ATTRIBUTE:
+                continue
+            dtype, vals = _attribute_data(data.kinds.get(field_name, "scalar"), arr)
+            written.append(_write_attribute(mesh, field_name, dtype, vals))
+        mesh.update()
+        obj = bpy.data.objects.new(name, mesh)
+        _link_new_object(context, obj)
+        s = scene_settings(context)
+        if metric_name is None:
+            scalars = [n for n in data.fields if data.kinds.get(n) == "scalar"]
+            if scalars:
+                s.source_kind = "HESSIAN"
+                s.solution_attribute = scalars[0] if scalars[0] in mesh.attributes else f"field_{scalars[0]}"
+        notes = f" ({'; '.join(data.notes)})" if data.notes else ""
+        self.report({"INFO"}, f"{obj.name}: {len(data.vertices)} vertices, attributes: {', '.join(written) or 'none'}{notes}")
+        return {"FINISHED"}
+
+
+class MPM_OT_export_metric(bpy.types.Operator, ExportHelper):
+    """Export the source's metric attribute as Medit .sol (and the mesh as .mesh beside it)"""
+    bl_idname = "metric_pseudomesh.export_metric"
+    bl_label = "Export Metric"
+    bl_options = {"REGISTER"}
+
+    filename_ext = ".sol"
+    filter_glob: StringProperty(default="*.sol", options={"HIDDEN"})
+    write_mesh: BoolProperty(name="Write .mesh", default=True, description="Also write the mesh (.mesh of the same stem)")
+
+    @reported
+    def execute(self, context):
+        s = scene_settings(context)
+        obj = tracing.resolve_source(context, s)
+        mm = attributes.read_metric(obj, s.metric_attribute, clamp=s.clamp_spd)
+        medit = engine("io.medit")
+        path = self.filepath if self.filepath.lower().endswith(".sol") else self.filepath + ".sol"
+        if self.write_mesh:
+            medit.write_mesh(os.path.splitext(path)[0] + ".mesh", mm.vertices, mm.triangles)
+        medit.write_sol(path, [(s.metric_attribute, "tensor", mm.tensors)])
+        self.report({"INFO"}, f"wrote {path}" + (" and its .mesh" if self.write_mesh else ""))
+        return {"FINISHED"}
+
+
+class MPM_OT_smooth_metric(bpy.types.Operator):
+    """Smooth the metric attribute by Eq. 14 into a new attribute (the original is kept)"""
+    bl_idname = "metric_pseudomesh.smooth_metric"
+    bl_label = "Smooth Metric"
+    bl_options = {"REGISTER", "UNDO"}
+
+    iterations: IntProperty(name="Iterations", default=10, min=1, soft_max=500)
+    relax: FloatProperty(name="ω", default=0.1, min=0.0, max=1.0, description="Relaxation of Eq. 14")
+    output: StringProperty(name="Output Attribute", default="", description="Empty: <attribute>_smooth")
+
+    @reported
+    def execute(self, context):
+        s = scene_settings(context)
+        obj = tracing.resolve_source(context, s)
+        mm = attributes.read_metric(obj, s.metric_attribute, clamp=s.clamp_spd)
+        tens = tracing.smooth_tensors(mm.vertices, mm.triangles, mm.tensors, self.iterations, self.relax)
+        out = self.output or f"{s.metric_attribute}_smooth"
+        if out == s.metric_attribute:
+            raise attributes.MeshInputError("the output attribute must differ from the input (the original is kept)")
+        attributes.write_vector_attribute(obj.data, out, tens)
+        self.report({"INFO"}, f"{obj.name}: wrote attribute {out!r} ({self.iterations} iterations, ω = {self.relax:g})")
+        return {"FINISHED"}
+
+
+class MPM_OT_hessian_metric(bpy.types.Operator):
+    """Build a metric attribute (Eq. 5) from the Hessian of the panel's solution attribute"""
+    bl_idname = "metric_pseudomesh.hessian_metric"
+    bl_label = "Build Hessian Metric"
+    bl_options = {"REGISTER", "UNDO"}
+
+    output: StringProperty(name="Output Attribute", default="metric")
+
+    @reported
+    def execute(self, context):
+        s = scene_settings(context)
+        obj = tracing.resolve_source(context, s)
+        xy, tris, values, _z = attributes.read_solution(obj, s.solution_attribute)
+        tens = tracing.hessian_tensors(xy, tris, values, s.hessian_c, s.hessian_hmin, s.hessian_hmax)
+        attributes.write_vector_attribute(obj.data, self.output, tens)
+        self.report({"INFO"}, f"{obj.name}: wrote attribute {self.output!r} from the Hessian of {s.solution_attribute!r}")
+        return {"FINISHED"}
+
+
+# ---------------------------------------------------------------------------------- glyphs
+class MPM_OT_add_glyphs(bpy.types.Operator):
+    """Show the metric as ellipses (Geometry Nodes "Metric Glyphs") on a copy-free "<source> glyphs" object"""
+    bl_idname = "metric_pseudomesh.add_glyphs"
+    bl_label = "Add Glyphs"
+    bl_options = {"REGISTER", "UNDO"}
+
+    in_place: BoolProperty(name="On the Object Itself", default=False,
+                           description="Add the modifier to the source object instead of a linked '<source> glyphs' object")
+
+    @reported
+    def execute(self, context):
+        s = scene_settings(context)
+        obj = tracing.resolve_source(context, s)
+        mesh = attributes.mesh_of(obj)
+        attributes.point_attribute(mesh, s.metric_attribute, "FLOAT_VECTOR", obj.name)
+        width = s.glyph_line_width
+        if not width:
+            verts = attributes.vertices_local(mesh)
+            if len(verts) == 0:
+                raise attributes.MeshInputError(f"mesh {obj.name!r} has no vertices")
+            lo, hi = verts[:, :2].min(axis=0), verts[:, :2].max(axis=0)
+            width = curves.default_line_width((lo[0], lo[1], hi[0], hi[1])) * 0.5
+        if self.in_place:
+            target = obj
+        else:
+            name = f"{obj.name} glyphs"
+            target = bpy.data.objects.get(name)
+            if target is None or target.get(curves.OWNER_KEY) != obj.name:
+                target = bpy.data.objects.new(name, mesh)
+                target[curves.OWNER_KEY] = obj.name
+                for coll in obj.users_collection:
+                    coll.objects.link(target)
+                target.parent = obj
+                target.matrix_parent_inverse.identity()
+            target.data = mesh
+        mat = curves.flat_material("Metric glyph", (0.05, 0.05, 0.05))
+        glyphs.add_glyphs(target, attribute=s.metric_attribute, scale=s.glyph_scale,
+                          resolution=s.glyph_resolution, density=s.glyph_density,
+                          line_width=width, material=mat)
+        self.report({"INFO"}, f"{target.name}: Metric Glyphs on attribute {s.metric_attribute!r}")
+        return {"FINISHED"}
+
+
+# ---------------------------------------------------------------------------------- menus
+def menu_import(self, context):
+    self.layout.operator(MPM_OT_import_metric.bl_idname, text="Metric (Medit, SU2, Gmsh, VTK, image)")
+
+
+def menu_export(self, context):
+    self.layout.operator(MPM_OT_export_metric.bl_idname, text="Metric (Medit .sol)")
+
+
+MENUS = [(bpy.types.TOPBAR_MT_file_import, menu_import), (bpy.types.TOPBAR_MT_file_export, menu_export)]
+
+CLASSES = [
+    MPM_OT_trace,
+    MPM_OT_clear_pseudomesh,
+    MPM_OT_add_analytic_metric,
+    MPM_OT_import_metric,
+    MPM_OT_export_metric,
+    MPM_OT_smooth_metric,
+    MPM_OT_hessian_metric,
+    MPM_OT_add_glyphs,
+]

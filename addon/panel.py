@@ -1,0 +1,144 @@
+"""3D View > Sidebar > "Metric": source, engine parameters, operators, last run's stats.
+
+Panels draw through plain functions ``draw_*(layout, context)`` so the same pieces can be reused.
+"""
+
+import bpy
+
+from .props import settings as scene_settings
+
+
+def draw_source(layout, context):
+    s = scene_settings(context)
+    col = layout.column(align=True)
+    col.prop(s, "source", text="Source")
+    obj = s.source or context.active_object
+    if s.source is None:
+        col.label(text=f"Active: {obj.name if obj else '(none)'}", icon="OBJECT_DATA")
+    layout.prop(s, "source_kind", expand=True)
+    if s.source_kind == "METRIC":
+        layout.prop(s, "metric_attribute")
+        layout.prop(s, "clamp_spd")
+    else:
+        layout.prop(s, "solution_attribute")
+        col = layout.column(align=True)
+        col.prop(s, "hessian_c")
+        col.prop(s, "hessian_hmin")
+        col.prop(s, "hessian_hmax")
+        layout.operator("metric_pseudomesh.hessian_metric", icon="MOD_SMOOTH")
+    layout.prop(s, "interpolation")
+    row = layout.row(align=True)
+    row.prop(s, "smooth_iterations")
+    row.prop(s, "smooth_relax")
+
+
+def draw_metric_ops(layout, context):
+    col = layout.column(align=True)
+    col.operator("metric_pseudomesh.add_analytic_metric", icon="MESH_GRID")
+    col.operator("metric_pseudomesh.import_metric", icon="IMPORT")
+    col.operator("metric_pseudomesh.smooth_metric", icon="MOD_SMOOTH")
+    col.operator("metric_pseudomesh.export_metric", icon="EXPORT")
+
+
+def draw_engine(layout, context):
+    s = scene_settings(context)
+    layout.prop(s, "preset")
+    col = layout.column(align=True)
+    col.prop(s, "theta_p")
+    col.prop(s, "override_distances")
+    sub = col.column(align=True)
+    sub.enabled = s.override_distances
+    sub.prop(s, "d_p")
+    sub.prop(s, "d_s")
+    col = layout.column(align=True)
+    col.prop(s, "seed")
+    col.prop(s, "min_anisotropy")
+    col.prop(s, "size_scale")
+    col.prop(s, "line_width")
+    col.prop(s, "compute_quality")
+    row = layout.row(align=True)
+    row.scale_y = 1.4
+    row.operator("metric_pseudomesh.trace", icon="CURVES")
+    row.operator("metric_pseudomesh.clear", text="", icon="TRASH")
+
+
+def draw_glyphs(layout, context):
+    s = scene_settings(context)
+    col = layout.column(align=True)
+    col.prop(s, "glyph_scale")
+    col.prop(s, "glyph_resolution")
+    col.prop(s, "glyph_density")
+    col.prop(s, "glyph_line_width")
+    layout.operator("metric_pseudomesh.add_glyphs", icon="MESH_CIRCLE")
+
+
+def draw_stats(layout, context):
+    s = scene_settings(context)
+    if not s.last_source:
+        layout.label(text="No run yet")
+        return
+    col = layout.column(align=True)
+    col.label(text=f"Source: {s.last_source}")
+    col.label(text=f"Lines: {s.last_lines:,}   Points: {s.last_points:,}")
+    col.label(text=f"Engine: {s.last_time:.2f} s   Total: {s.last_total_time:.2f} s")
+    if s.last_spacing >= 0:
+        col.label(text=f"Spacing median: {s.last_spacing:.3f}   in unit band: {100 * s.last_spacing_band:.0f}%")
+    if s.last_coverage_major >= 0:
+        col.label(text=f"Coverage: major {100 * s.last_coverage_major:.1f}%, minor {100 * s.last_coverage_minor:.1f}%")
+    if s.last_message:
+        for part in s.last_message.split("; "):
+            col.label(text=part, icon="INFO")
+
+
+class _MetricPanel:
+    bl_space_type = "VIEW_3D"
+    bl_region_type = "UI"
+    bl_category = "Metric"
+
+
+class MPM_PT_main(_MetricPanel, bpy.types.Panel):
+    bl_idname = "MPM_PT_main"
+    bl_label = "Metric Pseudo-Mesh"
+
+    def draw(self, context):
+        draw_source(self.layout, context)
+
+
+class MPM_PT_metric(_MetricPanel, bpy.types.Panel):
+    bl_idname = "MPM_PT_metric"
+    bl_label = "Metric Operations"
+    bl_parent_id = "MPM_PT_main"
+
+    def draw(self, context):
+        draw_metric_ops(self.layout, context)
+
+
+class MPM_PT_engine(_MetricPanel, bpy.types.Panel):
+    bl_idname = "MPM_PT_engine"
+    bl_label = "Pseudo-Mesh"
+    bl_parent_id = "MPM_PT_main"
+
+    def draw(self, context):
+        draw_engine(self.layout, context)
+
+
+class MPM_PT_glyphs(_MetricPanel, bpy.types.Panel):
+    bl_idname = "MPM_PT_glyphs"
+    bl_label = "Glyphs"
+    bl_parent_id = "MPM_PT_main"
+    bl_options = {"DEFAULT_CLOSED"}
+
+    def draw(self, context):
+        draw_glyphs(self.layout, context)
+
+
+class MPM_PT_stats(_MetricPanel, bpy.types.Panel):
+    bl_idname = "MPM_PT_stats"
+    bl_label = "Last Run"
+    bl_parent_id = "MPM_PT_main"
+
+    def draw(self, context):
+        draw_stats(self.layout, context)
+
+
+CLASSES = [MPM_PT_main, MPM_PT_metric, MPM_PT_engine, MPM_PT_glyphs, MPM_PT_stats]

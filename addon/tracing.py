@@ -1,0 +1,136 @@
+"""One Trace run, in three steps the operators share (synchronous and modal alike).
+
+1. :meth:`TraceJob.__init__` (main thread): read the source object's attribute(s) into an engine
+   field — everything that touches Blender data and everything that can reject the input
+   happens here, before the scene is changed;
+2. :meth:`TraceJob.run` (main thread or a worker thread: it does not touch Blender): the engine;
+3. :meth:`TraceJob.finish` (main thread): write the curves, store the stats.
+
+Coordinates: the engine works in the source's local XY plane (local units); the curves are
+parented to the source so they follow its transform.
+"""
+
+import time
+
+from . import attributes, curves
+from .numba_setup import engine, engine_optional
+
+
+def resolve_source(context, settings, name=""):
+    """The source object: by ``name``, else the panel's source, else the active object."""
+    import bpy
+    if name:
+        obj = bpy.data.objects.get(name)
+        if obj is None:
+            raise attributes.MeshInputError(f"no object named {name!r}")
+        return obj
+    return settings.source or getattr(context, "active_object", None)
+
+
+def source_tensors(obj, settings):
+    """(vertices, triangles, tensors, z, notes) of the source following the panel settings."""
+    notes = []
+    if settings.source_kind == "HESSIAN":
+        xy, tris, values, z = attributes.read_solution(obj, settings.solution_attribute)
+        tens = hessian_tensors(xy, tris, values, settings.hessian_c, settings.hessian_hmin, settings.hessian_hmax)
+        notes.append(f"metric of Eq. 5 from the Hessian of {settings.solution_attribute!r}")
+    else:
+        mm = attributes.read_metric(obj, settings.metric_attribute, clamp=settings.clamp_spd)
+        xy, tris, tens, z = mm.vertices, mm.triangles, mm.tensors, mm.z
+        if mm.n_clamped:
+            notes.append(f"{mm.n_clamped} tensors clamped to SPD")
+    if settings.smooth_iterations > 0:
+        tens = smooth_tensors(xy, tris, tens, settings.smooth_iterations, settings.smooth_relax)
+        notes.append(f"{settings.smooth_iterations} smoothing iterations, ω = {settings.smooth_relax:g}")
+    return xy, tris, tens, z, notes
+
+
+def hessian_tensors(xy, tris, values, c, hmin, hmax, method="lsq"):
+    """The metric of Eq. 5 from the recovered Hessian of a P1 solution (engine.hessian, .operations).
+
+    ``c`` scales |λ(H)| to 1/length²; ``hmin`` ≤ ``hmax`` are Euclidean sizes in local units.
+    """
+    hessian = engine("hessian")
+    operations = engine("operations")
+    H, _failed = hessian.recover_hessian(xy, tris, values, method=method)
+    return operations.metric_from_hessian(H, c, hmin, hmax)
+
+
+def smooth_tensors(xy, tris, tensors, iterations, relax):
+    """Laplacian smoothing of Eq. 14 on the mesh edges (engine.operations.smooth_mesh)."""
+    return engine("operations").smooth_mesh(xy, tris, tensors, int(iterations), float(relax))
+
+
+def trace_params(settings):
+    """Engine parameters from the panel (d_p, d_s only when overriding the preset)."""
+    params = dict(preset=settings.preset, seed=int(settings.seed), theta_p=float(settings.theta_p),
+                  min_anisotropy=float(settings.min_anisotropy))
+    if settings.override_distances:
+        params.update(d_p=float(settings.d_p), d_s=float(settings.d_s))
+    return params
+
+
+class TraceJob:
+    """A prepared trace of one source object (see the module docstring for the three steps)."""
+
+    def __init__(self, context, obj, settings):
+        self.t_start = time.perf_counter()
+        attributes.mesh_of(obj)
+        self.source_name = obj.name
+        self.line_width = float(settings.line_width) or None
+        self.params = trace_params(settings)
+        xy, tris, tens, z, self.notes = source_tensors(obj, settings)
+        fields = engine("fields")
+        self.field = fields.P1Field(xy, tris, tens, interpolation=settings.interpolation,
+                                    size_scale=settings.size_scale, name=obj.name)
+        self.z = z
+        self.pm = None
+        self.engine_time = 0.0
+
+    def run(self, progress=None, cancel=None):
+        """Run the engine (no Blender access: safe in a worker thread). Raises Cancelled."""
+        placement = engine("placement")
+        t0 = time.perf_counter()
+        self.pm = placement.trace(self.field, progress=progress, cancel=cancel, **self.params)
+        self.engine_time = time.perf_counter() - t0
+        return self.pm
+
+    def finish(self, context, settings):
+        """Write the pseudo-mesh into the scene and the stats into ``settings``; returns a summary."""
+        import bpy
+        source = bpy.data.objects[self.source_name]
+        written = curves.write_pseudomesh(context.scene, source, self.pm, z=self.z, line_width=self.line_width)
+        pm = self.pm
+        settings.last_source = self.source_name
+        settings.last_lines = pm.n_lines
+        settings.last_points = pm.n_points
+        settings.last_time = self.engine_time
+        settings.last_total_time = time.perf_counter() - self.t_start
+        messages = list(self.notes) + list(pm.messages)
+        settings.last_message = "; ".join(messages)
+        for key in ("last_spacing", "last_spacing_band", "last_coverage_major", "last_coverage_minor"):
+            setattr(settings, key, -1.0)
+        if settings.compute_quality:
+            quality_stats(settings, pm, self.field)
+        self.written = written
+        return (f"{pm.n_lines} lines, {pm.n_points} points in {self.engine_time:.2f} s"
+                + (f" ({settings.last_message})" if messages else ""))
+
+
+def quality_stats(settings, pm, field):
+    """Spacing and coverage of ``pm`` (engine.quality) into the panel's stats; returns the dict."""
+    quality = engine_optional("quality")
+    if quality is None or not hasattr(quality, "pseudomesh_stats") or pm.n_lines == 0:
+        return None
+    stats = quality.pseudomesh_stats(pm, field)
+    spacing = stats.get("spacing", {})
+    coverage = stats.get("coverage", {})
+    settings.last_spacing = _number(spacing.get("median"))
+    settings.last_spacing_band = _number(spacing.get("share_unit_band"))
+    settings.last_coverage_major = _number(coverage.get("major"))
+    settings.last_coverage_minor = _number(coverage.get("minor"))
+    return stats
+
+
+def _number(value):
+    return -1.0 if value is None else float(value)

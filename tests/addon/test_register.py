@@ -1,0 +1,84 @@
+"""Registration: register, unregister, register again; operators, panels and settings exist."""
+
+import bpy
+
+OPERATORS = ["METRIC_PSEUDOMESH_OT_trace", "METRIC_PSEUDOMESH_OT_clear",
+             "METRIC_PSEUDOMESH_OT_add_analytic_metric", "METRIC_PSEUDOMESH_OT_import_metric",
+             "METRIC_PSEUDOMESH_OT_export_metric", "METRIC_PSEUDOMESH_OT_smooth_metric",
+             "METRIC_PSEUDOMESH_OT_hessian_metric", "METRIC_PSEUDOMESH_OT_add_glyphs"]
+PANELS = ["MPM_PT_main", "MPM_PT_metric", "MPM_PT_engine", "MPM_PT_glyphs", "MPM_PT_stats"]
+
+
+def _registered():
+    return {name: hasattr(bpy.types, name) for name in OPERATORS + PANELS}
+
+
+def test_register_unregister_register_again(addon):
+    assert all(_registered().values()), _registered()
+    assert hasattr(bpy.types.Scene, "metric_pseudomesh")
+    addon.register()                      # second register: harmless
+    addon.unregister()
+    assert not any(_registered().values()), _registered()
+    assert not hasattr(bpy.types.Scene, "metric_pseudomesh")
+    addon.unregister()                    # second unregister: harmless
+    addon.register()
+    assert all(_registered().values()), _registered()
+    assert bpy.context.scene.metric_pseudomesh.metric_attribute == "metric"
+
+
+def test_import_and_export_menus_are_added_once(addon):
+    draw_funcs = [f.__name__ for f in bpy.types.TOPBAR_MT_file_import._dyn_ui_initialize()]
+    assert draw_funcs.count("menu_import") == 1
+    draw_funcs = [f.__name__ for f in bpy.types.TOPBAR_MT_file_export._dyn_ui_initialize()]
+    assert draw_funcs.count("menu_export") == 1
+
+
+class RecordingLayout:
+    """A stand-in for bpy.types.UILayout that checks every prop/operator the panels draw."""
+
+    def __init__(self, log):
+        self.log = log
+        self.enabled = True
+        self.scale_y = 1.0
+
+    def column(self, **_kw):
+        return RecordingLayout(self.log)
+
+    row = column
+
+    def prop(self, data, name, **_kw):
+        assert name in data.bl_rna.properties, f"panel draws unknown property {name!r}"
+        self.log.append(("prop", name))
+
+    def operator(self, idname, **_kw):
+        module, _, name = idname.partition(".")
+        assert hasattr(bpy.types, f"{module.upper()}_OT_{name}"), f"panel draws unknown operator {idname}"
+        self.log.append(("operator", idname))
+
+    def label(self, text="", **_kw):
+        self.log.append(("label", text))
+
+
+def test_panels_draw_known_properties_and_operators(addon, eq13_grid):
+    panel = addon.addon.panel
+    settings = bpy.context.scene.metric_pseudomesh
+    for kind in ("METRIC", "HESSIAN"):
+        settings.source_kind = kind
+        log = []
+        for fn in (panel.draw_source, panel.draw_metric_ops, panel.draw_engine, panel.draw_glyphs, panel.draw_stats):
+            fn(RecordingLayout(log), bpy.context)
+        ops = {name for what, name in log if what == "operator"}
+        assert {"metric_pseudomesh.trace", "metric_pseudomesh.add_glyphs", "metric_pseudomesh.import_metric",
+                "metric_pseudomesh.add_analytic_metric", "metric_pseudomesh.smooth_metric",
+                "metric_pseudomesh.export_metric"} <= ops
+        props = {name for what, name in log if what == "prop"}
+        assert {"theta_p", "d_p", "d_s", "seed", "min_anisotropy", "size_scale", "smooth_iterations"} <= props
+        assert ("metric_attribute" in props) == (kind == "METRIC")
+        assert ("solution_attribute" in props) == (kind == "HESSIAN")
+    assert ("label", "No run yet") in log
+    for cls in panel.CLASSES:
+        assert cls.bl_space_type == "VIEW_3D" and cls.bl_region_type == "UI" and cls.bl_category == "Metric"
+
+
+def test_preferences_cope_without_an_addon_entry(addon):
+    assert addon.addon.pref.preferences(bpy.context) is None
