@@ -1,0 +1,263 @@
+"""Engine core: eigen-analysis, fields, tensor lines, saturation, determinism (issue 2 §6)."""
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from engine.eigen import anisotropy, eigen_decompose, eigen_sym2, sizes
+from engine.errors import MetricError, ParameterError
+from engine.fields import AnalyticField, GridField, P1Field, h1_eq13, h_eq11
+from engine.placement import resolve_params, trace
+from engine.pseudomesh import STOP_REASONS, PseudoMesh
+
+
+def grid_mesh(n, x0=0.0, y0=0.0, x1=1.0, y1=1.0):
+    xs, ys = np.meshgrid(np.linspace(x0, x1, n), np.linspace(y0, y1, n))
+    verts = np.c_[xs.ravel(), ys.ravel()]
+    tris = []
+    for j in range(n - 1):
+        for i in range(n - 1):
+            a = j * n + i
+            tris += [[a, a + 1, a + n + 1], [a, a + n + 1, a + n]]
+    return verts, np.array(tris)
+
+
+def constant_metric(h_major, h_minor, angle_deg):
+    """(m11, m12, m22) with size h_major along direction angle, h_minor across it."""
+    c, s = math.cos(math.radians(angle_deg)), math.sin(math.radians(angle_deg))
+    R = np.array([[c, -s], [s, c]])
+    M = R @ np.diag([h_major ** -2, h_minor ** -2]) @ R.T
+    return np.array([M[0, 0], M[0, 1], M[1, 1]])
+
+
+def segment_angles(pm, family):
+    """Undirected angles (degrees in [0, 180)) of all segments of one family."""
+    out = []
+    for i in range(pm.n_lines):
+        if pm.family[i] != family:
+            continue
+        d = np.diff(pm.line(i), axis=0)
+        out.append(np.degrees(np.arctan2(d[:, 1], d[:, 0])) % 180.0)
+    return np.concatenate(out)
+
+
+# ------------------------------------------------------------------------------ eigen
+def test_eigen_matches_numpy_eigh():
+    rng = np.random.default_rng(1)
+    A = rng.normal(size=(500, 2, 2))
+    M = A @ A.transpose(0, 2, 1) + 1e-3 * np.eye(2)
+    rows = np.c_[M[:, 0, 0], M[:, 0, 1], M[:, 1, 1]]
+    lam1, lam2, e1 = eigen_decompose(rows)
+    w, v = np.linalg.eigh(M)
+    np.testing.assert_allclose(lam1, w[:, 1], rtol=1e-10, atol=1e-12)
+    np.testing.assert_allclose(lam2, w[:, 0], rtol=1e-9, atol=1e-9)
+    # same direction up to sign
+    np.testing.assert_allclose(np.abs(np.sum(e1 * v[:, :, 1], axis=1)), 1.0, atol=1e-9)
+    for k in range(20):
+        l1, l2, ex, ey = eigen_sym2(*rows[k])
+        assert l1 == pytest.approx(w[k, 1], rel=1e-10)
+        assert abs(ex * v[k, 0, 1] + ey * v[k, 1, 1]) == pytest.approx(1.0, abs=1e-9)
+    s = sizes(rows)
+    np.testing.assert_allclose(s[:, 0], w[:, 1] ** -0.5, rtol=1e-9)
+    assert np.all(anisotropy(rows) >= 0) and np.all(anisotropy(rows) < 1)
+
+
+# ------------------------------------------------------------------------------ fields
+def test_analytic_sizes_follow_the_paper():
+    assert h_eq11(0.0) == pytest.approx(1.0)
+    assert h_eq11(2.0) == pytest.approx(0.05)
+    assert h_eq11(4.5) == pytest.approx(1.0)
+    assert h_eq11(7.0) == pytest.approx(0.2)
+    assert h_eq11(9.0) == pytest.approx(1.0)
+    assert h1_eq13(3.5) == pytest.approx(1.0)
+    assert h1_eq13(5.0) == pytest.approx(0.2)
+    m = AnalyticField("eq12", eps=0.01).metric([[1.0, 3.0]])[0]
+    h = h_eq11(3.0)
+    np.testing.assert_allclose(m, [h ** -2, 0.0, h ** -2 / 1.01 ** 2])
+    m13 = AnalyticField("eq13").metric([[1.0, 3.0]])[0]
+    np.testing.assert_allclose(m13, [h1_eq13(1.0) ** -2, 0.0, h_eq11(3.0) ** -2])
+    assert np.isnan(AnalyticField("eq13").metric([[8.0, 1.0]])).all()
+    np.testing.assert_allclose(AnalyticField("eq13", size_scale=2.0).metric([[1.0, 3.0]])[0], m13 / 4.0)
+
+
+def test_p1_field_interpolates_and_respects_holes():
+    verts, tris = grid_mesh(21)
+    centres = verts[tris].mean(axis=1)
+    keep = np.hypot(centres[:, 0] - 0.5, centres[:, 1] - 0.5) > 0.2
+    tens = np.c_[1.0 + verts[:, 0], 0.1 * verts[:, 1], 2.0 + verts[:, 1]]
+    f = P1Field(verts, tris[keep], tens)
+    pts = np.array([[0.1, 0.1], [0.5, 0.5], [0.93, 0.27], [1.5, 0.5]])
+    m = f.metric(pts)
+    np.testing.assert_allclose(m[0], [1.1, 0.01, 2.1], rtol=1e-12)
+    np.testing.assert_allclose(m[2], [1.93, 0.027, 2.27], rtol=1e-12)
+    assert np.isnan(m[1]).all() and np.isnan(m[3]).all()
+    assert f.inside(pts).tolist() == [True, False, True, False]
+    # inputs are not modified
+    assert tens[0, 0] == 1.0
+
+
+def test_log_interpolation_differs_from_linear_between_rotated_tensors():
+    verts = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]])
+    tens = np.array([constant_metric(0.01, 1.0, 0.0), constant_metric(0.01, 1.0, 90.0), constant_metric(0.01, 1.0, 0.0)])
+    lin = P1Field(verts, [[0, 1, 2]], tens).metric([[0.5, 0.0]])[0]
+    log = P1Field(verts, [[0, 1, 2]], tens, interpolation="log").metric([[0.5, 0.0]])[0]
+    det = lambda m: m[0] * m[2] - m[1] ** 2
+    # term-by-term interpolation inflates the determinant (shrinks the ellipse area); log keeps it
+    assert det(log) == pytest.approx(det(tens[0]), rel=1e-9)
+    assert det(lin) > 10 * det(log)
+
+
+def test_non_spd_tensors_are_reported_with_count_and_first_vertex():
+    verts, tris = grid_mesh(5)
+    tens = np.tile([1.0, 0.0, 1.0], (len(verts), 1))
+    tens[7] = [1.0, 2.0, 1.0]
+    tens[9] = [np.nan, 0.0, 1.0]
+    with pytest.raises(MetricError, match=r"2 of 25 .* vertex 7"):
+        P1Field(verts, tris, tens)
+    g = np.tile([1.0, 0.0, 1.0], (3, 4, 1))
+    g[2, 1] = [-1.0, 0.0, 1.0]
+    with pytest.raises(MetricError, match=r"grid node \(i, j\) = \(1, 2\)"):
+        GridField(g)
+
+
+# ------------------------------------------------------------------------------ lines
+@pytest.mark.parametrize("angle", [0.0, 30.0])
+def test_constant_metric_gives_straight_parallel_lines_at_unit_spacing(angle):
+    verts, tris = grid_mesh(5, 0.0, 0.0, 10.0, 10.0)
+    h_major_dir, h_minor_dir = 0.5, 1.0   # size 0.5 along `angle`, 1.0 across it
+    tens = np.tile(constant_metric(h_major_dir, h_minor_dir, angle), (len(verts), 1))
+    pm = trace(P1Field(verts, tris, tens), separatrices=False)
+    # the major eigenvector points along the smallest size, i.e. along `angle`
+    maj = segment_angles(pm, 0)
+    mino = segment_angles(pm, 1)
+    assert np.max(np.abs((maj - angle + 90) % 180 - 90)) < 1e-6
+    assert np.max(np.abs((mino - angle - 90 + 90) % 180 - 90)) < 1e-6
+    for fam, spacing in ((0, h_minor_dir), (1, h_major_dir)):
+        # offsets of the lines along their normal, in Euclidean units
+        phi = math.radians(angle + (0 if fam == 0 else 90))
+        n = np.array([-math.sin(phi), math.cos(phi)])
+        offs = np.sort([pm.line(i)[0] @ n for i in range(pm.n_lines) if pm.family[i] == fam])
+        gaps = np.diff(offs)
+        gaps = gaps[gaps > 1e-9]
+        # unit metric spacing = the target size across the line
+        assert np.median(gaps) == pytest.approx(spacing, rel=0.05)
+        assert np.mean(np.abs(gaps / spacing - 1.0) < 0.05) > 0.9
+
+
+def test_eq12_major_lines_horizontal_minor_vertical():
+    pm = trace(AnalyticField("eq12"), separatrices=False)
+    maj, mino = segment_angles(pm, 0), segment_angles(pm, 1)
+    assert np.percentile(np.abs((maj + 90) % 180 - 90), 99) < 0.5
+    assert np.percentile(np.abs(mino - 90), 99) < 0.5
+    assert pm.n_lines > 50
+    inside = (pm.points[:, 0] >= -1e-9) & (pm.points[:, 0] <= 7 + 1e-9) & (pm.points[:, 1] >= -1e-9) & (pm.points[:, 1] <= 9 + 1e-9)
+    assert inside.all()
+    assert set(pm.stop_counts()) <= set(STOP_REASONS.values())
+
+
+def test_same_seed_same_output_other_seed_different():
+    f = AnalyticField("eq13", size_scale=2.0)
+    a = trace(f, seed=3, separatrices=False)
+    b = trace(f, seed=3, separatrices=False)
+    c = trace(f, seed=4, separatrices=False)
+    for key in ("points", "offsets", "family", "stop_reason", "arclength"):
+        np.testing.assert_array_equal(a.arrays()[key], b.arrays()[key])
+    assert a.points.shape != c.points.shape or not np.array_equal(a.points, c.points)
+
+
+def test_npz_round_trip(tmp_path):
+    pm = trace(AnalyticField("eq13", size_scale=3.0), separatrices=False)
+    path = tmp_path / "x.npz"
+    pm.save_npz(path)
+    back = PseudoMesh.load_npz(path)
+    np.testing.assert_array_equal(back.points, pm.points)
+    np.testing.assert_array_equal(back.offsets, pm.offsets)
+    assert back.family.dtype == np.int8 and back.offsets.dtype == np.int64
+    assert back.params["d_p"] == pm.params["d_p"]
+    z = np.load(path)
+    assert z["points"].dtype == np.float64 and z["points"].shape[1] == 2
+    assert z["bbox"].tolist() == [0.0, 0.0, 7.0, 9.0]
+
+
+def test_progress_and_cancel():
+    calls = []
+    trace(AnalyticField("eq13", size_scale=2.0), progress=lambda f, m: calls.append(f), separatrices=False)
+    assert calls and calls[-1] == 1.0 and all(0.0 <= c <= 1.0 for c in calls)
+    from engine.errors import Cancelled
+
+    with pytest.raises(Cancelled):
+        trace(AnalyticField("eq13"), cancel=lambda: True, separatrices=False)
+
+
+def horizontal_metric_gaps(pm, eps=0.01):
+    """Metric distances between consecutive full-width horizontal (major) lines of eq12."""
+    ys = np.sort([pm.line(i)[0, 1] for i in range(pm.n_lines)
+                  if pm.family[i] == 0 and np.ptp(pm.line(i)[:, 0]) > 6.9])
+    gaps = []
+    for a, b in zip(ys[:-1], ys[1:]):
+        t = np.linspace(a, b, 201)
+        hy = np.array([h_eq11(v) for v in t]) * (1 + eps)
+        gaps.append(np.trapz(1.0 / hy, t))
+    return np.array(gaps)
+
+
+def test_default_spacing_is_unit_and_paper_preset_is_sqrt2():
+    f = AnalyticField("eq12")
+    default = horizontal_metric_gaps(trace(f, separatrices=False))
+    paper_pm = trace(f, preset="paper", separatrices=False)
+    paper = horizontal_metric_gaps(paper_pm)
+    assert paper_pm.params["d_s"] == pytest.approx(math.sqrt(2))
+    assert len(default) > 20 and len(paper) > 15
+    assert np.median(default) == pytest.approx(1.0, abs=0.1)
+    assert np.median(paper) == pytest.approx(math.sqrt(2), abs=0.15)
+
+
+@pytest.mark.parametrize("bad, msg", [
+    (dict(theta_p=95.0), "theta_p"),
+    (dict(theta_p=0.0), "theta_p"),
+    (dict(d_p=1.2, d_s=1.0), "d_p must be smaller than d_s"),
+    (dict(min_anisotropy=1.5), "min_anisotropy"),
+    (dict(seed=-1), "seed"),
+    (dict(bogus=1), "unknown trace parameter"),
+])
+def test_invalid_parameters(bad, msg):
+    with pytest.raises(ParameterError, match=msg):
+        resolve_params(**bad)
+
+
+def test_isotropic_metric_gives_an_explanation_not_a_silent_empty_picture():
+    pm = trace(AnalyticField("eq11"), separatrices=False)
+    assert pm.n_lines == 0
+    assert any("isotropic" in m and "--eps" in m for m in pm.messages)
+
+
+# ------------------------------------------------------------------------------ robustness
+@st.composite
+def smooth_spd_fields(draw):
+    """Random smooth SPD field on a 9×9 node grid over [0, 4]²: rotations and sizes varying."""
+    n = 9
+    rng = np.random.default_rng(draw(st.integers(0, 2 ** 31 - 1)))
+    xs, ys = np.meshgrid(np.linspace(0, 4, n), np.linspace(0, 4, n))
+    k = rng.normal(size=6)
+    angle = k[0] * xs + k[1] * ys + k[2]
+    h1 = 0.2 * np.exp(0.4 * np.sin(k[3] * xs + ys))
+    h2 = h1 * (1.2 + 2.0 * np.abs(np.cos(k[4] * ys + k[5])))
+    c, s = np.cos(angle), np.sin(angle)
+    l1, l2 = h1 ** -2, h2 ** -2
+    m11 = l1 * c * c + l2 * s * s
+    m12 = (l1 - l2) * c * s
+    m22 = l1 * s * s + l2 * c * c
+    return GridField(np.stack([m11, m12, m22], axis=-1), origin=(0.0, 0.0), spacing=(0.5, 0.5))
+
+
+@settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(smooth_spd_fields())
+def test_random_smooth_fields_terminate_with_finite_points_inside(field):
+    pm = trace(field, max_points=4000, separatrices=False)
+    assert pm.n_lines > 0
+    assert np.isfinite(pm.points).all()
+    assert field.inside(pm.points).all()
+    assert np.all(np.diff(pm.offsets) >= 2)
