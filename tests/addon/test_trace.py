@@ -1,0 +1,107 @@
+"""Trace Pseudo-Mesh: the curves are the engine's lines for the same metric and parameters."""
+
+import bpy
+import numpy as np
+import pytest
+from mathutils import Matrix
+
+from conftest import curve_positions, engine_module
+
+
+def _engine_reference(addon, obj, settings):
+    """What the engine gives for the mesh's metric with the panel's parameters."""
+    mm = addon.addon.attributes.read_metric(obj, settings.metric_attribute)
+    field = engine_module("fields").P1Field(mm.vertices, mm.triangles, mm.tensors,
+                                            interpolation=settings.interpolation, size_scale=settings.size_scale)
+    params = addon.addon.tracing.trace_params(settings)
+    return engine_module("placement").trace(field, **params)
+
+
+def test_curves_equal_the_engine_output(addon, eq13_grid):
+    settings = bpy.context.scene.metric_pseudomesh
+    settings.size_scale = 2.0
+    settings.seed = 3
+    settings.theta_p = 25.0
+    assert bpy.ops.metric_pseudomesh.trace() == {"FINISHED"}
+    pm = _engine_reference(addon, eq13_grid, settings)
+    assert pm.n_lines > 20
+    for family, label in ((0, "major"), (1, "minor")):
+        obj = bpy.data.objects[f"eq13 {label}"]
+        pos, offsets = curve_positions(obj)
+        lines = [pm.line(i) for i in range(pm.n_lines) if pm.family[i] == family and len(pm.line(i))]
+        assert list(np.diff(offsets)) == [len(x) for x in lines]
+        np.testing.assert_allclose(pos[:, :2], np.concatenate(lines), atol=1e-5)
+        assert obj.users_collection[0].name == "eq13 pseudo-mesh"
+    assert settings.last_lines == pm.n_lines and settings.last_points == pm.n_points
+    assert settings.last_source == "eq13" and settings.last_time > 0
+    # eq13 degenerates along curves h1(x) = h2(y): the topology is written too
+    assert "eq13 degenerate curves" in bpy.data.objects
+
+
+def test_trace_is_deterministic_and_replaces_its_collection(addon, eq13_grid):
+    settings = bpy.context.scene.metric_pseudomesh
+    settings.size_scale = 3.0
+    bpy.ops.metric_pseudomesh.trace()
+    first, _ = curve_positions(bpy.data.objects["eq13 major"])
+    names = sorted(o.name for o in bpy.data.objects)
+    bpy.ops.metric_pseudomesh.trace()
+    second, _ = curve_positions(bpy.data.objects["eq13 major"])
+    assert sorted(o.name for o in bpy.data.objects) == names
+    np.testing.assert_array_equal(first, second)
+
+
+def test_trace_by_name_follows_the_transform_and_keeps_the_source(addon, eq13_grid):
+    settings = bpy.context.scene.metric_pseudomesh
+    settings.size_scale = 3.0
+    eq13_grid.matrix_world = Matrix.Translation((10.0, -2.0, 1.0)) @ Matrix.Rotation(0.7, 4, "Z")
+    attrs = sorted(a.name for a in eq13_grid.data.attributes)
+    metric_before = np.array([d.vector[:] for d in eq13_grid.data.attributes["metric"].data])
+    bpy.context.view_layer.objects.active = None
+    assert bpy.ops.metric_pseudomesh.trace(source="eq13") == {"FINISHED"}
+    bpy.context.view_layer.update()
+    major = bpy.data.objects["eq13 major"]
+    assert major.parent == eq13_grid
+    np.testing.assert_allclose(np.array(major.matrix_world), np.array(eq13_grid.matrix_world), atol=1e-6)
+    assert sorted(a.name for a in eq13_grid.data.attributes) == attrs
+    np.testing.assert_array_equal(np.array([d.vector[:] for d in eq13_grid.data.attributes["metric"].data]), metric_before)
+
+
+def test_paper_preset_and_custom_distances_reach_the_engine(addon, eq13_grid):
+    settings = bpy.context.scene.metric_pseudomesh
+    params = addon.addon.tracing.trace_params(settings)
+    assert params["preset"] == "default" and "d_p" not in params
+    settings.preset = "paper"
+    settings.override_distances = True
+    settings.d_p = 0.6
+    settings.d_s = 1.3
+    params = addon.addon.tracing.trace_params(settings)
+    assert params["preset"] == "paper" and params["d_p"] == pytest.approx(0.6) and params["d_s"] == pytest.approx(1.3)
+
+
+def test_cancel_leaves_the_scene_unchanged(addon, eq13_grid):
+    """The cancel check the modal operator passes stops the engine; nothing is written."""
+    settings = bpy.context.scene.metric_pseudomesh
+    settings.size_scale = 2.0
+    job = addon.addon.tracing.TraceJob(bpy.context, eq13_grid, settings)
+    calls = []
+
+    def cancel():
+        calls.append(1)
+        return len(calls) >= 2
+
+    errors = engine_module("errors")
+    with pytest.raises(errors.Cancelled):
+        job.run(progress=lambda f, m: None, cancel=cancel)
+    assert "eq13 pseudo-mesh" not in bpy.data.collections
+    assert [o.name for o in bpy.data.objects] == ["eq13"]
+
+
+def test_progress_is_reported(addon, eq13_grid):
+    settings = bpy.context.scene.metric_pseudomesh
+    settings.size_scale = 3.0
+    job = addon.addon.tracing.TraceJob(bpy.context, eq13_grid, settings)
+    seen = []
+    job.run(progress=lambda f, m: seen.append((f, m)))
+    assert seen and seen[-1][0] == 1.0
+    fractions = [f for f, _ in seen]
+    assert all(0.0 <= f <= 1.0 for f in fractions)
