@@ -1,37 +1,446 @@
-"""Metric sources: built-in analytic metrics and (issue 3) files, solutions and Hessian metrics.
+"""Metric sources: built-in analytic metrics, metric files, and Hessian metrics of solutions.
 
 Contract used by the CLI, the add-on and the figures:
 
-- :func:`add_source_arguments(parser)` adds ``SOURCE`` and the options that shape the metric
-  (``--eps``, ``--size-scale``, ...) to an argparse parser;
+- :func:`add_source_arguments(parser)` adds ``SOURCE`` and every option that shapes the metric
+  (what to read, Eq. 5, operations, interpolation) to an argparse parser;
 - :func:`field_from_args(args)` returns a :class:`engine.fields.MetricField`;
-- :func:`load_field(source, **options)` does the same from Python.
+- :func:`load_field(source, **options)` does the same from Python;
+- :func:`load_source(source, **options)` is the lower layer: a :class:`MetricSource` with the
+  mesh, every solution field (the add-on imports them as point attributes) and the metric
+  tensors (or None when the file holds no obvious metric and none was asked for).
+
+How the metric is chosen
+------------------------
+``--metric-field K`` takes tensor field K (Medit ``f0, f1, ...``; VTK/Gmsh array names).
+``--hessian-of E`` builds paper Eq. 5 from the Hessian of E: a field name, ``mach`` (SU2), or an
+expression such as ``norm(f1)/f4`` (see :mod:`engine.expressions`). Without either: images use
+their grey levels, SU2 restarts their Mach number, a file with a single tensor field that tensor,
+a file with a single scalar field its Hessian; anything else is an error listing the fields.
+
+Defaults of Eq. 5 (documented in ``--help``), L = largest side of the domain's bounding box
+(Euclidean units; pixels for images), range = max u − min u of the solution:
+
+=========  =======================  ==============  =============
+source     ε (so C = 2/(9ε))        h_min            h_max
+=========  =======================  ==============  =============
+mesh       MESH_ERROR_REL · range   MESH_HMIN_REL·L  HMAX_REL · L
+image      IMAGE_ERROR_REL · range  IMAGE_HMIN px    HMAX_REL · L
+=========  =======================  ==============  =============
+
+Order of operations: metric (Eq. 5, or L^p normalisation with ``--complexity``; or the file's
+tensors, ``--fix-spd`` repairing non-SPD ones) → ``--intersect`` → ``--smooth``/``--relax``
+(Eq. 14) → ``--hgrad`` (gradation) → clamping (``--hmin``/``--hmax`` for file metrics,
+``--max-anisotropy``) → field (``--interpolation``, ``--size-scale``).
 """
 
-from .errors import SourceError
-from .fields import ANALYTIC, AnalyticField
+import json
+import os
+
+import numpy as np
+
+from . import operations as ops
+from .errors import MetricError, ParameterError, SourceError
+from .expressions import evaluate, names_in
+from .fields import ANALYTIC, INTERPOLATIONS, AnalyticField, GridField, P1Field, spd_violations
+from .hessian import GRID_METHODS, MESH_METHODS, hessian_grid, recover_hessian
+from .io import SourceData, metric_rows, read_source
+
+# Defaults of Eq. 5 (see the module docstring); chosen so the real cases in ../shared/data give
+# pseudo-meshes of a few thousand cells (MMG, SU2) and a few tens of thousands (the portrait).
+MESH_ERROR_REL = 2e-3
+IMAGE_ERROR_REL = 5e-2
+MESH_HMIN_REL = 1e-4
+IMAGE_HMIN = 2.0
+HMAX_REL = 1.0 / 20.0
+IMAGE_SIGMA = 1.0
+
+OPTION_DEFAULTS = dict(
+    sol=None,
+    metric_field=None,
+    hessian_of=None,
+    hessian_method="lsq",
+    image_hessian="gaussian",
+    image_sigma=IMAGE_SIGMA,
+    C=None,
+    error=None,
+    hmin=None,
+    hmax=None,
+    complexity=None,
+    norm_order=1.0,
+    smooth=0,
+    relax=0.1,
+    hgrad=None,
+    intersect=None,
+    max_anisotropy=None,
+    fix_spd=False,
+    interpolation="linear",
+)
 
 
+# ----------------------------------------------------------------------------------------------
+# argparse
+# ----------------------------------------------------------------------------------------------
 def add_source_arguments(parser):
-    """SOURCE positional and metric-shaping options."""
-    parser.add_argument("source", metavar="SOURCE", help="a built-in metric (see `list`) or a file")
+    """SOURCE positional and every metric-shaping option (see the module docstring)."""
+    parser.add_argument("source", metavar="SOURCE",
+                        help="a built-in metric (see `list`) or a file: .mesh(+.sol) .su2(+restart) .msh .pos .vtu .vtk .png .jpg")
     parser.add_argument("--eps", type=float, default=0.01, help="anisotropy of eq12 (default 0.01)")
     parser.add_argument("--size-scale", type=float, default=1.0, metavar="S",
                         help="multiply every target size by S (M/S^2): grows or shrinks the work")
+    g = parser.add_argument_group("what to read")
+    g.add_argument("--sol", metavar="FILE", help="solution file: .sol for a .mesh (default: same stem), "
+                   "CSV/tab restart for a .su2 (default: solution_flow/restart_flow .csv/.dat beside it)")
+    g.add_argument("--metric-field", metavar="K", help="use tensor field K as the metric (Medit: f0, f1, ...)")
+    g.add_argument("--hessian-of", metavar="EXPR",
+                   help="metric from the Hessian of a field or expression, e.g. mach, Density, 'norm(f1)/f4'")
+    g.add_argument("--hessian-method", choices=MESH_METHODS, default="lsq",
+                   help="meshes: quadratic least squares over vertex patches (lsq, default) or double L2 projection (l2)")
+    g.add_argument("--image-hessian", choices=GRID_METHODS, default="gaussian",
+                   help="images: Gaussian derivatives (default) or finite differences")
+    g.add_argument("--image-sigma", type=float, default=IMAGE_SIGMA, metavar="PX",
+                   help=f"images: Gaussian derivative scale in pixels (default {IMAGE_SIGMA:g})")
+    g = parser.add_argument_group("Hessian metric, paper Eq. 5 (L = largest side of the domain)")
+    g.add_argument("--C", type=float, help="scale C of Eq. 5 (default 2/(9 eps))")
+    g.add_argument("--error", type=float, metavar="EPS",
+                   help=f"target interpolation error eps, C = 2/(9 eps) (default {MESH_ERROR_REL:g} x solution range "
+                        f"for meshes, {IMAGE_ERROR_REL:g} x range for images)")
+    g.add_argument("--hmin", type=float, help=f"smallest size (default {MESH_HMIN_REL:g} L; images {IMAGE_HMIN:g} px); "
+                   "with --metric-field: clamp sizes")
+    g.add_argument("--hmax", type=float, help=f"largest size (default {HMAX_REL:g} L); with --metric-field: clamp sizes")
+    g.add_argument("--complexity", type=float, metavar="N",
+                   help="instead of C: L^p-normalise to complexity N = integral of sqrt(det M) (about N vertices)")
+    g.add_argument("--norm-order", type=float, default=1.0, metavar="P", help="p of the L^p normalisation (default 1)")
+    g = parser.add_argument_group("metric operations")
+    g.add_argument("--smooth", type=int, default=0, metavar="N", help="Laplacian smoothing iterations, paper Eq. 14 (default 0)")
+    g.add_argument("--relax", type=float, default=0.1, metavar="W", help="relaxation factor of the smoothing (default 0.1)")
+    g.add_argument("--hgrad", type=float, nargs="?", const=1.3, default=None, metavar="H",
+                   help="MMG-style gradation, sizes grow by at most H per unit (bare --hgrad: 1.3; default: none)")
+    g.add_argument("--intersect", metavar="SOURCE2", help="intersect with the metric of another source (its own default choice)")
+    g.add_argument("--max-anisotropy", type=float, metavar="A", help="clamp the size ratio h2/h1 to at most A")
+    g.add_argument("--fix-spd", action="store_true", help="clamp the eigenvalues of non-SPD file tensors instead of failing")
+    g.add_argument("--interpolation", choices=list(INTERPOLATIONS), default="linear",
+                   help="inside triangles/cells: term by term (linear, the paper's) or log-Euclidean (log)")
 
 
-def load_field(source, eps=0.01, size_scale=1.0, **options):
-    """A metric field from a built-in name or a file path."""
-    if source in ANALYTIC:
-        return AnalyticField(source, eps=eps, size_scale=size_scale)
-    raise SourceError(f"unknown source {source!r}: not a built-in metric ({', '.join(ANALYTIC)}) nor a readable file")
+def options_from_args(args):
+    """The keyword options of :func:`load_source` found on an argparse namespace."""
+    return {k: getattr(args, k, v) for k, v in OPTION_DEFAULTS.items()}
 
 
 def field_from_args(args):
     """The field described by parsed CLI arguments (see :func:`add_source_arguments`)."""
-    return load_field(args.source, eps=args.eps, size_scale=args.size_scale)
+    return load_field(args.source, eps=getattr(args, "eps", 0.01), size_scale=getattr(args, "size_scale", 1.0),
+                      **options_from_args(args))
 
 
+# ----------------------------------------------------------------------------------------------
+# the lower layer: MetricSource
+# ----------------------------------------------------------------------------------------------
+class MetricSource:
+    """A file read and its metric: what the add-on and :func:`load_field` use.
+
+    Attributes
+    ----------
+    vertices : (N, 2) float   Euclidean (file units; pixels for images, y up)
+    triangles : (T, 3) int64  0-based (images: built on first access)
+    fields : dict             name -> (N,) or (N, k) solution arrays, in file order
+    kinds : dict              name -> "scalar" | "vector" | "tensor"
+    metric : (N, 3) | None    (m11, m12, m22) in 1/length², after all operations
+    grid_shape : (ny, nx) | None   images: vertex k is pixel (k % nx, k // nx)
+    description : dict        how the metric was made (JSON-serialisable; goes into meta)
+    notes : list of str       what was derived, converted or repaired
+    data : engine.io.SourceData
+    """
+
+    def __init__(self, data, metric, description, notes):
+        self.data = data
+        self.vertices = data.vertices
+        self.fields = data.fields
+        self.kinds = data.kinds
+        self.grid_shape = data.grid_shape
+        self.metric = metric
+        self.description = description
+        self.notes = notes
+
+    @property
+    def triangles(self):
+        return self.data.triangles
+
+    def to_field(self, interpolation="linear", size_scale=1.0):
+        """The metric as a :class:`P1Field` (meshes) or :class:`GridField` (images)."""
+        if self.metric is None:
+            raise SourceError(_choose_message(self.data))
+        name = os.path.basename(self.data.path)
+        if self.grid_shape is not None:
+            ny, nx = self.grid_shape
+            f = SourceGridField(self.metric.reshape(ny, nx, 3), (0.0, 0.0), (1.0, 1.0), interpolation, size_scale, name)
+        else:
+            f = SourceP1Field(self.vertices, self.triangles, self.metric, interpolation, size_scale, name)
+        f.source_description = self.description
+        f.notes = self.notes
+        return f
+
+
+class SourceP1Field(P1Field):
+    """A :class:`P1Field` that also describes how its metric was made (``source`` in meta)."""
+
+    source_description = None
+    notes = ()
+
+    def describe(self):
+        d = super().describe()
+        d["source"] = self.source_description
+        return d
+
+
+class SourceGridField(GridField):
+    """A :class:`GridField` that also describes how its metric was made (``source`` in meta)."""
+
+    source_description = None
+    notes = ()
+
+    def describe(self):
+        d = super().describe()
+        d["source"] = self.source_description
+        return d
+
+
+def domain_size(vertices):
+    """L: the largest side of the vertices' bounding box (Euclidean)."""
+    v = np.asarray(vertices)
+    return float(np.ptp(v, axis=0).max())
+
+
+def _choose_message(data):
+    listing = ", ".join(f"{k} ({data.kinds[k]})" for k in data.fields) or "(none)"
+    extra = "" if data.fields else " (the file holds no solution: pass --sol FILE)"
+    return (f"{data.path}: which metric? give --metric-field K (a tensor field) or --hessian-of EXPR "
+            f"(a field or expression); available fields: {listing}{extra}")
+
+
+def _default_choice(data):
+    """(metric_field, hessian_of) chosen when the user gave neither; (None, None) if ambiguous."""
+    if data.format == "image":
+        return None, "grey"
+    if data.format == "su2" and "mach" in data.fields:
+        return None, "mach"
+    tensors = [k for k in data.fields if data.kinds[k] == "tensor"]
+    if "metric" in tensors:
+        return "metric", None
+    if len(data.fields) == 1:
+        (name,) = data.fields
+        return (name, None) if data.kinds[name] == "tensor" else (None, name)
+    return None, None
+
+
+def _solution_values(data, expression):
+    """The scalar solution (N,) named/computed by ``expression``; clear errors otherwise."""
+    where = f"{data.path}: --hessian-of {expression!r}"
+    if expression in data.fields and data.kinds.get(expression) == "tensor":
+        raise SourceError(f"{where}: {expression} is a tensor field; use it as --metric-field {expression}")
+    if not data.fields:
+        raise SourceError(f"{where}: the file holds no solution fields (pass --sol FILE)")
+    u = evaluate(expression, data.fields)
+    if np.ndim(u) == 0:
+        raise SourceError(f"{where}: the expression is a constant; its Hessian is zero")
+    if u.ndim != 1:
+        raise SourceError(f"{where}: the expression is a {u.shape[1]}-component field, not a scalar (use norm(...) or [i])")
+    bad = ~np.isfinite(u)
+    if bad.any():
+        i = int(np.flatnonzero(bad)[0])
+        x, y = data.vertices[i]
+        raise SourceError(f"{where}: {int(bad.sum())} values are NaN or infinite; the first at vertex {i} "
+                          f"(x, y) = ({x:.6g}, {y:.6g}) (fields used: {', '.join(names_in(expression))})")
+    return u
+
+
+def _hessian_metric(data, expression, o, notes):
+    u = _solution_values(data, expression)
+    L = domain_size(data.vertices)
+    image = data.grid_shape is not None
+    if image:
+        H = hessian_grid(u.reshape(data.grid_shape), o["image_hessian"], o["image_sigma"], where=data.path).reshape(-1, 3)
+        method = {"method": o["image_hessian"]} | ({"sigma_px": o["image_sigma"]} if o["image_hessian"] == "gaussian" else {})
+    else:
+        H, failed = recover_hessian(data.vertices, data.triangles, u, o["hessian_method"], where=data.path)
+        method = {"method": o["hessian_method"]}
+        if failed:
+            notes.append(f"{failed} vertices had a degenerate patch up to the 3-ring; their Hessian is set to 0")
+    hmin = o["hmin"] if o["hmin"] is not None else (IMAGE_HMIN if image else MESH_HMIN_REL * L)
+    hmax = o["hmax"] if o["hmax"] is not None else HMAX_REL * L
+    given = [k for k in ("C", "error", "complexity") if o[k] is not None]
+    if len(given) > 1:
+        raise ParameterError(f"give only one of --C, --error and --complexity (got {', '.join('--' + k for k in given)})")
+    desc = {"metric": "hessian", "of": expression, **method, "hmin": hmin, "hmax": hmax, "domain_size": L}
+    if o["complexity"] is not None:
+        M = ops.normalise_to_complexity(H, _areas(data), o["complexity"], o["norm_order"], hmin, hmax)
+        desc.update(complexity_target=o["complexity"], norm_order=o["norm_order"])
+    else:
+        if o["C"] is not None:
+            C = float(o["C"])
+        else:
+            if o["error"] is not None:
+                eps = float(o["error"])
+            else:
+                span = float(np.ptp(u))
+                if span == 0:
+                    raise SourceError(f"{data.path}: --hessian-of {expression!r} is constant; its Hessian is zero")
+                eps = (IMAGE_ERROR_REL if image else MESH_ERROR_REL) * span
+            C = ops.c_from_error(eps)
+            desc["error"] = eps
+        M = ops.metric_from_hessian(H, C, hmin, hmax)
+        desc["C"] = C
+    return M, desc
+
+
+def _areas(data):
+    if data.grid_shape is not None:
+        ny, nx = data.grid_shape
+        a = np.ones((ny, nx))
+        a[0, :] *= 0.5
+        a[-1, :] *= 0.5
+        a[:, 0] *= 0.5
+        a[:, -1] *= 0.5
+        return a.ravel()
+    return ops.vertex_areas(data.vertices, data.triangles)
+
+
+def _file_metric(data, name, o, notes):
+    arr = data.field(name)
+    M = metric_rows(name, data.kinds[name], arr, data.path)
+    bad = spd_violations(M)
+    if data.grid_shape is None:
+        used = np.zeros(len(M), bool)
+        used[data.triangles.ravel()] = True
+        bad &= used
+    if bad.any():
+        i = int(np.flatnonzero(bad)[0])
+        t = M[i]
+        nan = not np.isfinite(t).all()
+        if o["fix_spd"] and not nan and np.isfinite(M[bad]).all():
+            L = domain_size(data.vertices)
+            floor = (o["hmax"] if o["hmax"] is not None else L) ** -2
+            M, changed = ops.fix_spd(M, floor)
+            notes.append(f"--fix-spd: clamped the eigenvalues of {changed} tensors to >= {floor:.6g} "
+                         f"(first: vertex {i})")
+        else:
+            x, y = data.vertices[i]
+            hint = "" if nan else " (--fix-spd clamps their eigenvalues)"
+            raise MetricError(
+                f"{data.path}: field {name}: {int(bad.sum())} of {len(M)} tensors are "
+                f"NaN/infinite or not symmetric positive-definite; the first is at vertex {i} "
+                f"(x, y) = ({x:.6g}, {y:.6g}): (m11, m12, m22) = ({t[0]:.6g}, {t[1]:.6g}, {t[2]:.6g}) is "
+                f"{'NaN or infinite' if nan else 'not SPD'}{hint}"
+            )
+    desc = {"metric": "field", "field": name}
+    if o["hmin"] is not None or o["hmax"] is not None:
+        M = ops.clamp(M, o["hmin"], o["hmax"])
+        desc.update(hmin=o["hmin"], hmax=o["hmax"])
+    return M, desc
+
+
+def _edges(data):
+    if data.grid_shape is not None:
+        return ops.grid_edges(*data.grid_shape)
+    return ops.mesh_edges(data.triangles)
+
+
+def apply_operations(data, M, o, desc, notes):
+    """--intersect, --smooth, --hgrad, --max-anisotropy, in that order, on metric rows M."""
+    edges = None
+    if o["intersect"]:
+        other = load_field(o["intersect"])
+        Mo = other.metric(data.vertices)
+        inside = np.isfinite(Mo).all(axis=1)
+        M = M.copy()
+        if inside.any():
+            M[inside] = ops.intersect(M[inside], Mo[inside])
+        desc["intersect"] = o["intersect"]
+        if not inside.all():
+            notes.append(f"--intersect: {int((~inside).sum())} vertices lie outside {o['intersect']}; kept as they were")
+    if o["smooth"]:
+        edges = _edges(data)
+        M = ops.smooth(data.vertices, edges, M, o["smooth"], o["relax"])
+        desc["smooth"] = {"iterations": int(o["smooth"]), "relax": float(o["relax"])}
+    if o["hgrad"] is not None:
+        edges = _edges(data) if edges is None else edges
+        M, sweeps = ops.gradation(data.vertices, edges, M, o["hgrad"])
+        desc["hgrad"] = float(o["hgrad"])
+        notes.append(f"gradation hgrad = {o['hgrad']:g}: {sweeps} sweeps")
+    if o["max_anisotropy"] is not None:
+        M = ops.clamp(M, max_anisotropy=o["max_anisotropy"])
+        desc["max_anisotropy"] = float(o["max_anisotropy"])
+    return M
+
+
+def build_metric(data, **options):
+    """(metric rows (N, 3) or None, description, notes) for a :class:`SourceData`.
+
+    Options are those of :func:`load_source`. None is returned when neither --metric-field nor
+    --hessian-of is given and the file has no obvious metric (see :func:`_default_choice`).
+    """
+    o = dict(OPTION_DEFAULTS)
+    unknown = set(options) - set(o)
+    if unknown:
+        raise ParameterError(f"unknown source option(s): {', '.join(sorted(unknown))}")
+    o.update({k: v for k, v in options.items()})
+    if o["metric_field"] and o["hessian_of"]:
+        raise ParameterError("give either --metric-field or --hessian-of, not both")
+    notes = list(data.notes)
+    metric_field, hessian_of = o["metric_field"], o["hessian_of"]
+    if not metric_field and not hessian_of:
+        metric_field, hessian_of = _default_choice(data)
+        if not metric_field and not hessian_of:
+            return None, {"source": data.describe()}, notes
+        notes.append(f"metric: {'field ' + metric_field if metric_field else 'Hessian of ' + hessian_of} (default choice)")
+    if metric_field:
+        M, desc = _file_metric(data, metric_field, o, notes)
+    else:
+        M, desc = _hessian_metric(data, hessian_of, o, notes)
+    M = apply_operations(data, M, o, desc, notes)
+    desc["interpolation"] = o["interpolation"]
+    desc["file"] = data.path
+    if data.sol_path:
+        desc["solution_file"] = data.sol_path
+    return np.ascontiguousarray(M), desc, notes
+
+
+def load_source(source, sol=None, **options):
+    """Read ``source`` (a file path) and build its metric: a :class:`MetricSource`.
+
+    Options: ``metric_field``, ``hessian_of``, ``hessian_method`` ("lsq"|"l2"),
+    ``image_hessian`` ("gaussian"|"fd"), ``image_sigma`` (px), ``C``, ``error``, ``hmin``,
+    ``hmax`` (Euclidean sizes), ``complexity``, ``norm_order``, ``smooth`` (iterations),
+    ``relax``, ``hgrad``, ``intersect`` (another source), ``max_anisotropy``, ``fix_spd``,
+    ``interpolation`` (only recorded here).
+    """
+    data = source if isinstance(source, SourceData) else read_source(source, sol=sol)
+    M, desc, notes = build_metric(data, **options)
+    return MetricSource(data, M, desc, notes)
+
+
+def load_field(source, eps=0.01, size_scale=1.0, **options):
+    """A metric field from a built-in name or a file path (options: see :func:`load_source`)."""
+    o = dict(OPTION_DEFAULTS)
+    o.update(options)
+    if isinstance(source, str) and source in ANALYTIC:
+        changed = [k for k, v in o.items() if k not in ("interpolation", "norm_order", "relax", "hessian_method",
+                                                          "image_hessian", "image_sigma") and v not in (None, False, 0)]
+        if changed:
+            raise ParameterError(f"{source} is a built-in analytic metric; "
+                                 f"{', '.join('--' + k.replace('_', '-') for k in changed)} apply to file sources only")
+        return AnalyticField(source, eps=eps, size_scale=size_scale)
+    if isinstance(source, str) and not os.path.exists(source) and os.path.splitext(source)[1] == "":
+        raise SourceError(f"unknown source {source!r}: not a built-in metric ({', '.join(ANALYTIC)}) nor a readable file")
+    sol = o.pop("sol")
+    ms = load_source(source, sol=sol, **o)
+    return ms.to_field(o["interpolation"], size_scale)
+
+
+# ----------------------------------------------------------------------------------------------
+# commands: list, info, convert
+# ----------------------------------------------------------------------------------------------
 def add_list_arguments(parser):
     pass
 
@@ -39,4 +448,130 @@ def add_list_arguments(parser):
 def cmd_list(args):
     for name, (_, text) in ANALYTIC.items():
         print(f"{name}\t{text}")
+    return 0
+
+
+def add_info_arguments(parser):
+    parser.add_argument("source", metavar="FILE", help="a metric/solution file")
+    parser.add_argument("--sol", metavar="FILE", help="solution file (default: as for trace)")
+    parser.add_argument("--json", action="store_true", help="print JSON instead of a table")
+
+
+def field_summary(name, kind, arr, vertices):
+    """JSON-ready summary of one field: kind, components, ranges, NaN count (tensors: sizes, SPD)."""
+    a = np.asarray(arr, dtype=np.float64)
+    a2 = a.reshape(len(a), -1)
+    finite = np.isfinite(a2).all(axis=1)
+    d = {"name": name, "kind": kind, "components": int(a2.shape[1]), "nan": int((~finite).sum())}
+    if finite.any():
+        d["min"] = [float(v) for v in a2[finite].min(axis=0)]
+        d["max"] = [float(v) for v in a2[finite].max(axis=0)]
+    if kind == "tensor":
+        try:
+            M = metric_rows(name, kind, a2)
+        except SourceError:
+            return d
+        bad = spd_violations(M)
+        d["not_spd"] = int(bad.sum())
+        if (~bad).any():
+            from .eigen import sizes
+
+            h = sizes(M[~bad])
+            d["sizes"] = [float(h[:, 0].min()), float(h[:, 1].max())]
+    return d
+
+
+def source_info(path, sol=None):
+    """JSON-ready description of a file: mesh counts, bbox, notes, and every field's summary."""
+    data = read_source(path, sol=sol)
+    v = data.vertices
+    info = data.describe()
+    info["bbox"] = [float(v[:, 0].min()), float(v[:, 1].min()), float(v[:, 0].max()), float(v[:, 1].max())]
+    info["fields"] = [field_summary(k, data.kinds[k], data.fields[k], v) for k in data.fields]
+    mf, ho = _default_choice(data)
+    info["default_metric"] = f"field {mf}" if mf else (f"hessian of {ho}" if ho else None)
+    return info
+
+
+def _fmt_list(xs):
+    return "(" + ", ".join(f"{x:.6g}" for x in xs) + ")" if len(xs) > 1 else f"{xs[0]:.6g}"
+
+
+def cmd_info(args):
+    info = source_info(args.source, getattr(args, "sol", None))
+    if args.json:
+        print(json.dumps(info, indent=1))
+        return 0
+    print(f"{info['path']}  [{info['format']}]")
+    if "solution" in info:
+        print(f"solution: {info['solution']}")
+    counts = f"{info['vertices']} vertices"
+    if "grid_shape" in info:
+        ny, nx = info["grid_shape"]
+        counts += f" ({nx} x {ny} pixel grid)"
+    else:
+        counts += f", {info['triangles']} triangles"
+    print(counts)
+    print("bbox: x %.6g .. %.6g, y %.6g .. %.6g" % (info["bbox"][0], info["bbox"][2], info["bbox"][1], info["bbox"][3]))
+    for n in info.get("notes", []):
+        print(f"note: {n}")
+    print("fields:" if info["fields"] else "fields: (none)")
+    for f in info["fields"]:
+        line = f"  {f['name']:<28} {f['kind']:<7} {f['components']}"
+        if "min" in f:
+            line += f"  min {_fmt_list(f['min'])}  max {_fmt_list(f['max'])}"
+        if f["nan"]:
+            line += f"  NaN: {f['nan']}"
+        if "sizes" in f:
+            line += f"  sizes {f['sizes'][0]:.4g} .. {f['sizes'][1]:.4g}"
+        if f.get("not_spd"):
+            line += f"  not SPD: {f['not_spd']}"
+        print(line)
+    print(f"default metric: {info['default_metric'] or 'none (choose --metric-field or --hessian-of)'}")
+    return 0
+
+
+def add_convert_arguments(parser):
+    add_source_arguments(parser)
+    parser.add_argument("output", metavar="OUT",
+                        help="OUT.mesh (writes OUT.mesh and OUT.sol with the metric), OUT.sol (the metric only) or OUT.vtu")
+
+
+def write_metric(ms, output, size_scale=1.0):
+    """Write a :class:`MetricSource`'s metric (M / size_scale²) to .mesh+.sol, .sol or .vtu."""
+    from .io import medit, vtk
+    from .pseudomesh import write_atomic
+
+    if ms.metric is None:
+        raise SourceError(_choose_message(ms.data))
+    M = ms.metric / float(size_scale) ** 2
+    ext = os.path.splitext(output)[1].lower()
+    if ext == ".mesh":
+        mesh_data = medit.mesh_bytes(ms.vertices, ms.triangles)
+        sol_data = medit.sol_bytes([("metric", "tensor", M)])
+        sol_path = os.path.splitext(output)[0] + ".sol"
+        write_atomic(output, lambda f: f.write(mesh_data))
+        write_atomic(sol_path, lambda f: f.write(sol_data))
+        return [output, sol_path]
+    if ext == ".sol":
+        sol_data = medit.sol_bytes([("metric", "tensor", M)])
+        write_atomic(output, lambda f: f.write(sol_data))
+        return [output]
+    if ext == ".vtu":
+        point_data = {k: v for k, v in ms.fields.items() if ms.kinds[k] in ("scalar", "vector") and np.ndim(v) <= 2}
+        vtk.write_vtu(output, ms.vertices, ms.triangles, point_data, M)
+        return [output]
+    raise ParameterError(f"{output}: unknown output type {ext!r}; use .mesh (+.sol), .sol or .vtu")
+
+
+def cmd_convert(args):
+    if args.source in ANALYTIC:
+        raise SourceError(f"{args.source} is a built-in analytic metric; convert reads files")
+    o = options_from_args(args)
+    sol = o.pop("sol")
+    ms = load_source(args.source, sol=sol, **o)
+    written = write_metric(ms, args.output, getattr(args, "size_scale", 1.0))
+    for n in ms.notes:
+        print(f"note: {n}")
+    print("wrote " + ", ".join(written))
     return 0

@@ -1,0 +1,160 @@
+"""SU2 native ``.su2`` meshes (read with meshio) and CSV / tab-separated restart files.
+
+A restart has a header line of column names (quoted or not) and one row per mesh point, row i
+being point i. Columns are taken by name. ``mach`` is always provided: the ``Mach`` column when
+the file has one, otherwise derived from the conservative variables with γ = 1.4:
+u = m/ρ, p from the ``Pressure`` column or p = (γ − 1)(ρE − ½|m|²/ρ), Mach = |u| / √(γ p / ρ).
+"""
+
+import contextlib
+import io as _io
+import os
+
+import numpy as np
+
+from ..errors import SourceError
+from ._text import read_text
+
+GAMMA = 1.4
+
+# the names SU2 uses for the conservative variables, in order (rho, rho u, rho v, rho E)
+_CONSERVATIVE = [
+    ("Density", "Momentum_x", "Momentum_y", "Energy"),
+    ("Conservative_1", "Conservative_2", "Conservative_3", "Conservative_4"),
+]
+RESTART_NAMES = ("solution_flow", "restart_flow")
+
+
+def read_su2_mesh(path):
+    """(vertices (N, 2), triangles (T, 3), quadrilaterals (Q, 4)) of a 2-D ``.su2`` mesh."""
+    import meshio
+
+    path = str(path)
+    if not os.path.isfile(path):
+        raise SourceError(f"{path}: no such file")
+    sink = _io.StringIO()
+    try:
+        with contextlib.redirect_stdout(sink), contextlib.redirect_stderr(sink):
+            mesh = meshio.read(path, file_format="su2")
+    except SourceError:
+        raise
+    except Exception as exc:  # meshio raises many kinds (ReadError, ValueError, IndexError...)
+        raise SourceError(f"{path}: not a readable SU2 mesh ({type(exc).__name__}: {exc})") from None
+    return _cells_of(mesh, path)
+
+
+def _cells_of(mesh, path):
+    pts = np.asarray(mesh.points, dtype=np.float64)
+    if pts.ndim != 2 or pts.shape[1] < 2:
+        raise SourceError(f"{path}: no 2-D points")
+    tris, quads = [], []
+    for block in mesh.cells:
+        if block.type == "triangle":
+            tris.append(np.asarray(block.data, np.int64))
+        elif block.type == "quad":
+            quads.append(np.asarray(block.data, np.int64))
+        elif block.type in ("triangle6", "quad8", "quad9", "tetra", "hexahedron", "wedge", "pyramid"):
+            raise SourceError(f"{path}: {block.type} cells are not supported (linear 2-D triangles and quadrilaterals only)")
+    t = np.concatenate(tris) if tris else np.zeros((0, 3), np.int64)
+    q = np.concatenate(quads) if quads else np.zeros((0, 4), np.int64)
+    if pts.shape[1] == 3 and len(pts) and np.ptp(pts[:, 2]) > 1e-12 * max(1.0, np.abs(pts).max()):
+        raise SourceError(f"{path}: points are not in a plane z = const; 2-D meshes only")
+    if len(t) + len(q) == 0:
+        raise SourceError(f"{path}: no triangles or quadrilaterals")
+    return np.ascontiguousarray(pts[:, :2]), t, q
+
+
+def find_restart(mesh_path):
+    """The restart next to a mesh: ``solution_flow``/``restart_flow`` or the mesh's stem, .csv/.dat."""
+    folder = os.path.dirname(os.path.abspath(mesh_path))
+    stem = os.path.splitext(os.path.basename(mesh_path))[0]
+    for name in RESTART_NAMES + (stem,):
+        for ext in (".csv", ".dat"):
+            p = os.path.join(folder, name + ext)
+            if os.path.isfile(p):
+                return p
+    return None
+
+
+def read_restart(path, n_points=None):
+    """Columns of an SU2 restart: dict name -> (N,) float64 (the file's order), plus notes.
+
+    Returns (columns, notes). ``n_points``: the mesh's point count; a different row count is an
+    error naming both. Errors name the file and line (short rows, non-numbers).
+    """
+    path = str(path)
+    text = read_text(path)
+    lines = text.splitlines()
+    if not lines:
+        raise SourceError(f"{path}: empty restart file")
+    header = lines[0]
+    sep = "," if "," in header else None
+    names = [h.strip().strip('"').strip("'") for h in (header.split(sep) if sep else header.split())]
+    names = [n for n in names if n]
+    if not names or any(_is_number(n) for n in names):
+        raise SourceError(f"{path}:1: the first line must hold the column names, got {header[:80]!r}")
+    body = lines[1:]
+    while body and not body[-1].strip():
+        body.pop()
+    ncol = len(names)
+    rows = []
+    for k, line in enumerate(body):
+        parts = line.replace(",", " ").split() if sep else line.split()
+        if len(parts) != ncol:
+            raise SourceError(
+                f"{path}:{k + 2}: row {k} has {len(parts)} values but the header names {ncol} columns"
+                + (" (truncated file?)" if k == len(body) - 1 else "")
+            )
+        rows.append(parts)
+    try:
+        data = np.array(rows, dtype=np.float64).reshape(len(rows), ncol)
+    except ValueError:
+        for k, parts in enumerate(rows):
+            for j, w in enumerate(parts):
+                if not _is_number(w):
+                    raise SourceError(f"{path}:{k + 2}: column {names[j]!r}: {w!r} is not a number") from None
+        raise
+    if n_points is not None and len(data) != n_points:
+        raise SourceError(f"{path}: the restart has {len(data)} rows but the mesh has {n_points} points")
+    columns = {name: np.ascontiguousarray(data[:, j]) for j, name in enumerate(names)}
+    notes = []
+    if "mach" not in columns:
+        if "Mach" in columns:
+            columns["mach"] = columns["Mach"]
+        else:
+            mach, how = derived_mach(columns)
+            if mach is not None:
+                columns["mach"] = mach
+                notes.append(f"mach derived from {how} with gamma = {GAMMA}")
+    return columns, notes
+
+
+def derived_mach(columns):
+    """Mach number from conservative variables (and Pressure if present), γ = 1.4.
+
+    Returns (mach (N,), description) or (None, reason) when the columns are missing.
+    """
+    for rho_k, mx_k, my_k, e_k in _CONSERVATIVE:
+        if rho_k in columns and mx_k in columns and my_k in columns:
+            rho = columns[rho_k]
+            m2 = columns[mx_k] ** 2 + columns[my_k] ** 2
+            if "Pressure" in columns:
+                p = columns["Pressure"]
+                how = f"{rho_k}, {mx_k}, {my_k} and Pressure"
+            elif e_k in columns:
+                p = (GAMMA - 1.0) * (columns[e_k] - 0.5 * m2 / rho)
+                how = f"the conservative variables {rho_k}, {mx_k}, {my_k}, {e_k}"
+            else:
+                continue
+            with np.errstate(divide="ignore", invalid="ignore"):
+                mach = np.sqrt(m2) / rho / np.sqrt(GAMMA * p / rho)
+            return mach, how
+    return None, "no density/momentum/energy columns"
+
+
+def _is_number(s):
+    try:
+        float(s)
+        return True
+    except ValueError:
+        return False
