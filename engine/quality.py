@@ -1,0 +1,780 @@
+"""How good is a pseudo-mesh: spacing, coverage, alignment, fragmentation and counts.
+
+All measures are taken against a metric field M (the one the pseudo-mesh was traced from).
+Units: *Euclidean* lengths are plain coordinate lengths; a *metric* length of a curve is
+∫ √(t̂ᵀ M t̂) ds (1 = the target size). Angles are in degrees.
+
+Definitions (issue 2 §4):
+
+spacing
+    Line samples are taken every ``sample_step`` (default 0.5) metric units along each line (at
+    least one per line, at the middle). From each sample the line's Euclidean normal ray is cast
+    both ways; the first crossing with a segment of another same-family line ends the ray, and
+    the metric length of the ray up to it (M integrated along the ray by the trapezoidal rule,
+    steps of ``0.1`` metric unit) is one spacing value. The sample's own line counts too, but
+    only at least ``own_gap`` (1) metric units of arc length away from the sample (so the next
+    turn of a spiral or the far side of a small loop is a neighbour; the sample's own segment is
+    not). A side with no line within ``cutoff`` (3) metric units, or whose ray leaves the domain
+    first, gives no value (counted in ``sides_without_line``). Reported: median, p10, p90 and
+    the share of values in the unit band [1/√2, √2].
+coverage
+    Probes are spread over the field's domain with density ∝ √det M (an adaptive subdivision of
+    the bounding box into cells of at most a target metric area, one random probe per cell kept
+    with probability ∝ its metric area, :func:`domain_probes`; each probe weighs the metric area
+    it stands for, so the shares estimate shares of the domain's metric area). A probe is covered by a family when some
+    segment of that family is within metric distance ``radius`` (1), measured with M frozen at
+    the probe. Reported per family, and separately for probes inside / outside isotropic
+    regions (anisotropy (λ1 − λ2)/(λ1 + λ2) < τ at the probe; τ = the pseudo-mesh's
+    ``min_anisotropy`` parameter unless given).
+alignment
+    The angle between each segment and its family's eigenvector at the segment's midpoint
+    (unsigned line directions, 0°..90°): p50, p95, max. Segments whose midpoint is outside the
+    domain or isotropic (anisotropy < τ: the eigenvector is undefined) are left out and counted.
+fragmentation
+    Metric length of every line: from the per-vertex ``arclength`` when the pseudo-mesh has it
+    (:meth:`PseudoMesh.line_lengths_metric`), else recomputed from the field (midpoint rule per
+    segment). Median and mean.
+counts
+    Lines and points per family, line ends by stop reason (:meth:`PseudoMesh.stop_counts`).
+
+Python: :func:`pseudomesh_stats`. CLI: ``python -m engine stats OUT.npz SOURCE`` prints the
+same dictionary as JSON.
+"""
+
+import json
+import math
+import os
+import sys
+import time
+import zipfile
+
+import numpy as np
+
+from ._jit import njit
+from .eigen import anisotropy as tensor_anisotropy
+from .eigen import family_direction
+from .errors import EngineError, ParameterError
+from .fields import metric_at
+from .pseudomesh import STOP_LOOP, PseudoMesh
+from .spatial import SpatialIndex, qt_query_box
+
+UNIT_BAND = (1.0 / math.sqrt(2.0), math.sqrt(2.0))
+FAMILY_NAMES = ("major", "minor")
+
+DEFAULT_SAMPLE_STEP = 0.5      # metric units between spacing samples along a line
+DEFAULT_CUTOFF = 3.0           # metric units: farther neighbours are "no line on that side"
+DEFAULT_OWN_GAP = 1.0          # metric arc length before a line can be its own neighbour
+DEFAULT_PROBES = 20000         # coverage probes (about; the subdivision decides the exact count)
+DEFAULT_RADIUS = 1.0           # metric units: coverage radius
+DEFAULT_ISOTROPIC = 1e-3       # τ when the pseudo-mesh does not record min_anisotropy
+RAY_STEP = 0.1                 # metric units per ray-marching step
+RAY_CHUNK = 1.5                # metric units of ray marched between two index queries
+MIN_SLOT_SHARE = 0.05          # a length class with fewer segments than this share is merged
+RAY_MAX_STEPS = 1024           # hard cap on ray-marching steps per side
+
+
+# ==============================================================================================
+# segments: metric lengths, alignment, index
+# ==============================================================================================
+@njit
+def _segment_measures(fd, points, seg_start, seg_family, out_len, out_angle, out_aniso, out_inside):
+    """Per segment (points[k], points[k+1]), M at the midpoint: metric length, angle (degrees)
+    between the segment and its family's eigenvector, anisotropy, and whether it is inside."""
+    hint = np.zeros(1, np.int64)
+    for j in range(seg_start.shape[0]):
+        k = seg_start[j]
+        ax, ay = points[k, 0], points[k, 1]
+        dx, dy = points[k + 1, 0] - ax, points[k + 1, 1] - ay
+        ok, m11, m12, m22 = metric_at(fd, ax + 0.5 * dx, ay + 0.5 * dy, hint)
+        out_inside[j] = ok
+        if not ok:
+            out_len[j] = np.nan
+            out_angle[j] = np.nan
+            out_aniso[j] = np.nan
+            continue
+        q = m11 * dx * dx + 2.0 * m12 * dx * dy + m22 * dy * dy
+        out_len[j] = np.sqrt(q) if q > 0.0 else 0.0
+        cx, cy, an = family_direction(m11, m12, m22, seg_family[j])
+        out_aniso[j] = an
+        if dx == 0.0 and dy == 0.0:
+            out_angle[j] = np.nan
+        else:
+            dot = abs(dx * cx + dy * cy)
+            cross = abs(dx * cy - dy * cx)
+            out_angle[j] = np.degrees(np.arctan2(cross, dot))
+
+
+class SegmentIndex:
+    """Segments of both families in the engine's quadtree (:mod:`engine.spatial`), by length class.
+
+    Segments are indexed by their midpoints. A segment of Euclidean half-length r can only touch a
+    box if its midpoint is within r of it, so segments are grouped in classes of half-length
+    [r0·2^c, r0·2^(c+1)), and a query of class c grows its box by the class's upper bound: exact,
+    and still local where sizes vary by orders of magnitude. Classes holding few segments (under
+    ``MIN_SLOT_SHARE`` of their family, or 64) are merged into the next larger one.
+
+    Every (family, class) pair is a *slot*: its midpoints are stored shifted by the slot's
+    offset, on a grid of copies of the bounding box two box sizes apart, so one tree holds all
+    slots and a query of one slot (its box clipped to the bounding box, then shifted) never sees
+    another slot's items. Arrays: ``tree``; ``seg_of_item`` (segment number of each item);
+    per slot ``radius``, ``family``, ``shift`` (n_slots, 2); ``bbox`` (4,).
+    """
+
+    def __init__(self, points, seg_start, seg_family, bbox):
+        a = points[seg_start]
+        b = points[seg_start + 1]
+        mid = 0.5 * (a + b)
+        half = 0.5 * np.hypot(b[:, 0] - a[:, 0], b[:, 1] - a[:, 1])
+        usable = half > 0
+        x0, y0, x1, y1 = (float(v) for v in bbox)
+        pitch = 2.0 * max(x1 - x0, y1 - y0, 1e-300)
+        slots = []
+        if usable.any():
+            r0 = max(half[usable].min(), half[usable].max() * 2.0 ** -40)
+            cls = np.floor(np.log2(np.maximum(half, r0) / r0)).astype(np.int64)
+            for f in (0, 1):
+                fam = usable & (seg_family == f)
+                # sparse classes join the next larger one (a larger radius stays exact): fewer
+                # slots, fewer tree walks per query
+                min_count = max(64, int(MIN_SLOT_SHARE * fam.sum()))
+                classes = np.unique(cls[fam])
+                group = []
+                for m, c in enumerate(classes):
+                    group.append(c)
+                    count = int(np.isin(cls[fam], group).sum())
+                    if count >= min_count or m == len(classes) - 1:
+                        sel = np.flatnonzero(fam & np.isin(cls, group))
+                        slots.append((f, r0 * 2.0 ** (c + 1) * (1.0 + 1e-12), sel))
+                        group = []
+        ncol = max(1, int(math.ceil(math.sqrt(len(slots)))))
+        shift = np.array([[(k % ncol) * pitch, (k // ncol) * pitch] for k in range(len(slots))]).reshape(-1, 2)
+        nrow = max(1, int(math.ceil(len(slots) / ncol)))
+        self.bbox = np.array([x0, y0, x1, y1])
+        self.radius = np.array([r for _, r, _ in slots], np.float64)
+        self.family = np.array([f for f, _, _ in slots], np.int64)
+        self.shift = np.ascontiguousarray(shift, dtype=np.float64)
+        n_items = sum(len(sel) for _, _, sel in slots)
+        index = SpatialIndex((x0, y0, x0 + (ncol - 1) * pitch + (x1 - x0), y0 + (nrow - 1) * pitch + (y1 - y0)),
+                             item_capacity=n_items + 1)
+        self.seg_of_item = np.empty(n_items, np.int64)
+        for k, (_, _, sel) in enumerate(slots):
+            ids = index.insert(mid[sel] + shift[k])
+            self.seg_of_item[ids] = sel
+        self.tree = index.tree
+
+    def arrays(self):
+        """The tuple kernels take: (tree, seg_of_item, radius, family, shift, bbox)."""
+        return (self.tree, self.seg_of_item, self.radius, self.family, self.shift, self.bbox)
+
+
+@njit
+def _query_slot(tree, bbox, shift, k, x0, y0, x1, y1, buf):
+    """Ids of slot k's items in the box (Euclidean, unshifted): (count, buf), buf maybe grown."""
+    x0 = max(x0, bbox[0])
+    y0 = max(y0, bbox[1])
+    x1 = min(x1, bbox[2])
+    y1 = min(y1, bbox[3])
+    if x0 > x1 or y0 > y1:
+        return 0, buf
+    sx, sy = shift[k, 0], shift[k, 1]
+    n = qt_query_box(tree, x0 + sx, y0 + sy, x1 + sx, y1 + sy, buf)
+    if n > buf.shape[0]:
+        buf = np.empty(2 * n, np.int64)
+        n = qt_query_box(tree, x0 + sx, y0 + sy, x1 + sx, y1 + sy, buf)
+    return n, buf
+
+
+# ==============================================================================================
+# spacing
+# ==============================================================================================
+@njit
+def _line_samples(points, offsets, seg_first, seg_len, step):
+    """Samples every ``step`` metric units along each line: (x, y, tx, ty, segment, arc, line).
+
+    A line of metric length L gets n = max(1, round(L / step)) samples at arc lengths
+    (i + ½)·L/n. ``seg_first[i]`` is the index of line i's first segment (segments of a line are
+    consecutive). Lines without a segment of positive length get no sample.
+    """
+    n_lines = offsets.shape[0] - 1
+    total = 0
+    for i in range(n_lines):
+        ns = offsets[i + 1] - offsets[i] - 1
+        L = 0.0
+        for j in range(seg_first[i], seg_first[i] + max(ns, 0)):
+            L += seg_len[j]
+        if ns > 0 and L > 0.0:
+            total += max(1, int(np.round(L / step)))
+    xy = np.empty((total, 2))
+    tang = np.empty((total, 2))
+    seg = np.empty(total, np.int64)
+    arc = np.empty(total)
+    line = np.empty(total, np.int64)
+    out = 0
+    for i in range(n_lines):
+        ns = offsets[i + 1] - offsets[i] - 1
+        if ns <= 0:
+            continue
+        j0 = seg_first[i]
+        L = 0.0
+        for j in range(j0, j0 + ns):
+            L += seg_len[j]
+        if not L > 0.0:
+            continue
+        n = max(1, int(np.round(L / step)))
+        j = j0
+        s0 = 0.0  # arc length at the start of segment j
+        for q in range(n):
+            target = (q + 0.5) * L / n
+            while j < j0 + ns - 1 and (s0 + seg_len[j] < target or seg_len[j] == 0.0):
+                s0 += seg_len[j]
+                j += 1
+            u = (target - s0) / seg_len[j] if seg_len[j] > 0.0 else 0.5
+            u = min(max(u, 0.0), 1.0)
+            k = offsets[i] + (j - j0)
+            ax, ay = points[k, 0], points[k, 1]
+            dx, dy = points[k + 1, 0] - ax, points[k + 1, 1] - ay
+            d = np.sqrt(dx * dx + dy * dy)
+            xy[out, 0] = ax + u * dx
+            xy[out, 1] = ay + u * dy
+            tang[out, 0] = dx / d
+            tang[out, 1] = dy / d
+            seg[out] = j
+            arc[out] = target
+            line[out] = i
+            out += 1
+    return xy[:out], tang[:out], seg[:out], arc[:out], line[:out]
+
+
+@njit
+def _quad(m11, m12, m22, dx, dy):
+    return m11 * dx * dx + 2.0 * m12 * dx * dy + m22 * dy * dy
+
+
+@njit
+def _first_hit(ix, fam, points, seg_start, seg_line, seg_cum, seg_len, line_len, line_loop,
+               own_line, own_arc, own_gap, px, py, nx, ny, s0, s1, buf):
+    """Smallest ray parameter s in [s0, s1] where p + s·n crosses a same-family segment (or inf).
+
+    ``ix`` = (tree, seg_of_item, radius, family, shift, bbox) of a :class:`SegmentIndex`.
+    Returns (s, buf) — ``buf`` may have been enlarged.
+    """
+    tree, seg_of_item, slot_radius, slot_family, shift, bbox = ix
+    best = np.inf
+    xa, xb = px + s0 * nx, px + s1 * nx
+    ya, yb = py + s0 * ny, py + s1 * ny
+    bx0, bx1 = min(xa, xb), max(xa, xb)
+    by0, by1 = min(ya, yb), max(ya, yb)
+    for t in range(slot_radius.shape[0]):
+        if slot_family[t] != fam:
+            continue
+        r = slot_radius[t]
+        n, buf = _query_slot(tree, bbox, shift, t, bx0 - r, by0 - r, bx1 + r, by1 + r, buf)
+        for q in range(n):
+            j = seg_of_item[buf[q]]
+            k = seg_start[j]
+            ax, ay = points[k, 0], points[k, 1]
+            dx, dy = points[k + 1, 0] - ax, points[k + 1, 1] - ay
+            den = nx * dy - ny * dx
+            if den == 0.0:
+                continue  # parallel: no single crossing
+            wx, wy = ax - px, ay - py
+            s = (wx * dy - wy * dx) / den
+            u = (wx * ny - wy * nx) / den
+            if u < 0.0 or u > 1.0 or s < s0 or s > s1 or s >= best:
+                continue
+            if seg_line[j] == own_line:
+                gap = abs(seg_cum[j] + u * seg_len[j] - own_arc)
+                if line_loop[own_line]:
+                    gap = min(gap, line_len[own_line] - gap)
+                if gap < own_gap:
+                    continue
+            best = s
+    return best, buf
+
+
+@njit
+def _cast_ray(fd, hint, ix, fam, points, seg_start,
+              seg_line, seg_cum, seg_len, line_len, line_loop, own_line, own_arc, own_gap,
+              px, py, nx, ny, cutoff, ts, ls, buf):
+    """Metric length of the ray p + s·n (s ≥ 0) up to the first same-family line, or NaN.
+
+    The ray is marched in steps of about RAY_STEP metric units (Euclidean step RAY_STEP/√(nᵀMn),
+    halved where √(nᵀMn) changes by more than 1.5× in a step); the metric length is integrated by
+    the trapezoidal rule. Every RAY_CHUNK metric units the new stretch is intersected with the
+    index. Marching stops at ``cutoff`` metric units or where the ray leaves the domain (located
+    by bisection to 1e-3 of a step). Returns (length or NaN, buf).
+    """
+    ok, m11, m12, m22 = metric_at(fd, px, py, hint)
+    if not ok:
+        return np.nan, buf
+    cap = ts.shape[0]
+    g = np.sqrt(max(_quad(m11, m12, m22, nx, ny), 0.0))  # metric length per Euclidean length
+    if not g > 0.0:
+        return np.nan, buf
+    ts[0] = 0.0
+    ls[0] = 0.0
+    k = 0
+    s = 0.0
+    ell = 0.0
+    x, y = px, py
+    remaining = np.inf        # upper bound of the Euclidean distance to the domain boundary
+    exited = False
+    chunk_end = RAY_CHUNK
+    while True:
+        k_chunk = k
+        s_chunk = s
+        target = min(chunk_end, cutoff)
+        while ell < target and not exited and k < cap - 1:
+            ds_nominal = RAY_STEP / g
+            ds = ds_nominal
+            g1 = g
+            if remaining < np.inf:
+                ds = min(ds, 0.5 * remaining)
+            accepted = False
+            for _ in range(60):
+                ok, a11, a12, a22 = metric_at(fd, x + ds * nx, y + ds * ny, hint)
+                if not ok:
+                    remaining = ds
+                    if remaining < 1e-3 * ds_nominal:
+                        exited = True
+                        break
+                    ds = 0.5 * remaining
+                    continue
+                g1 = np.sqrt(max(_quad(a11, a12, a22, nx, ny), 0.0))
+                if (g1 > 1.5 * g or g1 < g / 1.5) and ds > 1e-6 * ds_nominal:
+                    ds *= 0.5
+                    continue
+                accepted = True
+                break
+            if not accepted:
+                exited = True
+                break
+            ell += 0.5 * (g + g1) * ds
+            s += ds
+            if remaining < np.inf:
+                remaining -= ds
+                if remaining < 1e-3 * ds_nominal:
+                    exited = True  # the boundary is closer than 1e-3 of a step
+            x += ds * nx
+            y += ds * ny
+            g = g1
+            k += 1
+            ts[k] = s
+            ls[k] = ell
+        # where the ray left the domain, the boundary is within `remaining` past s: search up
+        # to it (lines lying on the boundary count)
+        s_end = s + 2.0 * remaining + 1e-12 * s if exited else s
+        if s_end > s_chunk:
+            hit, buf = _first_hit(ix, fam, points, seg_start, seg_line, seg_cum, seg_len, line_len, line_loop,
+                                  own_line, own_arc, own_gap, px, py, nx, ny, s_chunk, s_end, buf)
+            if s < hit < np.inf:
+                d = ell + (hit - s) * g
+                return (d if d <= cutoff else np.nan), buf
+            if hit < np.inf:
+                q = k_chunk
+                while q < k - 1 and ts[q + 1] < hit:
+                    q += 1
+                w = (hit - ts[q]) / (ts[q + 1] - ts[q]) if ts[q + 1] > ts[q] else 0.0
+                d = ls[q] + w * (ls[q + 1] - ls[q])
+                return (d if d <= cutoff else np.nan), buf
+        if exited or ell >= cutoff or k >= cap - 1:
+            return np.nan, buf
+        chunk_end += RAY_CHUNK
+
+
+@njit
+def _spacing_kernel(fd, ix, points, seg_start, seg_line,
+                    seg_family, seg_cum, seg_len, line_len, line_loop, sample_xy, sample_tan,
+                    sample_seg, sample_arc, cutoff, own_gap, out):
+    """out[i, 0 / 1]: metric spacing on the left / right of sample i (NaN: no line there)."""
+    hint = np.zeros(1, np.int64)
+    ts = np.empty(RAY_MAX_STEPS)
+    ls = np.empty(RAY_MAX_STEPS)
+    buf = np.empty(256, np.int64)
+    for i in range(sample_xy.shape[0]):
+        j = sample_seg[i]
+        fam = seg_family[j]
+        line = seg_line[j]
+        for side in range(2):
+            sign = 1.0 if side == 0 else -1.0
+            nx = -sign * sample_tan[i, 1]
+            ny = sign * sample_tan[i, 0]
+            d, buf = _cast_ray(fd, hint, ix, fam, points,
+                               seg_start, seg_line, seg_cum, seg_len, line_len, line_loop,
+                               line, sample_arc[i], own_gap, sample_xy[i, 0], sample_xy[i, 1],
+                               nx, ny, cutoff, ts, ls, buf)
+            out[i, side] = d
+
+
+# ==============================================================================================
+# coverage
+# ==============================================================================================
+def domain_probes(field, n_probes=DEFAULT_PROBES, seed=0, base=64, max_level=20, max_rounds=4):
+    """Probes inside the domain with density ∝ √det M, and their weights (metric areas).
+
+    The bounding box is cut into a ``base`` × ``base`` grid, then cells are split in four while
+    their estimated metric area a (Euclidean area × the largest √det M among the centre and the
+    corners inside the domain) exceeds a target t, chosen so that about ``n_probes`` probes
+    result (re-chosen up to ``max_rounds`` times). Each cell draws one uniform point, kept with
+    probability p = min(1, a / t) if it is inside the domain; its weight is cell area × √det M
+    at the point / p, an unbiased estimate of the cell's metric area, so weighted shares are
+    shares of the domain's metric area. Random numbers: ``numpy.random.default_rng(seed)``
+    (deterministic for a seed). Returns (xy (n, 2), weights (n,), tensors (n, 3)).
+    """
+    n_probes = int(n_probes)
+    if n_probes < 1:
+        raise ParameterError(f"probes must be a positive number, got {n_probes}")
+    x0, y0, x1, y1 = (float(v) for v in field.bbox)
+    w, h = x1 - x0, y1 - y0
+    i, j = np.meshgrid(np.arange(base), np.arange(base), indexing="xy")
+    start = np.stack([x0 + i.ravel() * w / base, y0 + j.ravel() * h / base], axis=1)
+    start_size = np.array([w / base, h / base])
+    offs = np.array([[0.5, 0.5], [0.0, 0.0], [1.0, 0.0], [0.0, 1.0], [1.0, 1.0]])
+
+    def cell_density(corner, size):
+        """Largest √det M over 5 points of each cell (0 where all 5 are outside)."""
+        best = np.zeros(len(corner))
+        for o in offs:
+            t = field.metric(corner + o * size)
+            with np.errstate(invalid="ignore"):
+                dens = np.sqrt(np.maximum(t[:, 0] * t[:, 2] - t[:, 1] ** 2, 0.0))
+            best = np.fmax(best, np.nan_to_num(dens, nan=0.0))
+        return best
+
+    dens0 = cell_density(start, start_size)
+    total0 = float(dens0.sum() * start_size.prod())
+    if not total0 > 0:
+        raise EngineError(f"{field.name}: no coverage probe falls inside the domain")
+    target = total0 / n_probes
+    for _ in range(max_rounds):
+        leaves_corner, leaves_size, leaves_area = [], [], []
+        corner, size, dens = start, start_size, dens0
+        for level in range(max_level + 1):
+            area = dens * size.prod()
+            split = (area > target) & (level < max_level)
+            keep = ~split & (dens > 0)
+            leaves_corner.append(corner[keep])
+            leaves_size.append(np.broadcast_to(size, (int(keep.sum()), 2)))
+            leaves_area.append(area[keep])
+            if not split.any():
+                break
+            parent = corner[split]
+            size = size / 2.0
+            corner = np.concatenate([parent, parent + [size[0], 0.0], parent + [0.0, size[1]],
+                                     parent + size])
+            dens = cell_density(corner, size)
+        area = np.concatenate(leaves_area)
+        expected = float(np.minimum(1.0, area / target).sum())
+        if 0.8 * n_probes <= expected <= 1.25 * n_probes:
+            break
+        target *= expected / n_probes
+    corner = np.concatenate(leaves_corner)
+    size = np.concatenate(leaves_size)
+    keep_p = np.minimum(1.0, area / target)
+    rng = np.random.default_rng(seed)
+    xy = corner + rng.random(corner.shape) * size
+    kept = rng.random(len(corner)) < keep_p
+    xy, size, keep_p = xy[kept], size[kept], keep_p[kept]
+    tens = field.metric(xy)
+    inside = np.isfinite(tens).all(axis=1)
+    xy, tens, size, keep_p = xy[inside], tens[inside], size[inside], keep_p[inside]
+    dens = np.sqrt(np.maximum(tens[:, 0] * tens[:, 2] - tens[:, 1] ** 2, 0.0))
+    weights = size.prod(axis=1) * dens / keep_p
+    return np.ascontiguousarray(xy), weights, tens
+
+
+@njit
+def _segment_metric_dist2(m11, m12, m22, px, py, ax, ay, dx, dy):
+    """Squared distance from p to the segment a + u·d, u ∈ [0, 1], in the constant metric M."""
+    wx, wy = ax - px, ay - py
+    qd = _quad(m11, m12, m22, dx, dy)
+    u = 0.0
+    if qd > 0.0:
+        bwd = m11 * wx * dx + m12 * (wx * dy + wy * dx) + m22 * wy * dy
+        u = min(max(-bwd / qd, 0.0), 1.0)
+    return _quad(m11, m12, m22, wx + u * dx, wy + u * dy)
+
+
+@njit
+def _coverage_kernel(ix, points, seg_start, probes, tensors, radius, out):
+    """out[i, f] = True if a segment of family f is within metric ``radius`` of probe i (M of
+    the probe). The query box is the bounding box of the metric disc, grown by the class radius."""
+    tree, seg_of_item, slot_radius, slot_family, shift, bbox = ix
+    buf = np.empty(256, np.int64)
+    r2 = radius * radius
+    for i in range(probes.shape[0]):
+        px, py = probes[i, 0], probes[i, 1]
+        m11, m12, m22 = tensors[i, 0], tensors[i, 1], tensors[i, 2]
+        det = m11 * m22 - m12 * m12
+        ex = radius * np.sqrt(m22 / det)
+        ey = radius * np.sqrt(m11 / det)
+        for f in range(2):
+            out[i, f] = False
+            for t in range(slot_radius.shape[0]):
+                if slot_family[t] != f or out[i, f]:
+                    continue
+                r = slot_radius[t]
+                n, buf = _query_slot(tree, bbox, shift, t, px - ex - r, py - ey - r,
+                                     px + ex + r, py + ey + r, buf)
+                for q in range(n):
+                    k = seg_start[seg_of_item[buf[q]]]
+                    ax, ay = points[k, 0], points[k, 1]
+                    d2 = _segment_metric_dist2(m11, m12, m22, px, py, ax, ay,
+                                               points[k + 1, 0] - ax, points[k + 1, 1] - ay)
+                    if d2 <= r2:
+                        out[i, f] = True
+                        break
+
+
+# ==============================================================================================
+# the report
+# ==============================================================================================
+def _num(v):
+    """A JSON-friendly float (None for NaN/inf)."""
+    v = float(v)
+    return v if math.isfinite(v) else None
+
+
+def _distribution(values, band=None):
+    values = np.asarray(values, dtype=np.float64)
+    out = {"n": int(len(values))}
+    if len(values) == 0:
+        out.update(median=None, p10=None, p90=None)
+        if band:
+            out["share_unit_band"] = None
+        return out
+    p10, p50, p90 = np.percentile(values, [10, 50, 90])
+    out.update(median=_num(p50), p10=_num(p10), p90=_num(p90))
+    if band:
+        out["share_unit_band"] = _num(np.mean((values >= band[0]) & (values <= band[1])))
+    return out
+
+
+def _weighted_share(flags, weights):
+    total = float(weights.sum())
+    return _num((weights * flags).sum() / total) if total > 0 else None
+
+
+class _Segments:
+    """The segments of a pseudo-mesh (point k to k+1 inside a line) and what the field says."""
+
+    def __init__(self, pm, field):
+        P, L = pm.n_points, pm.n_lines
+        counts = np.diff(pm.offsets)
+        n_seg = np.maximum(counts - 1, 0)
+        self.line = np.repeat(np.arange(L, dtype=np.int64), n_seg)
+        self.first = np.concatenate([[0], np.cumsum(n_seg)[:-1]]).astype(np.int64) if L else np.zeros(0, np.int64)
+        within = np.arange(len(self.line)) - self.first[self.line]
+        self.start = (pm.offsets[:-1][self.line] + within).astype(np.int64)
+        self.family = pm.family[self.line].astype(np.int64)
+        n = len(self.start)
+        self.length = np.empty(n)
+        self.angle = np.empty(n)
+        self.aniso = np.empty(n)
+        self.inside = np.empty(n, np.bool_)
+        _segment_measures(field.data, pm.points, self.start, self.family, self.length, self.angle,
+                          self.aniso, self.inside)
+        length0 = np.nan_to_num(self.length, nan=0.0)
+        # metric arc length at each segment's start, within its line
+        csum = np.cumsum(length0) - length0
+        self.cum = csum - csum[self.first[self.line]] if n else csum
+        self.line_length = np.bincount(self.line, weights=length0, minlength=L)
+        self.length_for_sampling = length0
+
+
+def _check_inputs(pm, field):
+    if not np.isfinite(pm.points).all():
+        bad = int(np.flatnonzero(~np.isfinite(pm.points).all(axis=1))[0])
+        raise EngineError(f"pseudo-mesh point {bad} has a NaN or infinite coordinate")
+    if np.any(np.diff(pm.offsets) < 0):
+        raise EngineError("pseudo-mesh offsets must not decrease")
+    if pm.n_lines and not np.isin(pm.family, (0, 1)).all():
+        bad = int(np.flatnonzero(~np.isin(pm.family, (0, 1)))[0])
+        raise EngineError(f"pseudo-mesh line {bad} has family {int(pm.family[bad])} (must be 0 or 1)")
+    warnings = []
+    src = pm.source or {}
+    desc = field.describe()
+    if src.get("name") not in (None, desc.get("name")):
+        warnings.append(f"the pseudo-mesh was traced from {src.get('name')!r}, "
+                        f"measured against {desc.get('name')!r}")
+    if src.get("size_scale") is not None and not np.isclose(float(src["size_scale"]), field.size_scale):
+        warnings.append(f"the pseudo-mesh was traced with size_scale {src['size_scale']}, "
+                        f"measured with {field.size_scale}")
+    return warnings
+
+
+def pseudomesh_stats(pm, field, probes=DEFAULT_PROBES, seed=0, sample_step=DEFAULT_SAMPLE_STEP,
+                     cutoff=DEFAULT_CUTOFF, own_gap=DEFAULT_OWN_GAP, radius=DEFAULT_RADIUS,
+                     isotropic_threshold=None):
+    """Quality measures of pseudo-mesh ``pm`` against ``field`` (see the module docstring).
+
+    Parameters: ``probes`` about how many coverage probes; ``seed`` their random seed;
+    ``sample_step``, ``cutoff``, ``own_gap``, ``radius`` in metric units; ``isotropic_threshold``
+    τ (default: ``pm.params["min_anisotropy"]``, else 1e-3).
+
+    Returns a JSON-serialisable dict::
+
+        counts:        lines, points, major/minor {lines, points}, stop_reasons {reason: ends}
+        spacing:       median, p10, p90, share_unit_band, n (values), samples,
+                       sides_without_line, per_family {major, minor: same keys}, + settings
+        coverage:      major, minor (weighted shares), probes, isotropic / anisotropic
+                       {probes, major, minor}, isotropic_threshold, radius
+        alignment:     p50, p95, max (degrees), segments, excluded, per_family
+        fragmentation: median_line_length, mean_line_length, total_length (metric), source
+        timings:       seconds per measure
+        warnings:      list of str (e.g. the field is not the one the pseudo-mesh came from)
+
+    Same inputs and seed give the same numbers (timings aside).
+    """
+    for name, value in (("sample_step", sample_step), ("cutoff", cutoff), ("radius", radius)):
+        if not (np.isfinite(value) and value > 0):
+            raise ParameterError(f"{name} must be a positive number of metric units, got {value!r}")
+    if not (np.isfinite(own_gap) and own_gap >= 0):
+        raise ParameterError(f"own_gap must be a non-negative number of metric units, got {own_gap!r}")
+    if isotropic_threshold is None:
+        isotropic_threshold = pm.params.get("min_anisotropy", DEFAULT_ISOTROPIC)
+    tau = float(isotropic_threshold)
+    if not (0.0 <= tau < 1.0):
+        raise ParameterError(f"isotropic threshold must be in [0, 1), got {isotropic_threshold!r}")
+    warnings = _check_inputs(pm, field)
+    timings = {}
+    t0 = time.perf_counter()
+    segs = _Segments(pm, field)
+    index = SegmentIndex(pm.points, segs.start, segs.family, _union_bbox(pm.bbox, field.bbox, pm.points))
+    timings["segments"] = time.perf_counter() - t0
+
+    # ------------------------------------------------------------------ counts
+    counts = {"lines": pm.n_lines, "points": pm.n_points}
+    sizes = np.diff(pm.offsets)
+    for f, name in enumerate(FAMILY_NAMES):
+        counts[name] = {"lines": int((pm.family == f).sum()), "points": int(sizes[pm.family == f].sum())}
+    counts["stop_reasons"] = pm.stop_counts()
+    n_out = int((~segs.inside).sum())
+    if n_out:
+        warnings.append(f"{n_out} of {len(segs.inside)} segments have their midpoint outside the domain")
+
+    # ------------------------------------------------------------------ spacing
+    t0 = time.perf_counter()
+    sxy, stan, sseg, sarc, sline = _line_samples(pm.points, pm.offsets, segs.first,
+                                                 segs.length_for_sampling, float(sample_step))
+    line_loop = (pm.stop_reason == STOP_LOOP).any(axis=1) if pm.n_lines else np.zeros(0, np.bool_)
+    spacing_lr = np.full((len(sxy), 2), np.nan)
+    if len(sxy):
+        _spacing_kernel(field.data, index.arrays(), pm.points,
+                        segs.start, segs.line, segs.family, segs.cum, segs.length_for_sampling,
+                        segs.line_length, line_loop, sxy, stan, sseg, sarc, float(cutoff),
+                        float(own_gap), spacing_lr)
+    sample_family = segs.family[sseg] if len(sseg) else np.zeros(0, np.int64)
+    spacing = _distribution(spacing_lr[np.isfinite(spacing_lr)], UNIT_BAND)
+    spacing.update(samples=int(len(sxy)), sides_without_line=int((~np.isfinite(spacing_lr)).sum()),
+                   unit="metric", sample_step=float(sample_step), cutoff=float(cutoff),
+                   own_gap=float(own_gap), unit_band=[UNIT_BAND[0], UNIT_BAND[1]], per_family={})
+    for f, name in enumerate(FAMILY_NAMES):
+        v = spacing_lr[sample_family == f]
+        spacing["per_family"][name] = _distribution(v[np.isfinite(v)], UNIT_BAND)
+    timings["spacing"] = time.perf_counter() - t0
+
+    # ------------------------------------------------------------------ coverage
+    t0 = time.perf_counter()
+    pxy, pw, ptens = domain_probes(field, probes, seed)
+    covered = np.zeros((len(pxy), 2), np.bool_)
+    _coverage_kernel(index.arrays(), pm.points, segs.start, pxy, ptens, float(radius), covered)
+    iso = tensor_anisotropy(ptens) < tau
+    coverage = {"major": _weighted_share(covered[:, 0], pw), "minor": _weighted_share(covered[:, 1], pw),
+                "probes": int(len(pxy)), "radius": float(radius), "unit": "share of metric area",
+                "isotropic_threshold": tau, "seed": int(seed)}
+    for key, sel in (("isotropic", iso), ("anisotropic", ~iso)):
+        coverage[key] = {"probes": int(sel.sum()),
+                         "major": _weighted_share(covered[sel, 0], pw[sel]),
+                         "minor": _weighted_share(covered[sel, 1], pw[sel])}
+    timings["coverage"] = time.perf_counter() - t0
+
+    # ------------------------------------------------------------------ alignment
+    usable = segs.inside & np.isfinite(segs.angle) & (segs.aniso >= tau)
+    alignment = _angle_summary(segs.angle[usable])
+    alignment.update(segments=int(usable.sum()), excluded=int(len(usable) - usable.sum()),
+                     unit="degrees", per_family={})
+    for f, name in enumerate(FAMILY_NAMES):
+        alignment["per_family"][name] = _angle_summary(segs.angle[usable & (segs.family == f)])
+
+    # ------------------------------------------------------------------ fragmentation
+    if pm.n_lines and np.isfinite(pm.arclength).all():
+        lengths, origin = pm.line_lengths_metric(), "arclength"
+    else:
+        lengths, origin = segs.line_length, "field"
+    fragmentation = {"median_line_length": _num(np.median(lengths)) if len(lengths) else None,
+                     "mean_line_length": _num(np.mean(lengths)) if len(lengths) else None,
+                     "total_length": _num(np.sum(lengths)), "unit": "metric", "source": origin}
+
+    return {"source": field.describe(), "counts": counts, "spacing": spacing, "coverage": coverage,
+            "alignment": alignment, "fragmentation": fragmentation,
+            "timings": {k: round(v, 4) for k, v in timings.items()}, "warnings": warnings}
+
+
+def _angle_summary(angles):
+    if len(angles) == 0:
+        return {"p50": None, "p95": None, "max": None}
+    p50, p95 = np.percentile(angles, [50, 95])
+    return {"p50": _num(p50), "p95": _num(p95), "max": _num(np.max(angles))}
+
+
+def _union_bbox(*boxes_and_points):
+    pm_bbox, field_bbox, points = boxes_and_points
+    lo = np.fmin(np.asarray(pm_bbox)[:2], np.asarray(field_bbox)[:2])
+    hi = np.fmax(np.asarray(pm_bbox)[2:], np.asarray(field_bbox)[2:])
+    if len(points):
+        lo = np.minimum(lo, points.min(axis=0))
+        hi = np.maximum(hi, points.max(axis=0))
+    return (lo[0], lo[1], hi[0], hi[1])
+
+
+# ==============================================================================================
+# CLI
+# ==============================================================================================
+def load_pseudomesh(path):
+    """:meth:`PseudoMesh.load_npz` with every failure turned into an :class:`EngineError`."""
+    path = os.fspath(path)
+    if not os.path.exists(path):
+        raise EngineError(f"{path}: no such pseudo-mesh file")
+    if os.path.isdir(path):
+        raise EngineError(f"{path}: is a directory, not a pseudo-mesh .npz file")
+    if not zipfile.is_zipfile(path):
+        raise EngineError(f"{path}: not a pseudo-mesh .npz file (not a zip archive)")
+    try:
+        return PseudoMesh.load_npz(path)
+    except EngineError:
+        raise
+    except (ValueError, KeyError, TypeError, zipfile.BadZipFile, json.JSONDecodeError) as exc:
+        raise EngineError(f"{path}: malformed pseudo-mesh .npz ({exc})") from None
+
+
+def add_stats_arguments(parser):
+    from .sources import add_source_arguments
+
+    parser.add_argument("pseudomesh", metavar="OUT.npz", help="a pseudo-mesh written by `trace`")
+    add_source_arguments(parser)
+    parser.add_argument("--probes", type=int, default=DEFAULT_PROBES,
+                        help=f"about how many coverage probes (default {DEFAULT_PROBES})")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the coverage probes (default 0)")
+    parser.add_argument("--sample-step", type=float, default=DEFAULT_SAMPLE_STEP, metavar="X",
+                        help=f"metric units between spacing samples (default {DEFAULT_SAMPLE_STEP})")
+    parser.add_argument("--cutoff", type=float, default=DEFAULT_CUTOFF, metavar="X",
+                        help=f"ignore spacing sides with no line within X metric units (default {DEFAULT_CUTOFF})")
+    parser.add_argument("--isotropic", type=float, default=None, metavar="TAU",
+                        help="anisotropy below which a probe counts as isotropic "
+                             "(default: the pseudo-mesh's min_anisotropy)")
+    parser.add_argument("--indent", type=int, default=2, help="JSON indentation (default 2)")
+
+
+def cmd_stats(args):
+    from .sources import field_from_args
+
+    pm = load_pseudomesh(args.pseudomesh)
+    field = field_from_args(args)
+    stats = pseudomesh_stats(pm, field, probes=args.probes, seed=args.seed,
+                             sample_step=args.sample_step, cutoff=args.cutoff,
+                             isotropic_threshold=args.isotropic)
+    stats["pseudomesh"] = {"path": os.fspath(args.pseudomesh), "source": pm.source, "params": pm.params}
+    json.dump(stats, sys.stdout, indent=args.indent if args.indent > 0 else None, allow_nan=False)
+    sys.stdout.write("\n")
+    return 0
