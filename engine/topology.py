@@ -52,7 +52,6 @@ DEFAULT_CELLS_PER_SIZE = 4.0    # background cells per local target size (analyt
 MAX_BACKGROUND_CELLS_PER_AXIS = 4096
 WEDGE, TRISECTOR = 0, 1
 KIND_NAMES = {WEDGE: "wedge", TRISECTOR: "trisector"}
-THETA_SAMPLES = 360             # samples of [0, π) in the separatrix root search (0.5°)
 
 
 # ==============================================================================================
@@ -533,61 +532,140 @@ def classify(gradients, unstable_tol=DEFAULT_UNSTABLE_TOL):
 
 
 @njit
-def _sep_f(ax, ay, bx, by, th):
-    """f(θ) = b̂ cos 2θ − â sin 2θ: zero where the ray θ is an eigenvector direction."""
+def _sep_f_df(C1, S1, C3, S3, th):
+    """f(θ) and f'(θ) in harmonic form (cos 3θ, sin 3θ from the triple-angle formulas)."""
     c, s = np.cos(th), np.sin(th)
-    ah = ax * c + ay * s
-    bh = bx * c + by * s
-    return bh * np.cos(2 * th) - ah * np.sin(2 * th)
+    c3 = (4.0 * c * c - 3.0) * c
+    s3 = (3.0 - 4.0 * s * s) * s
+    f = 0.5 * (C1 * c + S1 * s + C3 * c3 + S3 * s3)
+    df = 0.5 * (-C1 * s + S1 * c - 3.0 * C3 * s3 + 3.0 * S3 * c3)
+    return f, df
 
 
 @njit
-def separatrix_angles(ax, ay, bx, by, out):
-    """Roots θ ∈ [0, π) of f(θ) = b̂(θ) cos 2θ − â(θ) sin 2θ (at most 3); returns their number.
+def _polish_poly(c3, c2, c1, c0, u):
+    for _ in range(3):
+        p = ((c3 * u + c2) * u + c1) * u + c0
+        dp = (3.0 * c3 * u + 2.0 * c2) * u + c1
+        if dp == 0.0:
+            break
+        u -= p / dp
+    return u
 
-    â(θ) = a_x cos θ + a_y sin θ and b̂ likewise: the deviator along the ray θ from the point.
-    This search in θ (dense sign scan, then bisection) keeps the θ = 90° root that the cubic in
-    tan θ loses when b_y ≈ 0.
-    """
+
+@njit
+def _real_cubic_roots(c3, c2, c1, c0, out):
+    """Real roots of c3 u³ + c2 u² + c1 u + c0 (degree drops when leading terms vanish relative
+    to the largest coefficient: the lost roots are then near infinity). Returns their number."""
+    m = max(abs(c3), abs(c2), abs(c1), abs(c0))
+    if m == 0.0:
+        return 0
     n = 0
-    N = THETA_SAMPLES
-    scale = abs(ax) + abs(ay) + abs(bx) + abs(by)
+    if abs(c3) <= 1e-10 * m:
+        if abs(c2) <= 1e-10 * m:
+            if c1 != 0.0:
+                out[0] = -c0 / c1
+                return 1
+            return 0
+        disc = c1 * c1 - 4.0 * c2 * c0
+        if disc < 0.0:
+            return 0
+        sq = np.sqrt(disc)
+        q = -0.5 * (c1 + sq if c1 >= 0.0 else c1 - sq)
+        out[0] = q / c2
+        n = 1
+        if q != 0.0:
+            out[1] = c0 / q
+            n = 2
+        for k in range(n):
+            out[k] = _polish_poly(c3, c2, c1, c0, out[k])
+        return n
+    a = c2 / c3
+    b = c1 / c3
+    c = c0 / c3
+    Q = (a * a - 3.0 * b) / 9.0
+    R = (2.0 * a * a * a - 9.0 * a * b + 27.0 * c) / 54.0
+    if Q > 0.0 and R * R < Q * Q * Q:
+        sQ = np.sqrt(Q)
+        phi = np.arccos(min(1.0, max(-1.0, R / (sQ * Q))))
+        out[0] = -2.0 * sQ * np.cos(phi / 3.0) - a / 3.0
+        out[1] = -2.0 * sQ * np.cos((phi + 2.0 * np.pi) / 3.0) - a / 3.0
+        out[2] = -2.0 * sQ * np.cos((phi - 2.0 * np.pi) / 3.0) - a / 3.0
+        n = 3
+    else:
+        A = -np.sign(R) * np.cbrt(abs(R) + np.sqrt(max(R * R - Q * Q * Q, 0.0)))
+        if R == 0.0:
+            A = -np.cbrt(np.sqrt(max(-Q * Q * Q, 0.0)))
+        B = Q / A if A != 0.0 else 0.0
+        out[0] = A + B - a / 3.0
+        n = 1
+    for k in range(n):
+        out[k] = _polish_poly(c3, c2, c1, c0, out[k])
+    return n
+
+
+@njit
+def _separatrix_angles_gradients(ax, ay, bx, by, out):
+    """Roots θ ∈ [0, π) of f(θ) = b̂ cos 2θ − â sin 2θ, in closed form.
+
+    With u = tan θ, f = cos³θ·(−b_y u³ − (b_x + 2a_y) u² + (b_y − 2a_x) u + b_x): its roots
+    with |u| ≤ 1 give θ ∈ [−45°, 45°]. With v = cot θ, f = sin³θ·(b_x v³ + (b_y − 2a_x) v²
+    − (b_x + 2a_y) v − b_y): roots with |v| < 1 give θ ∈ (45°, 135°). Each parametrisation is
+    only used where it is well conditioned, so no root is lost when b_y ≈ 0 (θ = 90°) or
+    b_x ≈ 0 (θ = 0°). Roots are polished by Newton on f(θ) and sorted.
+    """
+    C1, S1, C3, S3 = bx - ay, -by - ax, bx + ay, by - ax
+    scale = abs(C1) + abs(S1) + abs(C3) + abs(S3)
     if scale == 0.0:
         return 0
-    zero = 1e-14 * scale
-    step = np.pi / N
-    f0 = _sep_f(ax, ay, bx, by, 0.0)
-    prev_t = 0.0
-    prev_f = f0
-    if abs(f0) <= zero:
-        out[n] = 0.0
-        n += 1
-    for k in range(1, N + 1):
-        th = k * step
-        f = -f0 if k == N else _sep_f(ax, ay, bx, by, th)
-        if abs(f) <= zero:
-            if k < N and n < 3:
-                out[n] = th
-                n += 1
-        elif abs(prev_f) > zero and (f > 0) != (prev_f > 0):
-            lo, hi, flo = prev_t, th, prev_f
-            for _ in range(80):
-                mid = 0.5 * (lo + hi)
-                fm = _sep_f(ax, ay, bx, by, mid)
-                if (fm > 0) == (flo > 0):
-                    lo, flo = mid, fm
-                else:
-                    hi = mid
-                if hi - lo < 1e-15:
-                    break
-            r = 0.5 * (lo + hi)
-            if r >= np.pi:
-                r -= np.pi
-            if n < 3:
-                out[n] = r
-                n += 1
-        prev_t, prev_f = th, f
+    r = np.empty(3)
+    cand = np.empty(6)
+    nc = 0
+    m = _real_cubic_roots(-by, -(bx + 2.0 * ay), by - 2.0 * ax, bx, r)
+    for k in range(m):
+        if abs(r[k]) <= 1.0:
+            cand[nc] = np.arctan(r[k])
+            nc += 1
+    m = _real_cubic_roots(bx, by - 2.0 * ax, -(bx + 2.0 * ay), -by, r)
+    for k in range(m):
+        if abs(r[k]) < 1.0:
+            cand[nc] = 0.5 * np.pi - np.arctan(r[k])
+            nc += 1
+    n = 0
+    for k in range(nc):
+        th = cand[k]
+        for _ in range(2):
+            f, df = _sep_f_df(C1, S1, C3, S3, th)
+            if df == 0.0:
+                break
+            th -= f / df
+        th = th % np.pi
+        dup = False
+        for j in range(n):
+            d = abs(th - out[j])
+            if d < 1e-9 or np.pi - d < 1e-9:
+                dup = True
+        if not dup and n < 3:
+            out[n] = th
+            n += 1
+    # sort (n <= 3)
+    for i in range(n):
+        for j in range(i + 1, n):
+            if out[j] < out[i]:
+                out[i], out[j] = out[j], out[i]
     return n
+
+
+def separatrix_angles(ax, ay, bx, by, out):
+    """Roots θ ∈ [0, π) of f(θ) = b̂(θ) cos 2θ − â(θ) sin 2θ (at most 3) into ``out``; their number.
+
+    â(θ) = a_x cos θ + a_y sin θ and b̂ likewise: the deviator along the ray θ from the point.
+    Two cubics, in tan θ for |θ| ≤ 45° and in cot θ for 45° < θ < 135°, each used where it is
+    well conditioned, keep the θ = 90° root that the cubic in tan θ alone loses when b_y ≈ 0
+    (see :func:`_separatrix_angles_gradients`). A near-double root (at a wedge/trisector
+    transition: an unstable point) may be missed in pairs.
+    """
+    return _separatrix_angles_gradients(float(ax), float(ay), float(bx), float(by), out)
 
 
 @njit
@@ -601,7 +679,7 @@ def _separatrix_rows(xy, grad, rows, owner):
     th = np.empty(3)
     for k in range(xy.shape[0]):
         ax, ay, bx, by = grad[k, 0], grad[k, 1], grad[k, 2], grad[k, 3]
-        m = separatrix_angles(ax, ay, bx, by, th)
+        m = _separatrix_angles_gradients(ax, ay, bx, by, th)
         for r in range(m):
             t = th[r]
             c, s = np.cos(t), np.sin(t)
@@ -617,7 +695,25 @@ def _separatrix_rows(xy, grad, rows, owner):
                 rows[n, 4] = sign * s
                 owner[n] = k
                 n += 1
+        # order this point's rows by (family, angle of the ray in [0, 2π))
+        first = n - 2 * m
+        for i in range(first + 1, n):
+            j = i
+            while j > first and _row_after(rows, j - 1, j):
+                for c in range(5):
+                    rows[j - 1, c], rows[j, c] = rows[j, c], rows[j - 1, c]
+                j -= 1
     return n
+
+
+@njit
+def _row_after(rows, i, j):
+    """Row i sorts after row j: by family, then by the angle of (dx, dy) in [0, 2π)."""
+    if rows[i, 2] != rows[j, 2]:
+        return rows[i, 2] > rows[j, 2]
+    ai = np.arctan2(rows[i, 4], rows[i, 3]) % (2.0 * np.pi)
+    aj = np.arctan2(rows[j, 4], rows[j, 3]) % (2.0 * np.pi)
+    return ai > aj
 
 
 def separatrices(points, gradients):
@@ -632,10 +728,7 @@ def separatrices(points, gradients):
     rows = np.empty((6 * len(xy), 5))
     owner = np.empty(6 * len(xy), np.int64)
     n = _separatrix_rows(xy, g, rows, owner)
-    rows, owner = rows[:n], owner[:n]
-    ang = np.mod(np.arctan2(rows[:, 4], rows[:, 3]), 2 * np.pi)
-    order = np.lexsort((ang, rows[:, 2], owner))
-    return np.ascontiguousarray(rows[order]), owner[order]
+    return np.ascontiguousarray(rows[:n]), owner[:n].copy()
 
 
 @njit
@@ -853,6 +946,24 @@ def _line_degenerate_triangles(bg, collinear_tol=1e-9, min_dev=1e-12):
         u = _canonical_direction(v[r, big] / vmax[:, None])
     perp = np.abs(-u[:, None, 1] * v[..., 0] + u[:, None, 0] * v[..., 1])
     mask = (vmax > min_dev) & (perp <= collinear_tol * vmax[:, None]).all(axis=1)
+    # a triangle with two isotropic nodes is trivially "collinear"; its isotropic edge is part of
+    # a curve (Eq. 13's diagonal) unless it borders a fully isotropic triangle (then it is the
+    # edge of an isotropic *area*, reported by isotropic_regions)
+    zero = norm <= min_dev
+    two = mask & (zero.sum(axis=1) == 2)
+    full = zero.all(axis=1)
+    if two.any() and full.any():
+        n = len(bg.nodes)
+        tf = bg.triangles[full]
+        area_edges = np.unique(np.concatenate([_edge_key(tf[:, e], tf[:, (e + 1) % 3], n) for e in range(3)]))
+        t2 = bg.triangles[two]
+        z2 = zero[two]
+        # the zero edge: the two zero corners
+        order = np.argsort(~z2, axis=1, kind="stable")[:, :2]
+        r2 = np.arange(len(t2))
+        key = _edge_key(t2[r2, order[:, 0]], t2[r2, order[:, 1]], n)
+        bad = np.isin(key, area_edges)
+        mask[np.flatnonzero(two)[bad]] = False
     return mask, np.where(mask[:, None], u, 0.0)
 
 

@@ -155,6 +155,24 @@ def test_separatrix_root_search_keeps_the_90_degree_root_when_b_y_is_zero():
     assert np.allclose(roots, [30.0, 90.0, 150.0], atol=1e-9)
 
 
+def test_separatrix_roots_match_a_dense_scan_for_random_gradients():
+    rng = np.random.default_rng(11)
+    th = np.linspace(0.0, np.pi, 100001)[:-1]
+    c, s = np.cos(th), np.sin(th)
+    out = np.empty(3)
+    for ax, ay, bx, by in rng.normal(size=(300, 4)):
+        f = (bx * c + by * s) * np.cos(2 * th) - (ax * c + ay * s) * np.sin(2 * th)
+        fe = np.append(f, -f[0])                       # f(π) = −f(0)
+        expected = th[np.flatnonzero(np.sign(fe[1:]) != np.sign(fe[:-1]))]
+        n = T.separatrix_angles(ax, ay, bx, by, out)
+        assert n in (1, 3)
+        assert n == len(expected)
+        assert np.abs(np.sort(out[:n]) - expected).max() <= 4e-5
+        # three roots for a trisector (δ < 0); a wedge has one or three
+        if ax * by - ay * bx < 0:
+            assert n == 3
+
+
 def sine_field(t=3.0):
     """Deviator (a, b) = (sin x, sin y): zeros at (kπ, lπ), δ = cos x cos y: a wedge where k + l is
     even, a trisector where it is odd."""
