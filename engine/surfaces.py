@@ -1,0 +1,926 @@
+"""Tensor surfaces of a 3-D metric (paper §5, Fig. 13; notes/algorithms.md §8; issue 6).
+
+A 3×3 SPD metric has three eigenvector fields. The tensor surfaces of family k are perpendicular
+to e_k (tangent to the other two) and one metric unit apart along e_k. The method is general —
+nothing here knows about spheres, cones or planes:
+
+1. **Sample** the field at the nodes of a regular analysis grid (``resolution`` nodes along the
+   longest side of the box) and eigen-decompose (``numpy.linalg.eigh``).
+2. **Families and orientation by continuity.** A priority flood over the grid (most reliable
+   edges first: Prim's order on the worst eigenvector alignment) gives each node a permutation
+   of its eigenvectors and signs that agree with the neighbour it was reached from. So a family
+   keeps its identity where two target sizes cross, and every e_k gets a consistent sign away
+   from degeneracies. Families are then numbered by their median size over the domain:
+   family 0 has the smallest (as the 2-D major family), family 2 the largest.
+3. **Phase fit.** The wanted potential ψ_k has ∇ψ_k = e_k / h_k (unit metric rate along e_k).
+   Each grid edge ij gets the metric advance w_ij = ½(g_i + g_j)·(x_j − x_i), g = e_k/h_k,
+   in metric units. Instead of a real potential (which cannot follow fields whose lines close,
+   such as the azimuthal family, or with holonomy), we fit a circle-valued one: a complex field
+   z = a·e^{2πiψ} minimising Σ_edges |z_j − e^{2πi w_ij} z_i|² (the lowest mode of a connection
+   Laplacian, as in Knöppel et al.'s stripe patterns), by Gauss–Seidel relaxation from coarse to
+   fine grids (coarse connections are compositions of fine ones, prolongation transports phases
+   along the connection). Integer level sets of ψ are then the places where arg z = 0; the fit
+   places vortices (|z| → 0) where no single-valued phase exists.
+4. **Extraction.** Cell by cell ψ is unwrapped from its corners along the connection; cells
+   whose 12 edges do not agree (a vortex passes through) or touch unusable edges are skipped.
+   Integer levels are extracted by marching tetrahedra (6 tetrahedra per cube around the main
+   diagonal, consistent across cells), vertices are welded per (grid edge, level), triangles
+   are oriented with their normal along +e_k, and connected components are the surfaces.
+
+How far from integrable (per family, in :attr:`FamilySurfaces.stats`):
+
+- ``twist_*``: |n·(∇×n)|·h_k with n = e_k — the Frobenius obstruction: zero iff the planes
+  orthogonal to e_k are tangent to surfaces. Dimensionless (per metric unit).
+- ``curl_*``: |∇×(e_k/h_k)|·h_k² from the holonomy around grid faces — zero iff unit metric
+  spacing is possible as well (the potential exists).
+- ``fit_residual``: RMS over edges of the mismatch between the phase advance and w_ij, in metric
+  units (cycles) per edge, and ``fit_relative`` the same divided by the RMS |w|.
+- ``singular_cells`` (vortices / degenerate cells skipped), ``unresolved_edges`` (edges longer
+  than ``max_edge_advance`` metric units or across an orientation break: raise ``resolution``).
+"""
+
+import json
+import time
+
+import numpy as np
+
+from ._jit import njit
+from .errors import Cancelled, ParameterError
+from .fields3d import add_source3d_arguments, eigen3, field3d_from_args, grid_nodes
+from .pseudomesh import write_atomic
+
+DEFAULTS = dict(resolution=64, families=(0, 1, 2), seed=0, min_alignment=0.7, max_edge_advance=0.45,
+                min_faces=8, min_extent=4.0, coarse_sweeps=300, sweeps=40)
+
+_PERMS = np.array([[0, 1, 2], [0, 2, 1], [1, 0, 2], [1, 2, 0], [2, 0, 1], [2, 1, 0]], np.int64)
+
+
+# ----------------------------------------------------------------------------------------------
+# 2. families and orientation by continuity (numba)
+# ----------------------------------------------------------------------------------------------
+@njit
+def _best_perm(frame, vec, j, perms):
+    """Permutation p (index into perms) best matching oriented frame rows to vec[j] columns, and
+    its quality min_k |frame_k · vec[j][:, p[k]]|."""
+    best = 0
+    best_sum = -1.0
+    best_q = 0.0
+    for p in range(perms.shape[0]):
+        s = 0.0
+        q = 2.0
+        for k in range(3):
+            c = perms[p, k]
+            d = abs(frame[k, 0] * vec[j, 0, c] + frame[k, 1] * vec[j, 1, c] + frame[k, 2] * vec[j, 2, c])
+            s += d
+            if d < q:
+                q = d
+        if s > best_sum:
+            best_sum = s
+            best = p
+            best_q = q
+    return best, best_q
+
+
+@njit
+def _heap_push(hq, hn, hp, size, q, node, parent):
+    i = size
+    hq[i] = q
+    hn[i] = node
+    hp[i] = parent
+    while i > 0:
+        up = (i - 1) // 2
+        if hq[up] >= hq[i]:
+            break
+        hq[up], hq[i] = hq[i], hq[up]
+        hn[up], hn[i] = hn[i], hn[up]
+        hp[up], hp[i] = hp[i], hp[up]
+        i = up
+    return size + 1
+
+
+@njit
+def _heap_pop(hq, hn, hp, size):
+    node, parent = hn[0], hp[0]
+    size -= 1
+    hq[0], hn[0], hp[0] = hq[size], hn[size], hp[size]
+    i = 0
+    while True:
+        left = 2 * i + 1
+        if left >= size:
+            break
+        c = left
+        if left + 1 < size and hq[left + 1] > hq[left]:
+            c = left + 1
+        if hq[i] >= hq[c]:
+            break
+        hq[c], hq[i] = hq[i], hq[c]
+        hn[c], hn[i] = hn[i], hn[c]
+        hp[c], hp[i] = hp[i], hp[c]
+        i = c
+    return node, parent, size
+
+
+@njit
+def _match_families(vec, valid, nx, ny, nz, seeds, perms):
+    """Priority flood: oriented family frames (N, 3, 3) [node, family, xyz] and the eigen column
+    (N, 3) each family takes at each node (-1 where invalid)."""
+    n = nx * ny * nz
+    frames = np.zeros((n, 3, 3))
+    column = np.full((n, 3), -1, np.int64)
+    done = np.zeros(n, np.bool_)
+    cap = 6 * n + 6
+    hq = np.empty(cap)
+    hn = np.empty(cap, np.int64)
+    hp = np.empty(cap, np.int64)
+    steps = np.array([1, -1, nx, -nx, nx * ny, -nx * ny], np.int64)
+    for seed in seeds:
+        if done[seed] or not valid[seed]:
+            continue
+        done[seed] = True
+        for k in range(3):
+            column[seed, k] = k
+            for d in range(3):
+                frames[seed, k, d] = vec[seed, d, k]
+        size = 0
+        cur = seed
+        while True:
+            i = cur % nx
+            j = (cur // nx) % ny
+            kk = cur // (nx * ny)
+            for s in range(6):
+                if (s == 0 and i == nx - 1) or (s == 1 and i == 0) or (s == 2 and j == ny - 1) or \
+                        (s == 3 and j == 0) or (s == 4 and kk == nz - 1) or (s == 5 and kk == 0):
+                    continue
+                nb = cur + steps[s]
+                if done[nb] or not valid[nb]:
+                    continue
+                p, q = _best_perm(frames[cur], vec, nb, perms)
+                size = _heap_push(hq, hn, hp, size, q, nb, cur)
+            # next node: the most reliable pending edge
+            cur = -1
+            while size > 0:
+                node, parent, size = _heap_pop(hq, hn, hp, size)
+                if not done[node]:
+                    p, q = _best_perm(frames[parent], vec, node, perms)
+                    for k in range(3):
+                        c = perms[p, k]
+                        dot = 0.0
+                        for d in range(3):
+                            dot += frames[parent, k, d] * vec[node, d, c]
+                        sg = 1.0 if dot >= 0.0 else -1.0
+                        column[node, k] = c
+                        for d in range(3):
+                            frames[node, k, d] = sg * vec[node, d, c]
+                    done[node] = True
+                    cur = node
+                    break
+            if cur < 0:
+                break
+    return frames, column
+
+
+def match_families(lam, vec, valid, shape):
+    """Oriented unit vectors u (3, N, 3) and sizes h (3, N) per family; NaN where invalid.
+
+    shape = (nz, ny, nx) of the grid the N nodes are laid out on (x fastest).
+    """
+    nz, ny, nx = shape
+    with np.errstate(invalid="ignore", divide="ignore"):
+        rel = np.stack([(lam[:, 0] - lam[:, 1]) / (lam[:, 0] + lam[:, 1]),
+                        (lam[:, 1] - lam[:, 2]) / (lam[:, 1] + lam[:, 2])], axis=1).min(axis=1)
+    rel = np.where(valid, np.nan_to_num(rel, nan=-1.0), -2.0)
+    seeds = np.argsort(-rel, kind="stable").astype(np.int64)
+    vec_c = np.ascontiguousarray(np.nan_to_num(vec))
+    frames, column = _match_families(vec_c, valid, nx, ny, nz, seeds, _PERMS)
+    u = np.transpose(frames, (1, 0, 2)).copy()
+    h = np.full((3, len(lam)), np.nan)
+    for k in range(3):
+        ok = column[:, k] >= 0
+        h[k, ok] = lam[ok, column[ok, k]] ** -0.5
+        u[k, ~ok] = np.nan
+    # label the families by their median size over the domain (family 0 = smallest)
+    if np.isfinite(h).any():
+        order = np.argsort([np.nanmedian(h[k]) if np.isfinite(h[k]).any() else np.inf for k in range(3)], kind="stable")
+        u, h = u[order], h[order]
+    return u, h
+
+
+# ----------------------------------------------------------------------------------------------
+# 3. phase fit on a grid pyramid (numba)
+# ----------------------------------------------------------------------------------------------
+@njit
+def _gs_sweeps(z, rx, ry, rz, deg, sweeps):
+    """Gauss–Seidel on Σ |z_j − ρ_ij z_i|²: z_i ← mean over usable edges of the transported z_j.
+
+    rx[k, j, i] = ρ from node (k, j, i) to (k, j, i+1) (0 if unusable); likewise ry, rz.
+    Renormalises to RMS |z| = 1 after each sweep.
+    """
+    nz, ny, nx = z.shape
+    for _ in range(sweeps):
+        tot = 0.0
+        cnt = 0
+        for k in range(nz):
+            for j in range(ny):
+                for i in range(nx):
+                    dg = deg[k, j, i]
+                    if dg == 0:
+                        continue
+                    acc = 0j
+                    if i + 1 < nx:
+                        acc += np.conj(rx[k, j, i]) * z[k, j, i + 1]
+                    if i > 0:
+                        acc += rx[k, j, i - 1] * z[k, j, i - 1]
+                    if j + 1 < ny:
+                        acc += np.conj(ry[k, j, i]) * z[k, j + 1, i]
+                    if j > 0:
+                        acc += ry[k, j - 1, i] * z[k, j - 1, i]
+                    if k + 1 < nz:
+                        acc += np.conj(rz[k, j, i]) * z[k + 1, j, i]
+                    if k > 0:
+                        acc += rz[k - 1, j, i] * z[k - 1, j, i]
+                    v = acc / dg
+                    z[k, j, i] = v
+                    tot += v.real * v.real + v.imag * v.imag
+                    cnt += 1
+        if cnt == 0 or tot == 0.0:
+            return
+        scale = 1.0 / np.sqrt(tot / cnt)
+        for k in range(nz):
+            for j in range(ny):
+                for i in range(nx):
+                    z[k, j, i] *= scale
+
+
+@njit
+def _prolong(zc, rx, ry, rz, shape):
+    """Fine z from coarse zc (nodes at even indices), filling odd nodes axis by axis by
+    transporting their two neighbours along the fine connection."""
+    nz, ny, nx = shape
+    z = np.zeros((nz, ny, nx), np.complex128)
+    for k in range(0, nz, 2):
+        for j in range(0, ny, 2):
+            for i in range(0, nx, 2):
+                z[k, j, i] = zc[k // 2, j // 2, i // 2]
+    for k in range(0, nz, 2):
+        for j in range(0, ny, 2):
+            for i in range(1, nx, 2):
+                acc = rx[k, j, i - 1] * z[k, j, i - 1]
+                c = 1 if rx[k, j, i - 1] != 0 else 0
+                if i + 1 < nx and rx[k, j, i] != 0:
+                    acc += np.conj(rx[k, j, i]) * z[k, j, i + 1]
+                    c += 1
+                z[k, j, i] = acc / c if c else 0j
+    for k in range(0, nz, 2):
+        for j in range(1, ny, 2):
+            for i in range(nx):
+                acc = ry[k, j - 1, i] * z[k, j - 1, i]
+                c = 1 if ry[k, j - 1, i] != 0 else 0
+                if j + 1 < ny and ry[k, j, i] != 0:
+                    acc += np.conj(ry[k, j, i]) * z[k, j + 1, i]
+                    c += 1
+                z[k, j, i] = acc / c if c else 0j
+    for k in range(1, nz, 2):
+        for j in range(ny):
+            for i in range(nx):
+                acc = rz[k - 1, j, i] * z[k - 1, j, i]
+                c = 1 if rz[k - 1, j, i] != 0 else 0
+                if k + 1 < nz and rz[k, j, i] != 0:
+                    acc += np.conj(rz[k, j, i]) * z[k + 1, j, i]
+                    c += 1
+                z[k, j, i] = acc / c if c else 0j
+    return z
+
+
+def _dot(a, b):
+    """Dot products along the last axis (3), element-wise so results are reproducible bit for bit."""
+    return a[..., 0] * b[..., 0] + a[..., 1] * b[..., 1] + a[..., 2] * b[..., 2]
+
+
+def edge_advances(g, valid_u, u, spacing, min_alignment, max_edge_advance):
+    """Metric advance w (cycles) of the three edge directions, NaN where unusable.
+
+    g, u: (nz, ny, nx, 3) wanted gradient e_k/h_k (1/length) and oriented e_k; valid_u (nz, ny, nx).
+    Returns ([wx, wy, wz], unresolved_count, total_count).
+    """
+    ws = []
+    unresolved = 0
+    total = 0
+    for axis in range(3):
+        ax = 2 - axis  # array axis of x is 2
+        sl0 = [slice(None)] * 3
+        sl1 = [slice(None)] * 3
+        sl0[ax] = slice(0, -1)
+        sl1[ax] = slice(1, None)
+        a, b = tuple(sl0), tuple(sl1)
+        w = 0.5 * spacing[axis] * (g[a][..., axis] + g[b][..., axis])
+        both = valid_u[a] & valid_u[b]
+        align = _dot(np.nan_to_num(u[a]), np.nan_to_num(u[b]))
+        ok = both & (align >= min_alignment) & (np.abs(np.nan_to_num(w, nan=np.inf)) <= max_edge_advance)
+        unresolved += int(np.count_nonzero(both & ~ok))
+        total += int(np.count_nonzero(both))
+        ws.append(np.where(ok, w, np.nan))
+    return ws, unresolved, total
+
+
+@njit
+def _unit_phasors(w, out):
+    """out = e^{2πi w} element-wise, 0 where w is NaN (unusable edge)."""
+    for i in range(w.size):
+        v = w[i]
+        if np.isfinite(v):
+            a = 2.0 * np.pi * v
+            out[i] = complex(np.cos(a), np.sin(a))
+        else:
+            out[i] = 0j
+
+
+@njit
+def _phase_amplitude(z, theta, amp):
+    """theta = arg(z)/2π in [0, 1), amp = |z| (scalar libm calls: reproducible bit for bit)."""
+    for i in range(z.size):
+        t = np.arctan2(z[i].imag, z[i].real) / (2.0 * np.pi)
+        t -= np.floor(t)
+        theta[i] = 0.0 if t >= 1.0 else t
+        amp[i] = np.sqrt(z[i].real * z[i].real + z[i].imag * z[i].imag)
+
+
+def _connections(ws):
+    out = []
+    for w in ws:
+        r = np.empty(w.shape, np.complex128)
+        _unit_phasors(np.ascontiguousarray(w).reshape(-1), r.reshape(-1))
+        out.append(r)
+    return out
+
+
+def phase_and_amplitude(z):
+    """(theta, amp) arrays shaped like z: theta = arg z / 2π in [0, 1) (metric units), amp = |z|."""
+    zc = np.ascontiguousarray(z)
+    theta = np.empty(zc.shape)
+    amp = np.empty(zc.shape)
+    _phase_amplitude(zc.reshape(-1), theta.reshape(-1), amp.reshape(-1))
+    return theta, amp
+
+
+def _degrees(rs, shape):
+    deg = np.zeros(shape, np.int64)
+    rx, ry, rz = rs
+    deg[:, :, :-1] += rx != 0
+    deg[:, :, 1:] += rx != 0
+    deg[:, :-1, :] += ry != 0
+    deg[:, 1:, :] += ry != 0
+    deg[:-1, :, :] += rz != 0
+    deg[1:, :, :] += rz != 0
+    return deg
+
+
+def _coarsen(ws, shape):
+    """Edges of the grid made of the even-index nodes: sums of two fine advances (NaN if either is)."""
+    nz, ny, nx = shape
+    cz, cy, cx = (nz + 1) // 2, (ny + 1) // 2, (nx + 1) // 2
+    wx, wy, wz = ws
+    e = 2 * (cx - 1)
+    wxc = wx[::2, ::2, 0:e:2] + wx[::2, ::2, 1:e:2]
+    e = 2 * (cy - 1)
+    wyc = wy[::2, 0:e:2, ::2] + wy[::2, 1:e:2, ::2]
+    e = 2 * (cz - 1)
+    wzc = wz[0:e:2, ::2, ::2] + wz[1:e:2, ::2, ::2]
+    return [wxc, wyc, wzc], (cz, cy, cx)
+
+
+def fit_phase(ws, shape, seed=0, coarse_sweeps=300, sweeps=40, coarsest=6):
+    """Complex field z (nz, ny, nx) whose phase/2π advances by w along every usable edge (LS)."""
+    levels = [(ws, shape)]
+    while min(levels[-1][1]) > coarsest:
+        levels.append(_coarsen(*levels[-1]))
+    rng = np.random.default_rng(seed)
+    z = None
+    for depth in range(len(levels) - 1, -1, -1):
+        lw, lshape = levels[depth]
+        rs = _connections(lw)
+        deg = _degrees(rs, lshape)
+        if z is None:
+            z = _connections([rng.random(lshape)])[0]
+            z[deg == 0] = 0
+            n_sweeps = coarse_sweeps
+        else:
+            z = _prolong(z, rs[0], rs[1], rs[2], lshape)
+            n_sweeps = sweeps
+        _gs_sweeps(z, rs[0], rs[1], rs[2], deg, n_sweeps)
+    _normalise_components(z, rs)
+    return z
+
+
+def _normalise_components(z, rs):
+    """Scale z to RMS |z| = 1 on each connected piece of the usable-edge graph.
+
+    The pieces are independent problems; relaxation lets the amplitude of a piece with more
+    holonomy decay faster than the others', which must not push it under the amplitude threshold.
+    """
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    nz, ny, nx = z.shape
+    ids = np.arange(z.size).reshape(z.shape)
+    src, dst = [], []
+    for axis, r in enumerate(rs):
+        ax = 2 - axis
+        a = [slice(None)] * 3
+        b = [slice(None)] * 3
+        a[ax], b[ax] = slice(0, -1), slice(1, None)
+        ok = r != 0
+        src.append(ids[tuple(a)][ok])
+        dst.append(ids[tuple(b)][ok])
+    src, dst = np.concatenate(src), np.concatenate(dst)
+    graph = coo_matrix((np.ones(len(src), np.int8), (src, dst)), shape=(z.size, z.size))
+    _, label = connected_components(graph, directed=False)
+    flat = z.reshape(-1)
+    power = np.bincount(label, weights=flat.real ** 2 + flat.imag ** 2)
+    size = np.bincount(label)
+    scale = np.where(power > 0, 1.0 / np.sqrt(np.where(power > 0, power, 1.0) / size), 0.0)
+    flat *= scale[label]
+
+
+# ----------------------------------------------------------------------------------------------
+# 4. extraction: marching tetrahedra on the cell-unwrapped phase
+# ----------------------------------------------------------------------------------------------
+# cube corner c = di + 2 dj + 4 dk; unwrapping tree (child, parent, axis) from corner 0
+_TREE = ((1, 0, 0), (2, 0, 1), (3, 1, 1), (4, 0, 2), (5, 1, 2), (6, 2, 2), (7, 3, 2))
+_CUBE_EDGES = tuple((c, c | (1 << a), a) for c in range(8) for a in range(3) if not c & (1 << a))
+_TETS = np.array([[0, 1, 3, 7], [0, 1, 5, 7], [0, 2, 3, 7], [0, 2, 6, 7], [0, 4, 5, 7], [0, 4, 6, 7]], np.int64)
+
+
+def _tet_cases():
+    """For each of 16 sign patterns of a tetrahedron's 4 values (bit v set: value v above the
+    level), up to 2 triangles as 3 tet edges each (pairs of local vertices); -1 padded."""
+    table = np.full((16, 2, 3, 2), -1, np.int64)
+    for case in range(16):
+        pos = [v for v in range(4) if case >> v & 1]
+        neg = [v for v in range(4) if not case >> v & 1]
+        if len(pos) in (1, 3):
+            lone, others = (pos[0], neg) if len(pos) == 1 else (neg[0], pos)
+            table[case, 0] = [(lone, o) for o in others]
+        elif len(pos) == 2:
+            p, q = pos
+            r, s = neg
+            quad = [(p, r), (p, s), (q, s), (q, r)]
+            table[case, 0] = [quad[0], quad[1], quad[2]]
+            table[case, 1] = [quad[0], quad[2], quad[3]]
+    return table
+
+
+_TET_CASES = _tet_cases()
+
+
+def _cell_phases(theta, amp, ws, shape, max_residual, min_amplitude):
+    """Per cell unwrapped phase at its 8 corners (C, 8), the cell's corner node ids (C, 8) and
+    the count of cells skipped as singular."""
+    nz, ny, nx = shape
+    wx, wy, wz = ws
+    kk, jj, ii = np.meshgrid(np.arange(nz - 1), np.arange(ny - 1), np.arange(nx - 1), indexing="ij")
+    kk, jj, ii = kk.ravel(), jj.ravel(), ii.ravel()
+    corner_ids = np.empty((len(ii), 8), np.int64)
+    for c in range(8):
+        di, dj, dk = c & 1, c >> 1 & 1, c >> 2 & 1
+        corner_ids[:, c] = ((kk + dk) * ny + (jj + dj)) * nx + (ii + di)
+
+    def edge_w(c, axis):
+        di, dj, dk = c & 1, c >> 1 & 1, c >> 2 & 1
+        w = (wx, wy, wz)[axis]
+        return w[kk + dk, jj + dj, ii + di]
+
+    th = theta[corner_ids]
+    alpha = np.empty_like(th)
+    alpha[:, 0] = th[:, 0]
+    for child, parent, axis in _TREE:
+        step = edge_w(parent, axis)
+        guess = alpha[:, parent] + step
+        alpha[:, child] = guess + (th[:, child] - guess - np.round(th[:, child] - guess))
+    good = (amp[corner_ids] >= min_amplitude).all(axis=1)
+    for a, b, axis in _CUBE_EDGES:
+        w = edge_w(a, axis)
+        res = alpha[:, b] - alpha[:, a] - w
+        good &= np.isfinite(w) & (np.abs(res) <= max_residual)
+    used = np.isfinite(th).all(axis=1)
+    return alpha[good], corner_ids[good], int(np.count_nonzero(used & ~good))
+
+
+def extract_levels(alpha, corner_ids, nodes):
+    """Marching tetrahedra of every integer level of per-cell phases.
+
+    alpha (C, 8) unwrapped phases (metric units), corner_ids (C, 8) node ids, nodes (N, 3).
+    Returns (verts (V, 3), faces (F, 3)) with vertices welded per (grid edge, level) and faces
+    oriented with normals towards increasing phase.
+    """
+    if len(alpha) == 0:
+        return np.zeros((0, 3)), np.zeros((0, 3), np.int64)
+    lo = np.ceil(alpha.min(axis=1)).astype(np.int64)
+    hi = np.floor(alpha.max(axis=1)).astype(np.int64)
+    nlev = np.maximum(hi - lo + 1, 0)
+    cell = np.repeat(np.arange(len(alpha)), nlev)
+    level = np.repeat(lo, nlev) + (np.arange(nlev.sum()) - np.repeat(np.cumsum(nlev) - nlev, nlev))
+    n_nodes = len(nodes)
+    keys_all, t_all, a_all, b_all, up_all = [], [], [], [], []
+    for tet in _TETS:
+        vals = alpha[cell][:, tet] - level[:, None]  # (P, 4)
+        case = ((vals > 0) * (1 << np.arange(4))).sum(axis=1)
+        for slot in range(2):
+            edges = _TET_CASES[case, slot]  # (P, 3, 2)
+            has = edges[:, 0, 0] >= 0
+            if not has.any():
+                continue
+            e = edges[has]
+            p_idx = np.flatnonzero(has)
+            c_sel = cell[p_idx][:, None]
+            lev = level[p_idx][:, None]
+            loc_a = tet[e[..., 0]]  # cube corners (P', 3)
+            loc_b = tet[e[..., 1]]
+            ga = corner_ids[c_sel, loc_a]
+            gb = corner_ids[c_sel, loc_b]
+            aa = alpha[c_sel, loc_a]
+            ab = alpha[c_sel, loc_b]
+            # canonical direction: from the smaller node id; level offset relative to that node
+            swap = ga > gb
+            g0, g1 = np.where(swap, gb, ga), np.where(swap, ga, gb)
+            a0, a1 = np.where(swap, ab, aa), np.where(swap, aa, ab)
+            offset = lev - np.floor(a0).astype(np.int64)
+            keys_all.append(((g0 * n_nodes + g1) * 16 + (offset + 8)).ravel())
+            t_all.append(((lev - a0) / (a1 - a0)).ravel())
+            a_all.append(g0.ravel())
+            b_all.append(g1.ravel())
+            # direction of increasing phase across the triangle: Σ over its edges (low -> high end)
+            step = (nodes[g1] - nodes[g0]) * np.sign(a1 - a0)[..., None]
+            up_all.append(step.sum(axis=1))
+    if not keys_all:
+        return np.zeros((0, 3)), np.zeros((0, 3), np.int64)
+    keys = np.concatenate(keys_all)
+    uniq, first, inverse = np.unique(keys, return_index=True, return_inverse=True)
+    t = np.concatenate(t_all)[first]
+    a = np.concatenate(a_all)[first]
+    b = np.concatenate(b_all)[first]
+    verts = nodes[a] + t[:, None] * (nodes[b] - nodes[a])
+    faces = inverse.reshape(-1, 3).astype(np.int64)
+    up = np.concatenate(up_all)
+    normal = np.cross(verts[faces[:, 1]] - verts[faces[:, 0]], verts[faces[:, 2]] - verts[faces[:, 0]])
+    flip = _dot(normal, up) < 0
+    faces[flip] = faces[flip][:, ::-1]
+    keep = (faces[:, 0] != faces[:, 1]) & (faces[:, 1] != faces[:, 2]) & (faces[:, 0] != faces[:, 2])
+    return verts, faces[keep]
+
+
+def surface_components(n_verts, faces):
+    """Connected components of a triangle mesh: surface id (F,) int32, ordered by decreasing face
+    count (ties: first face), and the face count of each surface."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    if len(faces) == 0:
+        return np.zeros(0, np.int32), np.zeros(0, np.int64)
+    i = np.concatenate([faces[:, 0], faces[:, 1], faces[:, 2]])
+    j = np.concatenate([faces[:, 1], faces[:, 2], faces[:, 0]])
+    graph = coo_matrix((np.ones(len(i), np.int8), (i, j)), shape=(n_verts, n_verts))
+    _, vlabel = connected_components(graph, directed=False)
+    flabel = vlabel[faces[:, 0]]
+    counts = np.bincount(flabel)
+    firsts = np.full(len(counts), len(faces))
+    np.minimum.at(firsts, flabel, np.arange(len(faces)))
+    present = np.flatnonzero(counts)
+    order = present[np.lexsort((firsts[present], -counts[present]))]
+    rank = np.empty(len(counts), np.int64)
+    rank[order] = np.arange(len(order))
+    return rank[flabel].astype(np.int32), counts[order]
+
+
+def _component_extents(verts, faces, sid, n):
+    """Largest bounding-box side (Euclidean) of each of the n surfaces."""
+    lo = np.full((n, 3), np.inf)
+    hi = np.full((n, 3), -np.inf)
+    fv = verts[faces]  # (F, 3, 3)
+    np.minimum.at(lo, sid, fv.min(axis=1))
+    np.maximum.at(hi, sid, fv.max(axis=1))
+    return (hi - lo).max(axis=1)
+
+
+def compact_mesh(verts, faces, keep_faces):
+    """Keep the selected faces and the vertices they use (re-indexed)."""
+    faces = faces[keep_faces]
+    used = np.zeros(len(verts), np.bool_)
+    used[faces.ravel()] = True
+    new_index = np.cumsum(used) - 1
+    return verts[used], new_index[faces].astype(np.int64)
+
+
+# ----------------------------------------------------------------------------------------------
+# integrability measures
+# ----------------------------------------------------------------------------------------------
+def _summary(values):
+    v = np.asarray(values, dtype=np.float64)
+    v = v[np.isfinite(v)]
+    if len(v) == 0:
+        return {"rms": None, "median": None, "p95": None}
+    return {"rms": float(np.sqrt(np.mean(v * v))), "median": float(np.median(v)), "p95": float(np.percentile(v, 95))}
+
+
+def integrability(u, h, ws, spacing, theta=None, amp=None, min_amplitude=0.05):
+    """How far family k's field is from having tensor surfaces (see module docstring).
+
+    u (nz, ny, nx, 3) oriented e_k, h (nz, ny, nx) its size (Euclidean), ws edge advances.
+    """
+    wx, wy, wz = ws
+    usable = [np.isfinite(w) for w in ws]
+    regular = np.ones(h.shape, np.bool_)
+    regular[:, :, 1:-1] &= usable[0][:, :, 1:] & usable[0][:, :, :-1]
+    regular[:, 1:-1, :] &= usable[1][:, 1:, :] & usable[1][:, :-1, :]
+    regular[1:-1, :, :] &= usable[2][1:, :, :] & usable[2][:-1, :, :]
+    regular[:, :, [0, -1]] = regular[:, [0, -1], :] = False
+    regular[[0, -1], :, :] = False
+    dx, dy, dz = spacing
+    # derivatives du_i/dx_j with central differences (array axes: z, y, x)
+    d_dx = np.gradient(u, dx, axis=2)
+    d_dy = np.gradient(u, dy, axis=1)
+    d_dz = np.gradient(u, dz, axis=0)
+    curl = np.stack([d_dy[..., 2] - d_dz[..., 1], d_dz[..., 0] - d_dx[..., 2], d_dx[..., 1] - d_dy[..., 0]], axis=-1)
+    twist = np.abs(_dot(u, curl)) * h
+    # holonomy of the wanted gradient around grid faces -> |curl g| h²
+    hol_xy = wx[:, :-1, :] + wy[:, :, 1:] - wx[:, 1:, :] - wy[:, :, :-1]
+    hol_yz = wy[:-1, :, :] + wz[:, 1:, :] - wy[1:, :, :] - wz[:, :-1, :]
+    hol_zx = wz[:, :, :-1] + wx[1:, :, :] - wz[:, :, 1:] - wx[:-1, :, :]
+    curl_g = [np.abs(hol_xy) / (dx * dy) * h[:, :-1, :-1] ** 2,
+              np.abs(hol_yz) / (dy * dz) * h[:-1, :-1, :] ** 2,
+              np.abs(hol_zx) / (dz * dx) * h[:-1, :, :-1] ** 2]
+    stats = {"twist": _summary(twist[regular]), "curl": _summary(np.concatenate([c.ravel() for c in curl_g])),
+             "regular_nodes": int(np.count_nonzero(regular))}
+    if theta is not None:
+        res, adv = [], []
+        for axis, w in enumerate(ws):
+            ax = 2 - axis
+            a = [slice(None)] * 3
+            b = [slice(None)] * 3
+            a[ax], b[ax] = slice(0, -1), slice(1, None)
+            a, b = tuple(a), tuple(b)
+            ok = np.isfinite(w) & (amp[a] >= min_amplitude) & (amp[b] >= min_amplitude)
+            d = theta[b][ok] - theta[a][ok] - w[ok]
+            res.append(d - np.round(d))
+            adv.append(w[ok])
+        res = np.concatenate(res)
+        adv = np.concatenate(adv)
+        rms = float(np.sqrt(np.mean(res ** 2))) if len(res) else None
+        stats["fit_residual"] = rms
+        stats["fit_relative"] = rms / float(np.sqrt(np.mean(adv ** 2))) if len(res) and np.any(adv) else None
+    return stats
+
+
+# ----------------------------------------------------------------------------------------------
+# orchestration
+# ----------------------------------------------------------------------------------------------
+class FamilySurfaces:
+    """The tensor surfaces of one family.
+
+    verts (V, 3) float64 Euclidean, faces (F, 3) int64 (normals along +e_k, the direction of
+    increasing potential), surface_id (F,) int32 (0 = largest surface), stats (dict, see
+    :func:`integrability` plus counts).
+    """
+
+    def __init__(self, family, verts, faces, surface_id, stats):
+        self.family = family
+        self.verts = verts
+        self.faces = faces
+        self.surface_id = surface_id
+        self.stats = stats
+
+    @property
+    def n_surfaces(self):
+        return int(self.surface_id.max()) + 1 if len(self.surface_id) else 0
+
+    def surface(self, sid):
+        """(verts, faces) of surface ``sid`` alone."""
+        return compact_mesh(self.verts, self.faces, self.surface_id == sid)
+
+
+class SurfaceSet:
+    """Result of :func:`tensor_surfaces`: one :class:`FamilySurfaces` per requested family."""
+
+    def __init__(self, families, bbox, params, source, timings):
+        self.families = families
+        self.bbox = bbox
+        self.params = params
+        self.source = source
+        self.timings = timings
+
+    def family(self, k):
+        for f in self.families:
+            if f.family == k:
+                return f
+        raise KeyError(k)
+
+    def save_npz(self, path):
+        """Write ``verts_k``, ``faces_k``, ``surface_id_k`` per family k, plus ``families``,
+        ``bbox`` and JSON strings ``params``, ``source``, ``stats`` (per family), atomically."""
+        arrays = {"families": np.array([f.family for f in self.families], np.int64), "bbox": np.asarray(self.bbox, np.float64)}
+        for f in self.families:
+            arrays[f"verts_{f.family}"] = np.asarray(f.verts, np.float64)
+            arrays[f"faces_{f.family}"] = np.asarray(f.faces, np.int64)
+            arrays[f"surface_id_{f.family}"] = np.asarray(f.surface_id, np.int32)
+        arrays["params"] = np.array(json.dumps(self.params))
+        arrays["source"] = np.array(json.dumps(self.source))
+        arrays["stats"] = np.array(json.dumps({str(f.family): f.stats for f in self.families}))
+        arrays["timings"] = np.array(json.dumps(self.timings))
+        write_atomic(path, lambda fobj: np.savez_compressed(fobj, **arrays))
+
+
+def load_surfaces_npz(path):
+    """Read a file written by :meth:`SurfaceSet.save_npz` back into a :class:`SurfaceSet`."""
+    with np.load(path, allow_pickle=False) as z:
+        fams = []
+        stats = json.loads(str(z["stats"]))
+        for k in z["families"]:
+            k = int(k)
+            fams.append(FamilySurfaces(k, z[f"verts_{k}"], z[f"faces_{k}"], z[f"surface_id_{k}"], stats.get(str(k), {})))
+        return SurfaceSet(fams, z["bbox"], json.loads(str(z["params"])), json.loads(str(z["source"])),
+                          json.loads(str(z["timings"])))
+
+
+def analysis_shape(bbox, resolution):
+    """(nx, ny, nz): ``resolution`` nodes along the longest side, the others in proportion (≥ 2)."""
+    n = int(resolution)
+    if n < 4:
+        raise ParameterError(f"resolution must be at least 4 nodes along the longest side, got {resolution!r}")
+    ext = np.asarray(bbox[3:], float) - np.asarray(bbox[:3], float)
+    return tuple(max(2, int(round((n - 1) * e / ext.max())) + 1) for e in ext)
+
+
+def _check_params(families, min_alignment, max_edge_advance, min_faces):
+    fams = tuple(int(k) for k in families)
+    if not fams or any(k not in (0, 1, 2) for k in fams) or len(set(fams)) != len(fams):
+        raise ParameterError(f"families must be distinct values among 0, 1, 2, got {families!r}")
+    if not 0.0 <= min_alignment < 1.0:
+        raise ParameterError(f"min_alignment must be in [0, 1), got {min_alignment!r}")
+    if not 0.0 < max_edge_advance < 0.5:
+        raise ParameterError(f"max_edge_advance must be in (0, 0.5) metric units, got {max_edge_advance!r}")
+    if int(min_faces) < 1:
+        raise ParameterError(f"min_faces must be at least 1, got {min_faces!r}")
+    return fams
+
+
+def tensor_surfaces(field, resolution=DEFAULTS["resolution"], families=DEFAULTS["families"], seed=DEFAULTS["seed"],
+                    min_alignment=DEFAULTS["min_alignment"], max_edge_advance=DEFAULTS["max_edge_advance"],
+                    min_faces=DEFAULTS["min_faces"], min_extent=DEFAULTS["min_extent"], coarse_sweeps=DEFAULTS["coarse_sweeps"],
+                    sweeps=DEFAULTS["sweeps"], progress=None, cancel=None):
+    """Tensor surfaces of a 3-D metric field (:mod:`engine.fields3d`), one set per family.
+
+    resolution: analysis-grid nodes along the longest side of the field's box. min_alignment:
+    |cos| below which neighbouring eigenvectors count as an orientation break. max_edge_advance:
+    largest metric advance (cycles) a grid edge may carry. min_faces: smaller components are
+    dropped as fragments, and so are surfaces less than min_extent grid cells across (largest
+    bounding-box side), which the analysis grid cannot resolve. progress(fraction, message) and cancel() -> bool are optional; a True
+    cancel raises :class:`engine.errors.Cancelled`. Same inputs + seed -> same output.
+    """
+    fams = _check_params(families, min_alignment, max_edge_advance, min_faces)
+    timings = {}
+    t0 = time.perf_counter()
+
+    def report(fraction, message):
+        if cancel is not None and cancel():
+            raise Cancelled("tensor surfaces cancelled")
+        if progress is not None:
+            progress(fraction, message)
+
+    report(0.0, "sampling the metric")
+    bbox = np.asarray(field.bbox, np.float64)
+    nx, ny, nz = analysis_shape(bbox, resolution)
+    nodes_grid = grid_nodes(bbox, (nx, ny, nz))
+    shape = (nz, ny, nx)
+    spacing = (bbox[3:] - bbox[:3]) / (np.array([nx, ny, nz]) - 1)
+    nodes = nodes_grid.reshape(-1, 3)
+    rows = field.metric(nodes)
+    valid = np.isfinite(rows).all(axis=1)
+    lam, vec = eigen3(rows)
+    valid &= np.isfinite(lam).all(axis=1) & (lam > 0).all(axis=1)
+    timings["sample"] = time.perf_counter() - t0
+
+    report(0.05, "families by continuity")
+    t1 = time.perf_counter()
+    u_all, h_all = match_families(lam, vec, valid, shape)
+    timings["families"] = time.perf_counter() - t1
+
+    results = []
+    for idx, k in enumerate(fams):
+        base = 0.1 + 0.9 * idx / len(fams)
+        report(base, f"family {k}: phase fit")
+        t2 = time.perf_counter()
+        u = u_all[k].reshape(nz, ny, nx, 3)
+        h = h_all[k].reshape(nz, ny, nx)
+        g = u / h[..., None]
+        vu = np.isfinite(h)
+        ws, unresolved, n_edges = edge_advances(g, vu, u, spacing, min_alignment, max_edge_advance)
+        z = fit_phase(ws, shape, seed=seed + k, coarse_sweeps=coarse_sweeps, sweeps=sweeps)
+        timings[f"fit_{k}"] = time.perf_counter() - t2
+        report(base + 0.6 / len(fams), f"family {k}: extracting surfaces")
+        t3 = time.perf_counter()
+        theta, amp = phase_and_amplitude(z)
+        min_amp = 0.05
+        alpha, corner_ids, singular = _cell_phases(theta.ravel(), amp.ravel(), ws, shape, 0.4, min_amp)
+        verts, faces = extract_levels(alpha, corner_ids, nodes)
+        sid, counts = surface_components(len(verts), faces)
+        extent = _component_extents(verts, faces, sid, len(counts)) / spacing.max()
+        keep = (counts[sid] >= int(min_faces)) & (extent[sid] >= float(min_extent)) if len(sid) else np.zeros(0, np.bool_)
+        verts, faces = compact_mesh(verts, faces, keep)
+        sid, counts = surface_components(len(verts), faces)
+        timings[f"extract_{k}"] = time.perf_counter() - t3
+        stats = integrability(u, h, ws, spacing, theta, amp, min_amp)
+        stats.update(surfaces=int(len(counts)), faces=int(len(faces)), vertices=int(len(verts)),
+                     singular_cells=singular, unresolved_edges=unresolved, edges=n_edges,
+                     size_range=[float(np.nanmin(h)), float(np.nanmax(h))] if vu.any() else None,
+                     size_median=float(np.nanmedian(h)) if vu.any() else None)
+        results.append(FamilySurfaces(k, verts, faces, sid, stats))
+    timings["total"] = time.perf_counter() - t0
+    report(1.0, "done")
+    params = dict(resolution=int(resolution), grid_shape=[nx, ny, nz], families=list(fams), seed=int(seed),
+                  min_alignment=float(min_alignment), max_edge_advance=float(max_edge_advance),
+                  min_faces=int(min_faces), min_extent=float(min_extent), coarse_sweeps=int(coarse_sweeps), sweeps=int(sweeps))
+    return SurfaceSet(results, bbox, params, field.describe(), timings)
+
+
+# ----------------------------------------------------------------------------------------------
+# cut-away (against occlusion, paper Fig. 13)
+# ----------------------------------------------------------------------------------------------
+CUT_MODES = ("none", "half", "octant")
+AXES = {"x": 0, "y": 1, "z": 2}
+
+
+def cut_away(verts, faces, surface_id, mode="octant", origin=(0.0, 0.0, 0.0), axis="x", signs=(1, 1, 1)):
+    """Remove the faces whose centroid lies in the cut-away region; returns (verts, faces, surface_id).
+
+    mode "half": the half-space signs[a]·(x_a − origin_a) > 0 with a = ``axis``;
+    "octant": the octant where signs[d]·(x_d − origin_d) > 0 for d = x, y, z; "none": keep all.
+    Surface ids are kept (a cut surface keeps its id even if it falls apart).
+    """
+    if mode not in CUT_MODES:
+        raise ParameterError(f"cut mode must be one of {', '.join(CUT_MODES)}, got {mode!r}")
+    if axis not in AXES:
+        raise ParameterError(f"cut axis must be x, y or z, got {axis!r}")
+    s = np.sign(np.asarray(signs, np.float64).reshape(-1))
+    if s.shape != (3,) or (s == 0).any():
+        raise ParameterError(f"cut signs must be 3 non-zero numbers, got {signs!r}")
+    faces = np.asarray(faces, np.int64)
+    if mode == "none" or len(faces) == 0:
+        return np.asarray(verts), faces, np.asarray(surface_id)
+    c = np.asarray(verts)[faces].mean(axis=1) - np.asarray(origin, np.float64)
+    side = s * c > 0
+    removed = side[:, AXES[axis]] if mode == "half" else side.all(axis=1)
+    v, f = compact_mesh(np.asarray(verts), faces, ~removed)
+    return v, f, np.asarray(surface_id)[~removed]
+
+
+# ----------------------------------------------------------------------------------------------
+# CLI: python -m engine surfaces SOURCE -o OUT.npz
+# ----------------------------------------------------------------------------------------------
+def add_surfaces_arguments(parser):
+    add_source3d_arguments(parser)
+    parser.add_argument("-o", "--output", required=True, metavar="OUT.npz", help="output file (.npz)")
+    parser.add_argument("--resolution", type=int, default=DEFAULTS["resolution"], metavar="N",
+                        help="analysis-grid nodes along the longest side of the box (default 64)")
+    parser.add_argument("--families", type=int, nargs="+", default=list(DEFAULTS["families"]), metavar="K",
+                        help="families to extract, among 0 1 2 (default all)")
+    parser.add_argument("--seed", type=int, default=DEFAULTS["seed"], help="random seed of the phase fit (default 0)")
+    parser.add_argument("--min-faces", type=int, default=DEFAULTS["min_faces"], metavar="F",
+                        help="drop surface fragments with fewer faces (default 8)")
+    parser.add_argument("--cut", choices=CUT_MODES, default="none", help="cut away a half-space or an octant (default none)")
+    parser.add_argument("--cut-axis", choices=tuple(AXES), default="x", help="axis of the half-space cut (default x)")
+    parser.add_argument("--cut-origin", type=float, nargs=3, default=None, metavar=("X", "Y", "Z"),
+                        help="corner of the cut (default: the centre of the box)")
+    parser.add_argument("--cut-signs", type=float, nargs=3, default=(1, 1, 1), metavar=("SX", "SY", "SZ"),
+                        help="which side is cut away, per axis (default + + +)")
+    parser.add_argument("--save-grid", metavar="GRID.npz", default=None,
+                        help="also write the metric sampled on the analysis grid as a 3-D grid file")
+
+
+def cmd_surfaces(args):
+    from .fields3d import sample_grid3d, save_grid3d
+
+    field = field3d_from_args(args)
+    if not str(args.output).endswith(".npz"):
+        raise ParameterError(f"{args.output}: the surfaces output must be a .npz file")
+    result = tensor_surfaces(field, resolution=args.resolution, families=args.families, seed=args.seed,
+                             min_faces=args.min_faces)
+    if args.cut != "none":
+        origin = args.cut_origin if args.cut_origin is not None else 0.5 * (result.bbox[:3] + result.bbox[3:])
+        for f in result.families:
+            f.verts, f.faces, f.surface_id = cut_away(f.verts, f.faces, f.surface_id, args.cut, origin,
+                                                      args.cut_axis, args.cut_signs)
+        result.params.update(cut=args.cut, cut_axis=args.cut_axis, cut_origin=[float(v) for v in origin],
+                             cut_signs=[float(v) for v in args.cut_signs])
+    result.save_npz(args.output)
+    if args.save_grid:
+        save_grid3d(args.save_grid, sample_grid3d(field, result.params["grid_shape"]))
+    for f in result.families:
+        s = f.stats
+        print(f"family {f.family}: {s['surfaces']} surfaces, {len(f.faces)} faces; twist rms "
+              f"{_fmt(s['twist']['rms'])}, curl rms {_fmt(s['curl']['rms'])}, fit residual {_fmt(s.get('fit_relative'))} "
+              f"(relative); {s['singular_cells']} singular cells, {s['unresolved_edges']} unresolved edges")
+    print(f"wrote {args.output} in {result.timings['total']:.2f} s")
+    return 0
+
+
+def _fmt(v):
+    return "n/a" if v is None else f"{v:.3g}"

@@ -1,0 +1,358 @@
+"""Issue 6: 3-D metric fields and tensor surfaces.
+
+The acceptance checks run the general method on spherical metrics (centred, off-centre, and
+given only as grid samples) and measure the surfaces geometrically: radial-family surfaces are
+spheres about the centre (radius std ≤ 1 % of the mean) one metric unit apart (∫ dr/h_r between
+neighbouring complete spheres = 1 ± 0.05), θ-family surfaces cones (polar angle within 1° of
+the surface's median) and φ-family surfaces half-planes (azimuth within 1°). Angles are measured
+at vertices more than 3 grid cells from the singular set of the spherical frame (the centre and
+the polar axis), where an angle error is the position error divided by a vanishing distance.
+"""
+
+import json
+
+import numpy as np
+import pytest
+
+from engine.cli import main
+from engine.errors import Cancelled, MetricError, ParameterError, SourceError
+from engine.fields3d import (GridField3D, SizeExpression, SphericalField, eigen3, load_grid3d, sample_grid3d,
+                             save_grid3d)
+from engine.surfaces import cut_away, load_surfaces_npz, tensor_surfaces
+
+RES = 64
+DX = 2.0 / (RES - 1)  # analysis-grid spacing on the default box [-1, 1]^3
+OFF_CENTRE = (0.2, -0.15, 0.1)
+
+
+# ----------------------------------------------------------------------------------------------
+# geometric measures
+# ----------------------------------------------------------------------------------------------
+def _polar(v, c):
+    d = v - np.asarray(c)
+    r = np.linalg.norm(d, axis=1)
+    rho = np.hypot(d[:, 0], d[:, 1])
+    return r, rho, np.degrees(np.arctan2(rho, d[:, 2])), np.arctan2(d[:, 1], d[:, 0])
+
+
+def check_spheres(fam, field, c):
+    """Every surface is a sphere about c; complete spheres are one metric unit apart."""
+    assert fam.n_surfaces >= 8
+    complete = []
+    for sid in range(fam.n_surfaces):
+        v, _ = fam.surface(sid)
+        r = _polar(v, c)[0]
+        assert r.std() <= 0.01 * r.mean(), f"surface {sid}: radius {r.mean():.4f} ± {r.std():.4f}"
+        if (np.abs(v) < 1.0 - 1e-9).all():  # does not touch the box: a whole sphere
+            complete.append(r.mean())
+    radii = np.sort(complete)
+    assert len(radii) >= 6
+    gaps = [field.metric_distance_radial(a, b) for a, b in zip(radii[:-1], radii[1:])]
+    np.testing.assert_allclose(gaps, 1.0, atol=0.05)
+
+
+def check_cones(fam, field, c):
+    angles = []
+    for sid in range(fam.n_surfaces):
+        v, _ = fam.surface(sid)
+        r, rho, theta, _ = _polar(v, c)
+        far = (r > 3 * DX) & (rho > 3 * DX)
+        if far.sum() < 20:  # a thin cone about the axis: its polar angle is not measurable
+            continue
+        med = np.median(theta[far])
+        assert np.abs(theta[far] - med).max() <= 1.0, f"surface {sid}: polar angle {med:.2f}° not constant"
+        angles.append(med)
+    angles = np.sort(angles)
+    assert len(angles) >= 9
+    # neighbouring cones are one metric unit apart: Δθ = h_θ / r = field.h_theta degrees
+    np.testing.assert_allclose(np.diff(angles), field.h_theta, atol=0.05 * field.h_theta)
+
+
+def check_half_planes(fam, field, c):
+    azimuths = []
+    for sid in range(fam.n_surfaces):
+        v, _ = fam.surface(sid)
+        _, rho, _, phi = _polar(v, c)
+        far = rho > 3 * DX
+        unit = np.exp(1j * phi[far])
+        mean = np.angle(unit.mean())
+        dev = np.degrees(np.angle(unit * np.exp(-1j * mean)))
+        assert np.abs(dev).max() <= 1.0, f"surface {sid}: azimuth {np.degrees(mean):.2f}° not constant"
+        azimuths.append(np.degrees(mean) % 360.0)
+    azimuths = np.sort(azimuths)
+    assert len(azimuths) == round(360.0 / field.h_phi)
+    gaps = np.diff(np.concatenate([azimuths, [azimuths[0] + 360.0]]))
+    np.testing.assert_allclose(gaps, field.h_phi, atol=0.05 * field.h_phi)
+
+
+@pytest.fixture(scope="module")
+def centred():
+    field = SphericalField()
+    return field, tensor_surfaces(field, resolution=RES)
+
+
+@pytest.fixture(scope="module")
+def off_centre_grid():
+    """The off-centre spherical metric known only as samples on a 57³ grid (trilinear)."""
+    field = SphericalField(center=OFF_CENTRE)
+    return field, tensor_surfaces(sample_grid3d(field, (57, 57, 57)), resolution=RES)
+
+
+# ----------------------------------------------------------------------------------------------
+# acceptance: spherical metrics
+# ----------------------------------------------------------------------------------------------
+def test_families_are_numbered_by_size(centred):
+    field, result = centred
+    assert [f.family for f in result.families] == [0, 1, 2]
+    from engine.fields3d import grid_nodes
+    nodes = grid_nodes(field.bbox, (RES, RES, RES)).reshape(-1, 3)
+    want = np.median(field.sizes(nodes), axis=0)  # (h_r, h_θ, h_φ): radial sizes are the smallest
+    got = [f.stats["size_median"] for f in result.families]
+    np.testing.assert_allclose(got, want, rtol=0.01)
+
+
+def test_centred_radial_family_is_spheres_one_unit_apart(centred):
+    field, result = centred
+    check_spheres(result.family(0), field, field.center)
+
+
+def test_centred_theta_family_is_cones(centred):
+    field, result = centred
+    check_cones(result.family(1), field, field.center)
+
+
+def test_centred_phi_family_is_half_planes(centred):
+    field, result = centred
+    check_half_planes(result.family(2), field, field.center)
+
+
+def test_integrable_field_reports_small_measures(centred):
+    _, result = centred
+    for f in result.families:
+        assert f.stats["twist"]["median"] < 1e-3
+        assert f.stats["curl"]["median"] < 1e-2
+        assert f.stats["fit_relative"] < 0.05
+
+
+def test_off_centre_analytic():
+    field = SphericalField(center=OFF_CENTRE)
+    result = tensor_surfaces(field, resolution=RES)
+    check_spheres(result.family(0), field, field.center)
+    check_cones(result.family(1), field, field.center)
+    check_half_planes(result.family(2), field, field.center)
+
+
+def test_off_centre_grid_samples_spheres(off_centre_grid):
+    field, result = off_centre_grid
+    check_spheres(result.family(0), field, field.center)
+
+
+def test_off_centre_grid_samples_cones(off_centre_grid):
+    field, result = off_centre_grid
+    check_cones(result.family(1), field, field.center)
+
+
+def test_off_centre_grid_samples_half_planes(off_centre_grid):
+    field, result = off_centre_grid
+    check_half_planes(result.family(2), field, field.center)
+
+
+def test_normals_follow_the_family_direction(centred):
+    """Faces are oriented with their normal along +e_k: spheres all face the same way."""
+    field, result = centred
+    f = result.family(0)
+    tri = f.verts[f.faces]
+    n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    radial = tri.mean(axis=1) - field.center
+    s = np.sign(np.einsum("ij,ij->i", n, radial))
+    assert abs(s.mean()) > 0.999
+
+
+# ----------------------------------------------------------------------------------------------
+# non-integrable fields: an approximation and a measure of how far
+# ----------------------------------------------------------------------------------------------
+def twisted_grid(k=2.0, n=33):
+    """Frame rotating about z with angle k·z: e1 = (cos kz, sin kz, 0), e3 = z.
+
+    The planes orthogonal to e1 twist (n·∇×n = −k: no surfaces); those orthogonal to e3 are the
+    planes z = const (integrable).
+    """
+    x = np.linspace(-1, 1, n)
+    zz, yy, xx = np.meshgrid(x, x, x, indexing="ij")
+    a = k * zz
+    e1 = np.stack([np.cos(a), np.sin(a), 0 * a], -1)
+    e2 = np.stack([-np.sin(a), np.cos(a), 0 * a], -1)
+    e3 = np.stack([0 * a, 0 * a, 1 + 0 * a], -1)
+    h = (0.2, 0.3, 0.4)
+    m = sum(np.einsum("...i,...j->...ij", e, e) / hk ** 2 for e, hk in zip((e1, e2, e3), h))
+    rows = np.stack([m[..., 0, 0], m[..., 0, 1], m[..., 0, 2], m[..., 1, 1], m[..., 1, 2], m[..., 2, 2]], -1)
+    return GridField3D(rows, origin=(-1, -1, -1), spacing=(x[1] - x[0],) * 3, name="twisted"), h
+
+
+def test_twisted_field_measures_its_twist():
+    k = 2.0
+    grid, h = twisted_grid(k)
+    result = tensor_surfaces(grid, resolution=33)
+    f0, f2 = result.family(0), result.family(2)
+    # |n·∇×n|·h = k·h for e1; zero for e3
+    assert f0.stats["twist"]["median"] == pytest.approx(k * h[0], rel=0.05)
+    assert f2.stats["twist"]["median"] < 1e-6
+    # the integrable family still gives planes z = const, h3 apart
+    zs = np.sort([f2.surface(s)[0][:, 2].mean() for s in range(f2.n_surfaces)])
+    for s in range(f2.n_surfaces):
+        assert f2.surface(s)[0][:, 2].std() < 0.01
+    np.testing.assert_allclose(np.diff(zs), h[2], rtol=0.05)
+    # and the twisted family still gives an approximation: surfaces exist, but fit worse
+    assert f0.n_surfaces > 0
+    assert f0.stats["fit_relative"] > 10 * f2.stats["fit_relative"]
+
+
+# ----------------------------------------------------------------------------------------------
+# determinism, parameters, cancel, cut-away
+# ----------------------------------------------------------------------------------------------
+def test_same_seed_same_output():
+    field = SphericalField(center=(0.1, 0.0, 0.0))
+    a = tensor_surfaces(field, resolution=24, families=(1,), seed=3).family(1)
+    b = tensor_surfaces(field, resolution=24, families=(1,), seed=3).family(1)
+    np.testing.assert_array_equal(a.verts, b.verts)
+    np.testing.assert_array_equal(a.faces, b.faces)
+    np.testing.assert_array_equal(a.surface_id, b.surface_id)
+
+
+def test_bad_parameters():
+    field = SphericalField()
+    with pytest.raises(ParameterError, match="families"):
+        tensor_surfaces(field, resolution=16, families=(0, 3))
+    with pytest.raises(ParameterError, match="resolution"):
+        tensor_surfaces(field, resolution=2)
+    with pytest.raises(ParameterError, match="max_edge_advance"):
+        tensor_surfaces(field, resolution=16, max_edge_advance=0.7)
+
+
+def test_cancel_and_progress():
+    seen = []
+    with pytest.raises(Cancelled):
+        tensor_surfaces(SphericalField(), resolution=16, progress=lambda f, m: seen.append(f),
+                        cancel=lambda: len(seen) >= 2)
+    assert seen == sorted(seen) and len(seen) == 2
+
+
+def test_cut_away_octant_and_half():
+    v = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [1, 1, 1], [2, 1, 1], [1, 2, 1]], float) - 0.2
+    f = np.array([[0, 1, 2], [3, 4, 5]])
+    sid = np.array([0, 1], np.int32)
+    v2, f2, s2 = cut_away(v, f, sid, "octant", (0, 0, 0))
+    assert f2.tolist() == [[0, 1, 2]] and s2.tolist() == [0] and len(v2) == 3
+    v3, f3, s3 = cut_away(v, f, sid, "octant", (0, 0, 0), signs=(-1, -1, -1))
+    assert s3.tolist() == [0, 1]
+    v4, f4, s4 = cut_away(v, f, sid, "half", (0.5, 0, 0), axis="x", signs=(-1, 1, 1))
+    assert s4.tolist() == [1]
+    with pytest.raises(ParameterError):
+        cut_away(v, f, sid, "wedge")
+
+
+# ----------------------------------------------------------------------------------------------
+# fields3d
+# ----------------------------------------------------------------------------------------------
+def test_spherical_field_eigen_structure():
+    field = SphericalField(center=(0.3, 0.1, -0.2), hr="0.1+0.05*r", h_theta=10, h_phi=20)
+    p = np.random.default_rng(1).uniform(-1, 1, (200, 3))
+    lam, vec = eigen3(field.metric(p))
+    np.testing.assert_allclose(np.sort(lam ** -0.5, axis=1), np.sort(field.sizes(p), axis=1), rtol=1e-10)
+    r, frame = field.spherical_frame(p)
+    np.testing.assert_allclose(field.sizes(p)[:, 0], 0.1 + 0.05 * r)
+    # e_r is the eigenvector of h_r
+    m = field.metric(p)
+    er = frame[:, :, 0]
+    from engine.fields3d import rows_to_matrices
+    np.testing.assert_allclose(np.einsum("nij,nj->ni", rows_to_matrices(m), er), er / (0.1 + 0.05 * r[:, None]) ** 2, rtol=1e-9)
+    assert np.isnan(field.metric([[5.0, 0, 0]])).all()
+    np.testing.assert_allclose(field.with_size_scale(2.0).metric(p), m / 4.0)
+
+
+def test_size_expression_is_safe_and_checked():
+    assert SizeExpression("max(0.1, 0.2*r)")(np.array([0.0, 1.0])).tolist() == [0.1, 0.2]
+    for bad, what in (("__import__('os')", "not allowed|unknown|only"), ("x+1", "unknown name"),
+                      ("r.real", "not allowed"), ("1 +", "not an expression")):
+        with pytest.raises(ParameterError, match=what):
+            SizeExpression(bad)
+    with pytest.raises(ParameterError, match="positive"):
+        SphericalField(hr="0.1-0.2*r")
+
+
+def test_grid_field_trilinear_is_exact_on_affine_tensors():
+    x = np.linspace(0, 1, 5)
+    zz, yy, xx = np.meshgrid(np.linspace(0, 2, 4), np.linspace(0, 1, 6), x, indexing="ij")
+    rows = np.stack([2 + xx, 0.1 * yy, 0 * xx, 3 + zz, 0.2 * xx, 4 + yy], -1)
+    g = GridField3D(rows, origin=(0, 0, 0), spacing=(0.25, 0.2, 2 / 3))
+    p = np.random.default_rng(2).uniform([0, 0, 0], [1, 1, 2], (50, 3))
+    want = np.stack([2 + p[:, 0], 0.1 * p[:, 1], 0 * p[:, 0], 3 + p[:, 2], 0.2 * p[:, 0], 4 + p[:, 1]], 1)
+    np.testing.assert_allclose(g.metric(p), want, rtol=1e-12)
+    # log interpolation reproduces a constant tensor and stays SPD between different ones
+    glog = GridField3D(rows, origin=(0, 0, 0), spacing=(0.25, 0.2, 2 / 3), interpolation="log")
+    np.testing.assert_allclose(glog.metric([[0, 0, 0]]), rows[:1, :1, :1].reshape(1, 6), rtol=1e-10)
+    assert (np.linalg.eigvalsh(__import__("engine.fields3d", fromlist=["x"]).rows_to_matrices(glog.metric(p))) > 0).all()
+
+
+def test_grid_file_round_trip(tmp_path):
+    g = sample_grid3d(SphericalField(center=(0.1, 0.2, 0.3)), (9, 8, 7))
+    path = tmp_path / "g.npz"
+    save_grid3d(path, g)
+    back = load_grid3d(path)
+    assert back.shape == (7, 8, 9)
+    np.testing.assert_allclose(back.tensors, g.tensors)
+    np.testing.assert_allclose(back.bbox, g.bbox)
+
+
+def test_grid_file_errors_name_the_problem(tmp_path):
+    path = tmp_path / "bad.npz"
+    np.savez(path, tensors=np.zeros((2, 2, 2, 6)), origin=np.zeros(3))
+    with pytest.raises(SourceError, match="missing array 'spacing'"):
+        load_grid3d(path)
+    rows = np.tile([1.0, 0, 0, 1, 0, 1], (2, 3, 4, 1))
+    rows[1, 2, 3] = [1, 2, 0, 1, 0, 1]  # indefinite
+    np.savez(path, tensors=rows, origin=np.zeros(3), spacing=np.ones(3))
+    with pytest.raises(MetricError, match=r"bad.npz.*node \(i=3, j=2, k=1\).*not positive-definite"):
+        load_grid3d(path)
+    np.savez(path, tensors=np.ones((2, 2, 6)), origin=np.zeros(3), spacing=np.ones(3))
+    with pytest.raises(SourceError, match=r"shape \(nz, ny, nx, 6\)"):
+        load_grid3d(path)
+    (tmp_path / "junk.npz").write_text("not a zip")
+    with pytest.raises(SourceError, match="not a readable .npz"):
+        load_grid3d(tmp_path / "junk.npz")
+
+
+# ----------------------------------------------------------------------------------------------
+# CLI
+# ----------------------------------------------------------------------------------------------
+def test_cli_writes_documented_arrays(tmp_path, capsys):
+    out = tmp_path / "s.npz"
+    grid = tmp_path / "grid.npz"
+    rc = main(["surfaces", "spherical", "--center", "0.1", "0", "0", "--resolution", "24", "-o", str(out),
+               "--cut", "octant", "--save-grid", str(grid)])
+    assert rc == 0
+    assert "family 2:" in capsys.readouterr().out
+    with np.load(out) as z:
+        for k in range(3):
+            assert z[f"verts_{k}"].dtype == np.float64 and z[f"verts_{k}"].shape[1] == 3
+            assert z[f"faces_{k}"].dtype == np.int64 and z[f"faces_{k}"].shape[1] == 3
+            assert z[f"surface_id_{k}"].dtype == np.int32 and len(z[f"surface_id_{k}"]) == len(z[f"faces_{k}"])
+            assert z[f"faces_{k}"].max() < len(z[f"verts_{k}"])
+            centroids = z[f"verts_{k}"][z[f"faces_{k}"]].mean(axis=1)
+            assert not (centroids > 0).all(axis=1).any()  # the + + + octant is cut away
+        stats = json.loads(str(z["stats"]))
+        assert set(stats) == {"0", "1", "2"} and "twist" in stats["0"]
+    # the saved grid is itself a valid SOURCE
+    out2 = tmp_path / "s2.npz"
+    assert main(["surfaces", str(grid), "--resolution", "24", "--families", "0", "-o", str(out2)]) == 0
+    assert load_surfaces_npz(out2).family(0).n_surfaces > 3
+
+
+def test_cli_errors_exit_2_without_output(tmp_path, capsys):
+    out = tmp_path / "s.npz"
+    assert main(["surfaces", "spherical", "--hr", "0.1+q", "-o", str(out)]) == 2
+    assert "unknown name 'q'" in capsys.readouterr().err
+    assert main(["surfaces", str(tmp_path / "none.npz"), "-o", str(out)]) == 2
+    assert "unknown 3-D source" in capsys.readouterr().err
+    assert main(["surfaces", "spherical", "--resolution", "16", "-o", str(tmp_path / "s.vtk")]) == 2
+    assert not out.exists()
