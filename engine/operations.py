@@ -27,19 +27,32 @@ C_PER_ERROR_2D = 2.0 / 9.0  # C = (2/9)/ε in 2-D: d²/(2(d+1)²)
 def mesh_edges(triangles):
     """Unique undirected edges (E, 2), lower index first, of a triangle mesh."""
     t = np.asarray(triangles, np.int64).reshape(-1, 3)
-    e = np.concatenate([t[:, [0, 1]], t[:, [1, 2]], t[:, [2, 0]]])
-    e.sort(axis=1)
-    return np.unique(e, axis=0)
+    if len(t) == 0:
+        return np.zeros((0, 2), np.int64)
+    lo, hi = _edge_ends(t)
+    n = int(hi.max()) + 1
+    key = np.unique(lo * n + hi)
+    return np.stack([key // n, key % n], axis=1)
+
+
+def _edge_ends(t):
+    a = np.concatenate([t[:, 0], t[:, 1], t[:, 2]])
+    b = np.concatenate([t[:, 1], t[:, 2], t[:, 0]])
+    return np.minimum(a, b), np.maximum(a, b)
 
 
 def boundary_vertices(triangles, n_vertices):
     """Boolean (N,): vertices on an edge that belongs to a single triangle."""
     t = np.asarray(triangles, np.int64).reshape(-1, 3)
-    e = np.concatenate([t[:, [0, 1]], t[:, [1, 2]], t[:, [2, 0]]])
-    e.sort(axis=1)
-    uniq, count = np.unique(e, axis=0, return_counts=True)
     on = np.zeros(n_vertices, bool)
-    on[uniq[count == 1].ravel()] = True
+    if len(t) == 0:
+        return on
+    lo, hi = _edge_ends(t)
+    n = int(hi.max()) + 1
+    key, count = np.unique(lo * n + hi, return_counts=True)
+    single = key[count == 1]
+    on[single // n] = True
+    on[single % n] = True
     return on
 
 
@@ -287,13 +300,63 @@ def smooth_mesh(vertices, triangles, tensors, iterations, relax=0.1):
     return smooth(vertices, mesh_edges(triangles), tensors, iterations, relax)
 
 
+@njit
+def _smooth_grid_kernel(tens, iterations, relax, wx, wy):
+    ny, nx = tens.shape[0], tens.shape[1]
+    cur = tens.copy()
+    nxt = tens.copy()
+    for _ in range(iterations):
+        for j in range(ny):
+            for i in range(nx):
+                wsum = 0.0
+                s0 = 0.0
+                s1 = 0.0
+                s2 = 0.0
+                if i > 0:
+                    wsum += wx
+                    s0 += wx * (cur[j, i - 1, 0] - cur[j, i, 0])
+                    s1 += wx * (cur[j, i - 1, 1] - cur[j, i, 1])
+                    s2 += wx * (cur[j, i - 1, 2] - cur[j, i, 2])
+                if i < nx - 1:
+                    wsum += wx
+                    s0 += wx * (cur[j, i + 1, 0] - cur[j, i, 0])
+                    s1 += wx * (cur[j, i + 1, 1] - cur[j, i, 1])
+                    s2 += wx * (cur[j, i + 1, 2] - cur[j, i, 2])
+                if j > 0:
+                    wsum += wy
+                    s0 += wy * (cur[j - 1, i, 0] - cur[j, i, 0])
+                    s1 += wy * (cur[j - 1, i, 1] - cur[j, i, 1])
+                    s2 += wy * (cur[j - 1, i, 2] - cur[j, i, 2])
+                if j < ny - 1:
+                    wsum += wy
+                    s0 += wy * (cur[j + 1, i, 0] - cur[j, i, 0])
+                    s1 += wy * (cur[j + 1, i, 1] - cur[j, i, 1])
+                    s2 += wy * (cur[j + 1, i, 2] - cur[j, i, 2])
+                f = relax / wsum
+                nxt[j, i, 0] = cur[j, i, 0] + f * s0
+                nxt[j, i, 1] = cur[j, i, 1] + f * s1
+                nxt[j, i, 2] = cur[j, i, 2] + f * s2
+        cur, nxt = nxt, cur
+    return cur
+
+
 def smooth_grid(tensors, iterations, relax=0.1, spacing=(1.0, 1.0)):
-    """Eq. 14 on a pixel grid (ny, nx, 3): the 4-neighbours of each node, l = spacing."""
-    t = np.asarray(tensors, np.float64)
-    ny, nx = t.shape[:2]
-    j, i = np.mgrid[0:ny, 0:nx]
-    v = np.column_stack([i.ravel() * spacing[0], j.ravel() * spacing[1]]).astype(np.float64)
-    return smooth(v, grid_edges(ny, nx), t.reshape(-1, 3), iterations, relax).reshape(ny, nx, 3)
+    """Eq. 14 on a node grid (ny, nx, 3): the 4-neighbours of each node, l = spacing (dx, dy).
+
+    The same operator as :func:`smooth` on :func:`grid_edges` (weights 1/dx, 1/dy), without
+    the indirection.
+    """
+    t = np.array(tensors, np.float64)
+    if t.ndim != 3 or t.shape[2] != 3 or t.shape[0] < 2 or t.shape[1] < 2:
+        raise MetricError(f"smooth_grid expects (ny >= 2, nx >= 2, 3) tensors, got shape {t.shape}")
+    iterations = int(iterations)
+    if iterations < 0:
+        raise ParameterError(f"--smooth must be ≥ 0 iterations, got {iterations}")
+    if not (0 < relax <= 1):
+        raise ParameterError(f"--relax ω must be in (0, 1], got {relax!r}")
+    if iterations == 0:
+        return t
+    return _smooth_grid_kernel(np.ascontiguousarray(t), iterations, float(relax), 1.0 / spacing[0], 1.0 / spacing[1])
 
 
 # ----------------------------------------------------------------------------------------------

@@ -360,8 +360,11 @@ def apply_operations(data, M, o, desc, notes):
         if not inside.all():
             notes.append(f"--intersect: {int((~inside).sum())} vertices lie outside {o['intersect']}; kept as they were")
     if o["smooth"]:
-        edges = _edges(data)
-        M = ops.smooth(data.vertices, edges, M, o["smooth"], o["relax"])
+        if data.grid_shape is not None:
+            M = ops.smooth_grid(M.reshape(*data.grid_shape, 3), o["smooth"], o["relax"]).reshape(-1, 3)
+        else:
+            edges = _edges(data)
+            M = ops.smooth(data.vertices, edges, M, o["smooth"], o["relax"])
         desc["smooth"] = {"iterations": int(o["smooth"]), "relax": float(o["relax"])}
     if o["hgrad"] is not None:
         edges = _edges(data) if edges is None else edges

@@ -202,3 +202,14 @@ def test_graph_helpers():
     assert len(ops.grid_edges(3, 4)) == 3 * 3 + 2 * 4
     v = np.array([[0, 0], [1, 0], [1, 1], [0, 1]], float)
     np.testing.assert_allclose(ops.vertex_areas(v, t), [1 / 3, 1 / 6, 1 / 3, 1 / 6])
+
+
+def test_grid_smoothing_equals_edge_smoothing():
+    rng = np.random.default_rng(5)
+    g = rng.uniform(1, 3, (6, 7, 3))
+    ny, nx = g.shape[:2]
+    j, i = np.mgrid[0:ny, 0:nx]
+    v = np.column_stack([2.0 * i.ravel(), 0.5 * j.ravel()])
+    a = ops.smooth_grid(g, 4, 0.3, spacing=(2.0, 0.5))
+    b = ops.smooth(v, ops.grid_edges(ny, nx), g.reshape(-1, 3), 4, 0.3).reshape(ny, nx, 3)
+    np.testing.assert_allclose(a, b, rtol=1e-13)
