@@ -1,6 +1,6 @@
 """Blender side of Metric Pseudo-Mesh (properties, operators, panels). Relative imports only.
 
-Each module ends with a ``CLASSES`` list (props, ops, panel, pref, and the Tensor Surfaces
+Each module ends with a ``CLASSES`` list (props, ops, render, panel, pref, and the Tensor Surfaces
 operator of ``operators_surfaces`` when present); :func:`register` registers their concatenation
 and :func:`unregister` mirrors it. Both are idempotent: a second call does nothing, and a class
 left registered by an earlier load of the add-on is replaced. numba is not imported here.
@@ -10,7 +10,7 @@ import importlib
 
 import bpy
 
-from . import ops, panel, pref, props
+from . import ops, panel, pref, props, render
 
 _registered = False
 
@@ -29,7 +29,7 @@ def _optional_classes():
 
 def classes():
     """Every class the add-on registers, in registration order."""
-    return props.CLASSES + ops.CLASSES + panel.CLASSES + pref.CLASSES + _optional_classes()
+    return props.CLASSES + ops.CLASSES + render.CLASSES + panel.CLASSES + pref.CLASSES + _optional_classes()
 
 
 def _register_class(cls):

@@ -70,6 +70,7 @@ def draw_glyphs(layout, context):
     col.prop(s, "glyph_density")
     col.prop(s, "glyph_line_width")
     layout.operator("metric_pseudomesh.add_glyphs", icon="MESH_CIRCLE")
+    layout.operator("metric_pseudomesh.frame_for_render", icon="CAMERA_DATA")
 
 
 def draw_stats(layout, context):
