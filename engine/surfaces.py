@@ -472,100 +472,153 @@ def _tet_cases():
 _TET_CASES = _tet_cases()
 
 
-def _cell_phases(theta, amp, ws, shape, max_residual, min_amplitude):
-    """Per cell unwrapped phase at its 8 corners (C, 8), the cell's corner node ids (C, 8) and
-    the count of cells skipped as singular."""
+_TREE_A = np.array(_TREE, np.int64)
+_CUBE_EDGES_A = np.array(_CUBE_EDGES, np.int64)
+
+
+def _node_advances(ws, shape):
+    """(nz, ny, nx, 3) array: the advance of the edge leaving each node along +x, +y, +z (NaN if
+    unusable or past the boundary) — one array, so kernels index it cheaply."""
     nz, ny, nx = shape
-    wx, wy, wz = ws
-    kk, jj, ii = np.meshgrid(np.arange(nz - 1), np.arange(ny - 1), np.arange(nx - 1), indexing="ij")
-    kk, jj, ii = kk.ravel(), jj.ravel(), ii.ravel()
-    corner_ids = np.empty((len(ii), 8), np.int64)
+    W = np.full((nz, ny, nx, 3), np.nan)
+    W[:, :, :-1, 0] = ws[0]
+    W[:, :-1, :, 1] = ws[1]
+    W[:-1, :, :, 2] = ws[2]
+    return W
+
+
+@njit
+def _cell_alpha(theta, amp, W, i, j, k, tree, cube_edges, max_residual, min_amplitude, g, alpha):
+    """Unwrap the phase of cell (i, j, k) from corner 0 along the connection into alpha (8,)
+    (metric units) and its corner node ids into g (8,). False if the cell is singular: a corner
+    amplitude under min_amplitude, an unusable edge or an edge whose unwrapped advance differs
+    from the connection by more than max_residual (a vortex passes through the cell).
+    Returns 0 for a regular cell, 1 for a singular one, 2 if a corner has no phase at all
+    (outside the domain or isolated)."""
+    nz, ny, nx = theta.shape
+    low = False
     for c in range(8):
-        di, dj, dk = c & 1, c >> 1 & 1, c >> 2 & 1
-        corner_ids[:, c] = ((kk + dk) * ny + (jj + dj)) * nx + (ii + di)
+        ii = i + (c & 1)
+        jj = j + ((c >> 1) & 1)
+        kk = k + ((c >> 2) & 1)
+        g[c] = (kk * ny + jj) * nx + ii
+        if amp[kk, jj, ii] == 0.0:
+            return 2
+        if amp[kk, jj, ii] < min_amplitude:
+            low = True
+    if low:
+        return 1
+    alpha[0] = theta[k, j, i]
+    for e in range(tree.shape[0]):
+        child, parent, axis = tree[e, 0], tree[e, 1], tree[e, 2]
+        w = W[k + ((parent >> 2) & 1), j + ((parent >> 1) & 1), i + (parent & 1), axis]
+        if not np.isfinite(w):
+            return 1
+        guess = alpha[parent] + w
+        ii = i + (child & 1)
+        jj = j + ((child >> 1) & 1)
+        kk = k + ((child >> 2) & 1)
+        d = theta[kk, jj, ii] - guess
+        alpha[child] = guess + (d - np.floor(d + 0.5))
+    for e in range(cube_edges.shape[0]):
+        a, b, axis = cube_edges[e, 0], cube_edges[e, 1], cube_edges[e, 2]
+        w = W[k + ((a >> 2) & 1), j + ((a >> 1) & 1), i + (a & 1), axis]
+        if not np.isfinite(w) or abs(alpha[b] - alpha[a] - w) > max_residual:
+            return 1
+    return 0
 
-    def edge_w(c, axis):
-        di, dj, dk = c & 1, c >> 1 & 1, c >> 2 & 1
-        w = (wx, wy, wz)[axis]
-        return w[kk + dk, jj + dj, ii + di]
 
-    th = theta[corner_ids]
-    alpha = np.empty_like(th)
-    alpha[:, 0] = th[:, 0]
-    for child, parent, axis in _TREE:
-        step = edge_w(parent, axis)
-        guess = alpha[:, parent] + step
-        alpha[:, child] = guess + (th[:, child] - guess - np.round(th[:, child] - guess))
-    good = (amp[corner_ids] >= min_amplitude).all(axis=1)
-    for a, b, axis in _CUBE_EDGES:
-        w = edge_w(a, axis)
-        res = alpha[:, b] - alpha[:, a] - w
-        good &= np.isfinite(w) & (np.abs(res) <= max_residual)
-    used = np.isfinite(th).all(axis=1)
-    return alpha[good], corner_ids[good], int(np.count_nonzero(used & ~good))
+@njit
+def _march(theta, amp, W, nodes, tets, cases, tree, cube_edges, max_residual, min_amplitude,
+           fill, keys, ga_out, gb_out, t_out, up_out):
+    """Marching tetrahedra over all cells and integer levels of the unwrapped phase.
 
-
-def extract_levels(alpha, corner_ids, nodes):
-    """Marching tetrahedra of every integer level of per-cell phases.
-
-    alpha (C, 8) unwrapped phases (metric units), corner_ids (C, 8) node ids, nodes (N, 3).
-    Returns (verts (V, 3), faces (F, 3)) with vertices welded per (grid edge, level) and faces
-    oriented with normals towards increasing phase.
+    With fill False only counts: returns (triangles, singular cells). With fill True writes, per
+    triangle corner, the weld key (grid edge, level), the edge's end nodes and the crossing
+    parameter, and per triangle the direction of increasing phase.
     """
-    if len(alpha) == 0:
-        return np.zeros((0, 3)), np.zeros((0, 3), np.int64)
-    lo = np.ceil(alpha.min(axis=1)).astype(np.int64)
-    hi = np.floor(alpha.max(axis=1)).astype(np.int64)
-    nlev = np.maximum(hi - lo + 1, 0)
-    cell = np.repeat(np.arange(len(alpha)), nlev)
-    level = np.repeat(lo, nlev) + (np.arange(nlev.sum()) - np.repeat(np.cumsum(nlev) - nlev, nlev))
-    n_nodes = len(nodes)
-    keys_all, t_all, a_all, b_all, up_all = [], [], [], [], []
-    for tet in _TETS:
-        vals = alpha[cell][:, tet] - level[:, None]  # (P, 4)
-        case = ((vals > 0) * (1 << np.arange(4))).sum(axis=1)
-        for slot in range(2):
-            edges = _TET_CASES[case, slot]  # (P, 3, 2)
-            has = edges[:, 0, 0] >= 0
-            if not has.any():
-                continue
-            e = edges[has]
-            p_idx = np.flatnonzero(has)
-            c_sel = cell[p_idx][:, None]
-            lev = level[p_idx][:, None]
-            loc_a = tet[e[..., 0]]  # cube corners (P', 3)
-            loc_b = tet[e[..., 1]]
-            ga = corner_ids[c_sel, loc_a]
-            gb = corner_ids[c_sel, loc_b]
-            aa = alpha[c_sel, loc_a]
-            ab = alpha[c_sel, loc_b]
-            # canonical direction: from the smaller node id; level offset relative to that node
-            swap = ga > gb
-            g0, g1 = np.where(swap, gb, ga), np.where(swap, ga, gb)
-            a0, a1 = np.where(swap, ab, aa), np.where(swap, aa, ab)
-            offset = lev - np.floor(a0).astype(np.int64)
-            keys_all.append(((g0 * n_nodes + g1) * 16 + (offset + 8)).ravel())
-            t_all.append(((lev - a0) / (a1 - a0)).ravel())
-            a_all.append(g0.ravel())
-            b_all.append(g1.ravel())
-            # direction of increasing phase across the triangle: Σ over its edges (low -> high end)
-            step = (nodes[g1] - nodes[g0]) * np.sign(a1 - a0)[..., None]
-            up_all.append(step.sum(axis=1))
-    if not keys_all:
-        return np.zeros((0, 3)), np.zeros((0, 3), np.int64)
-    keys = np.concatenate(keys_all)
-    uniq, first, inverse = np.unique(keys, return_index=True, return_inverse=True)
-    t = np.concatenate(t_all)[first]
-    a = np.concatenate(a_all)[first]
-    b = np.concatenate(b_all)[first]
+    nz, ny, nx = theta.shape
+    n_nodes = nx * ny * nz
+    g = np.empty(8, np.int64)
+    alpha = np.empty(8)
+    ntri = 0
+    singular = 0
+    for k in range(nz - 1):
+        for j in range(ny - 1):
+            for i in range(nx - 1):
+                status = _cell_alpha(theta, amp, W, i, j, k, tree, cube_edges, max_residual,
+                                     min_amplitude, g, alpha)
+                if status != 0:
+                    singular += status == 1
+                    continue
+                lo = alpha.min()
+                hi = alpha.max()
+                for n in range(int(np.ceil(lo)), int(np.floor(hi)) + 1):
+                    for tt in range(tets.shape[0]):
+                        case = 0
+                        for v in range(4):
+                            if alpha[tets[tt, v]] - n > 0:
+                                case |= 1 << v
+                        for slot in range(2):
+                            if cases[case, slot, 0, 0] < 0:
+                                continue
+                            if fill:
+                                ux = 0.0
+                                uy = 0.0
+                                uz = 0.0
+                                for e in range(3):
+                                    la = tets[tt, cases[case, slot, e, 0]]
+                                    lb = tets[tt, cases[case, slot, e, 1]]
+                                    g0, g1, a0, a1 = g[la], g[lb], alpha[la], alpha[lb]
+                                    if g0 > g1:
+                                        g0, g1, a0, a1 = g1, g0, a1, a0
+                                    offset = n - int(np.floor(a0))
+                                    q = 3 * ntri + e
+                                    keys[q] = (g0 * n_nodes + g1) * 16 + (offset + 8)
+                                    ga_out[q] = g0
+                                    gb_out[q] = g1
+                                    t_out[q] = (n - a0) / (a1 - a0)
+                                    sg = 1.0 if a1 > a0 else -1.0
+                                    ux += sg * (nodes[g1, 0] - nodes[g0, 0])
+                                    uy += sg * (nodes[g1, 1] - nodes[g0, 1])
+                                    uz += sg * (nodes[g1, 2] - nodes[g0, 2])
+                                up_out[ntri, 0] = ux
+                                up_out[ntri, 1] = uy
+                                up_out[ntri, 2] = uz
+                            ntri += 1
+    return ntri, singular
+
+
+def extract_levels(theta, amp, ws, nodes, max_residual=0.4, min_amplitude=0.05):
+    """Marching tetrahedra of every integer level of the phase theta (nz, ny, nx) in [0, 1).
+
+    ws: edge advances (metric units, NaN unusable); nodes (N, 3) grid positions.
+    Returns (verts (V, 3), faces (F, 3), singular cells) with vertices welded per (grid edge,
+    level) and faces oriented with normals towards increasing phase (+e_k).
+    """
+    W = _node_advances(ws, theta.shape)
+    args = (np.ascontiguousarray(theta), np.ascontiguousarray(amp), W, np.ascontiguousarray(nodes), _TETS, _TET_CASES,
+            _TREE_A, _CUBE_EDGES_A, float(max_residual), float(min_amplitude))
+    z1, z3 = np.zeros(1, np.int64), np.zeros((1, 3))
+    ntri, singular = _march(*args, False, z1, z1, z1, np.zeros(1), z3)
+    if ntri == 0:
+        return np.zeros((0, 3)), np.zeros((0, 3), np.int64), singular
+    keys = np.empty(3 * ntri, np.int64)
+    ga = np.empty(3 * ntri, np.int64)
+    gb = np.empty(3 * ntri, np.int64)
+    t = np.empty(3 * ntri)
+    up = np.empty((ntri, 3))
+    _march(*args, True, keys, ga, gb, t, up)
+    _, first, inverse = np.unique(keys, return_index=True, return_inverse=True)
+    a, b, t = ga[first], gb[first], t[first]
     verts = nodes[a] + t[:, None] * (nodes[b] - nodes[a])
     faces = inverse.reshape(-1, 3).astype(np.int64)
-    up = np.concatenate(up_all)
-    normal = np.cross(verts[faces[:, 1]] - verts[faces[:, 0]], verts[faces[:, 2]] - verts[faces[:, 0]])
-    flip = _dot(normal, up) < 0
+    e1 = verts[faces[:, 1]] - verts[faces[:, 0]]
+    e2 = verts[faces[:, 2]] - verts[faces[:, 0]]
+    flip = _dot(np.cross(e1, e2), up) < 0
     faces[flip] = faces[flip][:, ::-1]
     keep = (faces[:, 0] != faces[:, 1]) & (faces[:, 1] != faces[:, 2]) & (faces[:, 0] != faces[:, 2])
-    return verts, faces[keep]
+    return verts, faces[keep], singular
 
 
 def surface_components(n_verts, faces):
@@ -591,13 +644,25 @@ def surface_components(n_verts, faces):
     return rank[flabel].astype(np.int32), counts[order]
 
 
+@njit
+def _extents_kernel(verts, faces, sid, lo, hi):
+    for f in range(faces.shape[0]):
+        s = sid[f]
+        for c in range(3):
+            v = faces[f, c]
+            for d in range(3):
+                x = verts[v, d]
+                if x < lo[s, d]:
+                    lo[s, d] = x
+                if x > hi[s, d]:
+                    hi[s, d] = x
+
+
 def _component_extents(verts, faces, sid, n):
     """Largest bounding-box side (Euclidean) of each of the n surfaces."""
     lo = np.full((n, 3), np.inf)
     hi = np.full((n, 3), -np.inf)
-    fv = verts[faces]  # (F, 3, 3)
-    np.minimum.at(lo, sid, fv.min(axis=1))
-    np.maximum.at(hi, sid, fv.max(axis=1))
+    _extents_kernel(np.ascontiguousarray(verts), np.ascontiguousarray(faces), np.ascontiguousarray(sid, np.int64), lo, hi)
     return (hi - lo).max(axis=1)
 
 
@@ -819,13 +884,16 @@ def tensor_surfaces(field, resolution=DEFAULTS["resolution"], families=DEFAULTS[
         t3 = time.perf_counter()
         theta, amp = phase_and_amplitude(z)
         min_amp = 0.05
-        alpha, corner_ids, singular = _cell_phases(theta.ravel(), amp.ravel(), ws, shape, 0.4, min_amp)
-        verts, faces = extract_levels(alpha, corner_ids, nodes)
+        verts, faces, singular = extract_levels(theta, amp, ws, nodes, 0.4, min_amp)
         sid, counts = surface_components(len(verts), faces)
         extent = _component_extents(verts, faces, sid, len(counts)) / spacing.max()
         keep = (counts[sid] >= int(min_faces)) & (extent[sid] >= float(min_extent)) if len(sid) else np.zeros(0, np.bool_)
+        kept_ids = np.unique(sid[keep])  # ids are ranks by size: keeping a subset keeps the order
         verts, faces = compact_mesh(verts, faces, keep)
-        sid, counts = surface_components(len(verts), faces)
+        rank = np.full(len(counts), -1, np.int64)
+        rank[kept_ids] = np.arange(len(kept_ids))
+        sid = rank[sid[keep]].astype(np.int32)
+        counts = counts[kept_ids]
         timings[f"extract_{k}"] = time.perf_counter() - t3
         stats = integrability(u, h, ws, spacing, theta, amp, min_amp)
         stats.update(surfaces=int(len(counts)), faces=int(len(faces)), vertices=int(len(verts)),
