@@ -26,7 +26,9 @@ Products (the ``.npz`` arrays of issue 4 §3, see :func:`compute_topology`):
   higher-order point: a slight perturbation can create or remove points);
 - ``separatrix_seeds`` float64 (S, 5) rows (x, y, family, dx, dy): one half-line per
   (degenerate point, separatrix ray), leaving the point along the unit direction (dx, dy);
-  family 0 = major (tangent to the eigenvector of λ1), 1 = minor; ``separatrix_point`` int64 (S,);
+  family 0 = major (tangent to the eigenvector of λ1), 1 = minor; (x, y) is the point moved
+  SEED_OFFSET background cells (a 1000th of the local sampling size) along the ray, because the
+  eigenvectors are undefined at the point itself; ``separatrix_point`` int64 (S,) its point;
 - ``degenerate_curves_points`` (Q, 2) + ``degenerate_curves_offsets`` (C+1,): polylines where
   the deviator vanishes along a curve (fields whose deviator keeps one direction, such as the
   diagonal b ≡ 0 of Eq. 13, where h1(x) = h2(y)); closed curves repeat their first point;
@@ -50,6 +52,7 @@ DEFAULT_MIN_ANISOTROPY = 1e-3   # τ: isotropic where (λ1 − λ2)/(λ1 + λ2) 
 DEFAULT_UNSTABLE_TOL = 1e-3     # |normalised δ| below this flags a degenerate point unstable
 DEFAULT_CELLS_PER_SIZE = 4.0    # background cells per local target size (analytic fields)
 MAX_BACKGROUND_CELLS_PER_AXIS = 4096
+SEED_OFFSET = 1e-3              # separatrix seeds start this many background cells along their ray
 WEDGE, TRISECTOR = 0, 1
 KIND_NAMES = {WEDGE: "wedge", TRISECTOR: "trisector"}
 
@@ -1242,6 +1245,9 @@ def compute_topology(field, min_anisotropy=DEFAULT_MIN_ANISOTROPY, unstable_tol=
     t0 = time.perf_counter()
     kind, nd, unstable = classify(grad, unstable_tol)
     rows, owner = separatrices(xy, grad)
+    if len(rows):
+        # start a hair's breadth along the ray: at the point itself the direction is undefined
+        rows[:, :2] += (SEED_OFFSET * bg.cell_size[cell[owner]])[:, None] * rows[:, 3:5]
     timings["classify_separatrices"] = time.perf_counter() - t0
     t0 = time.perf_counter()
     cpts, coff = degenerate_curves(field, bg)
@@ -1279,7 +1285,7 @@ def separatrix_seeds(field, min_anisotropy=DEFAULT_MIN_ANISOTROPY, include_unsta
     """Seeds for the placement: (seed_lines (S, 5) rows (x, y, family, dx, dy), topo arrays dict).
 
     Every row starts one half-line at a degenerate point along a separatrix direction (unit
-    (dx, dy); family 0 major, 1 minor). Points flagged unstable (|normalised δ| < unstable_tol)
+    (dx, dy); family 0 major, 1 minor), from SEED_OFFSET background cells along the ray. Points flagged unstable (|normalised δ| < unstable_tol)
     are left out unless ``include_unstable``, and so are points whose whole background cell is
     isotropic (r/t < τ at every node: lines cannot leave them). ``topo`` is the npz-ready dict of
     :func:`compute_topology` (pass one to reuse it); the same inputs give the same rows.

@@ -105,7 +105,7 @@ def angular_match(found, expected):
 def family_direction_error(field, rows, rho=1e-3):
     """Per seed row: |sin| of the angle between its direction and its family's eigenvector at
     a point a distance rho along the ray (a separatrix ray is an eigenvector direction)."""
-    p = rows[:, :2] + rho * rows[:, 3:5]
+    p = rows[:, :2] + rho * rows[:, 3:5]      # rows start on the ray already
     m = field.metric(p)
     a = 0.5 * (m[:, 0] - m[:, 2])
     phi = 0.5 * np.arctan2(m[:, 1], a)
@@ -130,7 +130,10 @@ def test_linear_point_location_kind_and_separatrices_follow_rotation(grad, alpha
     assert topo["degenerate_kind"].tolist() == [KIND[grad]]
     assert topo["degenerate_unstable"].tolist() == [0]
     rows = topo["separatrix_seeds"]
-    assert np.allclose(rows[:, :2], pts[0], atol=0)
+    start = rows[:, :2] - pts[0]
+    assert np.all(np.hypot(*start.T) <= 1e-3 * 0.25)       # a 1000th of a background cell
+    assert np.abs(start[:, 0] * rows[:, 4] - start[:, 1] * rows[:, 3]).max() <= 1e-15
+    assert np.all((start * rows[:, 3:5]).sum(axis=1) > 0)   # on the ray, not behind the point
     expected = np.array(MAJOR_RAYS[grad]) + alpha_deg
     assert angular_match(ray_angles_deg(rows, 0), expected) <= 1e-6
     # every major ray has the opposite minor ray
@@ -471,3 +474,49 @@ def test_cli_errors_exit_2_without_output(tmp_path):
     assert not out.exists()
     r = run_cli("topology", "eq13", "-o", str(tmp_path / "nodir" / "x.npz"), tmp_path=tmp_path)
     assert r.returncode == 2 and "does not exist" in r.stderr
+
+
+# ----------------------------------------------------------------------------------------------
+# separatrices in the pseudo-mesh (engine.placement.trace)
+# ----------------------------------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def sine_p1_traces():
+    from engine.placement import trace
+    fn = sine_field()
+    V, tris = grid_mesh(SINE_BOX[0], SINE_BOX[2], SINE_BOX[1], SINE_BOX[3], 61, 31, jitter=0.2)
+    field = P1Field(V, tris, fn(V[:, 0], V[:, 1])).with_size_scale(0.3)
+    return field, trace(field, seed=3), trace(field, seed=3)
+
+
+def test_separatrix_lines_start_at_their_point_along_their_direction(sine_p1_traces):
+    field, pm, _ = sine_p1_traces
+    seeds, topo = T.separatrix_seeds(field)
+    assert len(seeds) == 24
+    assert np.array_equal(pm.extras["degenerate_points"], topo["degenerate_points"])
+    sep = np.flatnonzero(pm.line_origin == 1)
+    assert len(sep) == len(seeds)
+    points = topo["degenerate_points"]
+    owner = topo["separatrix_point"]
+    matched = set()
+    for i in sep:
+        line = pm.line(i)
+        assert len(line) >= 2
+        first = line[1] - line[0]
+        step = np.hypot(*first)
+        # the seed this line came from: same family, same start, same direction
+        d0 = np.hypot(*(seeds[:, :2] - line[0]).T)
+        cosang = (seeds[:, 3:5] @ first) / step
+        k = int(np.argmax(np.where((seeds[:, 2] == pm.family[i]) & (d0 <= 1e-9), cosang, -2.0)))
+        assert d0[k] <= 1e-9 and cosang[k] >= np.cos(np.radians(5.0))
+        # within one step of its degenerate point, leaving along its direction
+        assert np.hypot(*(line[0] - points[owner[k]])) <= step
+        matched.add(k)
+    assert len(matched) == len(seeds)
+
+
+def test_seeding_from_separatrices_is_deterministic(sine_p1_traces):
+    _, a, b = sine_p1_traces
+    assert np.array_equal(a.points, b.points)
+    assert np.array_equal(a.offsets, b.offsets)
+    assert np.array_equal(a.line_origin, b.line_origin)
+    assert (a.line_origin == 1).sum() == 24
