@@ -6,7 +6,9 @@ table gives the median of each phase of engine.surfaces.tensor_surfaces):
     spherical       SphericalField() (centre 0 0 0, default sizes), 64³ analysis grid   <= 10 s
     spherical-grid  the off-centre spherical metric as 57³ grid samples (trilinear)    <= 10 s
 
-Exit code 1 if a case misses its target.
+The wall time is what the target is about; the CPU time (this process, all threads) is printed
+too because this benchmark often runs on a shared machine, where wall time is inflated by
+other jobs (load average printed). Exit code 1 if a case misses its target.
 
 Usage: python scripts/bench_surfaces.py [--cases spherical] [--repeats 3] [--resolution 64]
 """
@@ -45,22 +47,23 @@ def main(argv=None):
     ap.add_argument("--resolution", type=int, default=64, help="analysis-grid nodes per side (default 64)")
     args = ap.parse_args(argv)
     failed = False
+    print(f"load average before: {' '.join(f'{v:.2f}' for v in os.getloadavg())} on {os.cpu_count()} CPUs")
     for name in [c for c in args.cases.split(",") if c]:
         field = case_field(name)
         tensor_surfaces(field, resolution=args.resolution)  # warm-up: numba cache
         runs = []
         for _ in range(args.repeats):
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             result = tensor_surfaces(field, resolution=args.resolution)
-            wall = time.perf_counter() - t0
-            runs.append(dict(result.timings, wall=wall))
+            wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+            runs.append(dict(result.timings, wall=wall, cpu=cpu))
         med = {k: statistics.median(r[k] for r in runs) for k in runs[0]}
-        phases = " ".join(f"{k}={v:.2f}" for k, v in med.items() if k not in ("total", "wall"))
+        phases = " ".join(f"{k}={v:.2f}" for k, v in med.items() if k not in ("total", "wall", "cpu"))
         faces = sum(len(f.faces) for f in result.families)
         surfaces = [f.n_surfaces for f in result.families]
         ok = med["wall"] <= TARGET
         failed |= not ok
-        print(f"{name:15s} {args.resolution}^3  median {med['wall']:.2f} s of {args.repeats} "
+        print(f"{name:15s} {args.resolution}^3  median {med['wall']:.2f} s wall ({med['cpu']:.2f} s CPU) of {args.repeats} "
               f"(target <= {TARGET:.0f} s: {'ok' if ok else 'MISSED'})  surfaces {surfaces}  faces {faces}")
         print(f"{'':15s} phases (median s): {phases}")
     return 1 if failed else 0

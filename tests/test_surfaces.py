@@ -237,16 +237,22 @@ def test_cancel_and_progress():
     assert seen == sorted(seen) and len(seen) == 2
 
 
+def _area(v, f):
+    tri = v[f]
+    return 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1).sum()
+
+
 def test_cut_away_octant_and_half():
     v = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [1, 1, 1], [2, 1, 1], [1, 2, 1]], float) - 0.2
     f = np.array([[0, 1, 2], [3, 4, 5]])
     sid = np.array([0, 1], np.int32)
-    v2, f2, s2 = cut_away(v, f, sid, "octant", (0, 0, 0))
-    assert f2.tolist() == [[0, 1, 2]] and s2.tolist() == [0] and len(v2) == 3
-    v3, f3, s3 = cut_away(v, f, sid, "octant", (0, 0, 0), signs=(-1, -1, -1))
-    assert s3.tolist() == [0, 1]
-    v4, f4, s4 = cut_away(v, f, sid, "half", (0.5, 0, 0), axis="x", signs=(-1, 1, 1))
-    assert s4.tolist() == [1]
+    v2, f2, s2 = cut_away(v, f, sid, "octant", (0, 0, 0))  # triangle 1 lies in the + + + octant
+    assert set(s2.tolist()) == {0} and _area(v2, f2) == pytest.approx(0.5)
+    v3, f3, s3 = cut_away(v, f, sid, "octant", (0, 0, 0), signs=(-1, -1, -1))  # a 0.2² corner of 0
+    assert set(s3.tolist()) == {0, 1} and _area(v3, f3) == pytest.approx(1.0 - 0.2 ** 2)
+    v4, f4, s4 = cut_away(v, f, sid, "half", (0.5, 0, 0), axis="x", signs=(-1, 1, 1))  # x < 0.5 goes
+    assert (v4[f4][..., 0] >= 0.5 - 1e-12).all() and set(s4.tolist()) == {0, 1}
+    assert _area(v4, f4) == pytest.approx(0.5 * 0.3 ** 2 + 0.5)
     with pytest.raises(ParameterError):
         cut_away(v, f, sid, "wedge")
 
@@ -356,3 +362,24 @@ def test_cli_errors_exit_2_without_output(tmp_path, capsys):
     assert "unknown 3-D source" in capsys.readouterr().err
     assert main(["surfaces", "spherical", "--resolution", "16", "-o", str(tmp_path / "s.vtk")]) == 2
     assert not out.exists()
+
+
+def test_cut_away_splits_triangles_exactly():
+    """A unit square (two triangles) cut at x = 0.3: the kept part is exactly x <= 0.3."""
+    v = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]], float)
+    f = np.array([[0, 1, 2], [0, 2, 3]])
+    v2, f2, s2 = cut_away(v, f, np.array([4, 5], np.int32), "half", (0.3, 0, 0), axis="x")
+    tri = v2[f2]
+    assert tri[..., 0].max() == pytest.approx(0.3)
+    area = 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
+    assert area.sum() == pytest.approx(0.3)
+    assert (np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])[:, 2] > 0).all()  # orientation kept
+    assert set(s2.tolist()) == {4, 5}
+    # the octant about the centre of a cube face: a quarter of the square's area goes
+    v3, f3, _ = cut_away(v, f, np.array([0, 0], np.int32), "octant", (0.5, 0.5, -1.0))
+    tri = v3[f3]
+    area = 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
+    assert area.sum() == pytest.approx(0.75)
+    # shared cut vertices: the remaining mesh stays connected
+    from engine.surfaces import surface_components
+    assert surface_components(len(v3), f3)[1].tolist() == [len(f3)]
