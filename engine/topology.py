@@ -77,11 +77,13 @@ class Background:
     linear_deviator : bool      the field is exactly linear per triangle (P1): no refinement needed
     cell_size : (T,) float64    √(2·area) of each triangle, a local length scale
     kind : str                  "p1", "grid" or "graded"
+    neighbours : (T, 3) int64   triangle across the edge opposite each corner, -1 on the boundary
     """
 
-    def __init__(self, nodes, triangles, tensors, log, linear_deviator, anisotropy, kind):
+    def __init__(self, nodes, triangles, tensors, log, linear_deviator, anisotropy, kind, neighbours):
         self.nodes = np.ascontiguousarray(nodes, dtype=np.float64)
         self.triangles = np.ascontiguousarray(triangles, dtype=np.int64)
+        self.neighbours = np.ascontiguousarray(neighbours, dtype=np.int64)
         self.tensors = np.ascontiguousarray(tensors, dtype=np.float64)
         self.log = bool(log)
         self.linear_deviator = bool(linear_deviator)
@@ -91,14 +93,21 @@ class Background:
                                                   self.tensors[:, 1]], axis=1))
         self.dev_scale = np.ones(len(t)) if self.log else np.where(t > 0, t, 1.0)
         self.anisotropy = np.ascontiguousarray(anisotropy, dtype=np.float64)
-        p = self.nodes[self.triangles]
-        area2 = ((p[:, 1, 0] - p[:, 0, 0]) * (p[:, 2, 1] - p[:, 0, 1])
-                 - (p[:, 2, 0] - p[:, 0, 0]) * (p[:, 1, 1] - p[:, 0, 1]))
-        self.cell_size = np.sqrt(np.abs(area2))
-        self.area = 0.5 * float(np.abs(area2).sum())
+        area2 = np.empty(len(self.triangles))
+        _twice_areas(self.nodes, self.triangles, area2)
+        self.cell_size = np.sqrt(area2)
+        self.area = 0.5 * float(area2.sum())
 
     def __repr__(self):
         return f"<Background {self.kind}: {len(self.nodes)} nodes, {len(self.triangles)} triangles>"
+
+
+@njit
+def _twice_areas(nodes, tris, out):
+    for t in range(tris.shape[0]):
+        i0, i1, i2 = tris[t, 0], tris[t, 1], tris[t, 2]
+        out[t] = abs((nodes[i1, 0] - nodes[i0, 0]) * (nodes[i2, 1] - nodes[i0, 1])
+                     - (nodes[i2, 0] - nodes[i0, 0]) * (nodes[i1, 1] - nodes[i0, 1]))
 
 
 def _anisotropy_rows(m):
@@ -116,6 +125,28 @@ def grid_triangles(nx, ny):
     lower = np.stack([k00, k10, k11], axis=1)
     upper = np.stack([k00, k11, k01], axis=1)
     return np.ascontiguousarray(np.concatenate([lower, upper]).astype(np.int64))
+
+
+def grid_neighbours(nx, ny):
+    """Neighbours (T, 3) of :func:`grid_triangles` (opposite each corner; -1 on the boundary).
+
+    Cell c = j·(nx−1) + i has its lower triangle L = c (k00, k10, k11) and its upper triangle
+    U = C + c (k00, k11, k01), C the number of cells.
+    """
+    cx, cy = nx - 1, ny - 1
+    C = cx * cy
+    i, j = np.meshgrid(np.arange(cx), np.arange(cy))
+    i, j = i.ravel(), j.ravel()
+    c = j * cx + i
+    low = np.empty((C, 3), np.int64)
+    up = np.empty((C, 3), np.int64)
+    low[:, 0] = np.where(i + 1 < cx, C + c + 1, -1)      # right edge -> U of cell (i+1, j)
+    low[:, 1] = C + c                                     # diagonal -> U of the same cell
+    low[:, 2] = np.where(j > 0, C + c - cx, -1)          # bottom edge -> U of cell (i, j-1)
+    up[:, 0] = np.where(j + 1 < cy, c + cx, -1)           # top edge -> L of cell (i, j+1)
+    up[:, 1] = np.where(i > 0, c - 1, -1)                 # left edge -> L of cell (i-1, j)
+    up[:, 2] = c                                          # diagonal -> L of the same cell
+    return np.concatenate([low, up])
 
 
 def _graded_axis(lo, hi, sizes_at, coords, cells_per_size, min_cells):
@@ -176,12 +207,16 @@ def graded_background(field, cells_per_size=DEFAULT_CELLS_PER_SIZE, min_cells=64
     nodes = np.stack([XX.ravel(), YY.ravel()], axis=1)
     tens = field.metric(nodes)
     tris = grid_triangles(len(xs), len(ys))
+    neigh = grid_neighbours(len(xs), len(ys))
     ok = np.isfinite(tens).all(axis=1)
     keep = ok[tris].all(axis=1)
-    tris = tris[keep]
+    if not keep.all():
+        new_id = np.full(len(tris) + 1, -1, np.int64)     # entry -1 maps -1 to -1
+        new_id[:-1][keep] = np.arange(int(keep.sum()))
+        tris, neigh = tris[keep], new_id[neigh[keep]]
     tens = np.where(ok[:, None], tens, np.array([1.0, 0.0, 1.0]))
     bg = Background(nodes, tris, tens, log=False, linear_deviator=False,
-                    anisotropy=_anisotropy_rows(tens), kind="graded")
+                    anisotropy=_anisotropy_rows(tens), kind="graded", neighbours=neigh)
     bg.axes = (xs, ys)
     return bg
 
@@ -196,7 +231,7 @@ def background_for(field, cells_per_size=DEFAULT_CELLS_PER_SIZE):
         used[field.triangles.ravel()] = True
         tens = np.where(used[:, None], field.tensors, np.array([1.0, 0.0, 1.0]))
         return Background(field.vertices, field.triangles, stored, log=log, linear_deviator=True,
-                          anisotropy=_anisotropy_rows(tens), kind="p1")
+                          anisotropy=_anisotropy_rows(tens), kind="p1", neighbours=fd[5])
     if isinstance(field, GridField):
         ny, nx = field.shape
         x0, y0 = field.origin
@@ -205,7 +240,8 @@ def background_for(field, cells_per_size=DEFAULT_CELLS_PER_SIZE):
         nodes = np.stack([X.ravel(), Y.ravel()], axis=1)
         log = field.data[0][1] == INTERP_LOG
         bg = Background(nodes, grid_triangles(nx, ny), field.data[4], log=log, linear_deviator=False,
-                        anisotropy=_anisotropy_rows(field.tensors.reshape(-1, 3)), kind="grid")
+                        anisotropy=_anisotropy_rows(field.tensors.reshape(-1, 3)), kind="grid",
+                        neighbours=grid_neighbours(nx, ny))
         return bg
     return graded_background(field, cells_per_size=cells_per_size)
 
@@ -680,6 +716,7 @@ def _separatrix_rows(xy, grad, rows, owner):
     """
     n = 0
     th = np.empty(3)
+    key = np.empty(6)
     for k in range(xy.shape[0]):
         ax, ay, bx, by = grad[k, 0], grad[k, 1], grad[k, 2], grad[k, 3]
         m = _separatrix_angles_gradients(ax, ay, bx, by, th)
@@ -700,23 +737,16 @@ def _separatrix_rows(xy, grad, rows, owner):
                 n += 1
         # order this point's rows by (family, angle of the ray in [0, 2π))
         first = n - 2 * m
+        for i in range(first, n):
+            key[i - first] = rows[i, 2] * 10.0 + np.arctan2(rows[i, 4], rows[i, 3]) % (2.0 * np.pi)
         for i in range(first + 1, n):
             j = i
-            while j > first and _row_after(rows, j - 1, j):
+            while j > first and key[j - 1 - first] > key[j - first]:
+                key[j - 1 - first], key[j - first] = key[j - first], key[j - 1 - first]
                 for c in range(5):
                     rows[j - 1, c], rows[j, c] = rows[j, c], rows[j - 1, c]
                 j -= 1
     return n
-
-
-@njit
-def _row_after(rows, i, j):
-    """Row i sorts after row j: by family, then by the angle of (dx, dy) in [0, 2π)."""
-    if rows[i, 2] != rows[j, 2]:
-        return rows[i, 2] > rows[j, 2]
-    ai = np.arctan2(rows[i, 4], rows[i, 3]) % (2.0 * np.pi)
-    aj = np.arctan2(rows[j, 4], rows[j, 3]) % (2.0 * np.pi)
-    return ai > aj
 
 
 def separatrices(points, gradients):
@@ -933,41 +963,73 @@ def _canonical_direction(u):
     return np.where(flip[:, None], -u, u)
 
 
+@njit
+def _line_degenerate_kernel(nd, tris, neigh, collinear_tol, min_dev, mask, u):
+    """Per triangle: are its three dimensionless deviators ``nd`` on one line through 0?
+
+    Writes ``mask`` and the canonical unit direction ``u`` of that line (from the largest node
+    deviator). A triangle with two isotropic nodes is trivially "collinear"; its isotropic edge
+    is part of a curve (Eq. 13's diagonal) unless the triangle across it is entirely isotropic
+    (then it is the edge of an isotropic *area*, reported by isotropic_regions).
+    """
+    T = tris.shape[0]
+    for t in range(T):
+        mask[t] = False
+        u[t, 0] = 0.0
+        u[t, 1] = 0.0
+        best = -1.0
+        kb = 0
+        nzero = 0
+        kn = 0
+        for k in range(3):
+            i = tris[t, k]
+            r = np.sqrt(nd[i, 0] * nd[i, 0] + nd[i, 1] * nd[i, 1])
+            if r > best:
+                best = r
+                kb = k
+            if r <= min_dev:
+                nzero += 1
+            else:
+                kn = k
+        if best <= min_dev:
+            continue
+        ib = tris[t, kb]
+        ux, uy = nd[ib, 0] / best, nd[ib, 1] / best
+        if ux < 0.0 or (ux == 0.0 and uy < 0.0):
+            ux, uy = -ux, -uy
+        ok = True
+        for k in range(3):
+            i = tris[t, k]
+            if abs(-uy * nd[i, 0] + ux * nd[i, 1]) > collinear_tol * best:
+                ok = False
+        if not ok:
+            continue
+        if nzero == 2:
+            nb = neigh[t, kn]            # across the edge opposite the non-zero corner
+            if nb >= 0:
+                full = True
+                for k in range(3):
+                    i = tris[nb, k]
+                    if np.sqrt(nd[i, 0] * nd[i, 0] + nd[i, 1] * nd[i, 1]) > min_dev:
+                        full = False
+                if full:
+                    continue
+        mask[t] = True
+        u[t, 0] = ux
+        u[t, 1] = uy
+
+
 def _line_degenerate_triangles(bg, collinear_tol=1e-9, min_dev=1e-12):
     """Triangles whose three (dimensionless) deviators lie on one line through 0 (b ≡ 0-like).
 
     Returns (mask (T,), projection direction (T, 2) unit). Such triangles hold no isolated zero
     (the 2×2 system is singular) but the deviator may vanish along a curve across them.
     """
-    nd = bg.dev / bg.dev_scale[:, None]
-    v = nd[bg.triangles]                                   # (T, 3, 2)
-    norm = np.hypot(v[..., 0], v[..., 1])
-    big = np.argmax(norm, axis=1)
-    r = np.arange(len(v))
-    vmax = norm[r, big]
-    with np.errstate(invalid="ignore", divide="ignore"):
-        u = _canonical_direction(v[r, big] / vmax[:, None])
-    perp = np.abs(-u[:, None, 1] * v[..., 0] + u[:, None, 0] * v[..., 1])
-    mask = (vmax > min_dev) & (perp <= collinear_tol * vmax[:, None]).all(axis=1)
-    # a triangle with two isotropic nodes is trivially "collinear"; its isotropic edge is part of
-    # a curve (Eq. 13's diagonal) unless it borders a fully isotropic triangle (then it is the
-    # edge of an isotropic *area*, reported by isotropic_regions)
-    zero = norm <= min_dev
-    two = mask & (zero.sum(axis=1) == 2)
-    full = zero.all(axis=1)
-    if two.any() and full.any():
-        n = len(bg.nodes)
-        tf = bg.triangles[full]
-        area_edges = np.unique(np.concatenate([_edge_key(tf[:, e], tf[:, (e + 1) % 3], n) for e in range(3)]))
-        t2 = bg.triangles[two]
-        z2 = zero[two]
-        # the zero edge: the two zero corners
-        order = np.argsort(~z2, axis=1, kind="stable")[:, :2]
-        r2 = np.arange(len(t2))
-        key = _edge_key(t2[r2, order[:, 0]], t2[r2, order[:, 1]], n)
-        bad = np.isin(key, area_edges)
-        mask[np.flatnonzero(two)[bad]] = False
-    return mask, np.where(mask[:, None], u, 0.0)
+    nd = np.ascontiguousarray(bg.dev / bg.dev_scale[:, None])
+    mask = np.empty(len(bg.triangles), np.bool_)
+    u = np.empty((len(bg.triangles), 2))
+    _line_degenerate_kernel(nd, bg.triangles, bg.neighbours, collinear_tol, min_dev, mask, u)
+    return mask, u
 
 
 def degenerate_curves(field, background=None, refine=True):
@@ -1128,13 +1190,11 @@ def ring_areas(points, offsets):
     return 0.5 * (csum[off[1:]] - csum[off[:-1]])
 
 
-def _boundary_edges(tris):
-    """Directed boundary edges (k, 2) (CCW, domain on the left) of a triangulation."""
-    e = np.concatenate([tris[:, [0, 1]], tris[:, [1, 2]], tris[:, [2, 0]]])
-    n = int(tris.max()) + 1
-    key = _edge_key(e[:, 0], e[:, 1], n)
-    uk, inv, cnt = np.unique(key, return_inverse=True, return_counts=True)
-    return e[cnt[inv] == 1]
+def _boundary_edges(bg):
+    """Directed boundary edges (k, 2) (CCW, domain on the left): edges without a neighbour."""
+    t, k = np.nonzero(bg.neighbours < 0)
+    tri = bg.triangles
+    return np.stack([tri[t, (k + 1) % 3], tri[t, (k + 2) % 3]], axis=1)
 
 
 def isotropic_regions(field, tau=DEFAULT_MIN_ANISOTROPY, background=None, refine=True):
@@ -1156,7 +1216,7 @@ def isotropic_regions(field, tau=DEFAULT_MIN_ANISOTROPY, background=None, refine
     if not neg.any():
         return np.zeros((0, 2)), np.zeros(1, np.int64), 0.0
     ids, pairs = _crossings(bg, np.ones(len(bg.triangles), bool), f)
-    bnd = _boundary_edges(bg.triangles)
+    bnd = _boundary_edges(bg)
     bneg0, bneg1 = neg[bnd[:, 0]], neg[bnd[:, 1]]
     # keys: nodes 0..n-1, crossed edges n + edge index
     m = len(ids)

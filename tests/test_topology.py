@@ -413,6 +413,12 @@ def test_isotropic_region_touching_the_boundary_is_closed_along_it():
     assert len(pts) <= 8      # straight boundary runs are simplified
 
 
+def test_structured_grid_neighbours_match_the_generic_ones():
+    from engine.fields import triangle_neighbours
+    for nx, ny in [(2, 2), (3, 2), (5, 4), (7, 9)]:
+        assert np.array_equal(T.grid_neighbours(nx, ny), triangle_neighbours(T.grid_triangles(nx, ny)))
+
+
 def test_bad_parameters_raise_parameter_errors():
     field = AnalyticField("eq12")
     with pytest.raises(ParameterError, match="min_anisotropy"):
