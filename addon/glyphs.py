@@ -5,7 +5,9 @@ along the eigenvectors, half-axis ``Scale``·0.5·h_i along e_i, h_i = λ_i^(-1/
 Scale = 1 the ellipses of an ideal (unit) grid touch. The group reads the attribute by name
 (input ``Attribute``), so it re-evaluates whenever that attribute changes.
 
-Inputs: Geometry (points or mesh vertices), Attribute (FLOAT_VECTOR point attribute, default
+Inputs: Geometry (points or mesh vertices), Source (an object whose vertices are used as well,
+in its local coordinates: a Curves object with this modifier and Source = the metric mesh is
+what Add Glyphs makes, because Cycles renders curves only on Curves objects), Attribute (FLOAT_VECTOR point attribute, default
 ``metric``), Scale, Resolution (points per ellipse), Density (every n-th point, by index),
 Line Width (local units; curve radius = width/2), Material, As Mesh (output edge loops instead of
 curves: what ``to_mesh()`` and tests read; curves are what Cycles renders with a width).
@@ -18,6 +20,7 @@ GROUP_NAME = "Metric Glyphs"
 MODIFIER_NAME = "Metric Glyphs"
 
 INPUTS = (  # name, socket type, default, min
+    ("Source", "NodeSocketObject", None, None),
     ("Attribute", "NodeSocketString", "metric", None),
     ("Scale", "NodeSocketFloat", 1.0, 0.0),
     ("Resolution", "NodeSocketInt", 32, 3),
@@ -56,6 +59,14 @@ def build_group(name=GROUP_NAME):
     L = ng.links.new
     gin = n.new("NodeGroupInput")
     gout = n.new("NodeGroupOutput")
+
+    # points: the modified geometry plus the Source object's (in its own local coordinates)
+    info = n.new("GeometryNodeObjectInfo")
+    info.transform_space = "ORIGINAL"
+    L(gin.outputs["Source"], info.inputs["Object"])
+    points = n.new("GeometryNodeJoinGeometry")
+    L(info.outputs["Geometry"], points.inputs["Geometry"])
+    L(gin.outputs["Geometry"], points.inputs["Geometry"])
 
     # metric → deviator → (λ1, λ2, φ)
     attr = n.new("GeometryNodeInputNamedAttribute")
@@ -122,7 +133,7 @@ def build_group(name=GROUP_NAME):
     circle.inputs["Radius"].default_value = 1.0
     L(gin.outputs["Resolution"], circle.inputs["Resolution"])
     inst = n.new("GeometryNodeInstanceOnPoints")
-    L(gin.outputs["Geometry"], inst.inputs["Points"])
+    L(points.outputs["Geometry"], inst.inputs["Points"])
     L(sel.outputs[0], inst.inputs["Selection"])
     L(circle.outputs["Curve"], inst.inputs["Instance"])
     L(rot.outputs["Rotation"], inst.inputs["Rotation"])
@@ -184,8 +195,11 @@ def set_inputs(mod, **values):
 
 
 def add_glyphs(obj, attribute="metric", scale=1.0, resolution=32, density=1, line_width=0.01,
-               material=None, as_mesh=False):
-    """Add (or update) the "Metric Glyphs" modifier on ``obj``; returns the modifier."""
+               material=None, as_mesh=False, source=None):
+    """Add (or update) the "Metric Glyphs" modifier on ``obj``; returns the modifier.
+
+    ``source``: the object whose vertices carry the metric, when ``obj`` is not that object.
+    """
     mod = obj.modifiers.get(MODIFIER_NAME)
     if mod is None or mod.type != "NODES":
         mod = obj.modifiers.new(MODIFIER_NAME, "NODES")
@@ -194,5 +208,7 @@ def add_glyphs(obj, attribute="metric", scale=1.0, resolution=32, density=1, lin
                Density=int(density), Line_Width=float(line_width), As_Mesh=bool(as_mesh))
     if material is not None:
         set_inputs(mod, Material=material)
+    if source is not None:
+        set_inputs(mod, Source=source)
     obj.update_tag()
     return mod

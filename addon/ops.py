@@ -378,13 +378,13 @@ class MPM_OT_hessian_metric(bpy.types.Operator):
 
 # ---------------------------------------------------------------------------------- glyphs
 class MPM_OT_add_glyphs(bpy.types.Operator):
-    """Show the metric as ellipses (Geometry Nodes "Metric Glyphs") on a copy-free "<source> glyphs" object"""
+    """Show the metric as ellipses (Geometry Nodes "Metric Glyphs") on a "<source> glyphs" curves object"""
     bl_idname = "metric_pseudomesh.add_glyphs"
     bl_label = "Add Glyphs"
     bl_options = {"REGISTER", "UNDO"}
 
     in_place: BoolProperty(name="On the Object Itself", default=False,
-                           description="Add the modifier to the source object instead of a linked '<source> glyphs' object")
+                           description="Add the modifier to the source object instead of a '<source> glyphs' curves object reading it")
 
     @reported
     def execute(self, context):
@@ -399,23 +399,26 @@ class MPM_OT_add_glyphs(bpy.types.Operator):
                 raise attributes.MeshInputError(f"mesh {obj.name!r} has no vertices")
             lo, hi = verts[:, :2].min(axis=0), verts[:, :2].max(axis=0)
             width = curves.default_line_width((lo[0], lo[1], hi[0], hi[1])) * 0.5
+        source = None
         if self.in_place:
             target = obj
-        else:
+        else:   # a Curves object (Cycles renders curves only there) reading the source's vertices
+            source = obj
             name = f"{obj.name} glyphs"
             target = bpy.data.objects.get(name)
-            if target is None or target.get(curves.OWNER_KEY) != obj.name:
-                target = bpy.data.objects.new(name, mesh)
+            if target is None or target.get(curves.OWNER_KEY) != obj.name or target.type != "CURVES":
+                target = bpy.data.objects.new(name, bpy.data.hair_curves.new(name))
                 target[curves.OWNER_KEY] = obj.name
                 for coll in obj.users_collection:
                     coll.objects.link(target)
                 target.parent = obj
                 target.matrix_parent_inverse.identity()
-            target.data = mesh
         mat = curves.flat_material("Metric glyph", (0.05, 0.05, 0.05))
+        if not target.data.materials:
+            target.data.materials.append(mat)
         glyphs.add_glyphs(target, attribute=s.metric_attribute, scale=s.glyph_scale,
                           resolution=s.glyph_resolution, density=s.glyph_density,
-                          line_width=width, material=mat)
+                          line_width=width, material=mat, source=source)
         self.report({"INFO"}, f"{target.name}: Metric Glyphs on attribute {s.metric_attribute!r}")
         return {"FINISHED"}
 

@@ -17,11 +17,15 @@ def object_bbox_world(obj):
 
 
 def setup_top_view(scene, obj, resolution=800, samples=16, margin=0.04, background=(1.0, 1.0, 1.0)):
-    """Point an orthographic camera straight down at ``obj`` and set Cycles (CPU) to render it.
+    """Point an orthographic camera straight down at ``obj`` (or a list of objects, framing
+    them all) and set Cycles (CPU) to render it.
 
     ``resolution`` is the longer image side in pixels. Returns the camera object.
     """
-    xmin, ymin, xmax, ymax = object_bbox_world(obj)
+    objs = list(obj) if isinstance(obj, (list, tuple)) else [obj]
+    boxes = [object_bbox_world(o) for o in objs]
+    xmin, ymin = min(b[0] for b in boxes), min(b[1] for b in boxes)
+    xmax, ymax = max(b[2] for b in boxes), max(b[3] for b in boxes)
     w, h = max(xmax - xmin, 1e-9), max(ymax - ymin, 1e-9)
     pad = margin * max(w, h)
     w, h = w + 2 * pad, h + 2 * pad
@@ -32,7 +36,7 @@ def setup_top_view(scene, obj, resolution=800, samples=16, margin=0.04, backgrou
     if cam is None:
         cam = bpy.data.objects.new("Metric camera", cam_data)
         scene.collection.objects.link(cam)
-    top = max(c[2] for c in obj.bound_box) + obj.matrix_world.translation.z
+    top = max((o.matrix_world @ Vector(c)).z for o in objs for c in o.bound_box)
     cam.location = ((xmin + xmax) / 2, (ymin + ymax) / 2, top + 10 * max(w, h))
     cam.rotation_euler = (0.0, 0.0, 0.0)
     cam_data.clip_end = 100 * max(w, h)

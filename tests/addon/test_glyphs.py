@@ -7,13 +7,19 @@ from conftest import make_active
 
 
 def _evaluated_loops(obj, resolution):
+    """Vertex positions (ellipses, resolution, 3) of the glyphs evaluated with As Mesh on."""
     dg = bpy.context.evaluated_depsgraph_get()
     ev = obj.evaluated_get(dg)
-    mesh = ev.to_mesh()
+    if obj.type == "MESH":
+        mesh = ev.to_mesh()
+    else:                                   # a Curves object: read its evaluated geometry set
+        geometry = ev.evaluated_geometry()     # keep it alive while its mesh is read
+        mesh = geometry.mesh
     co = np.empty(len(mesh.vertices) * 3, np.float32)
     mesh.vertices.foreach_get("co", co)
     n_edges = len(mesh.edges)
-    ev.to_mesh_clear()
+    if obj.type == "MESH":
+        ev.to_mesh_clear()
     co = co.reshape(-1, resolution, 3).astype(np.float64)
     return co, n_edges
 
@@ -47,7 +53,8 @@ def test_one_ellipse_per_point_with_the_eigen_axes(addon, scene):
     settings.glyph_scale = 1.5
     assert bpy.ops.metric_pseudomesh.add_glyphs() == {"FINISHED"}
     target = bpy.data.objects["points glyphs"]
-    assert target.data == obj.data and target.parent == obj
+    assert target.type == "CURVES" and target.parent == obj     # Cycles renders curves there
+    assert target.matrix_parent_inverse == target.matrix_parent_inverse.Identity(4)
     mod = target.modifiers["Metric Glyphs"]
     assert mod.node_group.name == "Metric Glyphs"
     addon.addon.glyphs.set_inputs(mod, As_Mesh=True)
