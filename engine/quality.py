@@ -67,7 +67,8 @@ DEFAULT_OWN_GAP = 1.0          # metric arc length before a line can be its own 
 DEFAULT_PROBES = 20000         # coverage probes (about; the subdivision decides the exact count)
 DEFAULT_RADIUS = 1.0           # metric units: coverage radius
 DEFAULT_ISOTROPIC = 1e-3       # τ when the pseudo-mesh does not record min_anisotropy
-RAY_STEP = 0.1                 # metric units per ray-marching step
+RAY_STEP = 0.1                 # metric units per ray-marching step (at most)
+RAY_RATIO = 1.5                # a step is halved while √(nᵀMn) changes more than this
 RAY_CHUNK = 1.5                # metric units of ray marched between two index queries
 MIN_SLOT_SHARE = 0.05          # a length class with fewer segments than this share is merged
 RAY_MAX_STEPS = 1024           # hard cap on ray-marching steps per side
@@ -299,7 +300,7 @@ def _cast_ray(fd, hint, ix, fam, points, seg_start,
     """Metric length of the ray p + s·n (s ≥ 0) up to the first same-family line, or NaN.
 
     The ray is marched in steps of about RAY_STEP metric units (Euclidean step RAY_STEP/√(nᵀMn),
-    halved where √(nᵀMn) changes by more than 1.5× in a step); the metric length is integrated by
+    halved where √(nᵀMn) changes by more than RAY_RATIO in a step); the metric length is integrated by
     the trapezoidal rule. Every RAY_CHUNK metric units the new stretch is intersected with the
     index. Marching stops at ``cutoff`` metric units or where the ray leaves the domain (located
     by bisection to 1e-3 of a step). Returns (length or NaN, buf).
@@ -341,7 +342,7 @@ def _cast_ray(fd, hint, ix, fam, points, seg_start,
                     ds = 0.5 * remaining
                     continue
                 g1 = np.sqrt(max(_quad(a11, a12, a22, nx, ny), 0.0))
-                if (g1 > 1.5 * g or g1 < g / 1.5) and ds > 1e-6 * ds_nominal:
+                if (g1 > RAY_RATIO * g or g1 * RAY_RATIO < g) and ds > 1e-6 * ds_nominal:
                     ds *= 0.5
                     continue
                 accepted = True
@@ -605,7 +606,7 @@ def _check_inputs(pm, field):
 
 def pseudomesh_stats(pm, field, probes=DEFAULT_PROBES, seed=0, sample_step=DEFAULT_SAMPLE_STEP,
                      cutoff=DEFAULT_CUTOFF, own_gap=DEFAULT_OWN_GAP, radius=DEFAULT_RADIUS,
-                     isotropic_threshold=None):
+                     isotropic_threshold=None, details=False):
     """Quality measures of pseudo-mesh ``pm`` against ``field`` (see the module docstring).
 
     Parameters: ``probes`` about how many coverage probes; ``seed`` their random seed;
@@ -623,6 +624,11 @@ def pseudomesh_stats(pm, field, probes=DEFAULT_PROBES, seed=0, sample_step=DEFAU
         fragmentation: median_line_length, mean_line_length, total_length (metric), source
         timings:       seconds per measure
         warnings:      list of str (e.g. the field is not the one the pseudo-mesh came from)
+
+    With ``details=True`` the dict also holds ``arrays`` (numpy, not JSON): ``sample_xy`` (S, 2),
+    ``sample_line`` (S,), ``spacing`` (S, 2) left/right values (NaN: none), ``probe_xy`` (Q, 2),
+    ``probe_weight`` (Q,), ``probe_covered`` (Q, 2) bool per family, ``segment_angle`` (segments,)
+    degrees — to draw where a pseudo-mesh is too dense, too sparse or misaligned.
 
     Same inputs and seed give the same numbers (timings aside).
     """
@@ -706,9 +712,14 @@ def pseudomesh_stats(pm, field, probes=DEFAULT_PROBES, seed=0, sample_step=DEFAU
                      "mean_line_length": _num(np.mean(lengths)) if len(lengths) else None,
                      "total_length": _num(np.sum(lengths)), "unit": "metric", "source": origin}
 
-    return {"source": field.describe(), "counts": counts, "spacing": spacing, "coverage": coverage,
-            "alignment": alignment, "fragmentation": fragmentation,
-            "timings": {k: round(v, 4) for k, v in timings.items()}, "warnings": warnings}
+    out = {"source": field.describe(), "counts": counts, "spacing": spacing, "coverage": coverage,
+           "alignment": alignment, "fragmentation": fragmentation,
+           "timings": {k: round(v, 4) for k, v in timings.items()}, "warnings": warnings}
+    if details:
+        out["arrays"] = {"sample_xy": sxy, "sample_line": sline, "spacing": spacing_lr,
+                         "probe_xy": pxy, "probe_weight": pw, "probe_covered": covered,
+                         "segment_angle": segs.angle}
+    return out
 
 
 def _angle_summary(angles):

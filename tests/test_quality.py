@@ -8,7 +8,7 @@ import pytest
 
 from engine.cli import main
 from engine.errors import EngineError, ParameterError
-from engine.fields import AnalyticField, GridField, h_eq11
+from engine.fields import AnalyticField, GridField, P1Field, h_eq11
 from engine.pseudomesh import STOP_DOMAIN, STOP_LOOP, STOP_PROXIMITY, PseudoMesh
 from engine.quality import domain_probes, pseudomesh_stats
 
@@ -193,6 +193,36 @@ def test_closed_loop_ends_are_not_neighbours():
     assert st["spacing"]["n"] > 0
     # every inward ray crosses the far side of the circle: 0.6 Euclidean, at least 3 metric units
     assert st["spacing"]["p10"] >= 3.0 - 1e-9
+
+
+def test_rays_stop_at_holes_of_the_domain():
+    """A P1 square [0, 3]² with a hole (1, 2)²: lines above and below the hole are not neighbours
+    across it; the same lines beside the hole are (through the domain)."""
+    n = 13
+    g = np.linspace(0.0, 3.0, n)
+    X, Y = np.meshgrid(g, g, indexing="xy")
+    verts = np.c_[X.ravel(), Y.ravel()]
+    tris = []
+    for j in range(n - 1):
+        for i in range(n - 1):
+            cx, cy = (g[i] + g[i + 1]) / 2, (g[j] + g[j + 1]) / 2
+            if 1.0 < cx < 2.0 and 1.0 < cy < 2.0:
+                continue
+            a, b, c, d = j * n + i, j * n + i + 1, (j + 1) * n + i, (j + 1) * n + i + 1
+            tris += [(a, b, d), (a, d, c)]
+    field = P1Field(verts, tris, np.tile([100.0, 0.0, 25.0], (len(verts), 1)), name="holed")
+    box = (0.0, 0.0, 3.0, 3.0)
+    x_hole, x_side = np.linspace(1.2, 1.8, 13), np.linspace(0.2, 0.8, 13)
+    lines = [(np.c_[x, np.full(13, y)], 0) for x in (x_hole, x_side) for y in (0.9, 2.1)]
+    st = pseudomesh_stats(pseudomesh(lines, box), field, probes=1000, cutoff=10.0, details=True)
+    A = st["arrays"]
+    spacing, line = A["spacing"], A["sample_line"]
+    assert np.isnan(spacing[line < 2]).all()                 # across the hole: nothing
+    side = spacing[line >= 2]
+    assert np.isfinite(side).sum() == (line >= 2).sum()      # one side each (the other: 10+ units)
+    assert np.nanmax(np.abs(side - 6.0)) < 1e-6              # 1.2 Euclidean = 6 metric units
+    assert A["probe_covered"].shape == (len(A["probe_xy"]), 2) and field.inside(A["probe_xy"]).all()
+    assert A["segment_angle"].shape == (4 * 12,)
 
 
 # ----------------------------------------------------------------------------------------------
