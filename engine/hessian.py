@@ -15,7 +15,11 @@ Exact for quadratic polynomials at every vertex whose patch is not degenerate.
 ``l2``: double L2 projection with lumped mass (Clément-like averaging): the P0 gradient of the
 P1 solution is projected onto P1 (area-weighted average of the incident triangles), then the
 same is done for each gradient component; H is symmetrised. Boundary vertices, where this is
-only first-order one-sided, take the mean Hessian of their interior neighbours.
+only first-order one-sided, take the mean Hessian of their interior neighbours. Exact for
+quadratics at vertices two rings inside a translation-invariant mesh; on irregular meshes its
+pointwise error does *not* vanish under refinement (about 0.3·|H| RMS on jittered Delaunay
+meshes, a known property of averaging recoveries), which is one of the things this tool lets
+users see.
 
 Grids (images)
 --------------

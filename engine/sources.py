@@ -15,8 +15,9 @@ How the metric is chosen
 ``--metric-field K`` takes tensor field K (Medit ``f0, f1, ...``; VTK/Gmsh array names).
 ``--hessian-of E`` builds paper Eq. 5 from the Hessian of E: a field name, ``mach`` (SU2), or an
 expression such as ``norm(f1)/f4`` (see :mod:`engine.expressions`). Without either: images use
-their grey levels, SU2 restarts their Mach number, a file with a single tensor field that tensor,
-a file with a single scalar field its Hessian; anything else is an error listing the fields.
+their grey levels, SU2 restarts their Mach number, a tensor field named ``metric`` (or the only
+tensor array of a VTK/Gmsh file) that tensor, a file with a single field that field (its Hessian
+if it is a scalar); anything else is an error listing the fields.
 
 Defaults of Eq. 5 (documented in ``--help``), L = largest side of the domain's bounding box
 (Euclidean units; pixels for images), range = max u − min u of the solution:
@@ -228,6 +229,8 @@ def _default_choice(data):
     tensors = [k for k in data.fields if data.kinds[k] == "tensor"]
     if "metric" in tensors:
         return "metric", None
+    if len(tensors) == 1 and data.format in ("vtk", "gmsh", "pos"):
+        return tensors[0], None
     if len(data.fields) == 1:
         (name,) = data.fields
         return (name, None) if data.kinds[name] == "tensor" else (None, name)
