@@ -271,41 +271,50 @@ class MPM_OT_import_metric(bpy.types.Operator, ImportHelper):
 
     filter_glob: StringProperty(default="*.mesh;*.su2;*.msh;*.pos;*.vtu;*.vtk;*.png;*.jpg;*.jpeg", options={"HIDDEN"})
     metric_field: StringProperty(name="Metric Field", default="",
-                                 description="Tensor field copied to the `metric` attribute (empty: the first tensor field)")
+                                 description="Tensor field to use as the `metric` attribute")
+    hessian_of: StringProperty(name="Hessian of", default="",
+                               description="Field or expression (e.g. norm(f1)/f4) whose Hessian metric (Eq. 5) "
+                                           "becomes the `metric` attribute; empty with no metric field: the "
+                                           "engine's default choice (SU2: mach, images: grey)")
+    solution_name: StringProperty(name="Solution Attribute", default="solution",
+                                  description="Name of the attribute holding an evaluated 'Hessian of' expression")
 
     @reported
     def execute(self, context):
         io = engine("io")
+        sources = engine("sources")
         data = io.read_source(self.filepath)
-        tensors = [n for n in data.fields if data.kinds.get(n) == "tensor"]
-        if self.metric_field and self.metric_field not in tensors:
-            raise attributes.MeshInputError(
-                f"{self.filepath}: no tensor field {self.metric_field!r}; tensor fields: {', '.join(tensors) or '(none)'}")
+        options = dict(metric_field=self.metric_field or None, hessian_of=self.hessian_of or None)
+        metric, desc, notes = sources.build_metric(data, **options)
+        solution = None
+        if self.hessian_of and self.hessian_of not in data.fields:
+            solution = engine("expressions").evaluate(self.hessian_of, data.fields)
         name = os.path.splitext(os.path.basename(self.filepath))[0]
         mesh = mesh_from_arrays(name, data.vertices, data.triangles if data.grid_shape is None else None,
                                 grid_shape=data.grid_shape)
         written = []
-        metric_name = self.metric_field or (tensors[0] if tensors else None)
-        if metric_name is not None:
-            dtype, vals = _attribute_data("tensor", data.fields[metric_name])
-            attributes.write_vector_attribute(mesh, attributes.METRIC_ATTRIBUTE, vals)
-            written.append(f"metric (= {metric_name})")
+        if metric is not None:
+            attributes.write_vector_attribute(mesh, attributes.METRIC_ATTRIBUTE, metric)
+            written.append("metric")
         for field_name, arr in data.fields.items():
             if field_name == attributes.METRIC_ATTRIBUTE:
                 continue
             dtype, vals = _attribute_data(data.kinds.get(field_name, "scalar"), arr)
             written.append(_write_attribute(mesh, field_name, dtype, vals))
+        if solution is not None:
+            written.append(_write_attribute(mesh, self.solution_name, "FLOAT", solution))
         mesh.update()
         obj = bpy.data.objects.new(name, mesh)
         _link_new_object(context, obj)
         s = scene_settings(context)
-        if metric_name is None:
-            scalars = [n for n in data.fields if data.kinds.get(n) == "scalar"]
-            if scalars:
-                s.source_kind = "HESSIAN"
-                s.solution_attribute = scalars[0] if scalars[0] in mesh.attributes else f"field_{scalars[0]}"
-        notes = f" ({'; '.join(data.notes)})" if data.notes else ""
-        self.report({"INFO"}, f"{obj.name}: {len(data.vertices)} vertices, attributes: {', '.join(written) or 'none'}{notes}")
+        s.source_kind = "METRIC"
+        s.metric_attribute = attributes.METRIC_ATTRIBUTE
+        if metric is None:
+            listing = ", ".join(f"{k} ({data.kinds[k]})" for k in data.fields) or "(none)"
+            self.report({"WARNING"}, f"{obj.name}: no metric chosen; set Metric Field or Hessian of "
+                                     f"(fields: {listing}), or use Build Hessian Metric")
+        extra = f" ({'; '.join(notes)})" if notes else ""
+        self.report({"INFO"}, f"{obj.name}: {len(data.vertices)} vertices, attributes: {', '.join(written) or 'none'}{extra}")
         return {"FINISHED"}
 
 
@@ -370,9 +379,13 @@ class MPM_OT_hessian_metric(bpy.types.Operator):
         s = scene_settings(context)
         obj = tracing.resolve_source(context, s)
         xy, tris, values, _z = attributes.read_solution(obj, s.solution_attribute)
-        tens = tracing.hessian_tensors(xy, tris, values, s.hessian_c, s.hessian_hmin, s.hessian_hmax)
+        tens, notes = tracing.hessian_tensors(xy, tris, values, s.hessian_c, s.hessian_hmin, s.hessian_hmax,
+                                              name=s.solution_attribute)
+        if self.output == s.solution_attribute:
+            raise attributes.MeshInputError("the output attribute must differ from the solution attribute")
         attributes.write_vector_attribute(obj.data, self.output, tens)
-        self.report({"INFO"}, f"{obj.name}: wrote attribute {self.output!r} from the Hessian of {s.solution_attribute!r}")
+        self.report({"INFO"}, f"{obj.name}: wrote attribute {self.output!r} from the Hessian of "
+                              f"{s.solution_attribute!r} ({'; '.join(notes)})")
         return {"FINISHED"}
 
 

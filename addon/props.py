@@ -46,9 +46,9 @@ class MetricPseudoMeshSettings(bpy.types.PropertyGroup):
         default="METRIC")
     metric_attribute: _string("Attribute", "metric", "Point FLOAT_VECTOR attribute holding (m11, m12, m22)", _search_vectors)
     solution_attribute: _string("Solution", "", "Point FLOAT attribute (e.g. mach) whose Hessian gives the metric", _search_scalars)
-    hessian_c: FloatProperty(name="C", default=1.0, min=1e-12, soft_max=1e4, description="Scale of |Hessian| eigenvalues (Eq. 5); 2/(9 ε) for interpolation error ε")
-    hessian_hmin: FloatProperty(name="h min", default=1e-3, min=1e-12, precision=5, description="Smallest target size (local units)")
-    hessian_hmax: FloatProperty(name="h max", default=1.0, min=1e-12, precision=4, description="Largest target size (local units)")
+    hessian_c: FloatProperty(name="C", default=0.0, min=0.0, soft_max=1e6, description="Scale of |Hessian| eigenvalues (Eq. 5), 2/(9 ε) for interpolation error ε; 0: the engine's default (ε = 0.2% of the solution's range)")
+    hessian_hmin: FloatProperty(name="h min", default=0.0, min=0.0, precision=5, description="Smallest target size (local units); 0: 1e-4 × the domain size")
+    hessian_hmax: FloatProperty(name="h max", default=0.0, min=0.0, precision=4, description="Largest target size (local units); 0: 1/20 of the domain size")
     clamp_spd: BoolProperty(name="Clamp to SPD", default=False, description="Repair tensors float32 storage made not positive-definite (λ2 ≥ 1e-6 λ1) instead of stopping")
     interpolation: EnumProperty(
         name="Interpolation",

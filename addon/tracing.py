@@ -12,6 +12,8 @@ parented to the source so they follow its transform.
 
 import time
 
+import numpy as np
+
 from . import attributes, curves
 from .numba_setup import engine, engine_optional
 
@@ -32,8 +34,10 @@ def source_tensors(obj, settings):
     notes = []
     if settings.source_kind == "HESSIAN":
         xy, tris, values, z = attributes.read_solution(obj, settings.solution_attribute)
-        tens = hessian_tensors(xy, tris, values, settings.hessian_c, settings.hessian_hmin, settings.hessian_hmax)
+        tens, hnotes = hessian_tensors(xy, tris, values, settings.hessian_c, settings.hessian_hmin,
+                                       settings.hessian_hmax, name=settings.solution_attribute)
         notes.append(f"metric of Eq. 5 from the Hessian of {settings.solution_attribute!r}")
+        notes.extend(hnotes)
     else:
         mm = attributes.read_metric(obj, settings.metric_attribute, clamp=settings.clamp_spd)
         xy, tris, tens, z = mm.vertices, mm.triangles, mm.tensors, mm.z
@@ -45,15 +49,23 @@ def source_tensors(obj, settings):
     return xy, tris, tens, z, notes
 
 
-def hessian_tensors(xy, tris, values, c, hmin, hmax, method="lsq"):
-    """The metric of Eq. 5 from the recovered Hessian of a P1 solution (engine.hessian, .operations).
+def hessian_tensors(xy, tris, values, c=0.0, hmin=0.0, hmax=0.0, method="lsq", name="solution"):
+    """The metric of Eq. 5 from the recovered Hessian of a P1 solution, as the engine builds it.
 
-    ``c`` scales |λ(H)| to 1/length²; ``hmin`` ≤ ``hmax`` are Euclidean sizes in local units.
+    ``c`` scales |λ(H)| to 1/length²; ``hmin`` ≤ ``hmax`` are Euclidean sizes in local units;
+    0 means the engine's default (engine.sources: C from a relative interpolation error,
+    hmin = 1e-4·L, hmax = L/20 for a domain of size L). Returns (tensors (N, 3), notes).
     """
-    hessian = engine("hessian")
-    operations = engine("operations")
-    H, _failed = hessian.recover_hessian(xy, tris, values, method=method)
-    return operations.metric_from_hessian(H, c, hmin, hmax)
+    io = engine("io")
+    sources = engine("sources")
+    data = io.SourceData(name, "blender", xy, tris, {"u": np.asarray(values, np.float64)}, {"u": "scalar"})
+    M, desc, notes = sources.build_metric(data, hessian_of="u", hessian_method=method,
+                                          C=float(c) if c > 0 else None,
+                                          hmin=float(hmin) if hmin > 0 else None,
+                                          hmax=float(hmax) if hmax > 0 else None)
+    notes = [n.replace("'u'", repr(name)) for n in notes]
+    notes.append(f"C = {desc['C']:.4g}, hmin = {desc['hmin']:.4g}, hmax = {desc['hmax']:.4g}")
+    return M, notes
 
 
 def smooth_tensors(xy, tris, tensors, iterations, relax):
