@@ -77,20 +77,92 @@ def _spectral_rows(vec, lam):
     return out
 
 
+@njit
+def _jacobi3(rows, lam, vec):
+    """Cyclic Jacobi eigen-decomposition of symmetric 3×3 rows (n, 6), eigenvalues descending.
+
+    Accurate to a few ulps (relative to the largest eigenvalue), deterministic, and much cheaper
+    per matrix than a LAPACK call. NaN rows give NaN results.
+    """
+    a = np.empty((3, 3))
+    v = np.empty((3, 3))
+    for n in range(rows.shape[0]):
+        r = rows[n]
+        a[0, 0], a[0, 1], a[0, 2] = r[0], r[1], r[2]
+        a[1, 0], a[1, 1], a[1, 2] = r[1], r[3], r[4]
+        a[2, 0], a[2, 1], a[2, 2] = r[2], r[4], r[5]
+        finite = True
+        for i in range(6):
+            if not np.isfinite(r[i]):
+                finite = False
+        if not finite:
+            for i in range(3):
+                lam[n, i] = np.nan
+                for j in range(3):
+                    vec[n, i, j] = np.nan
+            continue
+        for i in range(3):
+            for j in range(3):
+                v[i, j] = 1.0 if i == j else 0.0
+        for _sweep in range(50):
+            off = a[0, 1] * a[0, 1] + a[0, 2] * a[0, 2] + a[1, 2] * a[1, 2]
+            diag = a[0, 0] * a[0, 0] + a[1, 1] * a[1, 1] + a[2, 2] * a[2, 2]
+            if off <= 1e-36 * diag or off == 0.0:
+                break
+            for pq in range(3):
+                p = 0 if pq < 2 else 1
+                q = 1 if pq == 0 else 2
+                apq = a[p, q]
+                if apq == 0.0:
+                    continue
+                theta = (a[q, q] - a[p, p]) / (2.0 * apq)
+                if abs(theta) > 1e150:
+                    t = 0.5 / theta
+                else:
+                    t = 1.0 / (abs(theta) + np.sqrt(theta * theta + 1.0))
+                    if theta < 0.0:
+                        t = -t
+                c = 1.0 / np.sqrt(t * t + 1.0)
+                s = t * c
+                for k in range(3):
+                    akp, akq = a[k, p], a[k, q]
+                    a[k, p] = c * akp - s * akq
+                    a[k, q] = s * akp + c * akq
+                for k in range(3):
+                    apk, aqk = a[p, k], a[q, k]
+                    a[p, k] = c * apk - s * aqk
+                    a[q, k] = s * apk + c * aqk
+                for k in range(3):
+                    vkp, vkq = v[k, p], v[k, q]
+                    v[k, p] = c * vkp - s * vkq
+                    v[k, q] = s * vkp + c * vkq
+        # sort descending
+        o0, o1, o2 = 0, 1, 2
+        d0, d1, d2 = a[0, 0], a[1, 1], a[2, 2]
+        if d0 < d1:
+            o0, o1, d0, d1 = o1, o0, d1, d0
+        if d1 < d2:
+            o1, o2, d1, d2 = o2, o1, d2, d1
+        if d0 < d1:
+            o0, o1, d0, d1 = o1, o0, d1, d0
+        lam[n, 0], lam[n, 1], lam[n, 2] = d0, d1, d2
+        for k in range(3):
+            vec[n, k, 0] = v[k, o0]
+            vec[n, k, 1] = v[k, o1]
+            vec[n, k, 2] = v[k, o2]
+
+
 def eigen3(rows):
     """Eigen-decomposition of SPD rows (n, 6): (λ (n, 3) descending, vectors (n, 3, 3) columns).
 
     λ descending means column 0 is the direction of the smallest target size h = λ^(-1/2)
-    (the 2-D convention: family 0 = major). NaN rows give NaN results.
+    (the 2-D convention: family 0 = major). NaN rows give NaN results. Cyclic Jacobi in numba
+    (agrees with ``numpy.linalg.eigh`` to rounding; deterministic bit for bit).
     """
-    m = rows_to_matrices(rows)
-    bad = ~np.isfinite(m).all(axis=(1, 2))
-    m[bad] = np.eye(3)
-    lam, vec = np.linalg.eigh(m)
-    lam = lam[:, ::-1].copy()
-    vec = vec[:, :, ::-1].copy()
-    lam[bad] = np.nan
-    vec[bad] = np.nan
+    r = np.ascontiguousarray(np.asarray(rows, dtype=np.float64).reshape(-1, 6))
+    lam = np.empty((len(r), 3))
+    vec = np.empty((len(r), 3, 3))
+    _jacobi3(r, lam, vec)
     return lam, vec
 
 

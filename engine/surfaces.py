@@ -40,7 +40,10 @@ How far from integrable (per family, in :attr:`FamilySurfaces.stats`):
 """
 
 import json
+import os
+import threading
 import time
+from concurrent.futures import FIRST_COMPLETED, ThreadPoolExecutor, wait
 
 import numpy as np
 
@@ -50,7 +53,7 @@ from .fields3d import add_source3d_arguments, eigen3, field3d_from_args, grid_no
 from .pseudomesh import write_atomic
 
 DEFAULTS = dict(resolution=64, families=(0, 1, 2), seed=0, min_alignment=0.7, max_edge_advance=0.45,
-                min_faces=8, min_extent=4.0, coarse_sweeps=300, sweeps=40)
+                min_faces=8, min_extent=4.0, coarse_sweeps=300, sweeps=20)
 
 _PERMS = np.array([[0, 1, 2], [0, 2, 1], [1, 0, 2], [1, 2, 0], [2, 0, 1], [2, 1, 0]], np.int64)
 
@@ -827,18 +830,61 @@ def _check_params(families, min_alignment, max_edge_advance, min_faces):
     return fams
 
 
+def _family_surfaces(k, u_k, h_k, checkpoint, spacing, nodes, shape, seed, min_alignment, max_edge_advance,
+                     min_faces, min_extent, coarse_sweeps, sweeps):
+    """Surfaces of family k from its oriented vectors u_k (N, 3) and sizes h_k (N,) on the grid.
+
+    Returns (FamilySurfaces, timings). ``checkpoint()`` raises Cancelled when asked to stop.
+    """
+    nz, ny, nx = shape
+    timings = {}
+    t2 = time.perf_counter()
+    u = u_k.reshape(nz, ny, nx, 3)
+    h = h_k.reshape(nz, ny, nx)
+    g = u / h[..., None]
+    vu = np.isfinite(h)
+    ws, unresolved, n_edges = edge_advances(g, vu, u, spacing, min_alignment, max_edge_advance)
+    checkpoint()
+    z = fit_phase(ws, shape, seed=seed + k, coarse_sweeps=coarse_sweeps, sweeps=sweeps)
+    timings[f"fit_{k}"] = time.perf_counter() - t2
+    checkpoint()
+    t3 = time.perf_counter()
+    theta, amp = phase_and_amplitude(z)
+    min_amp = 0.05
+    verts, faces, singular = extract_levels(theta, amp, ws, nodes, 0.4, min_amp)
+    checkpoint()
+    sid, counts = surface_components(len(verts), faces)
+    extent = _component_extents(verts, faces, sid, len(counts)) / spacing.max()
+    keep = (counts[sid] >= int(min_faces)) & (extent[sid] >= float(min_extent)) if len(sid) else np.zeros(0, np.bool_)
+    kept_ids = np.unique(sid[keep])  # ids are ranks by size: keeping a subset keeps the order
+    verts, faces = compact_mesh(verts, faces, keep)
+    rank = np.full(len(counts), -1, np.int64)
+    rank[kept_ids] = np.arange(len(kept_ids))
+    sid = rank[sid[keep]].astype(np.int32)
+    counts = counts[kept_ids]
+    timings[f"extract_{k}"] = time.perf_counter() - t3
+    stats = integrability(u, h, ws, spacing, theta, amp, min_amp)
+    stats.update(surfaces=int(len(counts)), faces=int(len(faces)), vertices=int(len(verts)),
+                 singular_cells=singular, unresolved_edges=unresolved, edges=n_edges,
+                 size_range=[float(np.nanmin(h)), float(np.nanmax(h))] if vu.any() else None,
+                 size_median=float(np.nanmedian(h)) if vu.any() else None)
+    return FamilySurfaces(k, verts, faces, sid, stats), timings
+
+
 def tensor_surfaces(field, resolution=DEFAULTS["resolution"], families=DEFAULTS["families"], seed=DEFAULTS["seed"],
                     min_alignment=DEFAULTS["min_alignment"], max_edge_advance=DEFAULTS["max_edge_advance"],
                     min_faces=DEFAULTS["min_faces"], min_extent=DEFAULTS["min_extent"], coarse_sweeps=DEFAULTS["coarse_sweeps"],
-                    sweeps=DEFAULTS["sweeps"], progress=None, cancel=None):
+                    sweeps=DEFAULTS["sweeps"], workers=None, progress=None, cancel=None):
     """Tensor surfaces of a 3-D metric field (:mod:`engine.fields3d`), one set per family.
 
     resolution: analysis-grid nodes along the longest side of the field's box. min_alignment:
     |cos| below which neighbouring eigenvectors count as an orientation break. max_edge_advance:
     largest metric advance (cycles) a grid edge may carry. min_faces: smaller components are
     dropped as fragments, and so are surfaces less than min_extent grid cells across (largest
-    bounding-box side), which the analysis grid cannot resolve. progress(fraction, message) and cancel() -> bool are optional; a True
-    cancel raises :class:`engine.errors.Cancelled`. Same inputs + seed -> same output.
+    bounding-box side), which the analysis grid cannot resolve. progress(fraction, message) and
+    cancel() -> bool are optional; a True cancel raises :class:`engine.errors.Cancelled`; both are called from the calling thread only.
+    workers: threads for the families (default: one per family, at most the CPU count); the
+    result does not depend on it. Same inputs + seed -> same output.
     """
     fams = _check_params(families, min_alignment, max_edge_advance, min_faces)
     timings = {}
@@ -868,39 +914,39 @@ def tensor_surfaces(field, resolution=DEFAULTS["resolution"], families=DEFAULTS[
     u_all, h_all = match_families(lam, vec, valid, shape)
     timings["families"] = time.perf_counter() - t1
 
+    opts = dict(spacing=spacing, nodes=nodes, shape=shape, seed=seed, min_alignment=min_alignment,
+                max_edge_advance=max_edge_advance, min_faces=min_faces, min_extent=min_extent,
+                coarse_sweeps=coarse_sweeps, sweeps=sweeps)
+    stop = threading.Event()
+
+    def checkpoint():
+        if stop.is_set():
+            raise Cancelled("tensor surfaces cancelled")
+
+    n_workers = max(1, min(len(fams), int(workers) if workers else (os.cpu_count() or 1)))
+    done_results = {}
+    with ThreadPoolExecutor(max_workers=n_workers) as pool:  # numba kernels release the GIL
+        pending = {pool.submit(_family_surfaces, k, u_all[k], h_all[k], checkpoint, **opts): k for k in fams}
+        try:
+            while pending:
+                finished, _ = wait(list(pending), timeout=0.05, return_when=FIRST_COMPLETED)
+                for fut in finished:
+                    k = pending.pop(fut)
+                    done_results[k] = fut.result()
+                    if pending:
+                        report(0.1 + 0.9 * len(done_results) / len(fams), f"family {k} done")
+                if pending and cancel is not None and cancel():
+                    raise Cancelled("tensor surfaces cancelled")
+        except BaseException:
+            stop.set()
+            for fut in pending:
+                fut.cancel()
+            raise
     results = []
-    for idx, k in enumerate(fams):
-        base = 0.1 + 0.9 * idx / len(fams)
-        report(base, f"family {k}: phase fit")
-        t2 = time.perf_counter()
-        u = u_all[k].reshape(nz, ny, nx, 3)
-        h = h_all[k].reshape(nz, ny, nx)
-        g = u / h[..., None]
-        vu = np.isfinite(h)
-        ws, unresolved, n_edges = edge_advances(g, vu, u, spacing, min_alignment, max_edge_advance)
-        z = fit_phase(ws, shape, seed=seed + k, coarse_sweeps=coarse_sweeps, sweeps=sweeps)
-        timings[f"fit_{k}"] = time.perf_counter() - t2
-        report(base + 0.6 / len(fams), f"family {k}: extracting surfaces")
-        t3 = time.perf_counter()
-        theta, amp = phase_and_amplitude(z)
-        min_amp = 0.05
-        verts, faces, singular = extract_levels(theta, amp, ws, nodes, 0.4, min_amp)
-        sid, counts = surface_components(len(verts), faces)
-        extent = _component_extents(verts, faces, sid, len(counts)) / spacing.max()
-        keep = (counts[sid] >= int(min_faces)) & (extent[sid] >= float(min_extent)) if len(sid) else np.zeros(0, np.bool_)
-        kept_ids = np.unique(sid[keep])  # ids are ranks by size: keeping a subset keeps the order
-        verts, faces = compact_mesh(verts, faces, keep)
-        rank = np.full(len(counts), -1, np.int64)
-        rank[kept_ids] = np.arange(len(kept_ids))
-        sid = rank[sid[keep]].astype(np.int32)
-        counts = counts[kept_ids]
-        timings[f"extract_{k}"] = time.perf_counter() - t3
-        stats = integrability(u, h, ws, spacing, theta, amp, min_amp)
-        stats.update(surfaces=int(len(counts)), faces=int(len(faces)), vertices=int(len(verts)),
-                     singular_cells=singular, unresolved_edges=unresolved, edges=n_edges,
-                     size_range=[float(np.nanmin(h)), float(np.nanmax(h))] if vu.any() else None,
-                     size_median=float(np.nanmedian(h)) if vu.any() else None)
-        results.append(FamilySurfaces(k, verts, faces, sid, stats))
+    for k in fams:
+        fam, fam_timings = done_results[k]
+        results.append(fam)
+        timings.update(fam_timings)
     timings["total"] = time.perf_counter() - t0
     report(1.0, "done")
     params = dict(resolution=int(resolution), grid_shape=[nx, ny, nz], families=list(fams), seed=int(seed),

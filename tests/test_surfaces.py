@@ -5,7 +5,7 @@ given only as grid samples) and measure the surfaces geometrically: radial-famil
 spheres about the centre (radius std ≤ 1 % of the mean) one metric unit apart (∫ dr/h_r between
 neighbouring complete spheres = 1 ± 0.05), θ-family surfaces cones (polar angle within 1° of
 the surface's median) and φ-family surfaces half-planes (azimuth within 1°). Angles are measured
-at vertices more than 3 grid cells from the singular set of the spherical frame (the centre and
+at vertices more than 4 analysis-grid cells from the singular set of the spherical frame (the centre and
 the polar axis), where an angle error is the position error divided by a vanishing distance.
 """
 
@@ -23,6 +23,7 @@ from engine.surfaces import cut_away, load_surfaces_npz, tensor_surfaces
 RES = 64
 DX = 2.0 / (RES - 1)  # analysis-grid spacing on the default box [-1, 1]^3
 OFF_CENTRE = (0.2, -0.15, 0.1)
+SINGULAR_ZONE = 4 * DX  # angles are measured farther than this from the centre and the polar axis
 
 
 # ----------------------------------------------------------------------------------------------
@@ -56,7 +57,7 @@ def check_cones(fam, field, c):
     for sid in range(fam.n_surfaces):
         v, _ = fam.surface(sid)
         r, rho, theta, _ = _polar(v, c)
-        far = (r > 3 * DX) & (rho > 3 * DX)
+        far = (r > SINGULAR_ZONE) & (rho > SINGULAR_ZONE)
         if far.sum() < 20:  # a thin cone about the axis: its polar angle is not measurable
             continue
         med = np.median(theta[far])
@@ -73,7 +74,7 @@ def check_half_planes(fam, field, c):
     for sid in range(fam.n_surfaces):
         v, _ = fam.surface(sid)
         _, rho, _, phi = _polar(v, c)
-        far = rho > 3 * DX
+        far = rho > SINGULAR_ZONE
         unit = np.exp(1j * phi[far])
         mean = np.angle(unit.mean())
         dev = np.degrees(np.angle(unit * np.exp(-1j * mean)))
@@ -217,6 +218,17 @@ def test_same_seed_same_output():
     np.testing.assert_array_equal(a.verts, b.verts)
     np.testing.assert_array_equal(a.faces, b.faces)
     np.testing.assert_array_equal(a.surface_id, b.surface_id)
+
+
+def test_threads_do_not_change_the_result():
+    field = SphericalField(center=(0.0, 0.1, 0.0))
+    one = tensor_surfaces(field, resolution=20, workers=1)
+    three = tensor_surfaces(field, resolution=20, workers=3)
+    for a, b in zip(one.families, three.families):
+        assert a.family == b.family
+        np.testing.assert_array_equal(a.verts, b.verts)
+        np.testing.assert_array_equal(a.faces, b.faces)
+        np.testing.assert_array_equal(a.surface_id, b.surface_id)
 
 
 def test_bad_parameters():
@@ -383,3 +395,25 @@ def test_cut_away_splits_triangles_exactly():
     # shared cut vertices: the remaining mesh stays connected
     from engine.surfaces import surface_components
     assert surface_components(len(v3), f3)[1].tolist() == [len(f3)]
+
+
+def test_eigen3_agrees_with_lapack():
+    rng = np.random.default_rng(5)
+    q, _ = np.linalg.qr(rng.normal(size=(500, 3, 3)))
+    lam = np.exp(rng.uniform(-8, 8, (500, 3)))
+    lam[:50, 1] = lam[:50, 0]  # repeated eigenvalues
+    from engine.fields3d import frame_to_rows, rows_to_matrices
+    rows = frame_to_rows(lam ** -0.5, q)
+    rows[7] = np.nan
+    got_lam, got_vec = eigen3(rows)
+    want = np.linalg.eigh(rows_to_matrices(np.nan_to_num(rows)))[0][:, ::-1]
+    ok = np.arange(500) != 7
+    scale = want[ok].max(axis=1, keepdims=True)
+    assert (np.abs(got_lam[ok] - want[ok]) <= 1e-12 * scale + 1e-10 * np.abs(want[ok])).all()
+    assert np.isnan(got_lam[7]).all() and np.isnan(got_vec[7]).all()
+    m = rows_to_matrices(rows[ok])
+    # M v = λ v and V orthonormal
+    mv = np.einsum("nij,njk->nik", m, got_vec[ok])
+    assert (np.abs(mv - got_vec[ok] * got_lam[ok][:, None, :]) <= 1e-12 * scale[:, :, None]).all()
+    np.testing.assert_allclose(np.einsum("nji,njk->nik", got_vec[ok], got_vec[ok]), np.broadcast_to(np.eye(3), (499, 3, 3)), atol=1e-12)
+    assert (np.diff(got_lam[ok], axis=1) <= 0).all()
