@@ -46,7 +46,8 @@ def test_one_object_per_family_with_material_and_engine_geometry(addon, scene):
     mats = [o.data.materials[0] for o in objs]
     assert len({m.name for m in mats}) == 3
     assert len({tuple(np.round(m.diffuse_color, 3)) for m in mats}) == 3
-    want = _engine_result(center, "octant")
+    center32 = tuple(float(np.float32(c)) for c in center)  # what a FloatVectorProperty holds
+    want = _engine_result(center32, "octant")
     for k, obj in enumerate(objs):
         co, tris, sid = _mesh_arrays(obj)
         v, f, s = want[k]
