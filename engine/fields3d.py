@@ -12,7 +12,8 @@ Grid file format (``.npz``, written by :func:`save_grid3d`, read by :func:`load_
     format        str   "metric-pseudomesh-grid3d"
     version       int   1
     tensors       float64 (nz, ny, nx, 6)  rows (m11, m12, m13, m22, m23, m33) at the nodes;
-                                           node (k, j, i) sits at origin + (i dx, j dy, k dz)
+                                           node (k, j, i) sits at origin + (i dx, j dy, k dz);
+                                           an all-NaN row marks a node outside the domain
     origin        float64 (3,)  position of node (0, 0, 0), Euclidean
     spacing       float64 (3,)  (dx, dy, dz) node spacing, Euclidean, > 0
     interpolation str   "linear" (component-wise) or "log" (log-Euclidean), optional
@@ -309,18 +310,22 @@ class MetricField3D:
         """Tensors (n, 6) at points inside the domain (size_scale not applied)."""
         raise NotImplementedError
 
-    def inside(self, xyz):
-        """Boolean (n,): is each point (n, 3) inside the (closed) domain box."""
+    def in_box(self, xyz):
+        """Boolean (n,): is each point (n, 3) inside the (closed) bounding box."""
         p = np.asarray(xyz, dtype=np.float64).reshape(-1, 3)
         lo, hi = self.bbox[:3], self.bbox[3:]
         tol = 1e-12 * np.maximum(1.0, np.abs(self.bbox).max())
         return np.all((p >= lo - tol) & (p <= hi + tol), axis=1)
 
+    def inside(self, xyz):
+        """Boolean (n,): is each point (n, 3) inside the domain (has a metric)."""
+        return np.isfinite(self.metric(xyz)).all(axis=1)
+
     def metric(self, xyz):
         """Tensors (n, 6) = (m11, m12, m13, m22, m23, m33) at points (n, 3); NaN rows outside."""
         p = np.asarray(xyz, dtype=np.float64).reshape(-1, 3)
         out = np.full((len(p), 6), np.nan)
-        ins = self.inside(p)
+        ins = self.in_box(p)
         if ins.any():
             out[ins] = self._rows(p[ins]) / (self.size_scale ** 2)
         return out
@@ -445,6 +450,10 @@ class GridField3D(MetricField3D):
     origin : (x0, y0, z0)      position of node (0, 0, 0), Euclidean
     spacing : (dx, dy, dz)     node spacing, Euclidean
     interpolation : "linear" (component-wise) or "log" (log-Euclidean: interpolate log M)
+
+    A node whose 6 components are all NaN is outside the domain: points whose interpolation
+    uses it get NaN tensors (outside), so the domain need not be the whole box. Any other
+    non-finite or non-positive-definite tensor is an error naming its node.
     """
 
     def __init__(self, tensors, origin=(0.0, 0.0, 0.0), spacing=(1.0, 1.0, 1.0), interpolation="linear",
@@ -469,7 +478,11 @@ class GridField3D(MetricField3D):
             pos = o + h * (ii, j, k)
             return f"node (i={ii}, j={j}, k={k}) at ({pos[0]:.6g}, {pos[1]:.6g}, {pos[2]:.6g})"
 
-        spd_check_3d(flat, name, label)
+        outside = np.isnan(flat).all(axis=1)  # all-NaN rows: nodes outside the domain
+        if outside.all():
+            raise MetricError(f"{name}: every grid tensor is NaN (no node inside the domain)")
+        kept = np.flatnonzero(~outside)
+        spd_check_3d(flat[kept], name, lambda i: label(int(kept[i])))
         self.tensors = tens
         self.tensors.setflags(write=False)
         self.shape = (nz, ny, nx)
@@ -514,12 +527,12 @@ class GridField3D(MetricField3D):
 
 
 def _sym_log_rows(rows):
-    lam, vec = np.linalg.eigh(rows_to_matrices(rows))
+    lam, vec = eigen3(rows)
     return _spectral_rows(vec, exact_log(lam))
 
 
 def _sym_exp_rows(rows):
-    lam, vec = np.linalg.eigh(rows_to_matrices(rows))
+    lam, vec = eigen3(rows)
     return _spectral_rows(vec, exact_exp(lam))
 
 

@@ -417,3 +417,27 @@ def test_eigen3_agrees_with_lapack():
     assert (np.abs(mv - got_vec[ok] * got_lam[ok][:, None, :]) <= 1e-12 * scale[:, :, None]).all()
     np.testing.assert_allclose(np.einsum("nji,njk->nik", got_vec[ok], got_vec[ok]), np.broadcast_to(np.eye(3), (499, 3, 3)), atol=1e-12)
     assert (np.diff(got_lam[ok], axis=1) <= 0).all()
+
+
+def test_grid_with_nodes_outside_the_domain():
+    """All-NaN nodes mark a hole (here the ball r < 0.35): surfaces stay out of it."""
+    field = SphericalField()
+    grid = sample_grid3d(field, (33, 33, 33))
+    tens = np.array(grid.tensors)
+    r = np.linalg.norm(grid.node_positions(), axis=-1)
+    tens[r < 0.35] = np.nan
+    holed = GridField3D(tens, grid.origin, grid.spacing, name="holed")
+    assert not holed.inside([[0.0, 0.0, 0.0]])[0] and holed.inside([[0.8, 0.0, 0.1]])[0]
+    result = tensor_surfaces(holed, resolution=33)
+    dx = 2.0 / 32
+    for f in result.families:
+        assert f.n_surfaces > 3
+        assert np.linalg.norm(f.verts, axis=1).min() > 0.35 - 2 * dx
+    f0 = result.family(0)
+    for sid in range(f0.n_surfaces):
+        rr = np.linalg.norm(f0.surface(sid)[0], axis=1)
+        assert rr.std() <= 0.01 * rr.mean()
+    bad = tens.copy()
+    bad[3, 4, 5, 2] = np.nan  # a partly NaN tensor is an error, not a hole
+    with pytest.raises(MetricError, match=r"node \(i=5, j=4, k=3\).*not finite"):
+        GridField3D(bad, grid.origin, grid.spacing)
