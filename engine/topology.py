@@ -24,6 +24,9 @@ Products (the ``.npz`` arrays of issue 4 §3, see :func:`compute_topology`):
   ``degenerate_delta`` float64 (K,) δ normalised to [−1, 1] (δ / ½(|∇a|² + |∇b|²)),
   ``degenerate_unstable`` int8 (K,) 1 where |normalised δ| < ``unstable_tol`` (near a
   higher-order point: a slight perturbation can create or remove points);
+  ``degenerate_isolation`` float64 (K,) metric distance to the nearest other degenerate point
+  (capped at 4; ≪ 1 in the clusters of noise); ``degenerate_in_isotropic`` int8 (K,) 1 when
+  the point's whole background cell is isotropic;
 - ``separatrix_seeds`` float64 (S, 5) rows (x, y, family, dx, dy): one half-line per
   (degenerate point, separatrix ray), leaving the point along the unit direction (dx, dy);
   family 0 = major (tangent to the eigenvector of λ1), 1 = minor; (x, y) is the point moved
@@ -46,7 +49,8 @@ import numpy as np
 from ._jit import njit
 from .errors import ParameterError
 from .fields import GridField, P1Field, INTERP_LOG
-from .pseudomesh import ENGINE_VERSION, FAMILY_MAJOR, FAMILY_MINOR, write_atomic
+from .pseudomesh import ENGINE_VERSION, write_atomic
+from .spatial import SpatialIndex, qt_query_box
 
 DEFAULT_MIN_ANISOTROPY = 1e-3   # τ: isotropic where (λ1 − λ2)/(λ1 + λ2) < τ
 DEFAULT_UNSTABLE_TOL = 1e-3     # |normalised δ| below this flags a degenerate point unstable
@@ -1270,6 +1274,52 @@ def isotropic_regions(field, tau=DEFAULT_MIN_ANISOTROPY, background=None, refine
 # ==============================================================================================
 # the whole topology
 # ==============================================================================================
+@njit
+def _isolation_kernel(tree, xy, h, reach, out):
+    """Euclidean distance to the nearest other point, divided by h, capped at ``reach``."""
+    buf = np.empty(64, np.int64)
+    for k in range(xy.shape[0]):
+        r = reach * h[k]
+        x, y = xy[k, 0], xy[k, 1]
+        n = qt_query_box(tree, x - r, y - r, x + r, y + r, buf)
+        if n > len(buf):
+            buf = np.empty(2 * n, np.int64)
+            n = qt_query_box(tree, x - r, y - r, x + r, y + r, buf)
+        best = reach
+        for q in range(n):
+            j = buf[q]
+            if j == k:
+                continue
+            d = np.sqrt((xy[j, 0] - x) ** 2 + (xy[j, 1] - y) ** 2) / h[k]
+            if d < best:
+                best = d
+        out[k] = best
+
+
+def point_isolation(field, points, reach=4.0):
+    """Metric distance from each degenerate point to the nearest other one (capped at ``reach``).
+
+    Measured in units of the point's own target size h = 1/√t (the metric is isotropic there, so
+    this is the metric distance to first order). Points closer than about one unit form clusters
+    below the resolution of the pseudo-mesh (the noise of an image metric: a wedge and a trisector
+    a fraction of a cell apart, whose indices cancel), and their separatrices are mostly clutter.
+    Uses the engine's spatial index.
+    """
+    xy = np.ascontiguousarray(points, dtype=np.float64).reshape(-1, 2)
+    if len(xy) == 0:
+        return np.zeros(0)
+    m = field.metric(xy)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        h = 1.0 / np.sqrt(0.5 * (m[:, 0] + m[:, 2]))
+    h = np.where(np.isfinite(h) & (h > 0), h, np.nanmax(np.where(np.isfinite(h), h, 0.0)) or 1.0)
+    lo, hi = xy.min(axis=0), xy.max(axis=0)
+    index = SpatialIndex((lo[0], lo[1], hi[0], hi[1]), item_capacity=len(xy) + 1)
+    index.insert(xy)
+    out = np.empty(len(xy))
+    _isolation_kernel(index.tree, xy, np.ascontiguousarray(h), float(reach), out)
+    return out
+
+
 def _point_in_isotropic_cell(bg, cell, tau):
     """Per point: every node of its background triangle (or grid cell) is below τ."""
     if len(cell) == 0:
@@ -1322,6 +1372,7 @@ def compute_topology(field, min_anisotropy=DEFAULT_MIN_ANISOTROPY, unstable_tol=
         "degenerate_delta": nd.astype(np.float64),
         "degenerate_unstable": unstable.astype(np.int8),
         "degenerate_in_isotropic": in_iso,
+        "degenerate_isolation": point_isolation(field, xy).astype(np.float64),
         "separatrix_seeds": rows.astype(np.float64),
         "separatrix_point": owner.astype(np.int64),
         "degenerate_curves_points": cpts.astype(np.float64),
@@ -1341,15 +1392,20 @@ def topology_arrays(topo):
 
 
 def separatrix_seeds(field, min_anisotropy=DEFAULT_MIN_ANISOTROPY, include_unstable=False,
-                     unstable_tol=DEFAULT_UNSTABLE_TOL, topo=None):
+                     unstable_tol=DEFAULT_UNSTABLE_TOL, min_isolation=0.0, topo=None):
     """Seeds for the placement: (seed_lines (S, 5) rows (x, y, family, dx, dy), topo arrays dict).
 
     Every row starts one half-line at a degenerate point along a separatrix direction (unit
-    (dx, dy); family 0 major, 1 minor), from SEED_OFFSET background cells along the ray. Points flagged unstable (|normalised δ| < unstable_tol)
-    are left out unless ``include_unstable``, and so are points whose whole background cell is
-    isotropic (r/t < τ at every node: lines cannot leave them). ``topo`` is the npz-ready dict of
-    :func:`compute_topology` (pass one to reuse it); the same inputs give the same rows.
+    (dx, dy); family 0 major, 1 minor), from SEED_OFFSET background cells along the ray.
+    Left out: points flagged unstable (|normalised δ| < unstable_tol) unless
+    ``include_unstable``; points whose whole background cell is isotropic (r/t < τ at every
+    node: lines cannot leave them); points closer than ``min_isolation`` metric units to another
+    degenerate point (see :func:`point_isolation`; 0 keeps them all, as the paper does; 1 drops
+    the sub-cell clusters of noise). ``topo`` is the npz-ready dict of :func:`compute_topology`
+    (pass one to reuse it); the same inputs give the same rows, in point order.
     """
+    if not (min_isolation >= 0):
+        raise ParameterError(f"min_isolation must be >= 0, got {min_isolation!r}")
     if topo is None:
         topo = compute_topology(field, min_anisotropy=min_anisotropy, unstable_tol=unstable_tol)
     rows = topo["separatrix_seeds"]
@@ -1357,6 +1413,8 @@ def separatrix_seeds(field, min_anisotropy=DEFAULT_MIN_ANISOTROPY, include_unsta
     keep = topo["degenerate_in_isotropic"][owner] == 0
     if not include_unstable:
         keep &= topo["degenerate_unstable"][owner] == 0
+    if min_isolation > 0:
+        keep &= topo["degenerate_isolation"][owner] >= min_isolation
     return np.ascontiguousarray(rows[keep]), topology_arrays(topo)
 
 

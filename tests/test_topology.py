@@ -219,6 +219,19 @@ def test_several_points_of_both_kinds(kind, tol):
     assert family_direction_error(field, topo["separatrix_seeds"], rho=1e-4).max() <= 2e-3
 
 
+def test_isolation_is_the_metric_distance_to_the_nearest_point_and_filters_seeds():
+    fn = sine_field()                       # t = 3: h = 1/√3 at the points, π apart
+    V, tris = grid_mesh(SINE_BOX[0], SINE_BOX[2], SINE_BOX[1], SINE_BOX[3], 151, 81, jitter=0.2)
+    field = P1Field(V, tris, fn(V[:, 0], V[:, 1])).with_size_scale(3.0)   # h = √3
+    topo = T.compute_topology(field)
+    assert np.allclose(topo["degenerate_isolation"], np.pi / np.sqrt(3.0), rtol=2e-3)
+    assert np.allclose(T.compute_topology(field.with_size_scale(1.0))["degenerate_isolation"], 4.0)  # capped
+    assert len(T.separatrix_seeds(field, topo=topo, min_isolation=1.5)[0]) == 24
+    assert len(T.separatrix_seeds(field, topo=topo, min_isolation=2.0)[0]) == 0
+    with pytest.raises(ParameterError, match="min_isolation"):
+        T.separatrix_seeds(field, topo=topo, min_isolation=-1)
+
+
 def test_poincare_index_agrees_with_delta_classification():
     fn = sine_field()
     V, tris = grid_mesh(SINE_BOX[0], SINE_BOX[2], SINE_BOX[1], SINE_BOX[3], 61, 31, jitter=0.25, seed=7)
