@@ -10,10 +10,10 @@ square. Family 0 = major (tangent e1), 1 = minor (tangent e2).
 
 import numpy as np
 
-from ._jit import njit
+from ._jit import njit, njit_inline
 
 
-@njit
+@njit_inline
 def deviator(m11, m12, m22):
     """(t, a, b, r): half-trace, deviator entries α = a, β = b, and r = √(a² + b²)."""
     t = 0.5 * (m11 + m22)

@@ -16,7 +16,11 @@ Kernels see a field as one *field-data tuple* (:attr:`MetricField.data`), laid o
      tens    float64 (N, 3)  tensors at vertices / grid nodes (log-tensors if interpolation=log),
      neigh   int64 (T, 3)    triangle across the edge opposite each corner, -1 on the boundary,
      vtri    int64 (N,)      one triangle incident to each vertex (-1 if unused),
-     vtree   spatial tree of the vertices (engine.spatial))
+     then the arrays of the vertices' spatial tree (engine.spatial), flattened:
+     node_box, node_child, node_head, item_xy, item_next, counts)
+
+(Flat on purpose: passing a nested tuple of arrays into a non-inlined numba function costs
+hundreds of nanoseconds per call, which is per integration stage here.)
 
 The kernel entry point is :func:`metric_at` ``(fd, x, y, hint) -> (inside, m11, m12, m22)``;
 ``hint`` is a one-element int64 array holding the last triangle found (walk start).
@@ -26,9 +30,9 @@ import json
 
 import numpy as np
 
-from ._jit import njit
+from ._jit import njit, njit_inline
 from .errors import MetricError, ParameterError
-from .spatial import new_tree, qt_nearest, SpatialIndex
+from .spatial import new_tree, nearest_in, SpatialIndex
 
 KIND_EQ11, KIND_EQ12, KIND_EQ13, KIND_P1, KIND_GRID = 0, 1, 2, 10, 11
 INTERP_LINEAR, INTERP_LOG = 0, 1
@@ -45,7 +49,7 @@ ANALYTIC_BBOX = (0.0, 0.0, 7.0, 9.0)
 # ----------------------------------------------------------------------------------------------
 # analytic size functions (paper §4.1), Euclidean sizes
 # ----------------------------------------------------------------------------------------------
-@njit
+@njit_inline
 def h_eq11(y):
     """Target size h(y) of Eq. 11 on y in [0, 9]."""
     if y <= 2.0:
@@ -57,7 +61,7 @@ def h_eq11(y):
     return 0.2 + (y - 7.0) ** 4 / 20.0
 
 
-@njit
+@njit_inline
 def h1_eq13(x):
     """Target size h1(x) of Eq. 13 on x in [0, 7]."""
     if x <= 2.0:
@@ -69,7 +73,7 @@ def h1_eq13(x):
     return 0.2 + (x - 5.0) ** 4 / 20.0
 
 
-@njit
+@njit_inline
 def h2_eq13(y):
     """Target size h2(y) of Eq. 13 (the same profile as Eq. 11's h)."""
     return h_eq11(y)
@@ -156,14 +160,19 @@ def _walk(verts, tris, neigh, start, x, y, max_steps):
     return -1, 0.0, 0.0, 0.0
 
 
-@njit
+@njit_inline
 def locate(fd, x, y, hint):
     """Triangle containing (x, y) in a P1 field and its barycentrics; (-1, ...) if outside.
 
     Walks from ``hint[0]`` (the last triangle found), then from a triangle of the nearest
     vertex; updates ``hint[0]`` on success.
     """
-    verts, tris, neigh, vtri, vtree = fd[2], fd[3], fd[5], fd[6], fd[7]
+    return locate_in(fd[2], fd[3], fd[5], fd[6], fd[7], fd[8], fd[9], fd[10], fd[11], fd[12], x, y, hint)
+
+
+@njit
+def locate_in(verts, tris, neigh, vtri, node_box, node_child, node_head, vitem_xy, vitem_next, vcounts, x, y, hint):
+    """:func:`locate` on arrays passed one by one."""
     ntri = tris.shape[0]
     if ntri == 0:
         return -1, 0.0, 0.0, 0.0
@@ -173,7 +182,7 @@ def locate(fd, x, y, hint):
         if t >= 0:
             hint[0] = t
             return t, w0, w1, w2
-    v = qt_nearest(vtree, x, y)
+    v = nearest_in(node_box, node_child, node_head, vitem_xy, vitem_next, vcounts, x, y)
     if v < 0 or vtri[v] < 0:
         return -1, 0.0, 0.0, 0.0
     t, w0, w1, w2 = _walk(verts, tris, neigh, vtri[v], x, y, 256)
@@ -182,7 +191,7 @@ def locate(fd, x, y, hint):
     return t, w0, w1, w2
 
 
-@njit
+@njit_inline
 def _grid_eval(fd, x, y):
     """Bilinear interpolation on a node grid; returns (inside, t11, t12, t22)."""
     ip, fp, tens = fd[0], fd[1], fd[4]
@@ -210,7 +219,7 @@ def _grid_eval(fd, x, y):
     return True, t11, t12, t22
 
 
-@njit
+@njit_inline
 def metric_at(fd, x, y, hint):
     """(inside, m11, m12, m22) of the field at (x, y); M is scaled by 1/size_scale²."""
     ip, fp = fd[0], fd[1]
@@ -248,10 +257,17 @@ def metric_at(fd, x, y, hint):
 
 
 @njit
+def metric_at_cold(fd, x, y, hint):
+    """:func:`metric_at` as an ordinary (not inlined) function, for paths that are not per
+    integration stage: one compiled copy instead of one per call site."""
+    return metric_at(fd, x, y, hint)
+
+
+@njit
 def _metric_many(fd, xy, out, inside):
     hint = np.zeros(1, np.int64)
     for k in range(xy.shape[0]):
-        ok, m11, m12, m22 = metric_at(fd, xy[k, 0], xy[k, 1], hint)
+        ok, m11, m12, m22 = metric_at_cold(fd, xy[k, 0], xy[k, 1], hint)
         inside[k] = ok
         out[k, 0] = m11
         out[k, 1] = m12
@@ -312,7 +328,13 @@ _EMPTY_I1 = np.zeros(0, np.int64)
 
 
 def _empty_tree():
-    return new_tree((0.0, 0.0, 1.0, 1.0), item_capacity=1, node_capacity=1)
+    return _flat_tree(new_tree((0.0, 0.0, 1.0, 1.0), item_capacity=1, node_capacity=1))
+
+
+def _flat_tree(tree):
+    """The tree arrays that point location needs, in field-data order."""
+    node_box, node_child, node_head, node_count, item_xy, item_next, counts = tree
+    return (node_box, node_child, node_head, item_xy, item_next, counts)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -391,7 +413,7 @@ class AnalyticField(MetricField):
         fp = np.zeros(8)
         fp[0] = 1.0 / (s * s)
         fp[1] = eps
-        self.data = (ip, fp, _EMPTY_F2, _EMPTY_I3, _EMPTY_F3, _EMPTY_I3, _EMPTY_I1, _empty_tree())
+        self.data = (ip, fp, _EMPTY_F2, _EMPTY_I3, _EMPTY_F3, _EMPTY_I3, _EMPTY_I1) + _empty_tree()
 
     def describe(self):
         d = super().describe()
@@ -506,7 +528,7 @@ class P1Field(MetricField):
         ip = np.array([KIND_P1, INTERPOLATIONS[interpolation], 0, 0], np.int64)
         fp = np.zeros(8)
         fp[0] = 1.0 / (s * s)
-        self.data = (ip, fp, verts, tris, np.ascontiguousarray(stored), neigh, vtri, index.tree)
+        self.data = (ip, fp, verts, tris, np.ascontiguousarray(stored), neigh, vtri) + _flat_tree(index.tree)
 
     def describe(self):
         d = super().describe()
@@ -554,7 +576,7 @@ class GridField(MetricField):
         fp = np.zeros(8)
         fp[0] = 1.0 / (s * s)
         fp[2:6] = (x0, y0, dx, dy)
-        self.data = (ip, fp, _EMPTY_F2, _EMPTY_I3, stored, _EMPTY_I3, _EMPTY_I1, _empty_tree())
+        self.data = (ip, fp, _EMPTY_F2, _EMPTY_I3, stored, _EMPTY_I3, _EMPTY_I1) + _empty_tree()
 
     def describe(self):
         d = super().describe()

@@ -23,9 +23,9 @@ Parameter vector ``prm`` (float64), by index — see :data:`PRM_NAMES`.
 
 import numpy as np
 
-from ._jit import njit
+from ._jit import njit, njit_inline
 from .eigen import deviator
-from .fields import metric_at
+from .fields import metric_at, metric_at_cold
 from .pseudomesh import (STOP_ANISOTROPY, STOP_DIRECTION, STOP_DOMAIN, STOP_LENGTH,
                          STOP_LOOP, STOP_PROXIMITY, STOP_STEP)
 from .spatial import qt_insert, qt_query_box
@@ -53,20 +53,22 @@ PRM_NAMES = ("tan_theta_p", "d_p", "min_anisotropy", "max_step", "rk_tol", "max_
              "max_points", "cos_turn", "cos_parallel", "self_exclusion", "grace",
              "d_s", "d_accept", "seed_stride", "min_line_length", "midgap", "proximity_tolerance")
 
-# Dormand–Prince 5(4) tableau
-_C2, _C3, _C4, _C5 = 1.0 / 5, 3.0 / 10, 4.0 / 5, 8.0 / 9
-_A21 = 1.0 / 5
-_A31, _A32 = 3.0 / 40, 9.0 / 40
-_A41, _A42, _A43 = 44.0 / 45, -56.0 / 15, 32.0 / 9
-_A51, _A52, _A53, _A54 = 19372.0 / 6561, -25360.0 / 2187, 64448.0 / 6561, -212.0 / 729
-_A61, _A62, _A63, _A64, _A65 = 9017.0 / 3168, -355.0 / 33, 46732.0 / 5247, 49.0 / 176, -5103.0 / 18656
-_B1, _B3, _B4, _B5, _B6 = 35.0 / 384, 500.0 / 1113, 125.0 / 192, -2187.0 / 6784, 11.0 / 84
-_E1, _E3, _E4, _E5, _E6, _E7 = (35.0 / 384 - 5179.0 / 57600, 500.0 / 1113 - 7571.0 / 16695,
-                                125.0 / 192 - 393.0 / 640, -2187.0 / 6784 + 92097.0 / 339200,
-                                11.0 / 84 - 187.0 / 2100, -1.0 / 40)
+# Dormand–Prince 5(4) tableau: stage nodes use rows of _DP_A; the 7th stage is the 5th-order
+# solution (FSAL), _DP_E = b5 − b4 gives the embedded error estimate.
+_DP_A = np.array([
+    [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+    [1.0 / 5, 0.0, 0.0, 0.0, 0.0, 0.0],
+    [3.0 / 40, 9.0 / 40, 0.0, 0.0, 0.0, 0.0],
+    [44.0 / 45, -56.0 / 15, 32.0 / 9, 0.0, 0.0, 0.0],
+    [19372.0 / 6561, -25360.0 / 2187, 64448.0 / 6561, -212.0 / 729, 0.0, 0.0],
+    [9017.0 / 3168, -355.0 / 33, 46732.0 / 5247, 49.0 / 176, -5103.0 / 18656, 0.0],
+    [35.0 / 384, 0.0, 500.0 / 1113, 125.0 / 192, -2187.0 / 6784, 11.0 / 84],
+])
+_DP_E = np.array([35.0 / 384 - 5179.0 / 57600, 0.0, 500.0 / 1113 - 7571.0 / 16695, 125.0 / 192 - 393.0 / 640,
+                  -2187.0 / 6784 + 92097.0 / 339200, 11.0 / 84 - 187.0 / 2100, -1.0 / 40])
 
 
-@njit
+@njit_inline
 def aligned_direction(fd, family, x, y, rx, ry, hint):
     """Unit eigenvector of ``family`` at (x, y), flipped to agree with (rx, ry).
 
@@ -87,7 +89,7 @@ def aligned_direction(fd, family, x, y, rx, ry, hint):
     return True, dx, dy, r / t, m11, m12, m22
 
 
-@njit
+@njit_inline
 def mnorm(m11, m12, m22, dx, dy):
     """Metric length √(dᵀ M d) of the Euclidean vector (dx, dy)."""
     q = m11 * dx * dx + 2.0 * m12 * dx * dy + m22 * dy * dy
@@ -95,62 +97,41 @@ def mnorm(m11, m12, m22, dx, dy):
 
 
 @njit
-def rk_step(fd, family, x, y, dx, dy, h, cos_turn, hint):
+def rk_step(fd, family, x, y, dx, dy, h, cos_turn, hint, k):
     """One Dormand–Prince step of Euclidean length h from (x, y) along the field near (dx, dy).
 
-    Returns (status, x5, y5, err) with status 0 = ok, 1 = a stage left the domain,
-    2 = the field turned more than allowed within the step. ``err`` is the Euclidean
-    difference between the 5th- and 4th-order solutions.
+    ``k`` is a (7, 2) scratch array for the stage directions. Returns
+    (status, x5, y5, err, (ex, ey), anisotropy, m11, m12, m22) with status 0 = ok, 1 = a stage
+    left the domain, 2 = the field turned more than allowed within the step; ``err`` is the
+    Euclidean difference between the 5th- and 4th-order solutions, (ex, ey) the aligned unit
+    eigenvector at the new point and m the metric there.
     """
-    ok, k1x, k1y, _, _, _, _ = aligned_direction(fd, family, x, y, dx, dy, hint)
-    if not ok:
-        return 1, x, y, 0.0
-    if k1x * dx + k1y * dy < cos_turn:
-        return 2, x, y, 0.0
-    ok, k2x, k2y, _, _, _, _ = aligned_direction(fd, family, x + h * _A21 * k1x, y + h * _A21 * k1y, dx, dy, hint)
-    if not ok:
-        return 1, x, y, 0.0
-    if k2x * dx + k2y * dy < cos_turn:
-        return 2, x, y, 0.0
-    ok, k3x, k3y, _, _, _, _ = aligned_direction(fd, family, x + h * (_A31 * k1x + _A32 * k2x),
-                                                 y + h * (_A31 * k1y + _A32 * k2y), dx, dy, hint)
-    if not ok:
-        return 1, x, y, 0.0
-    if k3x * dx + k3y * dy < cos_turn:
-        return 2, x, y, 0.0
-    ok, k4x, k4y, _, _, _, _ = aligned_direction(fd, family, x + h * (_A41 * k1x + _A42 * k2x + _A43 * k3x),
-                                                 y + h * (_A41 * k1y + _A42 * k2y + _A43 * k3y), dx, dy, hint)
-    if not ok:
-        return 1, x, y, 0.0
-    if k4x * dx + k4y * dy < cos_turn:
-        return 2, x, y, 0.0
-    ok, k5x, k5y, _, _, _, _ = aligned_direction(
-        fd, family, x + h * (_A51 * k1x + _A52 * k2x + _A53 * k3x + _A54 * k4x),
-        y + h * (_A51 * k1y + _A52 * k2y + _A53 * k3y + _A54 * k4y), dx, dy, hint)
-    if not ok:
-        return 1, x, y, 0.0
-    if k5x * dx + k5y * dy < cos_turn:
-        return 2, x, y, 0.0
-    ok, k6x, k6y, _, _, _, _ = aligned_direction(
-        fd, family, x + h * (_A61 * k1x + _A62 * k2x + _A63 * k3x + _A64 * k4x + _A65 * k5x),
-        y + h * (_A61 * k1y + _A62 * k2y + _A63 * k3y + _A64 * k4y + _A65 * k5y), dx, dy, hint)
-    if not ok:
-        return 1, x, y, 0.0
-    if k6x * dx + k6y * dy < cos_turn:
-        return 2, x, y, 0.0
-    x5 = x + h * (_B1 * k1x + _B3 * k3x + _B4 * k4x + _B5 * k5x + _B6 * k6x)
-    y5 = y + h * (_B1 * k1y + _B3 * k3y + _B4 * k4y + _B5 * k5y + _B6 * k6y)
-    ok, k7x, k7y, _, _, _, _ = aligned_direction(fd, family, x5, y5, dx, dy, hint)
-    if not ok:
-        return 1, x, y, 0.0
-    if k7x * dx + k7y * dy < cos_turn:
-        return 2, x, y, 0.0
-    ex = h * (_E1 * k1x + _E3 * k3x + _E4 * k4x + _E5 * k5x + _E6 * k6x + _E7 * k7x)
-    ey = h * (_E1 * k1y + _E3 * k3y + _E4 * k4y + _E5 * k5y + _E6 * k6y + _E7 * k7y)
-    return 0, x5, y5, np.sqrt(ex * ex + ey * ey)
+    px, py = x, y
+    aniso = 0.0
+    m11 = m12 = m22 = 0.0
+    ex = ey = 0.0
+    for stage in range(7):
+        if stage > 0:
+            px, py = x, y
+            for j in range(stage):
+                px += h * _DP_A[stage, j] * k[j, 0]
+                py += h * _DP_A[stage, j] * k[j, 1]
+        ok, ex, ey, aniso, m11, m12, m22 = aligned_direction(fd, family, px, py, dx, dy, hint)
+        if not ok:
+            return 1, x, y, 0.0, dx, dy, 0.0, m11, m12, m22
+        if ex * dx + ey * dy < cos_turn:
+            return 2, x, y, 0.0, dx, dy, 0.0, m11, m12, m22
+        k[stage, 0] = ex
+        k[stage, 1] = ey
+    errx = 0.0
+    erry = 0.0
+    for j in range(7):
+        errx += _DP_E[j] * k[j, 0]
+        erry += _DP_E[j] * k[j, 1]
+    return 0, px, py, h * np.sqrt(errx * errx + erry * erry), ex, ey, aniso, m11, m12, m22
 
 
-@njit
+@njit_inline
 def closest_on_segment(m11, m12, m22, px, py, ax, ay, bx, by):
     """Point of segment [a, b] closest to p in the metric M; returns (cx, cy)."""
     ux, uy = bx - ax, by - ay
@@ -167,7 +148,7 @@ def closest_on_segment(m11, m12, m22, px, py, ax, ay, bx, by):
     return ax + s * ux, ay + s * uy
 
 
-@njit
+@njit_inline
 def segment_candidates(tree, item_back, item_line, item_fam, item_arc, item_dir,
                        family, px, py, dirx, diry, radius, cos_par, line, arc, excl, buf):
     """Collect ids of same-family items near p whose segments may count (helper for queries).
@@ -193,7 +174,7 @@ def segment_candidates(tree, item_back, item_line, item_fam, item_arc, item_dir,
     return k
 
 
-@njit
+@njit_inline
 def proximity_hit(tree, item_xy, item_back, item_line, item_fam, item_arc, item_dir,
                   family, px, py, dirx, diry, m11, m12, m22, prm, line, arc, buf):
     """Is a same-family line within d_p of p, inside the ±θ_p cone about the normal?
@@ -232,7 +213,7 @@ def proximity_hit(tree, item_xy, item_back, item_line, item_fam, item_arc, item_
     return -1
 
 
-@njit
+@njit_inline
 def side_distances(tree, item_xy, item_back, item_line, item_fam, item_arc, item_dir,
                    family, px, py, dirx, diry, m11, m12, m22, dmax, cos_par, buf):
     """Metric distances from p to the nearest same-family line on each side of the normal.
@@ -267,7 +248,7 @@ def side_distances(tree, item_xy, item_back, item_line, item_fam, item_arc, item
     return dplus, dminus, min(dplus, dminus)
 
 
-@njit
+@njit_inline
 def any_line_within(tree, item_xy, item_back, item_line, item_fam, item_arc, item_dir,
                     family, px, py, dirx, diry, m11, m12, m22, dist, cos_par, buf):
     """Is some parallel-ish same-family line closer than ``dist`` (metric, M = M(p)) to p?
@@ -303,7 +284,7 @@ def _boundary_point(fd, x, y, dx, dy, h, hint):
     lo, hi = 0.0, h
     for _ in range(40):
         mid = 0.5 * (lo + hi)
-        ok, _, _, _ = metric_at(fd, x + mid * dx, y + mid * dy, hint)
+        ok, _, _, _ = metric_at_cold(fd, x + mid * dx, y + mid * dy, hint)
         if ok:
             lo = mid
         else:
@@ -311,7 +292,7 @@ def _boundary_point(fd, x, y, dx, dy, h, hint):
     return x + lo * dx, y + lo * dy, lo
 
 
-@njit
+@njit_inline
 def add_item(store, x, y, line, family, arc, dx, dy, back):
     """Insert one accepted line point into the quadtree and the item arrays; returns its id."""
     tree, item_line, item_fam, item_arc, item_dir, item_back = store
@@ -359,7 +340,8 @@ def integrate_half(fd, family, store, start_item, x, y, dx, dy, arc_sign, line, 
     max_pts = int(prm[P_MAX_PTS])
     cos_turn = prm[P_COS_TURN]
     prox_tol = prm[P_PROX_TOL]
-    ok, m11, m12, m22 = metric_at(fd, x, y, hint)
+    kbuf = np.empty((7, 2))
+    ok, m11, m12, m22 = metric_at_cold(fd, x, y, hint)
     if not ok:
         return 0, STOP_DOMAIN, buf
     size_t = 1.0 / max(mnorm(m11, m12, m22, dx, dy), 1e-300)  # Euclidean size along the line
@@ -378,7 +360,8 @@ def integrate_half(fd, family, store, start_item, x, y, dx, dy, arc_sign, line, 
         size_t = 1.0 / max(mnorm(m11, m12, m22, dx, dy), 1e-300)
         h = min(h, max_step * size_t)
         h_min = 1e-6 * size_t
-        status, nx_, ny_, err = rk_step(fd, family, x, y, dx, dy, h, cos_turn, hint)
+        status, nx_, ny_, err, ndx, ndy, aniso, n11, n12, n22 = rk_step(fd, family, x, y, dx, dy, h,
+                                                                         cos_turn, hint, kbuf)
         if status == 1:
             if h > 0.02 * size_t:
                 h *= 0.5
@@ -406,8 +389,7 @@ def integrate_half(fd, family, store, start_item, x, y, dx, dy, arc_sign, line, 
                     return _truncate(store, trigger, n_added, first_new), STOP_PROXIMITY, buf
                 return n_added, STOP_STEP, buf
             continue
-        # accept
-        ok, ndx, ndy, aniso, n11, n12, n22 = aligned_direction(fd, family, nx_, ny_, dx, dy, hint)
+        # accept (rk_step evaluated the direction and metric at the new point: FSAL)
         sx_, sy_ = nx_ - x, ny_ - y
         dl = 0.5 * (mnorm(m11, m12, m22, sx_, sy_) + mnorm(n11, n12, n22, sx_, sy_))
         arc += dl

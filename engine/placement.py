@@ -26,10 +26,10 @@ import time
 import numpy as np
 
 from . import integrate as ig
-from ._jit import njit
+from ._jit import njit, njit_inline
 from .eigen import deviator
 from .errors import Cancelled, ParameterError
-from .fields import metric_at
+from .fields import metric_at, metric_at_cold
 from .integrate import (P_COS_PAR, P_D_ACCEPT, P_DS, P_GRACE, P_MAX_PTS, P_MIDGAP, P_MIN_ANISO,
                         P_MIN_LEN, P_SEED_STRIDE, add_item, integrate_half, mnorm, side_distances)
 from .pseudomesh import STOP_ANISOTROPY, STOP_CANCELLED, PseudoMesh
@@ -71,12 +71,12 @@ DIST_CAP = 1.5  # metric: distances beyond this are "far" for seed priorities
 # ----------------------------------------------------------------------------------------------
 # seed heap (binary min-heap on (key, order)), flat arrays
 # ----------------------------------------------------------------------------------------------
-@njit
+@njit_inline
 def _heap_less(key, order, i, j):
     return key[i] < key[j] or (key[i] == key[j] and order[i] < order[j])
 
 
-@njit
+@njit_inline
 def _heap_swap(heap, i, j):
     key, order, hx, hy, hf, cnt = heap
     key[i], key[j] = key[j], key[i]
@@ -86,7 +86,7 @@ def _heap_swap(heap, i, j):
     hf[i], hf[j] = hf[j], hf[i]
 
 
-@njit
+@njit_inline
 def heap_push(heap, k, x, y, fam):
     """Push a seed; returns False if the heap arrays are full."""
     key, order, hx, hy, hf, cnt = heap
@@ -111,7 +111,7 @@ def heap_push(heap, k, x, y, fam):
     return True
 
 
-@njit
+@njit_inline
 def heap_pop(heap):
     """Pop the best seed: (key, x, y, family). The heap must not be empty."""
     key, order, hx, hy, hf, cnt = heap
@@ -159,7 +159,7 @@ def grow_heap(heap, free):
 # ----------------------------------------------------------------------------------------------
 @njit
 def _seed_direction(fd, family, x, y, hint):
-    ok, m11, m12, m22 = metric_at(fd, x, y, hint)
+    ok, m11, m12, m22 = metric_at_cold(fd, x, y, hint)
     if not ok:
         return False, 0.0, 0.0, 0.0, m11, m12, m22
     t, a, b, r = deviator(m11, m12, m22)
@@ -183,19 +183,19 @@ def _distances_at(fd, store, family, x, y, dx, dy, m11, m12, m22, cos_par, buf):
 
 @njit
 def _march_normal(fd, x, y, nx, ny, dist, hint):
-    """Move from (x, y) along the fixed Euclidean direction (nx, ny) by ``dist`` metric units."""
+    """Move from (x, y) along the fixed Euclidean direction (nx, ny) by ``dist`` metric units
+    (4 sub-steps, each scaled by the metric where it starts); returns (inside, x, y)."""
     steps = 4
-    for _ in range(steps):
-        ok, m11, m12, m22 = metric_at(fd, x, y, hint)
-        if not ok:
-            return False, x, y
+    for k in range(steps + 1):
+        ok, m11, m12, m22 = metric_at_cold(fd, x, y, hint)
+        if not ok or k == steps:
+            return ok, x, y
         ln = mnorm(m11, m12, m22, nx, ny)
         if ln <= 0.0:
             return False, x, y
         x += (dist / steps) * nx / ln
         y += (dist / steps) * ny / ln
-    ok, m11, m12, m22 = metric_at(fd, x, y, hint)
-    return ok, x, y
+    return False, x, y
 
 
 @njit
@@ -270,6 +270,14 @@ def _record_line(lines, line, family, a0, n1, s1, b0, n2, s2, origin):
 
 
 @njit
+def _has_room(store, max_pts):
+    """Room for one more line (two half-lines of at most max_pts points) in a store."""
+    tree = store[0]
+    counts = tree[6]
+    return len(tree[4]) - counts[1] >= 2 * max_pts + 4 and len(tree[0]) - counts[0] >= 2 * max_pts
+
+
+@njit
 def _remove_items(store, a0):
     """Mark every item from ``a0`` to the last one inserted as removed."""
     item_line = store[1]
@@ -278,11 +286,10 @@ def _remove_items(store, a0):
 
 
 @njit
-def saturate(fd, prm, store, heap, lines, acc, max_lines, buf, hint):
+def saturate(fd, prm, stores, heap, lines, acc, max_lines, buf, hint):
     """Algorithm 1 until the heap is empty (returns 0), ``max_lines`` were traced (1), or the
-    store/heap/lines arrays need to grow (2). ``acc`` = [metric length traced, seeds popped]."""
-    tree = store[0]
-    counts = tree[6]
+    store/heap/lines arrays need to grow (2). ``stores`` = (major store, minor store);
+    ``acc`` = [metric length traced, seeds popped]."""
     max_pts = int(prm[P_MAX_PTS])
     cos_par = prm[P_COS_PAR]
     d_accept = prm[P_D_ACCEPT]
@@ -297,10 +304,11 @@ def saturate(fd, prm, store, heap, lines, acc, max_lines, buf, hint):
         if done >= max_lines:
             return 1, buf
         line = lines[-1][0]
-        if (len(tree[4]) - counts[1] < 2 * max_pts + 4 or len(tree[0]) - counts[0] < 2 * max_pts
+        if (not _has_room(stores[0], max_pts) or not _has_room(stores[1], max_pts)
                 or len(hkey) - hcnt[0] < 4 * max_pts + 8 or line >= len(lines[0])):
             return 2, buf
         key, x, y, family = heap_pop(heap)
+        store = stores[family]
         acc[1] += 1.0
         ok, dx, dy, aniso, m11, m12, m22 = _seed_direction(fd, family, x, y, hint)
         if not ok or aniso < min_aniso:
@@ -350,14 +358,12 @@ def saturate(fd, prm, store, heap, lines, acc, max_lines, buf, hint):
 
 
 @njit
-def trace_seed_lines(fd, prm, store, lines, acc, seed_lines, start, max_lines, buf, hint):
+def trace_seed_lines(fd, prm, stores, lines, acc, seed_lines, start, max_lines, buf, hint):
     """Trace one half-line per row (x, y, family, dx, dy) of ``seed_lines`` from row ``start``.
 
     Returns (next row, status) with status 0 done, 1 budget, 2 grow. Lines are marked as
     separatrices (origin 1); their start end is a degenerate point (stop reason anisotropy).
     """
-    tree = store[0]
-    counts = tree[6]
     max_pts = int(prm[P_MAX_PTS])
     grace = prm[P_GRACE]
     done = 0
@@ -366,16 +372,20 @@ def trace_seed_lines(fd, prm, store, lines, acc, seed_lines, start, max_lines, b
         if done >= max_lines:
             return k, 1, buf
         line = lines[-1][0]
-        if len(tree[4]) - counts[1] < 2 * max_pts + 4 or len(tree[0]) - counts[0] < 2 * max_pts or line >= len(lines[0]):
+        if not _has_room(stores[0], max_pts) or not _has_room(stores[1], max_pts) or line >= len(lines[0]):
             return k, 2, buf
         x, y = seed_lines[k, 0], seed_lines[k, 1]
         family = int(seed_lines[k, 2])
+        if family != 0 and family != 1:
+            k += 1
+            continue
+        store = stores[family]
         dx, dy = seed_lines[k, 3], seed_lines[k, 4]
         nrm = np.sqrt(dx * dx + dy * dy)
         k += 1
         if nrm == 0.0:
             continue
-        ok, m11, m12, m22 = metric_at(fd, x, y, hint)
+        ok, m11, m12, m22 = metric_at_cold(fd, x, y, hint)
         if not ok:
             continue
         a0, n1, s1, b0, n2, s2, length, buf = _trace_line(fd, prm, store, line, x, y, family, dx / nrm,
@@ -389,6 +399,17 @@ def trace_seed_lines(fd, prm, store, lines, acc, seed_lines, start, max_lines, b
     return k, 0, buf
 
 
+@njit_inline
+def _uniform(state):
+    """xorshift64* step: a uniform number in [0, 1) (deterministic, no global random state)."""
+    x = state[0]
+    x ^= x >> np.uint64(12)
+    x ^= x << np.uint64(25)
+    x ^= x >> np.uint64(27)
+    state[0] = x
+    return float((x * np.uint64(2685821657736338717)) >> np.uint64(11)) / 9007199254740992.0
+
+
 @njit
 def metric_probes(fd, bbox, spacing, seed):
     """Probe points spread over the domain, about one per (spacing × h_min)² Euclidean area.
@@ -397,7 +418,7 @@ def metric_probes(fd, bbox, spacing, seed):
     ``spacing`` times the smallest target size h1 at its centre or corners; its probe is a
     point drawn uniformly in the cell (deterministic for ``seed``). Returns (n, 2) inside points.
     """
-    np.random.seed(seed)
+    state = np.array([(seed * 0x9E3779B97F4A7C15 + 0x2545F4914F6CDD1D) & 0x7FFFFFFFFFFFFFFF], np.uint64)
     hint = np.zeros(1, np.int64)
     x0, y0 = bbox[0], bbox[1]
     side = max(bbox[2] - bbox[0], bbox[3] - bbox[1])
@@ -413,42 +434,45 @@ def metric_probes(fd, bbox, spacing, seed):
     while top > 0:
         top -= 1
         cx, cy, s = stack[top, 0], stack[top, 1], stack[top, 2]
+        # sample the centre and corners (k = 0..4), then a random probe point (k = 5)
         hmin = np.inf
-        for k in range(5):
+        px = py = 0.0
+        probe_ok = False
+        for k in range(6):
             if k == 0:
                 px, py = cx + 0.5 * s, cy + 0.5 * s
-            else:
+            elif k < 5:
                 px = cx + (s if (k - 1) & 1 else 0.0)
                 py = cy + (s if (k - 1) & 2 else 0.0)
-            ok, m11, m12, m22 = metric_at(fd, px, py, hint)
-            if ok:
+            else:
+                split = s > spacing * hmin if hmin < np.inf else s > side / 64.0
+                if split and s > min_side and top + 4 <= stack.shape[0]:
+                    half = 0.5 * s
+                    for q in range(4):
+                        stack[top, 0] = cx + half * (q & 1)
+                        stack[top, 1] = cy + half * (q >> 1)
+                        stack[top, 2] = half
+                        top += 1
+                    break
+                if hmin == np.inf:
+                    break
+                px = cx + s * _uniform(state)
+                py = cy + s * _uniform(state)
+            ok, m11, m12, m22 = metric_at_cold(fd, px, py, hint)
+            if k == 5:
+                probe_ok = ok
+            elif ok:
                 t, a, b, r = deviator(m11, m12, m22)
                 h = 1.0 / np.sqrt(t + r)
                 if h < hmin:
                     hmin = h
-        split = False
-        if hmin < np.inf:
-            split = s > spacing * hmin
-        else:
-            split = s > side / 64.0  # nothing inside seen yet: look closer, to a limit
-        if split and s > min_side and top + 4 <= stack.shape[0]:
-            half = 0.5 * s
-            for q in range(4):
-                stack[top, 0] = cx + half * (q & 1)
-                stack[top, 1] = cy + half * (q >> 1)
-                stack[top, 2] = half
-                top += 1
-            continue
-        if hmin == np.inf and not split:
-            continue
-        px = cx + s * np.random.random()
-        py = cy + s * np.random.random()
-        ok, m11, m12, m22 = metric_at(fd, px, py, hint)
-        if not ok:
+        if not probe_ok:
             continue
         if n >= cap:
             new = np.empty((2 * cap, 2))
-            new[:n] = out[:n]
+            for j in range(n):
+                new[j, 0] = out[j, 0]
+                new[j, 1] = out[j, 1]
             out = new
             cap *= 2
         out[n, 0] = px
@@ -592,14 +616,19 @@ class _Saturation:
         self.prm = prm
         max_pts = int(prm[P_MAX_PTS])
         cap = 4 * max_pts + 4096
-        tree = new_tree(field.bbox, item_capacity=cap, node_capacity=cap)
-        self.store = (tree, np.full(cap, -1, np.int64), np.zeros(cap, np.int64), np.zeros(cap),
-                      np.zeros((cap, 2)), np.full(cap, -1, np.int64))
+        self.stores = tuple(self._new_store(field.bbox, cap) for _ in range(2))
         self.heap = new_heap(8 * max_pts + 4096)
         self.lines = self._new_lines(1024)
         self.acc = np.zeros(2)
         self.buf = np.empty(512, np.int64)
         self.hint = np.zeros(1, np.int64)
+
+    @staticmethod
+    def _new_store(bbox, cap):
+        """Item store of one family: (tree, item_line, item_fam, item_arc, item_dir, item_back)."""
+        tree = new_tree(bbox, item_capacity=cap, node_capacity=cap)
+        return (tree, np.full(cap, -1, np.int64), np.zeros(cap, np.int64), np.zeros(cap),
+                np.zeros((cap, 2)), np.full(cap, -1, np.int64))
 
     @staticmethod
     def _new_lines(cap):
@@ -609,9 +638,9 @@ class _Saturation:
                 np.zeros(cap, np.int64), np.zeros(cap, np.int64), np.zeros((cap, 2), np.int64),
                 np.zeros(cap, np.int64), np.zeros(1, np.int64))
 
-    def grow(self):
+    def _grow_store(self, store):
         max_pts = int(self.prm[P_MAX_PTS])
-        tree, *items = self.store
+        tree, *items = store
         n_items = int(tree[6][1])
         tree = grow_tree(tree, 2 * max_pts + 4, 2 * max_pts)
         cap = len(tree[4])
@@ -622,7 +651,11 @@ class _Saturation:
                 b[:n_items] = a[:n_items]
                 grown.append(b)
             items = grown
-        self.store = (tree, *items)
+        return (tree, *items)
+
+    def grow(self):
+        max_pts = int(self.prm[P_MAX_PTS])
+        self.stores = tuple(self._grow_store(s) for s in self.stores)
         self.heap = grow_heap(self.heap, 4 * max_pts + 8)
         n_lines = self.n_lines
         if n_lines >= len(self.lines[0]) - 1:
@@ -639,7 +672,7 @@ class _Saturation:
     def run_seed_lines(self, seed_lines, tick):
         start = 0
         while True:
-            start, status, self.buf = trace_seed_lines(self.field.data, self.prm, self.store, self.lines,
+            start, status, self.buf = trace_seed_lines(self.field.data, self.prm, self.stores, self.lines,
                                                        self.acc, seed_lines, start, 64, self.buf, self.hint)
             if status == 2:
                 self.grow()
@@ -649,7 +682,7 @@ class _Saturation:
 
     def run_heap(self, tick):
         while True:
-            status, self.buf = saturate(self.field.data, self.prm, self.store, self.heap, self.lines,
+            status, self.buf = saturate(self.field.data, self.prm, self.stores, self.heap, self.lines,
                                         self.acc, 64, self.buf, self.hint)
             if status == 2:
                 self.grow()
@@ -664,10 +697,8 @@ class _Saturation:
 
     def to_pseudomesh(self):
         """Assemble the polylines: second half reversed, the seed, then the first half."""
-        tree, item_line, item_fam, item_arc, item_dir, item_back = self.store
         fam, first, n_first, second, n_second, stops, orig, cnt = self.lines
         L = int(cnt[0])
-        item_xy = tree[4]
         sizes = 1 + n_first[:L] + n_second[:L]
         offsets = np.zeros(L + 1, np.int64)
         np.cumsum(sizes, out=offsets[1:])
@@ -677,8 +708,13 @@ class _Saturation:
             o = int(offsets[i])
             order[o:o + n2] = np.arange(b0 + n2 - 1, b0 - 1, -1)
             order[o + n2:o + n2 + 1 + n1] = np.arange(a0, a0 + n1 + 1)
-        points = item_xy[order].copy()
-        arc = item_arc[order].copy()
+        fam_of_point = np.repeat(fam[:L], sizes)
+        points = np.empty((len(order), 2))
+        arc = np.empty(len(order))
+        for f in (0, 1):
+            sel = fam_of_point == f
+            points[sel] = self.stores[f][0][4][order[sel]]
+            arc[sel] = self.stores[f][3][order[sel]]
         line_of_point = np.repeat(np.arange(L), sizes)
         if L:
             arc -= arc[offsets[:-1]][line_of_point]
@@ -757,7 +793,7 @@ def trace(field, progress=None, cancel=None, seed_lines=None, preset="default", 
         rounds = rnd + 1
         n_new = 0
         for fam in (0, 1):
-            update_probes(field.data, sat.store, probes, fam, state[fam], cos_par, p["min_anisotropy"])
+            update_probes(field.data, sat.stores[fam], probes, fam, state[fam], cos_par, p["min_anisotropy"])
             far = state[fam] == PROBE_UNKNOWN
             if sat.n_lines == 0:
                 # start from one probe per family (the seed's permutation chooses it)

@@ -24,7 +24,7 @@ Interface: :func:`qt_insert`, :func:`qt_query_box` (collect ids in a box), :func
 
 import numpy as np
 
-from ._jit import njit
+from ._jit import njit, njit_inline
 
 LEAF_CAPACITY = 12
 MAX_DEPTH = 48
@@ -75,7 +75,7 @@ def grow_tree(tree, min_free_items, min_free_nodes):
     return (nb, nc, nh, nn, ixy, inx, counts)
 
 
-@njit
+@njit_inline
 def _child_of(node_box, node, x, y):
     """Index (0..3) of the child quadrant of ``node`` that contains (x, y)."""
     half = 0.5 * node_box[node, 2]
@@ -118,7 +118,7 @@ def _split(tree, node):
     return True
 
 
-@njit
+@njit_inline
 def qt_insert(tree, x, y):
     """Insert point (x, y); returns its item id, or -1 if the item arrays are full."""
     node_box, node_child, node_head, node_count, item_xy, item_next, counts = tree
@@ -145,7 +145,7 @@ def qt_insert(tree, x, y):
     return item
 
 
-@njit
+@njit_inline
 def qt_query_box(tree, x0, y0, x1, y1, out):
     """Write ids of items inside [x0, x1] × [y0, y1] to ``out``; returns how many there are.
 
@@ -186,11 +186,11 @@ def qt_query_box(tree, x0, y0, x1, y1, out):
 
 
 @njit
-def qt_nearest(tree, x, y):
-    """Id of the item nearest to (x, y) in Euclidean distance, or -1 if the tree is empty."""
-    node_box, node_child, node_head, node_count, item_xy, item_next, counts = tree
+def nearest_in(node_box, node_child, node_head, item_xy, item_next, counts, x, y):
+    """:func:`qt_nearest` on the tree's arrays passed one by one (cheap to call per step)."""
     if counts[1] == 0:
         return -1
+    tree = (node_box, node_child, node_head, node_child, item_xy, item_next, counts)
     node = 0
     while node_child[node] >= 0:
         node = node_child[node] + _child_of(node_box, node, x, y)
@@ -218,6 +218,13 @@ def qt_nearest(tree, x, y):
         if r > 4.0 * root_side:
             return best
         r *= 2.0
+
+
+@njit
+def qt_nearest(tree, x, y):
+    """Id of the item nearest to (x, y) in Euclidean distance, or -1 if the tree is empty."""
+    node_box, node_child, node_head, node_count, item_xy, item_next, counts = tree
+    return nearest_in(node_box, node_child, node_head, item_xy, item_next, counts, x, y)
 
 
 @njit
