@@ -7,7 +7,8 @@ nothing here knows about spheres, cones or planes:
 1. **Sample** the field at the nodes of a regular analysis grid (``resolution`` nodes along the
    longest side of the box) and eigen-decompose (``numpy.linalg.eigh``).
 2. **Families and orientation by continuity.** A priority flood over the grid (most reliable
-   edges first: Prim's order on the worst eigenvector alignment) gives each node a permutation
+   edges first: Prim's order on the worst eigenvector alignment, and on the coherence of both
+   nodes so that degenerate lines are crossed last) gives each node a permutation
    of its eigenvectors and signs that agree with the neighbour it was reached from. So a family
    keeps its identity where two target sizes cross, and every e_k gets a consistent sign away
    from degeneracies. Families are then numbered by their median size over the domain:
@@ -124,9 +125,45 @@ def _heap_pop(hq, hn, hp, size):
 
 
 @njit
-def _match_families(vec, valid, nx, ny, nz, seeds, perms):
+def _coherence(vec, valid, nx, ny, nz, perms):
+    """Per node, the worst eigenvector alignment (best permutation, |cos|) with its neighbours:
+    low on and next to degenerate points and lines, where line fields turn over within a cell."""
+    n = nx * ny * nz
+    coh = np.zeros(n)
+    frame = np.empty((3, 3))
+    steps = np.array([1, -1, nx, -nx, nx * ny, -nx * ny], np.int64)
+    for cur in range(n):
+        if not valid[cur]:
+            continue
+        for k in range(3):
+            for d in range(3):
+                frame[k, d] = vec[cur, d, k]
+        i = cur % nx
+        j = (cur // nx) % ny
+        kk = cur // (nx * ny)
+        m = 1.0
+        for s in range(6):
+            if (s == 0 and i == nx - 1) or (s == 1 and i == 0) or (s == 2 and j == ny - 1) or \
+                    (s == 3 and j == 0) or (s == 4 and kk == nz - 1) or (s == 5 and kk == 0):
+                continue
+            nb = cur + steps[s]
+            if not valid[nb]:
+                continue
+            p, q = _best_perm(frame, vec, nb, perms)
+            if q < m:
+                m = q
+        coh[cur] = m
+    return coh
+
+
+@njit
+def _match_families(vec, valid, nx, ny, nz, seeds, perms, coh):
     """Priority flood: oriented family frames (N, 3, 3) [node, family, xyz] and the eigen column
-    (N, 3) each family takes at each node (-1 where invalid)."""
+    (N, 3) each family takes at each node (-1 where invalid).
+
+    An edge's priority is the worst of its alignment and its two nodes' coherence, so the flood
+    goes around degenerate lines (across which line fields can flip by 180° between two nodes
+    while looking perfectly aligned) rather than through them."""
     n = nx * ny * nz
     frames = np.zeros((n, 3, 3))
     column = np.full((n, 3), -1, np.int64)
@@ -158,6 +195,7 @@ def _match_families(vec, valid, nx, ny, nz, seeds, perms):
                 if done[nb] or not valid[nb]:
                     continue
                 p, q = _best_perm(frames[cur], vec, nb, perms)
+                q = min(q, coh[cur], coh[nb])
                 size = _heap_push(hq, hn, hp, size, q, nb, cur)
             # next node: the most reliable pending edge
             cur = -1
@@ -192,9 +230,10 @@ def match_families(lam, vec, valid, shape):
         rel = np.stack([(lam[:, 0] - lam[:, 1]) / (lam[:, 0] + lam[:, 1]),
                         (lam[:, 1] - lam[:, 2]) / (lam[:, 1] + lam[:, 2])], axis=1).min(axis=1)
     rel = np.where(valid, np.nan_to_num(rel, nan=-1.0), -2.0)
-    seeds = np.argsort(-rel, kind="stable").astype(np.int64)
     vec_c = np.ascontiguousarray(np.nan_to_num(vec))
-    frames, column = _match_families(vec_c, valid, nx, ny, nz, seeds, _PERMS)
+    coh = _coherence(vec_c, valid, nx, ny, nz, _PERMS)
+    seeds = np.lexsort((-rel, -np.round(coh, 6))).astype(np.int64)  # most coherent, then best separated
+    frames, column = _match_families(vec_c, valid, nx, ny, nz, seeds, _PERMS, coh)
     u = np.transpose(frames, (1, 0, 2)).copy()
     h = np.full((3, len(lam)), np.nan)
     for k in range(3):

@@ -441,3 +441,55 @@ def test_grid_with_nodes_outside_the_domain():
     bad[3, 4, 5, 2] = np.nan  # a partly NaN tensor is an error, not a hole
     with pytest.raises(MetricError, match=r"node \(i=5, j=4, k=3\).*not finite"):
         GridField3D(bad, grid.origin, grid.spacing)
+
+
+def cylindrical_grid(n=49):
+    """A cylindrical metric about the z axis known only as grid samples: h_ρ = 0.1 + 0.05ρ,
+    h_φ = 30°·ρ, h_z = 0.3. Its surfaces are cylinders, half-planes and planes z = const — the
+    same method, with nothing spherical about it."""
+    from engine.fields3d import frame_to_rows, grid_nodes
+    p = grid_nodes(DEFAULT_BOX3, (n, n, n)).reshape(-1, 3)
+    x, y = p[:, 0], p[:, 1]
+    rho = np.hypot(x, y)
+    on_axis = rho == 0
+    rs = np.where(on_axis, 1.0, rho)
+    cx, cy = np.where(on_axis, 1.0, x / rs), np.where(on_axis, 0.0, y / rs)
+    frame = np.stack([np.stack([cx, cy, 0 * x], 1), np.stack([-cy, cx, 0 * x], 1), np.tile([0, 0, 1.0], (len(p), 1))], 2)
+    sizes = np.stack([0.1 + 0.05 * rho, np.radians(30) * np.maximum(rho, 0.05), np.full(len(p), 0.3)], 1)
+    rows = frame_to_rows(sizes, frame).reshape(n, n, n, 6)
+    return GridField3D(rows, (-1, -1, -1), (2 / (n - 1),) * 3, name="cylindrical")
+
+
+DEFAULT_BOX3 = (-1, -1, -1, 1, 1, 1)
+
+
+def test_cylindrical_metric_gives_cylinders_planes_and_half_planes():
+    n = 49
+    dx = 2 / (n - 1)
+    result = tensor_surfaces(cylindrical_grid(n), resolution=n)
+    cyl, planes, half = result.family(0), result.family(1), result.family(2)
+    radii = []
+    for sid in range(cyl.n_surfaces):
+        v, _ = cyl.surface(sid)
+        rho = np.hypot(v[:, 0], v[:, 1])
+        assert rho.std() <= 0.01 * rho.mean()
+        if rho.max() < 1 - 1e-9 and np.ptp(np.arctan2(v[:, 1], v[:, 0])) > 6.0:  # a whole cylinder
+            radii.append(rho.mean())
+    radii = np.sort(radii)
+    assert len(radii) >= 5
+    gaps = [np.log((0.1 + 0.05 * b) / (0.1 + 0.05 * a)) / 0.05 for a, b in zip(radii[:-1], radii[1:])]  # ∫ dρ/h_ρ
+    np.testing.assert_allclose(gaps, 1.0, atol=0.05)
+    zs = np.sort([planes.surface(s)[0][:, 2].mean() for s in range(planes.n_surfaces)])
+    assert max(planes.surface(s)[0][:, 2].std() for s in range(planes.n_surfaces)) < 1e-3
+    np.testing.assert_allclose(np.diff(zs), 0.3, rtol=0.02)
+    az = []
+    for sid in range(half.n_surfaces):
+        v, _ = half.surface(sid)
+        far = np.hypot(v[:, 0], v[:, 1]) > 4 * dx
+        unit = np.exp(1j * np.arctan2(v[far, 1], v[far, 0]))
+        mean = np.angle(unit.mean())
+        assert np.abs(np.degrees(np.angle(unit * np.exp(-1j * mean)))).max() <= 1.0
+        az.append(np.degrees(mean) % 360)
+    az = np.sort(az)
+    assert len(az) == 12
+    np.testing.assert_allclose(np.diff(np.concatenate([az, [az[0] + 360]])), 30.0, atol=1.5)
