@@ -973,8 +973,9 @@ def _line_degenerate_kernel(nd, tris, neigh, collinear_tol, min_dev, mask, u):
 
     Writes ``mask`` and the canonical unit direction ``u`` of that line (from the largest node
     deviator). A triangle with two isotropic nodes is trivially "collinear"; its isotropic edge
-    is part of a curve (Eq. 13's diagonal) unless the triangle across it is entirely isotropic
-    (then it is the edge of an isotropic *area*, reported by isotropic_regions).
+    is part of a curve (Eq. 13's diagonal) only if the triangle across it has non-zero deviators
+    on the same line (otherwise it is the rim of an isotropic *area*, reported by
+    isotropic_regions, or an isotropic stretch of the domain boundary).
     """
     T = tris.shape[0]
     for t in range(T):
@@ -1010,13 +1011,20 @@ def _line_degenerate_kernel(nd, tris, neigh, collinear_tol, min_dev, mask, u):
             continue
         if nzero == 2:
             nb = neigh[t, kn]            # across the edge opposite the non-zero corner
-            if nb >= 0:
-                full = True
+            if nb < 0:
+                continue                 # an isotropic stretch of the domain boundary
+            else:
+                # the deviator must keep the same line on the other side too (a curve), else
+                # the isotropic edge is the rim of an isotropic area or a sliver of one
+                other = False
                 for k in range(3):
                     i = tris[nb, k]
-                    if np.sqrt(nd[i, 0] * nd[i, 0] + nd[i, 1] * nd[i, 1]) > min_dev:
-                        full = False
-                if full:
+                    r = np.sqrt(nd[i, 0] * nd[i, 0] + nd[i, 1] * nd[i, 1])
+                    if r > min_dev:
+                        if abs(-uy * nd[i, 0] + ux * nd[i, 1]) > collinear_tol * r:
+                            ok = False
+                        other = True
+                if not (ok and other):
                     continue
         mask[t] = True
         u[t, 0] = ux
