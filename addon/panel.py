@@ -38,6 +38,8 @@ def draw_metric_ops(layout, context):
     col.operator("metric_pseudomesh.import_metric", icon="IMPORT")
     col.operator("metric_pseudomesh.smooth_metric", icon="MOD_SMOOTH")
     col.operator("metric_pseudomesh.export_metric", icon="EXPORT")
+    if hasattr(bpy.types, "METRIC_PSEUDOMESH_OT_tensor_surfaces"):   # addon/operators_surfaces.py
+        layout.operator("metric_pseudomesh.tensor_surfaces", icon="MESH_UVSPHERE")
 
 
 def draw_engine(layout, context):

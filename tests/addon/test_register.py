@@ -26,6 +26,33 @@ def test_register_unregister_register_again(addon):
     assert bpy.context.scene.metric_pseudomesh.metric_attribute == "metric"
 
 
+def test_optional_tensor_surfaces_operator_is_registered_with_the_rest(addon):
+    import importlib.util
+    has_module = importlib.util.find_spec("metric_pseudomesh.addon.operators_surfaces") is not None
+    assert hasattr(bpy.types, "METRIC_PSEUDOMESH_OT_tensor_surfaces") == has_module
+    names = [cls.__name__ for cls in addon.addon.classes()]
+    assert len(names) == len(set(names))
+
+
+def test_clear_and_frame_for_render(addon, eq13_grid):
+    scene = bpy.context.scene
+    scene.metric_pseudomesh.compute_quality = False
+    curves = addon.addon.curves
+    pm = addon.addon.numba_setup.engine("pseudomesh").PseudoMesh(
+        [[0, 0], [1, 1]], [0, 2], [0], bbox=(0, 0, 7, 9))
+    curves.write_pseudomesh(scene, eq13_grid, pm)
+    assert "eq13 pseudo-mesh" in bpy.data.collections
+    assert bpy.ops.metric_pseudomesh.clear() == {"FINISHED"}
+    assert "eq13 pseudo-mesh" not in bpy.data.collections
+    assert [o.name for o in bpy.data.objects] == ["eq13"]
+    assert bpy.ops.metric_pseudomesh.frame_for_render(resolution=300, samples=2) == {"FINISHED"}
+    cam = scene.camera
+    assert cam.data.type == "ORTHO" and scene.render.engine == "CYCLES"
+    # 7 × 9 plus a margin of 4% of 9 on each side: 300 · 7.72 / 9.72 = 238.3
+    assert (scene.render.resolution_x, scene.render.resolution_y) == (238, 300)
+    assert abs(cam.location.x - 3.5) < 1e-6 and abs(cam.location.y - 4.5) < 1e-6
+
+
 def test_import_and_export_menus_are_added_once(addon):
     draw_funcs = [f.__name__ for f in bpy.types.TOPBAR_MT_file_import._dyn_ui_initialize()]
     assert draw_funcs.count("menu_import") == 1
