@@ -9,11 +9,13 @@ triangle belongs to); the objects carry the family's integrability measures as t
 property ``tensor_surfaces_stats`` (JSON). A cut-away (a half-space or an octant, about the
 metric's centre or a given point) removes the faces in front, against occlusion (paper Fig. 13).
 
-Works in background mode (synchronous ``execute``); every bad input becomes an operator report
-with the scene unchanged. Registered by ``addon/__init__.py`` from :data:`CLASSES`.
+Works in background mode (synchronous ``execute``); invoked from the UI, the engine runs in a
+worker thread with progress in the status bar and Esc to cancel. Every bad input becomes an
+operator report with the scene unchanged. Registered by ``addon/__init__.py`` from :data:`CLASSES`.
 """
 
 import json
+import threading
 
 import bpy
 import numpy as np
@@ -163,24 +165,18 @@ class MPM_OT_tensor_surfaces(bpy.types.Operator):
             return np.asarray(centre, np.float64)
         return 0.5 * (np.asarray(field.bbox[:3]) + np.asarray(field.bbox[3:]))
 
-    @reported
-    def execute(self, context):
-        surfaces = engine("surfaces")
+    def _prepare(self):
+        """The field and the engine call's options; raises EngineError on bad input."""
         fams = tuple(k for k in range(3) if self.families[k])
         if not fams:
             raise errors().ParameterError("Tensor Surfaces: select at least one family")
-        field = self._field()
+        return self._field(), dict(resolution=self.resolution, families=fams, seed=self.seed)
 
-        wm = context.window_manager
-        wm.progress_begin(0, 100)
-        try:
-            result = surfaces.tensor_surfaces(field, resolution=self.resolution, families=fams, seed=self.seed,
-                                              progress=lambda f, _m: wm.progress_update(int(100 * f)))
-        finally:
-            wm.progress_end()
+    def _build(self, context, field, result):
+        """Write the result into the scene (only called once the engine has succeeded)."""
+        surfaces = engine("surfaces")
         origin = self._cut_origin(field)
         signs = tuple(-1.0 if neg else 1.0 for neg in self.cut_negative)
-        # the engine succeeded: only now touch the scene
         coll = surfaces_collection(context.scene)
         made = []
         for fam in result.families:
@@ -207,6 +203,90 @@ class MPM_OT_tensor_surfaces(bpy.types.Operator):
         parts = [f"{fam.family}: {fam.n_surfaces} surfaces (twist {_fmt(fam.stats['twist']['median'])})" for _, fam in made]
         self.report({"INFO"}, f"Tensor Surfaces in {result.timings['total']:.1f} s — " + "; ".join(parts))
         return {"FINISHED"}
+
+    @reported
+    def execute(self, context):
+        field, options = self._prepare()
+        wm = context.window_manager
+        wm.progress_begin(0, 100)
+        try:
+            result = engine("surfaces").tensor_surfaces(field, progress=lambda f, _m: wm.progress_update(int(100 * f)),
+                                                        **options)
+        finally:
+            wm.progress_end()
+        return self._build(context, field, result)
+
+    # interactive: the engine runs in a worker thread, progress in the status bar, Esc cancels
+    _timer = None
+    _thread = None
+
+    def invoke(self, context, event):
+        if bpy.app.background or context.window is None:
+            return self.execute(context)
+        return self._start_modal(context)
+
+    @reported
+    def _start_modal(self, context):
+        field, options = self._prepare()
+        surfaces = engine("surfaces")
+        state = {"fraction": 0.0, "message": "starting", "cancel": False, "error": None, "done": False, "result": None}
+        self._state, self._field_obj = state, field
+
+        def progress(fraction, message):
+            state["fraction"], state["message"] = fraction, message
+
+        def work():
+            try:
+                state["result"] = surfaces.tensor_surfaces(field, progress=progress, cancel=lambda: state["cancel"],
+                                                           **options)
+            except BaseException as exc:  # reported in the main thread
+                state["error"] = exc
+            state["done"] = True
+
+        self._thread = threading.Thread(target=work, name="metric-pseudomesh-surfaces", daemon=True)
+        self._thread.start()
+        wm = context.window_manager
+        self._timer = wm.event_timer_add(0.1, window=context.window)
+        wm.progress_begin(0, 1000)
+        wm.modal_handler_add(self)
+        return {"RUNNING_MODAL"}
+
+    def _cleanup(self, context):
+        wm = context.window_manager
+        if self._timer is not None:
+            wm.event_timer_remove(self._timer)
+            self._timer = None
+        wm.progress_end()
+        if context.workspace is not None:
+            context.workspace.status_text_set(None)
+
+    def modal(self, context, event):
+        state = self._state
+        if event.type == "ESC" and event.value == "PRESS":
+            state["cancel"] = True
+        if event.type != "TIMER":
+            return {"PASS_THROUGH"}
+        if not state["done"]:
+            context.window_manager.progress_update(int(1000 * state["fraction"]))
+            if context.workspace is not None:
+                context.workspace.status_text_set(
+                    f"Tensor surfaces: {100 * state['fraction']:.0f}% ({state['message']}) — Esc to cancel")
+            return {"PASS_THROUGH"}
+        self._thread.join()
+        self._cleanup(context)
+        return self._finish_modal(context)
+
+    @reported
+    def _finish_modal(self, context):
+        if self._state["error"] is not None:
+            raise self._state["error"]
+        return self._build(context, self._field_obj, self._state["result"])
+
+    def cancel(self, context):
+        self._state["cancel"] = True
+        if self._thread is not None:
+            self._thread.join()
+        self._cleanup(context)
 
 
 def _fmt(v):

@@ -109,3 +109,9 @@ def test_bad_input_is_reported_and_changes_nothing(addon, scene, kwargs, match):
     with pytest.raises(RuntimeError, match=match):
         bpy.ops.metric_pseudomesh.tensor_surfaces(resolution=RES, **kwargs)
     assert scene_state() == before
+
+
+def test_invoke_in_background_runs_synchronously(addon, scene):
+    res = bpy.ops.metric_pseudomesh.tensor_surfaces("INVOKE_DEFAULT", resolution=16, families=(False, False, True))
+    assert res == {"FINISHED"}
+    assert "Tensor Surfaces 2" in bpy.data.objects
