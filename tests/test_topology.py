@@ -343,6 +343,17 @@ def test_rotated_diagonal_p1_metric_has_exact_degenerate_curves():
     assert np.abs(np.abs(pts[:, 0]) - np.abs(pts[:, 1])).max() <= 0.05
 
 
+def test_the_rim_of_an_exactly_isotropic_area_is_not_a_degenerate_curve():
+    # isotropic (a = b = 0 exactly) for x <= 0.5, a deviator turning with y beyond
+    V, tris = grid_mesh(0, 1, 0, 1, 21, 21)
+    x, y = V[:, 0], V[:, 1]
+    w = np.maximum(x - 0.5, 0.0)
+    field = P1Field(V, tris, tensors_from_deviator(-w * (1 + y), w * (0.3 + y * y), 2.0 + 0 * x))
+    topo = T.compute_topology(field)
+    assert len(topo["degenerate_curves_offsets"]) == 1
+    assert float(topo["isotropic_area_share"]) == pytest.approx(0.5, abs=0.03)
+
+
 def test_no_curves_for_generic_or_uniformly_anisotropic_fields():
     for field in (AnalyticField("eq12"), FunctionField(sine_field(), SINE_BOX)):
         topo = T.compute_topology(field)
