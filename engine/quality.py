@@ -38,7 +38,8 @@ counts
     Lines and points per family, line ends by stop reason (:meth:`PseudoMesh.stop_counts`).
 
 Python: :func:`pseudomesh_stats`. CLI: ``python -m engine stats OUT.npz SOURCE`` prints the
-same dictionary as JSON.
+same dictionary as JSON; ``--size-scale`` and ``--eps``, when not given, are the values the
+pseudo-mesh was traced with (its ``meta``), so the field measured against is the traced one.
 """
 
 import json
@@ -764,6 +765,11 @@ def add_stats_arguments(parser):
 
     parser.add_argument("pseudomesh", metavar="OUT.npz", help="a pseudo-mesh written by `trace`")
     add_source_arguments(parser)
+    # not given: the values the pseudo-mesh was traced with (its meta), else the sources' defaults
+    parser.set_defaults(size_scale=None, eps=None)
+    for action in parser._actions:
+        if action.dest in ("size_scale", "eps") and action.help:
+            action.help = action.help.split(" (default")[0] + " (default: as traced, from OUT.npz)"
     parser.add_argument("--probes", type=int, default=DEFAULT_PROBES,
                         help=f"about how many coverage probes (default {DEFAULT_PROBES})")
     parser.add_argument("--seed", type=int, default=0, help="seed of the coverage probes (default 0)")
@@ -781,6 +787,11 @@ def cmd_stats(args):
     from .sources import field_from_args
 
     pm = load_pseudomesh(args.pseudomesh)
+    recorded = pm.source if pm.source.get("name") in (None, args.source, os.path.basename(args.source)) else {}
+    if args.size_scale is None:
+        args.size_scale = float(recorded.get("size_scale", 1.0))
+    if args.eps is None:
+        args.eps = float(recorded.get("eps", 0.01))
     field = field_from_args(args)
     stats = pseudomesh_stats(pm, field, probes=args.probes, seed=args.seed,
                              sample_step=args.sample_step, cutoff=args.cutoff,

@@ -346,6 +346,15 @@ def test_cli_stats_prints_json(tmp_path, capsys):
     assert out["coverage"]["major"] == 1.0 and out["coverage"]["probes"] > 500
     assert out["counts"]["lines"] == pm.n_lines and out["warnings"] == []
     assert out["pseudomesh"]["path"] == str(path)
+    # --size-scale defaults to the traced one; an explicit other value is warned about
+    small = AnalyticField("eq12", size_scale=0.5)
+    pm = pseudomesh(parallel_lines(0, 0.5, (0, 0, 7, 9), 0.1, 0), (0, 0, 7, 9), source=small.describe())
+    pm.save_npz(path)
+    assert main(["stats", str(path), "eq12", "--probes", "500"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["source"]["size_scale"] == 0.5 and out["warnings"] == []
+    assert main(["stats", str(path), "eq12", "--probes", "500", "--size-scale", "1"]) == 0
+    assert "size_scale" in json.loads(capsys.readouterr().out)["warnings"][0]
 
 
 def test_cli_stats_bad_inputs(tmp_path, capsys):
