@@ -1082,6 +1082,10 @@ def cut_away(verts, faces, surface_id, mode="octant", origin=(0.0, 0.0, 0.0), ax
 # CLI: python -m engine surfaces SOURCE -o OUT.npz
 # ----------------------------------------------------------------------------------------------
 def add_surfaces_arguments(parser):
+    parser.epilog = ("OUT.npz holds, per family k (0: smallest sizes, 2: largest): verts_k float64 (V, 3), "
+                     "faces_k int64 (F, 3) with normals along +e_k, surface_id_k int32 (F,); plus families, bbox "
+                     "and JSON strings params, source, timings and stats (per family: twist, curl, fit residual — "
+                     "how far from integrable —, surfaces, singular cells, unresolved edges).")
     add_source3d_arguments(parser)
     parser.add_argument("-o", "--output", required=True, metavar="OUT.npz", help="output file (.npz)")
     parser.add_argument("--resolution", type=int, default=DEFAULTS["resolution"], metavar="N",
@@ -1094,7 +1098,7 @@ def add_surfaces_arguments(parser):
     parser.add_argument("--cut", choices=CUT_MODES, default="none", help="cut away a half-space or an octant (default none)")
     parser.add_argument("--cut-axis", choices=tuple(AXES), default="x", help="axis of the half-space cut (default x)")
     parser.add_argument("--cut-origin", type=float, nargs=3, default=None, metavar=("X", "Y", "Z"),
-                        help="corner of the cut (default: the centre of the box)")
+                        help="corner of the cut (default: the metric's centre, else the centre of the box)")
     parser.add_argument("--cut-signs", type=float, nargs=3, default=(1, 1, 1), metavar=("SX", "SY", "SZ"),
                         help="which side is cut away, per axis (default + + +)")
     parser.add_argument("--save-grid", metavar="GRID.npz", default=None,
@@ -1110,7 +1114,11 @@ def cmd_surfaces(args):
     result = tensor_surfaces(field, resolution=args.resolution, families=args.families, seed=args.seed,
                              min_faces=args.min_faces)
     if args.cut != "none":
-        origin = args.cut_origin if args.cut_origin is not None else 0.5 * (result.bbox[:3] + result.bbox[3:])
+        origin = args.cut_origin
+        if origin is None:
+            origin = getattr(field, "center", None)
+        if origin is None:
+            origin = 0.5 * (result.bbox[:3] + result.bbox[3:])
         for f in result.families:
             f.verts, f.faces, f.surface_id = cut_away(f.verts, f.faces, f.surface_id, args.cut, origin,
                                                       args.cut_axis, args.cut_signs)

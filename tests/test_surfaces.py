@@ -357,7 +357,7 @@ def test_cli_writes_documented_arrays(tmp_path, capsys):
             assert z[f"surface_id_{k}"].dtype == np.int32 and len(z[f"surface_id_{k}"]) == len(z[f"faces_{k}"])
             assert z[f"faces_{k}"].max() < len(z[f"verts_{k}"])
             centroids = z[f"verts_{k}"][z[f"faces_{k}"]].mean(axis=1)
-            assert not (centroids > 0).all(axis=1).any()  # the + + + octant is cut away
+            assert not (centroids - (0.1, 0, 0) > 0).all(axis=1).any()  # the + + + octant about the centre is cut
         stats = json.loads(str(z["stats"]))
         assert set(stats) == {"0", "1", "2"} and "twist" in stats["0"]
     # the saved grid is itself a valid SOURCE
