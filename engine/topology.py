@@ -47,6 +47,7 @@ import time
 import numpy as np
 
 from ._jit import njit
+from .eigen import anisotropy
 from .errors import ParameterError
 from .fields import GridField, P1Field, INTERP_LOG
 from .pseudomesh import ENGINE_VERSION, write_atomic
@@ -953,10 +954,6 @@ def _unique_edges(pairs_flat, n_nodes):
     return inv, np.stack([lo, hi], axis=1)
 
 
-def _rows_from_chains(order, offsets, n, closed_all=False):
-    return order[:offsets[n]], offsets[:n + 1]
-
-
 # ----------------------------------------------------------------------------------------------
 # degenerate curves
 # ----------------------------------------------------------------------------------------------
@@ -1159,16 +1156,14 @@ def _aniso_crossing_exact(t0, t1, tau, log):
     return np.clip(np.where(fallback, 0.5, s), 0.0, 1.0)
 
 
-def _drop_collinear(pts, offsets, keep_mask_candidates):
-    """Remove ring vertices (closed rings, last = first) that are straight-through points among
-    ``keep_mask_candidates`` (boundary nodes); returns new (pts, offsets)."""
+def _drop_collinear(pts, offsets):
+    """Remove the straight-through vertices of closed rings (last = first), e.g. along the domain
+    boundary; returns new (pts, offsets)."""
     out_pts = []
     out_off = [0]
     for g in range(len(offsets) - 1):
         ring = pts[offsets[g]:offsets[g + 1]]
-        cand = keep_mask_candidates[offsets[g]:offsets[g + 1]]
         core = ring[:-1]
-        cc = cand[:-1]
         if len(core) > 3:
             prev = np.roll(core, 1, axis=0)
             nxt = np.roll(core, -1, axis=0)
@@ -1176,7 +1171,7 @@ def _drop_collinear(pts, offsets, keep_mask_candidates):
             d2 = nxt - core
             cross = d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0]
             dot = (d1 * d2).sum(1)
-            straight = cc & (np.abs(cross) <= 1e-12 * np.hypot(*d1.T) * np.hypot(*d2.T)) & (dot > 0)
+            straight = (np.abs(cross) <= 1e-12 * np.hypot(*d1.T) * np.hypot(*d2.T)) & (dot > 0)
             if straight.all():
                 straight[0] = False
             core = core[~straight]
@@ -1264,7 +1259,6 @@ def isotropic_regions(field, tau=DEFAULT_MIN_ANISOTROPY, background=None, refine
             sp = _linear_crossing(f[a_node], f[b_node])
             if refine:
                 def g(pts):
-                    from .eigen import anisotropy
                     return anisotropy(field.metric(pts)) - tau
                 sp = _bisect_edges(g, p0, p1, np.zeros(len(sp)), np.ones(len(sp)), iterations=50)
         key_xy[n_nodes:] = p0 + sp[:, None] * (p1 - p0)
@@ -1274,7 +1268,7 @@ def isotropic_regions(field, tau=DEFAULT_MIN_ANISOTROPY, background=None, refine
     keys = order[:w]
     offsets = offsets[:nr + 1].copy()
     pts = key_xy[keys]
-    pts, offsets = _drop_collinear(pts, offsets, np.ones(len(keys), bool))
+    pts, offsets = _drop_collinear(pts, offsets)
     share = float(ring_areas(pts, offsets).sum() / bg.area) if bg.area > 0 else 0.0
     return np.ascontiguousarray(pts), offsets, min(max(share, 0.0), 1.0)
 
