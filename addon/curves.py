@@ -7,7 +7,8 @@ run replaces (only objects this module created are removed; the source is never 
   fraction of a second; Cycles renders them with their ``radius``), poly curves whose points are
   exactly the engine's, in the source's local coordinates (z = the source plane). Per point:
   ``anisotropy`` (λ1 − λ2)/(λ1 + λ2), ``arclength`` (metric arc length from the line's start),
-  ``h1``/``h2`` (Euclidean target sizes), ``radius`` (half the line width, local units). Per
+  ``h1``/``h2`` (Euclidean target sizes), ``radius`` (half the line width, local units, at most
+0.15·h1 so lines stay apart where the metric refines). Per
   curve: ``line_index`` (index into the pseudo-mesh), ``stop_start``/``stop_end`` (stop reasons),
   ``origin`` (0 seed, 1 separatrix).
 - ``<source> degenerate points``: one vertex per degenerate point with an INT
@@ -183,7 +184,23 @@ def default_line_width(bbox):
     return max(xmax - xmin, ymax - ymin, 1e-12) / 500.0
 
 
-def family_curves(pm, family, name, z=0.0, line_width=None):
+SIZE_FRACTION = 0.15   # with thinning, a line is at most this fraction of the local size h1 wide (radius)
+
+
+def line_radius(width, h1, thin_by_size=True):
+    """Per-point curve radius: half the line width, or less where lines are closer (≈ h1 apart).
+
+    ``width`` in local units; ``h1`` (P,) the smallest target size at each point (Euclidean).
+    """
+    radius = np.full(len(h1), 0.5 * float(width))
+    if thin_by_size:
+        h1 = np.asarray(h1, np.float64)
+        ok = np.isfinite(h1) & (h1 > 0)
+        radius[ok] = np.minimum(radius[ok], SIZE_FRACTION * h1[ok])
+    return radius
+
+
+def family_curves(pm, family, name, z=0.0, line_width=None, thin_by_size=True):
     """Hair-curves datablock of the lines of one family, with per-point/per-curve attributes."""
     counts = np.diff(pm.offsets)
     sel_lines = np.flatnonzero((pm.family == family) & (counts > 0))
@@ -192,7 +209,8 @@ def family_curves(pm, family, name, z=0.0, line_width=None):
     sub_counts = counts[sel_lines]
     offsets = np.concatenate([[0], np.cumsum(sub_counts)])
     width = default_line_width(pm.bbox) if not line_width else float(line_width)
-    curves = new_curves(name, pts, offsets, z=z, radius=0.5 * width)
+    radius = line_radius(width, pm.sizes[point_mask, 0], thin_by_size)
+    curves = new_curves(name, pts, offsets, z=z, radius=radius)
     if len(sel_lines):
         _set_attr(curves, "anisotropy", "POINT", "FLOAT", np.nan_to_num(pm.anisotropy[point_mask]))
         _set_attr(curves, "arclength", "POINT", "FLOAT", np.nan_to_num(pm.arclength[point_mask]))
@@ -308,8 +326,11 @@ def polygons_mesh(name, points, offsets, z=0.0):
 
 
 # ------------------------------------------------------------------------------ one call
-def write_pseudomesh(scene, source, pm, z=0.0, line_width=None, marker_size=None):
+def write_pseudomesh(scene, source, pm, z=0.0, line_width=None, marker_size=None, thin_by_size=True):
     """Replace the source's pseudo-mesh collection by the curves and topology of ``pm``.
+
+    ``line_width`` (local units; None = 1/500 of the domain); with ``thin_by_size`` lines get
+    thinner where the metric's sizes are small, so refined regions stay readable.
 
     Returns {"collection": coll, "major": obj, "minor": obj, ...} for the objects written.
     """
@@ -317,7 +338,7 @@ def write_pseudomesh(scene, source, pm, z=0.0, line_width=None, marker_size=None
     out = {"collection": coll}
     for family, label in enumerate(FAMILY_NAMES):
         name = f"{source.name} {label}"
-        data = family_curves(pm, family, name, z=z, line_width=line_width)
+        data = family_curves(pm, family, name, z=z, line_width=line_width, thin_by_size=thin_by_size)
         data.materials.append(line_material(f"Metric {label}", FAMILY_COLORS[family]))
         out[label] = _new_object(name, data, coll, source)
     ex = pm.extras

@@ -9,7 +9,6 @@ a worker thread (its kernels release the GIL) with progress in the status bar an
 
 import functools
 import os
-import threading
 import traceback
 
 import bpy
@@ -98,7 +97,7 @@ class MPM_OT_trace(bpy.types.Operator):
                            description="Object name (empty: the panel's source, else the active object)")
 
     _timer = None
-    _thread = None
+    _run = None
 
     def _job(self, context):
         settings = scene_settings(context)
@@ -123,22 +122,7 @@ class MPM_OT_trace(bpy.types.Operator):
     def _start_modal(self, context):
         job = self._job(context)
         _notice_compile(self)
-        self._state = {"fraction": 0.0, "message": "starting", "cancel": False, "error": None, "done": False}
-        state = self._state
-
-        def progress(fraction, message):
-            state["fraction"], state["message"] = fraction, message
-
-        def work():
-            try:
-                job.run(progress=progress, cancel=lambda: state["cancel"])
-            except BaseException as exc:  # reported in the main thread
-                state["error"] = exc
-            state["done"] = True
-
-        self._job_obj = job
-        self._thread = threading.Thread(target=work, name="metric-pseudomesh-trace", daemon=True)
-        self._thread.start()
+        self._run = tracing.BackgroundTrace(job).start()
         wm = context.window_manager
         self._timer = wm.event_timer_add(0.1, window=context.window)
         wm.progress_begin(0, 1000)
@@ -155,33 +139,31 @@ class MPM_OT_trace(bpy.types.Operator):
             context.workspace.status_text_set(None)
 
     def modal(self, context, event):
-        state = self._state
+        run = self._run
         if event.type == "ESC" and event.value == "PRESS":
-            state["cancel"] = True
+            run.cancel()
         if event.type != "TIMER":
             return {"PASS_THROUGH"}
-        if not state["done"]:
-            context.window_manager.progress_update(int(1000 * state["fraction"]))
+        if not run.done:
+            context.window_manager.progress_update(int(1000 * run.fraction))
             if context.workspace is not None:
-                context.workspace.status_text_set(
-                    f"Tracing pseudo-mesh: {100 * state['fraction']:.0f}% ({state['message']}) — Esc to cancel")
+                context.workspace.status_text_set(run.status_text())
             return {"PASS_THROUGH"}
-        self._thread.join()
+        run.wait()
         self._cleanup(context)
         return self._finish_modal(context)
 
     @reported
     def _finish_modal(self, context):
-        if self._state["error"] is not None:
-            raise self._state["error"]
-        summary = self._job_obj.finish(context, scene_settings(context))
+        if self._run.error is not None:
+            raise self._run.error
+        summary = self._run.job.finish(context, scene_settings(context))
         self.report({"INFO"}, summary)
         return {"FINISHED"}
 
     def cancel(self, context):
-        self._state["cancel"] = True
-        if self._thread is not None:
-            self._thread.join()
+        self._run.cancel()
+        self._run.wait()
         self._cleanup(context)
 
 

@@ -57,6 +57,7 @@ def draw_engine(layout, context):
     col.prop(s, "min_anisotropy")
     col.prop(s, "size_scale")
     col.prop(s, "line_width")
+    col.prop(s, "thin_lines")
     col.prop(s, "compute_quality")
     row = layout.row(align=True)
     row.scale_y = 1.4

@@ -10,6 +10,7 @@ Coordinates: the engine works in the source's local XY plane (local units); the 
 parented to the source so they follow its transform.
 """
 
+import threading
 import time
 
 import numpy as np
@@ -90,6 +91,7 @@ class TraceJob:
         attributes.mesh_of(obj)
         self.source_name = obj.name
         self.line_width = float(settings.line_width) or None
+        self.thin_lines = bool(settings.thin_lines)
         self.params = trace_params(settings)
         xy, tris, tens, z, self.notes = source_tensors(obj, settings)
         fields = engine("fields")
@@ -111,7 +113,8 @@ class TraceJob:
         """Write the pseudo-mesh into the scene and the stats into ``settings``; returns a summary."""
         import bpy
         source = bpy.data.objects[self.source_name]
-        written = curves.write_pseudomesh(context.scene, source, self.pm, z=self.z, line_width=self.line_width)
+        written = curves.write_pseudomesh(context.scene, source, self.pm, z=self.z, line_width=self.line_width,
+                                          thin_by_size=self.thin_lines)
         pm = self.pm
         settings.last_source = self.source_name
         settings.last_lines = pm.n_lines
@@ -146,3 +149,48 @@ def quality_stats(settings, pm, field):
 
 def _number(value):
     return -1.0 if value is None else float(value)
+
+
+class BackgroundTrace:
+    """A :class:`TraceJob`'s engine run in a worker thread, polled by the modal operator.
+
+    The engine's kernels release the GIL, so Blender's UI stays responsive. ``fraction`` and
+    ``message`` follow the engine's progress callback; :meth:`cancel` makes the engine's cancel
+    check return True (it then raises ``Cancelled``, kept in ``error``). Blender data is only
+    touched by the caller, in the main thread, once ``done`` (``job.finish``).
+    """
+
+    def __init__(self, job):
+        self.job = job
+        self.fraction = 0.0
+        self.message = "starting"
+        self.error = None
+        self.done = False
+        self._cancel = False
+        self._thread = threading.Thread(target=self._work, name="metric-pseudomesh-trace", daemon=True)
+
+    def start(self):
+        self._thread.start()
+        return self
+
+    def _progress(self, fraction, message):
+        self.fraction, self.message = float(fraction), str(message)
+
+    def _work(self):
+        try:
+            self.job.run(progress=self._progress, cancel=lambda: self._cancel)
+        except BaseException as exc:   # re-raised by the caller in the main thread
+            self.error = exc
+        finally:
+            self.done = True
+
+    def cancel(self):
+        self._cancel = True
+
+    def wait(self, timeout=None):
+        """Join the worker (up to ``timeout`` seconds); returns ``done``."""
+        self._thread.join(timeout)
+        return self.done
+
+    def status_text(self):
+        return f"Tracing pseudo-mesh: {100 * self.fraction:.0f}% ({self.message}) — Esc to cancel"

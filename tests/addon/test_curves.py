@@ -66,7 +66,8 @@ def test_curves_hold_exactly_the_pseudomesh_points(addon, scene):
         assert [d.value for d in data.attributes["stop_end"].data] == list(pm.stop_reason[lines, 1])
         assert [d.value for d in data.attributes["origin"].data] == list(pm.line_origin[lines])
         radius = np.array([d.value for d in data.attributes["radius"].data])
-        assert np.all(radius > 0)
+        # default width 4/500; thinned to 0.15·h1 = 0.015 only where that is smaller (never here)
+        np.testing.assert_allclose(radius, 0.5 * 4 / 500, rtol=1e-6)
         assert data.materials[0].name == f"Metric {label}"
 
 
@@ -132,3 +133,10 @@ def test_writing_a_million_points_is_fast_enough_to_be_usable(addon, scene):
     assert len(out["major"].data.points) + len(out["minor"].data.points) == n_lines * per
     pos, _ = curve_positions(out["minor"])
     np.testing.assert_allclose(pos[:per, :2], points[per:2 * per], atol=1e-6)
+
+
+def test_lines_thin_where_the_metric_refines(addon, scene):
+    curves = addon.addon.curves
+    r = curves.line_radius(0.1, np.array([1.0, 0.2, 0.01, np.nan]))
+    np.testing.assert_allclose(r, [0.05, 0.03, 0.0015, 0.05])
+    np.testing.assert_allclose(curves.line_radius(0.1, np.array([0.01]), thin_by_size=False), [0.05])

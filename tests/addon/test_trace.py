@@ -105,3 +105,29 @@ def test_progress_is_reported(addon, eq13_grid):
     assert seen and seen[-1][0] == 1.0
     fractions = [f for f, _ in seen]
     assert all(0.0 <= f <= 1.0 for f in fractions)
+
+
+def test_background_trace_runs_in_a_thread_and_finishes_in_the_main_thread(addon, eq13_grid):
+    """What the modal operator does between timer events (modal handlers need a UI)."""
+    settings = bpy.context.scene.metric_pseudomesh
+    settings.size_scale = 3.0
+    settings.compute_quality = False
+    tracing = addon.addon.tracing
+    run = tracing.BackgroundTrace(tracing.TraceJob(bpy.context, eq13_grid, settings)).start()
+    assert run.wait(timeout=600) and run.error is None
+    assert run.fraction == 1.0 and "Esc to cancel" in run.status_text()
+    assert "eq13 pseudo-mesh" not in bpy.data.collections        # nothing written from the thread
+    run.job.finish(bpy.context, settings)
+    assert settings.last_points == len(bpy.data.objects["eq13 major"].data.points) + \
+        len(bpy.data.objects["eq13 minor"].data.points)
+
+
+def test_background_trace_cancel(addon, eq13_grid):
+    settings = bpy.context.scene.metric_pseudomesh
+    tracing = addon.addon.tracing
+    run = tracing.BackgroundTrace(tracing.TraceJob(bpy.context, eq13_grid, settings))
+    run.cancel()                      # Esc before the first progress report
+    run.start()
+    assert run.wait(timeout=600)
+    assert isinstance(run.error, engine_module("errors").Cancelled)
+    assert [o.name for o in bpy.data.objects] == ["eq13"]
