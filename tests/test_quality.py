@@ -381,3 +381,19 @@ def test_cli_stats_bad_inputs(tmp_path, capsys):
              bbox=np.array([0, 0, 1, 1.0]))
     assert main(["stats", str(bad_offsets), "eq12"]) == 2
     assert "offsets" in capsys.readouterr().err
+
+
+def test_empty_and_degenerate_pseudomeshes():
+    field = AnalyticField("eq12")
+    empty = PseudoMesh(np.zeros((0, 2)), [0], np.zeros(0, np.int8), field.bbox)
+    st = pseudomesh_stats(empty, field, probes=300)
+    assert st["counts"]["lines"] == 0 and st["spacing"]["samples"] == 0 and st["spacing"]["median"] is None
+    assert st["coverage"]["major"] == 0.0 and st["coverage"]["minor"] == 0.0
+    assert st["fragmentation"]["median_line_length"] is None
+    json.dumps(st, allow_nan=False)
+    # a one-point line and a zero-length segment: no samples, no alignment, length 0
+    pm = PseudoMesh(np.array([[1.0, 1.0], [2.0, 2.0], [2.0, 2.0]]), [0, 1, 3], [0, 1], field.bbox)
+    st = pseudomesh_stats(pm, field, probes=300)
+    assert st["spacing"]["samples"] == 0
+    assert st["alignment"]["segments"] == 0 and st["alignment"]["excluded"] == 1
+    assert st["fragmentation"]["total_length"] == 0.0
