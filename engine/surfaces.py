@@ -572,13 +572,15 @@ def _cell_alpha(theta, amp, W, i, j, k, tree, cube_edges, max_residual, min_ampl
 
 @njit
 def _march(theta, amp, W, nodes, tets, cases, tree, cube_edges, max_residual, min_amplitude,
-           fill, keys, ga_out, gb_out, t_out, up_out):
+           keys, ga_out, gb_out, t_out, up_out):
     """Marching tetrahedra over all cells and integer levels of the unwrapped phase.
 
-    With fill False only counts: returns (triangles, singular cells). With fill True writes, per
+    Returns (triangles, singular cells). For the first ``len(up_out)`` triangles it writes, per
     triangle corner, the weld key (grid edge, level), the edge's end nodes and the crossing
-    parameter, and per triangle the direction of increasing phase.
+    parameter, and per triangle the direction of increasing phase (the caller reruns with
+    larger arrays if there were more triangles).
     """
+    capacity = up_out.shape[0]
     nz, ny, nx = theta.shape
     n_nodes = nx * ny * nz
     g = np.empty(8, np.int64)
@@ -604,7 +606,7 @@ def _march(theta, amp, W, nodes, tets, cases, tree, cube_edges, max_residual, mi
                         for slot in range(2):
                             if cases[case, slot, 0, 0] < 0:
                                 continue
-                            if fill:
+                            if ntri < capacity:
                                 ux = 0.0
                                 uy = 0.0
                                 uz = 0.0
@@ -641,16 +643,20 @@ def extract_levels(theta, amp, ws, nodes, max_residual=0.4, min_amplitude=0.05):
     W = _node_advances(ws, theta.shape)
     args = (np.ascontiguousarray(theta), np.ascontiguousarray(amp), W, np.ascontiguousarray(nodes), _TETS, _TET_CASES,
             _TREE_A, _CUBE_EDGES_A, float(max_residual), float(min_amplitude))
-    z1, z3 = np.zeros(1, np.int64), np.zeros((1, 3))
-    ntri, singular = _march(*args, False, z1, z1, z1, np.zeros(1), z3)
+    capacity = 3 * theta.size  # enough for most fields (a 64³ spherical family needs ~2 per node)
+    while True:
+        keys = np.empty(3 * capacity, np.int64)
+        ga = np.empty(3 * capacity, np.int64)
+        gb = np.empty(3 * capacity, np.int64)
+        t = np.empty(3 * capacity)
+        up = np.empty((capacity, 3))
+        ntri, singular = _march(*args, keys, ga, gb, t, up)
+        if ntri <= capacity:
+            break
+        capacity = ntri
     if ntri == 0:
         return np.zeros((0, 3)), np.zeros((0, 3), np.int64), singular
-    keys = np.empty(3 * ntri, np.int64)
-    ga = np.empty(3 * ntri, np.int64)
-    gb = np.empty(3 * ntri, np.int64)
-    t = np.empty(3 * ntri)
-    up = np.empty((ntri, 3))
-    _march(*args, True, keys, ga, gb, t, up)
+    keys, ga, gb, t, up = keys[:3 * ntri], ga[:3 * ntri], gb[:3 * ntri], t[:3 * ntri], up[:ntri]
     _, first, inverse = np.unique(keys, return_index=True, return_inverse=True)
     a, b, t = ga[first], gb[first], t[first]
     verts = nodes[a] + t[:, None] * (nodes[b] - nodes[a])
