@@ -5,9 +5,12 @@ Cases:
   exactly one metric unit apart, short vertical minor lines one unit apart in each band), about
   100k points; its spacing median must come out at 1.
 - ``eq12``/``eq13``: pseudo-meshes traced with default parameters by `engine.placement.trace`,
-  when it is available.
+  and ``eq12 s=0.35`` (``--size-scale 0.35``, about 110k points).
 
-Prints one row per case: points, samples, probes, warm median of 5 runs (s), and the measures.
+Prints one row per case: points, spacing samples, coverage probes, the median of 5 warm runs in
+wall-clock and in CPU seconds (the machine is shared: CPU time is the steadier number), and the
+measures (spacing median and unit-band share, coverage per family, alignment p95 in degrees,
+median metric line length).
 """
 
 import math
@@ -25,7 +28,7 @@ from engine.pseudomesh import PseudoMesh  # noqa: E402
 from engine.quality import pseudomesh_stats  # noqa: E402
 
 
-def synthetic_eq12(eps=0.01, step=0.1):
+def synthetic_eq12(eps=0.01, step=0.035):
     """Unit cells of eq12: major lines at ∫ dy / ((1 + eps) h) = k, minor lines h(y) apart."""
     y = np.linspace(0.0, 9.0, 400001)
     h = np.array([h_eq11(v) for v in y[::100]])
@@ -51,20 +54,21 @@ def synthetic_eq12(eps=0.01, step=0.1):
 
 def run(name, pm, field, repeats=5):
     pseudomesh_stats(pm, field)            # warm-up (JIT cache load)
-    times = []
+    times, cpu = [], []
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         st = pseudomesh_stats(pm, field)
         times.append(time.perf_counter() - t0)
+        cpu.append(time.process_time() - c0)
     sp, cov, al, fr = st["spacing"], st["coverage"], st["alignment"], st["fragmentation"]
     print(f"{name:15s} {pm.n_points:8d} {sp['samples']:8d} {cov['probes']:7d} "
-          f"{statistics.median(times):8.3f} {sp['median']:7.3f} {sp['share_unit_band']:6.3f} "
+          f"{statistics.median(times):8.3f} {statistics.median(cpu):8.3f} {sp['median']:7.3f} {sp['share_unit_band']:6.3f} "
           f"{cov['major']:6.4f} {cov['minor']:6.4f} {al['p95']:7.3f} {fr['median_line_length']:8.2f}")
     return st
 
 
 def main():
-    print(f"{'case':15s} {'points':>8s} {'samples':>8s} {'probes':>7s} {'median_s':>8s} "
+    print(f"{'case':15s} {'points':>8s} {'samples':>8s} {'probes':>7s} {'wall_s':>8s} {'cpu_s':>8s} "
           f"{'spacing':>7s} {'band':>6s} {'cov_M':>6s} {'cov_m':>6s} {'al_p95':>7s} {'len_med':>8s}")
     field = AnalyticField("eq12")
     st = run("synthetic-eq12", synthetic_eq12(), field)
@@ -74,9 +78,9 @@ def main():
     except ImportError:
         print("(engine.placement.trace not available: traced cases skipped)")
         return 0
-    for name in ("eq12", "eq13"):
-        f = AnalyticField(name)
-        run(name, trace(f), f)
+    for name, scale in (("eq12", 1.0), ("eq13", 1.0), ("eq12", 0.35)):
+        f = AnalyticField(name, size_scale=scale)
+        run(name if scale == 1.0 else f"{name} s={scale}", trace(f), f)
     return 0
 
 
