@@ -22,12 +22,18 @@ if it is a scalar); anything else is an error listing the fields.
 Defaults of Eq. 5 (documented in ``--help``), L = largest side of the domain's bounding box
 (Euclidean units; pixels for images), range = max u − min u of the solution:
 
-=========  =======================  ==============  =============
-source     ε (so C = 2/(9ε))        h_min            h_max
-=========  =======================  ==============  =============
-mesh       MESH_ERROR_REL · range   MESH_HMIN_REL·L  HMAX_REL · L
-image      IMAGE_ERROR_REL · range  IMAGE_HMIN px    HMAX_REL · L
-=========  =======================  ==============  =============
+=========  ==========================  ===============  =========  ===================
+source     ε (C = 2/(9ε))              h_min            h_max      Hessian
+=========  ==========================  ===============  =========  ===================
+mesh       0.002 × range               1e-4 × L         L / 20     lsq (quadratic fit)
+image      0.05 × range                2 px             L / 20     Gaussian, σ = 2 px
+=========  ==========================  ===============  =========  ===================
+
+(constants MESH_ERROR_REL, IMAGE_ERROR_REL, MESH_HMIN_REL, IMAGE_HMIN, HMAX_REL, IMAGE_SIGMA).
+On the real cases these give: MMG supersonic Mach ε ≈ 0.0033, C ≈ 68, h in [0.004, 2];
+SU2 transonic Mach ε ≈ 0.0028, C ≈ 81, h in [0.004, 2]; the Riemann portrait (grey levels in
+[0, 1]) ε = 0.05, C ≈ 4.4, h in [2, 49] px, σ = 2 px: below σ ≈ 1.5 px the engraving's hatching
+and JPEG noise dominate the Hessian and the picture is a uniform tangle.
 
 Order of operations: metric (Eq. 5, or L^p normalisation with ``--complexity``; or the file's
 tensors, ``--fix-spd`` repairing non-SPD ones) → ``--intersect`` → ``--smooth``/``--relax``
@@ -54,7 +60,7 @@ IMAGE_ERROR_REL = 5e-2
 MESH_HMIN_REL = 1e-4
 IMAGE_HMIN = 2.0
 HMAX_REL = 1.0 / 20.0
-IMAGE_SIGMA = 1.0
+IMAGE_SIGMA = 2.0
 
 OPTION_DEFAULTS = dict(
     sol=None,

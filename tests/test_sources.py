@@ -102,6 +102,7 @@ def test_portrait_is_a_grid_field(data_dir):
     assert f.bbox.tolist() == [0.0, 0.0, 902.0, 985.0]
     h = np.linalg.eigvalsh(_mats(ms.metric)) ** -0.5
     assert h.min() >= 2.0 * (1 - 1e-9)  # default hmin: 2 px
+    assert ms.description["method"] == "gaussian" and ms.description["sigma_px"] == 2.0
     s10 = load_source(str(data_dir / PORTRAIT), smooth=10, relax=0.1)
     # smoothing lowers the anisotropy spread (the paper's Fig. 11 observation)
     an0 = np.hypot(0.5 * (ms.metric[:, 0] - ms.metric[:, 2]), ms.metric[:, 1]) / (0.5 * (ms.metric[:, 0] + ms.metric[:, 2]))

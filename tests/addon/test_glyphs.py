@@ -10,16 +10,23 @@ def _evaluated_loops(obj, resolution):
     """Vertex positions (ellipses, resolution, 3) of the glyphs evaluated with As Mesh on."""
     dg = bpy.context.evaluated_depsgraph_get()
     ev = obj.evaluated_get(dg)
+    holder = ev
     if obj.type == "MESH":
         mesh = ev.to_mesh()
-    else:                                   # a Curves object: read its evaluated geometry set
+    elif hasattr(ev, "evaluated_geometry"):  # a Curves object: read its evaluated geometry set
         geometry = ev.evaluated_geometry()     # keep it alive while its mesh is read
         mesh = geometry.mesh
+        holder = None
+    else:                                   # Blender 4.2: the mesh component is an instance
+        inst = next(i.object for i in dg.object_instances
+                    if i.is_instance and i.parent is not None and i.parent.original == obj and i.object.type == "MESH")
+        holder = inst
+        mesh = inst.to_mesh()
     co = np.empty(len(mesh.vertices) * 3, np.float32)
     mesh.vertices.foreach_get("co", co)
     n_edges = len(mesh.edges)
-    if obj.type == "MESH":
-        ev.to_mesh_clear()
+    if holder is not None:
+        holder.to_mesh_clear()
     co = co.reshape(-1, resolution, 3).astype(np.float64)
     return co, n_edges
 
