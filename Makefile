@@ -1,10 +1,11 @@
 # Metric Pseudo-Mesh: set-up, demo, tests, benchmarks, extension build.
 # `make demo` and `make test` create .venv on first use (Python 3.11 required: bpy 5.0.1 pins it).
 PYTHON ?= python3.11
-VENV := .venv
+BPY ?= 5.0.1
+# another bpy (e.g. `make test BPY=4.2.0`) gets its own venv, so .venv keeps the pinned one
+VENV := $(if $(filter 5.0.1,$(BPY)),.venv,.venv-bpy$(BPY))
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
-BPY ?= 5.0.1
 export NUMBA_CACHE_DIR ?= $(CURDIR)/.numba_cache
 
 .PHONY: venv demo test bench extension clean
@@ -14,7 +15,8 @@ $(STAMP): requirements.txt
 	@$(PYTHON) -c 'import sys; sys.exit(0 if sys.version_info[:2] == (3, 11) else 1)' || { echo "error: $(PYTHON) is Python $$($(PYTHON) -c 'import platform; print(platform.python_version())'); Metric Pseudo-Mesh needs Python 3.11 (bpy $(BPY) requires it). Set PYTHON=/path/to/python3.11." >&2; exit 2; }
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
-	$(PY) -m pip install -q -r requirements.txt $(if $(filter-out 5.0.1,$(BPY)),"bpy==$(BPY)")
+	grep -v "^bpy==" requirements.txt > $(VENV)/requirements.txt
+	$(PY) -m pip install -q -r $(VENV)/requirements.txt "bpy==$(BPY)"
 	@touch $(STAMP)
 
 venv: $(STAMP)
@@ -32,4 +34,4 @@ extension: $(STAMP)
 	$(PY) scripts/build_extension.py
 
 clean:
-	rm -rf out dist .numba_cache .pytest_cache
+	rm -rf out dist .numba_cache .pytest_cache .venv-bpy*
