@@ -1,0 +1,221 @@
+"""The data behind the panels: metrics, pseudo-meshes, MMG-adapted meshes and iso-lines.
+
+Everything goes through the engine of the loaded add-on (``set_engine``), so the figures use
+exactly the code users run in Blender. Metric choices for the real cases are the defaults of
+engine.sources, as in scripts/bench_sources.py (MMG: Hessian of the Mach number norm(f1)/f4;
+SU2: Hessian of the derived Mach number; the portrait: Hessian of its grey levels; smoothing
+by Eq. 14 with ω = 0.1). Pseudo-meshes are traced by ``engine.placement.trace`` with its default
+parameters and seed 0. Results are kept for the run (Figs. 8, 9 and 12 share traces).
+
+``size_scale`` > 1 (``--quick``) multiplies every target size: the same metric structure with
+fewer lines, for small test renders.
+"""
+
+import os
+import time
+
+import numpy as np
+
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+DATA = os.path.join(os.environ.get("METRIC_PSEUDOMESH_SHARED", os.path.join(os.path.dirname(ROOT), "shared")), "data")
+
+REAL_CASES = {   # name: (path below DATA, engine.sources options, short description)
+    "mmg": ("mmg_naca_supersonic/naca-multiSols.mesh", dict(hessian_of="norm(f1)/f4"),
+            "MMG supersonic NACA 0012, Hessian of Mach = |f1|/f4"),
+    "su2": ("su2_naca0012_transonic/mesh_NACA0012_inv.su2", dict(),
+            "SU2 transonic NACA 0012 (M 0.8), Hessian of Mach"),
+    "laminar": ("su2_naca0012_laminar/mesh_NACA0012_lam_hybrid_v1.su2", dict(),
+                "SU2 laminar NACA 0012 (M 0.5, Re 5000), Hessian of Mach"),
+    "riemann": ("riemann_portrait/Georg_Friedrich_Bernhard_Riemann.jpeg", dict(),
+                "Riemann portrait, Hessian of the grey levels"),
+}
+RELAX = 0.1
+SEED = 0
+
+_engine = None
+_memo = {}
+LOG = []        # (what, seconds) of the expensive steps of this run
+
+
+def set_engine(engine_module):
+    """``engine_module(name)`` returns the engine submodule ``name`` (the add-on's numba_setup.engine)."""
+    global _engine
+    _engine = engine_module
+
+
+def eng(name):
+    if _engine is None:
+        raise RuntimeError("figures.cases.set_engine() was not called")
+    return _engine(name)
+
+
+def _timed(key, what, fn):
+    if key not in _memo:
+        t0 = time.perf_counter()
+        _memo[key] = fn()
+        dt = time.perf_counter() - t0
+        LOG.append((what, dt))
+        print(f"  {what}: {dt:.1f} s", flush=True)
+    return _memo[key]
+
+
+def data_path(case):
+    return os.path.join(DATA, REAL_CASES[case][0])
+
+
+# ------------------------------------------------------------------------------ metrics
+def source(case, smooth=0):
+    """engine.sources.MetricSource of a real case after ``smooth`` Eq. 14 iterations (ω = 0.1)."""
+    path, options, _ = REAL_CASES[case]
+    opts = dict(options)
+    if smooth:
+        opts.update(smooth=int(smooth), relax=RELAX)
+    return _timed(("source", case, smooth), f"{case} metric (smooth {smooth})",
+                  lambda: eng("sources").load_source(data_path(case), **opts))
+
+
+def real_field(case, smooth=0, size_scale=1.0):
+    return source(case, smooth).to_field(size_scale=size_scale)
+
+
+def analytic_field(name, eps=0.01, size_scale=1.0):
+    return eng("fields").AnalyticField(name, eps=eps, size_scale=size_scale)
+
+
+def pseudomesh(key, field_fn):
+    """engine.placement.trace(field_fn(), seed=0) once per ``key`` (a tuple naming the field)."""
+    return _timed(("trace",) + tuple(key), f"trace {' '.join(str(k) for k in key)}",
+                  lambda: eng("placement").trace(field_fn(), seed=SEED))
+
+
+def real_pseudomesh(case, smooth=0, size_scale=1.0):
+    return pseudomesh((case, smooth, size_scale), lambda: real_field(case, smooth, size_scale))
+
+
+def analytic_pseudomesh(name, eps=0.01, size_scale=1.0):
+    return pseudomesh((name, eps, size_scale), lambda: analytic_field(name, eps, size_scale))
+
+
+# ------------------------------------------------------------------------------ grids and meshes
+def grid_points(bbox, spacing):
+    """Vertices (N, 2) of a regular grid over bbox (about ``spacing`` apart, Euclidean), its
+    triangles (T, 3) (two per cell) and its shape (ny, nx)."""
+    xmin, ymin, xmax, ymax = bbox
+    nx = max(2, int(round((xmax - xmin) / spacing)) + 1)
+    ny = max(2, int(round((ymax - ymin) / spacing)) + 1)
+    gx, gy = np.meshgrid(np.linspace(xmin, xmax, nx), np.linspace(ymin, ymax, ny))
+    xy = np.stack([gx.ravel(), gy.ravel()], axis=1)
+    j, i = np.meshgrid(np.arange(ny - 1), np.arange(nx - 1), indexing="ij")
+    a = (j * nx + i).ravel()
+    tris = np.concatenate([np.stack([a, a + 1, a + nx + 1], 1), np.stack([a, a + nx + 1, a + nx], 1)])
+    return xy, tris.astype(np.int64), (ny, nx)
+
+
+def mmg_available():
+    try:
+        import mmgpy  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+def mmg_adapt(key, vertices, triangles, tensors):
+    """MMG2D (PyPI ``mmgpy``) adaptation of the mesh to the metric rows (m11, m12, m22) at its
+    vertices; no gradation (``hgrad=-1``) so that the mesh shows the metric as given.
+
+    Returns (vertices (N, 2), triangles (T, 3)), or None when mmgpy is not installed.
+    """
+    if not mmg_available():
+        return None
+
+    def run():
+        import mmgpy
+        mesh = mmgpy.MmgMesh2D(np.ascontiguousarray(vertices, np.float64),
+                               np.ascontiguousarray(triangles, np.int32))
+        mesh.set_field("tensor", np.ascontiguousarray(tensors, np.float64))
+        mesh.remesh(verbose=-1, hgrad=-1)
+        return np.asarray(mesh.get_vertices(), np.float64)[:, :2], np.asarray(mesh.get_triangles(), np.int64)
+
+    return _timed(("mmg",) + tuple(key), f"MMG {' '.join(str(k) for k in key)}", run)
+
+
+def analytic_mmg(name, eps, size_scale=1.0):
+    """MMG mesh of an analytic metric, from a grid 1/4 of its smallest size apart."""
+    field = analytic_field(name, eps, size_scale)
+    xy, tris, _ = grid_points(field.bbox, 0.05 * size_scale)
+    return mmg_adapt((name, eps, size_scale), xy, tris, field.metric(xy))
+
+
+def real_mmg(case, size_scale=1.0):
+    """MMG mesh of a real case's unsmoothed metric, adapted from the case's own mesh."""
+    ms = source(case, 0)
+    return mmg_adapt((case, size_scale), ms.vertices, ms.triangles, ms.metric / size_scale ** 2)
+
+
+# ------------------------------------------------------------------------------ solutions
+def mach(case):
+    """The Mach number at the vertices of a real case (MMG: |f1|/f4, SU2: the derived mach)."""
+    ms = source(case, 0)
+    if "mach" in ms.fields:
+        return np.asarray(ms.fields["mach"], np.float64)
+    return np.hypot(ms.fields["f1"][:, 0], ms.fields["f1"][:, 1]) / ms.fields["f4"]
+
+
+def iso_lines(vertices, triangles, values, levels):
+    """Iso-value polylines (points, offsets) of a P1 field, by matplotlib's contour generator."""
+    import matplotlib
+    matplotlib.use("Agg")
+    from matplotlib.tri import Triangulation
+    from matplotlib import _tri  # noqa: F401  (the compiled generator behind tricontour)
+    tri = Triangulation(vertices[:, 0], vertices[:, 1], triangles)
+    gen = tri.get_cpp_triangulation()
+    cg = _tri.TriContourGenerator(gen, np.asarray(values, np.float64))
+    pts, off = [], [0]
+    for level in levels:
+        all_verts, all_codes = cg.create_contour(float(level))
+        for verts, codes in zip(all_verts, all_codes):
+            verts = np.array(verts, np.float64)
+            codes = np.asarray(codes)
+            closing = np.flatnonzero(codes == 79)              # CLOSEPOLY: back to the path's start
+            for start in np.flatnonzero(codes == 1):           # MOVETO starts a path
+                stop = start + 1
+                while stop < len(codes) and codes[stop] != 1:
+                    stop += 1
+                path = verts[start:stop].copy()
+                if len(closing) and (codes[stop - 1] == 79):
+                    path[-1] = path[0]
+                if len(path) >= 2:
+                    pts.append(path)
+                    off.append(off[-1] + len(path))
+    if not pts:
+        return np.zeros((0, 2)), np.zeros(1, np.int64)
+    return np.concatenate(pts), np.asarray(off, np.int64)
+
+
+def wall_lines(case, radius=5.0):
+    """The solid wall of an aerofoil case: boundary edges of its mesh within ``radius`` (Euclidean)
+    of the origin, as two-point polylines (points, offsets)."""
+    from .geometry import segments_as_polylines
+    ms = source(case, 0)
+    t = np.asarray(ms.triangles, np.int64)
+    e = np.sort(np.concatenate([t[:, [0, 1]], t[:, [1, 2]], t[:, [2, 0]]]), axis=1)
+    uniq, count = np.unique(e, axis=0, return_counts=True)
+    b = uniq[count == 1]
+    v = ms.vertices
+    near = (np.hypot(*v[b[:, 0]].T) < radius) & (np.hypot(*v[b[:, 1]].T) < radius)
+    b = b[near]
+    return segments_as_polylines(v[b[:, 0]], v[b[:, 1]])
+
+
+def addon():
+    """The loaded add-on's Blender package (``metric_pseudomesh.addon``)."""
+    import sys
+    return sys.modules["metric_pseudomesh"].addon
+
+
+def run_operator(op, **kw):
+    """Call a Blender operator; raise RuntimeError naming it unless it FINISHED."""
+    res = op(**kw)
+    if res != {"FINISHED"}:
+        raise RuntimeError(f"{op.idname_py()} returned {res}")
+    return res

@@ -1,0 +1,264 @@
+"""One function per figure of the paper (Figs. 5–13): which panels, which data, which window.
+
+Each ``figN(opts)`` builds a :class:`figures.scene.Figure` and returns it (camera and render
+settings done). ``opts`` carries ``resolution`` (longer image side, px), ``samples`` (Cycles)
+and ``size_scale`` (1 normally; > 1 with ``--quick``: every target size multiplied, so the same
+metric structure with fewer lines). Windows are in the data's Euclidean units (the analytic
+domain [0, 7] × [0, 9], chord units for the aerofoils, pixels for the portrait).
+"""
+
+import numpy as np
+
+from . import cases
+from .geometry import clip_polylines, clip_segments, mesh_edges
+from .scene import COLORS, Figure
+
+LINE_PX = 1.5          # pseudo-mesh, mesh and iso-line width (pixels at the figure's resolution)
+ANALYTIC_WINDOW = (0.0, 0.0, 7.0, 9.0)
+WINDOWS = {            # data windows of the real cases (Euclidean, file units)
+    "mmg": (-0.9, -1.3, 2.1, 1.3),          # bow shock ahead of the nose, shocks off the trailing edge
+    "su2": (-0.6, -0.9, 1.8, 0.9),          # the upper-surface shock near x = 0.62
+    "laminar_le": (-0.04, -0.06, 0.10, 0.06),   # leading edge
+    "laminar_bl": (0.40, 0.00, 0.60, 0.10),     # boundary layer on the upper surface at mid-chord
+}
+MMG_MISSING = "MMG not available (pip install --no-deps mmgpy==0.17.1)"
+
+
+# ------------------------------------------------------------------------------ drawing helpers
+def draw_pseudomesh(panel, pm, width_px=LINE_PX, colors=("major", "minor"), layer=1):
+    """Both families of ``pm`` clipped to the panel's window, in the two family colours."""
+    counts = np.diff(pm.offsets)
+    drawn = 0
+    for family, colour in enumerate(colors):
+        sel = np.flatnonzero(pm.family == family)
+        if not len(sel):
+            continue
+        starts, stops = pm.offsets[sel], pm.offsets[sel + 1]
+        idx = np.concatenate([np.arange(a, b) for a, b in zip(starts, stops)])
+        off = np.concatenate([[0], np.cumsum(counts[sel])])
+        pts, off, _, _ = clip_polylines(pm.points[idx], off, panel.window)
+        if len(off) > 1:
+            panel.lines(f"{panel.label} family {family}", pts, off, COLORS[colour], width_px, layer + family)
+            drawn += len(off) - 1
+    return drawn
+
+
+def draw_mesh(panel, mesh, width_px=LINE_PX):
+    """Edges of a triangle mesh (vertices, triangles) clipped to the window; or the MMG note."""
+    if mesh is None:
+        panel.kind = "missing"
+        panel.note(MMG_MISSING)
+        return 0
+    verts, tris = mesh
+    e = mesh_edges(tris)
+    a, b, _ = clip_segments(verts[e[:, 0]], verts[e[:, 1]], panel.window)
+    if len(a):
+        panel.segments(f"{panel.label} edges", a, b, COLORS["ink"], width_px)
+    return len(a)
+
+
+def draw_polylines(panel, pts_off, colour="ink", width_px=LINE_PX, layer=1):
+    pts, off = pts_off
+    pts, off, _, _ = clip_polylines(pts, off, panel.window)
+    if len(off) > 1:
+        panel.lines(f"{panel.label} lines", pts, off, COLORS[colour], width_px, layer)
+    return len(off) - 1
+
+
+def new_figure(number, opts, columns=None):
+    return Figure(f"fig{number}", opts["resolution"], opts["samples"], columns=columns)
+
+
+GLYPH_SPACING = 0.5    # Euclidean distance between glyph centres (analytic domain units)
+
+
+def glyph_panel(panel, name, eps, opts):
+    """The add-on's Metric Glyphs (Add Glyphs operator) at the centres of a grid of cells
+    GLYPH_SPACING wide over an analytic metric's domain; half-axes h_i / 4, so circles touch
+    where h = 1 (one glyph per cell, none straddling the domain's border)."""
+    import bpy
+    addon = cases.addon()
+    field = cases.analytic_field(name, eps, 1.0)
+    x0, y0, x1, y1 = (float(v) for v in field.bbox)
+    gx, gy = np.meshgrid(np.arange(x0 + GLYPH_SPACING / 2, x1, GLYPH_SPACING),
+                         np.arange(y0 + GLYPH_SPACING / 2, y1, GLYPH_SPACING))
+    xy = np.stack([gx.ravel(), gy.ravel()], axis=1)
+    mesh = addon.ops.mesh_from_arrays(f"{name} glyph centres", xy, np.zeros((0, 3), np.int64))
+    addon.attributes.write_vector_attribute(mesh, addon.attributes.METRIC_ATTRIBUTE, field.metric(xy))
+    grid = bpy.data.objects.new(f"{name} glyph centres", mesh)
+    bpy.context.scene.collection.objects.link(grid)
+    bpy.context.view_layer.objects.active = grid
+    s = bpy.context.scene.metric_pseudomesh
+    s.source = grid
+    s.glyph_scale = 0.5
+    s.glyph_resolution = 32
+    s.glyph_density = 1
+    s.glyph_line_width = panel.width_local(LINE_PX)
+    cases.run_operator(bpy.ops.metric_pseudomesh.add_glyphs)
+    glyph_obj = bpy.data.objects[f"{grid.name} glyphs"]      # parented to the grid by the operator
+    grid.hide_render = True
+    panel.adopt(grid, layer=0)
+    for coll in list(glyph_obj.users_collection):
+        coll.objects.unlink(glyph_obj)
+    panel.figure.collection.objects.link(glyph_obj)
+
+
+# ------------------------------------------------------------------------------ Figs. 5 and 6
+def _analytic_triptych(number, name, eps, glyph_label, opts):
+    ss = opts["size_scale"]
+    fig = new_figure(number, opts)
+    labels = (f"ellipse glyphs ({glyph_label})", f"MMG adapted mesh ({glyph_label})",
+              f"pseudo-mesh ({'eq12, ε = %g' % eps if name == 'eq12' else 'eq13'})")
+    pg, pmmg, ppm = (fig.add_panel(lab, ANALYTIC_WINDOW) for lab in labels)
+    fig.layout()
+    mesh_metric = "eq11" if name == "eq12" else name     # the paper's icons and meshes use ε = 0
+    glyph_panel(pg, mesh_metric, 0.0, opts)
+    draw_mesh(pmmg, cases.analytic_mmg(mesh_metric, 0.0, ss))
+    draw_pseudomesh(ppm, cases.analytic_pseudomesh(name, eps, ss))
+    for p in fig.panels:
+        p.frame()
+    fig.finish()
+    return fig
+
+
+def fig5(opts):
+    """Eq. 12 (ε = 0.01): glyphs | MMG mesh | pseudo-mesh (glyphs and mesh for ε = 0, as the paper)."""
+    return _analytic_triptych(5, "eq12", 0.01, "eq11, ε = 0", opts)
+
+
+def fig6(opts):
+    """Eq. 13: glyphs | MMG mesh | pseudo-mesh."""
+    return _analytic_triptych(6, "eq13", 0.0, "eq13", opts)
+
+
+def fig7(opts):
+    """Eq. 13: the degenerate curves h1 = h2 alone, then over the pseudo-mesh (faint)."""
+    pm = cases.analytic_pseudomesh("eq13", 0.0, opts["size_scale"])
+    ex = pm.extras
+    if "degenerate_curves_points" not in ex or not len(ex["degenerate_curves_points"]):
+        raise RuntimeError("eq13 pseudo-mesh has no degenerate curves (engine.topology missing?)")
+    curves = (ex["degenerate_curves_points"], ex["degenerate_curves_offsets"])
+    fig = new_figure(7, opts)
+    alone = fig.add_panel("degenerate curves h1 = h2 (eq13)", ANALYTIC_WINDOW)
+    over = fig.add_panel("over the pseudo-mesh", ANALYTIC_WINDOW)
+    fig.layout()
+    draw_polylines(alone, curves, "degenerate", 2.0 * LINE_PX)
+    draw_pseudomesh(over, pm, colors=("faint_major", "faint_minor"))
+    draw_polylines(over, curves, "degenerate", 2.5 * LINE_PX, layer=5)
+    for p in fig.panels:
+        p.frame()
+    fig.finish()
+    return fig
+
+
+# ------------------------------------------------------------------------------ Figs. 8–10
+def _mach_levels(mach, n=24):
+    lo, hi = np.percentile(mach, [1, 99.5])
+    return np.linspace(lo, hi, n)
+
+
+def iso_mach(case):
+    ms = cases.source(case, 0)
+    m = cases.mach(case)
+    return cases.iso_lines(ms.vertices, ms.triangles, m, _mach_levels(m))
+
+
+def _flow_triptych(number, case, title, opts):
+    ss = opts["size_scale"]
+    fig = new_figure(number, opts)
+    w = WINDOWS[case]
+    piso = fig.add_panel(f"iso-Mach lines ({title})", w)
+    ppm = fig.add_panel("pseudo-mesh, smoothed metric (10 it., ω = 0.1)", w)
+    pmmg = fig.add_panel("MMG adapted mesh (unsmoothed metric)", w)
+    fig.layout()
+    draw_polylines(piso, iso_mach(case))
+    draw_pseudomesh(ppm, cases.real_pseudomesh(case, 10, ss))
+    draw_mesh(pmmg, cases.real_mmg(case, ss))
+    for p in fig.panels:
+        p.frame()
+    fig.finish()
+    return fig
+
+
+def fig8(opts):
+    """MMG supersonic NACA 0012: iso-Mach | pseudo-mesh (smoothed) | MMG-adapted mesh."""
+    return _flow_triptych(8, "mmg", "MMG supersonic NACA 0012", opts)
+
+
+def fig9(opts):
+    """MMG supersonic NACA 0012: pseudo-mesh of the raw metric | of the smoothed one."""
+    ss = opts["size_scale"]
+    fig = new_figure(9, opts)
+    w = WINDOWS["mmg"]
+    raw = fig.add_panel("pseudo-mesh, original metric", w)
+    smooth = fig.add_panel("pseudo-mesh, smoothed metric (10 it., ω = 0.1)", w)
+    fig.layout()
+    draw_pseudomesh(raw, cases.real_pseudomesh("mmg", 0, ss))
+    draw_pseudomesh(smooth, cases.real_pseudomesh("mmg", 10, ss))
+    for p in fig.panels:
+        p.frame()
+    fig.finish()
+    return fig
+
+
+def fig10(opts):
+    """SU2 transonic NACA 0012: iso-Mach | pseudo-mesh (smoothed) | MMG-adapted mesh."""
+    return _flow_triptych(10, "su2", "SU2 transonic NACA 0012", opts)
+
+
+# ------------------------------------------------------------------------------ Fig. 11
+def fig11(opts):
+    """Riemann portrait: photo | pseudo-mesh without smoothing | after 10 | after 100 iterations."""
+    ss = opts["size_scale"]
+    ms = cases.source("riemann", 0)
+    ny, nx = ms.grid_shape
+    w = (-0.5, -0.5, nx - 0.5, ny - 0.5)
+    fig = new_figure(11, opts)
+    photo = fig.add_panel("photo (grey levels → Hessian metric)", w, kind="image")
+    panels = [fig.add_panel(lab, w) for lab in ("pseudo-mesh, no smoothing", "after 10 iterations (ω = 0.1)",
+                                                 "after 100 iterations (ω = 0.1)")]
+    fig.layout()
+    photo.image(cases.data_path("riemann"), (nx, ny), origin=(-0.5, -0.5))
+    for p, it in zip(panels, (0, 10, 100)):
+        draw_pseudomesh(p, cases.real_pseudomesh("riemann", it, ss))
+    for p in fig.panels:
+        p.frame()
+    fig.finish()
+    return fig
+
+
+# ------------------------------------------------------------------------------ Fig. 12
+def fig12(opts):
+    """SU2 laminar NACA 0012, smoothed metric: close-ups of the leading edge and the boundary layer."""
+    ss = opts["size_scale"]
+    fig = new_figure(12, opts)
+    le = fig.add_panel("leading edge (SU2 laminar NACA 0012)", WINDOWS["laminar_le"])
+    bl = fig.add_panel("boundary layer, upper surface, x = 0.4–0.6", WINDOWS["laminar_bl"])
+    fig.layout()
+    pm = cases.real_pseudomesh("laminar", 10, ss)
+    for p in (le, bl):
+        draw_pseudomesh(p, pm)
+        draw_polylines(p, cases.wall_lines("laminar"), "ink", 1.5 * LINE_PX, layer=5)
+        p.frame()
+    fig.finish()
+    return fig
+
+
+# ------------------------------------------------------------------------------ Fig. 13
+def fig13(opts):
+    """The tensor surfaces of the spherical metric (all three families, one octant cut away)."""
+    from . import scene3d
+    field, result = scene3d.spherical_surfaces(opts["size_scale"] > 1)
+    meshes = scene3d.cut_meshes(field, result)
+    rot = scene3d.view_rotation()
+    fig = new_figure(13, opts)
+    fig.lit = True
+    panel = fig.add_panel("tensor surfaces of a spherical metric (one octant cut away)",
+                          scene3d.view_window(meshes, rot), kind="surfaces")
+    fig.layout()
+    scene3d.surfaces_panel(panel, meshes, rot)
+    fig.finish()
+    return fig
+
+
+FIGURES = {5: fig5, 6: fig6, 7: fig7, 8: fig8, 9: fig9, 10: fig10, 11: fig11, 12: fig12, 13: fig13}
