@@ -13,7 +13,8 @@ the issue's targets (warm, seconds):
 Each case runs once to warm up (numba caches), then ``--repeats`` times; the table gives the
 median of each phase: read (file → SourceData), metric (Hessian, Eq. 5, operations), field
 (P1Field/GridField construction), trace (engine.placement.trace with default parameters) and
-total. With ``--stats`` the last pseudo-mesh of each case is measured by engine.quality
+total (wall seconds), and cpu (CPU seconds of this process, all threads: on a shared machine
+wall time is inflated by other jobs; the load average is printed first). With ``--stats`` the last pseudo-mesh of each case is measured by engine.quality
 (spacing and coverage; probes in isotropic regions are left out by the stats themselves).
 
 Usage: python scripts/bench_sources.py [--cases mmg,su2] [--repeats 3] [--stats] [--no-trace]
@@ -70,6 +71,27 @@ def run_once(path, options, do_trace):
     return t, field, pm
 
 
+def timed_once(path, options, do_trace):
+    """run_once plus the CPU time of this process (all threads) as ``cpu``."""
+    c0 = time.process_time()
+    t, field, pm = run_once(path, options, do_trace)
+    t["cpu"] = time.process_time() - c0
+    return t, field, pm
+
+
+def stats_line(pm, field):
+    """Spacing (median, share in the unit band) and coverage outside / inside isotropic regions."""
+    from engine.quality import pseudomesh_stats
+
+    st = pseudomesh_stats(pm, field)
+    sp, cov = st["spacing"], st["coverage"]
+    aniso, iso = cov["anisotropic"], cov["isotropic"]
+    return json.dumps({"spacing_median": sp.get("median"), "spacing_unit_band": sp.get("share_unit_band"),
+                       "coverage_outside_iso": [aniso["major"], aniso["minor"]],
+                       "coverage_inside_iso": [iso["major"], iso["minor"]],
+                       "iso_probe_share": iso["probes"] / max(cov["probes"], 1)})
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--cases", default=",".join(CASES), help="comma-separated subset of: " + ", ".join(CASES))
@@ -81,27 +103,22 @@ def main(argv=None):
     for c in names:
         if c not in CASES:
             ap.error(f"unknown case {c!r}")
-    phases = ["read", "metric", "field"] + ([] if args.no_trace else ["trace"]) + ["total"]
+    phases = ["read", "metric", "field"] + ([] if args.no_trace else ["trace"]) + ["total", "cpu"]
+    print(f"load average before: {' '.join(f'{v:.2f}' for v in os.getloadavg())} on {os.cpu_count()} CPUs")
     print(f"{'case':13s} " + " ".join(f"{p:>8s}" for p in phases) + f" {'target':>7s} {'lines':>7s} {'points':>8s}")
     for name in names:
         path, options, target = CASES[name]
         run_once(path, options, not args.no_trace)  # warm-up
         runs = []
         for _ in range(args.repeats):
-            t, field, pm = run_once(path, options, not args.no_trace)
+            t, field, pm = timed_once(path, options, not args.no_trace)
             runs.append(t)
         med = {p: statistics.median(r[p] for r in runs) for p in phases}
         lines = f"{pm.n_lines:7d} {pm.n_points:8d}" if pm is not None else ""
         ok = "" if args.no_trace else ("ok" if med["total"] <= target else "SLOW")
         print(f"{name:13s} " + " ".join(f"{med[p]:8.2f}" for p in phases) + f" {target:7.0f} {lines} {ok}", flush=True)
         if args.stats and pm is not None:
-            from engine.quality import pseudomesh_stats
-
-            st = pseudomesh_stats(pm, field)
-            sp, cov = st["spacing"], st["coverage"]
-            print("   stats: " + json.dumps({"spacing_median": sp.get("median"), "spacing_unit_band": sp.get("share_unit_band"),
-                                             "coverage_major": cov.get("major"), "coverage_minor": cov.get("minor"),
-                                             "isotropic_share": cov.get("isotropic_share", cov.get("isotropic"))}), flush=True)
+            print("   stats: " + stats_line(pm, field), flush=True)
     return 0
 
 

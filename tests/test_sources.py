@@ -232,3 +232,56 @@ def test_cli_bad_input_exit_2_and_nothing_written(tmp_path, data_dir, capsys):
     assert main(["convert", str(bad_png), str(out)]) == 2
     assert "not a readable image" in capsys.readouterr().err
     assert sorted(os.listdir(tmp_path)) == ["bad.png"]
+
+
+def _bad_inputs(tmp_path, data_dir):
+    """(label, SOURCE args, expected message regex): every bad input of issue 3 §5, in a folder of its own."""
+    src = tmp_path / "in"
+    src.mkdir()
+    text = (data_dir / MMG).read_text()
+    (src / "trunc.mesh").write_text(text[: len(text) // 2])
+    g = np.linspace(0, 1, 6)
+    X, Y = np.meshgrid(g, g)
+    v = np.column_stack([X.ravel(), Y.ravel()])
+    t = Delaunay(v).simplices
+    medit.write_mesh(src / "count.mesh", v, t)
+    medit.write_sol(src / "count.sol", [("u", "scalar", np.ones(len(v) - 2))])
+    medit.write_mesh(src / "spd.mesh", v, t)
+    m = np.tile([2.0, 0.0, 3.0], (len(v), 1))
+    m[7] = [1.0, 2.0, 1.0]
+    medit.write_sol(src / "spd.sol", [("m", "tensor", m)])
+    medit.write_mesh(src / "nan.mesh", v, t)
+    u = v[:, 0] ** 2
+    u[4] = np.nan
+    medit.write_sol(src / "nan.sol", [("u", "scalar", u)])
+    (src / "bad.jpg").write_bytes(b"\xff\xd8\xff\xe0 truncated jpeg")
+    return [
+        ("truncated mesh", [str(src / "trunc.mesh")], r"trunc\.mesh:\d+: file ends early"),
+        ("vertex counts differ", [str(src / "count.mesh")], r"count\.sol:\d+: the solution has 34 vertices but the mesh has 36"),
+        ("non-SPD tensors", [str(src / "spd.mesh")], r"1 of 36 tensors .* the first is at vertex 7 .*--fix-spd"),
+        ("NaN in solution", [str(src / "nan.mesh")], r"1 values are NaN or infinite; the first at vertex 4"),
+        ("unknown field", [str(data_dir / MMG), "--hessian-of", "f9"], r"unknown field 'f9'; available fields: f0, f1, .*f8"),
+        ("unreadable image", [str(src / "bad.jpg")], r"bad\.jpg: not a readable image"),
+    ]
+
+
+@pytest.mark.parametrize("command", ["trace", "convert", "topology"])
+def test_cli_every_bad_input_exits_2_with_a_clear_error_and_writes_nothing(tmp_path, data_dir, capsys, command):
+    out_dir = tmp_path / "out"
+    out_dir.mkdir()
+    for label, source_args, message in _bad_inputs(tmp_path, data_dir):
+        if command == "trace":
+            args = ["trace", *source_args, "-o", str(out_dir / "o.npz"), "--quiet"]
+        elif command == "convert":
+            args = ["convert", *source_args, str(out_dir / "o.mesh")]
+        else:
+            args = ["topology", *source_args, "-o", str(out_dir / "o.npz")]
+        assert main(args) == 2, label
+        err = capsys.readouterr().err
+        assert err.startswith("error: ") and len(err.strip().splitlines()) == 1, (label, err)
+        assert __import__("re").search(message, err), (label, err)
+        assert os.listdir(out_dir) == [], (label, os.listdir(out_dir))
+    # the repair option turns the non-SPD case into a success
+    spd = str(tmp_path / "in" / "spd.mesh")
+    assert main(["convert", spd, str(out_dir / "fixed.mesh"), "--fix-spd"]) == 0
+    assert "--fix-spd: clamped the eigenvalues of 1 tensors" in capsys.readouterr().out
