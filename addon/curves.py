@@ -155,6 +155,20 @@ def _set_attr(data, name, domain, data_type, values):
     attr.data.foreach_set(key, np.ascontiguousarray(values, dtype=kind).reshape(-1))
 
 
+def make_polylines(curves, n_curves):
+    """Make every curve evaluate to exactly its points (straight segments between them).
+
+    Blender 4.3+: ``set_types(type="POLY")``. Blender 4.2 has no such method, and writing the
+    ``curve_type`` attribute from Python corrupts memory there (the curves' cached type counts
+    go stale), so its curves stay Catmull-Rom with ``resolution`` 1: one evaluated point per
+    control point, the same polyline.
+    """
+    if hasattr(curves, "set_types"):
+        curves.set_types(type="POLY")
+    else:
+        _set_attr(curves, "resolution", "CURVE", "INT", np.ones(n_curves, np.int32))
+
+
 def new_curves(name, points_xy, offsets, z=0.0, radius=0.01):
     """A hair-curves datablock of poly curves: curve i is points_xy[offsets[i]:offsets[i+1]].
 
@@ -170,10 +184,7 @@ def new_curves(name, points_xy, offsets, z=0.0, radius=0.01):
         pos[:, :2] = points_xy
         pos[:, 2] = z
         curves.attributes["position"].data.foreach_set("vector", pos.reshape(-1))
-        if hasattr(curves, "set_types"):
-            curves.set_types(type="POLY")
-        else:  # pragma: no cover  (older Blender): write the curve-type attribute directly
-            _set_attr(curves, "curve_type", "CURVE", "INT8", np.ones(len(sizes), np.int8))
+        make_polylines(curves, len(sizes))
         _set_attr(curves, "radius", "POINT", "FLOAT", np.broadcast_to(np.asarray(radius, np.float32), (len(points_xy),)))
     return curves
 

@@ -23,6 +23,25 @@ import pytest  # noqa: E402
 
 PACKAGE = "metric_pseudomesh"
 
+# bpy 4.2's module segfaults in C++ static destructors after Python has finalised whenever a
+# class with Python callback properties (poll=, search=) was ever registered (bpy_class_free
+# from ~SpaceType); 4.3+ does not. There, end the process once pytest has reported, with its
+# exit status, skipping the static destructors.
+EXIT_WITHOUT_DESTRUCTORS = bpy.app.version < (4, 3, 0)
+_exit_status = {}
+
+
+def pytest_sessionfinish(session, exitstatus):
+    _exit_status["status"] = int(exitstatus)
+
+
+@pytest.hookimpl(trylast=True)
+def pytest_unconfigure(config):
+    if EXIT_WITHOUT_DESTRUCTORS and "status" in _exit_status:
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(_exit_status["status"])
+
 
 def load_addon_package():
     """Import the project root as the package ``metric_pseudomesh`` (once)."""

@@ -54,8 +54,11 @@ def test_curves_hold_exactly_the_pseudomesh_points(addon, scene):
         sizes = [len(pm.line(i)) for i in range(pm.n_lines) if pm.family[i] == family]
         assert list(np.diff(offsets)) == sizes
         data = obj.data
-        assert all(c.type == "POLY" for c in data.curves) if hasattr(data.curves[0], "type") else True
-        assert data.attributes["curve_type"].data[0].value == 1        # POLY
+        if hasattr(data, "set_types"):
+            assert {d.value for d in data.attributes["curve_type"].data} == {1}      # POLY
+        else:       # Blender 4.2: Catmull-Rom (type 0) at resolution 1, the same polyline
+            assert "curve_type" not in data.attributes
+            assert {d.value for d in data.attributes["resolution"].data} == {1}
         mask = np.repeat(pm.family == family, np.diff(pm.offsets))
         for name, values in (("anisotropy", pm.anisotropy[mask]), ("arclength", pm.arclength[mask]),
                              ("h1", pm.sizes[mask, 0]), ("h2", pm.sizes[mask, 1])):

@@ -37,7 +37,8 @@ out["last_points"] = s.last_points
 import numba
 out["numba_cache"] = numba.config.CACHE_DIR
 out["engine_module"] = sys.modules[pkg + ".engine.placement"].__file__
-print("RESULT " + json.dumps(out))
+print("RESULT " + json.dumps(out), flush=True)
+os._exit(0)     # bpy 4.2 crashes in static destructors at exit (see conftest.py)
 '''
 
 

@@ -127,6 +127,8 @@ else:       # Blender's own: Add Modifier > Geometry Nodes, then New
         bpy.ops.ed.undo()
 print("UNDO", bpy.ops.ed.undo(), flush=True)
 print("MODIFIERS", [m.name for m in bpy.data.objects["eq13"].modifiers], flush=True)
+import os
+os._exit(0)     # bpy 4.2 crashes in static destructors at exit (see conftest.py)
 '''
 
 
@@ -141,15 +143,16 @@ def _in_place_child(mode):
 
 
 def test_undo_add_glyphs_in_place_is_as_safe_as_blenders_own_modifier_undo():
-    """Undoing a Geometry-Nodes modifier added to an *existing* object crashes bpy 5.0.1 in
-    background mode even with Blender's own operators (the object keeps a pointer to the freed
-    node group); Add Glyphs (in place) must behave exactly like them, and undo cleanly once
-    Blender does. Run in child processes, since the crash takes the process down."""
-    stock_rc, _ = _in_place_child("stock")
+    """Undo of Add Glyphs (in place) removes the modifier. bpy 5.0.1 in background mode crashes
+    undoing a Geometry-Nodes modifier added to an *existing* object, with Blender's own operators
+    too (the object keeps a pointer to the freed node group; bpy 4.2 undoes ours cleanly): there
+    the add-on must not be worse than Blender. Child processes, since the crash ends them."""
     rc, out = _in_place_child("addon")
-    assert (rc == 0) == (stock_rc == 0), out
     if rc == 0:
         assert "MODIFIERS []" in out, out
+    else:
+        stock_rc, stock_out = _in_place_child("stock")
+        assert stock_rc != 0, f"Blender's own modifier undo works, ours ended with {rc}:\n{out}\n{stock_out}"
 
 
 def test_undo_import_metric(addon, small_grid, tmp_path):
