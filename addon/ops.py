@@ -36,6 +36,10 @@ def reported(method):
         except err.EngineError as exc:
             self.report({"ERROR"}, str(exc))
             return {"CANCELLED"}
+        except OSError as exc:   # a file that cannot be written or read: the user's to fix
+            where = f"{exc.filename}: " if getattr(exc, "filename", None) else ""
+            self.report({"ERROR"}, f"{where}{exc.strerror or exc}")
+            return {"CANCELLED"}
         except Exception as exc:  # a bug: report it, keep the traceback on the console
             traceback.print_exc()
             self.report({"ERROR"}, f"unexpected {type(exc).__name__}: {exc} (see the console)")
@@ -386,7 +390,8 @@ class MPM_OT_add_glyphs(bpy.types.Operator):
         s = scene_settings(context)
         obj = tracing.resolve_source(context, s)
         mesh = attributes.mesh_of(obj)
-        attributes.point_attribute(mesh, s.metric_attribute, "FLOAT_VECTOR", obj.name)
+        tensors = attributes.read_vector_attribute(mesh, s.metric_attribute, obj.name)
+        n_bad = int(attributes.non_spd_rows(tensors).sum())
         width = s.glyph_line_width
         if not width:
             verts = attributes.vertices_local(mesh)
@@ -415,6 +420,9 @@ class MPM_OT_add_glyphs(bpy.types.Operator):
                           resolution=s.glyph_resolution, density=s.glyph_density,
                           line_width=width, material=mat, source=source)
         self.report({"INFO"}, f"{target.name}: Metric Glyphs on attribute {s.metric_attribute!r}")
+        if n_bad:
+            self.report({"WARNING"}, f"mesh {obj.name!r}, attribute {s.metric_attribute!r}: {n_bad} of "
+                                     f"{len(tensors)} tensors are not symmetric positive-definite; they get no glyph")
         return {"FINISHED"}
 
 

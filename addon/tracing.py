@@ -112,7 +112,10 @@ class TraceJob:
     def finish(self, context, settings):
         """Write the pseudo-mesh into the scene and the stats into ``settings``; returns a summary."""
         import bpy
-        source = bpy.data.objects[self.source_name]
+        source = bpy.data.objects.get(self.source_name)
+        if source is None:   # deleted or renamed while the engine ran (interactive Trace)
+            raise attributes.MeshInputError(
+                f"the source object {self.source_name!r} was removed or renamed during the trace; nothing written")
         written = curves.write_pseudomesh(context.scene, source, self.pm, z=self.z, line_width=self.line_width,
                                           thin_by_size=self.thin_lines)
         pm = self.pm

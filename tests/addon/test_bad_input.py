@@ -103,3 +103,55 @@ def test_solution_attribute_missing_for_hessian(addon, scene):
     scene.metric_pseudomesh.solution_attribute = "mach"
     _fails(bpy.ops.metric_pseudomesh.trace, "has no attribute 'mach'; it has no point FLOAT attribute")
     _fails(bpy.ops.metric_pseudomesh.hessian_metric, "has no attribute 'mach'")
+
+
+@pytest.mark.parametrize("op_name", ["smooth_metric", "hessian_metric", "export_metric"])
+def test_non_planar_mesh_for_the_other_readers(addon, scene, op_name, tmp_path):
+    obj = _grid(scene, z=lambda x, y: 0.3 if (x, y) == (1, 1) else 0.0)
+    _metric(obj, np.tile([1, 0, 1], 9))
+    _metric(obj, np.arange(9.0), name="u", data_type="FLOAT")
+    scene.metric_pseudomesh.solution_attribute = "u"
+    kw = {"filepath": str(tmp_path / "out.sol")} if op_name == "export_metric" else {}
+    _fails(getattr(bpy.ops.metric_pseudomesh, op_name), "not planar in its local XY plane: vertex 4", **kw)
+    assert not list(tmp_path.iterdir())
+
+
+def test_export_to_a_missing_folder_is_a_report(addon, scene, tmp_path):
+    obj = _grid(scene)
+    _metric(obj, np.tile([1, 0, 1], 9))
+    path = tmp_path / "no such folder" / "out.sol"
+    _fails(bpy.ops.metric_pseudomesh.export_metric, r"no such folder.*(does not exist|No such file or directory)", filepath=str(path))
+
+
+def test_source_removed_during_an_interactive_trace(addon, scene):
+    """The modal Trace writes in the main thread after the engine: a vanished source is a report."""
+    obj = _grid(scene)
+    _metric(obj, np.tile([4.0, 0, 4.0], 9))
+    settings = scene.metric_pseudomesh
+    job = addon.addon.tracing.TraceJob(bpy.context, obj, settings)
+    job.run()
+    bpy.data.objects.remove(obj)
+    before = scene_state()
+    with pytest.raises(addon.addon.attributes.MeshInputError, match="'grid' was removed or renamed during the trace"):
+        job.finish(bpy.context, settings)
+    assert scene_state() == before and settings.last_source == ""
+
+
+def test_glyphs_warn_about_non_spd_tensors(addon, scene, capsys):
+    obj = _grid(scene)
+    vals = np.tile([1.0, 0.0, 1.0], (9, 1))
+    vals[[1, 8]] = (1.0, 3.0, 1.0)
+    _metric(obj, vals)
+    assert bpy.ops.metric_pseudomesh.add_glyphs() == {"FINISHED"}
+    assert "2 of 9 tensors are not symmetric positive-definite; they get no glyph" in capsys.readouterr().out
+
+
+def test_invoke_in_background_mode_runs_synchronously(addon, scene):
+    """What a batch render gets from the UI call path: no modal handler, the result at once."""
+    bpy.ops.metric_pseudomesh.add_analytic_metric(metric="eq13", cells_per_unit=2)
+    scene.metric_pseudomesh.size_scale = 3.0
+    scene.metric_pseudomesh.compute_quality = False
+    assert bpy.app.background
+    assert bpy.ops.metric_pseudomesh.trace("INVOKE_DEFAULT") == {"FINISHED"}
+    assert scene.metric_pseudomesh.last_points == len(bpy.data.objects["eq13 major"].data.points) + \
+        len(bpy.data.objects["eq13 minor"].data.points) > 0
