@@ -261,3 +261,46 @@ def test_random_smooth_fields_terminate_with_finite_points_inside(field):
     assert np.isfinite(pm.points).all()
     assert field.inside(pm.points).all()
     assert np.all(np.diff(pm.offsets) >= 2)
+
+
+# ------------------------------------------------------------------------------ CLI bad input
+def _write_medit(path, verts, tris, tensors):
+    """A 2-D Medit .mesh and its .sol with one symmetric-tensor field (m11, m12, m22)."""
+    lines = ["MeshVersionFormatted 2", "Dimension 2", "Vertices", str(len(verts))]
+    lines += [f"{x:.17g} {y:.17g} 0" for x, y in verts]
+    lines += ["Triangles", str(len(tris))] + [f"{a + 1} {b + 1} {c + 1} 0" for a, b, c in tris] + ["End"]
+    path.write_text("\n".join(lines) + "\n")
+    sol = ["MeshVersionFormatted 2", "Dimension 2", "SolAtVertices", str(len(verts)), "1 3"]
+    sol += [" ".join(f"{v:.17g}" for v in t) for t in tensors] + ["End"]
+    path.with_suffix(".sol").write_text("\n".join(sol) + "\n")
+
+
+@pytest.mark.parametrize("case", ["unknown source", "bad parameter", "non-SPD file", "unwritable output"])
+def test_cli_trace_bad_input_exits_2_names_the_problem_and_writes_nothing(case, tmp_path, capsys):
+    from engine.cli import main
+
+    out = tmp_path / "out.npz"
+    argv = ["trace", "eq13", "-o", str(out), "--quiet"]
+    expect = None
+    if case == "unknown source":
+        argv[1], expect = "eq99", "eq99"
+    elif case == "bad parameter":
+        argv += ["--dp", "1.5", "--ds", "1.0"]
+        expect = "d_p must be smaller than d_s"
+    elif case == "non-SPD file":
+        verts, tris = grid_mesh(4)
+        tens = np.tile(constant_metric(0.1, 0.3, 0.0), (len(verts), 1))
+        tens[5] = [1.0, 2.0, 1.0]           # indefinite
+        tens[9] = [-1.0, 0.0, 1.0]
+        _write_medit(tmp_path / "m.mesh", verts, tris, tens)
+        argv[1], expect = str(tmp_path / "m.mesh"), "2 of 16 tensors"
+    else:
+        out = tmp_path / "missing_dir" / "out.npz"
+        argv[3], expect = str(out), "missing_dir"
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: ") and expect in err, err
+    assert not out.exists()
+    assert not out.parent.exists() or not list(out.parent.glob("*.npz*"))   # no temporary left either
+    if case == "non-SPD file":
+        assert "vertex 5" in err and "(1, 2, 1)" in err, err    # the first bad vertex and its tensor
