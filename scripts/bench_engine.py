@@ -1,0 +1,128 @@
+"""Engine benchmark (issue 2 §5): speed, memory and quality of the pseudo-mesh on eq12 / eq13.
+
+    .venv/bin/python scripts/bench_engine.py [--runs 5] [--json OUT]
+
+Each case runs in its own subprocess (so peak RSS is per case): a warm-up trace (fills the numba
+cache), then ``--runs`` timed traces; the table shows the median wall time and the median CPU
+time of the process (CPU time is what the machine's other load does not inflate). ``cold`` is
+the first trace in a fresh process with an *empty* numba cache (compilation included). Quality
+numbers come from ``engine.quality.pseudomesh_stats``. The CLI rows time ``python -m engine
+trace eq13 -o x.npz`` end to end, with a filled and with an empty numba cache.
+"""
+
+import argparse
+import json
+import os
+import platform
+import resource
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+CASES = {
+    "eq12": dict(source="eq12"),
+    "eq13": dict(source="eq13"),
+    "eq12 paper": dict(source="eq12", preset="paper"),
+    "eq13 paper": dict(source="eq13", preset="paper"),
+    "eq12 s=0.25": dict(source="eq12", size_scale=0.25),
+}
+TARGETS = "targets: eq12/eq13 <= 0.5 s warm; eq12 s=0.25 <= 20x eq12; CLI warm <= 3 s, cold <= 30 s; " \
+          "spacing median in [0.85, 1.2], >= 80% in [1/sqrt2, sqrt2], coverage >= 99%, alignment p95 <= 1 deg"
+
+
+def run_case(spec, runs):
+    """In the child process: time the case, compute stats, print one JSON line."""
+    sys.path.insert(0, str(ROOT))
+    from engine.fields import AnalyticField
+    from engine.placement import trace
+    from engine.quality import pseudomesh_stats
+
+    field = AnalyticField(spec["source"], size_scale=spec.get("size_scale", 1.0))
+    kw = {"preset": spec["preset"]} if "preset" in spec else {}
+    t0, c0 = time.perf_counter(), time.process_time()
+    pm = trace(field, **kw)
+    first = time.perf_counter() - t0
+    first_cpu = time.process_time() - c0
+    walls, cpus = [], []
+    for _ in range(runs):
+        t0, c0 = time.perf_counter(), time.process_time()
+        pm = trace(field, **kw)
+        walls.append(time.perf_counter() - t0)
+        cpus.append(time.process_time() - c0)
+    st = pseudomesh_stats(pm, field)
+    out = dict(lines=pm.n_lines, points=pm.n_points, first=first, first_cpu=first_cpu, wall=statistics.median(walls),
+               cpu=statistics.median(cpus), rss_mb=resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+               spacing_median=st["spacing"]["median"], spacing_band=st["spacing"]["share_unit_band"],
+               coverage_major=st["coverage"]["major"], coverage_minor=st["coverage"]["minor"],
+               align_p95=st["alignment"]["p95"], median_length=st["fragmentation"]["median_line_length"],
+               mean_length=st["fragmentation"]["mean_line_length"], timings=pm.timings)
+    print(json.dumps(out))
+
+
+def child(spec, runs, cache_dir):
+    env = dict(os.environ, NUMBA_CACHE_DIR=cache_dir, PYTHONPATH=str(ROOT))
+    r = subprocess.run([sys.executable, __file__, "--child", json.dumps(spec), "--runs", str(runs)],
+                       env=env, capture_output=True, text=True, check=True)
+    return json.loads(r.stdout.strip().splitlines()[-1])
+
+
+def cli_time(cache_dir, out):
+    env = dict(os.environ, NUMBA_CACHE_DIR=cache_dir, PYTHONPATH=str(ROOT))
+    t0 = time.perf_counter()
+    subprocess.run([sys.executable, "-m", "engine", "trace", "eq13", "-o", out, "--quiet"], env=env,
+                   check=True, capture_output=True, cwd=ROOT)
+    return time.perf_counter() - t0
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--runs", type=int, default=5)
+    ap.add_argument("--json", help="also write the results as JSON here")
+    ap.add_argument("--child", help=argparse.SUPPRESS)
+    args = ap.parse_args()
+    if args.child:
+        run_case(json.loads(args.child), args.runs)
+        return 0
+    warm_cache = os.environ.get("NUMBA_CACHE_DIR", str(ROOT / ".numba_cache"))
+    results = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        cold_cache = os.path.join(tmp, "numba_cold")
+        # cold: compile everything in a fresh cache (first trace of eq13 in that process)
+        cold_run = child(dict(source="eq13"), 1, cold_cache)
+        cold, cold_cpu = cold_run["first"], cold_run["first_cpu"]
+        for name, spec in CASES.items():
+            results[name] = child(spec, args.runs, warm_cache)
+        out = os.path.join(tmp, "x.npz")
+        cli_time(warm_cache, out)
+        cli_warm = statistics.median(cli_time(warm_cache, out) for _ in range(3))
+        cli_cold = cli_time(os.path.join(tmp, "numba_cli_cold"), out)
+    print(f"machine: {platform.node()} {platform.machine()}, {os.cpu_count()} cores, "
+          f"load {os.getloadavg()[0]:.2f}; python {platform.python_version()}")
+    head = ("case", "lines", "points", "wall s", "cpu s", "pts/s", "RSS MB", "spacing", "in band",
+            "cov maj", "cov min", "align95", "med len", "mean len")
+    print(" | ".join(f"{h:>10}" for h in head))
+    for name, r in results.items():
+        row = (name, r["lines"], r["points"], f"{r['wall']:.3f}", f"{r['cpu']:.3f}", f"{r['points'] / r['wall']:.0f}",
+               f"{r['rss_mb']:.0f}", f"{r['spacing_median']:.3f}", f"{r['spacing_band']:.3f}",
+               f"{r['coverage_major']:.4f}", f"{r['coverage_minor']:.4f}", f"{r['align_p95']:.3f}",
+               f"{r['median_length']:.2f}", f"{r['mean_length']:.2f}")
+        print(" | ".join(f"{str(v):>10}" for v in row))
+    ratio = results["eq12 s=0.25"]["wall"] / results["eq12"]["wall"]
+    ratio_cpu = results["eq12 s=0.25"]["cpu"] / results["eq12"]["cpu"]
+    print(f"scaling: eq12 s=0.25 / eq12 = {ratio:.1f}x wall, {ratio_cpu:.1f}x cpu "
+          f"({results['eq12 s=0.25']['points'] / results['eq12']['points']:.1f}x the points)")
+    print(f"cold (empty numba cache, first trace of eq13, compilation included): {cold:.1f} s wall, {cold_cpu:.1f} s cpu")
+    print(f"CLI end to end (trace eq13 -o x.npz): warm {cli_warm:.2f} s, cold {cli_cold:.1f} s")
+    print(TARGETS)
+    if args.json:
+        Path(args.json).write_text(json.dumps(dict(cases=results, cold=cold, cold_cpu=cold_cpu, cli_warm=cli_warm,
+                                                   cli_cold=cli_cold, scaling=ratio), indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
