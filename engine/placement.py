@@ -29,10 +29,11 @@ from . import integrate as ig
 from ._jit import njit, njit_inline
 from .eigen import deviator
 from .errors import Cancelled, ParameterError
-from .fields import metric_at, metric_at_cold
+from .fields import metric_at_cold
 from .integrate import (P_COS_PAR, P_D_ACCEPT, P_DS, P_GRACE, P_MAX_PTS, P_MIDGAP, P_MIN_ANISO,
-                        P_MIN_LEN, P_SEED_STRIDE, add_item, integrate_half, mnorm, side_distances)
-from .pseudomesh import STOP_ANISOTROPY, STOP_CANCELLED, PseudoMesh
+                        P_MIN_LEN, P_SEED_STRIDE, add_item, aligned_direction, integrate_half, mnorm,
+                        side_distances)
+from .pseudomesh import STOP_ANISOTROPY, PseudoMesh
 from .spatial import grow_tree, new_tree
 
 DEFAULTS = dict(
@@ -159,15 +160,8 @@ def grow_heap(heap, free):
 # ----------------------------------------------------------------------------------------------
 @njit
 def _seed_direction(fd, family, x, y, hint):
-    ok, m11, m12, m22 = metric_at_cold(fd, x, y, hint)
-    if not ok:
-        return False, 0.0, 0.0, 0.0, m11, m12, m22
-    t, a, b, r = deviator(m11, m12, m22)
-    phi = 0.5 * np.arctan2(b, a)
-    c, s = np.cos(phi), np.sin(phi)
-    if family == 0:
-        return True, c, s, r / t, m11, m12, m22
-    return True, -s, c, r / t, m11, m12, m22
+    """Unit eigenvector of ``family`` at a seed (either orientation), as aligned_direction."""
+    return aligned_direction(fd, family, x, y, 0.0, 0.0, hint)
 
 
 @njit
@@ -316,21 +310,9 @@ def saturate(fd, prm, stores, heap, lines, acc, max_lines, buf, hint):
         dp, dm, dmin, buf = _distances_at(fd, store, family, x, y, dx, dy, m11, m12, m22, cos_par, buf)
         if dmin < d_accept:
             continue
-        if midgap and dp < ds and dm < DIST_CAP and dp + dm < 2.0 * ds:
-            # a gap narrower than two units: trace in its middle
+        if midgap and min(dp, dm) < ds and max(dp, dm) < DIST_CAP and dp + dm < 2.0 * ds:
+            # a gap narrower than two units on one side: trace in the middle of the gap
             shift = 0.5 * (dp - dm)
-            nx, ny = -dy, dx
-            ln = mnorm(m11, m12, m22, nx, ny)
-            x += shift * nx / ln
-            y += shift * ny / ln
-            ok, dx, dy, aniso, m11, m12, m22 = _seed_direction(fd, family, x, y, hint)
-            if not ok or aniso < min_aniso:
-                continue
-            dp, dm, dmin, buf = _distances_at(fd, store, family, x, y, dx, dy, m11, m12, m22, cos_par, buf)
-            if dmin < d_accept:
-                continue
-        elif midgap and dm < ds and dp < DIST_CAP and dp + dm < 2.0 * ds:
-            shift = -0.5 * (dm - dp)
             nx, ny = -dy, dx
             ln = mnorm(m11, m12, m22, nx, ny)
             x += shift * nx / ln

@@ -561,7 +561,7 @@ class _Segments:
     """The segments of a pseudo-mesh (point k to k+1 inside a line) and what the field says."""
 
     def __init__(self, pm, field):
-        P, L = pm.n_points, pm.n_lines
+        L = pm.n_lines
         counts = np.diff(pm.offsets)
         n_seg = np.maximum(counts - 1, 0)
         self.line = np.repeat(np.arange(L, dtype=np.int64), n_seg)
