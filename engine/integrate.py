@@ -69,14 +69,9 @@ _DP_E = np.array([35.0 / 384 - 5179.0 / 57600, 0.0, 500.0 / 1113 - 7571.0 / 1669
 
 
 @njit_inline
-def aligned_direction(fd, family, x, y, rx, ry, hint):
-    """Unit eigenvector of ``family`` at (x, y), flipped to agree with (rx, ry).
-
-    Returns (inside, dx, dy, anisotropy r/t, m11, m12, m22).
-    """
-    ok, m11, m12, m22 = metric_at(fd, x, y, hint)
-    if not ok:
-        return False, 0.0, 0.0, 0.0, m11, m12, m22
+def eigvec_aligned(m11, m12, m22, family, rx, ry):
+    """Unit eigenvector of ``family`` (0 major, 1 minor) of M, flipped to agree with (rx, ry)
+    (no flip when (rx, ry) = 0). Returns (dx, dy, anisotropy r/t)."""
     t, a, b, r = deviator(m11, m12, m22)
     phi = 0.5 * np.arctan2(b, a)
     c, s = np.cos(phi), np.sin(phi)
@@ -86,7 +81,20 @@ def aligned_direction(fd, family, x, y, rx, ry, hint):
         dx, dy = -s, c
     if dx * rx + dy * ry < 0.0:
         dx, dy = -dx, -dy
-    return True, dx, dy, r / t, m11, m12, m22
+    return dx, dy, r / t
+
+
+@njit_inline
+def aligned_direction(fd, family, x, y, rx, ry, hint):
+    """Unit eigenvector of ``family`` at (x, y), flipped to agree with (rx, ry).
+
+    Returns (inside, dx, dy, anisotropy r/t, m11, m12, m22).
+    """
+    ok, m11, m12, m22 = metric_at(fd, x, y, hint)
+    if not ok:
+        return False, 0.0, 0.0, 0.0, m11, m12, m22
+    dx, dy, aniso = eigvec_aligned(m11, m12, m22, family, rx, ry)
+    return True, dx, dy, aniso, m11, m12, m22
 
 
 @njit_inline

@@ -31,7 +31,7 @@ from .eigen import deviator
 from .errors import Cancelled, ParameterError
 from .fields import metric_at_cold
 from .integrate import (P_COS_PAR, P_D_ACCEPT, P_DS, P_GRACE, P_MAX_PTS, P_MIDGAP, P_MIN_ANISO,
-                        P_MIN_LEN, P_SEED_STRIDE, add_item, aligned_direction, integrate_half, mnorm,
+                        P_MIN_LEN, P_SEED_STRIDE, add_item, eigvec_aligned, integrate_half, mnorm,
                         side_distances)
 from .pseudomesh import STOP_ANISOTROPY, PseudoMesh
 from .spatial import grow_tree, new_tree
@@ -160,8 +160,12 @@ def grow_heap(heap, free):
 # ----------------------------------------------------------------------------------------------
 @njit
 def _seed_direction(fd, family, x, y, hint):
-    """Unit eigenvector of ``family`` at a seed (either orientation), as aligned_direction."""
-    return aligned_direction(fd, family, x, y, 0.0, 0.0, hint)
+    """Unit eigenvector of ``family`` at a seed (either orientation): (inside, dx, dy, r/t, m)."""
+    ok, m11, m12, m22 = metric_at_cold(fd, x, y, hint)
+    if not ok:
+        return False, 0.0, 0.0, 0.0, m11, m12, m22
+    dx, dy, aniso = eigvec_aligned(m11, m12, m22, family, 0.0, 0.0)
+    return True, dx, dy, aniso, m11, m12, m22
 
 
 @njit
