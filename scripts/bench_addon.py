@@ -78,21 +78,44 @@ def bench_trace_operator(pkg, bpy, np, runs=3):
     s = bpy.context.scene.metric_pseudomesh
     s.compute_quality = False
     bpy.ops.metric_pseudomesh.trace()            # warm-up (compiles on a cold cache)
-    op_times, overheads = [], []
+    op_times, overheads, cpu_times = [], [], []
     for _ in range(runs):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         bpy.ops.metric_pseudomesh.trace()
         wall = time.perf_counter() - t0
+        cpu_times.append(time.process_time() - c0)
         op_times.append(wall)
         overheads.append(wall - s.last_time)     # everything but the engine, in the same run
     op, over = statistics.median(op_times), statistics.median(overheads)
     eng = op - over
+    lines, points = s.last_lines, s.last_points
+    standalone, standalone_cpu, n_standalone = engine_standalone(pkg, path, runs=max(1, runs - 1))
     clear_scene(bpy)
     return {"case": "Trace operator, MMG supersonic", "median_s": op, "target_s": eng + 1.0,
             "ok": over <= 1.0,
             "detail": f"engine {eng:.2f} s inside the operator, add-on overhead {over:.3f} s "
-                      f"(read attributes, build the field, write curves); "
-                      f"{s.last_lines} lines, {s.last_points} points"}
+                      f"(read attributes, build the field, write curves); {lines} lines, {points} points; "
+                      f"CPU {statistics.median(cpu_times):.2f} s; engine alone on the file's float64 metric "
+                      f"{standalone:.2f} s, CPU {standalone_cpu:.2f} s ({n_standalone} points)"}
+
+
+def engine_standalone(pkg, path, runs=2):
+    """(median wall s, median CPU s, points) of engine.placement.trace on the file's float64 Hessian metric.
+
+    CPU (process) time next to wall time: on a shared machine it is the fairer comparison.
+    """
+    engine = pkg.addon.numba_setup.engine
+    field = engine("sources").load_source(str(path), hessian_of="norm(f1)/f4").to_field()
+    placement = engine("placement")
+    result, cpu = {}, []
+
+    def run():
+        c0 = time.process_time()
+        result["pm"] = placement.trace(field)
+        cpu.append(time.process_time() - c0)
+
+    med, _ = median_time(run, runs)
+    return med, statistics.median(cpu), result["pm"].n_points
 
 
 def bench_glyphs(pkg, bpy, np, runs=5, n=100_000, resolution=32):
