@@ -166,6 +166,13 @@ class PseudoMesh:
                        source=meta.get("source"), extras=extras, messages=meta.get("messages"))
 
 
+def _umask():
+    """The process's file-creation mask (read without changing it for long)."""
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
 def write_atomic(path, write):
     """Call ``write(fileobj)`` on a temporary file next to ``path``, then rename it into place.
 
@@ -182,6 +189,7 @@ def write_atomic(path, write):
     try:
         with os.fdopen(fd, "wb") as f:
             write(f)
+        os.chmod(tmp, 0o666 & ~_umask())      # mkstemp makes 0600; a new file gets the usual mode
         os.replace(tmp, path)
     except OSError as exc:
         os.unlink(tmp) if os.path.exists(tmp) else None

@@ -227,3 +227,18 @@ def test_empty_pseudomesh_writes_valid_files(tmp_path):
     assert len(points) == 0 and lines == [] and len(cells["family"]) == 0
     assert ET.parse(tmp_path / "empty.svg").getroot().get("width")
     assert Image.open(tmp_path / "empty.png").size[0] > 0
+
+
+def test_written_files_get_the_usual_permissions(tmp_path):
+    """Atomic writes go through a private temporary file; the result must not stay 0600."""
+    import os
+    import stat
+
+    from engine.pseudomesh import write_atomic
+
+    old = os.umask(0o022)
+    try:
+        write_atomic(tmp_path / "a.bin", lambda f: f.write(b"x"))
+    finally:
+        os.umask(old)
+    assert stat.S_IMODE(os.stat(tmp_path / "a.bin").st_mode) == 0o644
