@@ -155,3 +155,11 @@ def test_invoke_in_background_mode_runs_synchronously(addon, scene):
     assert bpy.ops.metric_pseudomesh.trace("INVOKE_DEFAULT") == {"FINISHED"}
     assert scene.metric_pseudomesh.last_points == len(bpy.data.objects["eq13 major"].data.points) + \
         len(bpy.data.objects["eq13 minor"].data.points) > 0
+
+
+def test_export_over_a_folder_is_a_plain_report(addon, scene, tmp_path, capsys):
+    obj = _grid(scene)
+    _metric(obj, np.tile([1, 0, 1], 9))
+    (tmp_path / "out.sol").mkdir()
+    _fails(bpy.ops.metric_pseudomesh.export_metric, r"out.sol", filepath=str(tmp_path / "out.sol"), write_mesh=False)
+    assert "unexpected" not in capsys.readouterr().out
