@@ -26,7 +26,9 @@ Products (the ``.npz`` arrays of issue 4 §3, see :func:`compute_topology`):
   higher-order point: a slight perturbation can create or remove points);
   ``degenerate_isolation`` float64 (K,) metric distance to the nearest other degenerate point
   (capped at 4; ≪ 1 in the clusters of noise); ``degenerate_in_isotropic`` int8 (K,) 1 when
-  the point's whole background cell is isotropic;
+  the point's whole background cell is isotropic; ``degenerate_partner`` int64 (K,) the point
+  a wedge/trisector cancels with (closer than ``cancel_distance`` metric units, greedy, closest
+  pairs first; −1: none): such pairs are invisible at the pseudo-mesh's scale and not seeded;
 - ``separatrix_seeds`` float64 (S, 5) rows (x, y, family, dx, dy): one half-line per
   (degenerate point, separatrix ray), leaving the point along the unit direction (dx, dy);
   family 0 = major (tangent to the eigenvector of λ1), 1 = minor; (x, y) is the point moved
@@ -58,6 +60,7 @@ DEFAULT_UNSTABLE_TOL = 1e-3     # |normalised δ| below this flags a degenerate 
 DEFAULT_CELLS_PER_SIZE = 4.0    # background cells per local target size (analytic fields)
 MAX_BACKGROUND_CELLS_PER_AXIS = 4096
 SEED_OFFSET = 1e-3              # separatrix seeds start this many background cells along their ray
+DEFAULT_CANCEL_DISTANCE = 1.0   # metric: wedge/trisector pairs closer than this cancel (seeding)
 WEDGE, TRISECTOR = 0, 1
 KIND_NAMES = {WEDGE: "wedge", TRISECTOR: "trisector"}
 
@@ -1277,25 +1280,54 @@ def isotropic_regions(field, tau=DEFAULT_MIN_ANISOTROPY, background=None, refine
 # the whole topology
 # ==============================================================================================
 @njit
-def _isolation_kernel(tree, xy, h, reach, out):
-    """Euclidean distance to the nearest other point, divided by h, capped at ``reach``."""
-    buf = np.empty(64, np.int64)
-    for k in range(xy.shape[0]):
-        r = reach * h[k]
-        x, y = xy[k, 0], xy[k, 1]
+def _nearest_in_box(tree, xy, h, k, r, buf):
+    """(Euclidean distance / h[k] to the nearest other point within the box of half-side r about
+    point k, or inf; the buffer, grown if it was too small)."""
+    x, y = xy[k, 0], xy[k, 1]
+    n = qt_query_box(tree, x - r, y - r, x + r, y + r, buf)
+    if n > len(buf):
+        buf = np.empty(2 * n, np.int64)
         n = qt_query_box(tree, x - r, y - r, x + r, y + r, buf)
-        if n > len(buf):
-            buf = np.empty(2 * n, np.int64)
-            n = qt_query_box(tree, x - r, y - r, x + r, y + r, buf)
-        best = reach
-        for q in range(n):
-            j = buf[q]
-            if j == k:
-                continue
-            d = np.sqrt((xy[j, 0] - x) ** 2 + (xy[j, 1] - y) ** 2) / h[k]
+    best = np.inf
+    for q in range(n):
+        j = buf[q]
+        if j != k:
+            d = np.sqrt((xy[j, 0] - x) ** 2 + (xy[j, 1] - y) ** 2)
             if d < best:
                 best = d
-        out[k] = best
+    return best / h[k], buf
+
+
+@njit
+def _isolation_kernel(tree, xy, h, reach, out):
+    """Euclidean distance to the nearest other point, divided by h, capped at ``reach``.
+
+    A first query of half-side min(reach, 1)·h settles almost every point of a dense set (the
+    nearest point inside a box closer than its half-side is the true nearest); the others are
+    queried again with the full reach."""
+    buf = np.empty(64, np.int64)
+    first = min(reach, 1.0)
+    for k in range(xy.shape[0]):
+        best, buf = _nearest_in_box(tree, xy, h, k, first * h[k], buf)
+        if best > first:
+            best, buf = _nearest_in_box(tree, xy, h, k, reach * h[k], buf)
+        out[k] = min(best, reach)
+
+
+def _point_sizes(field, xy):
+    """h = 1/√t (Euclidean) of the metric at each point (isotropic there), finite and > 0."""
+    m = field.metric(xy)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        h = 1.0 / np.sqrt(0.5 * (m[:, 0] + m[:, 2]))
+    ok = np.isfinite(h) & (h > 0)
+    return np.ascontiguousarray(np.where(ok, h, np.max(h[ok]) if ok.any() else 1.0))
+
+
+def _point_index(xy):
+    lo, hi = xy.min(axis=0), xy.max(axis=0)
+    index = SpatialIndex((lo[0], lo[1], hi[0], hi[1]), item_capacity=len(xy) + 1)
+    index.insert(xy)
+    return index
 
 
 def point_isolation(field, points, reach=4.0):
@@ -1310,16 +1342,84 @@ def point_isolation(field, points, reach=4.0):
     xy = np.ascontiguousarray(points, dtype=np.float64).reshape(-1, 2)
     if len(xy) == 0:
         return np.zeros(0)
-    m = field.metric(xy)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        h = 1.0 / np.sqrt(0.5 * (m[:, 0] + m[:, 2]))
-    h = np.where(np.isfinite(h) & (h > 0), h, np.nanmax(np.where(np.isfinite(h), h, 0.0)) or 1.0)
-    lo, hi = xy.min(axis=0), xy.max(axis=0)
-    index = SpatialIndex((lo[0], lo[1], hi[0], hi[1]), item_capacity=len(xy) + 1)
-    index.insert(xy)
     out = np.empty(len(xy))
-    _isolation_kernel(index.tree, xy, np.ascontiguousarray(h), float(reach), out)
+    _isolation_kernel(_point_index(xy).tree, xy, _point_sizes(field, xy), float(reach), out)
     return out
+
+
+@njit
+def _opposite_pairs(tree, xy, h, kind, c):
+    """Pairs (i < j) of opposite kinds whose mean metric distance ½|x_i − x_j|(1/h_i + 1/h_j) < c,
+    and those distances. Such a pair is inside the box of half-side 2c·min(h_i, h_j) of both."""
+    n = xy.shape[0]
+    cap = max(16, 4 * n)
+    pi = np.empty(cap, np.int64)
+    pj = np.empty(cap, np.int64)
+    pd = np.empty(cap)
+    m = 0
+    buf = np.empty(64, np.int64)
+    for i in range(n):
+        r = 2.0 * c * h[i]
+        x, y = xy[i, 0], xy[i, 1]
+        cnt = qt_query_box(tree, x - r, y - r, x + r, y + r, buf)
+        if cnt > len(buf):
+            buf = np.empty(2 * cnt, np.int64)
+            cnt = qt_query_box(tree, x - r, y - r, x + r, y + r, buf)
+        for q in range(cnt):
+            j = buf[q]
+            if j <= i or kind[j] == kind[i]:
+                continue
+            d = 0.5 * np.sqrt((xy[j, 0] - x) ** 2 + (xy[j, 1] - y) ** 2) * (1.0 / h[i] + 1.0 / h[j])
+            if d >= c:
+                continue
+            if m >= cap:
+                cap *= 2
+                pi2 = np.empty(cap, np.int64)
+                pj2 = np.empty(cap, np.int64)
+                pd2 = np.empty(cap)
+                pi2[:m] = pi[:m]
+                pj2[:m] = pj[:m]
+                pd2[:m] = pd[:m]
+                pi, pj, pd = pi2, pj2, pd2
+            pi[m] = i
+            pj[m] = j
+            pd[m] = d
+            m += 1
+    return pi[:m].copy(), pj[:m].copy(), pd[:m].copy()
+
+
+@njit
+def _greedy_match(pi, pj, order, partner):
+    """Match pairs in ``order`` (closest first) whose two points are both still free."""
+    for q in order:
+        i, j = pi[q], pj[q]
+        if partner[i] < 0 and partner[j] < 0:
+            partner[i] = j
+            partner[j] = i
+
+
+def cancel_pairs(field, points, kinds, distance=DEFAULT_CANCEL_DISTANCE):
+    """Topological simplification at the scale of the pseudo-mesh: partner (K,) int64 of each
+    degenerate point, −1 for points that are not cancelled.
+
+    A wedge (index +½) and a trisector (index −½) closer than ``distance`` metric units (mean of
+    the two points' metric distances, h = 1/√t at each) cancel: seen from one metric unit away,
+    where the pseudo-mesh's lines are, the pair has index 0 and the field around it is regular.
+    Pairs are matched greedily, closest first (ties by point order), so each point cancels at
+    most once; two points of the same kind never cancel (their indices add up). ``distance`` 0
+    cancels nothing (the paper's seeding). Deterministic.
+    """
+    if not (np.isfinite(distance) and distance >= 0):
+        raise ParameterError(f"cancel distance must be a number >= 0 (metric units), got {distance!r}")
+    xy = np.ascontiguousarray(points, dtype=np.float64).reshape(-1, 2)
+    partner = np.full(len(xy), -1, np.int64)
+    if len(xy) < 2 or distance == 0:
+        return partner
+    kinds = np.ascontiguousarray(kinds, dtype=np.int64)
+    pi, pj, pd = _opposite_pairs(_point_index(xy).tree, xy, _point_sizes(field, xy), kinds, float(distance))
+    order = np.lexsort((pj, pi, pd))
+    _greedy_match(pi, pj, order, partner)
+    return partner
 
 
 def _point_in_isotropic_cell(bg, cell, tau):
@@ -1336,8 +1436,11 @@ def _point_in_isotropic_cell(bg, cell, tau):
 
 
 def compute_topology(field, min_anisotropy=DEFAULT_MIN_ANISOTROPY, unstable_tol=DEFAULT_UNSTABLE_TOL,
-                     cells_per_size=DEFAULT_CELLS_PER_SIZE, background=None):
+                     cells_per_size=DEFAULT_CELLS_PER_SIZE, background=None,
+                     cancel_distance=DEFAULT_CANCEL_DISTANCE):
     """All topology products of a field as a dict of npz-ready arrays (see module docstring).
+
+    ``cancel_distance`` (metric units) sets ``degenerate_partner``: see :func:`cancel_pairs`.
 
     Also returns timings (seconds) under the key ``"timings"`` as a Python dict (not an array);
     :func:`topology_arrays` drops it.
@@ -1368,13 +1471,19 @@ def compute_topology(field, min_anisotropy=DEFAULT_MIN_ANISOTROPY, unstable_tol=
     ipts, ioff, share = isotropic_regions(field, tau, bg)
     timings["isotropic_regions"] = time.perf_counter() - t0
     in_iso = _point_in_isotropic_cell(bg, cell, tau).astype(np.int8)
+    t0 = time.perf_counter()
+    isolation = point_isolation(field, xy).astype(np.float64)
+    partner = cancel_pairs(field, xy, kind, cancel_distance)
+    timings["isolation_and_cancellation"] = time.perf_counter() - t0
     topo = {
         "degenerate_points": xy.astype(np.float64),
         "degenerate_kind": kind.astype(np.int8),
         "degenerate_delta": nd.astype(np.float64),
         "degenerate_unstable": unstable.astype(np.int8),
         "degenerate_in_isotropic": in_iso,
-        "degenerate_isolation": point_isolation(field, xy).astype(np.float64),
+        "degenerate_isolation": isolation,
+        "degenerate_partner": partner,
+        "cancel_distance": np.array(float(cancel_distance), np.float64),
         "separatrix_seeds": rows.astype(np.float64),
         "separatrix_point": owner.astype(np.int64),
         "degenerate_curves_points": cpts.astype(np.float64),
@@ -1394,7 +1503,8 @@ def topology_arrays(topo):
 
 
 def separatrix_seeds(field, min_anisotropy=DEFAULT_MIN_ANISOTROPY, include_unstable=False,
-                     unstable_tol=DEFAULT_UNSTABLE_TOL, min_isolation=0.0, topo=None):
+                     unstable_tol=DEFAULT_UNSTABLE_TOL, min_isolation=0.0, topo=None,
+                     cancel_distance=DEFAULT_CANCEL_DISTANCE):
     """Seeds for the placement: (seed_lines (S, 5) rows (x, y, family, dx, dy), topo arrays dict).
 
     Every row starts one half-line at a degenerate point along a separatrix direction (unit
@@ -1403,16 +1513,22 @@ def separatrix_seeds(field, min_anisotropy=DEFAULT_MIN_ANISOTROPY, include_unsta
     ``include_unstable``; points whose whole background cell is isotropic (r/t < τ at every
     node: lines cannot leave them); points closer than ``min_isolation`` metric units to another
     degenerate point (see :func:`point_isolation`; 0 keeps them all, as the paper does; 1 drops
-    the sub-cell clusters of noise). ``topo`` is the npz-ready dict of :func:`compute_topology`
-    (pass one to reuse it); the same inputs give the same rows, in point order.
+    the sub-cell clusters of noise); points cancelled by a partner of the opposite kind closer
+    than ``cancel_distance`` metric units (:func:`cancel_pairs`; ``degenerate_partner`` >= 0;
+    0 keeps them, as the paper does). ``topo`` is the npz-ready dict of :func:`compute_topology`
+    (pass one to reuse it; its own ``cancel_distance`` then applies); the same inputs give the
+    same rows, in point order.
     """
     if not (min_isolation >= 0):
         raise ParameterError(f"min_isolation must be >= 0, got {min_isolation!r}")
     if topo is None:
-        topo = compute_topology(field, min_anisotropy=min_anisotropy, unstable_tol=unstable_tol)
+        topo = compute_topology(field, min_anisotropy=min_anisotropy, unstable_tol=unstable_tol,
+                                cancel_distance=cancel_distance)
     rows = topo["separatrix_seeds"]
     owner = topo["separatrix_point"]
     keep = topo["degenerate_in_isotropic"][owner] == 0
+    if "degenerate_partner" in topo:
+        keep &= topo["degenerate_partner"][owner] < 0
     if not include_unstable:
         keep &= topo["degenerate_unstable"][owner] == 0
     if min_isolation > 0:
@@ -1450,6 +1566,7 @@ def topology_summary(topo):
         "wedges": int((kind == WEDGE).sum()),
         "trisectors": int((kind == TRISECTOR).sum()),
         "unstable": int(topo["degenerate_unstable"].sum()),
+        "cancelled_pairs": int((topo["degenerate_partner"] >= 0).sum() // 2) if "degenerate_partner" in topo else 0,
         "separatrix_seeds": int(len(topo["separatrix_seeds"])),
         "degenerate_curves": int(len(topo["degenerate_curves_offsets"]) - 1),
         "isotropic_rings": int(len(topo["isotropic_regions_offsets"]) - 1),
@@ -1487,6 +1604,9 @@ def add_topology_arguments(parser):
                         help=f"isotropic where (l1-l2)/(l1+l2) < TAU (default {DEFAULT_MIN_ANISOTROPY:g})")
     parser.add_argument("--unstable-tol", type=float, default=DEFAULT_UNSTABLE_TOL, metavar="T",
                         help=f"flag degenerate points with |normalised delta| < T unstable (default {DEFAULT_UNSTABLE_TOL:g})")
+    parser.add_argument("--cancel-distance", type=float, default=DEFAULT_CANCEL_DISTANCE, metavar="D",
+                        help="wedge/trisector pairs closer than D metric units cancel: not seeded "
+                             f"(degenerate_partner; default {DEFAULT_CANCEL_DISTANCE:g}, 0 = none, as the paper)")
     parser.add_argument("--cells-per-size", type=float, default=DEFAULT_CELLS_PER_SIZE, metavar="K",
                         help="background cells per local size, analytic metrics (default %(default)s)")
 
@@ -1498,9 +1618,9 @@ def cmd_topology(args):
         raise ParameterError(f"{args.output}: the topology output must be a .npz file")
     field = field_from_args(args)
     topo = compute_topology(field, min_anisotropy=args.min_anisotropy, unstable_tol=args.unstable_tol,
-                            cells_per_size=args.cells_per_size)
+                            cells_per_size=args.cells_per_size, cancel_distance=args.cancel_distance)
     params = {"min_anisotropy": args.min_anisotropy, "unstable_tol": args.unstable_tol,
-              "cells_per_size": args.cells_per_size}
+              "cells_per_size": args.cells_per_size, "cancel_distance": args.cancel_distance}
     meta = save_topology(args.output, topo, field, params)
     out = dict(meta["counts"])
     out["timings"] = {k: round(v, 4) for k, v in meta["timings"].items()}

@@ -11,10 +11,14 @@ Cases, with the issue's targets (warm, seconds, median of ``--repeats`` runs aft
     riemann-s10   the same after --smooth 10 --relax 0.1                               trace <= 20
     eq13          the analytic Eq. 13 (graded background, degenerate curves)
 
-Columns: points (K), wedges/trisectors, seeds (separatrix half-lines passed to trace),
+Columns: points (K), wedges/trisectors, seeds (separatrix half-lines passed to trace, after the
+wedge/trisector pairs closer than one metric unit cancel: engine.topology.cancel_pairs),
 locate, classify (δ + separatrix rays), topology (all products, incl. curves and isotropic
 regions), trace (engine.placement.trace, separatrices on), lines. The paper reports about
 140 thousand degenerate points for its portrait.
+
+Wall times are what the targets are about; CPU times (this process, all threads) are printed
+too, with the load average, because the machine is often shared.
 
 Usage: python scripts/bench_topology.py [--cases p1-1m,riemann] [--repeats 3] [--no-trace]
 """
@@ -65,9 +69,10 @@ CASES = {
 
 def run_once(field, bg, do_trace):
     t = {}
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     xy, grad, cell = T.locate_degenerate_points(field, bg)
     t["locate"] = time.perf_counter() - t0
+    t["locate_cpu"] = time.process_time() - c0
     t0 = time.perf_counter()
     kind, _, _ = T.classify(grad)
     rows, _ = T.separatrices(xy, grad)
@@ -78,13 +83,15 @@ def run_once(field, bg, do_trace):
     seeds, _ = T.separatrix_seeds(field, topo=topo)
     counts = dict(points=len(xy), wedges=int((kind == T.WEDGE).sum()), trisectors=int((kind == T.TRISECTOR).sum()),
                   seeds=len(seeds), curves=len(topo["degenerate_curves_offsets"]) - 1,
-                  iso_share=float(topo["isotropic_area_share"]), lines=0)
+                  iso_share=float(topo["isotropic_area_share"]), lines=0,
+                  cancelled=int((topo["degenerate_partner"] >= 0).sum()))
     if do_trace:
         from engine.placement import trace
 
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         pm = trace(field)
         t["trace"] = time.perf_counter() - t0
+        t["trace_cpu"] = time.process_time() - c0
         counts["lines"] = pm.n_lines
         counts["sep_lines"] = int((pm.line_origin == 1).sum())
     return t, counts
@@ -100,6 +107,7 @@ def main(argv=None):
     for c in names:
         if c not in CASES:
             ap.error(f"unknown case {c!r}")
+    print(f"load average before: {' '.join(f'{v:.2f}' for v in os.getloadavg())} on {os.cpu_count()} CPUs")
     print(f"{'case':12s} {'points':>7s} {'wedge':>6s} {'trisec':>6s} {'seeds':>7s} {'curves':>6s} {'iso%':>5s} "
           f"{'locate':>7s} {'classify':>8s} {'topology':>8s} {'trace':>7s} {'lines':>6s}  targets")
     failed = False
@@ -122,6 +130,8 @@ def main(argv=None):
         print(f"{name:12s} {c['points']:7d} {c['wedges']:6d} {c['trisectors']:6d} {c['seeds']:7d} {c['curves']:6d} "
               f"{100 * c['iso_share']:5.1f} {med['locate']:7.3f} {med['classify']:8.3f} {med['topology']:8.3f} "
               f"{tr} {c['lines']:6d}  {'; '.join(verdict)}", flush=True)
+        cpu = f"locate {med['locate_cpu']:.3f} s" + (f", trace {med['trace_cpu']:.2f} s" if "trace_cpu" in med else "")
+        print(f"{'':12s} CPU (this process, all threads): {cpu}; {c['cancelled']} points cancelled in pairs (not seeded); separatrix lines {c.get('sep_lines', 0)}", flush=True)
     return 0  # SLOW rows are reported, not fatal (timings depend on the machine)
 
 

@@ -232,6 +232,61 @@ def test_isolation_is_the_metric_distance_to_the_nearest_point_and_filters_seeds
         T.separatrix_seeds(field, topo=topo, min_isolation=-1)
 
 
+def pair_field(eps, t=1.0, b_of=lambda x, y: y):
+    """Deviator a = x² − eps², b = b_of(x, y) on [−3, 3]², trace t: zeros at (±eps, 0), h = 1/√t.
+    With b = y, δ = 2x: a wedge at +eps and a trisector at −eps; with b = x·y, δ = 2x²: two wedges."""
+    fn = lambda x, y: tensors_from_deviator(x * x - eps * eps, b_of(x, y), t + 0 * x)  # noqa: E731
+    return FunctionField(fn, (-3.0, -3.0, 3.0, 3.0))
+
+
+@pytest.mark.parametrize("eps,cancelled", [(0.3, True), (0.45, True), (0.55, False), (1.5, False)])
+def test_close_wedge_trisector_pairs_cancel_and_are_not_seeded(eps, cancelled):
+    field = pair_field(eps)                     # h = 1: the pair is 2·eps metric units apart
+    topo = T.compute_topology(field)
+    pts, kinds = topo["degenerate_points"], topo["degenerate_kind"]
+    order = np.argsort(pts[:, 0])
+    assert np.abs(pts[order] - [[-eps, 0.0], [eps, 0.0]]).max() < 1e-9
+    assert kinds[order].tolist() == [T.TRISECTOR, T.WEDGE]
+    partner = topo["degenerate_partner"]
+    seeds, _ = T.separatrix_seeds(field, topo=topo)
+    if cancelled:
+        assert sorted(partner.tolist()) == [0, 1] and partner[partner[0]] == 0
+        assert len(seeds) == 0 and T.topology_summary(topo)["cancelled_pairs"] == 1
+    else:
+        assert partner.tolist() == [-1, -1] and len(seeds) == len(topo["separatrix_seeds"]) > 0
+    # the paper's seeding: nothing cancels
+    paper, _ = T.separatrix_seeds(field, cancel_distance=0.0)
+    assert len(paper) == len(topo["separatrix_seeds"])
+
+
+def test_points_of_the_same_kind_never_cancel():
+    field = pair_field(0.2, b_of=lambda x, y: x * y)
+    topo = T.compute_topology(field)
+    assert topo["degenerate_kind"].tolist() == [T.WEDGE, T.WEDGE]
+    assert topo["degenerate_partner"].tolist() == [-1, -1]
+
+
+def test_cancellation_is_greedy_closest_first_and_scales_with_the_metric():
+    # four points on a line: T at −1.2, W at −0.5, T at 0.3, W at 1.5 (δ alternates); h = 1/√t
+    roots = np.array([-1.2, -0.5, 0.3, 1.5])
+    fn = lambda x, y: tensors_from_deviator(np.prod([x - r for r in roots], axis=0), y, 1.0 + 0 * x)  # noqa: E731
+    field = FunctionField(fn, (-3.0, -3.0, 3.0, 3.0))
+    topo = T.compute_topology(field)
+    order = np.argsort(topo["degenerate_points"][:, 0])
+    assert np.abs(topo["degenerate_points"][order, 0] - roots).max() < 1e-9
+    partner = topo["degenerate_partner"]
+    rank = np.empty(4, int)
+    rank[order] = np.arange(4)
+    # gaps 0.7, 0.8, 1.2 metric units: (−1.2, −0.5) first; (0.3, 1.5) is 1.2 apart: kept
+    assert [rank[partner[order[k]]] if partner[order[k]] >= 0 else -1 for k in range(4)] == [1, 0, -1, -1]
+    # the same field with sizes twice as large (M/4): every gap is below one unit, two pairs cancel
+    big = FunctionField(lambda x, y: 0.25 * fn(x, y), (-3.0, -3.0, 3.0, 3.0))
+    p2 = T.cancel_pairs(big, topo["degenerate_points"], topo["degenerate_kind"])
+    assert [rank[p2[order[k]]] if p2[order[k]] >= 0 else -1 for k in range(4)] == [1, 0, 3, 2]
+    with pytest.raises(ParameterError, match="cancel distance"):
+        T.cancel_pairs(field, topo["degenerate_points"], topo["degenerate_kind"], -1.0)
+
+
 def test_poincare_index_agrees_with_delta_classification():
     fn = sine_field()
     V, tris = grid_mesh(SINE_BOX[0], SINE_BOX[2], SINE_BOX[1], SINE_BOX[3], 61, 31, jitter=0.25, seed=7)
