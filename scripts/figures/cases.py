@@ -82,14 +82,15 @@ def analytic_field(name, eps=0.01, size_scale=1.0):
     return eng("fields").AnalyticField(name, eps=eps, size_scale=size_scale)
 
 
-def pseudomesh(key, field_fn):
-    """engine.placement.trace(field_fn(), seed=0) once per ``key`` (a tuple naming the field)."""
-    return _timed(("trace",) + tuple(key), f"trace {' '.join(str(k) for k in key)}",
-                  lambda: eng("placement").trace(field_fn(), seed=SEED))
+def pseudomesh(key, field_fn, **params):
+    """engine.placement.trace(field_fn(), seed=0, **params) once per ``key`` (a tuple naming the field)."""
+    key = tuple(key) + tuple(sorted(params.items()))
+    return _timed(("trace",) + key, f"trace {' '.join(str(k) for k in key)}",
+                  lambda: eng("placement").trace(field_fn(), seed=SEED, **params))
 
 
-def real_pseudomesh(case, smooth=0, size_scale=1.0):
-    return pseudomesh((case, smooth, size_scale), lambda: real_field(case, smooth, size_scale))
+def real_pseudomesh(case, smooth=0, size_scale=1.0, **params):
+    return pseudomesh((case, smooth, size_scale), lambda: real_field(case, smooth, size_scale), **params)
 
 
 def analytic_pseudomesh(name, eps=0.01, size_scale=1.0):

@@ -208,19 +208,26 @@ def fig10(opts):
 
 # ------------------------------------------------------------------------------ Fig. 11
 def fig11(opts):
-    """Riemann portrait: photo | pseudo-mesh without smoothing | after 10 | after 100 iterations."""
+    """Riemann portrait: photo | pseudo-mesh without smoothing | after 10 | after 100 iterations.
+
+    The unsmoothed metric has about 115 000 degenerate points (the paper counts 140 000) and half
+    a million separatrix seeds; tracing those took the paper hours and takes the engine far
+    longer than a figure may (the topology pass alone ~1 min, the 10-iteration metric still
+    several minutes). So all three pseudo-meshes here are seeded by the saturation probes only
+    (``separatrices=False``, said in the labels): the same seeding for the three smoothing levels.
+    """
     ss = opts["size_scale"]
     ms = cases.source("riemann", 0)
     ny, nx = ms.grid_shape
     w = (-0.5, -0.5, nx - 0.5, ny - 0.5)
-    fig = new_figure(11, opts)
+    fig = new_figure(11, opts, columns=2)
     photo = fig.add_panel("photo (grey levels → Hessian metric)", w, kind="image")
-    panels = [fig.add_panel(lab, w) for lab in ("pseudo-mesh, no smoothing", "after 10 iterations (ω = 0.1)",
-                                                 "after 100 iterations (ω = 0.1)")]
+    labels = ("pseudo-mesh, no smoothing", "pseudo-mesh, 10 iterations (ω = 0.1)", "pseudo-mesh, 100 iterations (ω = 0.1)")
+    panels = [fig.add_panel(lab + ", probe seeds only", w) for lab in labels]
     fig.layout()
     photo.image(cases.data_path("riemann"), (nx, ny), origin=(-0.5, -0.5))
     for p, it in zip(panels, (0, 10, 100)):
-        draw_pseudomesh(p, cases.real_pseudomesh("riemann", it, ss))
+        draw_pseudomesh(p, cases.real_pseudomesh("riemann", it, ss, separatrices=False))
     for p in fig.panels:
         p.frame()
     fig.finish()
@@ -253,7 +260,7 @@ def fig13(opts):
     rot = scene3d.view_rotation()
     fig = new_figure(13, opts)
     fig.lit = True
-    panel = fig.add_panel("tensor surfaces of a spherical metric (one octant cut away)",
+    panel = fig.add_panel("tensor surfaces, spherical metric (octant cut away)",
                           scene3d.view_window(meshes, rot), kind="surfaces")
     fig.layout()
     scene3d.surfaces_panel(panel, meshes, rot)

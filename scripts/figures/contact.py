@@ -17,7 +17,7 @@ def _font(size):
         return ImageFont.load_default()
 
 
-def contact_sheet(out, summaries, name="contact_sheet.png", colors=64):
+def contact_sheet(out, summaries, name="contact_sheet.png", colors=32):
     """Write ``out/name``: the figures of ``summaries`` (from render_figure) in COLUMNS columns."""
     cell_w = (SHEET_WIDTH - (COLUMNS + 1) * PAD) // COLUMNS
     font = _font(TITLE_PX)
@@ -25,9 +25,10 @@ def contact_sheet(out, summaries, name="contact_sheet.png", colors=64):
     for s in summaries:
         with Image.open(os.path.join(out, s["image"])) as im:
             im = im.convert("RGB")
-            h = max(1, round(im.height * cell_w / im.width))
+            w = min(cell_w, im.width)            # shrink to the cell, never enlarge
+            h = max(1, round(im.height * w / im.width))
             cells.append((f"Fig. {s['figure']}: {s['doc'].splitlines()[0] if s['doc'] else ''}",
-                          im.resize((cell_w, h), Image.Resampling.LANCZOS)))
+                          im.resize((w, h), Image.Resampling.LANCZOS) if w < im.width else im))
     rows = [cells[i:i + COLUMNS] for i in range(0, len(cells), COLUMNS)]
     row_h = [max(c[1].height for c in row) + TITLE_PX + 2 * PAD for row in rows]
     sheet = Image.new("RGB", (SHEET_WIDTH, sum(row_h) + PAD), "white")

@@ -214,7 +214,8 @@ class Figure:
             empty.scale = (s, s, s)
             p.empty = empty
             px0, py0, px1, _ = p.world_rect
-            self.text(p.label, (0.5 * (px0 + px1), py0 - 0.25 * LABEL_BAND), LABEL_SIZE)
+            label = self.text(p.label, (0.5 * (px0 + px1), py0 - 0.25 * LABEL_BAND), LABEL_SIZE)
+            fit_width(label, 0.96 * (px1 - px0))
 
     def text(self, body, xy, size, align_y="TOP"):
         """A text object (world position ``xy``, height ``size``), centred, in ink colour."""
@@ -262,6 +263,14 @@ class Figure:
         scene.camera = cam
         rx, ry = self.image_size()
         render_settings(scene, rx, ry, self.samples, self.lit)
+
+
+def fit_width(obj, width):
+    """Scale a text object down (uniformly) so that it is at most ``width`` world units wide."""
+    bpy.context.view_layer.update()
+    w = obj.dimensions.x
+    if w > width > 0:
+        obj.scale = (width / w,) * 3
 
 
 def flat_material(color):
