@@ -35,3 +35,12 @@ extension: $(STAMP)
 
 clean:
 	rm -rf out dist .numba_cache .pytest_cache .venv-bpy*
+
+# The paper's Figs. 5-13 at default resolution (PNG, .blend, .json in out/figures; PNGs and the
+# contact sheet copied to docs/figures). Needs the optional `figures` extra for the MMG panels:
+# .venv/bin/pip install --no-deps mmgpy==0.17.1 rich (plain install pulls numpy>=2, breaking bpy).
+.PHONY: figures
+figures: $(STAMP)
+	$(PY) scripts/render_figures.py --figure all --out out/figures
+	mkdir -p docs/figures
+	cp out/figures/fig*.png out/figures/contact_sheet.png docs/figures/
