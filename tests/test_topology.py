@@ -385,6 +385,43 @@ def test_eq13_degenerate_curves_are_accurate_and_complete():
         assert np.hypot(pts[:, 0] - q[0], pts[:, 1] - q[1]).min() <= seg
 
 
+def distance_to_polylines(p, pts, offsets):
+    """Euclidean distance from each point p (n, 2) to the nearest segment of the polylines."""
+    best = np.full(len(p), np.inf)
+    for c in range(len(offsets) - 1):
+        q = pts[offsets[c]:offsets[c + 1]]
+        a, ab = q[:-1], q[1:] - q[:-1]
+        t = ((p[:, None, :] - a[None]) * ab[None]).sum(2) / np.maximum((ab ** 2).sum(1), 1e-300)[None]
+        foot = a[None] + np.clip(t, 0.0, 1.0)[..., None] * ab[None]
+        best = np.minimum(best, np.hypot(*(p[:, None, :] - foot).transpose(2, 0, 1)).min(axis=1))
+    return best
+
+
+def test_eq13_lines_end_cleanly_at_the_degenerate_curves():
+    """Paper §4.1 (Fig. 6): across h1(x) = h2(y) the major family swaps directions; the paper's lines
+    were stopped early there by perpendicular lines of the same family (proximity). Here they run
+    up to the curve and stop on the anisotropy, and proximity stops are rare."""
+    from engine.pseudomesh import STOP_ANISOTROPY, STOP_DIRECTION, STOP_DOMAIN, STOP_PROXIMITY
+    from engine.placement import trace
+    field = AnalyticField("eq13")
+    pm = trace(field, seed=0)
+    cp, co = pm.extras["degenerate_curves_points"], pm.extras["degenerate_curves_offsets"]
+    assert len(co) - 1 >= 1
+    ends = np.concatenate([pm.points[pm.offsets[:-1]], pm.points[pm.offsets[1:] - 1]])
+    why = np.concatenate([pm.stop_reason[:, 0], pm.stop_reason[:, 1]])
+    m = field.metric(ends)
+    h = 1.0 / np.sqrt(np.maximum(m[:, 0], m[:, 2]))            # the smaller size at each end
+    d = distance_to_polylines(ends, cp, co) / h
+    near = d < 1.0
+    assert near.sum() >= 0.5 * len(ends)                       # the curves are where lines end
+    clean = np.isin(why, [STOP_ANISOTROPY, STOP_DIRECTION, STOP_DOMAIN])
+    assert clean[near].mean() >= 0.95, dict(zip(*np.unique(why[near], return_counts=True)))
+    # a line that stops on the anisotropy does so at a curve, not before it
+    aniso = why == STOP_ANISOTROPY
+    assert aniso.any() and d[aniso].max() <= 0.5
+    assert (why == STOP_PROXIMITY).mean() <= 0.05
+
+
 def test_rotated_diagonal_p1_metric_has_exact_degenerate_curves():
     # b ≡ 0 on a P1 mesh: M = diag(1 + x², 1 + y²)·(…); a = 0 on |x| = |y|
     V, tris = grid_mesh(-1, 1, -1, 1, 23, 19, jitter=0.2)
