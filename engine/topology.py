@@ -1350,7 +1350,8 @@ def point_isolation(field, points, reach=4.0):
 @njit
 def _opposite_pairs(tree, xy, h, kind, c):
     """Pairs (i < j) of opposite kinds whose mean metric distance ½|x_i − x_j|(1/h_i + 1/h_j) < c,
-    and those distances. Such a pair is inside the box of half-side 2c·min(h_i, h_j) of both."""
+    and those distances. Such a pair has |x_i − x_j| < 2c·h_i h_j/(h_i + h_j) ≤ c·max(h_i, h_j),
+    so each pair is found once, from the end with the larger h, in its box of half-side c·h."""
     n = xy.shape[0]
     cap = max(16, 4 * n)
     pi = np.empty(cap, np.int64)
@@ -1359,7 +1360,7 @@ def _opposite_pairs(tree, xy, h, kind, c):
     m = 0
     buf = np.empty(64, np.int64)
     for i in range(n):
-        r = 2.0 * c * h[i]
+        r = c * h[i]
         x, y = xy[i, 0], xy[i, 1]
         cnt = qt_query_box(tree, x - r, y - r, x + r, y + r, buf)
         if cnt > len(buf):
@@ -1367,7 +1368,7 @@ def _opposite_pairs(tree, xy, h, kind, c):
             cnt = qt_query_box(tree, x - r, y - r, x + r, y + r, buf)
         for q in range(cnt):
             j = buf[q]
-            if j <= i or kind[j] == kind[i]:
+            if kind[j] == kind[i] or h[j] > h[i] or (h[j] == h[i] and j <= i):
                 continue
             d = 0.5 * np.sqrt((xy[j, 0] - x) ** 2 + (xy[j, 1] - y) ** 2) * (1.0 / h[i] + 1.0 / h[j])
             if d >= c:
@@ -1381,8 +1382,8 @@ def _opposite_pairs(tree, xy, h, kind, c):
                 pj2[:m] = pj[:m]
                 pd2[:m] = pd[:m]
                 pi, pj, pd = pi2, pj2, pd2
-            pi[m] = i
-            pj[m] = j
+            pi[m] = min(i, j)
+            pj[m] = max(i, j)
             pd[m] = d
             m += 1
     return pi[:m].copy(), pj[:m].copy(), pd[:m].copy()
