@@ -28,7 +28,7 @@ from .eigen import deviator
 from .fields import metric_at, metric_at_cold
 from .pseudomesh import (STOP_ANISOTROPY, STOP_DIRECTION, STOP_DOMAIN, STOP_LENGTH,
                          STOP_LOOP, STOP_PROXIMITY, STOP_STEP)
-from .spatial import qt_insert, qt_query_box
+from .spatial import qt_insert, qt_query_ellipse
 
 # indices into the parameter vector
 P_TAN_THETA = 0     # tan(θ_p): proximity cone half-angle about the normal, in metric space
@@ -158,14 +158,16 @@ def closest_on_segment(m11, m12, m22, px, py, ax, ay, bx, by):
 
 @njit_inline
 def segment_candidates(tree, item_back, item_line, item_fam, item_arc, item_dir,
-                       family, px, py, dirx, diry, radius, cos_par, line, arc, excl, buf):
-    """Collect ids of same-family items near p whose segments may count (helper for queries).
+                       family, px, py, dirx, diry, m11, m12, m22, r, cos_par, line, arc, excl, buf):
+    """Collect ids of same-family items within metric distance ``r`` of p (metric M = M(p))
+    whose segments may count (helper for queries). Callers add to ``r`` the metric length of a
+    segment (the largest step), so that a segment crossing their ball has an end point inside.
 
     Returns the number of candidate items written to ``buf`` (grows ``buf`` semantics: the
     caller re-allocates when the count exceeds its length). Filters out removed items, items
     of the other family, non-parallel items, and own-line items within ``excl`` metric arc.
     """
-    n = qt_query_box(tree, px - radius, py - radius, px + radius, py + radius, buf)
+    n = qt_query_ellipse(tree, px, py, m11, m12, m22, r, buf)
     if n > len(buf):
         return n
     k = 0
@@ -191,12 +193,10 @@ def proximity_hit(tree, item_xy, item_back, item_line, item_fam, item_arc, item_
     metric it is the paper's Euclidean cone). Returns the item id hit, or -1.
     """
     dp = prm[P_DP]
-    t, a, b, r = deviator(m11, m12, m22)
-    lam_min = t - r
-    radius = dp / np.sqrt(lam_min) if lam_min > 0.0 else 0.0
     excl = prm[P_SELF_EXCL]
     n = segment_candidates(tree, item_back, item_line, item_fam, item_arc, item_dir, family,
-                           px, py, dirx, diry, radius, prm[P_COS_PAR], line, arc, excl, buf)
+                           px, py, dirx, diry, m11, m12, m22, dp + prm[P_MAX_STEP], prm[P_COS_PAR],
+                           line, arc, excl, buf)
     if n > len(buf):
         return -2  # caller grows the buffer and asks again
     nx, ny = -diry, dirx
@@ -223,17 +223,15 @@ def proximity_hit(tree, item_xy, item_back, item_line, item_fam, item_arc, item_
 
 @njit_inline
 def side_distances(tree, item_xy, item_back, item_line, item_fam, item_arc, item_dir,
-                   family, px, py, dirx, diry, m11, m12, m22, dmax, cos_par, buf):
+                   family, px, py, dirx, diry, m11, m12, m22, dmax, margin, cos_par, buf):
     """Metric distances from p to the nearest same-family line on each side of the normal.
 
     Returns (d_plus, d_minus, d_min): along +n = (−diry, dirx), along −n, and overall, each
-    capped at ``dmax``. Only parallel-ish segments count. d_min < 0 means "grow the buffer".
+    capped at ``dmax``. Only parallel-ish segments count; ``margin`` is the metric length of
+    the longest segment. d_min < 0 means "grow the buffer".
     """
-    t, a, b, r = deviator(m11, m12, m22)
-    lam_min = t - r
-    radius = dmax / np.sqrt(lam_min) if lam_min > 0.0 else 0.0
     n = segment_candidates(tree, item_back, item_line, item_fam, item_arc, item_dir, family,
-                           px, py, dirx, diry, radius, cos_par, -7, 0.0, 0.0, buf)
+                           px, py, dirx, diry, m11, m12, m22, dmax + margin, cos_par, -7, 0.0, 0.0, buf)
     if n > len(buf):
         return 0.0, 0.0, -1.0
     nx, ny = -diry, dirx
@@ -258,16 +256,14 @@ def side_distances(tree, item_xy, item_back, item_line, item_fam, item_arc, item
 
 @njit_inline
 def any_line_within(tree, item_xy, item_back, item_line, item_fam, item_arc, item_dir,
-                    family, px, py, dirx, diry, m11, m12, m22, dist, cos_par, buf):
+                    family, px, py, dirx, diry, m11, m12, m22, dist, margin, cos_par, buf):
     """Is some parallel-ish same-family line closer than ``dist`` (metric, M = M(p)) to p?
 
-    Returns 1 (yes), 0 (no) or -1 (grow ``buf`` and ask again). Stops at the first hit.
+    ``margin``: the metric length of the longest segment. Returns 1 (yes), 0 (no) or -1 (grow
+    ``buf`` and ask again). Stops at the first hit.
     """
-    t, a, b, r = deviator(m11, m12, m22)
-    lam_min = t - r
-    radius = dist / np.sqrt(lam_min) if lam_min > 0.0 else 0.0
     n = segment_candidates(tree, item_back, item_line, item_fam, item_arc, item_dir, family,
-                           px, py, dirx, diry, radius, cos_par, -7, 0.0, 0.0, buf)
+                           px, py, dirx, diry, m11, m12, m22, dist + margin, cos_par, -7, 0.0, 0.0, buf)
     if n > len(buf):
         return -1
     d2max = dist * dist

@@ -30,9 +30,9 @@ from ._jit import njit, njit_inline
 from .eigen import deviator
 from .errors import Cancelled, ParameterError
 from .fields import metric_at_cold
-from .integrate import (P_COS_PAR, P_D_ACCEPT, P_DS, P_GRACE, P_MAX_PTS, P_MIDGAP, P_MIN_ANISO,
-                        P_MIN_LEN, P_SEED_STRIDE, add_item, eigvec_aligned, integrate_half, mnorm,
-                        side_distances)
+from .integrate import (P_COS_PAR, P_D_ACCEPT, P_DS, P_GRACE, P_MAX_PTS, P_MAX_STEP, P_MIDGAP,
+                        P_MIN_ANISO, P_MIN_LEN, P_SEED_STRIDE, add_item, eigvec_aligned, integrate_half,
+                        mnorm, side_distances)
 from .pseudomesh import STOP_ANISOTROPY, PseudoMesh
 from .spatial import grow_tree, new_tree
 
@@ -169,11 +169,11 @@ def _seed_direction(fd, family, x, y, hint):
 
 
 @njit
-def _distances_at(fd, store, family, x, y, dx, dy, m11, m12, m22, cos_par, buf):
+def _distances_at(fd, store, family, x, y, dx, dy, m11, m12, m22, margin, cos_par, buf):
     tree, item_line, item_fam, item_arc, item_dir, item_back = store
     while True:
         dp, dm, dmin = side_distances(tree, tree[4], item_back, item_line, item_fam, item_arc, item_dir,
-                                      family, x, y, dx, dy, m11, m12, m22, DIST_CAP, cos_par, buf)
+                                      family, x, y, dx, dy, m11, m12, m22, DIST_CAP, margin, cos_par, buf)
         if dmin >= 0.0:
             return dp, dm, dmin, buf
         buf = np.empty(2 * len(buf), np.int64)
@@ -205,6 +205,7 @@ def _add_line_seeds(fd, prm, store, heap, first, last, family, buf, hint):
     ds = prm[P_DS]
     d_accept = prm[P_D_ACCEPT]
     cos_par = prm[P_COS_PAR]
+    max_step = prm[P_MAX_STEP]
     min_aniso = prm[P_MIN_ANISO]
     last_arc = -1e300
     for q in range(first, last):
@@ -222,7 +223,7 @@ def _add_line_seeds(fd, prm, store, heap, first, last, family, buf, hint):
             ok, dx, dy, aniso, m11, m12, m22 = _seed_direction(fd, family, sx, sy, hint)
             if not ok or aniso < min_aniso:
                 continue
-            dp, dm, dmin, buf = _distances_at(fd, store, family, sx, sy, dx, dy, m11, m12, m22, cos_par, buf)
+            dp, dm, dmin, buf = _distances_at(fd, store, family, sx, sy, dx, dy, m11, m12, m22, max_step, cos_par, buf)
             if dmin < d_accept:
                 continue
             if not heap_push(heap, abs(dmin - 1.0), sx, sy, family):
@@ -290,6 +291,7 @@ def saturate(fd, prm, stores, heap, lines, acc, max_lines, buf, hint):
     ``acc`` = [metric length traced, seeds popped]."""
     max_pts = int(prm[P_MAX_PTS])
     cos_par = prm[P_COS_PAR]
+    max_step = prm[P_MAX_STEP]
     d_accept = prm[P_D_ACCEPT]
     ds = prm[P_DS]
     min_aniso = prm[P_MIN_ANISO]
@@ -311,7 +313,7 @@ def saturate(fd, prm, stores, heap, lines, acc, max_lines, buf, hint):
         ok, dx, dy, aniso, m11, m12, m22 = _seed_direction(fd, family, x, y, hint)
         if not ok or aniso < min_aniso:
             continue
-        dp, dm, dmin, buf = _distances_at(fd, store, family, x, y, dx, dy, m11, m12, m22, cos_par, buf)
+        dp, dm, dmin, buf = _distances_at(fd, store, family, x, y, dx, dy, m11, m12, m22, max_step, cos_par, buf)
         if dmin < d_accept:
             continue
         if midgap and min(dp, dm) < ds and max(dp, dm) < DIST_CAP and dp + dm < 2.0 * ds:
@@ -324,7 +326,7 @@ def saturate(fd, prm, stores, heap, lines, acc, max_lines, buf, hint):
             ok, dx, dy, aniso, m11, m12, m22 = _seed_direction(fd, family, x, y, hint)
             if not ok or aniso < min_aniso:
                 continue
-            dp, dm, dmin, buf = _distances_at(fd, store, family, x, y, dx, dy, m11, m12, m22, cos_par, buf)
+            dp, dm, dmin, buf = _distances_at(fd, store, family, x, y, dx, dy, m11, m12, m22, max_step, cos_par, buf)
             if dmin < d_accept:
                 continue
         newkey = abs(min(dmin, DIST_CAP) - 1.0)
@@ -396,13 +398,34 @@ def _uniform(state):
     return float((x * np.uint64(2685821657736338717)) >> np.uint64(11)) / 9007199254740992.0
 
 
+@njit_inline
+def _push_point(out, n, px, py, w):
+    """Append (px, py, w) to the growable (cap, 3) array ``out``; returns the (new) array."""
+    if n >= out.shape[0]:
+        new = np.empty((2 * out.shape[0], 3))
+        for j in range(n):
+            new[j, 0] = out[j, 0]
+            new[j, 1] = out[j, 1]
+            new[j, 2] = out[j, 2]
+        out = new
+    out[n, 0] = px
+    out[n, 1] = py
+    out[n, 2] = w
+    return out
+
+
 @njit
 def metric_probes(fd, bbox, spacing, seed):
-    """Probe points spread over the domain, about one per (spacing × h_min)² Euclidean area.
+    """Probe points spread over the domain, about 1/spacing² per unit of metric area.
 
-    Adaptive subdivision of the bounding square: a cell is split while its side exceeds
-    ``spacing`` times the smallest target size h1 at its centre or corners; its probe is a
-    point drawn uniformly in the cell (deterministic for ``seed``). Returns (n, 2) inside points.
+    Adaptive subdivision of the bounding square, sampling the metric at each cell's centre and
+    corners: a cell is split while its side exceeds ``spacing`` times the *largest* target size
+    h2 there, or while it is larger than spacing·h1 and the metric density √det M varies by more
+    than 4× across it. A leaf cell of side s then gets k = ⌈s²·max √det M / spacing²⌉ probes
+    drawn uniformly in it (its metric area in units of spacing²): in anisotropic regions that is
+    h2/h1 times fewer probes than a square grid at the smallest size, with the same metric
+    density. Deterministic for ``seed``. Returns (n, 3) rows (x, y, metric area the probe
+    stands for) of inside points.
     """
     state = np.array([(seed * 0x9E3779B97F4A7C15 + 0x2545F4914F6CDD1D) & 0x7FFFFFFFFFFFFFFF], np.uint64)
     hint = np.zeros(1, np.int64)
@@ -411,8 +434,7 @@ def metric_probes(fd, bbox, spacing, seed):
     if side <= 0.0:
         side = 1.0
     min_side = side * 2.0 ** -22
-    cap = 1024
-    out = np.empty((cap, 2))
+    out = np.empty((1024, 3))
     n = 0
     stack = np.empty((256, 3))
     stack[0, 0], stack[0, 1], stack[0, 2] = x0, y0, side
@@ -420,50 +442,48 @@ def metric_probes(fd, bbox, spacing, seed):
     while top > 0:
         top -= 1
         cx, cy, s = stack[top, 0], stack[top, 1], stack[top, 2]
-        # sample the centre and corners (k = 0..4), then a random probe point (k = 5)
-        hmin = np.inf
-        px = py = 0.0
-        probe_ok = False
-        for k in range(6):
+        h1min = np.inf
+        h2min = np.inf
+        dmin = np.inf
+        dmax = 0.0
+        for k in range(5):      # the centre and the 4 corners
             if k == 0:
                 px, py = cx + 0.5 * s, cy + 0.5 * s
-            elif k < 5:
+            else:
                 px = cx + (s if (k - 1) & 1 else 0.0)
                 py = cy + (s if (k - 1) & 2 else 0.0)
-            else:
-                split = s > spacing * hmin if hmin < np.inf else s > side / 64.0
-                if split and s > min_side and top + 4 <= stack.shape[0]:
-                    half = 0.5 * s
-                    for q in range(4):
-                        stack[top, 0] = cx + half * (q & 1)
-                        stack[top, 1] = cy + half * (q >> 1)
-                        stack[top, 2] = half
-                        top += 1
-                    break
-                if hmin == np.inf:
-                    break
-                px = cx + s * _uniform(state)
-                py = cy + s * _uniform(state)
             ok, m11, m12, m22 = metric_at_cold(fd, px, py, hint)
-            if k == 5:
-                probe_ok = ok
-            elif ok:
+            if ok:
                 t, a, b, r = deviator(m11, m12, m22)
-                h = 1.0 / np.sqrt(t + r)
-                if h < hmin:
-                    hmin = h
-        if not probe_ok:
+                h1min = min(h1min, 1.0 / np.sqrt(t + r))
+                h2min = min(h2min, 1.0 / np.sqrt(max(t - r, 1e-300)))
+                d = np.sqrt(max(m11 * m22 - m12 * m12, 0.0))
+                dmin = min(dmin, d)
+                dmax = max(dmax, d)
+        if h1min == np.inf:
+            split = s > side / 64.0          # no sample inside yet: look closer
+        else:
+            split = s > spacing * h2min or (s > spacing * h1min and dmax > 4.0 * dmin)
+        if split and s > min_side and top + 4 <= stack.shape[0]:
+            half = 0.5 * s
+            for q in range(4):
+                stack[top, 0] = cx + half * (q & 1)
+                stack[top, 1] = cy + half * (q >> 1)
+                stack[top, 2] = half
+                top += 1
             continue
-        if n >= cap:
-            new = np.empty((2 * cap, 2))
-            for j in range(n):
-                new[j, 0] = out[j, 0]
-                new[j, 1] = out[j, 1]
-            out = new
-            cap *= 2
-        out[n, 0] = px
-        out[n, 1] = py
-        n += 1
+        if h1min == np.inf:
+            continue
+        area = s * s * dmax                  # metric area of the cell (at its densest sample)
+        k_probes = min(max(int(np.ceil(area / (spacing * spacing))), 1), 1 << 16)
+        w = area / k_probes
+        for _ in range(k_probes):
+            px = cx + s * _uniform(state)
+            py = cy + s * _uniform(state)
+            ok, m11, m12, m22 = metric_at_cold(fd, px, py, hint)
+            if ok:
+                out = _push_point(out, n, px, py, w)
+                n += 1
     return out[:n].copy()
 
 
@@ -471,7 +491,7 @@ PROBE_UNKNOWN, PROBE_COVERED, PROBE_SKIP, PROBE_PUSHED = 0, 1, 2, 3
 
 
 @njit
-def update_probes(fd, store, probes, family, state, cos_par, min_aniso):
+def update_probes(fd, store, probes, family, state, max_step, cos_par, min_aniso):
     """Classify probes still PROBE_UNKNOWN: COVERED if a line of ``family`` is within one
     metric unit, SKIP where the field is isotropic (anisotropy < min_aniso); the others stay
     UNKNOWN (= far from every line: they become seeds). Coverage only grows, so covered
@@ -489,7 +509,7 @@ def update_probes(fd, store, probes, family, state, cos_par, min_aniso):
             continue
         while True:
             r = ig.any_line_within(tree, tree[4], item_back, item_line, item_fam, item_arc, item_dir,
-                                   family, x, y, dx, dy, m11, m12, m22, 1.0, cos_par, buf)
+                                   family, x, y, dx, dy, m11, m12, m22, 1.0, max_step, cos_par, buf)
             if r >= 0:
                 break
             buf = np.empty(2 * len(buf), np.int64)
@@ -707,18 +727,6 @@ class _Saturation:
         return points, offsets, fam[:L].astype(np.int8), stops[:L].astype(np.int8), orig[:L].astype(np.int8), arc
 
 
-def _metric_area(field, probes, spacing):
-    """∫ √det M dA estimated from the probes (each stands for (spacing·h1)² of area)."""
-    if len(probes) == 0:
-        return 0.0
-    m = field.metric(probes)
-    t = 0.5 * (m[:, 0] + m[:, 2])
-    r = np.hypot(0.5 * (m[:, 0] - m[:, 2]), m[:, 1])
-    h1 = 1.0 / np.sqrt(t + r)
-    cell = (spacing * h1) ** 2
-    return float(np.nansum(cell * np.sqrt(np.maximum(m[:, 0] * m[:, 2] - m[:, 1] ** 2, 0.0))))
-
-
 def trace(field, progress=None, cancel=None, seed_lines=None, preset="default", **params):
     """Saturate the domain of ``field`` with tensor lines of both families.
 
@@ -754,7 +762,8 @@ def trace(field, progress=None, cancel=None, seed_lines=None, preset="default", 
     probes = metric_probes(field.data, np.asarray(field.bbox, np.float64), p["probe_spacing"], p["seed"])
     rng = np.random.default_rng(p["seed"])
     probes = probes[rng.permutation(len(probes))]
-    expected = max(2.0 * _metric_area(field, probes, p["probe_spacing"]), 1e-9)
+    expected = max(2.0 * float(probes[:, 2].sum()), 1e-9)   # metric length to trace ≈ 2 × metric area
+    probes = np.ascontiguousarray(probes[:, :2])
     timings["probes"] = time.perf_counter() - t0
 
     def tick(phase="tracing"):
@@ -779,7 +788,8 @@ def trace(field, progress=None, cancel=None, seed_lines=None, preset="default", 
         rounds = rnd + 1
         n_new = 0
         for fam in (0, 1):
-            update_probes(field.data, sat.stores[fam], probes, fam, state[fam], cos_par, p["min_anisotropy"])
+            update_probes(field.data, sat.stores[fam], probes, fam, state[fam], p["max_step"], cos_par,
+                          p["min_anisotropy"])
             far = state[fam] == PROBE_UNKNOWN
             if sat.n_lines == 0:
                 # start from one probe per family (the seed's permutation chooses it)

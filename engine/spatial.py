@@ -18,7 +18,8 @@ Children of a node are numbered 0 = (low x, low y), 1 = (high x, low y), 2 = (lo
 3 = (high x, high y). Item ids are insertion order (0, 1, 2, ...), so callers keep per-item data
 in their own arrays indexed by item id.
 
-Interface: :func:`qt_insert`, :func:`qt_query_box` (collect ids in a box), :func:`qt_nearest`.
+Interface: :func:`qt_insert`, :func:`qt_query_box` (collect ids in a box), :func:`qt_query_ellipse`
+(ids within a metric distance), :func:`qt_nearest`.
 :class:`SpatialIndex` is the Python wrapper that grows the arrays.
 """
 
@@ -178,6 +179,87 @@ def qt_query_box(tree, x0, y0, x1, y1, out):
             px = item_xy[it, 0]
             py = item_xy[it, 1]
             if px >= x0 and px <= x1 and py >= y0 and py <= y1:
+                if n < cap:
+                    out[n] = it
+                n += 1
+            it = item_next[it]
+    return n
+
+
+@njit_inline
+def _box_metric_dist2(m11, m12, m22, px, py, bx, by, bs):
+    """Squared metric distance (metric M) from p to the square [bx, bx+bs] × [by, by+bs].
+
+    0 if p is inside; otherwise the minimum over the four edges of the quadratic
+    (w)ᵀ M (w), w = edge point − p (a 1-D quadratic per edge, minimised and clamped).
+    """
+    if px >= bx and px <= bx + bs and py >= by and py <= by + bs:
+        return 0.0
+    best = np.inf
+    for e in range(4):
+        if e == 0:
+            ax, ay, ux, uy = bx, by, bs, 0.0
+        elif e == 1:
+            ax, ay, ux, uy = bx, by + bs, bs, 0.0
+        elif e == 2:
+            ax, ay, ux, uy = bx, by, 0.0, bs
+        else:
+            ax, ay, ux, uy = bx + bs, by, 0.0, bs
+        wx, wy = ax - px, ay - py
+        uu = m11 * ux * ux + 2.0 * m12 * ux * uy + m22 * uy * uy
+        uw = m11 * ux * wx + m12 * (ux * wy + uy * wx) + m22 * uy * wy
+        s = -uw / uu if uu > 0.0 else 0.0
+        s = min(max(s, 0.0), 1.0)
+        wx += s * ux
+        wy += s * uy
+        d2 = m11 * wx * wx + 2.0 * m12 * wx * wy + m22 * wy * wy
+        if d2 < best:
+            best = d2
+    return best
+
+
+@njit_inline
+def qt_query_ellipse(tree, px, py, m11, m12, m22, r, out):
+    """Write ids of items within metric distance ``r`` of p (constant metric M) to ``out``.
+
+    The metric ball is an ellipse, long where the metric is anisotropic; the search visits only
+    nodes the ellipse meets, so its cost does not grow with the anisotropy as a bounding square's
+    would. Returns how many items there are (see :func:`qt_query_box` for a too-small ``out``).
+    """
+    node_box, node_child, node_head, node_count, item_xy, item_next, counts = tree
+    n = 0
+    if counts[1] == 0:
+        return 0
+    r2 = r * r
+    det = m11 * m22 - m12 * m12
+    if not (det > 0.0):
+        return 0
+    hx = r * np.sqrt(m22 / det)      # half-widths of the ellipse's bounding box: r·√(M⁻¹)ii
+    hy = r * np.sqrt(m11 / det)
+    x0, x1, y0, y1 = px - hx, px + hx, py - hy, py + hy
+    stack = np.empty(4 * MAX_DEPTH + 8, np.int64)
+    stack[0] = 0
+    top = 1
+    cap = len(out)
+    while top > 0:
+        top -= 1
+        node = stack[top]
+        bx, by, bs = node_box[node, 0], node_box[node, 1], node_box[node, 2]
+        if bx > x1 or by > y1 or bx + bs < x0 or by + bs < y0:
+            continue
+        if _box_metric_dist2(m11, m12, m22, px, py, bx, by, bs) > r2:
+            continue
+        c = node_child[node]
+        if c >= 0:
+            for q in range(4):
+                stack[top] = c + q
+                top += 1
+            continue
+        it = node_head[node]
+        while it >= 0:
+            wx = item_xy[it, 0] - px
+            wy = item_xy[it, 1] - py
+            if m11 * wx * wx + 2.0 * m12 * wx * wy + m22 * wy * wy <= r2:
                 if n < cap:
                     out[n] = it
                 n += 1
