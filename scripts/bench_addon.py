@@ -16,7 +16,10 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-DATA = Path(os.environ.get("METRIC_PSEUDOMESH_SHARED", ROOT.parent / "shared")) / "data"
+sys.path.insert(0, str(ROOT / "scripts"))
+from shared_data import shared_data_dir  # noqa: E402
+
+DATA = shared_data_dir()
 
 
 def load_addon():
