@@ -28,7 +28,7 @@ sys.path.insert(0, str(ROOT / "scripts"))
 
 DEFAULTS = dict(resolution=2000, samples=16, size_scale=1.0)
 QUICK = dict(resolution=480, samples=4, size_scale=3.0)
-PALETTE_COLORS = 128    # colours of the compressed PNGs of shaded figures (Fig. 13)
+PALETTE_COLORS = 48     # colours of the compressed PNGs of shaded figures (Fig. 13)
 
 
 def script_args(argv):
@@ -52,6 +52,8 @@ def parse_args(args):
                     help=f"0: keep Blender's RGB PNG; else palette PNGs (line art: a fixed palette; shaded: this many colours, default {PALETTE_COLORS})")
     ap.add_argument("--no-blend", action="store_true", help="do not save the .blend files")
     ap.add_argument("--no-contact", action="store_true", help="with --figure all, skip the contact sheet")
+    ap.add_argument("--contact-only", action="store_true",
+                    help="only (re)make the contact sheet from the figN.png/figN.json already in --out")
     a = ap.parse_args(args)
     if a.figure == "all":
         a.figures = list(FIGURES)
@@ -143,7 +145,8 @@ def render_figure(number, opts, out, save_blend=True, colors=PALETTE_COLORS):
         "bytes": size,
         "options": opts,
         "mmg": cases.mmg_available(),
-        "panels": [{"label": p.label, "kind": p.kind, "box_px": list(b), "window": list(p.window)}
+        "panels": [{"label": p.label, "kind": p.kind, "box_px": list(b), "window": list(p.window),
+                    "families": list(p.families)}
                    for p, b in zip(fig.panels, fig.pixel_boxes())],
         "steps": [[what, round(dt, 3)] for what, dt in cases.LOG[n_log:]],
         "seconds": {"build": round(t_build, 2), "save_blend": round(t_save, 2), "render": round(t_render, 2),
@@ -158,11 +161,30 @@ def render_figure(number, opts, out, save_blend=True, colors=PALETTE_COLORS):
     return summary
 
 
+def contact_from_files(out, numbers):
+    """The contact sheet of the figures whose figN.json is in ``out`` (no Blender needed)."""
+    from figures.contact import contact_sheet
+    summaries = []
+    for n in numbers:
+        path = out / f"fig{n}.json"
+        if path.is_file():
+            with open(path) as fh:
+                summaries.append(json.load(fh))
+    if not summaries:
+        print(f"error: no figN.json in {out}: render the figures first", file=sys.stderr)
+        return 1
+    path = contact_sheet(out, summaries)
+    print(f"contact sheet: {path} ({os.path.getsize(path) / 1024:.0f} kB, {len(summaries)} figures)")
+    return 0
+
+
 def main(argv=None):
     args = parse_args(script_args(sys.argv if argv is None else argv))
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     t_all = time.perf_counter()
+    if args.contact_only:
+        return contact_from_files(out, args.figures)
     pkg = load_addon()
     from figures import cases
     cases.set_engine(pkg.addon.numba_setup.engine)

@@ -33,8 +33,8 @@ SHARE = {                # plausible ink share per panel kind (fraction of the p
 }
 
 
-def _run(out, figure):
-    env = dict(os.environ)
+def _run(out, figure, **env_extra):
+    env = dict(os.environ, **env_extra)
     env.setdefault("NUMBA_CACHE_DIR", str(ROOT / ".numba_cache"))
     t0 = time.perf_counter()
     proc = subprocess.run([sys.executable, str(SCRIPT), "--figure", figure, "--quick", "--out", str(out)],
@@ -96,7 +96,7 @@ def test_pseudomesh_panels_show_both_families(rendered):
     for n in FIGURES:
         px = _pixels(out / f"fig{n}.png").astype(int)
         for p in _summary(out, n)["panels"]:
-            if "pseudo-mesh" not in p["label"] or "over" in p["label"]:
+            if p["families"] != ["major", "minor"]:        # a pseudo-mesh in the two family colours
                 continue
             c0, r0, c1, r1 = p["box_px"]
             box = px[r0:r1, c0:c1]
@@ -113,7 +113,7 @@ def test_contact_sheet(rendered):
     sheet = out / "contact_sheet.png"
     assert sheet.is_file() and sheet.stat().st_size <= MAX_BYTES
     px = _pixels(sheet)
-    assert px.shape[1] == 1400 and (px.min(axis=2) < WHITE).mean() > 0.05
+    assert px.shape[1] == 1200 and (px.min(axis=2) < WHITE).mean() > 0.05
 
 
 def test_rerender_is_identical(rendered, tmp_path):
@@ -122,6 +122,13 @@ def test_rerender_is_identical(rendered, tmp_path):
     for n in (6, 7):
         a, b = _pixels(out / f"fig{n}.png"), _pixels(tmp_path / f"fig{n}.png")
         assert a.shape == b.shape and np.array_equal(a, b), f"fig{n}: {np.count_nonzero((a != b).any(axis=2))} pixels differ"
+
+
+def test_without_mmg_a_clear_panel(tmp_path):
+    stdout, _ = _run(tmp_path, "5", METRIC_PSEUDOMESH_NO_MMG="1")
+    assert "MMG NOT available" in stdout
+    s = _summary(tmp_path, 5)
+    assert [p["kind"] for p in s["panels"]] == ["lines", "missing", "lines"] and s["mmg"] is False
 
 
 def test_stdout_reports_each_figure(rendered):

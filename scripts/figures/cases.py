@@ -113,6 +113,9 @@ def grid_points(bbox, spacing):
 
 
 def mmg_available():
+    """True if mmgpy imports (and METRIC_PSEUDOMESH_NO_MMG is not set: tests of the fallback)."""
+    if os.environ.get("METRIC_PSEUDOMESH_NO_MMG"):
+        return False
     try:
         import mmgpy  # noqa: F401
     except ImportError:

@@ -19,9 +19,9 @@ WINDOWS = {            # data windows of the real cases (Euclidean, file units)
     "mmg": (-0.9, -1.3, 2.1, 1.3),          # bow shock ahead of the nose, shocks off the trailing edge
     "su2": (-0.6, -0.9, 1.8, 0.9),          # the upper-surface shock near x = 0.62
     "laminar_le": (-0.04, -0.06, 0.10, 0.06),   # leading edge
-    "laminar_bl": (0.40, 0.00, 0.60, 0.10),     # boundary layer on the upper surface at mid-chord
+    "laminar_bl": (0.40, 0.045, 0.60, 0.115),   # boundary layer on the upper surface at mid-chord
 }
-MMG_MISSING = "MMG not available (pip install --no-deps mmgpy==0.17.1)"
+MMG_MISSING = "MMG not available (pip install --no-deps mmgpy==0.17.1 rich)"
 
 
 # ------------------------------------------------------------------------------ drawing helpers
@@ -40,6 +40,7 @@ def draw_pseudomesh(panel, pm, width_px=LINE_PX, colors=("major", "minor"), laye
         if len(off) > 1:
             panel.lines(f"{panel.label} family {family}", pts, off, COLORS[colour], width_px, layer + family)
             drawn += len(off) - 1
+    panel.families = tuple(colors)
     return drawn
 
 
@@ -207,6 +208,9 @@ def fig10(opts):
 
 
 # ------------------------------------------------------------------------------ Fig. 11
+RIEMANN_SIZE_SCALE = 2.0
+
+
 def fig11(opts):
     """Riemann portrait: photo | pseudo-mesh without smoothing | after 10 | after 100 iterations.
 
@@ -215,15 +219,17 @@ def fig11(opts):
     longer than a figure may (the topology pass alone ~1 min, the 10-iteration metric still
     several minutes). So all three pseudo-meshes here are seeded by the saturation probes only
     (``separatrices=False``, said in the labels): the same seeding for the three smoothing levels.
+    Target sizes are doubled (RIEMANN_SIZE_SCALE): a panel shows the 903-pixel-wide photo on
+    about 480 screen pixels, where the finest cells (2 photo pixels) would be sub-pixel.
     """
-    ss = opts["size_scale"]
+    ss = opts["size_scale"] * RIEMANN_SIZE_SCALE
     ms = cases.source("riemann", 0)
     ny, nx = ms.grid_shape
     w = (-0.5, -0.5, nx - 0.5, ny - 0.5)
-    fig = new_figure(11, opts, columns=2)
-    photo = fig.add_panel("photo (grey levels → Hessian metric)", w, kind="image")
-    labels = ("pseudo-mesh, no smoothing", "pseudo-mesh, 10 iterations (ω = 0.1)", "pseudo-mesh, 100 iterations (ω = 0.1)")
-    panels = [fig.add_panel(lab + ", probe seeds only", w) for lab in labels]
+    fig = new_figure(11, opts)
+    photo = fig.add_panel("photo (pseudo-meshes: probe seeds, sizes × 2)", w, kind="image")
+    labels = ("pseudo-mesh, no smoothing", "10 iterations (ω = 0.1)", "100 iterations (ω = 0.1)")
+    panels = [fig.add_panel(lab, w) for lab in labels]
     fig.layout()
     photo.image(cases.data_path("riemann"), (nx, ny), origin=(-0.5, -0.5))
     for p, it in zip(panels, (0, 10, 100)):
@@ -258,7 +264,8 @@ def fig13(opts):
     field, result = scene3d.spherical_surfaces(opts["size_scale"] > 1)
     meshes = scene3d.cut_meshes(field, result)
     rot = scene3d.view_rotation()
-    fig = new_figure(13, opts)
+    # one shaded panel: 0.6 of the resolution and half the samples keep it in time and ≤ 300 kB
+    fig = Figure("fig13", max(64, int(0.6 * opts["resolution"])), max(1, opts["samples"] // 2))
     fig.lit = True
     panel = fig.add_panel("tensor surfaces, spherical metric (octant cut away)",
                           scene3d.view_window(meshes, rot), kind="surfaces")

@@ -4,10 +4,10 @@ import os
 
 from PIL import Image, ImageDraw, ImageFont
 
-SHEET_WIDTH = 1400       # pixels
-COLUMNS = 2
+SHEET_WIDTH = 1200       # pixels
+COLUMNS = 3
 PAD = 12                 # pixels
-TITLE_PX = 18
+TITLE_PX = 14
 
 
 def _font(size):
@@ -17,7 +17,7 @@ def _font(size):
         return ImageFont.load_default()
 
 
-def contact_sheet(out, summaries, name="contact_sheet.png", colors=32):
+def contact_sheet(out, summaries, name="contact_sheet.png", colors=24):
     """Write ``out/name``: the figures of ``summaries`` (from render_figure) in COLUMNS columns."""
     cell_w = (SHEET_WIDTH - (COLUMNS + 1) * PAD) // COLUMNS
     font = _font(TITLE_PX)

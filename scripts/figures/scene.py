@@ -35,7 +35,7 @@ COLORS = {             # display (sRGB) colours; materials get their linear valu
     "faint_minor": (0.95, 0.68, 0.62),
     "degenerate": (0.0, 0.0, 0.0),
 }
-INK_LEVELS = (0.3, 0.55, 0.8, 1.0)   # coverage levels of each colour in the line-art palette
+INK_LEVELS = (0.35, 0.7, 1.0)   # coverage levels of each colour in the line-art palette
 
 
 def srgb_to_linear(c):
@@ -43,7 +43,7 @@ def srgb_to_linear(c):
     return c / 12.92 if c <= 0.04045 else ((c + 0.055) / 1.055) ** 2.4
 
 
-def line_art_palette(grey_levels=32):
+def line_art_palette(grey_levels=12):
     """The fixed PNG palette of line-art figures: white, each colour of COLORS blended with white
     at INK_LEVELS, and ``grey_levels`` greys (photos); 8-bit RGB triples."""
     pal = [(255, 255, 255)]
@@ -77,6 +77,7 @@ class Panel:
         self.world_rect = None        # (x0, y0, x1, y1) set by Figure.layout
         self.empty = None
         self.objects = []
+        self.families = ()            # the two colour names, when the panel draws a pseudo-mesh
 
     @property
     def aspect(self):
@@ -295,7 +296,7 @@ def render_settings(scene, rx, ry, samples, lit=False):
     c.use_animated_seed = False
     c.use_adaptive_sampling = False
     c.use_denoising = False
-    c.max_bounces = 2 if lit else 0
+    c.max_bounces = 1 if lit else 0
     scene.view_settings.view_transform = "Standard"
     scene.view_settings.look = "None"
     scene.view_settings.exposure = 0.0
