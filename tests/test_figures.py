@@ -171,3 +171,15 @@ def test_clip_segments_drops_outside_ones():
     a2, b2, kept = clip_segments(a, b, (0.0, 0.0, 1.0, 1.0))
     assert list(kept) == [0, 1]
     assert np.allclose(a2[0], [0, 0]) and np.allclose(b2[0], [1, 1]) and np.allclose(b2[1], [0.4, 0.4])
+
+
+def test_iso_lines_of_a_linear_field_are_exact():
+    from figures.cases import grid_points, iso_lines
+    xy, tris, _ = grid_points((0.0, 0.0, 1.0, 1.0), 0.1)
+    pts, off = iso_lines(xy, tris, 2.0 * xy[:, 0] + xy[:, 1], [0.55, 1.75])   # levels miss the vertices
+    assert len(off) > 10 and np.all(np.diff(off) == 2)
+    f = 2.0 * pts[:, 0] + pts[:, 1]
+    assert np.all(np.isclose(f, 0.55) | np.isclose(f, 1.75))
+    seg = pts[1::2] - pts[0::2]
+    # the two straight lines across the unit square: (0.275, 0)-(0, 0.55) and (0.375, 1)-(0.875, 0)
+    assert np.isclose(np.hypot(seg[:, 0], seg[:, 1]).sum(), np.hypot(0.275, 0.55) + np.hypot(0.5, 1.0))

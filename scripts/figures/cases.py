@@ -166,34 +166,33 @@ def mach(case):
 
 
 def iso_lines(vertices, triangles, values, levels):
-    """Iso-value polylines (points, offsets) of a P1 field, by matplotlib's contour generator."""
-    import matplotlib
-    matplotlib.use("Agg")
-    from matplotlib.tri import Triangulation
-    from matplotlib import _tri  # noqa: F401  (the compiled generator behind tricontour)
-    tri = Triangulation(vertices[:, 0], vertices[:, 1], triangles)
-    gen = tri.get_cpp_triangulation()
-    cg = _tri.TriContourGenerator(gen, np.asarray(values, np.float64))
-    pts, off = [], [0]
+    """Iso-value lines of a P1 field (values at the vertices) as two-point polylines (points,
+    offsets): one segment per triangle and level, by linear interpolation on its edges (numpy
+    only, so it runs in Blender's own Python, which has no matplotlib)."""
+    from .geometry import segments_as_polylines
+    tri = np.asarray(triangles, np.int64)
+    val = np.asarray(values, np.float64)[tri]                     # (T, 3)
+    pos = np.asarray(vertices, np.float64)[tri]                   # (T, 3, 2)
+    rows = np.arange(len(tri))
+    edges = ((0, 1), (1, 2), (2, 0))
+    out_a, out_b = [], []
     for level in levels:
-        all_verts, all_codes = cg.create_contour(float(level))
-        for verts, codes in zip(all_verts, all_codes):
-            verts = np.array(verts, np.float64)
-            codes = np.asarray(codes)
-            closing = np.flatnonzero(codes == 79)              # CLOSEPOLY: back to the path's start
-            for start in np.flatnonzero(codes == 1):           # MOVETO starts a path
-                stop = start + 1
-                while stop < len(codes) and codes[stop] != 1:
-                    stop += 1
-                path = verts[start:stop].copy()
-                if len(closing) and (codes[stop - 1] == 79):
-                    path[-1] = path[0]
-                if len(path) >= 2:
-                    pts.append(path)
-                    off.append(off[-1] + len(path))
-    if not pts:
+        d = val - float(level)
+        neg = d < 0
+        cross = np.stack([neg[:, i] != neg[:, j] for i, j in edges], axis=1)     # (T, 3)
+        pts = []
+        for i, j in edges:
+            with np.errstate(divide="ignore", invalid="ignore"):
+                t = np.where(neg[:, i] != neg[:, j], d[:, i] / (d[:, i] - d[:, j]), 0.0)
+            pts.append(pos[:, i] + t[:, None] * (pos[:, j] - pos[:, i]))
+        pts = np.stack(pts, axis=1)                                               # (T, 3, 2)
+        hit = cross.sum(axis=1) == 2            # a sign split crosses exactly two edges
+        first = np.argsort(~cross, axis=1, kind="stable")[:, :2]
+        out_a.append(pts[rows, first[:, 0]][hit])
+        out_b.append(pts[rows, first[:, 1]][hit])
+    if not out_a:
         return np.zeros((0, 2)), np.zeros(1, np.int64)
-    return np.concatenate(pts), np.asarray(off, np.int64)
+    return segments_as_polylines(np.concatenate(out_a), np.concatenate(out_b))
 
 
 def wall_lines(case, radius=5.0):
