@@ -1406,7 +1406,7 @@ def cancel_pairs(field, points, kinds, distance=DEFAULT_CANCEL_DISTANCE):
     A wedge (index +½) and a trisector (index −½) closer than ``distance`` metric units (mean of
     the two points' metric distances, h = 1/√t at each) cancel: seen from one metric unit away,
     where the pseudo-mesh's lines are, the pair has index 0 and the field around it is regular.
-    Pairs are matched greedily, closest first (ties by point order), so each point cancels at
+    Pairs are matched greedily, closest first (ties in a fixed order), so each point cancels at
     most once; two points of the same kind never cancel (their indices add up). ``distance`` 0
     cancels nothing (the paper's seeding). Deterministic.
     """
@@ -1418,7 +1418,7 @@ def cancel_pairs(field, points, kinds, distance=DEFAULT_CANCEL_DISTANCE):
         return partner
     kinds = np.ascontiguousarray(kinds, dtype=np.int64)
     pi, pj, pd = _opposite_pairs(_point_index(xy).tree, xy, _point_sizes(field, xy), kinds, float(distance))
-    order = np.lexsort((pj, pi, pd))
+    order = np.argsort(pd, kind="stable")   # ties keep the (deterministic) order of generation
     _greedy_match(pi, pj, order, partner)
     return partner
 
