@@ -156,6 +156,18 @@ def closest_on_segment(m11, m12, m22, px, py, ax, ay, bx, by):
     return ax + s * ux, ay + s * uy
 
 
+QUERY_STRETCH = 1.5   # metric balls are searched this much wider: M(p) may overestimate distances
+
+
+@njit_inline
+def pair_distance(m11, m12, m22, item_m, q, wx, wy):
+    """Metric length of the Euclidean vector w from p to a point near item q: the trapezoid
+    rule on the straight path, ½(|w|_M(p) + |w|_M(q)). With M(p) alone, distances toward finer
+    sizes would be underestimated where the metric grades quickly (seeds wrongly rejected,
+    lines wrongly stopped), and toward coarser sizes overestimated."""
+    return 0.5 * (mnorm(m11, m12, m22, wx, wy) + mnorm(item_m[q, 0], item_m[q, 1], item_m[q, 2], wx, wy))
+
+
 @njit_inline
 def segment_candidates(tree, item_back, item_line, item_fam, item_arc, item_dir,
                        family, px, py, dirx, diry, m11, m12, m22, r, cos_par, line, arc, excl, buf):
@@ -185,7 +197,7 @@ def segment_candidates(tree, item_back, item_line, item_fam, item_arc, item_dir,
 
 
 @njit_inline
-def proximity_hit(tree, item_xy, item_back, item_line, item_fam, item_arc, item_dir,
+def proximity_hit(tree, item_xy, item_back, item_line, item_fam, item_arc, item_dir, item_m,
                   family, px, py, dirx, diry, m11, m12, m22, prm, line, arc, buf):
     """Is a same-family line within d_p of p, inside the ±θ_p cone about the normal?
 
@@ -195,7 +207,7 @@ def proximity_hit(tree, item_xy, item_back, item_line, item_fam, item_arc, item_
     dp = prm[P_DP]
     excl = prm[P_SELF_EXCL]
     n = segment_candidates(tree, item_back, item_line, item_fam, item_arc, item_dir, family,
-                           px, py, dirx, diry, m11, m12, m22, dp + prm[P_MAX_STEP], prm[P_COS_PAR],
+                           px, py, dirx, diry, m11, m12, m22, QUERY_STRETCH * dp + prm[P_MAX_STEP], prm[P_COS_PAR],
                            line, arc, excl, buf)
     if n > len(buf):
         return -2  # caller grows the buffer and asks again
@@ -211,7 +223,7 @@ def proximity_hit(tree, item_xy, item_back, item_line, item_fam, item_arc, item_
         if bq >= 0 and item_line[bq] >= 0 and not (item_line[bq] == line and abs(item_arc[bq] - arc) < excl):
             cx, cy = closest_on_segment(m11, m12, m22, px, py, item_xy[bq, 0], item_xy[bq, 1], qx, qy)
         wx, wy = cx - px, cy - py
-        d = mnorm(m11, m12, m22, wx, wy)
+        d = pair_distance(m11, m12, m22, item_m, q, wx, wy)
         if d >= dp:
             continue
         wt = lt * (wx * dirx + wy * diry)
@@ -222,7 +234,7 @@ def proximity_hit(tree, item_xy, item_back, item_line, item_fam, item_arc, item_
 
 
 @njit_inline
-def side_distances(tree, item_xy, item_back, item_line, item_fam, item_arc, item_dir,
+def side_distances(tree, item_xy, item_back, item_line, item_fam, item_arc, item_dir, item_m,
                    family, px, py, dirx, diry, m11, m12, m22, dmax, margin, cos_par, buf):
     """Metric distances from p to the nearest same-family line on each side of the normal.
 
@@ -231,7 +243,7 @@ def side_distances(tree, item_xy, item_back, item_line, item_fam, item_arc, item
     the longest segment. d_min < 0 means "grow the buffer".
     """
     n = segment_candidates(tree, item_back, item_line, item_fam, item_arc, item_dir, family,
-                           px, py, dirx, diry, m11, m12, m22, dmax + margin, cos_par, -7, 0.0, 0.0, buf)
+                           px, py, dirx, diry, m11, m12, m22, QUERY_STRETCH * dmax + margin, cos_par, -7, 0.0, 0.0, buf)
     if n > len(buf):
         return 0.0, 0.0, -1.0
     nx, ny = -diry, dirx
@@ -245,7 +257,7 @@ def side_distances(tree, item_xy, item_back, item_line, item_fam, item_arc, item
         if bq >= 0 and item_line[bq] >= 0:
             cx, cy = closest_on_segment(m11, m12, m22, px, py, item_xy[bq, 0], item_xy[bq, 1], qx, qy)
         wx, wy = cx - px, cy - py
-        d = mnorm(m11, m12, m22, wx, wy)
+        d = pair_distance(m11, m12, m22, item_m, q, wx, wy)
         if wx * nx + wy * ny >= 0.0:
             if d < dplus:
                 dplus = d
@@ -255,7 +267,7 @@ def side_distances(tree, item_xy, item_back, item_line, item_fam, item_arc, item
 
 
 @njit_inline
-def any_line_within(tree, item_xy, item_back, item_line, item_fam, item_arc, item_dir,
+def any_line_within(tree, item_xy, item_back, item_line, item_fam, item_arc, item_dir, item_m,
                     family, px, py, dirx, diry, m11, m12, m22, dist, margin, cos_par, buf):
     """Is some parallel-ish same-family line closer than ``dist`` (metric, M = M(p)) to p?
 
@@ -263,21 +275,18 @@ def any_line_within(tree, item_xy, item_back, item_line, item_fam, item_arc, ite
     ``buf`` and ask again). Stops at the first hit.
     """
     n = segment_candidates(tree, item_back, item_line, item_fam, item_arc, item_dir, family,
-                           px, py, dirx, diry, m11, m12, m22, dist + margin, cos_par, -7, 0.0, 0.0, buf)
+                           px, py, dirx, diry, m11, m12, m22, QUERY_STRETCH * dist + margin, cos_par, -7, 0.0, 0.0, buf)
     if n > len(buf):
         return -1
-    d2max = dist * dist
     for j in range(n):
         q = buf[j]
         qx, qy = item_xy[q, 0], item_xy[q, 1]
-        wx, wy = qx - px, qy - py
-        if m11 * wx * wx + 2.0 * m12 * wx * wy + m22 * wy * wy < d2max:
+        if pair_distance(m11, m12, m22, item_m, q, qx - px, qy - py) < dist:
             return 1
         bq = item_back[q]
         if bq >= 0 and item_line[bq] >= 0:
             cx, cy = closest_on_segment(m11, m12, m22, px, py, item_xy[bq, 0], item_xy[bq, 1], qx, qy)
-            wx, wy = cx - px, cy - py
-            if m11 * wx * wx + 2.0 * m12 * wx * wy + m22 * wy * wy < d2max:
+            if pair_distance(m11, m12, m22, item_m, q, cx - px, cy - py) < dist:
                 return 1
     return 0
 
@@ -297,9 +306,10 @@ def _boundary_point(fd, x, y, dx, dy, h, hint):
 
 
 @njit_inline
-def add_item(store, x, y, line, family, arc, dx, dy, back):
-    """Insert one accepted line point into the quadtree and the item arrays; returns its id."""
-    tree, item_line, item_fam, item_arc, item_dir, item_back = store
+def add_item(store, x, y, line, family, arc, dx, dy, back, m11, m12, m22):
+    """Insert one accepted line point (with the metric there) into the quadtree and the item
+    arrays; returns its id."""
+    tree, item_line, item_fam, item_arc, item_dir, item_back, item_m = store
     q = qt_insert(tree, x, y)
     if q < 0:
         return -1
@@ -309,6 +319,9 @@ def add_item(store, x, y, line, family, arc, dx, dy, back):
     item_dir[q, 0] = dx
     item_dir[q, 1] = dy
     item_back[q] = back
+    item_m[q, 0] = m11
+    item_m[q, 1] = m12
+    item_m[q, 2] = m22
     return q
 
 
@@ -333,7 +346,7 @@ def integrate_half(fd, family, store, start_item, x, y, dx, dy, arc_sign, line, 
     first came too close (paper §5: lines stop only if they stay close), otherwise it continues.
     Returns (number of points added, stop reason, buffer) — the buffer may have been grown.
     """
-    tree, item_line, item_fam, item_arc, item_dir, item_back = store
+    tree, item_line, item_fam, item_arc, item_dir, item_back, item_m = store
     item_xy = tree[4]
     counts = tree[6]
     first_new = counts[1]
@@ -374,7 +387,8 @@ def integrate_half(fd, family, store, start_item, x, y, dx, dy, arc_sign, line, 
                 return _truncate(store, trigger, n_added, first_new), STOP_PROXIMITY, buf
             bx, by, s = _boundary_point(fd, x, y, dx, dy, 4.0 * h, hint)
             if s > 1e-3 * size_t:
-                q = add_item(store, bx, by, line, family, arc_sign * (arc + s / size_t), dx, dy, back)
+                q = add_item(store, bx, by, line, family, arc_sign * (arc + s / size_t), dx, dy, back,
+                             m11, m12, m22)
                 if q >= 0:
                     n_added += 1
             return n_added, STOP_DOMAIN, buf
@@ -397,7 +411,7 @@ def integrate_half(fd, family, store, start_item, x, y, dx, dy, arc_sign, line, 
         sx_, sy_ = nx_ - x, ny_ - y
         dl = 0.5 * (mnorm(m11, m12, m22, sx_, sy_) + mnorm(n11, n12, n22, sx_, sy_))
         arc += dl
-        q = add_item(store, nx_, ny_, line, family, arc_sign * arc, ndx, ndy, back)
+        q = add_item(store, nx_, ny_, line, family, arc_sign * arc, ndx, ndy, back, n11, n12, n22)
         if q < 0:
             return n_added, STOP_LENGTH, buf
         n_added += 1
@@ -412,7 +426,7 @@ def integrate_half(fd, family, store, start_item, x, y, dx, dy, arc_sign, line, 
         if arc > 4.0 and mnorm(m11, m12, m22, sx - x, sy - y) < 0.5 * max_step:
             return n_added, STOP_LOOP, buf
         while True:
-            hit = proximity_hit(tree, item_xy, item_back, item_line, item_fam, item_arc, item_dir,
+            hit = proximity_hit(tree, item_xy, item_back, item_line, item_fam, item_arc, item_dir, item_m,
                                 family, x, y, dx, dy, m11, m12, m22, prm, line, arc_sign * arc, buf)
             if hit != -2:
                 break

@@ -170,9 +170,9 @@ def _seed_direction(fd, family, x, y, hint):
 
 @njit
 def _distances_at(fd, store, family, x, y, dx, dy, m11, m12, m22, margin, cos_par, buf):
-    tree, item_line, item_fam, item_arc, item_dir, item_back = store
+    tree, item_line, item_fam, item_arc, item_dir, item_back, item_m = store
     while True:
-        dp, dm, dmin = side_distances(tree, tree[4], item_back, item_line, item_fam, item_arc, item_dir,
+        dp, dm, dmin = side_distances(tree, tree[4], item_back, item_line, item_fam, item_arc, item_dir, item_m,
                                       family, x, y, dx, dy, m11, m12, m22, DIST_CAP, margin, cos_par, buf)
         if dmin >= 0.0:
             return dp, dm, dmin, buf
@@ -199,7 +199,7 @@ def _march_normal(fd, x, y, nx, ny, dist, hint):
 @njit
 def _add_line_seeds(fd, prm, store, heap, first, last, family, buf, hint):
     """Seed candidates at d_s on both sides of items first..last-1 of a new line."""
-    tree, item_line, item_fam, item_arc, item_dir, item_back = store
+    tree, item_line, item_fam, item_arc, item_dir, item_back, item_m = store
     item_xy = tree[4]
     stride = prm[P_SEED_STRIDE]
     ds = prm[P_DS]
@@ -238,7 +238,8 @@ def _trace_line(fd, prm, store, line, x, y, family, dx, dy, both, grace, buf, hi
     Returns (seed item, n first half, stop first, n second half, stop second, metric length, buf).
     """
     counts = store[0][6]
-    a0 = add_item(store, x, y, line, family, 0.0, dx, dy, -1)
+    ok, m11, m12, m22 = metric_at_cold(fd, x, y, hint)
+    a0 = add_item(store, x, y, line, family, 0.0, dx, dy, -1, m11, m12, m22)
     n1, s1, buf = integrate_half(fd, family, store, a0, x, y, dx, dy, 1.0, line, prm, grace, buf, hint)
     b0 = counts[1]
     n2 = 0
@@ -496,7 +497,7 @@ def update_probes(fd, store, probes, family, state, max_step, cos_par, min_aniso
     metric unit, SKIP where the field is isotropic (anisotropy < min_aniso); the others stay
     UNKNOWN (= far from every line: they become seeds). Coverage only grows, so covered
     probes are never looked at again."""
-    tree, item_line, item_fam, item_arc, item_dir, item_back = store
+    tree, item_line, item_fam, item_arc, item_dir, item_back, item_m = store
     hint = np.zeros(1, np.int64)
     buf = np.empty(256, np.int64)
     for k in range(probes.shape[0]):
@@ -508,7 +509,7 @@ def update_probes(fd, store, probes, family, state, max_step, cos_par, min_aniso
             state[k] = PROBE_SKIP
             continue
         while True:
-            r = ig.any_line_within(tree, tree[4], item_back, item_line, item_fam, item_arc, item_dir,
+            r = ig.any_line_within(tree, tree[4], item_back, item_line, item_fam, item_arc, item_dir, item_m,
                                    family, x, y, dx, dy, m11, m12, m22, 1.0, max_step, cos_par, buf)
             if r >= 0:
                 break
@@ -631,10 +632,12 @@ class _Saturation:
 
     @staticmethod
     def _new_store(bbox, cap):
-        """Item store of one family: (tree, item_line, item_fam, item_arc, item_dir, item_back)."""
+        """Item store of one family: (tree, item_line, item_fam, item_arc, item_dir, item_back,
+        item_m): per line point its line, family, signed metric arc, unit tangent, previous point
+        of its line and the metric (m11, m12, m22) there."""
         tree = new_tree(bbox, item_capacity=cap, node_capacity=cap)
         return (tree, np.full(cap, -1, np.int64), np.zeros(cap, np.int64), np.zeros(cap),
-                np.zeros((cap, 2)), np.full(cap, -1, np.int64))
+                np.zeros((cap, 2)), np.full(cap, -1, np.int64), np.zeros((cap, 3)))
 
     @staticmethod
     def _new_lines(cap):
@@ -652,7 +655,7 @@ class _Saturation:
         cap = len(tree[4])
         if cap != len(items[0]):
             grown = []
-            for a, fill in zip(items, (-1, 0, 0.0, 0.0, -1)):
+            for a, fill in zip(items, (-1, 0, 0.0, 0.0, -1, 0.0)):
                 b = np.full((cap,) + a.shape[1:], fill, a.dtype)
                 b[:n_items] = a[:n_items]
                 grown.append(b)
