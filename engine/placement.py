@@ -32,7 +32,7 @@ from .errors import Cancelled, ParameterError
 from .fields import metric_at_cold
 from .integrate import (P_COS_PAR, P_D_ACCEPT, P_DS, P_GRACE, P_MAX_PTS, P_MAX_STEP, P_MIDGAP,
                         P_MIN_ANISO, P_MIN_LEN, P_SEED_STRIDE, add_item, eigvec_aligned, integrate_half,
-                        mnorm, side_distances)
+                        mnorm, side_distances, any_line_within)
 from .pseudomesh import STOP_ANISOTROPY, PseudoMesh
 from .spatial import grow_tree, new_tree
 
@@ -169,8 +169,19 @@ def _seed_direction(fd, family, x, y, hint):
 
 
 @njit
-def _distances_at(fd, store, family, x, y, dx, dy, m11, m12, m22, margin, cos_par, buf):
+def _distances_at(fd, store, family, x, y, dx, dy, m11, m12, m22, near, margin, cos_par, buf):
+    """Metric distances (d+, d−, d_min) from a seed candidate to its family's nearest lines on
+    each side, capped at DIST_CAP; (0, 0, 0) as soon as some line is closer than ``near`` (the
+    seed is rejected: most are, and the small search settles them without the large one)."""
     tree, item_line, item_fam, item_arc, item_dir, item_back, item_m = store
+    while True:
+        r = any_line_within(tree, tree[4], item_back, item_line, item_fam, item_arc, item_dir, item_m,
+                            family, x, y, dx, dy, m11, m12, m22, near, margin, cos_par, buf)
+        if r >= 0:
+            break
+        buf = np.empty(2 * len(buf), np.int64)
+    if r == 1:
+        return 0.0, 0.0, 0.0, buf
     while True:
         dp, dm, dmin = side_distances(tree, tree[4], item_back, item_line, item_fam, item_arc, item_dir, item_m,
                                       family, x, y, dx, dy, m11, m12, m22, DIST_CAP, margin, cos_par, buf)
@@ -223,7 +234,7 @@ def _add_line_seeds(fd, prm, store, heap, first, last, family, buf, hint):
             ok, dx, dy, aniso, m11, m12, m22 = _seed_direction(fd, family, sx, sy, hint)
             if not ok or aniso < min_aniso:
                 continue
-            dp, dm, dmin, buf = _distances_at(fd, store, family, sx, sy, dx, dy, m11, m12, m22, max_step, cos_par, buf)
+            dp, dm, dmin, buf = _distances_at(fd, store, family, sx, sy, dx, dy, m11, m12, m22, d_accept, max_step, cos_par, buf)
             if dmin < d_accept:
                 continue
             if not heap_push(heap, abs(dmin - 1.0), sx, sy, family):
@@ -314,7 +325,7 @@ def saturate(fd, prm, stores, heap, lines, acc, max_lines, buf, hint):
         ok, dx, dy, aniso, m11, m12, m22 = _seed_direction(fd, family, x, y, hint)
         if not ok or aniso < min_aniso:
             continue
-        dp, dm, dmin, buf = _distances_at(fd, store, family, x, y, dx, dy, m11, m12, m22, max_step, cos_par, buf)
+        dp, dm, dmin, buf = _distances_at(fd, store, family, x, y, dx, dy, m11, m12, m22, d_accept, max_step, cos_par, buf)
         if dmin < d_accept:
             continue
         if midgap and min(dp, dm) < ds and max(dp, dm) < DIST_CAP and dp + dm < 2.0 * ds:
@@ -327,7 +338,7 @@ def saturate(fd, prm, stores, heap, lines, acc, max_lines, buf, hint):
             ok, dx, dy, aniso, m11, m12, m22 = _seed_direction(fd, family, x, y, hint)
             if not ok or aniso < min_aniso:
                 continue
-            dp, dm, dmin, buf = _distances_at(fd, store, family, x, y, dx, dy, m11, m12, m22, max_step, cos_par, buf)
+            dp, dm, dmin, buf = _distances_at(fd, store, family, x, y, dx, dy, m11, m12, m22, d_accept, max_step, cos_par, buf)
             if dmin < d_accept:
                 continue
         newkey = abs(min(dmin, DIST_CAP) - 1.0)
