@@ -17,6 +17,8 @@ $(STAMP): requirements.txt
 	$(PY) -m pip install -q --upgrade pip
 	grep -v "^bpy==" requirements.txt > $(VENV)/requirements.txt
 	$(PY) -m pip install -q -r $(VENV)/requirements.txt "bpy==$(BPY)"
+	# MMG for the figures (mmgpy declares numpy>=2, but works with the numpy 1.26 bpy pins)
+	$(PY) -m pip install -q --no-deps "mmgpy==0.17.1"
 	@touch $(STAMP)
 
 venv: $(STAMP)
@@ -37,8 +39,7 @@ clean:
 	rm -rf out dist .numba_cache .pytest_cache .venv-bpy*
 
 # The paper's Figs. 5-13 at default resolution (PNG, .blend, .json in out/figures; PNGs and the
-# contact sheet copied to docs/figures). Needs the optional `figures` extra for the MMG panels:
-# .venv/bin/pip install --no-deps mmgpy==0.17.1 rich (plain install pulls numpy>=2, breaking bpy).
+# contact sheet copied to docs/figures). The venv has mmgpy for the MMG panels (see above).
 .PHONY: figures
 figures: $(STAMP)
 	$(PY) scripts/render_figures.py --figure all --out out/figures

@@ -34,7 +34,10 @@ os.environ.setdefault("NUMBA_CACHE_DIR", os.path.join(ROOT, ".numba_cache"))
 from engine.io import read_source  # noqa: E402
 from engine.sources import load_source  # noqa: E402
 
-DATA = os.path.join(os.environ.get("METRIC_PSEUDOMESH_SHARED", os.path.join(os.path.dirname(ROOT), "shared")), "data")
+sys.path.insert(0, os.path.join(ROOT, "scripts"))
+from shared_data import shared_data_dir  # noqa: E402
+
+DATA = str(shared_data_dir())
 MMG = os.path.join(DATA, "mmg_naca_supersonic", "naca-multiSols.mesh")
 SU2 = os.path.join(DATA, "su2_naca0012_transonic", "mesh_NACA0012_inv.su2")
 RIEMANN = os.path.join(DATA, "riemann_portrait", "Georg_Friedrich_Bernhard_Riemann.jpeg")

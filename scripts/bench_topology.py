@@ -39,7 +39,10 @@ from engine import topology as T  # noqa: E402
 from engine.fields import AnalyticField, P1Field  # noqa: E402
 from engine.sources import load_field  # noqa: E402
 
-DATA = os.path.join(os.environ.get("METRIC_PSEUDOMESH_SHARED", os.path.join(os.path.dirname(ROOT), "shared")), "data")
+sys.path.insert(0, os.path.join(ROOT, "scripts"))
+from shared_data import shared_data_dir  # noqa: E402
+
+DATA = str(shared_data_dir())
 RIEMANN = os.path.join(DATA, "riemann_portrait", "Georg_Friedrich_Bernhard_Riemann.jpeg")
 
 

@@ -12,12 +12,16 @@ fewer lines, for small test renders.
 """
 
 import os
+import sys
 import time
 
 import numpy as np
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-DATA = os.path.join(os.environ.get("METRIC_PSEUDOMESH_SHARED", os.path.join(os.path.dirname(ROOT), "shared")), "data")
+sys.path.insert(0, os.path.join(ROOT, "scripts"))
+from shared_data import shared_data_dir  # noqa: E402
+
+DATA = str(shared_data_dir())
 
 REAL_CASES = {   # name: (path below DATA, engine.sources options, short description)
     "mmg": ("mmg_naca_supersonic/naca-multiSols.mesh", dict(hessian_of="norm(f1)/f4"),
