@@ -57,13 +57,14 @@ DEFAULTS = dict(
     max_probe_rounds=12,
     proximity_tolerance=1.0,  # metric arc a line may stay too close before it stops (paper: 0)
     separatrices=True,     # seed from degenerate points (engine.topology) when available
+    cancel_distance=1.0,   # metric: wedge/trisector pairs closer than this are not seeded (paper: 0)
 )
 
 PRESETS = {
     "default": {},
     # the paper's values: seeds at √2, proximity at 1/√2 (lines about √2 apart), no mid-gap
     "paper": dict(d_p=1.0 / math.sqrt(2.0), d_s=math.sqrt(2.0), d_accept=1.0 / math.sqrt(2.0),
-                  midgap=False, min_line_length=0.0, proximity_tolerance=0.0),
+                  midgap=False, min_line_length=0.0, proximity_tolerance=0.0, cancel_distance=0.0),
 }
 
 DIST_CAP = 1.5  # metric: distances beyond this are "far" for seed priorities
@@ -590,7 +591,7 @@ def _validate(p):
         raise ParameterError(f"parallel_angle must be in (0, 90] degrees, got {p['parallel_angle']!r}")
     if not 0.05 <= num("probe_spacing") <= 1.0:
         raise ParameterError(f"probe_spacing must be in [0.05, 1] metric units, got {p['probe_spacing']!r}")
-    for name in ("self_exclusion", "seed_stride", "min_line_length", "proximity_tolerance"):
+    for name in ("self_exclusion", "seed_stride", "min_line_length", "proximity_tolerance", "cancel_distance"):
         if not num(name) >= 0.0:
             raise ParameterError(f"{name} must be >= 0, got {p[name]!r}")
     if not num("seed_stride") > 0.0:
@@ -748,7 +749,8 @@ def trace(field, progress=None, cancel=None, seed_lines=None, preset="default", 
     for the paper's d_p = 1/√2, d_s = √2): seed, theta_p (deg), d_p, d_s, d_accept, midgap,
     min_anisotropy, max_step, rk_tol, max_length, max_points, turn_angle (deg), parallel_angle
     (deg), self_exclusion, seed_stride, min_line_length, probe_spacing, max_probe_rounds,
-    separatrices.
+    separatrices, cancel_distance (a wedge and a trisector closer than this are not seeded:
+    lines one unit apart cannot show such a pair; 0 seeds every degenerate point, as the paper).
 
     ``seed_lines``: optional (S, 5) rows (x, y, family, dx, dy): half-lines traced first from
     those points along those directions (separatrices). When None and ``separatrices`` is true,
@@ -852,7 +854,7 @@ def _topology_seeds(field, p):
     fn = getattr(topology, "separatrix_seeds", None)
     if fn is None:
         return None, {}, []
-    seeds, topo = fn(field, min_anisotropy=p["min_anisotropy"])
+    seeds, topo = fn(field, min_anisotropy=p["min_anisotropy"], cancel_distance=p["cancel_distance"])
     msgs = []
     msg_fn = getattr(topology, "isotropy_message", None)
     if msg_fn is not None:
@@ -887,6 +889,9 @@ def add_trace_arguments(parser):
     g.add_argument("--min-line-length", type=float, default=None, help="drop shorter lines (default 0.5)")
     g.add_argument("--no-midgap", action="store_true", help="do not centre seeds in narrow gaps")
     g.add_argument("--no-separatrices", action="store_true", help="do not seed from degenerate points")
+    g.add_argument("--cancel-distance", type=float, default=None, metavar="X",
+                   help="do not seed wedge/trisector pairs closer than X metric units (default 1; "
+                        "0 seeds every degenerate point, as the paper)")
     g.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
@@ -896,7 +901,7 @@ def params_from_args(args):
                 min_anisotropy=args.min_anisotropy, max_step=args.max_step, max_length=args.max_length,
                 min_line_length=args.min_line_length,
                 midgap=False if args.no_midgap else None,
-                separatrices=False if args.no_separatrices else None)
+                separatrices=False if args.no_separatrices else None, cancel_distance=args.cancel_distance)
 
 
 def cmd_trace(args):

@@ -304,3 +304,24 @@ def test_cli_trace_bad_input_exits_2_names_the_problem_and_writes_nothing(case, 
     assert not out.parent.exists() or not list(out.parent.glob("*.npz*"))   # no temporary left either
     if case == "non-SPD file":
         assert "vertex 5" in err and "(1, 2, 1)" in err, err    # the first bad vertex and its tensor
+
+
+def test_close_wedge_trisector_pair_is_seeded_only_with_the_papers_rule():
+    """Deviator (a, b) = (x² − 0.01, y)/8 on a trace-4 metric: a wedge/trisector pair at
+    (±0.1, 0), 0.4 metric units apart. By default the pair cancels (no separatrix lines);
+    cancel_distance=0 (the paper preset's value) seeds both points' separatrices."""
+    n = 81
+    xs, ys = np.meshgrid(np.linspace(-2, 2, n), np.linspace(-2, 2, n))
+    t = 4.0
+    a = (xs ** 2 - 0.01) / 8.0
+    b = ys / 8.0
+    grid = np.stack([t + a, b, t - a], axis=-1)
+    field = GridField(grid, origin=(-2.0, -2.0), spacing=(4.0 / (n - 1), 4.0 / (n - 1)))
+    default = trace(field)
+    paper_rule = trace(field, cancel_distance=0.0)
+    assert len(default.extras["degenerate_points"]) == 2
+    assert (default.line_origin == 1).sum() == 0
+    assert (paper_rule.line_origin == 1).sum() >= 4      # wedge: 1 or 3 rays, trisector: 3, per family
+    assert trace(field, preset="paper").params["cancel_distance"] == 0.0
+    with pytest.raises(ParameterError, match="cancel_distance"):
+        resolve_params(cancel_distance=-1.0)
