@@ -156,6 +156,7 @@ def closest_on_segment(m11, m12, m22, px, py, ax, ay, bx, by):
     return ax + s * ux, ay + s * uy
 
 
+NO_LINE = np.int64(-7)   # "no own line" for segment_candidates (one compiled signature with int64)
 QUERY_STRETCH = 1.5   # metric balls are searched this much wider: M(p) may overestimate distances
 
 
@@ -168,7 +169,7 @@ def pair_distance(m11, m12, m22, item_m, q, wx, wy):
     return 0.5 * (mnorm(m11, m12, m22, wx, wy) + mnorm(item_m[q, 0], item_m[q, 1], item_m[q, 2], wx, wy))
 
 
-@njit_inline
+@njit
 def segment_candidates(tree, item_back, item_line, item_fam, item_arc, item_dir,
                        family, px, py, dirx, diry, m11, m12, m22, r, cos_par, line, arc, excl, buf):
     """Collect ids of same-family items within metric distance ``r`` of p (metric M = M(p))
@@ -243,7 +244,7 @@ def side_distances(tree, item_xy, item_back, item_line, item_fam, item_arc, item
     the longest segment. d_min < 0 means "grow the buffer".
     """
     n = segment_candidates(tree, item_back, item_line, item_fam, item_arc, item_dir, family,
-                           px, py, dirx, diry, m11, m12, m22, QUERY_STRETCH * dmax + margin, cos_par, -7, 0.0, 0.0, buf)
+                           px, py, dirx, diry, m11, m12, m22, QUERY_STRETCH * dmax + margin, cos_par, NO_LINE, 0.0, 0.0, buf)
     if n > len(buf):
         return 0.0, 0.0, -1.0
     nx, ny = -diry, dirx
@@ -275,7 +276,7 @@ def any_line_within(tree, item_xy, item_back, item_line, item_fam, item_arc, ite
     ``buf`` and ask again). Stops at the first hit.
     """
     n = segment_candidates(tree, item_back, item_line, item_fam, item_arc, item_dir, family,
-                           px, py, dirx, diry, m11, m12, m22, QUERY_STRETCH * dist + margin, cos_par, -7, 0.0, 0.0, buf)
+                           px, py, dirx, diry, m11, m12, m22, QUERY_STRETCH * dist + margin, cos_par, NO_LINE, 0.0, 0.0, buf)
     if n > len(buf):
         return -1
     for j in range(n):
