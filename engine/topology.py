@@ -1554,8 +1554,10 @@ def isotropy_message(topo, threshold_share=0.02):
     if share >= threshold_share:
         g = len(topo["isotropic_regions_offsets"]) - 1
         return (f"isotropic regions (anisotropy < {tau:g}) cover {100 * share:.1f}% of the domain "
-                f"({g} boundary rings): lines stop there and those areas stay blank; a little "
-                f"smoothing of the metric (about 10 iterations, relaxation 0.1) usually removes them.")
+                f"({g} boundary rings): lines stop there and those areas stay blank. Where a "
+                f"Hessian metric is clamped at h_max (a flat solution) that is the metric itself; "
+                f"isolated spots are noise that a little smoothing (about 10 iterations, "
+                f"relaxation 0.1) removes.")
     return None
 
 
