@@ -7,11 +7,8 @@ Glyphs" of 100k points evaluate ≤ 1 s. Warm numbers (numba cache filled by a f
 median of several runs, printed as a table; exit code 1 if a target is missed.
 """
 
-import importlib.util
-import os
 import statistics
 import sys
-import tempfile
 import time
 from pathlib import Path
 
@@ -23,16 +20,11 @@ DATA = shared_data_dir()
 
 
 def load_addon():
-    os.environ["BLENDER_USER_RESOURCES"] = tempfile.mkdtemp(prefix="mpm-bench-user-")
-    os.environ.setdefault("NUMBA_CACHE_DIR", str(ROOT / ".numba_cache"))
-    import bpy  # noqa: F401
-    spec = importlib.util.spec_from_file_location("metric_pseudomesh", ROOT / "__init__.py",
-                                                  submodule_search_locations=[str(ROOT)])
-    pkg = importlib.util.module_from_spec(spec)
-    sys.modules["metric_pseudomesh"] = pkg
-    spec.loader.exec_module(pkg)
-    pkg.register()
-    return pkg
+    """This checkout's add-on, registered in the bpy module (scripts/addon_loader.py)."""
+    sys.path.insert(0, str(ROOT / "scripts"))
+    from addon_loader import load_addon as _load
+
+    return _load("mpm-bench-user-")
 
 
 def clear_scene(bpy):
@@ -77,7 +69,6 @@ def bench_trace_operator(pkg, bpy, np, runs=3):
     path = DATA / "mmg_naca_supersonic" / "naca-multiSols.mesh"
     res = bpy.ops.metric_pseudomesh.import_metric(filepath=str(path), hessian_of="norm(f1)/f4", solution_name="mach")
     assert res == {"FINISHED"}
-    src = bpy.context.active_object
     s = bpy.context.scene.metric_pseudomesh
     s.compute_quality = False
     bpy.ops.metric_pseudomesh.trace()            # warm-up (compiles on a cold cache)

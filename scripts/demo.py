@@ -11,10 +11,7 @@ Usage: python scripts/demo.py [--out DIR] [--resolution PX] [--samples N]
 """
 
 import argparse
-import importlib.util
-import os
 import sys
-import tempfile
 import time
 from pathlib import Path
 
@@ -22,16 +19,11 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def load_addon():
-    os.environ["BLENDER_USER_RESOURCES"] = tempfile.mkdtemp(prefix="mpm-demo-user-")
-    os.environ.setdefault("NUMBA_CACHE_DIR", str(ROOT / ".numba_cache"))
-    import bpy  # noqa: F401  (after BLENDER_USER_RESOURCES)
-    spec = importlib.util.spec_from_file_location("metric_pseudomesh", ROOT / "__init__.py",
-                                                  submodule_search_locations=[str(ROOT)])
-    pkg = importlib.util.module_from_spec(spec)
-    sys.modules["metric_pseudomesh"] = pkg
-    spec.loader.exec_module(pkg)
-    pkg.register()
-    return pkg
+    """This checkout's add-on, registered in the bpy module (scripts/addon_loader.py)."""
+    sys.path.insert(0, str(ROOT / "scripts"))
+    from addon_loader import load_addon as _load
+
+    return _load("mpm-demo-user-")
 
 
 def run(op, **kw):

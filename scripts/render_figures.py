@@ -15,11 +15,9 @@ major family dark blue, minor dark red, labels under the panels) is in scripts/f
 """
 
 import argparse
-import importlib.util
 import json
 import os
 import sys
-import tempfile
 import time
 from pathlib import Path
 
@@ -79,20 +77,11 @@ def parse_args(args):
 
 
 def load_addon():
-    """Register the add-on of this checkout as the package ``metric_pseudomesh`` (idempotent)."""
-    if "metric_pseudomesh" in sys.modules:
-        return sys.modules["metric_pseudomesh"]
-    if not os.environ.get("BLENDER_USER_RESOURCES"):
-        os.environ["BLENDER_USER_RESOURCES"] = tempfile.mkdtemp(prefix="mpm-figures-user-")
-    os.environ.setdefault("NUMBA_CACHE_DIR", str(ROOT / ".numba_cache"))
-    import bpy  # noqa: F401  (after BLENDER_USER_RESOURCES)
-    spec = importlib.util.spec_from_file_location("metric_pseudomesh", ROOT / "__init__.py",
-                                                  submodule_search_locations=[str(ROOT)])
-    pkg = importlib.util.module_from_spec(spec)
-    sys.modules["metric_pseudomesh"] = pkg
-    spec.loader.exec_module(pkg)
-    pkg.register()
-    return pkg
+    """This checkout's add-on, registered in the bpy module (scripts/addon_loader.py)."""
+    sys.path.insert(0, str(ROOT / "scripts"))
+    from addon_loader import load_addon as _load
+
+    return _load("mpm-figures-user-")
 
 
 def compress_png(path, colors=PALETTE_COLORS, line_art=True):
