@@ -306,7 +306,7 @@ def _boundary_point(fd, x, y, dx, dy, h, hint):
     return x + lo * dx, y + lo * dy, lo
 
 
-@njit_inline
+@njit
 def add_item(store, x, y, line, family, arc, dx, dy, back, m11, m12, m22):
     """Insert one accepted line point (with the metric there) into the quadtree and the item
     arrays; returns its id."""
