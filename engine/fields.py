@@ -160,6 +160,11 @@ def _walk(verts, tris, neigh, start, x, y, max_steps):
     return -1, 0.0, 0.0, 0.0
 
 
+# Walk lengths (triangles) of the point location; typed constants, one compiled _walk.
+WALK_FROM_HINT = np.int64(64)        # from the last triangle found
+WALK_FROM_NEAREST = np.int64(256)    # from a triangle of the nearest vertex
+
+
 @njit_inline
 def locate(fd, x, y, hint):
     """Triangle containing (x, y) in a P1 field and its barycentrics; (-1, ...) if outside.
@@ -178,14 +183,14 @@ def locate_in(verts, tris, neigh, vtri, node_box, node_child, node_head, vitem_x
         return -1, 0.0, 0.0, 0.0
     h = hint[0]
     if h >= 0 and h < ntri:
-        t, w0, w1, w2 = _walk(verts, tris, neigh, h, x, y, 64)
+        t, w0, w1, w2 = _walk(verts, tris, neigh, h, x, y, WALK_FROM_HINT)
         if t >= 0:
             hint[0] = t
             return t, w0, w1, w2
     v = nearest_in(node_box, node_child, node_head, vitem_xy, vitem_next, vcounts, x, y)
     if v < 0 or vtri[v] < 0:
         return -1, 0.0, 0.0, 0.0
-    t, w0, w1, w2 = _walk(verts, tris, neigh, vtri[v], x, y, 256)
+    t, w0, w1, w2 = _walk(verts, tris, neigh, vtri[v], x, y, WALK_FROM_NEAREST)
     if t >= 0:
         hint[0] = t
     return t, w0, w1, w2

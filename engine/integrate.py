@@ -156,7 +156,10 @@ def closest_on_segment(m11, m12, m22, px, py, ax, ay, bx, by):
     return ax + s * ux, ay + s * uy
 
 
-NO_LINE = np.int64(-7)   # "no own line" for segment_candidates (one compiled signature with int64)
+# Typed constants for arguments of compiled (not inlined) helpers: a bare literal such as -1 makes
+# numba compile one more specialisation of the callee (Literal[int](-1)) per distinct value.
+NO_LINE = np.int64(-7)   # "no own line" for segment_candidates
+NO_ITEM = np.int64(-1)   # "no previous point" for add_item
 QUERY_STRETCH = 1.5   # metric balls are searched this much wider: M(p) may overestimate distances
 
 
@@ -373,7 +376,7 @@ def integrate_half(fd, family, store, start_item, x, y, dx, dy, arc_sign, line, 
     while True:
         if n_added >= max_pts or arc >= max_len:
             if trigger >= 0:
-                return _truncate(store, trigger, n_added, first_new), STOP_PROXIMITY, buf
+                return _truncate(store, np.int64(trigger), np.int64(n_added), first_new), STOP_PROXIMITY, buf
             return n_added, STOP_LENGTH, buf
         size_t = 1.0 / max(mnorm(m11, m12, m22, dx, dy), 1e-300)
         h = min(h, max_step * size_t)
@@ -385,7 +388,7 @@ def integrate_half(fd, family, store, start_item, x, y, dx, dy, arc_sign, line, 
                 h *= 0.5
                 continue
             if trigger >= 0:
-                return _truncate(store, trigger, n_added, first_new), STOP_PROXIMITY, buf
+                return _truncate(store, np.int64(trigger), np.int64(n_added), first_new), STOP_PROXIMITY, buf
             bx, by, s = _boundary_point(fd, x, y, dx, dy, 4.0 * h, hint)
             if s > 1e-3 * size_t:
                 q = add_item(store, bx, by, line, family, arc_sign * (arc + s / size_t), dx, dy, back,
@@ -398,14 +401,14 @@ def integrate_half(fd, family, store, start_item, x, y, dx, dy, arc_sign, line, 
                 h *= 0.25
                 continue
             if trigger >= 0:
-                return _truncate(store, trigger, n_added, first_new), STOP_PROXIMITY, buf
+                return _truncate(store, np.int64(trigger), np.int64(n_added), first_new), STOP_PROXIMITY, buf
             return n_added, STOP_DIRECTION, buf
         enorm = err / (tol * size_t)
         if enorm > 1.0:
             h *= max(0.2, 0.9 * enorm ** -0.2)
             if h < h_min:
                 if trigger >= 0:
-                    return _truncate(store, trigger, n_added, first_new), STOP_PROXIMITY, buf
+                    return _truncate(store, np.int64(trigger), np.int64(n_added), first_new), STOP_PROXIMITY, buf
                 return n_added, STOP_STEP, buf
             continue
         # accept (rk_step evaluated the direction and metric at the new point: FSAL)
@@ -421,7 +424,7 @@ def integrate_half(fd, family, store, start_item, x, y, dx, dy, arc_sign, line, 
         m11, m12, m22 = n11, n12, n22
         if aniso < min_aniso and arc >= grace:
             if trigger >= 0:
-                return _truncate(store, trigger, n_added, first_new), STOP_PROXIMITY, buf
+                return _truncate(store, np.int64(trigger), np.int64(n_added), first_new), STOP_PROXIMITY, buf
             return n_added, STOP_ANISOTROPY, buf
         # closing a loop: back near the seed after a long way round
         if arc > 4.0 and mnorm(m11, m12, m22, sx - x, sy - y) < 0.5 * max_step:
@@ -439,7 +442,7 @@ def integrate_half(fd, family, store, start_item, x, y, dx, dy, arc_sign, line, 
                 trigger = q
                 trigger_arc = arc
             if arc - trigger_arc >= prox_tol:
-                return _truncate(store, trigger, n_added, first_new), STOP_PROXIMITY, buf
+                return _truncate(store, np.int64(trigger), np.int64(n_added), first_new), STOP_PROXIMITY, buf
         else:
             trigger = -1
         if enorm > 0.0:

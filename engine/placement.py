@@ -31,7 +31,7 @@ from .eigen import deviator
 from .errors import Cancelled, ParameterError
 from .fields import metric_at_cold
 from .integrate import (P_COS_PAR, P_D_ACCEPT, P_DS, P_GRACE, P_MAX_PTS, P_MAX_STEP, P_MIDGAP,
-                        P_MIN_ANISO, P_MIN_LEN, P_SEED_STRIDE, add_item, eigvec_aligned, integrate_half,
+                        NO_ITEM, P_MIN_ANISO, P_MIN_LEN, P_SEED_STRIDE, add_item, eigvec_aligned, integrate_half,
                         mnorm, side_distances, any_line_within)
 from .pseudomesh import STOP_ANISOTROPY, PseudoMesh
 from .spatial import grow_tree, new_tree
@@ -88,7 +88,7 @@ def _heap_swap(heap, i, j):
     hf[i], hf[j] = hf[j], hf[i]
 
 
-@njit_inline
+@njit
 def heap_push(heap, k, x, y, fam):
     """Push a seed; returns False if the heap arrays are full."""
     key, order, hx, hy, hf, cnt = heap
@@ -251,7 +251,7 @@ def _trace_line(fd, prm, store, line, x, y, family, dx, dy, both, grace, buf, hi
     """
     counts = store[0][6]
     ok, m11, m12, m22 = metric_at_cold(fd, x, y, hint)
-    a0 = add_item(store, x, y, line, family, 0.0, dx, dy, -1, m11, m12, m22)
+    a0 = add_item(store, x, y, line, family, 0.0, dx, dy, NO_ITEM, m11, m12, m22)
     n1, s1, buf = integrate_half(fd, family, store, a0, x, y, dx, dy, 1.0, line, prm, grace, buf, hint)
     b0 = counts[1]
     n2 = 0
