@@ -116,8 +116,6 @@ def _analytic_triptych(number, name, eps, glyph_label, opts):
     glyph_panel(pg, mesh_metric, 0.0, opts)
     draw_mesh(pmmg, cases.analytic_mmg(mesh_metric, 0.0, ss))
     draw_pseudomesh(ppm, cases.analytic_pseudomesh(name, eps, ss))
-    for p in fig.panels:
-        p.frame()
     fig.finish()
     return fig
 
@@ -146,8 +144,6 @@ def fig7(opts):
     draw_polylines(alone, curves, "degenerate", 2.0 * LINE_PX)
     draw_pseudomesh(over, pm, colors=("faint_major", "faint_minor"))
     draw_polylines(over, curves, "degenerate", 2.5 * LINE_PX, layer=5)
-    for p in fig.panels:
-        p.frame()
     fig.finish()
     return fig
 
@@ -175,8 +171,6 @@ def _flow_triptych(number, case, title, opts):
     draw_polylines(piso, iso_mach(case))
     draw_pseudomesh(ppm, cases.real_pseudomesh(case, 10, ss))
     draw_mesh(pmmg, cases.real_mmg(case, ss))
-    for p in fig.panels:
-        p.frame()
     fig.finish()
     return fig
 
@@ -196,8 +190,6 @@ def fig9(opts):
     fig.layout()
     draw_pseudomesh(raw, cases.real_pseudomesh("mmg", 0, ss))
     draw_pseudomesh(smooth, cases.real_pseudomesh("mmg", 10, ss))
-    for p in fig.panels:
-        p.frame()
     fig.finish()
     return fig
 
@@ -234,8 +226,6 @@ def fig11(opts):
     photo.image(cases.data_path("riemann"), (nx, ny), origin=(-0.5, -0.5))
     for p, it in zip(panels, (0, 10, 100)):
         draw_pseudomesh(p, cases.real_pseudomesh("riemann", it, ss, separatrices=False))
-    for p in fig.panels:
-        p.frame()
     fig.finish()
     return fig
 
@@ -252,7 +242,6 @@ def fig12(opts):
     for p in (le, bl):
         draw_pseudomesh(p, pm)
         draw_polylines(p, cases.wall_lines("laminar"), "ink", 1.5 * LINE_PX, layer=5)
-        p.frame()
     fig.finish()
     return fig
 
@@ -271,7 +260,7 @@ def fig13(opts):
                           scene3d.view_window(meshes, rot), kind="surfaces")
     fig.layout()
     scene3d.surfaces_panel(panel, meshes, rot)
-    fig.finish()
+    fig.finish(frame_panels=False)
     return fig
 
 

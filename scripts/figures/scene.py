@@ -249,8 +249,12 @@ class Figure:
         ex0, ey0, ex1, ey1 = self.extent
         return (int(round((ex1 - ex0) / self.world_per_px)), int(round((ey1 - ey0) / self.world_per_px)))
 
-    def finish(self):
-        """Camera over the whole figure and the render settings of the house style."""
+    def finish(self, frame_panels=True):
+        """Frame every panel (``frame_panels``), then the camera over the whole figure and the
+        render settings of the house style."""
+        if frame_panels:
+            for panel in self.panels:
+                panel.frame()
         scene = bpy.context.scene
         ex0, ey0, ex1, ey1 = self.extent
         cam_data = bpy.data.cameras.new(f"{self.name} camera")
