@@ -148,11 +148,13 @@ def test_undo_add_glyphs_in_place_is_as_safe_as_blenders_own_modifier_undo():
     too (the object keeps a pointer to the freed node group; bpy 4.2 undoes ours cleanly): there
     the add-on must not be worse than Blender. Child processes, since the crash ends them."""
     rc, out = _in_place_child("addon")
-    if rc == 0:
-        assert "MODIFIERS []" in out, out
-    else:
-        stock_rc, stock_out = _in_place_child("stock")
-        assert stock_rc != 0, f"Blender's own modifier undo works, ours ended with {rc}:\n{out}\n{stock_out}"
+    if rc == 0 and "MODIFIERS []" in out:
+        return                                  # a clean undo (bpy 4.2)
+    # bpy 5.0.1: the freed node group makes the outcome vary from run to run (a crash, or an
+    # undo that leaves the modifier); Blender's own operators must fail the same way
+    stock_rc, stock_out = _in_place_child("stock")
+    stock_clean = stock_rc == 0 and "MODIFIERS []" in stock_out
+    assert not stock_clean, f"Blender's own modifier undo works, ours ended with {rc}:\n{out}\n{stock_out}"
 
 
 def test_undo_import_metric(addon, small_grid, tmp_path):
