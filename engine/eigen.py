@@ -10,7 +10,7 @@ square. Family 0 = major (tangent e1), 1 = minor (tangent e2).
 
 import numpy as np
 
-from ._jit import njit, njit_inline
+from ._jit import njit, njit_inner, njit_inline
 
 
 @njit_inline
@@ -29,7 +29,7 @@ def eigen_sym2(m11, m12, m22):
     return t + r, t - r, np.cos(phi), np.sin(phi)
 
 
-@njit
+@njit_inner
 def family_direction(m11, m12, m22, family):
     """Unit tangent (x, y) of the given family (0 major e1, 1 minor e2) and the anisotropy r/t."""
     t, a, b, r = deviator(m11, m12, m22)
@@ -41,14 +41,14 @@ def family_direction(m11, m12, m22, family):
     return -s, c, aniso
 
 
-@njit
+@njit_inner
 def normalized_speed(m11, m12, m22):
     """The paper's Eq. 10: ((λ1 − λ2)/(λ1 + λ2))²."""
     t, a, b, r = deviator(m11, m12, m22)
     return (r / t) ** 2 if t > 0 else 0.0
 
 
-@njit
+@njit_inner
 def metric_norm(m11, m12, m22, dx, dy):
     """Metric length √(dᵀ M d) of the Euclidean vector d = (dx, dy)."""
     q = m11 * dx * dx + 2.0 * m12 * dx * dy + m22 * dy * dy

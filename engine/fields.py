@@ -30,7 +30,7 @@ import json
 
 import numpy as np
 
-from ._jit import njit, njit_inline
+from ._jit import njit, njit_inner, njit_inline
 from .errors import MetricError, ParameterError
 from .spatial import new_tree, nearest_in, SpatialIndex
 
@@ -82,7 +82,7 @@ def h2_eq13(y):
 # ----------------------------------------------------------------------------------------------
 # kernels
 # ----------------------------------------------------------------------------------------------
-@njit
+@njit_inner
 def sym_exp(a11, a12, a22):
     """exp of a symmetric 2×2 matrix, via its deviator: e^t (cosh r I + sinh(r)/r D)."""
     t = 0.5 * (a11 + a22)
@@ -94,7 +94,7 @@ def sym_exp(a11, a12, a22):
     return et * (c + s * a), et * s * a12, et * (c - s * a)
 
 
-@njit
+@njit_inner
 def sym_log(m11, m12, m22):
     """log of a symmetric positive-definite 2×2 matrix (inverse of :func:`sym_exp`)."""
     t = 0.5 * (m11 + m22)
@@ -111,7 +111,7 @@ def sym_log(m11, m12, m22):
     return mean + s * a, s * m12, mean - s * a
 
 
-@njit
+@njit_inner
 def _bary(verts, tris, t, x, y):
     """Barycentric coordinates of (x, y) in counter-clockwise triangle t."""
     i0, i1, i2 = tris[t, 0], tris[t, 1], tris[t, 2]
@@ -124,7 +124,7 @@ def _bary(verts, tris, t, x, y):
     return 1.0 - w1 - w2, w1, w2
 
 
-@njit
+@njit_inner
 def _walk(verts, tris, neigh, start, x, y, max_steps):
     """Visibility walk from triangle ``start`` towards (x, y).
 
@@ -175,7 +175,7 @@ def locate(fd, x, y, hint):
     return locate_in(fd[2], fd[3], fd[5], fd[6], fd[7], fd[8], fd[9], fd[10], fd[11], fd[12], x, y, hint)
 
 
-@njit
+@njit_inner
 def locate_in(verts, tris, neigh, vtri, node_box, node_child, node_head, vitem_xy, vitem_next, vcounts, x, y, hint):
     """:func:`locate` on arrays passed one by one."""
     ntri = tris.shape[0]
@@ -261,7 +261,7 @@ def metric_at(fd, x, y, hint):
     return True, scale * t11, scale * t12, scale * t22
 
 
-@njit
+@njit_inner
 def metric_at_cold(fd, x, y, hint):
     """:func:`metric_at` as an ordinary (not inlined) function, for paths that are not per
     integration stage: one compiled copy instead of one per call site."""

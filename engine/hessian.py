@@ -30,7 +30,7 @@ Hessian of the solution seen at scale σ. ``fd``: second-order central finite di
 
 import numpy as np
 
-from ._jit import njit
+from ._jit import njit, njit_inner
 from .errors import ParameterError, SourceError
 from .operations import boundary_vertices, edge_csr, mesh_edges
 
@@ -38,7 +38,7 @@ MESH_METHODS = ("lsq", "l2")
 GRID_METHODS = ("gaussian", "fd")
 
 
-@njit
+@njit_inner
 def _solve5(A, b):
     """Gaussian elimination with partial pivoting on a 5×5 system; False if singular."""
     n = 5
@@ -72,7 +72,7 @@ def _solve5(A, b):
     return True
 
 
-@njit
+@njit_inner
 def _gather_rings(i, rings, indptr, nbrs, mark, stamp, patch):
     """Vertices within ``rings`` edges of i (excluding i) into patch; returns their count."""
     mark[i] = stamp

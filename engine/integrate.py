@@ -23,7 +23,7 @@ Parameter vector ``prm`` (float64), by index — see :data:`PRM_NAMES`.
 
 import numpy as np
 
-from ._jit import njit, njit_inline
+from ._jit import njit, njit_inner, njit_inline
 from .eigen import deviator
 from .fields import metric_at, metric_at_cold
 from .pseudomesh import (STOP_ANISOTROPY, STOP_DIRECTION, STOP_DOMAIN, STOP_LENGTH,
@@ -104,7 +104,7 @@ def mnorm(m11, m12, m22, dx, dy):
     return np.sqrt(q) if q > 0.0 else 0.0
 
 
-@njit
+@njit_inner
 def rk_step(fd, family, x, y, dx, dy, h, cos_turn, hint, k):
     """One Dormand–Prince step of Euclidean length h from (x, y) along the field near (dx, dy).
 
@@ -172,7 +172,7 @@ def pair_distance(m11, m12, m22, item_m, q, wx, wy):
     return 0.5 * (mnorm(m11, m12, m22, wx, wy) + mnorm(item_m[q, 0], item_m[q, 1], item_m[q, 2], wx, wy))
 
 
-@njit
+@njit_inner
 def segment_candidates(tree, item_back, item_line, item_fam, item_arc, item_dir,
                        family, px, py, dirx, diry, m11, m12, m22, r, cos_par, line, arc, excl, buf):
     """Collect ids of same-family items within metric distance ``r`` of p (metric M = M(p))
@@ -295,7 +295,7 @@ def any_line_within(tree, item_xy, item_back, item_line, item_fam, item_arc, ite
     return 0
 
 
-@njit
+@njit_inner
 def _boundary_point(fd, x, y, dx, dy, h, hint):
     """Last inside point on the segment (x, y) + s·(dx, dy), s ∈ [0, h], by bisection."""
     lo, hi = 0.0, h
@@ -309,7 +309,7 @@ def _boundary_point(fd, x, y, dx, dy, h, hint):
     return x + lo * dx, y + lo * dy, lo
 
 
-@njit
+@njit_inner
 def add_item(store, x, y, line, family, arc, dx, dy, back, m11, m12, m22):
     """Insert one accepted line point (with the metric there) into the quadtree and the item
     arrays; returns its id."""
@@ -329,7 +329,7 @@ def add_item(store, x, y, line, family, arc, dx, dy, back, m11, m12, m22):
     return q
 
 
-@njit
+@njit_inner
 def _truncate(store, keep_last, n_added, first_new):
     """Remove the items added after ``keep_last`` (they stay in the tree, marked removed)."""
     item_line = store[1]
@@ -338,7 +338,7 @@ def _truncate(store, keep_last, n_added, first_new):
     return keep_last + 1 - first_new
 
 
-@njit
+@njit_inner
 def integrate_half(fd, family, store, start_item, x, y, dx, dy, arc_sign, line, prm, grace, buf, hint):
     """Integrate one half-line from item ``start_item`` at (x, y) along ±(dx, dy).
 

@@ -15,7 +15,7 @@ new arrays and never modifies its inputs.
 
 import numpy as np
 
-from ._jit import njit
+from ._jit import njit, njit_inner
 from .errors import MetricError, ParameterError
 
 C_PER_ERROR_2D = 2.0 / 9.0  # C = (2/9)/ε in 2-D: d²/(2(d+1)²)
@@ -362,7 +362,7 @@ def smooth_grid(tensors, iterations, relax=0.1, spacing=(1.0, 1.0)):
 # ----------------------------------------------------------------------------------------------
 # intersection and gradation
 # ----------------------------------------------------------------------------------------------
-@njit
+@njit_inner
 def _intersect2(a11, a12, a22, b11, b12, b22):
     """M1 ∩ M2 by simultaneous reduction: P = eigenvectors of M1⁻¹M2, w_i = max(p_iᵀM1p_i,
     p_iᵀM2p_i), M = P⁻ᵀ diag(w) P⁻¹ (Alauzet–Frey)."""

@@ -26,7 +26,7 @@ import time
 import numpy as np
 
 from . import integrate as ig
-from ._jit import njit, njit_inline
+from ._jit import njit, njit_inner, njit_inline
 from .eigen import deviator
 from .errors import Cancelled, ParameterError
 from .fields import metric_at_cold
@@ -88,7 +88,7 @@ def _heap_swap(heap, i, j):
     hf[i], hf[j] = hf[j], hf[i]
 
 
-@njit
+@njit_inner
 def heap_push(heap, k, x, y, fam):
     """Push a seed; returns False if the heap arrays are full."""
     key, order, hx, hy, hf, cnt = heap
@@ -159,7 +159,7 @@ def grow_heap(heap, free):
 # ----------------------------------------------------------------------------------------------
 # kernels
 # ----------------------------------------------------------------------------------------------
-@njit
+@njit_inner
 def _seed_direction(fd, family, x, y, hint):
     """Unit eigenvector of ``family`` at a seed (either orientation): (inside, dx, dy, r/t, m)."""
     ok, m11, m12, m22 = metric_at_cold(fd, x, y, hint)
@@ -169,7 +169,7 @@ def _seed_direction(fd, family, x, y, hint):
     return True, dx, dy, aniso, m11, m12, m22
 
 
-@njit
+@njit_inner
 def _distances_at(fd, store, family, x, y, dx, dy, m11, m12, m22, near, margin, cos_par, buf):
     """Metric distances (d+, d−, d_min) from a seed candidate to its family's nearest lines on
     each side, capped at DIST_CAP; (0, 0, 0) as soon as some line is closer than ``near`` (the
@@ -191,7 +191,7 @@ def _distances_at(fd, store, family, x, y, dx, dy, m11, m12, m22, near, margin, 
         buf = np.empty(2 * len(buf), np.int64)
 
 
-@njit
+@njit_inner
 def _march_normal(fd, x, y, nx, ny, dist, hint):
     """Move from (x, y) along the fixed Euclidean direction (nx, ny) by ``dist`` metric units
     (4 sub-steps, each scaled by the metric where it starts); returns (inside, x, y)."""
@@ -208,7 +208,7 @@ def _march_normal(fd, x, y, nx, ny, dist, hint):
     return False, x, y
 
 
-@njit
+@njit_inner
 def _add_line_seeds(fd, prm, store, heap, first, last, family, buf, hint):
     """Seed candidates at d_s on both sides of items first..last-1 of a new line."""
     tree, item_line, item_fam, item_arc, item_dir, item_back, item_m = store
@@ -243,7 +243,7 @@ def _add_line_seeds(fd, prm, store, heap, first, last, family, buf, hint):
     return buf
 
 
-@njit
+@njit_inner
 def _trace_line(fd, prm, store, line, x, y, family, dx, dy, both, grace, buf, hint):
     """Trace a line from (x, y): two half-lines (``both``) or one along (dx, dy).
 
@@ -267,7 +267,7 @@ def _trace_line(fd, prm, store, line, x, y, family, dx, dy, both, grace, buf, hi
     return a0, n1, s1, b0, n2, s2, length, buf
 
 
-@njit
+@njit_inner
 def _record_line(lines, line, family, a0, n1, s1, b0, n2, s2, origin):
     fam, first, n_first, second, n_second, stops, orig, cnt = lines
     fam[line] = family
@@ -281,7 +281,7 @@ def _record_line(lines, line, family, a0, n1, s1, b0, n2, s2, origin):
     cnt[0] = line + 1
 
 
-@njit
+@njit_inner
 def _has_room(store, max_pts):
     """Room for one more line (two half-lines of at most max_pts points) in a store."""
     tree = store[0]
@@ -289,7 +289,7 @@ def _has_room(store, max_pts):
     return len(tree[4]) - counts[1] >= 2 * max_pts + 4 and len(tree[0]) - counts[0] >= 2 * max_pts
 
 
-@njit
+@njit_inner
 def _remove_items(store, a0):
     """Mark every item from ``a0`` to the last one inserted as removed."""
     item_line = store[1]

@@ -51,7 +51,7 @@ import zipfile
 
 import numpy as np
 
-from ._jit import njit
+from ._jit import njit, njit_inner
 from .eigen import anisotropy as tensor_anisotropy
 from .eigen import family_direction
 from .errors import EngineError, ParameterError
@@ -169,7 +169,7 @@ class SegmentIndex:
         return (self.tree, self.seg_of_item, self.radius, self.family, self.shift, self.bbox)
 
 
-@njit
+@njit_inner
 def _query_slot(tree, bbox, shift, k, x0, y0, x1, y1, buf):
     """Ids of slot k's items in the box (Euclidean, unshifted): (count, buf), buf maybe grown."""
     x0 = max(x0, bbox[0])
@@ -247,12 +247,12 @@ def _line_samples(points, offsets, seg_first, seg_len, step):
     return xy[:out], tang[:out], seg[:out], arc[:out], line[:out]
 
 
-@njit
+@njit_inner
 def _quad(m11, m12, m22, dx, dy):
     return m11 * dx * dx + 2.0 * m12 * dx * dy + m22 * dy * dy
 
 
-@njit
+@njit_inner
 def _first_hit(ix, fam, points, seg_start, seg_line, seg_cum, seg_len, line_len, line_loop,
                own_line, own_arc, own_gap, px, py, nx, ny, s0, s1, buf):
     """Smallest ray parameter s in [s0, s1] where p + s·n crosses a same-family segment (or inf).
@@ -294,7 +294,7 @@ def _first_hit(ix, fam, points, seg_start, seg_line, seg_cum, seg_len, line_len,
     return best, buf
 
 
-@njit
+@njit_inner
 def _cast_ray(fd, hint, ix, fam, points, seg_start,
               seg_line, seg_cum, seg_len, line_len, line_loop, own_line, own_arc, own_gap,
               px, py, nx, ny, cutoff, ts, ls, buf):
@@ -485,7 +485,7 @@ def domain_probes(field, n_probes=DEFAULT_PROBES, seed=0, base=64, max_level=20,
     return np.ascontiguousarray(xy), weights, tens
 
 
-@njit
+@njit_inner
 def _segment_metric_dist2(m11, m12, m22, px, py, ax, ay, dx, dy):
     """Squared distance from p to the segment a + u·d, u ∈ [0, 1], in the constant metric M."""
     wx, wy = ax - px, ay - py

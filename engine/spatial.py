@@ -25,7 +25,7 @@ Interface: :func:`qt_insert`, :func:`qt_query_box` (collect ids in a box), :func
 
 import numpy as np
 
-from ._jit import njit, njit_inline
+from ._jit import njit, njit_inner, njit_inline
 
 LEAF_CAPACITY = 12
 MAX_DEPTH = 48
@@ -88,7 +88,7 @@ def _child_of(node_box, node, x, y):
     return q
 
 
-@njit
+@njit_inner
 def _split(tree, node):
     """Split a full leaf into 4 children (if node slots remain); returns True if split."""
     node_box, node_child, node_head, node_count, item_xy, item_next, counts = tree
@@ -267,7 +267,7 @@ def qt_query_ellipse(tree, px, py, m11, m12, m22, r, out):
     return n
 
 
-@njit
+@njit_inner
 def nearest_in(node_box, node_child, node_head, item_xy, item_next, counts, x, y):
     """:func:`qt_nearest` on the tree's arrays passed one by one (cheap to call per step)."""
     if counts[1] == 0:

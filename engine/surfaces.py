@@ -48,7 +48,7 @@ from concurrent.futures import FIRST_COMPLETED, ThreadPoolExecutor, wait
 
 import numpy as np
 
-from ._jit import njit
+from ._jit import njit, njit_inner
 from .errors import Cancelled, ParameterError
 from .fields3d import add_source3d_arguments, eigen3, field3d_from_args, grid_nodes
 from .pseudomesh import write_atomic
@@ -62,7 +62,7 @@ _PERMS = np.array([[0, 1, 2], [0, 2, 1], [1, 0, 2], [1, 2, 0], [2, 0, 1], [2, 1,
 # ----------------------------------------------------------------------------------------------
 # 2. families and orientation by continuity (numba)
 # ----------------------------------------------------------------------------------------------
-@njit
+@njit_inner
 def _best_perm(frame, vec, j, perms):
     """Permutation p (index into perms) best matching oriented frame rows to vec[j] columns, and
     its quality min_k |frame_k · vec[j][:, p[k]]|."""
@@ -85,7 +85,7 @@ def _best_perm(frame, vec, j, perms):
     return best, best_q
 
 
-@njit
+@njit_inner
 def _heap_push(hq, hn, hp, size, q, node, parent):
     i = size
     hq[i] = q
@@ -102,7 +102,7 @@ def _heap_push(hq, hn, hp, size, q, node, parent):
     return size + 1
 
 
-@njit
+@njit_inner
 def _heap_pop(hq, hn, hp, size):
     node, parent = hn[0], hp[0]
     size -= 1
@@ -529,7 +529,7 @@ def _node_advances(ws, shape):
     return W
 
 
-@njit
+@njit_inner
 def _cell_alpha(theta, amp, W, i, j, k, tree, cube_edges, max_residual, min_amplitude, g, alpha):
     """Unwrap the phase of cell (i, j, k) from corner 0 along the connection into alpha (8,)
     (metric units) and its corner node ids into g (8,). False if the cell is singular: a corner

@@ -48,7 +48,7 @@ import time
 
 import numpy as np
 
-from ._jit import njit
+from ._jit import njit, njit_inner
 from .eigen import anisotropy
 from .errors import ParameterError
 from .fields import GridField, P1Field, INTERP_LOG
@@ -303,7 +303,7 @@ def _triangle_zeros(nodes, tris, dev, out_xy, out_grad, out_tri):
     return n
 
 
-@njit
+@njit_inner
 def _bilinear_eval(c, u, v):
     return c[0] + c[1] * u + c[2] * v + c[3] * u * v
 
@@ -578,7 +578,7 @@ def classify(gradients, unstable_tol=DEFAULT_UNSTABLE_TOL):
     return kind, nd, unstable
 
 
-@njit
+@njit_inner
 def _sep_f_df(C1, S1, C3, S3, th):
     """f(θ) and f'(θ) in harmonic form (cos 3θ, sin 3θ from the triple-angle formulas)."""
     c, s = np.cos(th), np.sin(th)
@@ -589,7 +589,7 @@ def _sep_f_df(C1, S1, C3, S3, th):
     return f, df
 
 
-@njit
+@njit_inner
 def _polish_poly(c3, c2, c1, c0, u):
     for _ in range(3):
         p = ((c3 * u + c2) * u + c1) * u + c0
@@ -600,7 +600,7 @@ def _polish_poly(c3, c2, c1, c0, u):
     return u
 
 
-@njit
+@njit_inner
 def _real_cubic_roots(c3, c2, c1, c0, out):
     """Real roots of c3 u³ + c2 u² + c1 u + c0 (degree drops when leading terms vanish relative
     to the largest coefficient: the lost roots are then near infinity). Returns their number."""
@@ -1279,7 +1279,7 @@ def isotropic_regions(field, tau=DEFAULT_MIN_ANISOTROPY, background=None, refine
 # ==============================================================================================
 # the whole topology
 # ==============================================================================================
-@njit
+@njit_inner
 def _nearest_in_box(tree, xy, h, k, r, buf):
     """(Euclidean distance / h[k] to the nearest other point within the box of half-side r about
     point k, or inf; the buffer, grown if it was too small)."""
