@@ -13,7 +13,7 @@ import numpy as np
 from ._jit import njit, njit_inner, njit_inline
 
 
-@njit_inline
+@njit_inner
 def deviator(m11, m12, m22):
     """(t, a, b, r): half-trace, deviator entries α = a, β = b, and r = √(a² + b²)."""
     t = 0.5 * (m11 + m22)

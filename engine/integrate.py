@@ -68,7 +68,7 @@ _DP_E = np.array([35.0 / 384 - 5179.0 / 57600, 0.0, 500.0 / 1113 - 7571.0 / 1669
                   -2187.0 / 6784 + 92097.0 / 339200, 11.0 / 84 - 187.0 / 2100, -1.0 / 40])
 
 
-@njit_inline
+@njit_inner
 def eigvec_aligned(m11, m12, m22, family, rx, ry):
     """Unit eigenvector of ``family`` (0 major, 1 minor) of M, flipped to agree with (rx, ry)
     (no flip when (rx, ry) = 0). Returns (dx, dy, anisotropy r/t)."""
@@ -97,7 +97,7 @@ def aligned_direction(fd, family, x, y, rx, ry, hint):
     return True, dx, dy, aniso, m11, m12, m22
 
 
-@njit_inline
+@njit_inner
 def mnorm(m11, m12, m22, dx, dy):
     """Metric length √(dᵀ M d) of the Euclidean vector (dx, dy)."""
     q = m11 * dx * dx + 2.0 * m12 * dx * dy + m22 * dy * dy
@@ -139,7 +139,7 @@ def rk_step(fd, family, x, y, dx, dy, h, cos_turn, hint, k):
     return 0, px, py, h * np.sqrt(errx * errx + erry * erry), ex, ey, aniso, m11, m12, m22
 
 
-@njit_inline
+@njit_inner
 def closest_on_segment(m11, m12, m22, px, py, ax, ay, bx, by):
     """Point of segment [a, b] closest to p in the metric M; returns (cx, cy)."""
     ux, uy = bx - ax, by - ay
@@ -163,7 +163,7 @@ NO_ITEM = np.int64(-1)   # "no previous point" for add_item
 QUERY_STRETCH = 1.5   # metric balls are searched this much wider: M(p) may overestimate distances
 
 
-@njit_inline
+@njit_inner
 def pair_distance(m11, m12, m22, item_m, q, wx, wy):
     """Metric length of the Euclidean vector w from p to a point near item q: the trapezoid
     rule on the straight path, ½(|w|_M(p) + |w|_M(q)). With M(p) alone, distances toward finer

@@ -73,12 +73,12 @@ DIST_CAP = 1.5  # metric: distances beyond this are "far" for seed priorities
 # ----------------------------------------------------------------------------------------------
 # seed heap (binary min-heap on (key, order)), flat arrays
 # ----------------------------------------------------------------------------------------------
-@njit_inline
+@njit_inner
 def _heap_less(key, order, i, j):
     return key[i] < key[j] or (key[i] == key[j] and order[i] < order[j])
 
 
-@njit_inline
+@njit_inner
 def _heap_swap(heap, i, j):
     key, order, hx, hy, hf, cnt = heap
     key[i], key[j] = key[j], key[i]
@@ -400,7 +400,7 @@ def trace_seed_lines(fd, prm, stores, lines, acc, seed_lines, start, max_lines, 
     return k, 0, buf
 
 
-@njit_inline
+@njit_inner
 def _uniform(state):
     """xorshift64* step: a uniform number in [0, 1) (deterministic, no global random state)."""
     x = state[0]

@@ -76,7 +76,7 @@ def grow_tree(tree, min_free_items, min_free_nodes):
     return (nb, nc, nh, nn, ixy, inx, counts)
 
 
-@njit_inline
+@njit_inner
 def _child_of(node_box, node, x, y):
     """Index (0..3) of the child quadrant of ``node`` that contains (x, y)."""
     half = 0.5 * node_box[node, 2]
@@ -186,7 +186,7 @@ def qt_query_box(tree, x0, y0, x1, y1, out):
     return n
 
 
-@njit_inline
+@njit_inner
 def _box_metric_dist2(m11, m12, m22, px, py, bx, by, bs):
     """Squared metric distance (metric M) from p to the square [bx, bx+bs] × [by, by+bs].
 
