@@ -226,24 +226,39 @@ def _grid_eval(fd, x, y):
 
 @njit_inline
 def metric_at(fd, x, y, hint):
-    """(inside, m11, m12, m22) of the field at (x, y); M is scaled by 1/size_scale²."""
-    ip, fp = fd[0], fd[1]
-    kind = ip[0]
-    scale = fp[0]
+    """(inside, m11, m12, m22) of the field at (x, y); M is scaled by 1/size_scale².
+
+    Inlined where it is called per integration stage; only the dispatch on the kind is
+    inlined, the analytic formulas and the interpolation are compiled once each."""
+    kind = fd[0][0]
     if kind <= KIND_EQ13:
-        if not (x >= 0.0 and x <= 7.0 and y >= 0.0 and y <= 9.0):
-            return False, 0.0, 0.0, 0.0
-        if kind == KIND_EQ13:
-            h1 = h1_eq13(x)
-            h2 = h2_eq13(y)
-            return True, scale / (h1 * h1), 0.0, scale / (h2 * h2)
-        h = h_eq11(y)
-        m = scale / (h * h)
-        if kind == KIND_EQ11:
-            return True, m, 0.0, m
-        e = 1.0 + fp[1]
-        return True, m, 0.0, m / (e * e)
-    if kind == KIND_P1:
+        return analytic_at(kind, fd[1][0], fd[1][1], x, y)
+    return interpolated_at(fd, x, y, hint)
+
+
+@njit_inner
+def analytic_at(kind, scale, eps, x, y):
+    """(inside, m11, m12, m22) of the analytic metric ``kind`` (Eqs. 11-13) times ``scale``."""
+    if not (x >= 0.0 and x <= 7.0 and y >= 0.0 and y <= 9.0):
+        return False, 0.0, 0.0, 0.0
+    if kind == KIND_EQ13:
+        h1 = h1_eq13(x)
+        h2 = h2_eq13(y)
+        return True, scale / (h1 * h1), 0.0, scale / (h2 * h2)
+    h = h_eq11(y)
+    m = scale / (h * h)
+    if kind == KIND_EQ11:
+        return True, m, 0.0, m
+    e = 1.0 + eps
+    return True, m, 0.0, m / (e * e)
+
+
+@njit_inner
+def interpolated_at(fd, x, y, hint):
+    """(inside, m11, m12, m22) of a P1 or grid field (linear, or log-Euclidean: exp of the
+    interpolated log-tensors), scaled by 1/size_scale²."""
+    ip, fp = fd[0], fd[1]
+    if ip[0] == KIND_P1:
         t, w0, w1, w2 = locate(fd, x, y, hint)
         if t < 0:
             return False, 0.0, 0.0, 0.0
@@ -258,6 +273,7 @@ def metric_at(fd, x, y, hint):
             return False, 0.0, 0.0, 0.0
     if ip[1] == INTERP_LOG:
         t11, t12, t22 = sym_exp(t11, t12, t22)
+    scale = fp[0]
     return True, scale * t11, scale * t12, scale * t22
 
 
