@@ -73,6 +73,9 @@ DIST_CAP = 1.5  # metric: distances beyond this are "far" for seed priorities
 # ----------------------------------------------------------------------------------------------
 # seed heap (binary min-heap on (key, order)), flat arrays
 # ----------------------------------------------------------------------------------------------
+HEAP_TOP = np.int64(0)   # typed: a literal 0 argument compiles one more copy of each helper
+
+
 @njit_inner
 def _heap_less(key, order, i, j):
     return key[i] < key[j] or (key[i] == key[j] and order[i] < order[j])
@@ -121,8 +124,8 @@ def heap_pop(heap):
     n = cnt[0] - 1
     cnt[0] = n
     if n > 0:
-        _heap_swap(heap, 0, n)
-        i = 0
+        _heap_swap(heap, HEAP_TOP, n)
+        i = HEAP_TOP
         while True:
             l = 2 * i + 1
             if l >= n:
