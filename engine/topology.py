@@ -766,6 +766,8 @@ def separatrices(points, gradients):
     """
     xy = np.ascontiguousarray(points, dtype=np.float64).reshape(-1, 2)
     g = np.ascontiguousarray(gradients, dtype=np.float64).reshape(-1, 4)
+    if len(xy) == 0:   # (no kernel call: nothing to compile on a first run either)
+        return np.zeros((0, 5)), np.zeros(0, np.int64)
     rows = np.empty((6 * len(xy), 5))
     owner = np.empty(6 * len(xy), np.int64)
     n = _separatrix_rows(xy, g, rows, owner)
