@@ -34,6 +34,15 @@ TARGETS = "targets: eq12/eq13 <= 0.5 s warm; eq12 s=0.25 <= 20x eq12; CLI warm <
           "spacing median in [0.85, 1.2], >= 80% in [1/sqrt2, sqrt2], coverage >= 99%, alignment p95 <= 1 deg"
 
 
+def speed_reference():
+    """CPU seconds of a fixed pure-Python loop (10M additions): how fast the machine is now."""
+    t = time.process_time()
+    total = 0
+    for i in range(10_000_000):
+        total += i
+    return time.process_time() - t
+
+
 def run_case(spec, runs):
     """In the child process: time the case, compute stats, print one JSON line."""
     sys.path.insert(0, str(ROOT))
@@ -81,6 +90,7 @@ def cli_time(cache_dir, out):
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--runs", type=int, default=5)
+    ap.add_argument("--cold-runs", type=int, default=3, help="CLI runs on an empty numba cache (median)")
     ap.add_argument("--json", help="also write the results as JSON here")
     ap.add_argument("--child", help=argparse.SUPPRESS)
     args = ap.parse_args()
@@ -99,9 +109,11 @@ def main():
         out = os.path.join(tmp, "x.npz")
         cli_time(warm_cache, out)
         cli_warm = statistics.median(cli_time(warm_cache, out) for _ in range(3))
-        cli_cold = cli_time(os.path.join(tmp, "numba_cli_cold"), out)
+        cli_colds = [cli_time(os.path.join(tmp, f"numba_cli_cold{i}"), out) for i in range(max(1, args.cold_runs))]
+        cli_cold = statistics.median(cli_colds)
     print(f"machine: {platform.node()} {platform.machine()}, {os.cpu_count()} cores, "
-          f"load {os.getloadavg()[0]:.2f}; python {platform.python_version()}")
+          f"load {os.getloadavg()[0]:.2f}; python {platform.python_version()}; "
+          f"speed reference {speed_reference():.2f} s (a fixed pure-Python loop; this VM varies by up to 1.5x)")
     head = ("case", "lines", "points", "wall s", "cpu s", "pts/s", "RSS MB", "spacing", "in band",
             "cov maj", "cov min", "align95", "med len", "mean len")
     print(" | ".join(f"{h:>10}" for h in head))
@@ -116,11 +128,12 @@ def main():
     print(f"scaling: eq12 s=0.25 / eq12 = {ratio:.1f}x wall, {ratio_cpu:.1f}x cpu "
           f"({results['eq12 s=0.25']['points'] / results['eq12']['points']:.1f}x the points)")
     print(f"cold (empty numba cache, first trace of eq13, compilation included): {cold:.1f} s wall, {cold_cpu:.1f} s cpu")
-    print(f"CLI end to end (trace eq13 -o x.npz): warm {cli_warm:.2f} s, cold {cli_cold:.1f} s")
+    print(f"CLI end to end (trace eq13 -o x.npz): warm {cli_warm:.2f} s, cold {cli_cold:.1f} s "
+          f"(median of {len(cli_colds)}: {', '.join(f'{t:.1f}' for t in cli_colds)})")
     print(TARGETS)
     if args.json:
         Path(args.json).write_text(json.dumps(dict(cases=results, cold=cold, cold_cpu=cold_cpu, cli_warm=cli_warm,
-                                                   cli_cold=cli_cold, scaling=ratio), indent=2))
+                                                   cli_cold=cli_cold, cli_colds=cli_colds, scaling=ratio), indent=2))
     return 0
 
 
