@@ -154,37 +154,7 @@ def qt_query_box(tree, x0, y0, x1, y1, out):
     If the return value exceeds ``len(out)``, only the first ``len(out)`` were written: call
     again with a larger buffer.
     """
-    node_box, node_child, node_head, node_count, item_xy, item_next, counts = tree
-    n = 0
-    if counts[1] == 0:
-        return 0
-    stack = np.empty(4 * MAX_DEPTH + 8, np.int64)
-    top = 0
-    stack[0] = 0
-    top = 1
-    cap = len(out)
-    while top > 0:
-        top -= 1
-        node = stack[top]
-        bx, by, bs = node_box[node, 0], node_box[node, 1], node_box[node, 2]
-        if bx > x1 or by > y1 or bx + bs < x0 or by + bs < y0:
-            continue
-        c = node_child[node]
-        if c >= 0:
-            for q in range(4):
-                stack[top] = c + q
-                top += 1
-            continue
-        it = node_head[node]
-        while it >= 0:
-            px = item_xy[it, 0]
-            py = item_xy[it, 1]
-            if px >= x0 and px <= x1 and py >= y0 and py <= y1:
-                if n < cap:
-                    out[n] = it
-                n += 1
-            it = item_next[it]
-    return n
+    return _collect(tree, x0, y0, x1, y1, False, 0.0, 0.0, 1.0, 0.0, 1.0, 0.0, out)
 
 
 @njit_inner
@@ -227,17 +197,23 @@ def qt_query_ellipse(tree, px, py, m11, m12, m22, r, out):
     nodes the ellipse meets, so its cost does not grow with the anisotropy as a bounding square's
     would. Returns how many items there are (see :func:`qt_query_box` for a too-small ``out``).
     """
-    node_box, node_child, node_head, node_count, item_xy, item_next, counts = tree
-    n = 0
-    if counts[1] == 0:
-        return 0
-    r2 = r * r
     det = m11 * m22 - m12 * m12
     if not (det > 0.0):
         return 0
     hx = r * np.sqrt(m22 / det)      # half-widths of the ellipse's bounding box: r·√(M⁻¹)ii
     hy = r * np.sqrt(m11 / det)
-    x0, x1, y0, y1 = px - hx, px + hx, py - hy, py + hy
+    return _collect(tree, px - hx, py - hy, px + hx, py + hy, True, px, py, m11, m12, m22, r * r, out)
+
+
+@njit_inline
+def _collect(tree, x0, y0, x1, y1, in_ball, px, py, m11, m12, m22, r2, out):
+    """The one quadtree traversal of the queries: ids of the items in [x0, x1] × [y0, y1] and,
+    if ``in_ball``, within squared metric distance ``r2`` of p (metric M; nodes the ball misses
+    are skipped). Writes at most ``len(out)`` ids; returns how many there are."""
+    node_box, node_child, node_head, node_count, item_xy, item_next, counts = tree
+    n = 0
+    if counts[1] == 0:
+        return 0
     stack = np.empty(4 * MAX_DEPTH + 8, np.int64)
     stack[0] = 0
     top = 1
@@ -248,7 +224,7 @@ def qt_query_ellipse(tree, px, py, m11, m12, m22, r, out):
         bx, by, bs = node_box[node, 0], node_box[node, 1], node_box[node, 2]
         if bx > x1 or by > y1 or bx + bs < x0 or by + bs < y0:
             continue
-        if _box_metric_dist2(m11, m12, m22, px, py, bx, by, bs) > r2:
+        if in_ball and _box_metric_dist2(m11, m12, m22, px, py, bx, by, bs) > r2:
             continue
         c = node_child[node]
         if c >= 0:
@@ -258,9 +234,14 @@ def qt_query_ellipse(tree, px, py, m11, m12, m22, r, out):
             continue
         it = node_head[node]
         while it >= 0:
-            wx = item_xy[it, 0] - px
-            wy = item_xy[it, 1] - py
-            if m11 * wx * wx + 2.0 * m12 * wx * wy + m22 * wy * wy <= r2:
+            qx = item_xy[it, 0]
+            qy = item_xy[it, 1]
+            if in_ball:
+                wx, wy = qx - px, qy - py
+                keep = m11 * wx * wx + 2.0 * m12 * wx * wy + m22 * wy * wy <= r2
+            else:
+                keep = qx >= x0 and qx <= x1 and qy >= y0 and qy <= y1
+            if keep:
                 if n < cap:
                     out[n] = it
                 n += 1
