@@ -373,11 +373,12 @@ def integrate_half(fd, family, store, start_item, x, y, dx, dy, arc_sign, line, 
     n_added = 0
     trigger = -1          # item where the line first came too close (-1: not close)
     trigger_arc = 0.0
+    stop = STOP_LENGTH
+    cut = True            # a natural end: cut back to ``trigger`` if the line is still too close
     while True:
         if n_added >= max_pts or arc >= max_len:
-            if trigger >= 0:
-                return _truncate(store, np.int64(trigger), np.int64(n_added), first_new), STOP_PROXIMITY, buf
-            return n_added, STOP_LENGTH, buf
+            stop = STOP_LENGTH
+            break
         size_t = 1.0 / max(mnorm(m11, m12, m22, dx, dy), 1e-300)
         h = min(h, max_step * size_t)
         h_min = 1e-6 * size_t
@@ -387,29 +388,27 @@ def integrate_half(fd, family, store, start_item, x, y, dx, dy, arc_sign, line, 
             if h > 0.02 * size_t:
                 h *= 0.5
                 continue
-            if trigger >= 0:
-                return _truncate(store, np.int64(trigger), np.int64(n_added), first_new), STOP_PROXIMITY, buf
-            bx, by, s = _boundary_point(fd, x, y, dx, dy, 4.0 * h, hint)
-            if s > 1e-3 * size_t:
-                q = add_item(store, bx, by, line, family, arc_sign * (arc + s / size_t), dx, dy, back,
-                             m11, m12, m22)
-                if q >= 0:
-                    n_added += 1
-            return n_added, STOP_DOMAIN, buf
+            stop = STOP_DOMAIN
+            if trigger < 0:
+                bx, by, s = _boundary_point(fd, x, y, dx, dy, 4.0 * h, hint)
+                if s > 1e-3 * size_t:
+                    q = add_item(store, bx, by, line, family, arc_sign * (arc + s / size_t), dx, dy, back,
+                                 m11, m12, m22)
+                    if q >= 0:
+                        n_added += 1
+            break
         if status == 2:
             if h > 1e-3 * size_t:
                 h *= 0.25
                 continue
-            if trigger >= 0:
-                return _truncate(store, np.int64(trigger), np.int64(n_added), first_new), STOP_PROXIMITY, buf
-            return n_added, STOP_DIRECTION, buf
+            stop = STOP_DIRECTION
+            break
         enorm = err / (tol * size_t)
         if enorm > 1.0:
             h *= max(0.2, 0.9 * enorm ** -0.2)
             if h < h_min:
-                if trigger >= 0:
-                    return _truncate(store, np.int64(trigger), np.int64(n_added), first_new), STOP_PROXIMITY, buf
-                return n_added, STOP_STEP, buf
+                stop = STOP_STEP
+                break
             continue
         # accept (rk_step evaluated the direction and metric at the new point: FSAL)
         sx_, sy_ = nx_ - x, ny_ - y
@@ -417,18 +416,19 @@ def integrate_half(fd, family, store, start_item, x, y, dx, dy, arc_sign, line, 
         arc += dl
         q = add_item(store, nx_, ny_, line, family, arc_sign * arc, ndx, ndy, back, n11, n12, n22)
         if q < 0:
-            return n_added, STOP_LENGTH, buf
+            stop, cut = STOP_LENGTH, False     # the store is full
+            break
         n_added += 1
         back = q
         x, y, dx, dy = nx_, ny_, ndx, ndy
         m11, m12, m22 = n11, n12, n22
         if aniso < min_aniso and arc >= grace:
-            if trigger >= 0:
-                return _truncate(store, np.int64(trigger), np.int64(n_added), first_new), STOP_PROXIMITY, buf
-            return n_added, STOP_ANISOTROPY, buf
+            stop = STOP_ANISOTROPY
+            break
         # closing a loop: back near the seed after a long way round
         if arc > 4.0 and mnorm(m11, m12, m22, sx - x, sy - y) < 0.5 * max_step:
-            return n_added, STOP_LOOP, buf
+            stop, cut = STOP_LOOP, False
+            break
         while True:
             hit = proximity_hit(tree, item_xy, item_back, item_line, item_fam, item_arc, item_dir, item_m,
                                 family, x, y, dx, dy, m11, m12, m22, prm, line, arc_sign * arc, buf)
@@ -437,16 +437,19 @@ def integrate_half(fd, family, store, start_item, x, y, dx, dy, arc_sign, line, 
             buf = np.empty(2 * len(buf), np.int64)
         if hit >= 0:
             if item_line[hit] == line and abs(item_arc[hit]) < 2.0:
-                return n_added, STOP_LOOP, buf
+                stop, cut = STOP_LOOP, False
+                break
             if trigger < 0:
                 trigger = q
                 trigger_arc = arc
             if arc - trigger_arc >= prox_tol:
-                return _truncate(store, np.int64(trigger), np.int64(n_added), first_new), STOP_PROXIMITY, buf
+                break      # stayed too close for prox_tol units: cut back below
         else:
             trigger = -1
         if enorm > 0.0:
             h *= min(4.0, 0.9 * enorm ** -0.2)
         else:
             h *= 4.0
-    return n_added, STOP_LENGTH, buf
+    if cut and trigger >= 0:
+        return _truncate(store, np.int64(trigger), np.int64(n_added), first_new), STOP_PROXIMITY, buf
+    return n_added, stop, buf
