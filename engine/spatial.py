@@ -29,7 +29,7 @@ from ._jit import njit, njit_inner, njit_inline
 
 LEAF_CAPACITY = 12
 MAX_DEPTH = 48
-ROOT = np.int64(0)   # the root node; typed, so that helpers called with it compile once
+ROOT_NODE = np.int64(0)   # the root node; typed, so that helpers called with it compile once
 
 
 def new_tree(bbox, item_capacity=1024, node_capacity=None):
@@ -130,7 +130,7 @@ def qt_insert(tree, x, y):
     counts[1] = item + 1
     item_xy[item, 0] = x
     item_xy[item, 1] = y
-    node = ROOT
+    node = ROOT_NODE
     depth = 0
     while node_child[node] >= 0:
         node = node_child[node] + _child_of(node_box, node, x, y)
@@ -255,7 +255,7 @@ def nearest_in(node_box, node_child, node_head, item_xy, item_next, counts, x, y
     if counts[1] == 0:
         return -1
     tree = (node_box, node_child, node_head, node_child, item_xy, item_next, counts)
-    node = ROOT
+    node = ROOT_NODE
     while node_child[node] >= 0:
         node = node_child[node] + _child_of(node_box, node, x, y)
     r = node_box[node, 2]
