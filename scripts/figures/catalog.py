@@ -207,10 +207,12 @@ def fig11(opts):
     """Riemann portrait: photo | pseudo-mesh without smoothing | after 10 | after 100 iterations.
 
     The unsmoothed metric has about 115 000 degenerate points (the paper counts 140 000) and half
-    a million separatrix seeds; tracing those took the paper hours and takes the engine far
-    longer than a figure may (the topology pass alone ~1 min, the 10-iteration metric still
-    several minutes). So all three pseudo-meshes here are seeded by the saturation probes only
-    (``separatrices=False``, said in the labels): the same seeding for the three smoothing levels.
+    a million separatrix seeds. All three pseudo-meshes here are seeded by the saturation probes
+    only (``separatrices=False``, said in the labels), the same seeding for the three smoothing
+    levels. Seeding from the separatrices was tried (2026-12-15): at the default size it takes
+    17 + 3 + 2 s, but in the unsmoothed panel the separatrices of the nearly isotropic white
+    background run as long axis-parallel lines along the borders (clutter, not information);
+    at the ``--quick`` size the pair cancellation of the topology pass takes about a minute.
     Target sizes are doubled (RIEMANN_SIZE_SCALE): a panel shows the 903-pixel-wide photo on
     about 480 screen pixels, where the finest cells (2 photo pixels) would be sub-pixel.
     """
