@@ -23,7 +23,10 @@ Kernels see a field as one *field-data tuple* (:attr:`MetricField.data`), laid o
 hundreds of nanoseconds per call, which is per integration stage here.)
 
 The kernel entry point is :func:`metric_at` ``(fd, x, y, hint) -> (inside, m11, m12, m22)``;
-``hint`` is a one-element int64 array holding the last triangle found (walk start).
+``hint`` is a one-element int64 array holding the last triangle found (walk start). It is
+inlined into its callers, but only its dispatch on the kind: analytic fields then call the
+scalar :func:`analytic_at`, P1 and grid fields :func:`interpolated_at` (one call per stage,
+small next to the point location; inlining all of it cost seconds of compilation per site).
 """
 
 import json
