@@ -1349,20 +1349,26 @@ def point_isolation(field, points, reach=4.0):
     return out
 
 
+CANCEL_BANDS = 8   # distance bands of the pair cancellation (memory: the pairs of one band)
+
+
 @njit
-def _opposite_pairs(tree, xy, h, kind, c):
-    """Pairs (i < j) of opposite kinds whose mean metric distance ½|x_i − x_j|(1/h_i + 1/h_j) < c,
-    and those distances. Such a pair has |x_i − x_j| < 2c·h_i h_j/(h_i + h_j) ≤ c·max(h_i, h_j),
-    so each pair is found once, from the end with the larger h, in its box of half-side c·h."""
+def _opposite_pairs(tree, xy, h, kind, lo, hi, partner):
+    """Pairs (i < j) of opposite kinds, both still free (``partner`` < 0), whose mean metric
+    distance d = ½|x_i − x_j|(1/h_i + 1/h_j) lies in [lo, hi), and those distances. Such a pair
+    has |x_i − x_j| < 2·hi·h_i h_j/(h_i + h_j) ≤ hi·max(h_i, h_j), so each pair is found once,
+    from the end with the larger h, in its box of half-side hi·h."""
     n = xy.shape[0]
-    cap = max(16, 4 * n)
+    cap = 1024
     pi = np.empty(cap, np.int64)
     pj = np.empty(cap, np.int64)
     pd = np.empty(cap)
     m = 0
     buf = np.empty(64, np.int64)
     for i in range(n):
-        r = c * h[i]
+        if partner[i] >= 0:
+            continue
+        r = hi * h[i]
         x, y = xy[i, 0], xy[i, 1]
         cnt = qt_query_box(tree, x - r, y - r, x + r, y + r, buf)
         if cnt > len(buf):
@@ -1370,10 +1376,10 @@ def _opposite_pairs(tree, xy, h, kind, c):
             cnt = qt_query_box(tree, x - r, y - r, x + r, y + r, buf)
         for q in range(cnt):
             j = buf[q]
-            if kind[j] == kind[i] or h[j] > h[i] or (h[j] == h[i] and j <= i):
+            if kind[j] == kind[i] or partner[j] >= 0 or h[j] > h[i] or (h[j] == h[i] and j <= i):
                 continue
             d = 0.5 * np.sqrt((xy[j, 0] - x) ** 2 + (xy[j, 1] - y) ** 2) * (1.0 / h[i] + 1.0 / h[j])
-            if d >= c:
+            if d < lo or d >= hi:
                 continue
             if m >= cap:
                 cap *= 2
@@ -1419,9 +1425,17 @@ def cancel_pairs(field, points, kinds, distance=DEFAULT_CANCEL_DISTANCE):
     if len(xy) < 2 or distance == 0:
         return partner
     kinds = np.ascontiguousarray(kinds, dtype=np.int64)
-    pi, pj, pd = _opposite_pairs(_point_index(xy).tree, xy, _point_sizes(field, xy), kinds, float(distance))
-    order = np.argsort(pd, kind="stable")   # ties keep the (deterministic) order of generation
-    _greedy_match(pi, pj, order, partner)
+    tree, h = _point_index(xy).tree, _point_sizes(field, xy)
+    # Greedy over distance bands, closest band first: every pair of a band is closer than every
+    # pair of the next, so this is the greedy over all pairs at once, but it holds one band's
+    # pairs at a time, and points matched in a band are not looked at again (in a cluster of
+    # noise most are matched in the first, cheapest band: its boxes are the smallest).
+    bands = np.linspace(0.0, float(distance), CANCEL_BANDS + 1)
+    bands[-1] = float(distance)
+    for lo, hi in zip(bands[:-1], bands[1:]):
+        pi, pj, pd = _opposite_pairs(tree, xy, h, kinds, lo, hi, partner)
+        order = np.argsort(pd, kind="stable")   # ties keep the (deterministic) order of generation
+        _greedy_match(pi, pj, order, partner)
     return partner
 
 

@@ -287,6 +287,35 @@ def test_cancellation_is_greedy_closest_first_and_scales_with_the_metric():
         T.cancel_pairs(field, topo["degenerate_points"], topo["degenerate_kind"], -1.0)
 
 
+def _greedy_all_pairs(field, xy, kinds, c):
+    """Reference: greedy closest-first matching over every opposite-kind pair closer than c."""
+    m = field.metric(xy)
+    h = 1.0 / np.sqrt(0.5 * (m[:, 0] + m[:, 2]))
+    i, j = np.triu_indices(len(xy), 1)
+    d = 0.5 * np.hypot(*(xy[i] - xy[j]).T) * (1.0 / h[i] + 1.0 / h[j])
+    keep = (kinds[i] != kinds[j]) & (d < c)
+    partner = np.full(len(xy), -1)
+    for k in np.argsort(d[keep], kind="stable"):
+        a, b = i[keep][k], j[keep][k]
+        if partner[a] < 0 and partner[b] < 0:
+            partner[a], partner[b] = b, a
+    return partner
+
+
+@pytest.mark.parametrize("c", [0.3, 1.0, 2.5])
+def test_cancellation_in_distance_bands_equals_greedy_over_all_pairs(c):
+    # a clustered cloud (noise-like) in the graded isotropic metric of Eq. 11: many pairs per
+    # point, distances spread over every band of CANCEL_BANDS
+    rng = np.random.default_rng(3)
+    centres = rng.uniform([0.5, 0.5], [6.5, 8.5], (40, 2))
+    xy = np.clip(centres[rng.integers(0, 40, 600)] + rng.normal(0.0, 0.15, (600, 2)), 0.0, [7.0, 9.0])
+    kinds = np.where(rng.random(600) < 0.5, T.WEDGE, T.TRISECTOR)
+    field = AnalyticField("eq11")
+    partner = T.cancel_pairs(field, xy, kinds, c)
+    assert (partner >= 0).sum() > 100
+    assert partner.tolist() == _greedy_all_pairs(field, xy, kinds, c).tolist()
+
+
 def test_poincare_index_agrees_with_delta_classification():
     fn = sine_field()
     V, tris = grid_mesh(SINE_BOX[0], SINE_BOX[2], SINE_BOX[1], SINE_BOX[3], 61, 31, jitter=0.25, seed=7)
