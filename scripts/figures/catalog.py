@@ -212,7 +212,8 @@ def fig11(opts):
     levels. Seeding from the separatrices was tried (2026-12-15): at the default size it takes
     17 + 3 + 2 s, but in the unsmoothed panel the separatrices of the nearly isotropic white
     background run as long axis-parallel lines along the borders (clutter, not information);
-    at the ``--quick`` size the pair cancellation of the topology pass takes about a minute.
+    at the ``--quick`` size the three would take about 40 s (half a million separatrix seeds
+    to try), over the quick budget.
     Target sizes are doubled (RIEMANN_SIZE_SCALE): a panel shows the 903-pixel-wide photo on
     about 480 screen pixels, where the finest cells (2 photo pixels) would be sub-pixel.
     """
