@@ -1431,7 +1431,6 @@ def cancel_pairs(field, points, kinds, distance=DEFAULT_CANCEL_DISTANCE):
     # pairs at a time, and points matched in a band are not looked at again (in a cluster of
     # noise most are matched in the first, cheapest band: its boxes are the smallest).
     bands = np.linspace(0.0, float(distance), CANCEL_BANDS + 1)
-    bands[-1] = float(distance)
     for lo, hi in zip(bands[:-1], bands[1:]):
         pi, pj, pd = _opposite_pairs(tree, xy, h, kinds, lo, hi, partner)
         order = np.argsort(pd, kind="stable")   # ties keep the (deterministic) order of generation
