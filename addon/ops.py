@@ -382,7 +382,7 @@ class MPM_OT_add_glyphs(bpy.types.Operator):
     bl_label = "Add Glyphs"
     bl_options = {"REGISTER", "UNDO"}
 
-    in_place: BoolProperty(name="On the Object Itself", default=False,
+    in_place: BoolProperty(name="On the Object Itself", default=False,  # undo: see docs/blender-addon.md
                            description="Add the modifier to the source object instead of a '<source> glyphs' curves object reading it")
 
     @reported

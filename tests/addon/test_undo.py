@@ -1,8 +1,12 @@
 """Undo works for every operator that changes the scene: one Ctrl-Z restores the state before it.
 
 Blender's undo system starts disabled in background mode; two ``ed.undo_push`` calls initialise
-it and give ``ed.undo`` a step to go back to. Memfile undo reloads the data blocks, so the tests
-hold names, never Python references, across an undo. Export Metric and Clear Compiled Kernels
+it and give ``ed.undo`` a step to go back to. Operators are called as the UI calls them, with
+their own undo push (``op("EXEC_DEFAULT", True)``): a call from Python pushes no step by default,
+and ``ed.undo`` over changes that no step recorded is not an undo in Blender (memfile undo then
+keeps the data blocks it believes unchanged; with a new Geometry-Nodes group on an existing
+object that is a use-after-free in bpy 5.0.1, with Blender's own operators too). Memfile undo
+reloads the data blocks, so the tests hold names, never Python references, across an undo. Export Metric and Clear Compiled Kernels
 change nothing in the scene (files, the cache folder) and push no undo step.
 """
 
@@ -39,7 +43,7 @@ def _run_and_undo(op, **kwargs):
     """Run ``op``, check it changed the scene, undo once and check the scene is as before."""
     _undo_point()
     before = _state()
-    assert op(**kwargs) == {"FINISHED"}
+    assert op("EXEC_DEFAULT", True, **kwargs) == {"FINISHED"}     # undo push, as a click does
     after = _state()
     assert after != before, "the operator should change the scene"
     assert bpy.ops.ed.undo() == {"FINISHED"}
@@ -108,53 +112,52 @@ def test_undo_add_glyphs(addon, small_grid):
     assert "Metric Glyphs" not in bpy.data.node_groups
 
 
-IN_PLACE_CHILD = r'''
+IN_PLACE_CHILD = r"""
+import os
 import sys
 sys.path.insert(0, sys.argv[1])
 import bpy
 import conftest
 conftest.load_addon_package().register()
 bpy.ops.metric_pseudomesh.add_analytic_metric(metric="eq13", cells_per_unit=2)
-obj = bpy.context.active_object
 bpy.ops.ed.undo_push(message="before")
 bpy.ops.ed.undo_push(message="before")
-if sys.argv[2] == "addon":
-    assert bpy.ops.metric_pseudomesh.add_glyphs(in_place=True) == {"FINISHED"}
-else:       # Blender's own: Add Modifier > Geometry Nodes, then New
-    with bpy.context.temp_override(object=obj, active_object=obj):
-        bpy.ops.object.modifier_add(type="NODES")
-        bpy.ops.node.new_geometry_node_group_assign()
-        bpy.ops.ed.undo()
-print("UNDO", bpy.ops.ed.undo(), flush=True)
-print("MODIFIERS", [m.name for m in bpy.data.objects["eq13"].modifiers], flush=True)
-import os
+for _ in range(3):     # add, undo, redo, undo: each step re-evaluates the glyphs
+    assert bpy.ops.metric_pseudomesh.add_glyphs("EXEC_DEFAULT", True, in_place=True) == {"FINISHED"}
+    bpy.context.view_layer.update()
+    print("ADDED", [m.name for m in bpy.data.objects["eq13"].modifiers], flush=True)
+    assert bpy.ops.ed.undo() == {"FINISHED"}
+    bpy.context.view_layer.update()
+    print("UNDONE", [m.name for m in bpy.data.objects["eq13"].modifiers], flush=True)
+    assert bpy.ops.ed.redo() == {"FINISHED"}
+    bpy.context.view_layer.update()
+    print("REDONE", [m.name for m in bpy.data.objects["eq13"].modifiers], flush=True)
+    assert bpy.ops.ed.undo() == {"FINISHED"}
+    bpy.context.view_layer.update()
+print("DONE", flush=True)
 os._exit(0)     # bpy 4.2 crashes in static destructors at exit (see conftest.py)
-'''
+"""
 
 
-def _in_place_child(mode):
+def test_undo_add_glyphs_in_place_is_clean():
+    """Add Glyphs (in place) adds a Geometry-Nodes modifier to the existing metric object; undo
+    removes it, redo brings it back, three times over, with nothing freed twice. A child process
+    (a crash ends it) with a short timeout: a crash or a hang fails within seconds, never hangs
+    the suite."""
     import os
     import subprocess
     import sys
     from pathlib import Path
-    proc = subprocess.run([sys.executable, "-c", IN_PLACE_CHILD, str(Path(__file__).parent), mode],
-                          capture_output=True, text=True, timeout=600, env=dict(os.environ))
-    return proc.returncode, proc.stdout
 
-
-def test_undo_add_glyphs_in_place_is_as_safe_as_blenders_own_modifier_undo():
-    """Undo of Add Glyphs (in place) removes the modifier. bpy 5.0.1 in background mode crashes
-    undoing a Geometry-Nodes modifier added to an *existing* object, with Blender's own operators
-    too (the object keeps a pointer to the freed node group; bpy 4.2 undoes ours cleanly): there
-    the add-on must not be worse than Blender. Child processes, since the crash ends them."""
-    rc, out = _in_place_child("addon")
-    if rc == 0 and "MODIFIERS []" in out:
-        return                                  # a clean undo (bpy 4.2)
-    # bpy 5.0.1: the freed node group makes the outcome vary from run to run (a crash, or an
-    # undo that leaves the modifier); Blender's own operators must fail the same way
-    stock_rc, stock_out = _in_place_child("stock")
-    stock_clean = stock_rc == 0 and "MODIFIERS []" in stock_out
-    assert not stock_clean, f"Blender's own modifier undo works, ours ended with {rc}:\n{out}\n{stock_out}"
+    proc = subprocess.run([sys.executable, "-c", IN_PLACE_CHILD, str(Path(__file__).parent)],
+                          capture_output=True, text=True, timeout=120, env=dict(os.environ))
+    report = f"exit {proc.returncode}\n{proc.stdout[-2000:]}\n{proc.stderr[-2000:]}"
+    assert proc.returncode == 0, report
+    lines = proc.stdout.splitlines()
+    assert lines.count("ADDED ['Metric Glyphs']") == 3, report
+    assert lines.count("UNDONE []") == 3, report
+    assert lines.count("REDONE ['Metric Glyphs']") == 3, report
+    assert lines[-1] == "DONE", report
 
 
 def test_undo_import_metric(addon, small_grid, tmp_path):
