@@ -32,6 +32,7 @@ import numpy as np
 
 from ._jit import njit, njit_inner
 from .errors import ParameterError, SourceError
+from .filters import correlate1d
 from .operations import boundary_vertices, edge_csr, mesh_edges
 
 MESH_METHODS = ("lsq", "l2")
@@ -295,8 +296,6 @@ def hessian_grid(values, method="gaussian", sigma=1.0, spacing=(1.0, 1.0), where
     ``gaussian``: Gaussian-derivative filters of standard deviation ``sigma`` grid nodes
     (:func:`gaussian_kernels`, exact on quadratics; reflecting borders). ``fd``: central second differences (np.gradient twice).
     """
-    from scipy import ndimage
-
     u = np.asarray(values, dtype=np.float64)
     if u.ndim != 2:
         raise SourceError(f"{where}: a grid solution must be 2-D (ny, nx), got shape {u.shape}")
@@ -309,8 +308,8 @@ def hessian_grid(values, method="gaussian", sigma=1.0, spacing=(1.0, 1.0), where
         if not (sigma > 0):
             raise ParameterError(f"--image-sigma must be positive (pixels), got {sigma!r}")
         w0, w1, w2 = gaussian_kernels(sigma)
-        along_x = lambda a, w: ndimage.correlate1d(a, w, axis=1, mode="reflect")
-        along_y = lambda a, w: ndimage.correlate1d(a, w, axis=0, mode="reflect")
+        along_x = lambda a, w: correlate1d(a, w, axis=1)
+        along_y = lambda a, w: correlate1d(a, w, axis=0)
         hxx = along_y(along_x(u, w2), w0) / (dx * dx)
         hyy = along_x(along_y(u, w2), w0) / (dy * dy)
         hxy = along_y(along_x(u, w1), w1) / (dx * dy)
