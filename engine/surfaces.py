@@ -453,15 +453,60 @@ def fit_phase(ws, shape, seed=0, coarse_sweeps=300, sweeps=40, coarsest=6):
     return z
 
 
+@njit_inner
+def _find_root(parent, v):
+    """Root of v's set, halving the path on the way (parent[v] ← grandparent)."""
+    while parent[v] != v:
+        parent[v] = parent[parent[v]]
+        v = parent[v]
+    return v
+
+
+@njit
+def _union_find_labels(n_vertices, src, dst, label):
+    """Union-find over the edges (src[e], dst[e]); label[v] ← component number; returns the count.
+
+    The smaller root always becomes the parent, so a root is its component's lowest vertex, and
+    components are numbered in order of their lowest vertex.
+    """
+    parent = np.arange(n_vertices)
+    for e in range(src.shape[0]):
+        a = _find_root(parent, src[e])
+        b = _find_root(parent, dst[e])
+        if a < b:
+            parent[b] = a
+        elif b < a:
+            parent[a] = b
+    count = 0
+    for v in range(n_vertices):
+        root = _find_root(parent, v)
+        if root == v:
+            label[v] = count
+            count += 1
+        else:
+            label[v] = label[root]
+    return count
+
+
+def connected_components(n_vertices, src, dst):
+    """Components of the undirected graph with edges (src[e], dst[e]) on vertices 0..n-1.
+
+    Returns (count, label (n,) int32), components numbered in order of their lowest vertex
+    index (deterministic: the labels depend only on the graph, not on the edge order).
+    """
+    label = np.empty(int(n_vertices), np.int32)
+    src = np.ascontiguousarray(src, np.int64)
+    dst = np.ascontiguousarray(dst, np.int64)
+    count = _union_find_labels(int(n_vertices), src, dst, label)
+    return int(count), label
+
+
 def _normalise_components(z, rs):
     """Scale z to RMS |z| = 1 on each connected piece of the usable-edge graph.
 
     The pieces are independent problems; relaxation lets the amplitude of a piece with more
     holonomy decay faster than the others', which must not push it under the amplitude threshold.
     """
-    from scipy.sparse import coo_matrix
-    from scipy.sparse.csgraph import connected_components
-
     nz, ny, nx = z.shape
     ids = np.arange(z.size).reshape(z.shape)
     src, dst = [], []
@@ -474,8 +519,7 @@ def _normalise_components(z, rs):
         src.append(ids[tuple(a)][ok])
         dst.append(ids[tuple(b)][ok])
     src, dst = np.concatenate(src), np.concatenate(dst)
-    graph = coo_matrix((np.ones(len(src), np.int8), (src, dst)), shape=(z.size, z.size))
-    _, label = connected_components(graph, directed=False)
+    _, label = connected_components(z.size, src, dst)
     flat = z.reshape(-1)
     power = np.bincount(label, weights=flat.real ** 2 + flat.imag ** 2)
     size = np.bincount(label)
@@ -672,15 +716,11 @@ def extract_levels(theta, amp, ws, nodes, max_residual=0.4, min_amplitude=0.05):
 def surface_components(n_verts, faces):
     """Connected components of a triangle mesh: surface id (F,) int32, ordered by decreasing face
     count (ties: first face), and the face count of each surface."""
-    from scipy.sparse import coo_matrix
-    from scipy.sparse.csgraph import connected_components
-
     if len(faces) == 0:
         return np.zeros(0, np.int32), np.zeros(0, np.int64)
     i = np.concatenate([faces[:, 0], faces[:, 1], faces[:, 2]])
     j = np.concatenate([faces[:, 1], faces[:, 2], faces[:, 0]])
-    graph = coo_matrix((np.ones(len(i), np.int8), (i, j)), shape=(n_verts, n_verts))
-    _, vlabel = connected_components(graph, directed=False)
+    _, vlabel = connected_components(n_verts, i, j)
     flabel = vlabel[faces[:, 0]]
     counts = np.bincount(flabel)
     firsts = np.full(len(counts), len(faces))
