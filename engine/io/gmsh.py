@@ -14,13 +14,15 @@ Element records are S (scalar, 1 value per node), V (vector, 3), T (tensor, 9); 
 P (point), L (line, ignored for the mesh), T (triangle), Q (quadrangle). Only the first time
 step is read. Nodes with identical coordinates are merged; each view becomes one field
 (named after the view). When the views hold points only (TP/SP/VP), the mesh is the Delaunay
-triangulation of the points (convex: holes are not known then).
+triangulation of the points (:mod:`engine.delaunay`; convex: holes are not known then;
+counter-clockwise triangles).
 """
 
 import re
 
 import numpy as np
 
+from ..delaunay import DelaunayError, delaunay
 from ..errors import SourceError
 from ._meshio import meshio_read, planar_cells, point_arrays
 from ._text import read_text
@@ -106,8 +108,9 @@ def read_pos(path):
     else:
         if len(nodes) < 3:
             raise SourceError(f"{path}: fewer than 3 distinct points; cannot make a mesh")
-        from scipy.spatial import Delaunay
-
-        t = Delaunay(nodes).simplices.astype(np.int64)
+        try:
+            t = delaunay(nodes)
+        except DelaunayError:
+            raise SourceError(f"{path}: all points are collinear; cannot make a mesh") from None
         q = np.zeros((0, 4), np.int64)
     return np.ascontiguousarray(nodes), t, q, [], fields
