@@ -20,7 +20,10 @@ DBL_EPSILON = np.finfo(np.float64).eps
 
 
 def kernel_symmetry(w):
-    """+1 for a symmetric odd kernel, -1 for an antisymmetric one, 0 otherwise (scipy's test)."""
+    """+1 for a symmetric odd kernel, -1 for an antisymmetric one, 0 otherwise.
+
+    Symmetric: |w[r+k] − w[r−k]| ≤ DBL_EPSILON for k = 1..r (antisymmetric: |w[r+k] + w[r−k]|).
+    """
     w = np.asarray(w, dtype=np.float64)
     if len(w) % 2 == 0:
         return 0
@@ -45,8 +48,7 @@ def reflect_pad(a, before, after, axis):
 def correlate1d(a, w, axis):
     """Correlate float array ``a`` with kernel ``w`` along ``axis`` ('reflect' borders); float64.
 
-    Bit-identical to ``scipy.ndimage.correlate1d(a, w, axis=axis, mode="reflect")``
-    (origin 0) for float64 data; see the module docstring for the evaluation order.
+    Bit-identical to the reference in the module docstring (origin 0) for float64 data.
     """
     a = np.asarray(a, dtype=np.float64)
     w = np.asarray(w, dtype=np.float64).ravel()
