@@ -7,8 +7,14 @@ VENV := $(if $(filter 5.0.1,$(BPY)),.venv,.venv-bpy$(BPY))
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 export NUMBA_CACHE_DIR ?= $(CURDIR)/.numba_cache
+# Blender's own Python, as near as a machine without Blender gets: a venv with nothing but bpy
+# (which brings exactly what Blender bundles). The extension tests install the zip there. Cached
+# outside the clone, so fresh clones (and CI) reuse it.
+BLENDER_PYTHON_DIR ?= $(HOME)/.cache/metric-pseudomesh/blender-python-$(BPY)
+export MPM_BLENDER_PYTHON := $(BLENDER_PYTHON_DIR)/bin/python
+BLENDER_STAMP := $(BLENDER_PYTHON_DIR)/.installed
 
-.PHONY: venv demo test bench extension clean
+.PHONY: venv blender-python demo test bench extension clean
 
 $(STAMP): requirements.txt
 	@command -v $(PYTHON) >/dev/null 2>&1 || { echo "error: $(PYTHON) not found; Metric Pseudo-Mesh needs Python 3.11 (bpy $(BPY) requires it). Set PYTHON=/path/to/python3.11." >&2; exit 2; }
@@ -23,10 +29,18 @@ $(STAMP): requirements.txt
 
 venv: $(STAMP)
 
+$(BLENDER_STAMP):
+	rm -rf $(BLENDER_PYTHON_DIR)
+	$(PYTHON) -m venv $(BLENDER_PYTHON_DIR)
+	$(BLENDER_PYTHON_DIR)/bin/python -m pip install -q "bpy==$(BPY)"
+	@touch $(BLENDER_STAMP)
+
+blender-python: $(BLENDER_STAMP)
+
 demo: $(STAMP)
 	$(PY) scripts/demo.py
 
-test: $(STAMP)
+test: $(STAMP) $(BLENDER_STAMP)
 	$(PY) -m pytest -q tests
 
 bench: $(STAMP)

@@ -3,14 +3,16 @@
 Each module ends with a ``CLASSES`` list (props, ops, render, panel, pref, and the Tensor Surfaces
 operator of ``operators_surfaces`` when present); :func:`register` registers their concatenation
 and :func:`unregister` mirrors it. Both are idempotent: a second call does nothing, and a class
-left registered by an earlier load of the add-on is replaced. numba is not imported here.
+left registered by an earlier load of the add-on is replaced. numba is not imported here; in an
+interactive Blender a timer starts compiling the engine in the background half a second after
+registration (``warmup``).
 """
 
 import importlib
 
 import bpy
 
-from . import ops, panel, pref, props, render
+from . import ops, panel, pref, props, render, warmup
 
 _registered = False
 
@@ -54,7 +56,15 @@ def register():
     for menu, fn in ops.MENUS:
         menu.remove(fn)  # never twice
         menu.append(fn)
+    if not bpy.app.background and not bpy.app.timers.is_registered(_start_warmup):
+        bpy.app.timers.register(_start_warmup, first_interval=0.5)   # after Blender has started
     _registered = True
+
+
+def _start_warmup():
+    """Timer (interactive Blender only): compile the engine in the background (addon/warmup.py)."""
+    warmup.start()
+    return None
 
 
 def unregister():
@@ -64,6 +74,8 @@ def unregister():
         return
     for menu, fn in ops.MENUS:
         menu.remove(fn)
+    if bpy.app.timers.is_registered(_start_warmup):
+        bpy.app.timers.unregister(_start_warmup)
     props.unregister_properties()
     for cls in reversed(classes()):
         if getattr(cls, "is_registered", False):

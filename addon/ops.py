@@ -16,7 +16,7 @@ import numpy as np
 from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, StringProperty
 from bpy_extras.io_utils import ExportHelper, ImportHelper
 
-from . import attributes, curves, glyphs, tracing
+from . import attributes, curves, glyphs, tracing, warmup
 from .numba_setup import engine, errors, first_run
 from .props import settings as scene_settings
 
@@ -47,8 +47,12 @@ def reported(method):
     return wrapper
 
 
-def _notice_compile(op):
-    if first_run():
+def _notice_compile(op, waits=True):
+    """Say why the first run takes long: the engine compiles now, or ``op`` waits for it to."""
+    if warmup.running():
+        if waits:
+            op.report({"INFO"}, "Metric Pseudo-Mesh: waiting for the engine to finish compiling")
+    elif first_run():
         op.report({"INFO"}, COMPILE_NOTICE)
         print(COMPILE_NOTICE)
 
@@ -203,7 +207,7 @@ class MPM_OT_add_analytic_metric(bpy.types.Operator):
     @reported
     def execute(self, context):
         fields = engine("fields")
-        _notice_compile(self)
+        _notice_compile(self, waits=False)
         field = fields.AnalyticField(self.metric, eps=self.eps)
         xmin, ymin, xmax, ymax = (float(v) for v in field.bbox)
         nx = int(round((xmax - xmin) * self.cells_per_unit)) + 1

@@ -5,7 +5,19 @@ Panels draw through plain functions ``draw_*(layout, context)`` so the same piec
 
 import bpy
 
+from . import warmup
 from .props import settings as scene_settings
+
+
+def draw_compile_status(layout):
+    """"Compiling engine… 40%" with a bar while the background warm-up runs (addon/warmup.py)."""
+    text = warmup.status_text()
+    if not text:
+        return
+    if warmup.running() and hasattr(layout, "progress"):
+        layout.progress(factor=warmup.status()[0], type="BAR", text=text)
+    else:
+        layout.label(text=text, icon="TIME" if warmup.running() else "ERROR")
 
 
 def draw_source(layout, context):
@@ -105,6 +117,9 @@ class MPM_PT_main(_MetricPanel, bpy.types.Panel):
     bl_label = "Metric Pseudo-Mesh"
 
     def draw(self, context):
+        if not bpy.app.background:
+            warmup.start()                   # no-op once started (normally by a timer at enable)
+        draw_compile_status(self.layout)
         draw_source(self.layout, context)
 
 

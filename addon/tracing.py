@@ -1,9 +1,11 @@
 """One Trace run, in three steps the operators share (synchronous and modal alike).
 
-1. :meth:`TraceJob.__init__` (main thread): read the source object's attribute(s) into an engine
-   field — everything that touches Blender data and everything that can reject the input
-   happens here, before the scene is changed;
-2. :meth:`TraceJob.run` (main thread or a worker thread: it does not touch Blender): the engine;
+1. :meth:`TraceJob.__init__` (main thread): read the source object's attribute(s) and the panel
+   settings — everything that touches Blender data; no engine kernel runs here, so a Trace
+   clicked while the engine compiles in the background (``warmup``) never blocks the UI;
+2. :meth:`TraceJob.run` (main thread or a worker thread: it does not touch Blender): wait for a
+   running background compile, then the engine: Hessian metric and smoothing when asked, the
+   field, the trace. Bad input is rejected here too, still before the scene is changed;
 3. :meth:`TraceJob.finish` (main thread): write the curves, store the stats.
 
 Coordinates: the engine works in the source's local XY plane (local units); the curves are
@@ -15,7 +17,7 @@ import time
 
 import numpy as np
 
-from . import attributes, curves
+from . import attributes, curves, warmup
 from .numba_setup import engine, engine_optional
 
 
@@ -30,23 +32,47 @@ def resolve_source(context, settings, name=""):
     return settings.source or getattr(context, "active_object", None)
 
 
-def source_tensors(obj, settings):
-    """(vertices, triangles, tensors, z, notes) of the source following the panel settings."""
-    notes = []
-    if settings.source_kind == "HESSIAN":
+def source_arrays(obj, settings):
+    """What the engine needs from the source, read in the main thread (no engine kernel runs).
+
+    Returns (xy, triangles, z, compute) where ``compute()`` (any thread) gives
+    (tensors (N, 3), notes) following the panel settings: the metric attribute (clamped to SPD
+    when asked) or the Hessian metric of the solution attribute, then smoothing.
+    """
+    hessian = settings.source_kind == "HESSIAN"
+    if hessian:
         xy, tris, values, z = attributes.read_solution(obj, settings.solution_attribute)
-        tens, hnotes = hessian_tensors(xy, tris, values, settings.hessian_c, settings.hessian_hmin,
-                                       settings.hessian_hmax, name=settings.solution_attribute)
-        notes.append(f"metric of Eq. 5 from the Hessian of {settings.solution_attribute!r}")
-        notes.extend(hnotes)
+        h = dict(c=settings.hessian_c, hmin=settings.hessian_hmin, hmax=settings.hessian_hmax,
+                 name=settings.solution_attribute)
     else:
         mm = attributes.read_metric(obj, settings.metric_attribute, clamp=settings.clamp_spd)
         xy, tris, tens, z = mm.vertices, mm.triangles, mm.tensors, mm.z
-        if mm.n_clamped:
-            notes.append(f"{mm.n_clamped} tensors clamped to SPD")
-    if settings.smooth_iterations > 0:
-        tens = smooth_tensors(xy, tris, tens, settings.smooth_iterations, settings.smooth_relax)
-        notes.append(f"{settings.smooth_iterations} smoothing iterations, ω = {settings.smooth_relax:g}")
+        n_clamped = mm.n_clamped
+    solution_name = settings.solution_attribute
+    iterations, relax = int(settings.smooth_iterations), float(settings.smooth_relax)
+
+    def compute():
+        notes = []
+        if hessian:
+            tensors, hnotes = hessian_tensors(xy, tris, values, **h)
+            notes.append(f"metric of Eq. 5 from the Hessian of {solution_name!r}")
+            notes.extend(hnotes)
+        else:
+            tensors = tens
+            if n_clamped:
+                notes.append(f"{n_clamped} tensors clamped to SPD")
+        if iterations > 0:
+            tensors = smooth_tensors(xy, tris, tensors, iterations, relax)
+            notes.append(f"{iterations} smoothing iterations, ω = {relax:g}")
+        return tensors, notes
+
+    return xy, tris, z, compute
+
+
+def source_tensors(obj, settings):
+    """(vertices, triangles, tensors, z, notes) of the source following the panel settings."""
+    xy, tris, z, compute = source_arrays(obj, settings)
+    tens, notes = compute()
     return xy, tris, tens, z, notes
 
 
@@ -93,18 +119,22 @@ class TraceJob:
         self.line_width = float(settings.line_width) or None
         self.thin_lines = bool(settings.thin_lines)
         self.params = trace_params(settings)
-        xy, tris, tens, z, self.notes = source_tensors(obj, settings)
-        fields = engine("fields")
-        self.field = fields.P1Field(xy, tris, tens, interpolation=settings.interpolation,
-                                    size_scale=settings.size_scale, name=obj.name)
-        self.z = z
+        self.xy, self.tris, self.z, self._compute = source_arrays(obj, settings)
+        self.interpolation, self.size_scale = settings.interpolation, float(settings.size_scale)
+        self.notes = []
+        self.field = None
         self.pm = None
         self.engine_time = 0.0
 
     def run(self, progress=None, cancel=None):
         """Run the engine (no Blender access: safe in a worker thread). Raises Cancelled."""
-        placement = engine("placement")
+        warmup.wait(progress=progress, cancel=cancel)
         t0 = time.perf_counter()
+        tensors, self.notes = self._compute()
+        fields = engine("fields")
+        self.field = fields.P1Field(self.xy, self.tris, tensors, interpolation=self.interpolation,
+                                    size_scale=self.size_scale, name=self.source_name)
+        placement = engine("placement")
         self.pm = placement.trace(self.field, progress=progress, cancel=cancel, **self.params)
         self.engine_time = time.perf_counter() - t0
         return self.pm

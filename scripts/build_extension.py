@@ -1,15 +1,22 @@
 """Build the installable Blender extension zips (``make extension``).
 
     python scripts/build_extension.py [--platform linux-x64 ...] [--output-dir dist] [--no-download]
+    python scripts/build_extension.py --update-manifest     # after changing a pin below
 
-1. downloads the numba + llvmlite wheels the manifest lists into ``wheels/`` (``pip download``,
-   binary only, no dependencies; numpy is Blender's own) unless they are there already;
+1. downloads the wheels the manifest lists into ``wheels/`` (``pip download``, binary only, no
+   dependencies; numpy is Blender's own) unless they are there already;
 2. stages the package (``__init__.py``, ``blender_manifest.toml``, ``addon/``, ``engine/``,
    ``README.md``, the wheels of the chosen platforms) in ``build/extension/``, with the
    manifest's ``platforms``/``wheels`` narrowed to those platforms;
 3. runs the validator and builder that ship in the bpy wheel (``blender_ext.py validate`` with
    Blender's tag list, then ``build --split-platforms``), one zip per platform in the output
    directory: ``metric_pseudomesh-<version>-<platform>.zip``.
+
+What is bundled, and why (``docs/blender-addon.md``, "What the extension bundles"): every
+third-party module the engine or the add-on imports that Blender's own Python lacks.
+:data:`BINARY` are compiled, one wheel per Python × platform; :data:`PURE` are pure Python, one
+wheel for all. ``tests/addon/test_bundle.py`` checks that these sets, the manifest and the
+imports in ``engine/`` and ``addon/`` agree.
 
 Exit code 0 on success, 2 with a message on any problem (missing wheel, validation failure).
 """
@@ -25,14 +32,48 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 WHEEL_DIR = ROOT / "wheels"
-PACKAGES = {"numba": "0.68.1", "llvmlite": "0.50.0"}
+# distribution -> version; the import name is in IMPORT_NAMES where it differs
+BINARY = {
+    "numba": "0.68.1",          # the engine's kernels
+    "llvmlite": "0.50.0",       # numba's compiler
+    "pillow": "11.3.0",         # image sources (PNG/JPEG, 8/16-bit), matplotlib's images
+    "matplotlib": "3.9.4",      # .png pictures of a pseudo-mesh, reports
+    "kiwisolver": "1.5.1",      # matplotlib's layout
+    "contourpy": "1.3.3",       # matplotlib's contours
+}
+PURE = {
+    "meshio": "5.3.5",          # SU2 meshes, VTK .vtu/.vtk, Gmsh .msh
+    "rich": "15.0.0",           # imported by meshio
+    "markdown-it-py": "4.3.0",  # rich's
+    "mdurl": "0.1.2",           # markdown-it-py's
+    "pygments": "2.21.0",       # rich's
+    "tqdm": "4.67.1",           # progress on the command line
+    "cycler": "0.12.1",         # matplotlib's
+    "fonttools": "4.69.1",      # matplotlib's
+    "packaging": "26.4",        # matplotlib's
+    "pyparsing": "3.3.3",       # matplotlib's
+    "python-dateutil": "4.0.0",  # matplotlib's
+}
+IMPORT_NAMES = {"pillow": "PIL", "markdown-it-py": "markdown_it", "python-dateutil": "dateutil",
+                "fonttools": "fontTools"}
 PYTHONS = ("3.11", "3.13")            # Blender 4.2-5.0, Blender 5.1+
-PLATFORMS = {                          # Blender platform -> (pip --platform, wheel-name tag)
-    "linux-x64": ("manylinux_2_28_x86_64", "manylinux_2_28_x86_64"),
-    "windows-x64": ("win_amd64", "win_amd64"),
-    "macos-arm64": ("macosx_12_0_arm64", "macosx_12_0_arm64"),
+PLATFORMS = {                          # Blender platform -> pip --platform tags (newest first)
+    "linux-x64": ("manylinux_2_28_x86_64", "manylinux_2_27_x86_64", "manylinux_2_17_x86_64",
+                  "manylinux2014_x86_64"),
+    "windows-x64": ("win_amd64",),
+    "macos-arm64": ("macosx_12_0_arm64", "macosx_11_0_arm64"),
 }
 PACKAGE_PATHS = ["__init__.py", "blender_manifest.toml", "addon", "engine", "README.md", "LICENSE"]
+
+
+def normalise(name):
+    """A distribution name as wheel file names spell it (``markdown-it-py`` -> ``markdown_it_py``)."""
+    return re.sub(r"[-_.]+", "_", name).lower()
+
+
+def import_names():
+    """The top-level module names the bundled wheels provide."""
+    return {IMPORT_NAMES.get(d, d.replace("-", "_")) for d in (*BINARY, *PURE)}
 
 
 def fail(message):
@@ -62,31 +103,103 @@ def manifest():
         return tomllib.load(f)
 
 
+def parse_wheel(name):
+    """(distribution, version, python tag, platform tag) of a wheel file name."""
+    parts = name[:-len(".whl")].split("-")
+    if len(parts) < 5:
+        raise ValueError(f"not a wheel file name: {name}")
+    return normalise(parts[0]), parts[1], parts[-3], parts[-1]
+
+
 def wheel_platform(name):
-    """The Blender platform a wheel file name is for (None if none of ours)."""
-    for plat, (_pip, tag) in PLATFORMS.items():
-        if tag in name:
-            return plat
+    """The Blender platform a wheel is for: one of :data:`PLATFORMS`, ``"any"``, or None."""
+    plat = parse_wheel(name)[3]
+    if plat == "any":
+        return "any"
+    if "x86_64" in plat and "linux" in plat:
+        return "linux-x64"
+    if plat == "win_amd64":
+        return "windows-x64"
+    if plat.startswith("macosx") and plat.endswith("arm64"):
+        return "macos-arm64"
     return None
 
 
-def download_wheels(names, platforms):
-    """pip-download the manifest's wheels that are missing from wheels/."""
-    WHEEL_DIR.mkdir(exist_ok=True)
+def wheel_fits(name, platforms):
+    return wheel_platform(name) in (*platforms, "any")
+
+
+def _pip_download(specs, dest, args):
+    cmd = [sys.executable, "-m", "pip", "download", "-q", "--only-binary=:all:", "--no-deps",
+           "-d", str(dest), *args, *specs]
+    proc = subprocess.run(cmd, capture_output=True, text=True)
+    if proc.returncode != 0:
+        fail(f"pip download {' '.join(specs)} failed:\n{proc.stderr.strip()[-2000:]}")
+
+
+def download_all(platforms, dest):
+    """Download every pinned wheel for ``platforms`` × :data:`PYTHONS` (and the pure ones) to ``dest``."""
+    dest.mkdir(parents=True, exist_ok=True)
     for plat in platforms:
-        pip_platform = PLATFORMS[plat][0]
         for py in PYTHONS:
-            tag = f"cp{py.replace('.', '')}"
-            missing = [n for n in names if wheel_platform(n) == plat and f"-{tag}-" in n
-                       and not (WHEEL_DIR / n).is_file()]
-            if not missing:
-                continue
-            print(f"downloading {', '.join(missing)}")
-            cmd = [sys.executable, "-m", "pip", "download", "-q", "--only-binary=:all:", "--no-deps",
-                   "--platform", pip_platform, "--python-version", py, "-d", str(WHEEL_DIR)]
-            cmd += [f"{pkg}=={ver}" for pkg, ver in PACKAGES.items()]
-            subprocess.run(cmd, check=True)
-    still = [n for n in names if wheel_platform(n) in platforms and not (WHEEL_DIR / n).is_file()]
+            plat_args = [a for tag in PLATFORMS[plat] for a in ("--platform", tag)]
+            _pip_download([f"{d}=={v}" for d, v in BINARY.items()], dest,
+                          [*plat_args, "--python-version", py])
+    _pip_download([f"{d}=={v}" for d, v in PURE.items()], dest,
+                  ["--platform", "any", "--implementation", "py", "--abi", "none",
+                   "--python-version", PYTHONS[0]])
+
+
+def expected_wheels(names):
+    """Problems with the manifest's wheel list ``names`` against the pins (empty list: none)."""
+    problems = []
+    pins = {normalise(d): v for d, v in {**BINARY, **PURE}.items()}
+    seen = set()
+    for n in names:
+        dist, ver, py, _plat = parse_wheel(n)
+        plat = wheel_platform(n)
+        if dist not in pins:
+            problems.append(f"{n}: {dist} is not pinned in BINARY or PURE")
+        elif ver != pins[dist]:
+            problems.append(f"{n}: version {ver}, pinned {pins[dist]}")
+        seen.add((dist, py if plat != "any" else "any", plat))
+    for d in BINARY:
+        for plat in PLATFORMS:
+            for py in PYTHONS:
+                if (normalise(d), f"cp{py.replace('.', '')}", plat) not in seen:
+                    problems.append(f"no {d} wheel for cp{py.replace('.', '')} {plat}")
+    for d in PURE:
+        if (normalise(d), "any", "any") not in seen:
+            problems.append(f"no pure-Python {d} wheel")
+    return problems
+
+
+def update_manifest():
+    """Download every pinned wheel and write their names into ``blender_manifest.toml``."""
+    download_all(list(PLATFORMS), WHEEL_DIR)
+    pins = {normalise(d): v for d, v in {**BINARY, **PURE}.items()}
+    names = sorted(n.name for n in WHEEL_DIR.glob("*.whl")
+                   if pins.get(parse_wheel(n.name)[0]) == parse_wheel(n.name)[1]
+                   and wheel_platform(n.name) is not None
+                   and parse_wheel(n.name)[2] in ("py3", *(f"cp{p.replace('.', '')}" for p in PYTHONS)))
+    problems = expected_wheels(names)
+    if problems:
+        fail("; ".join(problems))
+    path = ROOT / "blender_manifest.toml"
+    text = path.read_text()
+    text = re.sub(r"^wheels = \[[^\]]*\]", _toml_list("wheels", [f"./wheels/{n}" for n in names]),
+                  text, flags=re.M)
+    path.write_text(text)
+    print(f"{path}: {len(names)} wheels")
+
+
+def download_wheels(names, platforms):
+    """pip-download the pinned wheels when some that the manifest lists are missing from wheels/."""
+    want = [n for n in names if wheel_fits(n, platforms)]
+    if any(not (WHEEL_DIR / n).is_file() for n in want):
+        print(f"downloading the wheels for {', '.join(platforms)} into {WHEEL_DIR}")
+        download_all(platforms, WHEEL_DIR)
+    still = [n for n in want if not (WHEEL_DIR / n).is_file()]
     if still:
         fail(f"wheels listed in blender_manifest.toml are missing from {WHEEL_DIR}: {', '.join(still)}")
 
@@ -109,7 +222,7 @@ def stage(platforms, wheel_names, staging):
         elif src.is_file():
             shutil.copy2(src, staging / rel)
     (staging / "wheels").mkdir()
-    chosen = [n for n in wheel_names if wheel_platform(n) in platforms]
+    chosen = [n for n in wheel_names if wheel_fits(n, platforms)]
     for name in chosen:
         dst = staging / "wheels" / name
         try:
@@ -164,7 +277,12 @@ def main(argv=None):
                         help="build only this platform (repeatable; default: the manifest's)")
     parser.add_argument("--output-dir", default=None, help="where the zips go (default: dist/)")
     parser.add_argument("--no-download", action="store_true", help="fail instead of downloading missing wheels")
+    parser.add_argument("--update-manifest", action="store_true",
+                        help="download every pinned wheel and rewrite the manifest's wheel list")
     args = parser.parse_args(argv)
+    if args.update_manifest:
+        update_manifest()
+        return 0
     build(args.platform, args.output_dir, download=not args.no_download)
     return 0
 

@@ -89,6 +89,26 @@ def scene(addon):
     return scene
 
 
+@pytest.fixture(scope="session")
+def linux_zip(tmp_path_factory):
+    """The linux-x64 extension zip, built once per session (``scripts/build_extension.py``)."""
+    sys.path.insert(0, str(ROOT / "scripts"))
+    import build_extension
+
+    out = tmp_path_factory.mktemp("dist")
+    return build_extension.build(["linux-x64"], out)[0]
+
+
+@pytest.fixture(scope="session")
+def blender_python():
+    """The interpreter of a venv holding only the pinned bpy (``make blender-python``)."""
+    default = Path.home() / ".cache" / "metric-pseudomesh" / f"blender-python-{bpy.app.version_string.split()[0]}"
+    path = Path(os.environ.get("MPM_BLENDER_PYTHON") or default / "bin" / "python")
+    if not path.is_file():
+        pytest.fail(f"{path}: no Blender-like Python; run `make blender-python` (make test does)")
+    return str(path)
+
+
 def make_active(obj):
     view_layer = bpy.context.view_layer
     for other in view_layer.objects.selected:

@@ -156,6 +156,7 @@ def test_trace_with_smoothing_changes_the_metric_not_the_mesh(addon, eq13_grid):
     s.size_scale = 3.0
     s.smooth_iterations = 5
     job = addon.addon.tracing.TraceJob(bpy.context, eq13_grid, s)
+    job.run()
     raw = addon.addon.attributes.read_metric(eq13_grid).tensors
     assert not np.allclose(job.field.tensors, raw)
     assert any("smoothing" in n for n in job.notes)

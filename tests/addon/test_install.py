@@ -8,6 +8,7 @@ import json
 import os
 import subprocess
 import sys
+import tomllib
 import zipfile
 from pathlib import Path
 
@@ -42,22 +43,22 @@ os._exit(0)     # bpy 4.2 crashes in static destructors at exit (see conftest.py
 '''
 
 
-@pytest.fixture(scope="module")
-def linux_zip(tmp_path_factory):
-    out = tmp_path_factory.mktemp("dist")
-    zips = build_extension.build(["linux-x64"], out)
-    return zips[0]
-
-
 def test_zip_content(linux_zip):
     assert linux_zip.name == "metric_pseudomesh-0.1.0-linux_x64.zip"
     with zipfile.ZipFile(linux_zip) as z:
         names = z.namelist()
     assert "blender_manifest.toml" in names and "__init__.py" in names
     assert "addon/ops.py" in names and "engine/placement.py" in names
-    wheels = sorted(n for n in names if n.endswith(".whl"))
-    assert [w.split("-")[0] for w in wheels] == ["wheels/llvmlite"] * 2 + ["wheels/numba"] * 2
-    assert all("manylinux" in w for w in wheels) and not any("numpy" in n for n in names)
+    wheels = sorted(n[len("wheels/"):] for n in names if n.endswith(".whl"))
+    binary = sorted(w for w in wheels if not w.endswith("-none-any.whl"))
+    pure = sorted(w for w in wheels if w.endswith("-none-any.whl"))
+    # every compiled wheel for cp311 and cp313 on linux-x64, every pure one, nothing else
+    expected = sorted((build_extension.normalise(d), py) for d in build_extension.BINARY for py in ("cp311", "cp313"))
+    assert sorted((build_extension.parse_wheel(w)[0], build_extension.parse_wheel(w)[2]) for w in binary) == expected
+    assert all("linux" in build_extension.parse_wheel(w)[3] for w in binary)
+    assert sorted(build_extension.parse_wheel(w)[0] for w in pure) == sorted(
+        build_extension.normalise(d) for d in build_extension.PURE)
+    assert not any("numpy" in n or "scipy" in n for n in names)
     assert not any(n.startswith(("tests/", "scripts/", ".venv/", ".git/")) or "__pycache__" in n for n in names)
 
 
@@ -75,3 +76,21 @@ def test_install_enable_and_trace(linux_zip, tmp_path):
     assert out["points"] == out["last_points"] > 100
     assert str(tmp_path / "user") in out["numba_cache"] and out["numba_cache"].endswith("numba_cache")
     assert str(tmp_path / "user") in out["engine_module"]
+
+
+def test_every_platform_zip_passes_blenders_validator(tmp_path):
+    """Each platform's zip, validated by Blender's own ``blender_ext.py validate`` (from the bpy
+    wheel, with Blender's tag list), holds the compiled wheels of its platform only."""
+    zips = build_extension.build(list(build_extension.PLATFORMS), tmp_path)
+    tool, tags = build_extension.bpy_tools()
+    for z in zips:
+        proc = subprocess.run([sys.executable, str(tool), "validate", f"--valid-tags={tags}", str(z)],
+                              capture_output=True, text=True)
+        assert proc.returncode == 0, proc.stdout + proc.stderr
+        platform = z.stem.split("-")[-1].replace("_", "-")
+        with zipfile.ZipFile(z) as archive:
+            wheels = [n[len("wheels/"):] for n in archive.namelist() if n.endswith(".whl")]
+            manifest = archive.read("blender_manifest.toml").decode()
+        assert {build_extension.wheel_platform(w) for w in wheels} == {platform, "any"}, z.name
+        assert tomllib.loads(manifest)["build"]["generated"]["platforms"] == [platform]
+        assert len(wheels) == 2 * len(build_extension.BINARY) + len(build_extension.PURE)
