@@ -308,16 +308,38 @@ def _log_rows(tens, out):
 # validation helpers
 # ----------------------------------------------------------------------------------------------
 def spd_violations(tensors):
-    """Boolean mask of rows (m11, m12, m22) that are NaN/inf or not positive-definite."""
-    t = np.asarray(tensors, dtype=np.float64)
-    m11, m12, m22 = t[:, 0], t[:, 1], t[:, 2]
-    with np.errstate(invalid="ignore", over="ignore"):
+    """Boolean mask of rows (m11, m12, m22) that are NaN/inf or not positive-definite.
+
+    Judged relative to each tensor's scale: a row is divided by the power of two nearest its
+    largest entry (exact in floating point) before det > 1e-13·m11·m22 is tested, so that
+    diag(1e300, 1e300) and diag(1e-300, 1e-300) are SPD (the products would overflow or
+    underflow otherwise); for other tensors the test is bit for bit the unscaled one.
+    """
+    t = np.asarray(tensors, dtype=np.float64).reshape(-1, 3)
+    with np.errstate(invalid="ignore", over="ignore", under="ignore", divide="ignore"):
+        finite = np.isfinite(t).all(axis=1)
+        big = np.where(finite, np.abs(t).max(axis=1), 1.0)
+        _, e = np.frexp(np.where(big > 0, big, 1.0))
+        s = np.ldexp(1.0, e)[:, None]
+        u = np.where(finite[:, None], t / s, 1.0)
+        m11, m12, m22 = u[:, 0], u[:, 1], u[:, 2]
         det = m11 * m22 - m12 * m12
-        bad = ~np.isfinite(t).all(axis=1) | ~(m11 > 0) | ~(m22 > 0) | ~(det > 1e-13 * m11 * m22)
+        bad = ~finite | ~(m11 > 0) | ~(m22 > 0) | ~(det > 1e-13 * m11 * m22)
     return bad
 
 
-def check_spd(tensors, where, positions=None):
+def sqrt_det(tensors):
+    """√det of rows (m11, m12, m22), computed as √m11·√(m22 − m12²/m11) so that huge and tiny
+    SPD tensors do not overflow or underflow; NaN where not positive-definite."""
+    t = np.asarray(tensors, dtype=np.float64).reshape(-1, 3)
+    with np.errstate(all="ignore"):
+        m11 = t[:, 0]
+        schur = t[:, 2] - (t[:, 1] / m11) * t[:, 1]
+        out = np.sqrt(m11) * np.sqrt(schur)
+    return np.where((m11 > 0) & (schur >= 0), out, np.nan)
+
+
+def check_spd(tensors, where, positions=None, prefix=""):
     """Raise :class:`MetricError` naming how many tensors are bad and the first one.
 
     ``where(i)`` formats the location of row i (e.g. "vertex 12" or "grid node (3, 4)").
@@ -332,7 +354,7 @@ def check_spd(tensors, where, positions=None):
         if positions is not None:
             pos = " at (x, y) = (%.6g, %.6g)" % tuple(np.asarray(positions)[i][:2])
         raise MetricError(
-            f"{n_bad} of {len(bad)} metric tensors are NaN/infinite or not symmetric "
+            f"{prefix}{n_bad} of {len(bad)} metric tensors are NaN/infinite or not symmetric "
             f"positive-definite; the first is {where(i)}{pos}: (m11, m12, m22) = "
             f"({t[0]:.6g}, {t[1]:.6g}, {t[2]:.6g}) is {kind}"
         )
@@ -411,6 +433,23 @@ class MetricField:
         """JSON-serialisable description (goes into the output's ``meta``)."""
         return {"name": self.name, "kind": type(self).__name__, "size_scale": self.size_scale}
 
+    def unit_cells(self, samples=256):
+        """About ∫ √det M over the domain (size scale included): the number of unit cells of the
+        pseudo-mesh, and so a measure of the work of tracing it, known before any tracing.
+
+        This base version samples the centres of a samples × samples grid over the bounding
+        box; P1 and grid fields integrate over their own triangles / cells instead (exact for
+        what they store, whatever their grading).
+        """
+        x0, y0, x1, y1 = (float(v) for v in self.bbox)
+        dx, dy = (x1 - x0) / samples, (y1 - y0) / samples
+        i = np.arange(samples) + 0.5
+        gx, gy = np.meshgrid(x0 + dx * i, y0 + dy * i)
+        m = self.metric(np.column_stack([gx.ravel(), gy.ravel()]))
+        with np.errstate(all="ignore"):
+            d = np.nan_to_num(sqrt_det(m), nan=0.0)
+            return float(d.sum() * dx * dy)
+
     def __repr__(self):
         return f"<{type(self).__name__} {self.name!r} bbox={tuple(np.round(self.bbox, 6))}>"
 
@@ -446,10 +485,11 @@ class AnalyticField(MetricField):
         return d
 
 
-def triangle_neighbours(tris):
+def triangle_neighbours(tris, index_base=0):
     """(T, 3) array: the triangle across the edge opposite corner k, -1 on the boundary.
 
-    Also raises :class:`MetricError` for non-manifold edges (shared by more than 2 triangles).
+    Also raises :class:`MetricError` for non-manifold edges (shared by more than 2 triangles),
+    naming the edge's vertices counted from ``index_base``.
     """
     T = len(tris)
     if T == 0:
@@ -470,7 +510,8 @@ def triangle_neighbours(tris):
         i = int(np.flatnonzero(same[1:] & same[:-1])[0])
         e = order[i]
         raise MetricError(
-            f"edge ({lo[e]}, {hi[e]}) is shared by more than two triangles (non-manifold mesh)"
+            f"edge between vertices {lo[e] + index_base} and {hi[e] + index_base} is shared by more than "
+            "two triangles (non-manifold mesh)"
         )
     i = np.flatnonzero(same)
     e1, e2 = order[i], order[i + 1]
@@ -490,12 +531,16 @@ class P1Field(MetricField):
     interpolation : "linear" (term by term, the paper's) or "log" (log-Euclidean)
     size_scale : float          target sizes × s (M / s²)
     name : str                  where the field came from (file name), for messages and meta
+    index_base : int            how messages number vertices and triangles (0; files read
+                                from a format that counts from 1, such as Medit, give 1)
 
     The domain is the union of the triangles, so holes (an airfoil) stay holes. Inputs are
     copied, never modified.
     """
 
-    def __init__(self, vertices, triangles, tensors, interpolation="linear", size_scale=1.0, name="mesh"):
+    def __init__(self, vertices, triangles, tensors, interpolation="linear", size_scale=1.0, name="mesh",
+                 index_base=0):
+        base = int(index_base)
         verts = np.array(vertices, dtype=np.float64)
         if verts.ndim != 2 or verts.shape[1] < 2:
             raise MetricError(f"{name}: vertices must be an (N, 2) array, got shape {verts.shape}")
@@ -509,17 +554,19 @@ class P1Field(MetricField):
             )
         if not np.isfinite(verts).all():
             i = int(np.flatnonzero(~np.isfinite(verts).all(axis=1))[0])
-            raise MetricError(f"{name}: vertex {i} has a NaN or infinite coordinate")
+            raise MetricError(f"{name}: vertex {i + base} has a NaN or infinite coordinate")
         if len(tris) == 0:
             raise MetricError(f"{name}: the mesh has no triangles")
         if tris.min() < 0 or tris.max() >= len(verts):
             bad = int(np.flatnonzero((tris < 0).any(axis=1) | (tris >= len(verts)).any(axis=1))[0])
-            raise MetricError(f"{name}: triangle {bad} references a vertex outside 0..{len(verts) - 1}")
+            raise MetricError(f"{name}: triangle {bad + base} references a vertex outside "
+                              f"{base}..{len(verts) - 1 + base}")
         if interpolation not in INTERPOLATIONS:
             raise ParameterError(f"interpolation must be one of {list(INTERPOLATIONS)}, got {interpolation!r}")
         used = np.zeros(len(verts), bool)
         used[tris.ravel()] = True
-        check_spd(np.where(used[:, None], tens, 1.0 * np.array([1.0, 0.0, 1.0])), lambda i: f"at vertex {i}", verts)
+        check_spd(np.where(used[:, None], tens, 1.0 * np.array([1.0, 0.0, 1.0])), lambda i: f"at vertex {i + base}",
+                  verts, prefix=f"{name}: ")
         s = _check_size_scale(size_scale)
         # orientation: counter-clockwise; drop zero-area triangles
         p0, p1, p2 = verts[tris[:, 0]], verts[tris[:, 1]], verts[tris[:, 2]]
@@ -528,6 +575,9 @@ class P1Field(MetricField):
         tris[flip] = tris[flip][:, [0, 2, 1]]
         keep = area2 != 0
         self.dropped_triangles = int((~keep).sum())
+        if not keep.any():
+            raise MetricError(f"{name}: all {len(tris)} triangles have zero area (their vertices are collinear "
+                              "or coincide); the mesh covers no domain")
         tris = np.ascontiguousarray(tris[keep])
         self.name = name
         self.size_scale = s
@@ -536,7 +586,10 @@ class P1Field(MetricField):
         self.triangles = tris
         self.tensors = tens
         self.bbox = np.array([verts[used, 0].min(), verts[used, 1].min(), verts[used, 0].max(), verts[used, 1].max()])
-        neigh = triangle_neighbours(tris)
+        try:
+            neigh = triangle_neighbours(tris, base)
+        except MetricError as exc:
+            raise MetricError(f"{name}: {exc}") from None
         vtri = np.full(len(verts), -1, np.int64)
         vtri[tris[:, 0]] = np.arange(len(tris))
         vtri[tris[:, 1]] = np.arange(len(tris))
@@ -558,6 +611,16 @@ class P1Field(MetricField):
         d = super().describe()
         d.update(vertices=len(self.vertices), triangles=len(self.triangles), interpolation=self.interpolation)
         return d
+
+    def unit_cells(self, samples=None):
+        """∫ √det M over the triangles: area × mean √det M of the corners, per triangle."""
+        v, t = self.vertices, self.triangles
+        p0, p1, p2 = v[t[:, 0]], v[t[:, 1]], v[t[:, 2]]
+        with np.errstate(all="ignore"):
+            area = 0.5 * np.abs((p1[:, 0] - p0[:, 0]) * (p2[:, 1] - p0[:, 1]) - (p2[:, 0] - p0[:, 0]) * (p1[:, 1] - p0[:, 1]))
+            d = sqrt_det(self.tensors)
+            mean = (d[t[:, 0]] + d[t[:, 1]] + d[t[:, 2]]) / 3.0
+            return float((area * mean).sum() * self.data[1][0])
 
 
 class GridField(MetricField):
@@ -582,7 +645,7 @@ class GridField(MetricField):
         if interpolation not in INTERPOLATIONS:
             raise ParameterError(f"interpolation must be one of {list(INTERPOLATIONS)}, got {interpolation!r}")
         flat = tens.reshape(-1, 3)
-        check_spd(flat, lambda k: f"at grid node (i, j) = ({k % nx}, {k // nx})")
+        check_spd(flat, lambda k: f"at grid node (i, j) = ({k % nx}, {k // nx})", prefix=f"{name}: ")
         s = _check_size_scale(size_scale)
         self.name = name
         self.size_scale = s
@@ -606,6 +669,17 @@ class GridField(MetricField):
         d = super().describe()
         d.update(shape=list(self.shape), origin=list(self.origin), spacing=list(self.spacing), interpolation=self.interpolation)
         return d
+
+    def unit_cells(self, samples=None):
+        """∫ √det M over the grid: the trapezoidal rule on the nodes."""
+        ny, nx = self.shape
+        wy = np.ones(ny)
+        wx = np.ones(nx)
+        wy[[0, -1]] = 0.5
+        wx[[0, -1]] = 0.5
+        with np.errstate(all="ignore"):
+            d = sqrt_det(self.tensors.reshape(-1, 3)).reshape(ny, nx)
+            return float((wy[:, None] * wx[None, :] * d).sum() * self.spacing[0] * self.spacing[1] * self.data[1][0])
 
 
 def field_meta_json(field):

@@ -264,13 +264,14 @@ def _smooth_kernel(tens, indptr, nbrs, weights, iterations, relax):
     return cur
 
 
-def smooth(vertices, edges, tensors, iterations, relax=0.1):
+def smooth(vertices, edges, tensors, iterations, relax=0.1, index_base=0):
     """Paper Eq. 14, term by term: M_i ← M_i + ω Σ_j (M_j − M_i)/l_ij / Σ_j 1/l_ij.
 
     j runs over the vertices sharing an edge with i (``edges`` (E, 2)), l_ij is their Euclidean
     distance; all vertices are updated together (Jacobi) at each of ``iterations``. With
     0 < ω ≤ 1 each step is a convex combination, so SPD tensors stay SPD and sizes stay within
-    their range. Works for any tensor-like rows (N, k).
+    their range. Works for any tensor-like rows (N, k). ``index_base``: how messages number
+    vertices (1 for a Medit file's).
     """
     t = np.array(tensors, dtype=np.float64)
     iterations = int(iterations)
@@ -286,7 +287,8 @@ def smooth(vertices, edges, tensors, iterations, relax=0.1):
     length = np.sqrt(((v[nbrs] - v[src]) ** 2).sum(axis=1))
     if np.any(length <= 0):
         k = int(np.flatnonzero(length <= 0)[0])
-        raise MetricError(f"vertices {src[k]} and {nbrs[k]} coincide (a zero-length edge); cannot smooth")
+        raise MetricError(f"vertices {src[k] + index_base} and {nbrs[k] + index_base} coincide (a zero-length edge); "
+                          "cannot smooth")
     squeeze = t.ndim == 1
     t2 = np.ascontiguousarray(t.reshape(len(t), -1))
     if t2.shape[1] != 3:
