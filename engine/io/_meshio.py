@@ -19,11 +19,46 @@ def meshio_read(path, file_format=None):
         raise SourceError(f"{path}: no such file")
     sink = _io.StringIO()
     try:
-        with contextlib.redirect_stdout(sink), contextlib.redirect_stderr(sink):
+        with quiet_meshio(sink):
             return meshio.read(path, file_format=file_format)
-    except Exception as exc:  # meshio raises ReadError, ValueError, IndexError, KeyError, ...
-        msg = str(exc) or type(exc).__name__
-        raise SourceError(f"{path}: cannot be read as {file_format or 'a mesh'} ({msg})") from None
+    except (Exception, SystemExit) as exc:  # ReadError, ValueError, IndexError, ...; sys.exit(1) on some
+        msg = failure_reason(exc, sink)
+        raise SourceError(f"{path}: cannot be read as {file_format or 'a mesh'} ({msg}; truncated or not "
+                          f"this format?)") from None
+
+
+@contextlib.contextmanager
+def quiet_meshio(sink):
+    """Send meshio's prints and log records to ``sink`` while reading."""
+    import logging
+
+    handler = logging.StreamHandler(sink)
+    loggers = [logging.getLogger(), logging.getLogger("meshio")]
+    saved = [(lg, lg.handlers[:], lg.propagate) for lg in loggers]
+    try:
+        for lg in loggers:
+            lg.handlers = [handler]
+        loggers[1].propagate = False
+        with contextlib.redirect_stdout(sink), contextlib.redirect_stderr(sink):
+            yield
+    finally:
+        for lg, handlers, propagate in saved:
+            lg.handlers = handlers
+            lg.propagate = propagate
+
+
+def failure_reason(exc, sink):
+    """What went wrong, for a message: the exception's text, or (meshio calls sys.exit after
+    printing its reason) the last meaningful line it printed."""
+    if not isinstance(exc, SystemExit):
+        text = str(exc).strip()
+        if text:
+            return text.splitlines()[0][:200]
+    lines = [ln.strip() for ln in sink.getvalue().splitlines() if ln.strip()]
+    lines = [ln for ln in lines if not ln.startswith("Error: Couldn't read file")]
+    if lines:
+        return lines[-1][:200]
+    return type(exc).__name__ if not isinstance(exc, SystemExit) else "no valid data found"
 
 
 def planar_cells(mesh, path):

@@ -132,7 +132,13 @@ def read_mesh(path):
             return np.zeros((0, nodes), np.int64)
         start, cnt, width, kw = blocks[key]
         arr = tok.numbers(start, cnt * width, f"{key.capitalize()} ({cnt} records of {width} numbers)").reshape(cnt, width)
-        idx = arr[:, :nodes].astype(np.int64) - 1
+        corners = arr[:, :nodes]
+        whole = np.isfinite(corners) & (corners == np.round(corners))
+        if not whole.all():
+            r, c = (int(v) for v in np.argwhere(~whole)[0])
+            raise SourceError(f"{tok.where(start + r * width + c)}: {label} {r + 1}: vertex number "
+                              f"{tok.words[start + r * width + c]!r} is not an integer")
+        idx = corners.astype(np.int64) - 1
         bad = (idx < 0) | (idx >= count)
         if bad.any():
             r = int(np.flatnonzero(bad.any(axis=1))[0])

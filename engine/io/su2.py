@@ -6,13 +6,13 @@ the file has one, otherwise derived from the conservative variables with γ = 1.
 u = m/ρ, p from the ``Pressure`` column or p = (γ − 1)(ρE − ½|m|²/ρ), Mach = |u| / √(γ p / ρ).
 """
 
-import contextlib
 import io as _io
 import os
 
 import numpy as np
 
 from ..errors import SourceError
+from ._meshio import failure_reason, quiet_meshio
 from ._text import read_text
 
 GAMMA = 1.4
@@ -34,13 +34,53 @@ def read_su2_mesh(path):
         raise SourceError(f"{path}: no such file")
     sink = _io.StringIO()
     try:
-        with contextlib.redirect_stdout(sink), contextlib.redirect_stderr(sink):
+        with quiet_meshio(sink):
             mesh = meshio.read(path, file_format="su2")
     except SourceError:
         raise
-    except Exception as exc:  # meshio raises many kinds (ReadError, ValueError, IndexError...)
-        raise SourceError(f"{path}: not a readable SU2 mesh ({type(exc).__name__}: {exc})") from None
-    return _cells_of(mesh, path)
+    except (Exception, SystemExit) as exc:  # meshio raises many kinds (ReadError, ValueError, ...), or exits
+        raise SourceError(f"{path}: not a readable SU2 mesh ({failure_reason(exc, sink)}; truncated?)") from None
+    v, t, q = _cells_of(mesh, path)
+    n = len(v)
+    if (len(t) and (t.min() < 0 or t.max() >= n)) or (len(q) and (q.min() < 0 or q.max() >= n)):
+        raise SourceError(_bad_element_message(path, n))
+    return v, t, q
+
+
+# SU2 element types: VTK numbers -> number of points (the 2-D ones)
+_SU2_NODES = {3: 2, 5: 3, 9: 4}
+
+
+def _bad_element_message(path, n_points):
+    """Where the first element naming a point outside 0..N-1 is (SU2 counts points from 0)."""
+    lines = read_text(path).splitlines()
+    generic = f"{path}: an element uses a point outside 0..{n_points - 1} (the file has {n_points} points)"
+    start = next((k for k, ln in enumerate(lines) if ln.strip().upper().startswith("NELEM")), None)
+    if start is None:
+        return generic
+    try:
+        count = int(lines[start].split("=", 1)[1].split()[0])
+    except (IndexError, ValueError):
+        return generic
+    k = 0
+    for j in range(start + 1, len(lines)):
+        words = lines[j].split("%", 1)[0].split()
+        if not words:
+            continue
+        if k >= count:
+            break
+        try:
+            kind = int(words[0])
+            ids = [int(w) for w in words[1: 1 + _SU2_NODES.get(kind, 0)]]
+        except ValueError:
+            return f"{path}:{j + 1}: element {k}: not a list of integers"
+        bad = [i for i in ids if not 0 <= i < n_points]
+        if bad:
+            shape = {3: "line", 5: "triangle", 9: "quadrilateral"}.get(kind, f"type {kind}")
+            return (f"{path}:{j + 1}: element {k} (a {shape}) uses point {bad[0]}, but the file has {n_points} "
+                    f"points (0..{n_points - 1}, SU2 counts from 0)")
+        k += 1
+    return generic
 
 
 def _cells_of(mesh, path):
