@@ -1,5 +1,11 @@
 import sys
 
-from .cli import main
+try:
+    from .cli import main
 
-sys.exit(main())
+    code = main()
+except KeyboardInterrupt:       # Ctrl-C while the engine (numba, numpy) is still importing
+    from .cli import interrupted
+
+    code = interrupted()
+sys.exit(code)

@@ -49,18 +49,35 @@ def build_parser():
     return parser
 
 
-def main(argv=None):
-    """Entry point; returns the process exit code (0 ok, 2 bad input, 130 interrupted)."""
-    parser = build_parser()
-    args = parser.parse_args(argv)
+def interrupted():
+    """Ctrl-C: one line on stderr, exit code 130 (128 + SIGINT), no traceback. A second Ctrl-C
+    while this runs is ignored."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     try:
+        sys.stderr.write("interrupted\n")
+        sys.stderr.flush()
+    except (OSError, ValueError):
+        pass
+    return 130
+
+
+def main(argv=None):
+    """Entry point; returns the process exit code (0 ok, 2 bad input, 130 interrupted).
+
+    Ctrl-C anywhere (importing the engine, reading, tracing, writing) is a clean "interrupted":
+    outputs are written atomically, so nothing half-written is left behind.
+    """
+    try:
+        parser = build_parser()
+        args = parser.parse_args(argv)
         return int(args._run(args) or 0)
     except EngineError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        print("interrupted", file=sys.stderr)
-        return 130
+        return interrupted()
 
 
 if __name__ == "__main__":
