@@ -67,6 +67,21 @@ PRESETS = {
                   midgap=False, min_line_length=0.0, proximity_tolerance=0.0, cancel_distance=0.0),
 }
 
+# Bounds on a run's work, decided before the work starts (issue 17); one place for all of them.
+# The defaults keep a run to about a minute and under 2 GB on a 2-core laptop (measured on this
+# project's VM: tracing 0.2 s per 1000 cells on smooth metrics, up to 1.7 s on the noisy
+# Riemann portrait; smoothing 60 million vertex-iterations per second; the image Hessian's six
+# Gaussian filter passes 0.2-0.7 billion taps per second each; an image costs about 200 bytes
+# per pixel before tracing). Each is raised on the command line by the option named in its
+# refusal.
+LIMITS = dict(
+    max_cells=50_000,            # --max-cells: ∫√det M over the domain (≈ unit cells), × max(1, 0.25 / max_step)
+    max_pixels=4_000_000,        # --max-pixels: pixels of an image source, checked from its header
+    max_smooth_work=2_000_000_000,   # --max-smooth-work: --smooth iterations × vertices (pixels)
+    max_filter_work=3_000_000_000,   # --max-filter-work: pixels × Gaussian taps (2⌈4σ⌉ + 1) per pass
+)
+SEED_MAX = 2 ** 63 - 1   # seeds are 0 .. 2^63 - 1 (one int64 kernel specialisation)
+
 DIST_CAP = 1.5  # metric: distances beyond this are "far" for seed priorities
 
 
@@ -603,8 +618,8 @@ def _validate(p):
         p["seed"] = int(p["seed"])
     except (TypeError, ValueError):
         raise ParameterError(f"seed must be an integer, got {p['seed']!r}") from None
-    if p["seed"] < 0:
-        raise ParameterError(f"seed must be >= 0, got {p['seed']}")
+    if not 0 <= p["seed"] <= SEED_MAX:
+        raise ParameterError(f"seed must be an integer in 0 .. 2^63 - 1 = {SEED_MAX}, got {p['seed']}")
     p["max_probe_rounds"] = int(p["max_probe_rounds"])
 
 
@@ -745,7 +760,50 @@ class _Saturation:
         return points, offsets, fam[:L].astype(np.int8), stops[:L].astype(np.int8), orig[:L].astype(np.int8), arc
 
 
-def trace(field, progress=None, cancel=None, seed_lines=None, preset="default", **params):
+def limit_value(name, value=None):
+    """``value`` (a user's limit) or the default of :data:`LIMITS`; ParameterError if not > 0."""
+    v = LIMITS[name] if value is None else value
+    try:
+        v = float(v)
+    except (TypeError, ValueError):
+        raise ParameterError(f"--{name.replace('_', '-')} must be a number, got {value!r}") from None
+    if not v > 0:
+        raise ParameterError(f"--{name.replace('_', '-')} must be > 0, got {value!r}")
+    return v
+
+
+def check_cells(field, max_cells=None, max_step=None):
+    """Refuse, before any work, a field whose pseudo-mesh would take too long to trace.
+
+    The work is estimated as the metric area of the domain, ∫√det M ≈ the number of unit cells
+    (:meth:`MetricField.unit_cells`), times max(1, 0.25 / max_step) when the steps are shorter
+    than the default. Raises :class:`ParameterError` giving the estimate and the options that
+    change it; returns the number of cells.
+    """
+    limit = limit_value("max_cells", max_cells)
+    cells = float(field.unit_cells())
+    step = DEFAULTS["max_step"] if max_step is None else float(max_step)
+    factor = max(1.0, DEFAULTS["max_step"] / step)
+    work = max(cells, 1.0) * factor
+    if work <= limit:
+        return cells
+    name = getattr(field, "name", "metric")
+    if not cells * 1.0 <= limit:
+        s = float(getattr(field, "size_scale", 1.0))
+        hint = ""
+        if np.isfinite(cells) and cells > 0:
+            hint = f" (--size-scale {s * math.sqrt(cells / limit):.3g} would give about {limit:.0f})"
+        raise ParameterError(
+            f"{name}: the metric asks for about {cells:.3g} unit cells (∫√det M over the domain, at size scale "
+            f"{s:g}); the limit is {limit:.0f} (about a minute of tracing). Sizes too small for the domain? "
+            f"A larger --size-scale S divides the count by S²{hint}; or raise the limit with --max-cells N")
+    raise ParameterError(
+        f"{name}: --max-step {step:g} takes about {factor:.3g} times the steps of the default "
+        f"{DEFAULTS['max_step']:g}: about {work:.3g} cell-equivalents of work for {cells:.3g} unit cells; the limit "
+        f"is {limit:.0f}. Use a larger --max-step, or raise the limit with --max-cells N")
+
+
+def trace(field, progress=None, cancel=None, seed_lines=None, preset="default", max_cells=None, **params):
     """Saturate the domain of ``field`` with tensor lines of both families.
 
     Parameters (metric units unless noted; defaults in :data:`DEFAULTS`, ``preset="paper"``
@@ -759,11 +817,17 @@ def trace(field, progress=None, cancel=None, seed_lines=None, preset="default", 
     those points along those directions (separatrices). When None and ``separatrices`` is true,
     engine.topology (if present) supplies them and its arrays go into ``extras``.
     ``progress(fraction, message)`` is called between batches; ``cancel()`` returning True
-    raises :class:`engine.errors.Cancelled`.
+    raises :class:`engine.errors.Cancelled` (also polled before the topology and the probes).
+
+    ``max_cells``: refuse (:class:`ParameterError`) fields whose estimated work exceeds it
+    (:func:`check_cells`; default ``LIMITS["max_cells"]``, ``math.inf`` for no limit).
 
     Returns a :class:`engine.pseudomesh.PseudoMesh`.
     """
     p = resolve_params(preset, **params)
+    cells = check_cells(field, max_cells, p["max_step"])
+    if cancel is not None and cancel():
+        raise Cancelled("tracing cancelled")
     t_start = time.perf_counter()
     timings = {}
     prm = _param_vector(p)
@@ -776,6 +840,8 @@ def trace(field, progress=None, cancel=None, seed_lines=None, preset="default", 
         extras.update(topo)
         messages.extend(topo_messages)
     timings["topology"] = time.perf_counter() - t_start
+    if cancel is not None and cancel():
+        raise Cancelled("tracing cancelled")
 
     t0 = time.perf_counter()
     probes = metric_probes(field.data, np.asarray(field.bbox, np.float64), p["probe_spacing"], p["seed"])
@@ -836,10 +902,24 @@ def trace(field, progress=None, cancel=None, seed_lines=None, preset="default", 
     timings["assemble"] = time.perf_counter() - t0
     timings["total"] = time.perf_counter() - t_start
     if len(family) == 0:
-        messages.append(
-            f"no tensor line could be traced: the metric is isotropic (anisotropy "
-            f"(λ1-λ2)/(λ1+λ2) < {p['min_anisotropy']:g}) on {100 * isotropic_share:.0f}% of the domain; "
-            "make it slightly anisotropic (e.g. eq12 with --eps) or smooth it, or lower --min-anisotropy")
+        if len(probes) == 0:
+            messages.append(
+                "no tensor line could be traced: no probe fell inside the domain (it is too thin or too "
+                "small next to its bounding box, or the sizes are much larger than the domain)")
+        elif isotropic_share >= 0.5:
+            messages.append(
+                f"no tensor line could be traced: the metric is isotropic (anisotropy "
+                f"(λ1-λ2)/(λ1+λ2) < {p['min_anisotropy']:g}) on {100 * isotropic_share:.0f}% of the domain; "
+                "make it slightly anisotropic (e.g. eq12 with --eps) or smooth it, or lower --min-anisotropy")
+        elif not cells >= 10.0:
+            messages.append(
+                f"no tensor line could be traced: the domain holds only about {cells:.3g} unit cells "
+                f"(∫√det M), so every line is shorter than --min-line-length {p['min_line_length']:g}: the "
+                "sizes are larger than the domain; use a smaller --size-scale")
+        else:
+            messages.append(
+                f"no tensor line could be traced, though the metric is anisotropic on "
+                f"{100 * (1 - isotropic_share):.0f}% of the domain (about {cells:.3g} unit cells)")
     if progress is not None:
         progress(1.0, f"done: {len(family)} lines, {len(points)} points")
     params_out = {k: (float(v) if isinstance(v, (np.floating,)) else v) for k, v in p.items()}
@@ -879,7 +959,7 @@ def add_trace_arguments(parser):
     g = parser.add_argument_group("tracing (metric units unless noted)")
     g.add_argument("--preset", choices=sorted(PRESETS), default="default",
                    help="'paper': d_p=1/sqrt2, d_s=sqrt2 as in the paper (lines about sqrt2 apart)")
-    g.add_argument("--seed", type=int, default=None, help="random seed (default 0)")
+    g.add_argument("--seed", type=int, default=None, help="random seed, 0 .. 2^63-1 (default 0)")
     g.add_argument("--theta-p", type=float, default=None, metavar="DEG", help="proximity cone half-angle (default 20)")
     g.add_argument("--dp", type=float, default=None, metavar="X", help="proximity distance d_p (default 0.75)")
     g.add_argument("--ds", type=float, default=None, metavar="X", help="seed distance d_s (default 1)")
@@ -896,6 +976,9 @@ def add_trace_arguments(parser):
                    help="do not seed wedge/trisector pairs closer than X metric units (default 1; "
                         "0 seeds every degenerate point, as the paper)")
     g.add_argument("--quiet", action="store_true", help="no progress bar")
+    parser.add_argument("--max-cells", type=float, default=None, metavar="N",
+                        help=f"refuse metrics asking for more unit cells (integral of sqrt(det M)) than N, before tracing "
+                             f"(default {LIMITS['max_cells']:g}, about a minute)")
 
 
 def params_from_args(args):
@@ -910,17 +993,21 @@ def params_from_args(args):
 def cmd_trace(args):
     import sys
 
-    from .sources import field_from_args
+    from .io import check_not_inputs
+    from .sources import field_from_args, source_inputs
 
     params = params_from_args(args)
     p = resolve_params(args.preset, **params)  # validate before reading anything heavy
     out = args.output
     _check_output_path(out)
+    check_not_inputs([out], source_inputs(args))
+    max_cells = limit_value("max_cells", getattr(args, "max_cells", None))
     field = field_from_args(args)
     bar = None if args.quiet else _ProgressBar()
     t0 = time.perf_counter()
     try:
-        pm = trace(field, progress=bar, preset=args.preset, **{k: v for k, v in p.items() if k in DEFAULTS})
+        pm = trace(field, progress=bar, preset=args.preset, max_cells=max_cells,
+                   **{k: v for k, v in p.items() if k in DEFAULTS})
     finally:
         if bar is not None:
             bar.close()

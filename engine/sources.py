@@ -42,16 +42,18 @@ tensors, ``--fix-spd`` repairing non-SPD ones) → ``--intersect`` → ``--smoot
 """
 
 import json
+import math
 import os
 
 import numpy as np
 
 from . import operations as ops
 from .errors import MetricError, ParameterError, SourceError
-from .expressions import evaluate, names_in
+from .expressions import _shown as shown_expression, evaluate, names_in
 from .fields import ANALYTIC, INTERPOLATIONS, AnalyticField, GridField, P1Field, spd_violations
 from .hessian import GRID_METHODS, MESH_METHODS, hessian_grid, recover_hessian
-from .io import SourceData, metric_rows, read_source
+from .io import SourceData, check_not_inputs, input_files, metric_rows, read_source
+from .placement import LIMITS, limit_value
 
 # Defaults of Eq. 5 (see the module docstring); chosen so the real cases in ../shared/data give
 # pseudo-meshes of a few thousand cells (MMG, SU2) and a few tens of thousands (the portrait).
@@ -82,6 +84,9 @@ OPTION_DEFAULTS = dict(
     max_anisotropy=None,
     fix_spd=False,
     interpolation="linear",
+    max_pixels=None,          # None: the defaults of engine.placement.LIMITS
+    max_smooth_work=None,
+    max_filter_work=None,
 )
 
 
@@ -128,6 +133,13 @@ def add_source_arguments(parser):
     g.add_argument("--fix-spd", action="store_true", help="clamp the eigenvalues of non-SPD file tensors instead of failing")
     g.add_argument("--interpolation", choices=list(INTERPOLATIONS), default="linear",
                    help="inside triangles/cells: term by term (linear, the paper's) or log-Euclidean (log)")
+    g = parser.add_argument_group("limits on the work (refused before it starts; raise them for bigger runs)")
+    g.add_argument("--max-pixels", type=float, metavar="N",
+                   help=f"largest image, in pixels (default {LIMITS['max_pixels']:.3g})")
+    g.add_argument("--max-smooth-work", type=float, metavar="N",
+                   help=f"largest --smooth iterations x vertices (default {LIMITS['max_smooth_work']:.3g})")
+    g.add_argument("--max-filter-work", type=float, metavar="N",
+                   help=f"largest image pixels x Gaussian taps 2*ceil(4 sigma)+1 (default {LIMITS['max_filter_work']:.3g})")
 
 
 def options_from_args(args):
@@ -183,7 +195,8 @@ class MetricSource:
             ny, nx = self.grid_shape
             f = SourceGridField(self.metric.reshape(ny, nx, 3), (0.0, 0.0), (1.0, 1.0), interpolation, size_scale, name)
         else:
-            f = SourceP1Field(self.vertices, self.triangles, self.metric, interpolation, size_scale, name)
+            f = SourceP1Field(self.vertices, self.triangles, self.metric, interpolation, size_scale, name,
+                              index_base=self.data.index_base)
         f.source_description = self.description
         f.notes = self.notes
         return f
@@ -245,12 +258,15 @@ def _default_choice(data):
 
 def _solution_values(data, expression):
     """The scalar solution (N,) named/computed by ``expression``; clear errors otherwise."""
-    where = f"{data.path}: --hessian-of {expression!r}"
+    where = f"{data.path}: --hessian-of {shown_expression(str(expression))}"
     if expression in data.fields and data.kinds.get(expression) == "tensor":
         raise SourceError(f"{where}: {expression} is a tensor field; use it as --metric-field {expression}")
     if not data.fields:
         raise SourceError(f"{where}: the file holds no solution fields (pass --sol FILE)")
-    u = evaluate(expression, data.fields)
+    try:
+        u = evaluate(expression, data.fields)
+    except SourceError as exc:
+        raise SourceError(f"{data.path}: {exc}") from None
     if np.ndim(u) == 0:
         raise SourceError(f"{where}: the expression is a constant; its Hessian is zero")
     if u.ndim != 1:
@@ -259,7 +275,7 @@ def _solution_values(data, expression):
     if bad.any():
         i = int(np.flatnonzero(bad)[0])
         x, y = data.vertices[i]
-        raise SourceError(f"{where}: {int(bad.sum())} values are NaN or infinite; the first at vertex {i} "
+        raise SourceError(f"{where}: {int(bad.sum())} values are NaN or infinite; the first at {data.vertex_name(i)} "
                           f"(x, y) = ({x:.6g}, {y:.6g}) (fields used: {', '.join(names_in(expression))})")
     return u
 
@@ -294,7 +310,8 @@ def _hessian_metric(data, expression, o, notes):
             else:
                 span = float(np.ptp(u))
                 if span == 0:
-                    raise SourceError(f"{data.path}: --hessian-of {expression!r} is constant; its Hessian is zero")
+                    raise SourceError(f"{data.path}: --hessian-of {shown_expression(str(expression))} is constant; "
+                                      "its Hessian is zero")
                 eps = (IMAGE_ERROR_REL if image else MESH_ERROR_REL) * span
             C = ops.c_from_error(eps)
             desc["error"] = eps
@@ -332,13 +349,13 @@ def _file_metric(data, name, o, notes):
             floor = (o["hmax"] if o["hmax"] is not None else L) ** -2
             M, changed = ops.fix_spd(M, floor)
             notes.append(f"--fix-spd: clamped the eigenvalues of {changed} tensors to >= {floor:.6g} "
-                         f"(first: vertex {i})")
+                         f"(first: {data.vertex_name(i)})")
         else:
             x, y = data.vertices[i]
             hint = "" if nan else " (--fix-spd clamps their eigenvalues)"
             raise MetricError(
                 f"{data.path}: field {name}: {int(bad.sum())} of {len(M)} tensors are "
-                f"NaN/infinite or not symmetric positive-definite; the first is at vertex {i} "
+                f"NaN/infinite or not symmetric positive-definite; the first is at {data.vertex_name(i)} "
                 f"(x, y) = ({x:.6g}, {y:.6g}): (m11, m12, m22) = ({t[0]:.6g}, {t[1]:.6g}, {t[2]:.6g}) is "
                 f"{'NaN or infinite' if nan else 'not SPD'}{hint}"
             )
@@ -373,7 +390,10 @@ def apply_operations(data, M, o, desc, notes):
             M = ops.smooth_grid(M.reshape(*data.grid_shape, 3), o["smooth"], o["relax"]).reshape(-1, 3)
         else:
             edges = _edges(data)
-            M = ops.smooth(data.vertices, edges, M, o["smooth"], o["relax"])
+            try:
+                M = ops.smooth(data.vertices, edges, M, o["smooth"], o["relax"], index_base=data.index_base)
+            except MetricError as exc:
+                raise MetricError(f"{data.path}: {exc}") from None
         desc["smooth"] = {"iterations": int(o["smooth"]), "relax": float(o["relax"])}
     if o["hgrad"] is not None:
         edges = _edges(data) if edges is None else edges
@@ -384,6 +404,44 @@ def apply_operations(data, M, o, desc, notes):
         M = ops.clamp(M, max_anisotropy=o["max_anisotropy"])
         desc["max_anisotropy"] = float(o["max_anisotropy"])
     return M
+
+
+def check_work(data, o):
+    """Refuse, before any work, smoothing and image filters that would run for too long
+    (:data:`engine.placement.LIMITS`): --smooth iterations × vertices, and the Gaussian filters'
+    pixels × taps (an --image-sigma beyond the image's largest side means nothing either)."""
+    n = data.n_vertices
+    if o["smooth"]:
+        try:
+            it = int(o["smooth"])
+        except (TypeError, ValueError, OverflowError):
+            raise ParameterError(f"--smooth must be a number of iterations, got {o['smooth']!r}") from None
+        limit = limit_value("max_smooth_work", o["max_smooth_work"])
+        if it * n > limit:
+            raise ParameterError(
+                f"{data.path}: --smooth {it} on {n} vertices is {float(it) * n:.3g} vertex-iterations; the limit is "
+                f"{limit:.3g} (about half a minute): use fewer iterations, or raise the limit with --max-smooth-work N")
+    image = data.grid_shape is not None
+    uses_sigma = image and o["image_hessian"] == "gaussian" and (o["metric_field"] is None) and (
+        o["hessian_of"] is not None or _default_choice(data)[1] is not None)
+    if uses_sigma:
+        sigma = o["image_sigma"]
+        ny, nx = data.grid_shape
+        try:
+            sigma = float(sigma)
+        except (TypeError, ValueError):
+            raise ParameterError(f"--image-sigma must be a number of pixels, got {o['image_sigma']!r}") from None
+        if not (np.isfinite(sigma) and sigma > 0):
+            raise ParameterError(f"--image-sigma must be a positive number of pixels, got {o['image_sigma']!r}")
+        if sigma > max(nx, ny):
+            raise ParameterError(f"{data.path}: --image-sigma {sigma:g} px is larger than the image ({nx} x {ny} px); "
+                                 "the Gaussian would blur it flat")
+        taps = 2 * max(1, math.ceil(4.0 * sigma)) + 1
+        limit = limit_value("max_filter_work", o["max_filter_work"])
+        if float(n) * taps > limit:
+            raise ParameterError(
+                f"{data.path}: --image-sigma {sigma:g} on {nx} x {ny} px is {float(n) * taps:.3g} pixel-taps per filter "
+                f"pass; the limit is {limit:.3g}: use a smaller --image-sigma, or raise the limit with --max-filter-work N")
 
 
 def build_metric(data, **options):
@@ -399,6 +457,7 @@ def build_metric(data, **options):
     o.update({k: v for k, v in options.items()})
     if o["metric_field"] and o["hessian_of"]:
         raise ParameterError("give either --metric-field or --hessian-of, not both")
+    check_work(data, o)
     notes = list(data.notes)
     metric_field, hessian_of = o["metric_field"], o["hessian_of"]
     if not metric_field and not hessian_of:
@@ -427,7 +486,8 @@ def load_source(source, sol=None, **options):
     ``relax``, ``hgrad``, ``intersect`` (another source), ``max_anisotropy``, ``fix_spd``,
     ``interpolation`` (only recorded here).
     """
-    data = source if isinstance(source, SourceData) else read_source(source, sol=sol)
+    data = source if isinstance(source, SourceData) else read_source(source, sol=sol,
+                                                                     max_pixels=options.get("max_pixels"))
     M, desc, notes = build_metric(data, **options)
     return MetricSource(data, M, desc, notes)
 
@@ -576,9 +636,28 @@ def write_metric(ms, output, size_scale=1.0):
     raise ParameterError(f"{output}: unknown output type {ext!r}; use .mesh (+.sol), .sol or .vtu")
 
 
+def output_files(output):
+    """What :func:`write_metric` writes for ``output`` (a ``.mesh`` also writes its ``.sol``)."""
+    if os.path.splitext(output)[1].lower() == ".mesh":
+        return [output, os.path.splitext(output)[0] + ".sol"]
+    return [output]
+
+
+def source_inputs(args):
+    """Every file a command's source options read (SOURCE, its companion, --sol, --intersect)."""
+    files = []
+    if args.source not in ANALYTIC:
+        files += input_files(args.source, getattr(args, "sol", None))
+    other = getattr(args, "intersect", None)
+    if other and other not in ANALYTIC:
+        files += input_files(other)
+    return files
+
+
 def cmd_convert(args):
     if args.source in ANALYTIC:
         raise SourceError(f"{args.source} is a built-in analytic metric; convert reads files")
+    check_not_inputs(output_files(args.output), source_inputs(args))
     o = options_from_args(args)
     sol = o.pop("sol")
     ms = load_source(args.source, sol=sol, **o)

@@ -1627,14 +1627,23 @@ def add_topology_arguments(parser):
                              f"(degenerate_partner; default {DEFAULT_CANCEL_DISTANCE:g}, 0 = none, as the paper)")
     parser.add_argument("--cells-per-size", type=float, default=DEFAULT_CELLS_PER_SIZE, metavar="K",
                         help="background cells per local size, analytic metrics (default %(default)s)")
+    parser.add_argument("--max-cells", type=float, default=None, metavar="N",
+                        help="refuse metrics asking for more unit cells (integral of sqrt(det M)) than N "
+                             "(default: as for trace)")
 
 
 def cmd_topology(args):
     """Compute the topology of SOURCE and write it; prints a JSON summary on stdout."""
-    from .sources import field_from_args
+    from .io import check_not_inputs
+    from .placement import check_cells, limit_value
+    from .sources import field_from_args, source_inputs
     if not str(args.output).endswith(".npz"):
         raise ParameterError(f"{args.output}: the topology output must be a .npz file")
+    check_not_inputs([args.output], source_inputs(args))
+    max_cells = limit_value("max_cells", getattr(args, "max_cells", None))
     field = field_from_args(args)
+    if not isinstance(field, (P1Field, GridField)):
+        check_cells(field, max_cells)     # analytic fields: the background is graded by the sizes
     topo = compute_topology(field, min_anisotropy=args.min_anisotropy, unstable_tol=args.unstable_tol,
                             cells_per_size=args.cells_per_size, cancel_distance=args.cancel_distance)
     params = {"min_anisotropy": args.min_anisotropy, "unstable_tol": args.unstable_tol,

@@ -303,7 +303,7 @@ def test_cli_trace_bad_input_exits_2_names_the_problem_and_writes_nothing(case, 
     assert not out.exists()
     assert not out.parent.exists() or not list(out.parent.glob("*.npz*"))   # no temporary left either
     if case == "non-SPD file":
-        assert "vertex 5" in err and "(1, 2, 1)" in err, err    # the first bad vertex and its tensor
+        assert "vertex 6" in err and "(1, 2, 1)" in err, err    # the first bad vertex (numbered from 1, as Medit does) and its tensor
 
 
 def test_close_wedge_trisector_pair_is_seeded_only_with_the_papers_rule():

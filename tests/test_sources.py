@@ -160,7 +160,7 @@ def test_non_spd_metric_and_fix_spd(tmp_path):
 
     path = small_case(tmp_path, tensors=tens)
     with pytest.raises(MetricError, match=r"field f0: 2 of 64 tensors are NaN/infinite or not symmetric positive-definite; "
-                                          r"the first is at vertex 3 .*--fix-spd"):
+                                          r"the first is at vertex 4 .*--fix-spd"):  # row 3, numbered from 1 as Medit does
         load_field(path)
     f = load_field(path, fix_spd=True)
     assert (np.linalg.eigvalsh(_mats(f.tensors)) > 0).all()
@@ -174,7 +174,7 @@ def test_nan_in_solution(tmp_path):
         return a
 
     path = small_case(tmp_path, scalar=u)
-    with pytest.raises(SourceError, match=r"--hessian-of 'f0': 1 values are NaN or infinite; the first at vertex 5"):
+    with pytest.raises(SourceError, match=r"--hessian-of 'f0': 1 values are NaN or infinite; the first at vertex 6"):
         load_field(path)
 
 
@@ -258,8 +258,8 @@ def _bad_inputs(tmp_path, data_dir):
     return [
         ("truncated mesh", [str(src / "trunc.mesh")], r"trunc\.mesh:\d+: file ends early"),
         ("vertex counts differ", [str(src / "count.mesh")], r"count\.sol:\d+: the solution has 34 vertices but the mesh has 36"),
-        ("non-SPD tensors", [str(src / "spd.mesh")], r"1 of 36 tensors .* the first is at vertex 7 .*--fix-spd"),
-        ("NaN in solution", [str(src / "nan.mesh")], r"1 values are NaN or infinite; the first at vertex 4"),
+        ("non-SPD tensors", [str(src / "spd.mesh")], r"1 of 36 tensors .* the first is at vertex 8 .*--fix-spd"),
+        ("NaN in solution", [str(src / "nan.mesh")], r"1 values are NaN or infinite; the first at vertex 5"),
         ("unknown field", [str(data_dir / MMG), "--hessian-of", "f9"], r"unknown field 'f9'; available fields: f0, f1, .*f8"),
         ("unreadable image", [str(src / "bad.jpg")], r"bad\.jpg: not a readable image"),
     ]

@@ -41,10 +41,14 @@ class SourceData:
     kinds : dict               name -> "scalar" | "vector" | "tensor"
     grid_shape : (ny, nx) | None   set for images (fields are row-major over the grid, y up)
     notes : list of str        what was derived or converted (quads split, Mach derived, ...)
+    index_base : int           the number the file gives its first vertex (Medit 1; SU2, VTK 0),
+                               so that messages count as the file does
     """
 
-    def __init__(self, path, format, vertices, triangles, fields, kinds, grid_shape=None, notes=None, sol_path=None):
+    def __init__(self, path, format, vertices, triangles, fields, kinds, grid_shape=None, notes=None, sol_path=None,
+                 index_base=0):
         self.path = str(path)
+        self.index_base = int(index_base)
         self.sol_path = sol_path
         self.format = format
         self.vertices = vertices
@@ -63,6 +67,13 @@ class SourceData:
     @property
     def n_vertices(self):
         return len(self.vertices)
+
+    def vertex_name(self, i):
+        """Vertex i (0-based) as the file counts it: "vertex 12" or, for images, "pixel (x, y)"."""
+        if self.grid_shape is not None:
+            nx = self.grid_shape[1]
+            return f"pixel (x, y) = ({int(i) % nx}, {int(i) // nx})"
+        return f"vertex {int(i) + self.index_base}"
 
     def field(self, name):
         """The array of field ``name``; the error lists the available fields."""
@@ -171,6 +182,10 @@ def metric_rows(name, kind, arr, path=""):
 def _from_arrays(path, fmt, v, t, q, polys, arrays, notes=None):
     notes = list(notes or [])
     tris = _triangulate(v, t, q, polys, notes)
+    if len(tris) and (tris.min() < 0 or tris.max() >= len(v)):
+        k = int(np.flatnonzero(((tris < 0) | (tris >= len(v))).any(axis=1))[0])
+        bad = [int(i) for i in tris[k] if not 0 <= i < len(v)][0]
+        raise SourceError(f"{path}: a cell uses point {bad} (counted from 0), but the file has {len(v)} points")
     fields = {}
     kinds = {}
     for name, arr in arrays.items():
@@ -188,12 +203,54 @@ def default_sol_path(mesh_path):
     return p if os.path.isfile(p) else None
 
 
-def read_source(path, sol=None):
+def input_files(source, sol=None):
+    """The files a source reads: the file itself and its solution companion (``--sol``, the
+    ``.sol`` of a ``.mesh``'s stem, an SU2 restart beside the mesh); only those that exist."""
+    if source is None:
+        return []
+    path = os.fspath(source)
+    files = [path] if os.path.isfile(path) else []
+    ext = os.path.splitext(path)[1].lower()
+    companion = sol
+    if companion is None and files:
+        if ext == ".mesh":
+            companion = default_sol_path(path)
+        elif ext == ".su2":
+            from .su2 import find_restart
+
+            companion = find_restart(path)
+    if companion is not None and os.path.isfile(companion):
+        files.append(os.fspath(companion))
+    return files
+
+
+def check_not_inputs(outputs, inputs):
+    """Refuse (:class:`ParameterError`) an output that is one of the input files: the same path,
+    or the same file through a symbolic or hard link (compared by device and inode)."""
+    from ..errors import ParameterError
+
+    for out in outputs:
+        out = os.fspath(out)
+        for inp in inputs:
+            same = os.path.abspath(out) == os.path.abspath(inp)
+            if not same and os.path.exists(out):
+                try:
+                    same = os.path.samefile(out, inp)
+                except OSError:
+                    same = False
+            if same:
+                raise ParameterError(f"{out}: this output is the input file {inp}; writing it would overwrite the "
+                                     "input. Choose another output name")
+
+
+def read_source(path, sol=None, max_pixels=None):
     """Read any supported file into a :class:`SourceData` (see the module table).
 
     ``sol``: the solution file (``.sol`` for ``.mesh``, restart for ``.su2``); by default the
     ``.sol`` of the same stem, or ``solution_flow``/``restart_flow`` ``.csv``/``.dat`` next to the
-    SU2 mesh. Raises :class:`SourceError` naming the file (and line) on any problem.
+    SU2 mesh. ``max_pixels``: largest image accepted (checked from its header before decoding;
+    default ``engine.placement.LIMITS["max_pixels"]``). Raises :class:`SourceError` naming the
+    file (and line) on any problem.
     """
     path = os.fspath(path)
     if not os.path.exists(path):
@@ -212,6 +269,7 @@ def read_source(path, sol=None):
                 arrays[name] = arr
                 kinds[name] = kind
         data = _from_arrays(path, "medit", m.vertices, m.triangles, m.quadrilaterals, [], arrays)
+        data.index_base = 1
         data.kinds.update(kinds)
         data.sol_path = sol_path
         return data
@@ -249,7 +307,9 @@ def read_source(path, sol=None):
     from .image import IMAGE_EXTENSIONS, read_grey
 
     if ext in IMAGE_EXTENSIONS:
-        grey = read_grey(path)
+        from ..placement import limit_value
+
+        grey = read_grey(path, limit_value("max_pixels", max_pixels))
         ny, nx = grey.shape
         return SourceData(path, "image", grid_vertices(ny, nx), None, {"grey": grey.ravel()}, {"grey": "scalar"},
                           grid_shape=(ny, nx), notes=[f"{nx}x{ny} pixels; grey levels in [0, 1], 1 unit = 1 pixel, y up"])

@@ -55,9 +55,11 @@ def failure_reason(exc, sink):
         if text:
             return text.splitlines()[0][:200]
     lines = [ln.strip() for ln in sink.getvalue().splitlines() if ln.strip()]
-    lines = [ln for ln in lines if not ln.startswith("Error: Couldn't read file")]
-    if lines:
-        return lines[-1][:200]
+    # the reader's own reason comes before meshio's "Error: Couldn't read file ..." (which rich
+    # may wrap over several lines)
+    cut = next((k for k, ln in enumerate(lines) if ln.startswith("Error:")), len(lines))
+    if lines[:cut]:
+        return lines[cut - 1][:200]
     return type(exc).__name__ if not isinstance(exc, SystemExit) else "no valid data found"
 
 
