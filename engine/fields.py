@@ -570,7 +570,12 @@ class P1Field(MetricField):
         s = _check_size_scale(size_scale)
         # orientation: counter-clockwise; drop zero-area triangles
         p0, p1, p2 = verts[tris[:, 0]], verts[tris[:, 1]], verts[tris[:, 2]]
-        area2 = (p1[:, 0] - p0[:, 0]) * (p2[:, 1] - p0[:, 1]) - (p2[:, 0] - p0[:, 0]) * (p1[:, 1] - p0[:, 1])
+        with np.errstate(over="ignore", invalid="ignore"):
+            area2 = (p1[:, 0] - p0[:, 0]) * (p2[:, 1] - p0[:, 1]) - (p2[:, 0] - p0[:, 0]) * (p1[:, 1] - p0[:, 1])
+        if not np.isfinite(area2).all():
+            k = int(np.flatnonzero(~np.isfinite(area2))[0])
+            raise MetricError(f"{name}: triangle {k + base} is too large for floating point (its area overflows; "
+                              f"coordinates up to {np.abs(verts[tris[k]]).max():.3g})")
         flip = area2 < 0
         tris[flip] = tris[flip][:, [0, 2, 1]]
         keep = area2 != 0
