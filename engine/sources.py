@@ -527,6 +527,8 @@ def add_info_arguments(parser):
     parser.add_argument("source", metavar="FILE", help="a metric/solution file")
     parser.add_argument("--sol", metavar="FILE", help="solution file (default: as for trace)")
     parser.add_argument("--json", action="store_true", help="print JSON instead of a table")
+    parser.add_argument("--max-pixels", type=float, metavar="N",
+                        help=f"largest image, in pixels (default {LIMITS['max_pixels']:.3g})")
 
 
 def field_summary(name, kind, arr, vertices):
@@ -553,9 +555,9 @@ def field_summary(name, kind, arr, vertices):
     return d
 
 
-def source_info(path, sol=None):
+def source_info(path, sol=None, max_pixels=None):
     """JSON-ready description of a file: mesh counts, bbox, notes, and every field's summary."""
-    data = read_source(path, sol=sol)
+    data = read_source(path, sol=sol, max_pixels=max_pixels)
     v = data.vertices
     info = data.describe()
     info["bbox"] = [float(v[:, 0].min()), float(v[:, 1].min()), float(v[:, 0].max()), float(v[:, 1].max())]
@@ -570,7 +572,7 @@ def _fmt_list(xs):
 
 
 def cmd_info(args):
-    info = source_info(args.source, getattr(args, "sol", None))
+    info = source_info(args.source, getattr(args, "sol", None), getattr(args, "max_pixels", None))
     if args.json:
         print(json.dumps(info, indent=1))
         return 0
