@@ -43,7 +43,7 @@ demo: $(STAMP)
 test: $(STAMP) $(BLENDER_STAMP)
 	$(PY) -m pytest -q tests
 
-bench: $(STAMP)
+bench: $(STAMP) $(BLENDER_STAMP)
 	@for f in scripts/bench_*.py; do echo "== $$f"; $(PY) $$f || exit 1; done
 
 extension: $(STAMP)

@@ -9,7 +9,8 @@ host (the Blender add-on, in a background thread) can have it done before the us
 2. ``trace``: a P1 field (what the add-on traces: a mesh with a metric attribute) with both
    interpolations, saturation, degenerate points and the quality measures (spacing, coverage);
 3. ``analytic``: the same on an analytic field (the command line's built-in metrics);
-4. ``operations``: smoothing (Eq. 14) and the Hessian metric (Eq. 5) of a P1 solution.
+4. ``operations``: smoothing (Eq. 14), the Hessian metric (Eq. 5) of a P1 solution, the
+   Delaunay triangulation of Gmsh point views and the surfaces' connected components.
 
 The problems are tiny (a 6 × 8-vertex grid, sizes 3× the paper's), so the time is the
 compiler's (or the cache's), not the work's. Kernels are compiled for the same argument types
@@ -17,6 +18,8 @@ the real calls use, so the first real trace compiles nothing (``tests/test_warmu
 """
 
 import time
+
+import numpy as np
 
 STAGES = ("import", "trace", "analytic", "operations")
 # share of a cold (compiling) warm-up each stage takes, measured on the reference machine
@@ -66,6 +69,11 @@ def _stage_operations():
     tensors = AnalyticField("eq13").metric(v)
     operations.smooth_mesh(v, t, tensors, 2, 0.1)
     hessian.recover_hessian(v, t, v[:, 0] ** 2 + 0.5 * v[:, 1] ** 2)
+    from .delaunay import delaunay
+    from .surfaces import connected_components
+
+    delaunay(v + 0.01 * np.sin(7.0 * v[:, ::-1]))
+    connected_components(len(v), t[:, 0].copy(), t[:, 1].copy())
 
 
 _RUN = {"import": _stage_import, "trace": _stage_trace, "analytic": _stage_analytic,

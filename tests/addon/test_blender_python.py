@@ -21,8 +21,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from scripts.shared_data import shared_data_dir
+
 ROOT = Path(__file__).resolve().parents[2]
-DATA = ROOT.parent / "shared" / "data"
+DATA = shared_data_dir()
 MMG = DATA / "mmg_naca_supersonic" / "naca-multiSols.mesh"
 SU2_TRANSONIC = DATA / "su2_naca0012_transonic" / "mesh_NACA0012_inv.su2"
 SU2_LAMINAR = DATA / "su2_naca0012_laminar" / "mesh_NACA0012_lam_hybrid_v1.su2"
@@ -84,6 +86,30 @@ emit(label="install", result=sorted(res), enabled=pkg in bpy.context.preferences
      importable=importable)
 s = bpy.context.scene.metric_pseudomesh
 s.compute_quality = True
+
+# the background compile, started as enabling in the UI starts it, then the first Trace
+import importlib
+warmup = importlib.import_module(pkg + ".addon.warmup")
+t0 = time.perf_counter()
+warmup.start()
+fractions = []
+while not warmup.ready():
+    time.sleep(0.05)
+    fractions.append(warmup.status()[0])
+emit(label="warm-up", seconds=round(time.perf_counter() - t0, 2), error=repr(warmup.status()[2]),
+     monotone=fractions == sorted(fractions), samples=len(fractions))
+bpy.ops.metric_pseudomesh.add_analytic_metric(metric="eq13")
+s.size_scale = 1.0
+t0 = time.perf_counter()
+first = sorted(bpy.ops.metric_pseudomesh.trace())
+emit(label="first trace", result=first, seconds=round(time.perf_counter() - t0, 2), points=s.last_points,
+     engine_seconds=round(s.last_time, 2))
+for o in list(bpy.data.objects):
+    bpy.data.objects.remove(o)
+for c in list(bpy.data.collections):
+    bpy.data.collections.remove(c)
+for m in list(bpy.data.meshes):
+    bpy.data.meshes.remove(m)
 
 def trace(label, obj, size_scale):
     if not active(obj):
@@ -236,6 +262,18 @@ def test_the_environment_is_blenders(blender_run):
     # installed wheels: everything but scipy (not needed, not bundled)
     assert install["importable"] == {"scipy": False, "meshio": True, "PIL": True, "matplotlib": True,
                                      "tqdm": True, "numba": True}
+
+
+def test_background_compile_then_a_quick_first_trace(blender_run):
+    """Enable -> warm-up in a thread (progress rising to 100 %) -> the first Trace of eq13 at
+    its defaults (7 × 9 units, 71 × 91 vertices) compiles nothing: a few seconds at most here
+    (target 2 s on the reference machine, measured by scripts/bench_addon.py)."""
+    steps, proc, _ = blender_run
+    warm = steps["warm-up"]
+    assert warm["error"] == "None" and warm["monotone"] and warm["samples"] > 0, warm
+    first = steps["first trace"]
+    assert first["result"] == ["FINISHED"] and first["points"] > 1000, first
+    assert first["seconds"] < 10, first
 
 
 @pytest.mark.parametrize("label", OPERATOR_STEPS)
