@@ -1,4 +1,4 @@
-"""Command line: ``python -m engine {list,trace,stats,info,convert,topology,surfaces} ...``.
+"""Command line: ``python -m engine {list,trace,stats,info,convert,topology,surfaces,report} ...``.
 
 Every :class:`engine.errors.EngineError` becomes ``error: <message>`` on stderr and exit code 2,
 with no output file left behind. Subcommands live with their idea: each module contributes
@@ -20,6 +20,7 @@ COMMANDS = {
     "convert": ("engine.sources", "read a metric source, apply operations, write it (.mesh/.sol, .vtu) without tracing"),
     "topology": ("engine.topology", "degenerate points, separatrices, degenerate curves and isotropic regions (.npz)"),
     "surfaces": ("engine.surfaces", "3-D tensor surfaces of a 3x3 metric (.npz)"),
+    "report": ("engine.report", "one-page visual report of a pseudo-mesh: maps, histograms, numbers (.png .html)"),
 }
 
 
