@@ -76,7 +76,7 @@ def main():
     python = blender_python()
     with tempfile.TemporaryDirectory(prefix="mpm-bench-blender-") as tmp:
         tmp = Path(tmp)
-        zip_path = build_extension.build(["linux-x64"], tmp / "dist")[0]
+        zip_path = build_extension.build(["linux-x64"], tmp / "dist", pythons=("3.11",))[0]
         user = tmp / "user"
         cold = session(python, zip_path, user, install=True)
         warm = [session(python, zip_path, user, install=False) for _ in range(RUNS)]

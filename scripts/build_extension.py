@@ -9,8 +9,15 @@
    ``README.md``, the wheels of the chosen platforms) in ``build/extension/``, with the
    manifest's ``platforms``/``wheels`` narrowed to those platforms;
 3. runs the validator and builder that ship in the bpy wheel (``blender_ext.py validate`` with
-   Blender's tag list, then ``build --split-platforms``), one zip per platform in the output
-   directory: ``metric_pseudomesh-<version>-<platform>.zip``.
+   Blender's tag list, then ``build --split-platforms``), one zip per platform and Python in the
+   output directory: ``metric_pseudomesh-<version>-<platform>-py311.zip`` (Blender 4.2–5.0,
+   Python 3.11) and ``…-py313.zip`` (Blender 5.1+, Python 3.13).
+
+One zip per Python, not one for both: Blender 4.2 installs one wheel per package name whatever
+its Python tag ("TODO: Match Python & ABI tags" in its ``bl_extension_ops.py``), and of two
+numba wheels cp311/cp313 it takes the cp313 one (the tie-breaker is the file name), which does
+not import in Python 3.11. Each zip's manifest gets the Blender range of its Python
+(:data:`BLENDER_RANGES`), so Blender refuses the wrong one instead of breaking.
 
 What is bundled, and why (``docs/blender-addon.md``, "What the extension bundles"): every
 third-party module the engine or the add-on imports that Blender's own Python lacks.
@@ -57,6 +64,7 @@ PURE = {
 IMPORT_NAMES = {"pillow": "PIL", "markdown-it-py": "markdown_it", "python-dateutil": "dateutil",
                 "fonttools": "fontTools"}
 PYTHONS = ("3.11", "3.13")            # Blender 4.2-5.0, Blender 5.1+
+BLENDER_RANGES = {"3.11": ("4.2.0", "5.1.0"), "3.13": ("5.1.0", None)}   # [min, max) of each Python
 PLATFORMS = {                          # Blender platform -> pip --platform tags (newest first)
     "linux-x64": ("manylinux_2_28_x86_64", "manylinux_2_27_x86_64", "manylinux_2_17_x86_64",
                   "manylinux2014_x86_64"),
@@ -209,8 +217,34 @@ def _toml_list(key, values):
     return f"{key} = [\n{body}]"
 
 
-def stage(platforms, wheel_names, staging):
-    """Copy the package into ``staging`` with the manifest narrowed to ``platforms``."""
+def python_tag(py):
+    """``"3.11"`` -> ``"cp311"``."""
+    return "cp" + py.replace(".", "")
+
+
+def wheel_fits_python(name, py):
+    """True if the wheel is pure Python or compiled for Python ``py``."""
+    tag = parse_wheel(name)[2]
+    return wheel_platform(name) == "any" or tag == python_tag(py)
+
+
+def _manifest_for(platforms, wheels, py):
+    """The manifest text narrowed to ``platforms``, ``wheels`` and the Blender range of ``py``."""
+    text = (ROOT / "blender_manifest.toml").read_text()
+    text = re.sub(r"^platforms = \[[^\]]*\]", _toml_list("platforms", platforms), text, flags=re.M)
+    text = re.sub(r"^wheels = \[[^\]]*\]", _toml_list("wheels", [f"./wheels/{n}" for n in wheels]), text,
+                  flags=re.M)
+    low, high = BLENDER_RANGES[py]
+    text = re.sub(r'^blender_version_min = "[^"]*"', f'blender_version_min = "{low}"', text, flags=re.M)
+    text = re.sub(r"^blender_version_max = .*\n", "", text, flags=re.M)
+    if high is not None:
+        text = text.replace(f'blender_version_min = "{low}"\n',
+                            f'blender_version_min = "{low}"\nblender_version_max = "{high}"\n')
+    return text
+
+
+def stage(platforms, wheel_names, staging, py):
+    """Copy the package into ``staging`` with the manifest narrowed to ``platforms`` and ``py``."""
     if staging.exists():
         shutil.rmtree(staging)
     staging.mkdir(parents=True)
@@ -222,17 +256,14 @@ def stage(platforms, wheel_names, staging):
         elif src.is_file():
             shutil.copy2(src, staging / rel)
     (staging / "wheels").mkdir()
-    chosen = [n for n in wheel_names if wheel_fits(n, platforms)]
+    chosen = [n for n in wheel_names if wheel_fits(n, platforms) and wheel_fits_python(n, py)]
     for name in chosen:
         dst = staging / "wheels" / name
         try:
             os.link(WHEEL_DIR / name, dst)
         except OSError:
             shutil.copy2(WHEEL_DIR / name, dst)
-    text = (ROOT / "blender_manifest.toml").read_text()
-    text = re.sub(r"^platforms = \[[^\]]*\]", _toml_list("platforms", platforms), text, flags=re.M)
-    text = re.sub(r"^wheels = \[[^\]]*\]", _toml_list("wheels", [f"./wheels/{n}" for n in chosen]), text, flags=re.M)
-    (staging / "blender_manifest.toml").write_text(text)
+    (staging / "blender_manifest.toml").write_text(_manifest_for(platforms, chosen, py))
     return staging
 
 
@@ -244,8 +275,13 @@ def run_tool(tool, *args):
     return out
 
 
-def build(platforms=None, output_dir=None, download=True):
-    """Build one zip per platform; returns the list of zip paths."""
+def zip_name(m, platform, py):
+    """``metric_pseudomesh-0.1.0-linux_x64-py311.zip``."""
+    return f"{m['id']}-{m['version']}-{platform.replace('-', '_')}-py{python_tag(py)[2:]}.zip"
+
+
+def build(platforms=None, output_dir=None, download=True, pythons=PYTHONS):
+    """Build one zip per platform and Python; returns the list of zip paths (platform-major)."""
     m = manifest()
     platforms = list(platforms or m.get("platforms", PLATFORMS))
     unknown = [p for p in platforms if p not in PLATFORMS]
@@ -255,17 +291,26 @@ def build(platforms=None, output_dir=None, download=True):
     if download:
         download_wheels(names, platforms)
     tool, tags = bpy_tools()
-    staging = stage(platforms, names, ROOT / "build" / "extension")
     tag_args = [f"--valid-tags={tags}"] if tags else []
-    print(run_tool(tool, "validate", *tag_args, str(staging)))
     out_dir = Path(output_dir or ROOT / "dist").resolve()
     out_dir.mkdir(parents=True, exist_ok=True)
-    print(run_tool(tool, "build", "--source-dir", str(staging), "--output-dir", str(out_dir),
-                   "--split-platforms", *tag_args))
-    zips = [out_dir / f"{m['id']}-{m['version']}-{p.replace('-', '_')}.zip" for p in platforms]
-    missing = [str(z) for z in zips if not z.is_file()]
-    if missing:
-        fail(f"the builder did not write {', '.join(missing)}")
+    made = {}
+    for py in pythons:
+        staging = stage(platforms, names, ROOT / "build" / "extension", py)
+        print(run_tool(tool, "validate", *tag_args, str(staging)))
+        raw = ROOT / "build" / f"zips-{python_tag(py)}"
+        shutil.rmtree(raw, ignore_errors=True)
+        raw.mkdir(parents=True)
+        print(run_tool(tool, "build", "--source-dir", str(staging), "--output-dir", str(raw),
+                       "--split-platforms", *tag_args))
+        for p in platforms:
+            built = raw / f"{m['id']}-{m['version']}-{p.replace('-', '_')}.zip"
+            if not built.is_file():
+                fail(f"the builder did not write {built}")
+            made[(p, py)] = out_dir / zip_name(m, p, py)
+            os.replace(built, made[(p, py)])
+        shutil.rmtree(raw, ignore_errors=True)
+    zips = [made[(p, py)] for p in platforms for py in pythons]
     for z in zips:
         print(f"{z}  {z.stat().st_size / 1e6:.1f} MB")
     return zips
@@ -275,6 +320,8 @@ def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--platform", action="append", choices=sorted(PLATFORMS),
                         help="build only this platform (repeatable; default: the manifest's)")
+    parser.add_argument("--python", action="append", choices=PYTHONS,
+                        help="build only for this Python (repeatable; default: both)")
     parser.add_argument("--output-dir", default=None, help="where the zips go (default: dist/)")
     parser.add_argument("--no-download", action="store_true", help="fail instead of downloading missing wheels")
     parser.add_argument("--update-manifest", action="store_true",
@@ -283,7 +330,7 @@ def main(argv=None):
     if args.update_manifest:
         update_manifest()
         return 0
-    build(args.platform, args.output_dir, download=not args.no_download)
+    build(args.platform, args.output_dir, download=not args.no_download, pythons=tuple(args.python or PYTHONS))
     return 0
 
 

@@ -91,12 +91,13 @@ def scene(addon):
 
 @pytest.fixture(scope="session")
 def linux_zip(tmp_path_factory):
-    """The linux-x64 extension zip, built once per session (``scripts/build_extension.py``)."""
+    """The linux-x64 extension zip for Python 3.11 (Blender 4.2-5.0, bpy 4.2 and 5.0.1), built
+    once per session (``scripts/build_extension.py``)."""
     sys.path.insert(0, str(ROOT / "scripts"))
     import build_extension
 
     out = tmp_path_factory.mktemp("dist")
-    return build_extension.build(["linux-x64"], out)[0]
+    return build_extension.build(["linux-x64"], out, pythons=("3.11",))[0]
 
 
 @pytest.fixture(scope="session")

@@ -44,7 +44,7 @@ os._exit(0)     # bpy 4.2 crashes in static destructors at exit (see conftest.py
 
 
 def test_zip_content(linux_zip):
-    assert linux_zip.name == "metric_pseudomesh-0.1.0-linux_x64.zip"
+    assert linux_zip.name == "metric_pseudomesh-0.1.0-linux_x64-py311.zip"
     with zipfile.ZipFile(linux_zip) as z:
         names = z.namelist()
     assert "blender_manifest.toml" in names and "__init__.py" in names
@@ -52,8 +52,8 @@ def test_zip_content(linux_zip):
     wheels = sorted(n[len("wheels/"):] for n in names if n.endswith(".whl"))
     binary = sorted(w for w in wheels if not w.endswith("-none-any.whl"))
     pure = sorted(w for w in wheels if w.endswith("-none-any.whl"))
-    # every compiled wheel for cp311 and cp313 on linux-x64, every pure one, nothing else
-    expected = sorted((build_extension.normalise(d), py) for d in build_extension.BINARY for py in ("cp311", "cp313"))
+    # every compiled wheel for cp311 on linux-x64, every pure one, nothing else
+    expected = sorted((build_extension.normalise(d), "cp311") for d in build_extension.BINARY)
     assert sorted((build_extension.parse_wheel(w)[0], build_extension.parse_wheel(w)[2]) for w in binary) == expected
     assert all("linux" in build_extension.parse_wheel(w)[3] for w in binary)
     assert sorted(build_extension.parse_wheel(w)[0] for w in pure) == sorted(
@@ -79,18 +79,26 @@ def test_install_enable_and_trace(linux_zip, tmp_path):
 
 
 def test_every_platform_zip_passes_blenders_validator(tmp_path):
-    """Each platform's zip, validated by Blender's own ``blender_ext.py validate`` (from the bpy
-    wheel, with Blender's tag list), holds the compiled wheels of its platform only."""
+    """Each platform × Python zip, validated by Blender's own ``blender_ext.py validate`` (from
+    the bpy wheel, with Blender's tag list), holds the compiled wheels of its platform and Python
+    only (Blender 4.2 installs one wheel per package, whatever its Python tag) and the Blender
+    range of that Python."""
     zips = build_extension.build(list(build_extension.PLATFORMS), tmp_path)
+    assert len(zips) == len(build_extension.PLATFORMS) * len(build_extension.PYTHONS)
     tool, tags = build_extension.bpy_tools()
     for z in zips:
         proc = subprocess.run([sys.executable, str(tool), "validate", f"--valid-tags={tags}", str(z)],
                               capture_output=True, text=True)
         assert proc.returncode == 0, proc.stdout + proc.stderr
-        platform = z.stem.split("-")[-1].replace("_", "-")
+        platform_part, py_part = z.stem.split("-")[-2:]
+        platform = platform_part.replace("_", "-")
+        py = f"{py_part[2]}.{py_part[3:]}"
         with zipfile.ZipFile(z) as archive:
             wheels = [n[len("wheels/"):] for n in archive.namelist() if n.endswith(".whl")]
-            manifest = archive.read("blender_manifest.toml").decode()
+            manifest = tomllib.loads(archive.read("blender_manifest.toml").decode())
         assert {build_extension.wheel_platform(w) for w in wheels} == {platform, "any"}, z.name
-        assert tomllib.loads(manifest)["build"]["generated"]["platforms"] == [platform]
-        assert len(wheels) == 2 * len(build_extension.BINARY) + len(build_extension.PURE)
+        assert {build_extension.parse_wheel(w)[2] for w in wheels} == {"py3", build_extension.python_tag(py)}
+        assert manifest["build"]["generated"]["platforms"] == [platform]
+        low, high = build_extension.BLENDER_RANGES[py]
+        assert manifest["blender_version_min"] == low and manifest.get("blender_version_max") == high
+        assert len(wheels) == len(build_extension.BINARY) + len(build_extension.PURE)
