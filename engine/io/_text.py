@@ -91,3 +91,39 @@ class Tokens:
 def is_keyword(word):
     """Medit-style keyword tokens start with a letter (numbers start with a digit, sign or dot)."""
     return word[:1].isalpha()
+
+
+# ----------------------------------------------------------------------------------------------
+# fast path: numbers parsed by numpy, whole blocks at a time
+# ----------------------------------------------------------------------------------------------
+class Fallback(Exception):
+    """The fast reader met something it does not vouch for (a non-number, a short block, a
+    keyword in the middle of a line, ...): the caller re-reads the file with :class:`Tokens`,
+    which gives the exact error (file:line) or the same result."""
+
+
+def read_bytes(path):
+    """The bytes of ``path``; a :class:`SourceError` naming the file if it cannot be read."""
+    try:
+        with open(path, "rb") as f:
+            return f.read()
+    except OSError as exc:
+        raise SourceError(f"{path}: cannot read ({exc.strerror or exc})") from None
+
+
+def parse_numbers(data, dtype=np.float64):
+    """Every whitespace-separated number of ``data`` (bytes) as a 1-D array, parsed by numpy.
+
+    Raises :class:`Fallback` when anything in ``data`` is not a number of that type (numpy then
+    stops early and warns) - the caller finds out what and where the slow way.
+    """
+    import warnings
+
+    if not data.strip():
+        return np.zeros(0, dtype)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", DeprecationWarning)
+        try:
+            return np.fromstring(data, dtype=dtype, sep=" ")
+        except (DeprecationWarning, ValueError):
+            raise Fallback() from None

@@ -14,12 +14,14 @@ Coordinates and tensors are in the file's own (Euclidean) units; tensors are met
 """
 
 import io as _io
+import re
 
 import numpy as np
 
 from ..errors import SourceError
 from ..pseudomesh import write_atomic
-from ._text import Tokens, is_keyword
+from . import meshb
+from ._text import Fallback, Tokens, is_keyword, parse_numbers, read_bytes
 
 # entries per record (after the count) for the element keywords, as a function of dimension
 _WIDTH = {
@@ -56,6 +58,147 @@ class MeditMesh:
         self.vertex_refs = np.zeros(len(vertices), np.int64) if vertex_refs is None else vertex_refs
         self.dimension = dimension
         self.path = path
+
+
+def _ascii_text(path, data):
+    """The text of a file already read (None: let :class:`Tokens` read it)."""
+    if data is None:
+        return None
+    if b"\0" in data[:4096]:
+        raise SourceError(f"{path}: binary file; only the ASCII form of this format is supported")
+    return data.decode("latin-1")
+
+
+# fast path: walk the keywords with a regular expression, parse each block's numbers with numpy
+_WORD = re.compile(rb"\s*(\S+)")
+_NEXT_KEYWORD = re.compile(rb"\n[ \t\r\f\v]*[A-Za-z]")
+_LETTER_TOKEN = re.compile(rb"(?:^|\s)[A-Za-z]")
+_PARSED = {"vertices": np.float64, "triangles": np.int64, "quadrilaterals": np.int64, "edges": np.int64,
+           "solatvertices": np.float64}
+
+
+def _fast_walk(data, sol):
+    """(dimension, {keyword: (count, width) array}) of a Medit text, or :class:`Fallback` for
+    anything unusual (the token reader then gives the exact result or error)."""
+    if b"\0" in data[:4096]:
+        raise Fallback()
+    if b"#" in data:
+        data = re.sub(rb"#[^\n]*", b"", data)
+    pos, dim, blocks, n = 0, None, {}, len(data)
+
+    def word():
+        nonlocal pos
+        m = _WORD.match(data, pos)
+        if m is None:
+            return None
+        pos = m.end()
+        return m.group(1)
+
+    def integer():
+        w = word()
+        try:
+            return int(w)
+        except (TypeError, ValueError):
+            raise Fallback() from None
+
+    while True:
+        w = word()
+        if w is None:
+            break
+        if not w[:1].isalpha():
+            raise Fallback()
+        key = w.decode("latin-1").lower()
+        if key == "end":
+            break
+        if key == "meshversionformatted":
+            integer()
+            continue
+        if key == "dimension":
+            dim = integer()
+            if dim not in (2, 3):
+                raise Fallback()
+            continue
+        if dim is None:
+            raise Fallback()
+        m = _NEXT_KEYWORD.search(data, pos)
+        if sol and key == "solatvertices":
+            count, nf = integer(), integer()
+            types = [integer() for _ in range(max(nf, 0))]
+            if nf < 1 or any(t not in SOL_TYPES for t in types) or dim != 2:
+                raise Fallback()
+            width = sum(_sol_width(t, dim) for t in types)
+        elif not sol and key in _WIDTH:
+            count, width, types = integer(), _WIDTH[key](dim), None
+        elif sol and key.startswith("solat"):
+            raise Fallback()
+        else:                                     # unknown block: numbers up to the next keyword
+            end = m.start() if m else n
+            if _LETTER_TOKEN.search(data, pos, end):
+                raise Fallback()
+            pos = end
+            continue
+        if count < 0:
+            raise Fallback()
+        end = m.start() if m else n
+        region = data[pos:end]
+        if key in _PARSED:
+            arr = parse_numbers(region, _PARSED[key])
+            if arr.size != count * width:
+                raise Fallback()
+            blocks[key] = (arr.reshape(count, width), types)
+        elif _LETTER_TOKEN.search(region) or len(region.split()) != count * width:
+            raise Fallback()
+        pos = end
+    if dim is None:
+        raise Fallback()
+    return dim, blocks
+
+
+def _fast_mesh(path, data):
+    dim, blocks = _fast_walk(data, sol=False)
+    if "vertices" not in blocks:
+        raise Fallback()
+    rec = blocks["vertices"][0]
+    count = len(rec)
+    if dim == 3:
+        z = rec[:, 2]
+        if count and np.ptp(z) > 1e-12 * max(1.0, np.abs(rec[:, :3]).max()):
+            raise Fallback()
+    vertices = np.ascontiguousarray(rec[:, :2])
+    refs = rec[:, dim].astype(np.int64)
+
+    def elements(key, nodes):
+        if key not in blocks:
+            return np.zeros((0, nodes), np.int64)
+        idx = blocks[key][0][:, :nodes] - 1
+        if len(idx) and (idx.min() < 0 or idx.max() >= count):
+            raise Fallback()
+        return np.ascontiguousarray(idx)
+
+    return MeditMesh(vertices, elements("triangles", 3), elements("quadrilaterals", 4), elements("edges", 2), refs,
+                     dim, path)
+
+
+def _fast_sol(path, data, n_vertices):
+    dim, blocks = _fast_walk(data, sol=True)
+    if "solatvertices" not in blocks:
+        raise Fallback()
+    rec, types = blocks["solatvertices"]
+    if n_vertices is not None and len(rec) != n_vertices:
+        raise Fallback()
+    return sol_fields(rec, types, dim)
+
+
+def sol_fields(rec, types, dim=2):
+    """(name, kind, array) per field of (N, width) SolAtVertices records; names f0, f1, ..."""
+    fields = []
+    col = 0
+    for k, t in enumerate(types):
+        w = _sol_width(t, dim)
+        arr = np.ascontiguousarray(rec[:, col: col + w], dtype=np.float64)
+        fields.append((f"f{k}", SOL_TYPES[t], arr[:, 0].copy() if w == 1 else arr))
+        col += w
+    return fields
 
 
 def _header(tok, path, kinds):
@@ -106,13 +249,27 @@ def _element_block(tok, i, dim):
 
 
 def read_mesh(path):
-    """Read a Medit ``.mesh`` (ASCII). Returns a :class:`MeditMesh`.
+    """Read a Medit ``.mesh`` (ASCII) or ``.meshb`` (binary, recognised by its first word).
+    Returns a :class:`MeditMesh`.
 
-    Errors (:class:`SourceError`) name the file and line: truncated blocks, non-numbers,
-    vertex indices out of range, a missing Vertices block, non-planar 3-D vertices.
+    Errors (:class:`SourceError`) name the file and line (binary: keyword and byte offset):
+    truncated blocks, non-numbers, vertex indices out of range, a missing Vertices block,
+    non-planar 3-D vertices.
     """
     path = str(path)
-    tok = Tokens(path)
+    data = read_bytes(path)
+    if meshb.is_binary(data):
+        return meshb.read_meshb(path, data)
+    try:
+        return _fast_mesh(path, data)
+    except Fallback:
+        pass
+    return _read_mesh_tokens(path, data)
+
+
+def _read_mesh_tokens(path, data=None):
+    """The token-by-token reader: slow, but it knows the line of every word (errors)."""
+    tok = Tokens(path, _ascii_text(path, data))
     kinds = {k: _element_block for k in _WIDTH}
     dim, blocks = _header(tok, path, kinds)
     if "vertices" not in blocks:
@@ -178,13 +335,25 @@ def _sol_width(sol_type, dim):
 
 
 def read_sol(path, n_vertices=None):
-    """Read a Medit ``.sol`` with ``SolAtVertices``: list of (name, kind, array).
+    """Read a Medit ``.sol`` (ASCII) or ``.solb`` (binary) with ``SolAtVertices``: list of
+    (name, kind, array).
 
     ``kind`` is "scalar" (array (N,)), "vector" (N, 2) or "tensor" (N, 3) = (m11, m12, m22).
     ``n_vertices``: the mesh's vertex count; a different count is an error naming both.
     """
     path = str(path)
-    tok = Tokens(path)
+    data = read_bytes(path)
+    if meshb.is_binary(data):
+        return meshb.read_solb(path, data, n_vertices)
+    try:
+        return _fast_sol(path, data, n_vertices)
+    except Fallback:
+        pass
+    return _read_sol_tokens(path, n_vertices, data)
+
+
+def _read_sol_tokens(path, n_vertices=None, data=None):
+    tok = Tokens(path, _ascii_text(path, data))
     kinds = {"solatvertices": _sol_block}
     for other in ("solatedges", "solattriangles", "solatquadrilaterals", "solattetrahedra"):
         kinds[other] = _unsupported_sol
@@ -237,8 +406,8 @@ def mesh_bytes(vertices, triangles, quadrilaterals=None, vertex_refs=None):
     return f.getvalue()
 
 
-def sol_bytes(fields):
-    """The ``.sol`` text (bytes) for a list of (name, kind, array) with the same vertex count."""
+def sol_columns(fields):
+    """(N, width) float64 records, the Medit types and N of a list of (name, kind, array)."""
     if not fields:
         raise SourceError("nothing to write: no solution fields")
     cols, types = [], []
@@ -250,10 +419,16 @@ def sol_bytes(fields):
             raise SourceError(f"field {name}: a {kind} needs shape ({n}, {want}), got {a.shape}")
         cols.append(a)
         types.append({"scalar": 1, "vector": 2, "tensor": 3}[kind])
+    return np.hstack(cols), types, n
+
+
+def sol_bytes(fields):
+    """The ``.sol`` text (bytes) for a list of (name, kind, array) with the same vertex count."""
+    cols, types, n = sol_columns(fields)
     f = _io.BytesIO()
     f.write(b"MeshVersionFormatted 2\n\nDimension 2\n\nSolAtVertices\n%d\n" % n)
     f.write((" ".join(str(x) for x in [len(types)] + types) + "\n").encode())
-    _fmt_rows(f, np.hstack(cols))
+    _fmt_rows(f, cols)
     f.write(b"\nEnd\n")
     return f.getvalue()
 
@@ -268,3 +443,8 @@ def write_sol(path, fields):
     """Write a ``.sol`` (SolAtVertices) atomically; ``fields`` is a list of (name, kind, array)."""
     data = sol_bytes(fields)
     write_atomic(path, lambda f: f.write(data))
+
+
+# binary forms (engine.io.meshb), here too so that callers of medit find them
+meshb_bytes, solb_bytes = meshb.meshb_bytes, meshb.solb_bytes
+write_meshb, write_solb = meshb.write_meshb, meshb.write_solb
