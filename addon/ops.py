@@ -259,7 +259,7 @@ class MPM_OT_import_metric(bpy.types.Operator, ImportHelper):
     bl_label = "Import Metric"
     bl_options = {"REGISTER", "UNDO"}
 
-    filter_glob: StringProperty(default="*.mesh;*.su2;*.msh;*.pos;*.vtu;*.vtk;*.png;*.jpg;*.jpeg", options={"HIDDEN"})
+    filter_glob: StringProperty(default="*.mesh;*.meshb;*.su2;*.msh;*.pos;*.vtu;*.vtk;*.png;*.jpg;*.jpeg", options={"HIDDEN"})
     metric_field: StringProperty(name="Metric Field", default="",
                                  description="Tensor field to use as the `metric` attribute")
     hessian_of: StringProperty(name="Hessian of", default="",
@@ -315,7 +315,8 @@ class MPM_OT_export_metric(bpy.types.Operator, ExportHelper):
     bl_options = {"REGISTER"}
 
     filename_ext = ".sol"
-    filter_glob: StringProperty(default="*.sol", options={"HIDDEN"})
+    check_extension = None          # keep a .solb the user typed (execute adds .sol to a bare name)
+    filter_glob: StringProperty(default="*.sol;*.solb", options={"HIDDEN"})
     write_mesh: BoolProperty(name="Write .mesh", default=True, description="Also write the mesh (.mesh of the same stem)")
 
     @reported
@@ -324,10 +325,11 @@ class MPM_OT_export_metric(bpy.types.Operator, ExportHelper):
         obj = tracing.resolve_source(context, s)
         mm = attributes.read_metric(obj, s.metric_attribute, clamp=s.clamp_spd)
         medit = engine("io.medit")
-        path = self.filepath if self.filepath.lower().endswith(".sol") else self.filepath + ".sol"
+        path = self.filepath if self.filepath.lower().endswith((".sol", ".solb")) else self.filepath + ".sol"
+        b = "b" if path.lower().endswith(".solb") else ""       # binary .solb, with a .meshb beside it
         if self.write_mesh:
-            medit.write_mesh(os.path.splitext(path)[0] + ".mesh", mm.vertices, mm.triangles)
-        medit.write_sol(path, [(s.metric_attribute, "tensor", mm.tensors)])
+            getattr(medit, "write_mesh" + b)(os.path.splitext(path)[0] + ".mesh" + b, mm.vertices, mm.triangles)
+        getattr(medit, "write_sol" + b)(path, [(s.metric_attribute, "tensor", mm.tensors)])
         self.report({"INFO"}, f"wrote {path}" + (" and its .mesh" if self.write_mesh else ""))
         return {"FINISHED"}
 

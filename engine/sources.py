@@ -96,12 +96,12 @@ OPTION_DEFAULTS = dict(
 def add_source_arguments(parser):
     """SOURCE positional and every metric-shaping option (see the module docstring)."""
     parser.add_argument("source", metavar="SOURCE",
-                        help="a built-in metric (see `list`) or a file: .mesh(+.sol) .su2(+restart) .msh .pos .vtu .vtk .png .jpg")
+                        help="a built-in metric (see `list`) or a file: .mesh(+.sol) .meshb(+.solb) .su2(+restart) .msh .pos .vtu .vtk .png .jpg")
     parser.add_argument("--eps", type=float, default=0.01, help="anisotropy of eq12 (default 0.01)")
     parser.add_argument("--size-scale", type=float, default=1.0, metavar="S",
                         help="multiply every target size by S (M/S^2): grows or shrinks the work")
     g = parser.add_argument_group("what to read")
-    g.add_argument("--sol", metavar="FILE", help="solution file: .sol for a .mesh (default: same stem), "
+    g.add_argument("--sol", metavar="FILE", help="solution file: .sol/.solb for a .mesh/.meshb (default: same stem), "
                    "CSV/tab restart for a .su2 (default: solution_flow/restart_flow .csv/.dat beside it)")
     g.add_argument("--metric-field", metavar="K", help="use tensor field K as the metric (Medit: f0, f1, ...)")
     g.add_argument("--hessian-of", metavar="EXPR",
@@ -608,7 +608,8 @@ def cmd_info(args):
 def add_convert_arguments(parser):
     add_source_arguments(parser)
     parser.add_argument("output", metavar="OUT",
-                        help="OUT.mesh (writes OUT.mesh and OUT.sol with the metric), OUT.sol (the metric only) or OUT.vtu")
+                        help="OUT.mesh (writes OUT.mesh and OUT.sol with the metric), OUT.sol (the metric only), their "
+                             "binary forms OUT.meshb (+ OUT.solb) and OUT.solb, or OUT.vtu")
 
 
 def write_metric(ms, output, size_scale=1.0):
@@ -620,28 +621,30 @@ def write_metric(ms, output, size_scale=1.0):
         raise SourceError(_choose_message(ms.data))
     M = ms.metric / float(size_scale) ** 2
     ext = os.path.splitext(output)[1].lower()
-    if ext == ".mesh":
-        mesh_data = medit.mesh_bytes(ms.vertices, ms.triangles)
-        sol_data = medit.sol_bytes([("metric", "tensor", M)])
-        sol_path = os.path.splitext(output)[0] + ".sol"
+    if ext in (".mesh", ".meshb"):
+        binary = ext == ".meshb"
+        mesh_data = (medit.meshb_bytes if binary else medit.mesh_bytes)(ms.vertices, ms.triangles)
+        sol_data = (medit.solb_bytes if binary else medit.sol_bytes)([("metric", "tensor", M)])
+        sol_path = os.path.splitext(output)[0] + (".solb" if binary else ".sol")
         write_atomic(output, lambda f: f.write(mesh_data))
         write_atomic(sol_path, lambda f: f.write(sol_data))
         return [output, sol_path]
-    if ext == ".sol":
-        sol_data = medit.sol_bytes([("metric", "tensor", M)])
+    if ext in (".sol", ".solb"):
+        sol_data = (medit.solb_bytes if ext == ".solb" else medit.sol_bytes)([("metric", "tensor", M)])
         write_atomic(output, lambda f: f.write(sol_data))
         return [output]
     if ext == ".vtu":
         point_data = {k: v for k, v in ms.fields.items() if ms.kinds[k] in ("scalar", "vector") and np.ndim(v) <= 2}
         vtk.write_vtu(output, ms.vertices, ms.triangles, point_data, M)
         return [output]
-    raise ParameterError(f"{output}: unknown output type {ext!r}; use .mesh (+.sol), .sol or .vtu")
+    raise ParameterError(f"{output}: unknown output type {ext!r}; use .mesh (+.sol), .sol, .meshb (+.solb), .solb or .vtu")
 
 
 def output_files(output):
     """What :func:`write_metric` writes for ``output`` (a ``.mesh`` also writes its ``.sol``)."""
-    if os.path.splitext(output)[1].lower() == ".mesh":
-        return [output, os.path.splitext(output)[0] + ".sol"]
+    ext = os.path.splitext(output)[1].lower()
+    if ext in (".mesh", ".meshb"):
+        return [output, os.path.splitext(output)[0] + (".solb" if ext == ".meshb" else ".sol")]
     return [output]
 
 

@@ -9,6 +9,7 @@ attributes; :mod:`engine.sources` builds metrics from them.
 extension                      module                                       field names
 =============================  ===========================================  ==================
 ``.mesh`` (+ ``.sol``)         :mod:`engine.io.medit`                       ``f0``, ``f1``, ...
+``.meshb`` (+ ``.solb``)       :mod:`engine.io.meshb` (libMeshb binary)     ``f0``, ``f1``, ...
 ``.su2`` (+ CSV/tab restart)   :mod:`engine.io.su2` (mesh via meshio)       restart columns, ``mach``
 ``.msh`` / ``.pos``            :mod:`engine.io.gmsh`                        NodeData / view names
 ``.vtu`` / ``.vtk``            :mod:`engine.io.vtk` (meshio)                point array names
@@ -197,10 +198,19 @@ def _from_arrays(path, fmt, v, t, q, polys, arrays, notes=None):
     return SourceData(path, fmt, v, tris, fields, kinds, notes=notes)
 
 
+MEDIT_MESH = (".mesh", ".meshb")
+MEDIT_SOL = (".sol", ".solb")
+
+
 def default_sol_path(mesh_path):
-    """The ``.sol`` of the same stem as a ``.mesh`` (None if there is none)."""
-    p = os.path.splitext(mesh_path)[0] + ".sol"
-    return p if os.path.isfile(p) else None
+    """The solution of the same stem as a ``.mesh``/``.meshb``: ``.sol`` or ``.solb``, the one of
+    the mesh's kind first (None if there is none)."""
+    stem, ext = os.path.splitext(mesh_path)
+    order = (".solb", ".sol") if ext.lower() == ".meshb" else (".sol", ".solb")
+    for e in order:
+        if os.path.isfile(stem + e):
+            return stem + e
+    return None
 
 
 def input_files(source, sol=None):
@@ -213,7 +223,7 @@ def input_files(source, sol=None):
     ext = os.path.splitext(path)[1].lower()
     companion = sol
     if companion is None and files:
-        if ext == ".mesh":
+        if ext in MEDIT_MESH:
             companion = default_sol_path(path)
         elif ext == ".su2":
             from .su2 import find_restart
@@ -258,7 +268,7 @@ def read_source(path, sol=None, max_pixels=None):
     if os.path.isdir(path):
         raise SourceError(f"{path}: is a directory, not a file")
     ext = os.path.splitext(path)[1].lower()
-    if ext == ".mesh":
+    if ext in MEDIT_MESH:
         from .medit import read_mesh, read_sol
 
         m = read_mesh(path)
@@ -273,8 +283,9 @@ def read_source(path, sol=None, max_pixels=None):
         data.kinds.update(kinds)
         data.sol_path = sol_path
         return data
-    if ext == ".sol":
-        raise SourceError(f"{path}: give the .mesh file (its .sol of the same stem is read with it, or pass --sol {path})")
+    if ext in MEDIT_SOL:
+        raise SourceError(f"{path}: give the .mesh/.meshb file (its {ext} of the same stem is read with it, or pass "
+                          f"--sol {path})")
     if ext == ".su2":
         from .su2 import find_restart, read_restart, read_su2_mesh
 
@@ -314,6 +325,6 @@ def read_source(path, sol=None, max_pixels=None):
         return SourceData(path, "image", grid_vertices(ny, nx), None, {"grey": grey.ravel()}, {"grey": "scalar"},
                           grid_shape=(ny, nx), notes=[f"{nx}x{ny} pixels; grey levels in [0, 1], 1 unit = 1 pixel, y up"])
     raise SourceError(
-        f"{path}: unknown file type {ext!r}; supported: .mesh (+.sol), .su2 (+restart .csv/.dat), .msh, .pos, .vtu, .vtk, "
+        f"{path}: unknown file type {ext!r}; supported: .mesh (+.sol), .meshb (+.solb), .su2 (+restart .csv/.dat), .msh, .pos, .vtu, .vtk, "
         + ", ".join(IMAGE_EXTENSIONS)
     )

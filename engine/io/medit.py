@@ -258,7 +258,7 @@ def read_mesh(path):
     """
     path = str(path)
     data = read_bytes(path)
-    if meshb.is_binary(data):
+    if meshb.is_binary(data) or path.lower().endswith(".meshb"):
         return meshb.read_meshb(path, data)
     try:
         return _fast_mesh(path, data)
@@ -343,7 +343,7 @@ def read_sol(path, n_vertices=None):
     """
     path = str(path)
     data = read_bytes(path)
-    if meshb.is_binary(data):
+    if meshb.is_binary(data) or path.lower().endswith(".solb"):
         return meshb.read_solb(path, data, n_vertices)
     try:
         return _fast_sol(path, data, n_vertices)

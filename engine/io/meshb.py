@@ -35,6 +35,7 @@ NAMES = {1: "MeshVersionFormatted", 3: "Dimension", 4: "Vertices", 5: "Edges", 6
 SOL_TYPES = {1: "scalar", 2: "vector", 3: "tensor"}
 _ELEMENT_NODES = {KW_EDGES: 2, KW_TRIANGLES: 3, KW_QUADS: 4}
 VERSIONS = (1, 2, 3, 4)
+MAX_KEYWORD = 1000          # libMeshb 7 defines about 230 keywords
 
 
 def is_binary(data):
@@ -76,7 +77,7 @@ class _Reader:
 
     def keywords(self):
         """Yield (code, name, offset of the record's header, offset after the code and position)."""
-        p = 8
+        p, last, prev = 8, 0, None
         while True:
             self._need(p, 4 + self.pos_size, "a keyword header (no End keyword)")
             code = self._int(p, 4)
@@ -84,6 +85,9 @@ class _Reader:
             name = NAMES.get(code, f"keyword {code}")
             if code == KW_END:
                 return
+            if not 1 <= code <= MAX_KEYWORD:
+                raise SourceError(f"{self.path}: byte {p}: {code} is not a keyword code" + (
+                    f" ({prev} at byte {last} says its records end here; a corrupt file)" if prev else ""))
             if nxt < 0 or (nxt and nxt <= p):
                 raise SourceError(f"{self.path}: byte {p}: {name}: next-keyword position {nxt} does not lie "
                                   "after this keyword (a corrupt file)")
@@ -93,7 +97,7 @@ class _Reader:
             yield code, name, p, p + 4 + self.pos_size, nxt
             if nxt == 0:
                 return
-            p = nxt
+            last, prev, p = p, name, nxt
 
     def count(self, offset, name):
         self._need(offset, self.int_size, f"the {name} count")
