@@ -308,10 +308,7 @@ CASES = {
                           r"unit cells.*--max-cells", ["far.mesh"]),
 }
 
-XFAIL = {
-    "17-pos-truncated": "engine/io/gmsh.py (owned by another change right now) does not yet check that every "
-                        "View block is closed by '};': the surviving half is traced",
-}
+XFAIL = {}
 
 
 def _write(path, data):

@@ -8,12 +8,13 @@ u = m/ρ, p from the ``Pressure`` column or p = (γ − 1)(ρE − ½|m|²/ρ), 
 
 import io as _io
 import os
+import re
 
 import numpy as np
 
 from ..errors import SourceError
 from ._meshio import failure_reason, quiet_meshio
-from ._text import read_text
+from ._text import Fallback, parse_numbers, read_bytes, read_text
 
 GAMMA = 1.4
 
@@ -26,12 +27,107 @@ RESTART_NAMES = ("solution_flow", "restart_flow")
 
 
 def read_su2_mesh(path):
-    """(vertices (N, 2), triangles (T, 3), quadrilaterals (Q, 4)) of a 2-D ``.su2`` mesh."""
-    import meshio
+    """(vertices (N, 2), triangles (T, 3), quadrilaterals (Q, 4)) of a 2-D ``.su2`` mesh.
 
+    A numpy reader of the 2-D subset (NDIME= 2, NELEM= with VTK types 5 triangle and 9 quad,
+    NPOIN=, markers ignored) reads the usual files; anything else (3-D, other element types,
+    several zones, odd layouts or errors) goes through meshio, whose messages are kept.
+    """
     path = str(path)
     if not os.path.isfile(path):
         raise SourceError(f"{path}: no such file")
+    try:
+        v, t, q = _fast_su2(read_bytes(path))
+    except Fallback:
+        return _read_su2_meshio(path)
+    n = len(v)
+    if (len(t) and (t.min() < 0 or t.max() >= n)) or (len(q) and (q.min() < 0 or q.max() >= n)):
+        raise SourceError(_bad_element_message(path, n))
+    if len(t) + len(q) == 0:
+        raise SourceError(f"{path}: no triangles or quadrilaterals")
+    return v, t, q
+
+
+_SU2_SECTION = re.compile(rb"^[ \t]*(NDIME|NELEM|NPOIN|NMARK|NZONE)[ \t]*=[ \t]*([^\n]*)$", re.M)
+
+
+def _fast_su2(data):
+    """(vertices, triangles, quadrilaterals) or :class:`Fallback`."""
+    if b"\0" in data[:4096]:
+        raise Fallback()
+    if b"%" in data:
+        data = re.sub(rb"%[^\n]*", b"", data)
+    marks = {}
+    for name in (b"NDIME", b"NELEM", b"NPOIN", b"NMARK", b"NZONE"):
+        at = data.find(name)
+        if at < 0:
+            continue
+        if data.find(name, at + 1) >= 0:
+            raise Fallback()                        # several zones, or a marker named like a keyword
+        m = _SU2_SECTION.match(data, data.rfind(b"\n", 0, at) + 1)
+        if m is None:
+            raise Fallback()
+        marks[name] = m
+    if b"NZONE" in marks or not {b"NDIME", b"NELEM", b"NPOIN"} <= set(marks):
+        raise Fallback()
+    try:
+        dim = int(marks[b"NDIME"].group(2).split()[0])
+        nelem = int(marks[b"NELEM"].group(2).split()[0])
+        npoin = int(marks[b"NPOIN"].group(2).split()[0])
+    except (ValueError, IndexError):
+        raise Fallback() from None
+    if dim != 2 or nelem < 1 or npoin < 1:
+        raise Fallback()
+    starts = sorted(m.start() for m in marks.values())
+
+    def region(name):
+        m = marks[name]
+        later = [s for s in starts if s > m.start()]
+        return data[m.end(): later[0] if later else len(data)]
+
+    elem = parse_numbers(region(b"NELEM"), np.int64)
+    pts = parse_numbers(region(b"NPOIN"), np.float64)
+    # points: x y and an optional index, the same on every line
+    if len(pts) == 3 * npoin:
+        v = pts.reshape(npoin, 3)[:, :2]
+    elif len(pts) == 2 * npoin:
+        v = pts.reshape(npoin, 2)
+    else:
+        raise Fallback()
+    # elements: type, nodes, and an optional index (as on the first line)
+    first_line = region(b"NELEM").lstrip().split(b"\n", 1)[0].split()
+    nodes = _SU2_NODES.get(int(elem[0])) if len(elem) else None
+    if nodes is None or len(first_line) not in (nodes + 1, nodes + 2):
+        raise Fallback()
+    extra = len(first_line) - nodes                   # 1 (type) or 2 (type, index)
+    stride = nodes + extra
+    if len(elem) == nelem * stride and (elem[::stride] == elem[0]).all():
+        rec = elem.reshape(nelem, stride)
+        types, offsets = rec[:, 0], np.arange(nelem) * stride
+    else:                                             # mixed types: walk the records
+        types, offsets, i = [], [], 0
+        while i < len(elem):
+            k = _SU2_NODES.get(int(elem[i]))
+            if k is None:
+                raise Fallback()
+            types.append(int(elem[i]))
+            offsets.append(i)
+            i += k + extra
+        if i != len(elem) or len(types) != nelem:
+            raise Fallback()
+        types, offsets = np.array(types), np.array(offsets)
+    if (types == 3).any():
+        raise Fallback()                              # line elements in NELEM: let meshio decide
+    out = []
+    for kind, k in ((5, 3), (9, 4)):
+        sel = offsets[types == kind]
+        out.append(elem[sel[:, None] + np.arange(1, k + 1)[None, :]].astype(np.int64).reshape(-1, k))
+    return np.ascontiguousarray(v, dtype=np.float64), out[0], out[1]
+
+
+def _read_su2_meshio(path):
+    import meshio
+
     sink = _io.StringIO()
     try:
         with quiet_meshio(sink):
