@@ -1003,7 +1003,9 @@ def cmd_trace(args):
     check_not_inputs([out], source_inputs(args))
     max_cells = limit_value("max_cells", getattr(args, "max_cells", None))
     field = field_from_args(args)
-    bar = None if args.quiet else _ProgressBar()
+    from .progress import ProgressBar
+
+    bar = None if args.quiet else ProgressBar("trace")
     t0 = time.perf_counter()
     try:
         pm = trace(field, progress=bar, preset=args.preset, max_cells=max_cells,
@@ -1033,27 +1035,3 @@ def _check_output_path(path):
         raise EngineError(f"{path}: cannot write output: directory {d} does not exist")
     if not os.access(d, os.W_OK):
         raise EngineError(f"{path}: cannot write output: directory {d} is not writable")
-
-
-class _ProgressBar:
-    """A tqdm bar on stderr that only appears for runs longer than a second."""
-
-    def __init__(self):
-        self.t0 = time.perf_counter()
-        self.bar = None
-
-    def __call__(self, fraction, message):
-        if self.bar is None:
-            if time.perf_counter() - self.t0 < 1.0:
-                return
-            from tqdm import tqdm
-
-            self.bar = tqdm(total=100, unit="%", desc="tracing", leave=False,
-                            bar_format="{desc}: {percentage:3.0f}%|{bar}| {postfix} [{elapsed}]")
-        self.bar.n = int(100 * fraction)
-        self.bar.set_postfix_str(message, refresh=False)
-        self.bar.refresh()
-
-    def close(self):
-        if self.bar is not None:
-            self.bar.close()
