@@ -162,6 +162,21 @@ step("tensor_surfaces", bpy.ops.metric_pseudomesh.tensor_surfaces, resolution=12
 for key in sorted(inputs["bad"]):
     import_metric("bad " + key, inputs["bad"][key])
 import_metric("bad hessian_of", inputs["mmg"], hessian_of="__import__('os')")
+# bad input to the other operators: a missing folder, a metric that is not SPD, a bad size
+# expression, a missing grid file
+active("mesh_NACA0012_inv")
+step("bad export_metric folder", bpy.ops.metric_pseudomesh.export_metric,
+     filepath=os.path.join(inputs["out"], "no_such_folder", "m.sol"))
+active("view_tt")
+mesh = bpy.data.objects["view_tt"].data
+attr = mesh.attributes["metric"]
+vals = [0.0] * (3 * len(mesh.vertices))
+vals[0:3] = [1.0, 2.0, 1.0]          # vertex 0: det < 0
+attr.data.foreach_set("vector", vals)
+step("bad trace non-SPD", bpy.ops.metric_pseudomesh.trace)
+step("bad tensor_surfaces hr", bpy.ops.metric_pseudomesh.tensor_surfaces, resolution=8, hr="0.1+*r")
+step("bad tensor_surfaces file", bpy.ops.metric_pseudomesh.tensor_surfaces, resolution=8, source="FILE",
+     filepath=os.path.join(inputs["out"], "no_such_grid.npz"))
 step("clear_numba_cache", bpy.ops.metric_pseudomesh.clear_numba_cache)
 emit(label="done")
 os._exit(0)     # bpy 4.2 crashes in static destructors at exit (see conftest.py)
@@ -308,9 +323,17 @@ def test_bad_input_is_a_report_and_the_scene_is_unchanged(blender_run, key):
     assert rec["result"] in (["CANCELLED"], ["RAISED"]), rec
     assert not rec["changed"] and not rec["new"], rec
     name = Path(inputs["bad"][key]).name
-    assert rec["error"] is None or name in rec["error"], rec
+    assert rec["error"] is not None and name in rec["error"] and "Traceback" not in rec["error"], rec
 
 
-def test_hostile_expression_is_refused(blender_run):
-    rec = blender_run[0]["bad hessian_of"]
-    assert rec["result"] in (["CANCELLED"], ["RAISED"]) and not rec["changed"], rec
+@pytest.mark.parametrize("label, words", [
+    ("bad hessian_of", ["__import__"]),
+    ("bad trace non-SPD", ["view_tt", "metric", "positive-definite"]),
+    ("bad tensor_surfaces hr", ["0.1+*r"]),
+    ("bad tensor_surfaces file", ["no_such_grid.npz"]),
+    ("bad export_metric folder", ["no_such_folder"]),
+])
+def test_bad_input_to_other_operators_is_a_report_naming_it(blender_run, label, words):
+    rec = blender_run[0][label]
+    assert rec["result"] == ["RAISED"] and not rec["changed"] and not rec["new"], rec
+    assert all(w in rec["error"] for w in words) and "unexpected" not in rec["error"], rec
