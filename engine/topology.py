@@ -1102,7 +1102,131 @@ def degenerate_curves(field, background=None, refine=True):
     closed = np.empty(len(seg_a) + 1, np.bool_)
     nch, w = _chain_undirected(np.ascontiguousarray(seg_a), np.ascontiguousarray(seg_b), len(edges),
                                order, offsets, closed)
-    return _drop_repeats(pts[order[:w]], offsets[:nch + 1])
+    pts, offs = _drop_repeats(pts[order[:w]], offsets[:nch + 1])
+    if refine and not bg.linear_deviator and not bg.log:
+        pts = _join_crossings(field, pts, offs)
+    return pts, offs
+
+
+MAX_JOIN_POINTS = 200_000
+TURN_COS = 0.866       # cos 30°: a branch whose arms are within 30° of straight does not turn back
+
+
+def _join_crossings(field, pts, offsets):
+    """Join two degenerate curves where they cross (Eq. 13 at (3.5, 4.5)).
+
+    Contouring a saddle of s (the deviator projected on its line) triangle by triangle cuts an
+    X into two branches that turn back before the crossing: a V over a ^ with a gap of up to a
+    background cell. Candidates are pairs of curve vertices on different branches (not within
+    3 vertices of each other along a chain) closer than 1.5 × their adjacent segments; where
+    :func:`_saddle` finds that the branches' arms meet at a point X near them where s vanishes,
+    the branches cross there, and both vertices move to X. Returns the new points.
+    """
+    n = len(pts)
+    if n < 4 or n > MAX_JOIN_POINTS:
+        return pts
+    line = np.repeat(np.arange(len(offsets) - 1), np.diff(offsets))
+    seg = np.hypot(*np.diff(pts, axis=0).T)
+    seg = np.where(line[1:] == line[:-1], seg, 0.0)
+    adj = np.zeros(n)
+    adj[1:] = seg
+    adj[:-1] = np.maximum(adj[:-1], seg)
+    reach = 1.5 * adj
+    cell = max(float(reach.max()), 1e-300)
+    key = np.floor(pts / cell).astype(np.int64)
+    buckets = {}
+    for i, k in enumerate(map(tuple, key)):
+        buckets.setdefault(k, []).append(i)
+    best = {}
+    for (kx, ky), members in buckets.items():
+        near = np.array([j for dx in (-1, 0, 1) for dy in (-1, 0, 1) for j in buckets.get((kx + dx, ky + dy), ())])
+        for i in members:
+            d = np.hypot(*(pts[near] - pts[i]).T)
+            ok = ((near > i) & (d > 0) & (d < np.minimum(reach[i], reach[near]))
+                  & ~((line[near] == line[i]) & (np.abs(near - i) <= 3)))
+            for j, dj in zip(near[ok], d[ok]):
+                best[(i, int(j))] = float(dj)
+    if not best:
+        return pts
+    out = pts.copy()
+    moved = set()
+    joined = []
+    for (i, j), dij in sorted(best.items(), key=lambda kv: kv[1]):
+        if i in moved or j in moved:
+            continue
+        mid = 0.5 * (pts[i] + pts[j])
+        if any(np.hypot(*(mid - x)) <= 3.0 * r for x, r in joined):
+            continue                     # the same crossing, seen from another pair
+        p = _saddle(field, pts, offsets, line, i, j, dij)
+        if p is not None:
+            out[i] = p
+            out[j] = p
+            for k in (i, j):             # and its neighbours stay: one join per crossing
+                moved.update(range(offsets[line[k]], offsets[line[k] + 1])[max(0, k - offsets[line[k]] - 2):
+                                                                           k - offsets[line[k]] + 3])
+            joined.append((p, dij))
+    return out
+
+
+def _arm_lines(pts, lo, hi, i, dij):
+    """The two arms of a curve at its vertex i (chain pts[lo:hi]) as lines (point, unit
+    direction): through the vertices first 1 and 3 × dij away along the chain on each side."""
+    arms = []
+    for step in (-1, 1):
+        got = []
+        k = i
+        while lo <= k + step < hi and len(got) < 2:
+            k += step
+            d = np.hypot(*(pts[k] - pts[i]))
+            if d >= (1.0 if not got else 3.0) * dij:
+                got.append(pts[k])
+        if len(got) == 2 and np.hypot(*(got[1] - got[0])) > 0:
+            arms.append((got[0], (got[1] - got[0]) / np.hypot(*(got[1] - got[0]))))
+    return arms
+
+
+def _saddle(field, pts, offsets, line, i, j, dij, tol=0.02, ring=32):
+    """Where the branches through vertices i and j of the curves cross, or None.
+
+    The four arms (two per branch, :func:`_arm_lines`) are extended as straight lines; X is the
+    point nearest to all four (least squares). The branches cross there if X is within 1.5 dij
+    of the two vertices' midpoint, and s (the deviator projected on its line) vanishes at X:
+    |s(X)| ≤ tol × the largest |s| on a circle of radius dij around X. (Two branches that turn
+    back with a real gap between them have the same asymptotes, but s at their centre does not
+    vanish.) No derivatives: Eq. 13's curves cross at kinks of h1 and h2.
+    """
+    arms = []
+    for k in (i, j):
+        c = line[k]
+        two = _arm_lines(pts, offsets[c], offsets[c + 1], k, dij)
+        if len(two) != 2 or two[0][1] @ two[1][1] < -TURN_COS:
+            return None                  # a branch that does not turn back here (or ends)
+        arms += two
+    A = np.zeros((2, 2))
+    rhs = np.zeros(2)
+    for p, d in arms:
+        nrm = np.array([-d[1], d[0]])
+        A += np.outer(nrm, nrm)
+        rhs += nrm * (nrm @ p)
+    if abs(np.linalg.det(A)) < 0.1:      # of 4 unit normals: the arms are not all parallel
+        return None
+    x = np.linalg.solve(A, rhs)
+    mid = 0.5 * (pts[i] + pts[j])
+    resid = [abs(np.array([-d[1], d[0]]) @ (x - p)) for p, d in arms]
+    if not (np.hypot(*(x - mid)) <= 1.5 * dij and max(resid) <= 0.5 * dij):
+        return None                      # the four arms do not meet near the two vertices
+    ang = 2 * np.pi * np.arange(ring) / ring
+    q = np.concatenate([x[None], x + dij * np.stack([np.cos(ang), np.sin(ang)], axis=1)])
+    m = field.metric(q)
+    a, b = 0.5 * (m[:, 0] - m[:, 2]), m[:, 1]
+    k = int(np.argmax(np.hypot(a[1:], b[1:]))) + 1
+    r = np.hypot(a[k], b[k])
+    if not (np.isfinite(r) and r > 0):
+        return None
+    s = (a * a[k] + b * b[k]) / r
+    if not (np.isfinite(s).all() and abs(s[0]) <= tol * np.abs(s[1:]).max()):
+        return None
+    return x
 
 
 def _drop_repeats(pts, offsets):

@@ -671,3 +671,37 @@ def test_seeding_from_separatrices_is_deterministic(sine_p1_traces):
     assert np.array_equal(a.offsets, b.offsets)
     assert np.array_equal(a.line_origin, b.line_origin)
     assert (a.line_origin == 1).sum() == 24
+
+
+# ----------------------------------------------------------------------------------------------
+# crossings of degenerate curves (issue 16: Fig. 7's X at (3.5, 4.5) was a V over a ^)
+# ----------------------------------------------------------------------------------------------
+def test_eq13_degenerate_curves_cross_where_they_meet():
+    topo = T.compute_topology(AnalyticField("eq13"))
+    pts = topo["degenerate_curves_points"]
+    for q in [(3.5, 4.5), (5.0, 7.0), (2.0, 2.0)]:
+        d = np.hypot(pts[:, 0] - q[0], pts[:, 1] - q[1])
+        assert (d <= 1e-3).sum() >= 2, f"the curves do not meet at {q}: nearest vertices {np.sort(d)[:3]}"
+    h1, h2 = eq13_sizes(pts)
+    assert np.all(np.abs(h1 - h2) <= 1e-3 * np.minimum(h1, h2))        # still on h1 = h2
+
+
+def _hyperbola_grid(c):
+    """A grid metric whose deviator is (x·y − c, 0): degenerate curves x·y = c (the axes for c = 0)."""
+    from engine.fields import GridField
+    xs = -1.03 + 0.1 * np.arange(21)
+    ys = -0.97 + 0.1 * np.arange(21)
+    X, Y = np.meshgrid(xs, ys)
+    a = X * Y - c
+    return GridField(np.stack([2.0 + a, np.zeros_like(a), 2.0 - a], axis=-1), origin=(xs[0], ys[0]),
+                     spacing=(0.1, 0.1))
+
+
+def test_crossing_curves_are_joined_and_a_real_gap_is_kept():
+    pts, off = T.degenerate_curves(_hyperbola_grid(0.0))
+    assert np.hypot(pts[:, 0], pts[:, 1]).min() <= 1e-6          # the axes cross at the origin
+    assert np.all(np.abs(pts[:, 0] * pts[:, 1]) <= 1e-9)
+    c = 0.003                                                    # branches 2·√(2c) ≈ 0.15 apart (1.5 cells)
+    pts, off = T.degenerate_curves(_hyperbola_grid(c))
+    assert np.all(np.abs(pts[:, 0] * pts[:, 1] - c) <= 1e-9)     # nothing moved off the curves
+    assert np.hypot(pts[:, 0], pts[:, 1]).min() >= 0.9 * np.sqrt(2 * c)
