@@ -432,6 +432,45 @@ class MPM_OT_add_glyphs(bpy.types.Operator):
         return {"FINISHED"}
 
 
+# ---------------------------------------------------------------------------------- report
+class MPM_OT_report(bpy.types.Operator, ExportHelper):
+    """Write a one-page report of the source's pseudo-mesh (PNG or HTML): the picture, spacing and
+line-length histograms, coverage and cell-density maps, stop reasons, degenerate points"""
+    bl_idname = "metric_pseudomesh.report"
+    bl_label = "Pseudo-Mesh Report"
+    bl_options = {"REGISTER", "UNDO"}
+
+    filename_ext = ".png"
+    filter_glob: StringProperty(default="*.png;*.html", options={"HIDDEN"})
+    source: StringProperty(name="Source", default="", options={"SKIP_SAVE"},
+                           description="Object name (empty: the panel's source, else the active object)")
+
+    def check(self, context):
+        return False        # keep a .html the user typed (ExportHelper would append .png)
+
+    @reported
+    def execute(self, context):
+        s = scene_settings(context)
+        obj = tracing.resolve_source(context, s, self.source)
+        if obj is None:
+            raise attributes.MeshInputError("Report: no source object (set the panel's source or select one)")
+        path = bpy.path.abspath(self.filepath)
+        if not path.lower().endswith((".png", ".html")):
+            path += ".png"
+        result = tracing.last_result(obj.name, s.last_points) if s.last_source == obj.name else None
+        if result is None:          # not traced in this session: trace again (same settings, same seed)
+            job = tracing.TraceJob(context, obj, s)
+            _notice_compile(self)
+            job.run()
+            result = (job.pm, job.field)
+        out = engine("report").build_report(result[0], result[1], path)
+        if path.lower().endswith(".png"):
+            image = bpy.data.images.load(path, check_existing=True)
+            image.reload()
+        self.report({"INFO"}, f"wrote {path} ({len(out['panels'])} panels)")
+        return {"FINISHED"}
+
+
 # ---------------------------------------------------------------------------------- menus
 def menu_import(self, context):
     self.layout.operator(MPM_OT_import_metric.bl_idname, text="Metric (Medit, SU2, Gmsh, VTK, image)")
@@ -452,4 +491,5 @@ CLASSES = [
     MPM_OT_smooth_metric,
     MPM_OT_hessian_metric,
     MPM_OT_add_glyphs,
+    MPM_OT_report,
 ]

@@ -104,6 +104,7 @@ def draw_stats(layout, context):
     if s.last_message:
         for part in s.last_message.split("; "):
             col.label(text=part, icon="INFO")
+    layout.operator("metric_pseudomesh.report", icon="GRAPH")
 
 
 class _MetricPanel:

@@ -21,6 +21,18 @@ from . import attributes, curves, warmup
 from .numba_setup import engine, engine_optional
 
 
+# source object name -> (PseudoMesh, field) of its last Trace in this session (for the Report)
+LAST_RESULTS = {}
+
+
+def last_result(name, n_points):
+    """(pm, field) of the last Trace of ``name`` if it is the one the scene shows, else None."""
+    result = LAST_RESULTS.get(name)
+    if result is None or result[0].n_points != n_points:
+        return None
+    return result
+
+
 def resolve_source(context, settings, name=""):
     """The source object: by ``name``, else the panel's source, else the active object."""
     import bpy
@@ -148,6 +160,7 @@ class TraceJob:
                 f"the source object {self.source_name!r} was removed or renamed during the trace; nothing written")
         written = curves.write_pseudomesh(context.scene, source, self.pm, z=self.z, line_width=self.line_width,
                                           thin_by_size=self.thin_lines)
+        LAST_RESULTS[self.source_name] = (self.pm, self.field)
         pm = self.pm
         settings.last_source = self.source_name
         settings.last_lines = pm.n_lines

@@ -126,6 +126,9 @@ def trace(label, obj, size_scale):
 step("add_analytic_metric", bpy.ops.metric_pseudomesh.add_analytic_metric, metric="eq13", cells_per_unit=3)
 trace("trace eq13", "eq13", 3.0)
 active("eq13")
+step("report", bpy.ops.metric_pseudomesh.report, filepath=os.path.join(inputs["out"], "eq13_report.png"))
+emit(label="report file", size=os.path.getsize(os.path.join(inputs["out"], "eq13_report.png")))
+active("eq13")
 step("add_glyphs", bpy.ops.metric_pseudomesh.add_glyphs)
 active("eq13")
 step("add_glyphs in place", bpy.ops.metric_pseudomesh.add_glyphs, in_place=True)
@@ -253,7 +256,7 @@ def blender_run(linux_zip, blender_python, tmp_path_factory):
 
 
 OPERATOR_STEPS = [
-    "add_analytic_metric", "trace eq13", "add_glyphs", "add_glyphs in place", "smooth_metric",
+    "add_analytic_metric", "trace eq13", "report", "add_glyphs", "add_glyphs in place", "smooth_metric",
     "export_metric", "frame_for_render", "clear", "import exported", "import MMG", "trace MMG",
     "hessian_metric MMG", "import SU2 transonic", "trace SU2 transonic", "import SU2 laminar",
     "import msh", "trace msh", "import pos_triangles", "trace pos_triangles", "import pos_points",
@@ -303,6 +306,8 @@ def test_every_operator_finishes(blender_run, label):
         assert {n.split(" ")[-1] for n in rec["new"]} >= {"major", "minor"}, rec
         pts = steps[label + " points"]
         assert pts["points"] == pts["last_points"] > 50, pts
+    if label == "report":
+        assert steps["report file"]["size"] > 10_000, steps["report file"]
     if label == "add_glyphs":
         assert rec["new"] == ["eq13 glyphs"], rec
     if label in ("add_glyphs in place", "smooth_metric", "hessian_metric MMG", "frame_for_render"):
@@ -313,7 +318,7 @@ def test_every_operator_finishes(blender_run, label):
 
 def test_export_writes_the_metric_and_the_mesh(blender_run):
     steps, _, _ = blender_run
-    assert steps["export_metric files"]["files"] == ["eq13.mesh", "eq13.sol"]
+    assert steps["export_metric files"]["files"] == ["eq13.mesh", "eq13.sol", "eq13_report.png"]
 
 
 @pytest.mark.parametrize("key", ["empty_vtk", "garbage_msh", "garbage_vtu", "text_png", "truncated_mesh"])
