@@ -1,37 +1,23 @@
 """Blender side of Metric Pseudo-Mesh (properties, operators, panels). Relative imports only.
 
-Each module ends with a ``CLASSES`` list (props, ops, render, panel, pref, and the Tensor Surfaces
-operator of ``operators_surfaces`` when present); :func:`register` registers their concatenation
-and :func:`unregister` mirrors it. Both are idempotent: a second call does nothing, and a class
+Properties (``props``), operators (``operators/``, one module per thing they act on), panels
+(``panel``) and preferences (``pref``) apart; each ends with a ``CLASSES`` list and
+:func:`register` registers their concatenation (:func:`unregister` mirrors it). Both are idempotent: a second call does nothing, and a class
 left registered by an earlier load of the add-on is replaced. numba is not imported here; in an
 interactive Blender a timer starts compiling the engine in the background half a second after
 registration (``warmup``).
 """
 
-import importlib
-
 import bpy
 
-from . import ops, panel, pref, props, render, warmup
+from . import operators, panel, pref, props, warmup
 
 _registered = False
 
 
-def _optional_classes():
-    """CLASSES of add-on modules that may be absent (operators_surfaces, issue 6)."""
-    name = f"{__package__}.operators_surfaces"
-    try:
-        module = importlib.import_module(name)
-    except ImportError as exc:
-        if getattr(exc, "name", None) == name:
-            return []
-        raise
-    return list(getattr(module, "CLASSES", []))
-
-
 def classes():
     """Every class the add-on registers, in registration order."""
-    return props.CLASSES + ops.CLASSES + render.CLASSES + panel.CLASSES + pref.CLASSES + _optional_classes()
+    return props.CLASSES + operators.CLASSES + panel.CLASSES + pref.CLASSES
 
 
 def _register_class(cls):
@@ -53,7 +39,7 @@ def register():
     for cls in classes():
         _register_class(cls)
     props.register_properties()
-    for menu, fn in ops.MENUS:
+    for menu, fn in operators.MENUS:
         menu.remove(fn)  # never twice
         menu.append(fn)
     if not bpy.app.background and not bpy.app.timers.is_registered(_start_warmup):
@@ -72,7 +58,7 @@ def unregister():
     global _registered
     if not _registered:
         return
-    for menu, fn in ops.MENUS:
+    for menu, fn in operators.MENUS:
         menu.remove(fn)
     if bpy.app.timers.is_registered(_start_warmup):
         bpy.app.timers.unregister(_start_warmup)

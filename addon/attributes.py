@@ -18,6 +18,7 @@ Nothing here modifies the mesh it reads.
 import numpy as np
 
 from ..engine.errors import EngineError
+from .numba_setup import engine
 
 METRIC_ATTRIBUTE = "metric"
 CLAMP_RATIO = 1e-6          # smallest allowed λ2/λ1 after clamping (h2/h1 ≤ 1000)
@@ -152,34 +153,15 @@ def write_scalar_attribute(mesh, name, values):
 
 # ------------------------------------------------------------------------------- SPD checks
 def non_spd_rows(tensors):
-    """Boolean mask of rows (m11, m12, m22) that are NaN/inf or not positive-definite."""
-    t = np.asarray(tensors, dtype=np.float64)
-    with np.errstate(invalid="ignore", over="ignore"):
-        det = t[:, 0] * t[:, 2] - t[:, 1] ** 2
-        return ~np.isfinite(t).all(axis=1) | ~(t[:, 0] > 0) | ~(t[:, 2] > 0) | ~(det > 1e-13 * t[:, 0] * t[:, 2])
+    """Boolean mask of rows (m11, m12, m22) that are NaN/inf or not positive-definite, judged
+    as the engine judges them (:func:`engine.fields.spd_violations`, relative to each scale)."""
+    return engine("fields").spd_violations(tensors)
 
 
 def clamp_spd(tensors, ratio=CLAMP_RATIO):
-    """Tensors with λ2 raised to at least ``ratio``·λ1 (λ1 > 0 required); returns (new, n_changed).
-
-    Rows with NaN or λ1 ≤ 0 cannot be repaired and are left as they are (the caller reports them).
-    """
-    t = np.array(tensors, dtype=np.float64)
-    tr = 0.5 * (t[:, 0] + t[:, 2])
-    a = 0.5 * (t[:, 0] - t[:, 2])
-    b = t[:, 1]
-    r = np.hypot(a, b)
-    l1, l2 = tr + r, tr - r
-    with np.errstate(invalid="ignore"):
-        fix = np.isfinite(t).all(axis=1) & (l1 > 0) & (l2 < ratio * l1)
-    new_l2 = ratio * l1[fix]
-    phi = 0.5 * np.arctan2(b[fix], a[fix])
-    c, s = np.cos(phi), np.sin(phi)
-    lam1 = l1[fix]
-    t[fix, 0] = lam1 * c * c + new_l2 * s * s
-    t[fix, 1] = (lam1 - new_l2) * c * s
-    t[fix, 2] = lam1 * s * s + new_l2 * c * c
-    return t, int(fix.sum())
+    """Tensors with λ2 raised to at least ``ratio``·λ1 (λ1 > 0 required); returns (new, n_changed)
+    (:func:`engine.operations.clamp_anisotropy_spd`; rows with NaN or λ1 ≤ 0 are left as they are)."""
+    return engine("operations").clamp_anisotropy_spd(tensors, ratio)
 
 
 def checked_tensors(tensors, used, obj_name, attribute, clamp=False):

@@ -50,8 +50,7 @@ def draw_metric_ops(layout, context):
     col.operator("metric_pseudomesh.import_metric", icon="IMPORT")
     col.operator("metric_pseudomesh.smooth_metric", icon="MOD_SMOOTH")
     col.operator("metric_pseudomesh.export_metric", icon="EXPORT")
-    if hasattr(bpy.types, "METRIC_PSEUDOMESH_OT_tensor_surfaces"):   # addon/operators_surfaces.py
-        layout.operator("metric_pseudomesh.tensor_surfaces", icon="MESH_UVSPHERE")
+    layout.operator("metric_pseudomesh.tensor_surfaces", icon="MESH_UVSPHERE")
 
 
 def draw_engine(layout, context):
@@ -113,8 +112,8 @@ class _MetricPanel:
     bl_category = "Metric"
 
 
-class MPM_PT_main(_MetricPanel, bpy.types.Panel):
-    bl_idname = "MPM_PT_main"
+class METRIC_PSEUDOMESH_PT_main(_MetricPanel, bpy.types.Panel):
+    bl_idname = "METRIC_PSEUDOMESH_PT_main"
     bl_label = "Metric Pseudo-Mesh"
 
     def draw(self, context):
@@ -124,41 +123,41 @@ class MPM_PT_main(_MetricPanel, bpy.types.Panel):
         draw_source(self.layout, context)
 
 
-class MPM_PT_metric(_MetricPanel, bpy.types.Panel):
-    bl_idname = "MPM_PT_metric"
+class METRIC_PSEUDOMESH_PT_metric(_MetricPanel, bpy.types.Panel):
+    bl_idname = "METRIC_PSEUDOMESH_PT_metric"
     bl_label = "Metric Operations"
-    bl_parent_id = "MPM_PT_main"
+    bl_parent_id = "METRIC_PSEUDOMESH_PT_main"
 
     def draw(self, context):
         draw_metric_ops(self.layout, context)
 
 
-class MPM_PT_engine(_MetricPanel, bpy.types.Panel):
-    bl_idname = "MPM_PT_engine"
+class METRIC_PSEUDOMESH_PT_engine(_MetricPanel, bpy.types.Panel):
+    bl_idname = "METRIC_PSEUDOMESH_PT_engine"
     bl_label = "Pseudo-Mesh"
-    bl_parent_id = "MPM_PT_main"
+    bl_parent_id = "METRIC_PSEUDOMESH_PT_main"
 
     def draw(self, context):
         draw_engine(self.layout, context)
 
 
-class MPM_PT_glyphs(_MetricPanel, bpy.types.Panel):
-    bl_idname = "MPM_PT_glyphs"
+class METRIC_PSEUDOMESH_PT_glyphs(_MetricPanel, bpy.types.Panel):
+    bl_idname = "METRIC_PSEUDOMESH_PT_glyphs"
     bl_label = "Glyphs"
-    bl_parent_id = "MPM_PT_main"
+    bl_parent_id = "METRIC_PSEUDOMESH_PT_main"
     bl_options = {"DEFAULT_CLOSED"}
 
     def draw(self, context):
         draw_glyphs(self.layout, context)
 
 
-class MPM_PT_stats(_MetricPanel, bpy.types.Panel):
-    bl_idname = "MPM_PT_stats"
+class METRIC_PSEUDOMESH_PT_stats(_MetricPanel, bpy.types.Panel):
+    bl_idname = "METRIC_PSEUDOMESH_PT_stats"
     bl_label = "Last Run"
-    bl_parent_id = "MPM_PT_main"
+    bl_parent_id = "METRIC_PSEUDOMESH_PT_main"
 
     def draw(self, context):
         draw_stats(self.layout, context)
 
 
-CLASSES = [MPM_PT_main, MPM_PT_metric, MPM_PT_engine, MPM_PT_glyphs, MPM_PT_stats]
+CLASSES = [METRIC_PSEUDOMESH_PT_main, METRIC_PSEUDOMESH_PT_metric, METRIC_PSEUDOMESH_PT_engine, METRIC_PSEUDOMESH_PT_glyphs, METRIC_PSEUDOMESH_PT_stats]

@@ -5,38 +5,20 @@ it (``context.preferences.addons.get(...)`` is None); nothing else depends on th
 """
 
 import os
-import shutil
 
 import bpy
 
-from .numba_setup import addon_package, cache_dir
+from .numba_setup import addon_package
 
 
-class MPM_OT_clear_numba_cache(bpy.types.Operator):
-    """Delete the compiled engine kernels (they are compiled again on the next run)"""
-    bl_idname = "metric_pseudomesh.clear_numba_cache"
-    bl_label = "Clear Compiled Kernels"
-
-    def execute(self, context):
-        path = cache_dir()
-        removed = 0
-        for entry in os.listdir(path):
-            full = os.path.join(path, entry)
-            if os.path.isdir(full):
-                shutil.rmtree(full, ignore_errors=True)
-                removed += 1
-        self.report({"INFO"}, f"cleared {removed} cache folders in {path} (restart Blender to recompile)")
-        return {"FINISHED"}
-
-
-class MPM_AddonPreferences(bpy.types.AddonPreferences):
+class METRIC_PSEUDOMESH_AddonPreferences(bpy.types.AddonPreferences):
     bl_idname = addon_package()
 
     def draw(self, context):
         layout = self.layout
         layout.label(text="The engine is compiled by numba on first use (up to a minute), then cached:")
         layout.label(text=os.environ.get("NUMBA_CACHE_DIR", "(set on first use)"), icon="FILE_FOLDER")
-        layout.operator(MPM_OT_clear_numba_cache.bl_idname, icon="TRASH")
+        layout.operator("metric_pseudomesh.clear_numba_cache", icon="TRASH")
 
 
 def preferences(context):
@@ -45,4 +27,4 @@ def preferences(context):
     return addon.preferences if addon is not None else None
 
 
-CLASSES = [MPM_OT_clear_numba_cache, MPM_AddonPreferences]
+CLASSES = [METRIC_PSEUDOMESH_AddonPreferences]

@@ -12,12 +12,10 @@ Coordinates: the engine works in the source's local XY plane (local units); the 
 parented to the source so they follow its transform.
 """
 
-import threading
 import time
 
-import numpy as np
-
 from . import attributes, curves, warmup
+from .jobs import BackgroundJob
 from .numba_setup import engine, engine_optional
 
 
@@ -89,21 +87,17 @@ def source_tensors(obj, settings):
 
 
 def hessian_tensors(xy, tris, values, c=0.0, hmin=0.0, hmax=0.0, method="lsq", name="solution"):
-    """The metric of Eq. 5 from the recovered Hessian of a P1 solution, as the engine builds it.
+    """The metric of Eq. 5 from the recovered Hessian of a P1 solution
+    (:func:`engine.sources.hessian_metric_of_arrays`).
 
     ``c`` scales |λ(H)| to 1/length²; ``hmin`` ≤ ``hmax`` are Euclidean sizes in local units;
-    0 means the engine's default (engine.sources: C from a relative interpolation error,
-    hmin = 1e-4·L, hmax = L/20 for a domain of size L). Returns (tensors (N, 3), notes).
+    0 means the engine's default (C from a relative interpolation error, hmin = 1e-4·L,
+    hmax = L/20 for a domain of size L). Returns (tensors (N, 3), notes).
     """
-    io = engine("io")
-    sources = engine("sources")
-    data = io.SourceData(name, "blender", xy, tris, {"u": np.asarray(values, np.float64)}, {"u": "scalar"})
-    M, desc, notes = sources.build_metric(data, hessian_of="u", hessian_method=method,
-                                          C=float(c) if c > 0 else None,
-                                          hmin=float(hmin) if hmin > 0 else None,
-                                          hmax=float(hmax) if hmax > 0 else None)
-    notes = [n.replace("'u'", repr(name)) for n in notes]
-    notes.append(f"C = {desc['C']:.4g}, hmin = {desc['hmin']:.4g}, hmax = {desc['hmax']:.4g}")
+    M, desc, notes = engine("sources").hessian_metric_of_arrays(
+        xy, tris, values, name=name, method=method, C=float(c) if c > 0 else None,
+        hmin=float(hmin) if hmin > 0 else None, hmax=float(hmax) if hmax > 0 else None)
+    notes = list(notes) + [f"C = {desc['C']:.4g}, hmin = {desc['hmin']:.4g}, hmax = {desc['hmax']:.4g}"]
     return M, notes
 
 
@@ -197,46 +191,11 @@ def _number(value):
     return -1.0 if value is None else float(value)
 
 
-class BackgroundTrace:
-    """A :class:`TraceJob`'s engine run in a worker thread, polled by the modal operator.
-
-    The engine's kernels release the GIL, so Blender's UI stays responsive. ``fraction`` and
-    ``message`` follow the engine's progress callback; :meth:`cancel` makes the engine's cancel
-    check return True (it then raises ``Cancelled``, kept in ``error``). Blender data is only
-    touched by the caller, in the main thread, once ``done`` (``job.finish``).
-    """
+class BackgroundTrace(BackgroundJob):
+    """A :class:`TraceJob`'s engine run in a worker thread (:class:`jobs.BackgroundJob`), polled
+    by the modal Trace; ``job.finish`` then writes the curves in the main thread."""
 
     def __init__(self, job):
+        super().__init__(lambda progress, cancel: job.run(progress=progress, cancel=cancel),
+                         label="Tracing pseudo-mesh", name="metric-pseudomesh-trace")
         self.job = job
-        self.fraction = 0.0
-        self.message = "starting"
-        self.error = None
-        self.done = False
-        self._cancel = False
-        self._thread = threading.Thread(target=self._work, name="metric-pseudomesh-trace", daemon=True)
-
-    def start(self):
-        self._thread.start()
-        return self
-
-    def _progress(self, fraction, message):
-        self.fraction, self.message = float(fraction), str(message)
-
-    def _work(self):
-        try:
-            self.job.run(progress=self._progress, cancel=lambda: self._cancel)
-        except BaseException as exc:   # re-raised by the caller in the main thread
-            self.error = exc
-        finally:
-            self.done = True
-
-    def cancel(self):
-        self._cancel = True
-
-    def wait(self, timeout=None):
-        """Join the worker (up to ``timeout`` seconds); returns ``done``."""
-        self._thread.join(timeout)
-        return self.done
-
-    def status_text(self):
-        return f"Tracing pseudo-mesh: {100 * self.fraction:.0f}% ({self.message}) — Esc to cancel"

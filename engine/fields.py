@@ -360,6 +360,23 @@ def check_spd(tensors, where, positions=None, prefix=""):
         )
 
 
+def sample_on_grid(field, cells_per_unit):
+    """The field's metric at the nodes of a regular grid over its bounding box.
+
+    ``cells_per_unit`` grid cells per Euclidean length unit (at least 1 cell per side).
+    Returns (vertices (ny·nx, 2) row-major with x fastest, (ny, nx), tensors (ny·nx, 3)).
+    """
+    n = float(cells_per_unit)
+    if not (np.isfinite(n) and n > 0):
+        raise ParameterError(f"cells per unit must be a positive number, got {cells_per_unit!r}")
+    xmin, ymin, xmax, ymax = (float(v) for v in field.bbox)
+    nx = int(round((xmax - xmin) * n)) + 1
+    ny = int(round((ymax - ymin) * n)) + 1
+    gx, gy = np.meshgrid(np.linspace(xmin, xmax, max(nx, 2)), np.linspace(ymin, ymax, max(ny, 2)))
+    xy = np.stack([gx.ravel(), gy.ravel()], axis=1)
+    return xy, gx.shape, field.metric(xy)
+
+
 def _check_size_scale(size_scale):
     s = float(size_scale)
     if not (np.isfinite(s) and s > 0):

@@ -231,6 +231,26 @@ def fix_spd(tensors, floor):
     return out, int(changed.sum())
 
 
+def clamp_anisotropy_spd(tensors, ratio):
+    """(tensors with λ2 raised to at least ``ratio``·λ1, number of rows changed).
+
+    The repair for tensors that came back indefinite after a round trip through float32 (a
+    Blender attribute): the larger eigenvalue and the eigenvectors are kept. Rows that are
+    NaN/infinite or have λ1 ≤ 0 cannot be repaired and are left as they are (the caller
+    reports them, e.g. with :func:`engine.fields.check_spd`).
+    """
+    if not (0.0 < ratio < 1.0):
+        raise ParameterError(f"clamp ratio must be in (0, 1), got {ratio!r}")
+    t = _as_rows(tensors)
+    l1, l2, c, s = _eig(t)
+    with np.errstate(invalid="ignore"):
+        fix = np.isfinite(t).all(axis=1) & (l1 > 0) & (l2 < ratio * l1)
+    out = t.copy()
+    if fix.any():
+        out[fix] = _compose(l1[fix], ratio * l1[fix], c[fix], s[fix])
+    return out, int(fix.sum())
+
+
 # ----------------------------------------------------------------------------------------------
 # Laplacian smoothing, paper Eq. 14
 # ----------------------------------------------------------------------------------------------

@@ -477,6 +477,20 @@ def build_metric(data, **options):
     return np.ascontiguousarray(M), desc, notes
 
 
+def hessian_metric_of_arrays(vertices, triangles, values, name="solution", method="lsq", C=None, hmin=None,
+                             hmax=None):
+    """The metric of Eq. 5 from a P1 solution given as arrays (a host's mesh, e.g. Blender's).
+
+    ``values`` (N,) at ``vertices`` (N, 2) of ``triangles`` (T, 3); ``name`` is how messages
+    and notes call the solution; ``C`` scales |λ(H)| to 1/length², ``hmin`` ≤ ``hmax`` are
+    Euclidean sizes (None: the defaults of :func:`load_source`). Returns (metric rows (N, 3),
+    description, notes), as :func:`build_metric` does for a file.
+    """
+    data = SourceData(name, "arrays", vertices, triangles, {name: np.asarray(values, np.float64)},
+                      {name: "scalar"})
+    return build_metric(data, hessian_of=name, hessian_method=method, C=C, hmin=hmin, hmax=hmax)
+
+
 def load_source(source, sol=None, **options):
     """Read ``source`` (a file path) and build its metric: a :class:`MetricSource`.
 

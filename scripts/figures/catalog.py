@@ -84,7 +84,7 @@ def glyph_panel(panel, name, eps, opts):
     gx, gy = np.meshgrid(np.arange(x0 + GLYPH_SPACING / 2, x1, GLYPH_SPACING),
                          np.arange(y0 + GLYPH_SPACING / 2, y1, GLYPH_SPACING))
     xy = np.stack([gx.ravel(), gy.ravel()], axis=1)
-    mesh = addon.ops.mesh_from_arrays(f"{name} glyph centres", xy, np.zeros((0, 3), np.int64))
+    mesh = addon.operators.common.mesh_from_arrays(f"{name} glyph centres", xy, np.zeros((0, 3), np.int64))
     addon.attributes.write_vector_attribute(mesh, addon.attributes.METRIC_ATTRIBUTE, field.metric(xy))
     grid = bpy.data.objects.new(f"{name} glyph centres", mesh)
     bpy.context.scene.collection.objects.link(grid)

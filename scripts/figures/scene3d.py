@@ -58,7 +58,7 @@ def view_window(meshes, rotation, margin=0.04):
 
 def surfaces_panel(panel, meshes, rotation):
     """Write the cut surfaces into ``panel`` (rotated into view coordinates) and add a sun."""
-    ops_s = importlib.import_module("metric_pseudomesh.addon.operators_surfaces")
+    ops_s = importlib.import_module("metric_pseudomesh.addon.operators.surfaces")
     rot4 = Matrix([list(r) + [0.0] for r in rotation] + [[0.0, 0.0, 0.0, 1.0]])
     for family, v, f, sid in meshes:
         name = f"{panel.figure.name} surfaces {family}"

@@ -5,8 +5,11 @@ import bpy
 OPERATORS = ["METRIC_PSEUDOMESH_OT_trace", "METRIC_PSEUDOMESH_OT_clear",
              "METRIC_PSEUDOMESH_OT_add_analytic_metric", "METRIC_PSEUDOMESH_OT_import_metric",
              "METRIC_PSEUDOMESH_OT_export_metric", "METRIC_PSEUDOMESH_OT_smooth_metric",
-             "METRIC_PSEUDOMESH_OT_hessian_metric", "METRIC_PSEUDOMESH_OT_add_glyphs"]
-PANELS = ["MPM_PT_main", "MPM_PT_metric", "MPM_PT_engine", "MPM_PT_glyphs", "MPM_PT_stats"]
+             "METRIC_PSEUDOMESH_OT_hessian_metric", "METRIC_PSEUDOMESH_OT_add_glyphs",
+             "METRIC_PSEUDOMESH_OT_report", "METRIC_PSEUDOMESH_OT_tensor_surfaces",
+             "METRIC_PSEUDOMESH_OT_frame_for_render", "METRIC_PSEUDOMESH_OT_clear_numba_cache"]
+PANELS = ["METRIC_PSEUDOMESH_PT_main", "METRIC_PSEUDOMESH_PT_metric", "METRIC_PSEUDOMESH_PT_engine",
+          "METRIC_PSEUDOMESH_PT_glyphs", "METRIC_PSEUDOMESH_PT_stats"]
 
 
 def _registered():
@@ -26,12 +29,17 @@ def test_register_unregister_register_again(addon):
     assert bpy.context.scene.metric_pseudomesh.metric_attribute == "metric"
 
 
-def test_optional_tensor_surfaces_operator_is_registered_with_the_rest(addon):
-    import importlib.util
-    has_module = importlib.util.find_spec("metric_pseudomesh.addon.operators_surfaces") is not None
-    assert hasattr(bpy.types, "METRIC_PSEUDOMESH_OT_tensor_surfaces") == has_module
+def test_one_class_prefix_and_no_duplicates(addon):
+    """Every class is named after the extension (METRIC_PSEUDOMESH_OT_/PT_/...), operators'
+    idnames match their class names, as Blender itself names them."""
     names = [cls.__name__ for cls in addon.addon.classes()]
     assert len(names) == len(set(names))
+    assert all(n.startswith("METRIC_PSEUDOMESH_") or n == "MetricPseudoMeshSettings" for n in names), names
+    for cls in addon.addon.classes():
+        if issubclass(cls, bpy.types.Operator):
+            assert cls.__name__ == "METRIC_PSEUDOMESH_OT_" + cls.bl_idname.split(".")[1], cls
+        if issubclass(cls, bpy.types.Panel):
+            assert cls.__name__ == cls.bl_idname, cls
 
 
 def test_clear_and_frame_for_render(addon, eq13_grid):

@@ -173,8 +173,6 @@ def test_undo_frame_for_render(addon, small_grid):
 
 
 def test_undo_tensor_surfaces(addon, scene):
-    if not hasattr(bpy.types, "METRIC_PSEUDOMESH_OT_tensor_surfaces"):
-        pytest.skip("addon/operators_surfaces.py is absent")
     _run_and_undo(bpy.ops.metric_pseudomesh.tensor_surfaces, resolution=12)
     assert "Tensor Surfaces" not in bpy.data.collections
 

@@ -15,14 +15,14 @@ operator report with the scene unchanged. Registered by ``addon/__init__.py`` fr
 """
 
 import json
-import threading
 
 import bpy
 import numpy as np
 from bpy.props import BoolProperty, BoolVectorProperty, EnumProperty, FloatProperty, FloatVectorProperty, IntProperty, StringProperty
 
-from .numba_setup import engine, errors
-from .ops import reported
+from ..jobs import BackgroundJob, ModalJobOperator
+from ..numba_setup import engine, errors
+from .common import reported
 
 COLLECTION = "Tensor Surfaces"
 FAMILY_COLORS = ((0.80, 0.18, 0.15, 1.0), (0.20, 0.62, 0.25, 1.0), (0.18, 0.35, 0.80, 1.0))
@@ -87,7 +87,7 @@ def _remove_family_object(family):
         bpy.data.meshes.remove(mesh)
 
 
-class MPM_OT_tensor_surfaces(bpy.types.Operator):
+class METRIC_PSEUDOMESH_OT_tensor_surfaces(ModalJobOperator, bpy.types.Operator):
     """Tensor surfaces of a 3-D metric (spherical or a grid file): one mesh object per family"""
     bl_idname = "metric_pseudomesh.tensor_surfaces"
     bl_label = "Tensor Surfaces"
@@ -216,85 +216,27 @@ class MPM_OT_tensor_surfaces(bpy.types.Operator):
             wm.progress_end()
         return self._build(context, field, result)
 
-    # interactive: the engine runs in a worker thread, progress in the status bar, Esc cancels
-    _timer = None
-    _thread = None
-
-    def invoke(self, context, event):
-        if bpy.app.background or context.window is None:
-            return self.execute(context)
-        return self._start_modal(context)
-
+    # interactive: the engine runs in a worker thread (jobs.py), progress in the status bar, Esc cancels
     @reported
-    def _start_modal(self, context):
+    def start_job(self, context):
         field, options = self._prepare()
         surfaces = engine("surfaces")
-        state = {"fraction": 0.0, "message": "starting", "cancel": False, "error": None, "done": False, "result": None}
-        self._state, self._field_obj = state, field
+        self._field_obj = field
 
-        def progress(fraction, message):
-            state["fraction"], state["message"] = fraction, message
+        def work(progress, cancel):
+            return surfaces.tensor_surfaces(field, progress=progress, cancel=cancel, **options)
 
-        def work():
-            try:
-                state["result"] = surfaces.tensor_surfaces(field, progress=progress, cancel=lambda: state["cancel"],
-                                                           **options)
-            except BaseException as exc:  # reported in the main thread
-                state["error"] = exc
-            state["done"] = True
-
-        self._thread = threading.Thread(target=work, name="metric-pseudomesh-surfaces", daemon=True)
-        self._thread.start()
-        wm = context.window_manager
-        self._timer = wm.event_timer_add(0.1, window=context.window)
-        wm.progress_begin(0, 1000)
-        wm.modal_handler_add(self)
-        return {"RUNNING_MODAL"}
-
-    def _cleanup(self, context):
-        wm = context.window_manager
-        if self._timer is not None:
-            wm.event_timer_remove(self._timer)
-            self._timer = None
-        wm.progress_end()
-        if context.workspace is not None:
-            context.workspace.status_text_set(None)
-
-    def modal(self, context, event):
-        state = self._state
-        if event.type == "ESC" and event.value == "PRESS":
-            state["cancel"] = True
-        if event.type != "TIMER":
-            return {"PASS_THROUGH"}
-        if not state["done"]:
-            context.window_manager.progress_update(int(1000 * state["fraction"]))
-            if context.workspace is not None:
-                context.workspace.status_text_set(
-                    f"Tensor surfaces: {100 * state['fraction']:.0f}% ({state['message']}) — Esc to cancel")
-            return {"PASS_THROUGH"}
-        self._thread.join()
-        self._cleanup(context)
-        return self._finish_modal(context)
+        return BackgroundJob(work, label="Tensor surfaces", name="metric-pseudomesh-surfaces").start()
 
     @reported
-    def _finish_modal(self, context):
-        if self._state["error"] is not None:
-            raise self._state["error"]
-        return self._build(context, self._field_obj, self._state["result"])
-
-    def cancel(self, context):
-        self._state["cancel"] = True
-        if self._thread is not None:
-            self._thread.join()
-        self._cleanup(context)
+    def finish_job(self, context, job):
+        if job.error is not None:
+            raise job.error
+        return self._build(context, self._field_obj, job.result)
 
 
 def _fmt(v):
     return "n/a" if v is None else f"{v:.2g}"
 
 
-def menu_func(self, context):
-    self.layout.operator(MPM_OT_tensor_surfaces.bl_idname, icon="MESH_UVSPHERE")
-
-
-CLASSES = [MPM_OT_tensor_surfaces]
+CLASSES = [METRIC_PSEUDOMESH_OT_tensor_surfaces]
