@@ -16,9 +16,47 @@ user directory.
   re-passed (and reference-counted) on every call.
 
 None has a C-callable (cfunc) wrapper: the engine never passes a kernel as a function value.
+
+**One cache folder per engine source.** numba checks a cached kernel against its own source
+file only, but the engine inlines functions across modules (``fields.metric_at`` into the
+integrator's kernels): after an edit of ``fields.py`` (or an upgrade of the extension) the
+cached integrator would still run the old field code. So the cache goes to a subfolder named
+after a hash of every ``engine/*.py`` file (:func:`source_stamp`): a changed engine compiles
+afresh, an unchanged one loads its cache. The base folder is ``NUMBA_CACHE_DIR`` (or the
+``numba.config.CACHE_DIR`` the Blender add-on sets); without one, numba's default (next to the
+sources) is kept.
 """
 
+import hashlib
+import os
+
 import numba
+
+
+
+def source_stamp(root=None):
+    """12 hex digits of a hash of every ``.py`` file under ``root`` (default: the engine), by
+    relative name and content."""
+    root = root or os.path.dirname(os.path.abspath(__file__))
+    digest = hashlib.sha1()
+    for folder, dirs, files in sorted(os.walk(root)):
+        dirs[:] = sorted(d for d in dirs if d != "__pycache__")
+        for name in sorted(f for f in files if f.endswith(".py")):
+            path = os.path.join(folder, name)
+            digest.update(os.path.relpath(path, root).encode())
+            with open(path, "rb") as f:
+                digest.update(f.read())
+    return digest.hexdigest()[:12]
+
+
+def _cache_folder():
+    base = numba.config.CACHE_DIR
+    if base and os.path.basename(os.path.normpath(base)) != f"engine-{STAMP}":
+        numba.config.CACHE_DIR = os.path.join(base, f"engine-{STAMP}")
+
+
+STAMP = source_stamp()
+_cache_folder()
 
 _OPTIONS = dict(cache=True, nogil=True, error_model="numpy", no_cfunc_wrapper=True)
 

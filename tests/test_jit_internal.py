@@ -85,3 +85,21 @@ def test_inner_kernels_run_through_their_python_callers():
 
     pm = trace(AnalyticField("eq13", size_scale=4.0))
     assert pm.n_lines > 0 and np.isfinite(pm.points).all()
+
+
+def test_cache_folder_follows_every_engine_source(tmp_path):
+    """numba checks a cached kernel against its own file only; kernels inline code of other
+    modules, so the cache folder is named after a hash of all engine sources."""
+    import shutil
+
+    import numba
+
+    from engine import _jit
+
+    copy = tmp_path / "engine"
+    shutil.copytree(ROOT / "engine", copy, ignore=shutil.ignore_patterns("__pycache__"))
+    assert _jit.source_stamp(str(copy)) == _jit.STAMP
+    (copy / "fields.py").write_text((copy / "fields.py").read_text() + "\n# an edit\n")
+    assert _jit.source_stamp(str(copy)) != _jit.STAMP
+    if numba.config.CACHE_DIR:
+        assert numba.config.CACHE_DIR.endswith(f"engine-{_jit.STAMP}")

@@ -74,7 +74,9 @@ def test_install_enable_and_trace(linux_zip, tmp_path):
     assert out["trace"] == ["FINISHED"]
     assert {"eq13", "eq13 major", "eq13 minor"} <= set(out["objects"])
     assert out["points"] == out["last_points"] > 100
-    assert str(tmp_path / "user") in out["numba_cache"] and out["numba_cache"].endswith("numba_cache")
+    cache = Path(out["numba_cache"])           # <user>/.../numba_cache/engine-<hash of the sources>
+    assert str(tmp_path / "user") in str(cache) and cache.parent.name == "numba_cache"
+    assert cache.name.startswith("engine-")
     assert str(tmp_path / "user") in out["engine_module"]
 
 
