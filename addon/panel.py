@@ -67,6 +67,7 @@ def draw_engine(layout, context):
     col = layout.column(align=True)
     col.prop(s, "seed")
     col.prop(s, "min_anisotropy")
+    col.prop(s, "isotropic")
     col.prop(s, "size_scale")
     col.prop(s, "line_width")
     col.prop(s, "thin_lines")

@@ -70,6 +70,12 @@ class MetricPseudoMeshSettings(bpy.types.PropertyGroup):
     d_s: FloatProperty(name="d_s", default=1.0, min=1e-3, soft_max=3.0, description="Seed distance from a line (metric units)")
     seed: IntProperty(name="Seed", default=0, min=0, description="Random seed: the same seed gives the same pseudo-mesh")
     min_anisotropy: FloatProperty(name="Anisotropy Threshold", default=1e-3, min=0.0, max=0.99, precision=4, description="Lines stop where (λ1-λ2)/(λ1+λ2) falls below this")
+    isotropic: EnumProperty(
+        name="Isotropic Regions",
+        items=[("preset", "Preset's", "Fill with Unit Spacing, blank with Paper"),
+               ("fill", "Fill", "Lines follow a cross field where the metric is isotropic (spacing stays the metric's)"),
+               ("blank", "Blank", "Lines stop where the metric is isotropic, as in the paper")],
+        default="preset")
     compute_quality: BoolProperty(name="Quality Stats", default=True, description="After tracing, measure spacing and coverage (engine.quality) for the Last Run panel")
     thin_lines: BoolProperty(name="Thin Where Refined", default=True, description="Make lines thinner where target sizes are small (radius ≤ 0.15·h1), so refined regions stay readable")
     line_width: FloatProperty(name="Line Width", default=0.0, min=0.0, precision=5, description="Width of the curves in local units (0: 1/500 of the domain)")

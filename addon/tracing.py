@@ -106,6 +106,9 @@ def trace_params(settings):
                   min_anisotropy=float(settings.min_anisotropy))
     if settings.override_distances:
         params.update(d_p=float(settings.d_p), d_s=float(settings.d_s))
+    isotropic = getattr(settings, "isotropic", "preset")
+    if isotropic != "preset":
+        params["isotropic"] = isotropic
     return params
 
 

@@ -35,6 +35,7 @@ import numpy as np
 
 from ._jit import njit, njit_inner, njit_inline
 from .errors import MetricError, ParameterError
+from .crossfield_kernel import filled_at
 from .spatial import new_tree, nearest_in, SpatialIndex
 
 KIND_EQ11, KIND_EQ12, KIND_EQ13, KIND_P1, KIND_GRID = 0, 1, 2, 10, 11
@@ -235,8 +236,12 @@ def metric_at(fd, x, y, hint):
     inlined, the analytic formulas and the interpolation are compiled once each."""
     kind = fd[0][0]
     if kind <= KIND_EQ13:
-        return analytic_at(kind, fd[1][0], fd[1][1], x, y)
-    return interpolated_at(fd, x, y, hint)
+        ok, m11, m12, m22 = analytic_at(kind, fd[1][0], fd[1][1], x, y)
+    else:
+        ok, m11, m12, m22 = interpolated_at(fd, x, y, hint)
+    if ok and fd[4].shape[1] > 3:        # a filled field (engine.crossfield): M' below α₁
+        return filled_at(fd, x, y, hint, m11, m12, m22)
+    return ok, m11, m12, m22
 
 
 @njit_inner

@@ -58,13 +58,16 @@ DEFAULTS = dict(
     proximity_tolerance=1.0,  # metric arc a line may stay too close before it stops (paper: 0)
     separatrices=True,     # seed from degenerate points (engine.topology) when available
     cancel_distance=1.0,   # metric: wedge/trisector pairs closer than this are not seeded (paper: 0)
+    isotropic="fill",      # isotropic regions: "fill" (cross-field lines, engine.crossfield) or "blank"
 )
+ISOTROPIC_MODES = ("fill", "blank")
 
 PRESETS = {
     "default": {},
     # the paper's values: seeds at √2, proximity at 1/√2 (lines about √2 apart), no mid-gap
     "paper": dict(d_p=1.0 / math.sqrt(2.0), d_s=math.sqrt(2.0), d_accept=1.0 / math.sqrt(2.0),
-                  midgap=False, min_line_length=0.0, proximity_tolerance=0.0, cancel_distance=0.0),
+                  midgap=False, min_line_length=0.0, proximity_tolerance=0.0, cancel_distance=0.0,
+                  isotropic="blank"),
 }
 
 # Bounds on a run's work, decided before the work starts (issue 17); one place for all of them.
@@ -621,6 +624,8 @@ def _validate(p):
     if not 0 <= p["seed"] <= SEED_MAX:
         raise ParameterError(f"seed must be an integer in 0 .. 2^63 - 1 = {SEED_MAX}, got {p['seed']}")
     p["max_probe_rounds"] = int(p["max_probe_rounds"])
+    if p["isotropic"] not in ISOTROPIC_MODES:
+        raise ParameterError(f"isotropic must be one of {', '.join(ISOTROPIC_MODES)}, got {p['isotropic']!r}")
 
 
 def _param_vector(p):
@@ -811,7 +816,9 @@ def trace(field, progress=None, cancel=None, seed_lines=None, preset="default", 
     min_anisotropy, max_step, rk_tol, max_length, max_points, turn_angle (deg), parallel_angle
     (deg), self_exclusion, seed_stride, min_line_length, probe_spacing, max_probe_rounds,
     separatrices, cancel_distance (a wedge and a trisector closer than this are not seeded:
-    lines one unit apart cannot show such a pair; 0 seeds every degenerate point, as the paper).
+    lines one unit apart cannot show such a pair; 0 seeds every degenerate point, as the paper),
+    isotropic ("fill": where the metric has isotropic regions, lines follow a cross field there,
+    :mod:`engine.crossfield`, spaced by the metric; "blank": they stop, as in the paper).
 
     ``seed_lines``: optional (S, 5) rows (x, y, family, dx, dy): half-lines traced first from
     those points along those directions (separatrices). When None and ``separatrices`` is true,
@@ -831,7 +838,6 @@ def trace(field, progress=None, cancel=None, seed_lines=None, preset="default", 
     t_start = time.perf_counter()
     timings = {}
     prm = _param_vector(p)
-    sat = _Saturation(field, prm)
     extras = {}
     messages = []
 
@@ -842,6 +848,19 @@ def trace(field, progress=None, cancel=None, seed_lines=None, preset="default", 
     timings["topology"] = time.perf_counter() - t_start
     if cancel is not None and cancel():
         raise Cancelled("tracing cancelled")
+    source = field
+    if p["isotropic"] == "fill":
+        t0 = time.perf_counter()
+        from .crossfield import fill_for_trace
+
+        field, fill_extras, fill_messages, fill_seeds = fill_for_trace(field, p, extras)
+        extras.update(fill_extras)
+        messages.extend(fill_messages)
+        if fill_seeds is not None and len(fill_seeds):
+            seed_lines = fill_seeds if seed_lines is None or not len(seed_lines) else np.concatenate(
+                [np.asarray(seed_lines, np.float64).reshape(-1, 5), fill_seeds])
+        timings["cross_field"] = time.perf_counter() - t0
+    sat = _Saturation(field, prm)
 
     t0 = time.perf_counter()
     probes = metric_probes(field.data, np.asarray(field.bbox, np.float64), p["probe_spacing"], p["seed"])
@@ -893,7 +912,7 @@ def trace(field, progress=None, cancel=None, seed_lines=None, preset="default", 
 
     t0 = time.perf_counter()
     points, offsets, family, stops, origin, arc = sat.to_pseudomesh()
-    m = field.metric(points) if len(points) else np.zeros((0, 3))
+    m = source.metric(points) if len(points) else np.zeros((0, 3))
     tr = 0.5 * (m[:, 0] + m[:, 2])
     rr = np.hypot(0.5 * (m[:, 0] - m[:, 2]), m[:, 1])
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -925,7 +944,7 @@ def trace(field, progress=None, cancel=None, seed_lines=None, preset="default", 
     params_out = {k: (float(v) if isinstance(v, (np.floating,)) else v) for k, v in p.items()}
     return PseudoMesh(points, offsets, family, field.bbox, stop_reason=stops, line_origin=origin,
                       anisotropy=aniso, sizes=sizes, arclength=arc, params=params_out, timings=timings,
-                      source=field.describe(), extras=extras, messages=messages)
+                      source=source.describe(), extras=extras, messages=messages)
 
 
 def _topology_seeds(field, p):
@@ -940,7 +959,7 @@ def _topology_seeds(field, p):
     seeds, topo = fn(field, min_anisotropy=p["min_anisotropy"], cancel_distance=p["cancel_distance"])
     msgs = []
     msg_fn = getattr(topology, "isotropy_message", None)
-    if msg_fn is not None:
+    if msg_fn is not None and p.get("isotropic") != "fill":   # fill: engine.crossfield says it
         m = msg_fn(topo)
         if m:
             msgs.append(m)
@@ -975,6 +994,9 @@ def add_trace_arguments(parser):
     g.add_argument("--cancel-distance", type=float, default=None, metavar="X",
                    help="do not seed wedge/trisector pairs closer than X metric units (default 1; "
                         "0 seeds every degenerate point, as the paper)")
+    g.add_argument("--isotropic", choices=ISOTROPIC_MODES, default=None,
+                   help="isotropic regions: 'fill' (lines follow a cross field there; the default) or 'blank' "
+                        "(lines stop, as in the paper; the default of --preset paper)")
     g.add_argument("--quiet", action="store_true", help="no progress bar")
     parser.add_argument("--max-cells", type=float, default=None, metavar="N",
                         help=f"refuse metrics asking for more unit cells (integral of sqrt(det M)) than N, before tracing "
@@ -987,7 +1009,8 @@ def params_from_args(args):
                 min_anisotropy=args.min_anisotropy, max_step=args.max_step, max_length=args.max_length,
                 min_line_length=args.min_line_length,
                 midgap=False if args.no_midgap else None,
-                separatrices=False if args.no_separatrices else None, cancel_distance=args.cancel_distance)
+                separatrices=False if args.no_separatrices else None, cancel_distance=args.cancel_distance,
+                isotropic=getattr(args, "isotropic", None))
 
 
 def cmd_trace(args):

@@ -16,7 +16,8 @@ spacing
     turn of a spiral or the far side of a small loop is a neighbour; the sample's own segment is
     not). A side with no line within ``cutoff`` (3) metric units, or whose ray leaves the domain
     first, gives no value (counted in ``sides_without_line``). Reported: median, p10, p90 and
-    the share of values in the unit band [1/√2, √2].
+    the share of values in the unit band [1/√2, √2]; also separately for samples inside / outside
+    isotropic regions (as for coverage below).
 coverage
     Probes are spread over the field's domain with density ∝ √det M (an adaptive subdivision of
     the bounding box into cells of at most a target metric area, one random probe per cell kept
@@ -618,7 +619,9 @@ def pseudomesh_stats(pm, field, probes=DEFAULT_PROBES, seed=0, sample_step=DEFAU
 
         counts:        lines, points, major/minor {lines, points}, stop_reasons {reason: ends}
         spacing:       median, p10, p90, share_unit_band, n (values), samples,
-                       sides_without_line, per_family {major, minor: same keys}, + settings
+                       sides_without_line, per_family {major, minor: same keys},
+                       isotropic / anisotropic {same keys, samples} (anisotropy < τ at the
+                       sample or not), + settings
         coverage:      major, minor (weighted shares), probes, isotropic / anisotropic
                        {probes, major, minor}, isotropic_threshold, radius
         alignment:     p50, p95, max (degrees), segments, excluded, per_family
@@ -679,6 +682,12 @@ def pseudomesh_stats(pm, field, probes=DEFAULT_PROBES, seed=0, sample_step=DEFAU
     for f, name in enumerate(FAMILY_NAMES):
         v = spacing_lr[sample_family == f]
         spacing["per_family"][name] = _distribution(v[np.isfinite(v)], UNIT_BAND)
+    # inside / outside isotropic regions (anisotropy < τ at the sample), as for coverage
+    sample_iso = (tensor_anisotropy(field.metric(sxy)) < tau) if len(sxy) else np.zeros(0, np.bool_)
+    for key, sel in (("isotropic", sample_iso), ("anisotropic", ~sample_iso)):
+        v = spacing_lr[sel]
+        spacing[key] = _distribution(v[np.isfinite(v)], UNIT_BAND)
+        spacing[key]["samples"] = int(sel.sum())
     timings["spacing"] = time.perf_counter() - t0
 
     # ------------------------------------------------------------------ coverage

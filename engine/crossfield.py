@@ -1,0 +1,554 @@
+"""Cross fields of a metric, to fill its isotropic regions with tensor lines (issue 14).
+
+A cross is four directions θ + kπ/2; it is stored as u = e^{4iθ} (Knöppel, Crane, Pinkall,
+Schröder 2013, "Globally Optimal Direction Fields"), so that "smoothest" is linear. On the
+support of the metric (P1 vertices; grid nodes; for analytic fields a sampling grid) the field
+minimises::
+
+    E(u) = uᴴ L u + Σ_i w_i |u_i − u0_i|²
+
+L: the P1 cotangent Laplacian (dimensionless: the stiffness matrix of ∫|∇u|²), one complex
+unknown per node (the plane needs no connection). Constraints, with s(α) = smoothstep(α/α₁) and
+α = (λ1 − λ2)/(λ1 + λ2) at the node:
+
+- the metric: u0 = e^{4iφ} (φ = the major eigenvector's angle), w = κ L_ii s(α);
+- the domain boundary (walls, holes): u0 = mean of e^{4iβ} over the node's boundary edges
+  (β = the edge's direction), w = κ L_ii (1 − s(α)).
+
+So (L + W) u = W u0, one sparse SPD solve: Jacobi-preconditioned conjugate gradients in numba
+(no scipy: the engine runs in Blender's Python). θ = arg(u)/4.
+
+The tracer needs a *line* field (mod π) per family, so each node gets c = e^{2iθ} with a sign:
+where α ≥ α₁/2 the sign that agrees with the eigenvector (c·e^{−2iφ} > 0), elsewhere the sign of
+the neighbour it is reached from, nodes being visited in decreasing α (Prim order from the
+anisotropic regions). Where two fronts meet with opposite signs there is a *seam* (it must exist
+around a singularity: the cross's ±1/4 index is not a line field's). c goes into the filled
+field (engine.crossfield_kernel: M' = M + ε t g(α) C). Across a seam c interpolates through 0,
+M' is isotropic there and lines stop (STOP_ANISOTROPY), as they do at the singularities.
+
+Singularities: the winding of arg u around a triangle, k ∈ {−1, 0, 1}; k = +1 is index +1/4
+(valence 3), k = −1 is index −1/4 (valence 5). Index theorem: the indices of a boundary-aligned
+field sum to χ (a disc: 1, i.e. four valence-3 points) minus the corners' share.
+"""
+
+import math
+import time
+
+import numpy as np
+
+from ._jit import njit
+from .eigen import anisotropy as tensor_anisotropy
+
+FILL_EPS = 0.02       # ε: anisotropy the filled metric has where the metric is isotropic
+FILL_ALPHA1 = 0.05    # α₁: the fill fades out over anisotropy 0 → α₁ (M' = M above)
+FILL_MIN_SHARE = 0.01  # fill only metrics isotropic on at least this share of the domain area
+KAPPA = 1000.0        # constraint weight, in units of the Laplacian's diagonal
+ANALYTIC_NODES = 128  # sampling grid of analytic fields: nodes along the longer side
+RELAX_STEPS = 4      # unit-magnitude relaxation steps after the linear solve
+RELAX_WEIGHT = 0.05  # their weight, in units of the Laplacian's diagonal
+GRID_MAX_NODES = 40000  # grid fields with more nodes are solved on a subsampled grid
+
+
+# ----------------------------------------------------------------------------------------------
+# support
+# ----------------------------------------------------------------------------------------------
+def grid_triangles(nx, ny):
+    """(2(nx−1)(ny−1), 3) counter-clockwise triangles of a node grid, node k = j·nx + i."""
+    i, j = np.meshgrid(np.arange(nx - 1), np.arange(ny - 1))
+    k = (j * nx + i).ravel()
+    a, b, c, d = k, k + 1, k + nx, k + nx + 1
+    return np.concatenate([np.stack([a, b, d], 1), np.stack([a, d, c], 1)]).astype(np.int64)
+
+
+def _grid_support(x0, y0, dx, dy, nx, ny):
+    gx, gy = np.meshgrid(x0 + dx * np.arange(nx), y0 + dy * np.arange(ny))
+    return np.column_stack([gx.ravel(), gy.ravel()]), grid_triangles(nx, ny)
+
+
+def support_of(field):
+    """(vertices (N, 2), triangles (T, 3), tensors (N, 3), grid) on which to solve.
+
+    ``grid`` is None for P1 fields, else (x0, y0, dx, dy, nx, ny) of the node grid (for grid
+    fields possibly a subsampled one: the result is then interpolated to the field's nodes)."""
+    from .fields import GridField, P1Field
+
+    if isinstance(field, P1Field):
+        return field.vertices, field.triangles, np.asarray(field.tensors, np.float64), None
+    if isinstance(field, GridField):
+        ny, nx = field.shape
+        stride = max(1, int(math.ceil(math.sqrt(nx * ny / GRID_MAX_NODES))))
+        sub = field.tensors[::stride, ::stride]
+        sny, snx = sub.shape[:2]
+        (x0, y0), (dx, dy) = field.origin, field.spacing
+        grid = (x0, y0, dx * stride, dy * stride, snx, sny)
+        v, t = _grid_support(*grid)
+        return v, t, np.ascontiguousarray(sub.reshape(-1, 3)), grid
+    x0, y0, x1, y1 = (float(v) for v in field.bbox)
+    side = max(x1 - x0, y1 - y0) / (ANALYTIC_NODES - 1)
+    nx = max(2, int(math.ceil((x1 - x0) / side)) + 1)
+    ny = max(2, int(math.ceil((y1 - y0) / side)) + 1)
+    grid = (x0, y0, (x1 - x0) / (nx - 1), (y1 - y0) / (ny - 1), nx, ny)
+    v, t = _grid_support(*grid)
+    m = field.metric(v)
+    bad = ~np.isfinite(m).all(axis=1)
+    m[bad] = (1.0, 0.0, 1.0)
+    return v, t, m, grid
+
+
+# ----------------------------------------------------------------------------------------------
+# Laplacian, CSR, conjugate gradients
+# ----------------------------------------------------------------------------------------------
+def cotan_laplacian(verts, tris):
+    """CSR (indptr, indices, data) of the P1 stiffness matrix L (∫∇φ_i·∇φ_j, dimensionless)."""
+    n = len(verts)
+    p = verts[tris]                                   # (T, 3, 2)
+    rows, cols, vals = [], [], []
+    for k in range(3):
+        i, j, o = tris[:, (k + 1) % 3], tris[:, (k + 2) % 3], tris[:, k]
+        u = p[:, (k + 1) % 3] - p[:, k]
+        v = p[:, (k + 2) % 3] - p[:, k]
+        cross = np.abs(u[:, 0] * v[:, 1] - u[:, 1] * v[:, 0])
+        cot = (u * v).sum(1) / np.maximum(cross, 1e-300)
+        w = 0.5 * cot                                 # edge (i, j) opposite corner o
+        rows += [i, j, i, j]
+        cols += [j, i, i, j]
+        vals += [-w, -w, w, w]
+        del o
+    rows = np.concatenate(rows)
+    cols = np.concatenate(cols)
+    vals = np.concatenate(vals)
+    key = rows.astype(np.int64) * n + cols
+    order = np.argsort(key, kind="stable")
+    key, vals = key[order], vals[order]
+    uniq, start = np.unique(key, return_index=True)
+    data = np.add.reduceat(vals, start) if len(vals) else vals
+    r = uniq // n
+    indices = (uniq % n).astype(np.int64)
+    indptr = np.zeros(n + 1, np.int64)
+    np.add.at(indptr, r + 1, 1)
+    return np.cumsum(indptr), indices, data
+
+
+@njit
+def _csr_diag(indptr, indices, data, out):
+    for i in range(len(indptr) - 1):
+        for k in range(indptr[i], indptr[i + 1]):
+            if indices[k] == i:
+                out[i] += data[k]
+
+
+@njit
+def _matvec(indptr, indices, data, w, x, out):
+    """out = (L + diag w) x for x of shape (N, 2) (real and imaginary parts)."""
+    for i in range(len(indptr) - 1):
+        s0 = w[i] * x[i, 0]
+        s1 = w[i] * x[i, 1]
+        for k in range(indptr[i], indptr[i + 1]):
+            j = indices[k]
+            s0 += data[k] * x[j, 0]
+            s1 += data[k] * x[j, 1]
+        out[i, 0] = s0
+        out[i, 1] = s1
+
+
+@njit
+def cg_solve(indptr, indices, data, w, rhs, x, tol, max_iter):
+    """Jacobi-preconditioned CG for (L + diag w) x = rhs, both columns of (N, 2) at once (the
+    same matrix: the real and imaginary parts of u). ``x`` is the start and the result.
+    Returns (iterations, relative residual)."""
+    n = len(w)
+    diag = w.copy()
+    _csr_diag(indptr, indices, data, diag)
+    r = np.empty((n, 2))
+    ap = np.empty((n, 2))
+    _matvec(indptr, indices, data, w, x, ap)
+    bnorm = 0.0
+    for i in range(n):
+        r[i, 0] = rhs[i, 0] - ap[i, 0]
+        r[i, 1] = rhs[i, 1] - ap[i, 1]
+        bnorm += rhs[i, 0] ** 2 + rhs[i, 1] ** 2
+    bnorm = np.sqrt(bnorm) if bnorm > 0 else 1.0
+    z = np.empty((n, 2))
+    for i in range(n):
+        z[i, 0] = r[i, 0] / diag[i]
+        z[i, 1] = r[i, 1] / diag[i]
+    p = z.copy()
+    rz = np.zeros(2)
+    for i in range(n):
+        rz[0] += r[i, 0] * z[i, 0]
+        rz[1] += r[i, 1] * z[i, 1]
+    res = 1.0
+    it = 0
+    for it in range(1, max_iter + 1):
+        _matvec(indptr, indices, data, w, p, ap)
+        pap0 = 0.0
+        pap1 = 0.0
+        for i in range(n):
+            pap0 += p[i, 0] * ap[i, 0]
+            pap1 += p[i, 1] * ap[i, 1]
+        a0 = rz[0] / pap0 if pap0 > 0 else 0.0
+        a1 = rz[1] / pap1 if pap1 > 0 else 0.0
+        rr = 0.0
+        for i in range(n):
+            x[i, 0] += a0 * p[i, 0]
+            x[i, 1] += a1 * p[i, 1]
+            r[i, 0] -= a0 * ap[i, 0]
+            r[i, 1] -= a1 * ap[i, 1]
+            rr += r[i, 0] ** 2 + r[i, 1] ** 2
+        res = np.sqrt(rr) / bnorm
+        if res < tol:
+            break
+        nz0 = 0.0
+        nz1 = 0.0
+        for i in range(n):
+            z[i, 0] = r[i, 0] / diag[i]
+            z[i, 1] = r[i, 1] / diag[i]
+            nz0 += r[i, 0] * z[i, 0]
+            nz1 += r[i, 1] * z[i, 1]
+        b0 = nz0 / rz[0] if rz[0] > 0 else 0.0
+        b1 = nz1 / rz[1] if rz[1] > 0 else 0.0
+        rz[0], rz[1] = nz0, nz1
+        for i in range(n):
+            p[i, 0] = z[i, 0] + b0 * p[i, 0]
+            p[i, 1] = z[i, 1] + b1 * p[i, 1]
+    return it, res
+
+
+# ----------------------------------------------------------------------------------------------
+# line-field signs (Prim order by anisotropy)
+# ----------------------------------------------------------------------------------------------
+@njit
+def _choose_signs(adj_ptr, adj, alpha, fixed, c):
+    """Flip rows of c (N, 2) = (cos 2θ, sin 2θ) so that neighbours agree: nodes with
+    ``fixed`` keep their sign; the others are reached in decreasing α from an assigned
+    neighbour and take the sign closest to it (a binary max-heap on α)."""
+    n = len(alpha)
+    done = np.zeros(n, np.bool_)
+    heap_k = np.empty(len(adj) + n + 1)
+    heap_v = np.empty(len(adj) + n + 1, np.int64)
+    heap_p = np.empty(len(adj) + n + 1, np.int64)
+    size = 0
+    order_start = np.argsort(-alpha)
+    for s in range(n):
+        root = order_start[s]
+        if done[root]:
+            continue
+        if not fixed[root]:
+            # a component without anisotropic nodes: start from its most anisotropic node
+            pass
+        done[root] = True
+        # push the neighbours of the root
+        size = 0
+        for k in range(adj_ptr[root], adj_ptr[root + 1]):
+            j = adj[k]
+            if not done[j]:
+                heap_k[size], heap_v[size], heap_p[size] = alpha[j] + (2.0 if fixed[j] else 0.0), j, root
+                size += 1
+                q = size - 1
+                while q > 0:
+                    par = (q - 1) // 2
+                    if heap_k[par] >= heap_k[q]:
+                        break
+                    heap_k[par], heap_k[q] = heap_k[q], heap_k[par]
+                    heap_v[par], heap_v[q] = heap_v[q], heap_v[par]
+                    heap_p[par], heap_p[q] = heap_p[q], heap_p[par]
+                    q = par
+        while size > 0:
+            v, par_node = heap_v[0], heap_p[0]
+            size -= 1
+            heap_k[0], heap_v[0], heap_p[0] = heap_k[size], heap_v[size], heap_p[size]
+            q = 0
+            while True:
+                l = 2 * q + 1
+                if l >= size:
+                    break
+                m = l
+                if l + 1 < size and heap_k[l + 1] > heap_k[l]:
+                    m = l + 1
+                if heap_k[q] >= heap_k[m]:
+                    break
+                heap_k[m], heap_k[q] = heap_k[q], heap_k[m]
+                heap_v[m], heap_v[q] = heap_v[q], heap_v[m]
+                heap_p[m], heap_p[q] = heap_p[q], heap_p[m]
+                q = m
+            if done[v]:
+                continue
+            done[v] = True
+            if not fixed[v] and c[v, 0] * c[par_node, 0] + c[v, 1] * c[par_node, 1] < 0.0:
+                c[v, 0] = -c[v, 0]
+                c[v, 1] = -c[v, 1]
+            for k in range(adj_ptr[v], adj_ptr[v + 1]):
+                j = adj[k]
+                if not done[j]:
+                    if size >= len(heap_k):
+                        continue
+                    heap_k[size], heap_v[size], heap_p[size] = alpha[j] + (2.0 if fixed[j] else 0.0), j, v
+                    size += 1
+                    q = size - 1
+                    while q > 0:
+                        par = (q - 1) // 2
+                        if heap_k[par] >= heap_k[q]:
+                            break
+                        heap_k[par], heap_k[q] = heap_k[q], heap_k[par]
+                        heap_v[par], heap_v[q] = heap_v[q], heap_v[par]
+                        heap_p[par], heap_p[q] = heap_p[q], heap_p[par]
+                        q = par
+
+
+# ----------------------------------------------------------------------------------------------
+# the cross field
+# ----------------------------------------------------------------------------------------------
+def _boundary_edges(tris):
+    """(B, 2) edges used by one triangle only, oriented as in their triangle."""
+    e = np.concatenate([tris[:, [0, 1]], tris[:, [1, 2]], tris[:, [2, 0]]])
+    lo, hi = np.minimum(e[:, 0], e[:, 1]), np.maximum(e[:, 0], e[:, 1])
+    key = lo.astype(np.int64) * (int(tris.max()) + 1) + hi
+    _, inv, cnt = np.unique(key, return_inverse=True, return_counts=True)
+    return e[cnt[inv] == 1]
+
+
+def _adjacency(tris, n):
+    e = np.concatenate([tris[:, [0, 1]], tris[:, [1, 2]], tris[:, [2, 0]]])
+    e = np.concatenate([e, e[:, ::-1]])
+    key = np.unique(e[:, 0].astype(np.int64) * n + e[:, 1])
+    src, dst = key // n, key % n
+    ptr = np.zeros(n + 1, np.int64)
+    np.add.at(ptr, src + 1, 1)
+    return np.cumsum(ptr), dst.astype(np.int64)
+
+
+class CrossField:
+    """A cross field on a triangle support.
+
+    Attributes
+    ----------
+    vertices (N, 2), triangles (T, 3)   the support (Euclidean)
+    u (N, 2)       (Re, Im) of the solved u = e^{4iθ} (|u| ≤ about 1; small near singularities)
+    theta (N,)     cross angle θ = arg(u)/4, radians, in (−π/4, π/4]
+    line (N, 2)    line field c = ±(cos 2θ, sin 2θ), signs chosen (see the module docstring)
+    alpha (N,)     metric anisotropy at the nodes
+    grid           None, or (x0, y0, dx, dy, nx, ny) when the support is a node grid
+    iterations, residual, seconds   of the solve
+    """
+
+    def __init__(self, vertices, triangles, tensors, grid=None, alpha1=FILL_ALPHA1, kappa=KAPPA,
+                 tol=1e-6, max_iter=5000, relax=RELAX_STEPS, relax_weight=RELAX_WEIGHT):
+        t0 = time.perf_counter()
+        self.vertices = np.ascontiguousarray(vertices, np.float64)
+        self.triangles = np.ascontiguousarray(triangles, np.int64)
+        self.grid = grid
+        n = len(self.vertices)
+        tens = np.asarray(tensors, np.float64)
+        alpha = np.nan_to_num(tensor_anisotropy(tens), nan=0.0)
+        self.alpha = alpha
+        a = 0.5 * (tens[:, 0] - tens[:, 2])
+        b = tens[:, 1]
+        phi = 0.5 * np.arctan2(b, a)
+        s = np.clip(alpha / alpha1, 0.0, 1.0)
+        s = s * s * (3.0 - 2.0 * s)
+        indptr, indices, data = cotan_laplacian(self.vertices, self.triangles)
+        diag = np.zeros(n)
+        _csr_diag(indptr, indices, data, diag)
+        diag = np.maximum(diag, 1e-12)
+        w = kappa * diag * s
+        rhs = (w * np.cos(4 * phi))[:, None] * np.array([1.0, 0.0]) + (w * np.sin(4 * phi))[:, None] * np.array([0.0, 1.0])
+        # boundary: tangent crosses averaged per node
+        be = _boundary_edges(self.triangles)
+        bu = np.zeros((n, 2))
+        if len(be):
+            d = self.vertices[be[:, 1]] - self.vertices[be[:, 0]]
+            beta = np.arctan2(d[:, 1], d[:, 0])
+            for col in (0, 1):
+                np.add.at(bu, (be[:, col], 0), np.cos(4 * beta))
+                np.add.at(bu, (be[:, col], 1), np.sin(4 * beta))
+        on_b = np.hypot(bu[:, 0], bu[:, 1]) > 0
+        bu[on_b] /= np.hypot(bu[on_b, 0], bu[on_b, 1])[:, None]
+        wb = np.where(on_b, kappa * diag * (1.0 - s), 0.0)
+        w = w + wb
+        rhs = rhs + wb[:, None] * bu
+        if not (w > 0).any():          # nothing constrains the field: θ = 0
+            w[0] = kappa * diag[0]
+            rhs[0] = (w[0], 0.0)
+        x = np.where(w[:, None] > 0, rhs / np.maximum(w, 1e-300)[:, None], 0.0)
+        x = np.ascontiguousarray(x)
+        self.iterations, self.residual = cg_solve(indptr, indices, data, np.ascontiguousarray(w),
+                                                  np.ascontiguousarray(rhs), x, tol, max_iter)
+        # unit-magnitude relaxation (Ginzburg-Landau-like): the linear solve lets |u| sag to 0
+        # over whole areas far from the constraints (an isotropic disc gets one order-4 zero,
+        # u ≈ z⁴); pulling u towards u/|u| spreads it into simple, index ±1/4 zeros.
+        wr = w + relax_weight * diag
+        for _ in range(relax):
+            nu = np.hypot(x[:, 0], x[:, 1])
+            unit = np.where(nu[:, None] > 1e-12, x / np.maximum(nu, 1e-300)[:, None], 0.0)
+            r2 = np.ascontiguousarray(rhs + (relax_weight * diag)[:, None] * unit)
+            it, self.residual = cg_solve(indptr, indices, data, wr, r2, x, tol, max_iter)
+            self.iterations += it
+        self.u = x
+        self.theta = 0.25 * np.arctan2(x[:, 1], x[:, 0])
+        c = np.column_stack([np.cos(2 * self.theta), np.sin(2 * self.theta)])
+        fixed = alpha >= 0.5 * alpha1
+        agree = c[:, 0] * np.cos(2 * phi) + c[:, 1] * np.sin(2 * phi)
+        c[fixed & (agree < 0)] *= -1.0
+        ptr, adj = _adjacency(self.triangles, n)
+        _choose_signs(ptr, adj, alpha, fixed, c)
+        self.line = c
+        self.seconds = time.perf_counter() - t0
+
+    def singularities(self):
+        """(points (S, 2), valence (S,) int8: 3 for index +1/4, 5 for −1/4) at the zero of the
+        linearly interpolated u in each triangle where arg u winds (triangle centroid if none)."""
+        ang = np.arctan2(self.u[:, 1], self.u[:, 0])
+        t = self.triangles
+        wind = np.zeros(len(t))
+        for k in range(3):
+            d = ang[t[:, (k + 1) % 3]] - ang[t[:, k]]
+            wind += (d + np.pi) % (2 * np.pi) - np.pi
+        k = np.rint(wind / (2 * np.pi)).astype(int)
+        sel = np.flatnonzero(k != 0)
+        pts = np.empty((len(sel), 2))
+        for n_, tri in enumerate(sel):
+            i0, i1, i2 = t[tri]
+            u0, u1, u2 = self.u[i0], self.u[i1], self.u[i2]
+            A = np.array([[u1[0] - u0[0], u2[0] - u0[0]], [u1[1] - u0[1], u2[1] - u0[1]]])
+            try:
+                l1, l2 = np.linalg.solve(A, -u0)
+            except np.linalg.LinAlgError:
+                l1 = l2 = 1.0 / 3.0
+            if not (l1 >= -1e-9 and l2 >= -1e-9 and l1 + l2 <= 1 + 1e-9):
+                l1 = l2 = 1.0 / 3.0
+            v = self.vertices
+            pts[n_] = v[i0] + l1 * (v[i1] - v[i0]) + l2 * (v[i2] - v[i0])
+        valence = np.where(k[sel] > 0, 3, 5).astype(np.int8)
+        return pts, valence, sel
+
+    def seam_edges(self):
+        """Number of support edges across which the line field flips sign (c_i·c_j < 0)."""
+        e = np.concatenate([self.triangles[:, [0, 1]], self.triangles[:, [1, 2]], self.triangles[:, [2, 0]]])
+        e = np.unique(np.sort(e, axis=1), axis=0)
+        return int(((self.line[e[:, 0]] * self.line[e[:, 1]]).sum(1) < 0).sum())
+
+
+def cross_field(field, alpha1=FILL_ALPHA1):
+    """:class:`CrossField` of ``field`` on its support (see :func:`support_of`)."""
+    v, t, m, grid = support_of(field)
+    return CrossField(v, t, m, grid=grid, alpha1=alpha1)
+
+
+def _upsample(line, grid, field):
+    """Bilinear interpolation of a subsampled grid's line field to the field's own nodes."""
+    x0, y0, dx, dy, nx, ny = grid
+    fny, fnx = field.shape
+    (fx0, fy0), (fdx, fdy) = field.origin, field.spacing
+    gx, gy = np.meshgrid(fx0 + fdx * np.arange(fnx), fy0 + fdy * np.arange(fny))
+    u = np.clip((gx.ravel() - x0) / dx, 0, nx - 1)
+    v = np.clip((gy.ravel() - y0) / dy, 0, ny - 1)
+    i = np.minimum(u.astype(int), nx - 2)
+    j = np.minimum(v.astype(int), ny - 2)
+    fu, fv = (u - i)[:, None], (v - j)[:, None]
+    k = j * nx + i
+    return ((1 - fu) * (1 - fv) * line[k] + fu * (1 - fv) * line[k + 1]
+            + (1 - fu) * fv * line[k + nx] + fu * fv * line[k + nx + 1])
+
+
+def filled_field(field, cross=None, eps=FILL_EPS, alpha1=FILL_ALPHA1):
+    """The field whose metric is M' (engine.crossfield_kernel) — same class, same domain, same
+    sizes; its ``data`` carries the cross field's line field. ``field.metric`` of the result
+    returns M'; the source field is ``result.source_field``."""
+    from .fields import GridField, P1Field
+
+    if cross is None:
+        cross = cross_field(field, alpha1)
+    ip = field.data[0].copy()
+    fp = field.data[1].copy()
+    fp[6], fp[7] = eps, alpha1
+    if isinstance(field, P1Field):
+        base = field.data[4]
+        line = cross.line
+    elif isinstance(field, GridField):
+        base = field.data[4]
+        line = cross.line
+        if len(line) != len(base):
+            line = _upsample(cross.line, cross.grid, field)
+    else:
+        x0, y0, dx, dy, nx, ny = cross.grid
+        ip[2], ip[3] = nx, ny
+        fp[2:6] = (x0, y0, dx, dy)
+        base = np.zeros((len(cross.line), 3))
+        line = cross.line
+    tens = np.ascontiguousarray(np.column_stack([base, line]))
+    new = object.__new__(type(field))
+    new.__dict__.update(field.__dict__)
+    new.data = (ip, fp) + tuple(field.data[2:4]) + (tens,) + tuple(field.data[5:])
+    new.source_field = field
+    new.cross = cross
+    return new
+
+
+# ----------------------------------------------------------------------------------------------
+# tracing
+# ----------------------------------------------------------------------------------------------
+def singularity_seeds(filled, points, valence, samples=96):
+    """Separatrix seeds (S, 5) rows (x, y, family, dx, dy) at the cross-field singularities.
+
+    Around each singular point p, on a circle of radius ρ = h/2 (h = 1/√t, the metric's size),
+    the directions ψ where the cross of M' is radial (sin 4(θ − ψ) = 0, cos 4(θ − ψ) > 0;
+    3 at valence 3, 5 at valence 5) start one outward half-line each, of the family whose
+    direction of M' that is."""
+    rows = []
+    psi = np.linspace(0.0, 2 * np.pi, samples, endpoint=False)
+    cp, sp = np.cos(psi), np.sin(psi)
+    for (x, y), v in zip(points, valence):
+        m = filled.source_field.metric(np.array([[x, y]]))[0]
+        if not np.isfinite(m).all():
+            continue
+        rho = 0.5 / math.sqrt(0.5 * (m[0] + m[2]))
+        ring = np.column_stack([x + rho * cp, y + rho * sp])
+        mm = filled.metric(ring)
+        ok = np.isfinite(mm).all(axis=1)
+        th = 0.5 * np.arctan2(mm[:, 1], 0.5 * (mm[:, 0] - mm[:, 2]))
+        f = np.sin(4 * (th - psi))
+        g = np.cos(4 * (th - psi))
+        nxt = np.roll(np.arange(samples), -1)
+        cross = ok & ok[nxt] & (np.sign(f) != np.sign(f[nxt])) & (g > 0) & (g[nxt] > 0)
+        for k in np.flatnonzero(cross):
+            w = f[k] / (f[k] - f[nxt[k]])
+            ang = psi[k] + w * (2 * np.pi / samples)
+            d = np.array([math.cos(ang), math.sin(ang)])
+            fam = 0 if abs(math.cos(th[k] - psi[k])) >= abs(math.sin(th[k] - psi[k])) else 1
+            px, py = x + rho * d[0], y + rho * d[1]
+            rows.append((px, py, fam, d[0], d[1]))
+    return np.array(rows, np.float64).reshape(-1, 5)
+
+
+def fill_for_trace(field, p, topo_extras=None):
+    """(traced field, extras, messages, seed lines) for ``trace(..., isotropic="fill")``.
+
+    Fills only when the metric has isotropic *regions* (engine.topology's area share ≥
+    FILL_MIN_SHARE, the one in ``topo_extras`` when given; eq13's degenerate curves give
+    slivers of 0.13 %): otherwise the field comes back unchanged (no cost, the
+    same output as "blank"). extras: ``cross_singularities`` (S, 2) and
+    ``cross_singularity_valence`` int8 (S,) (3: index +1/4, 5: index −1/4), the singularities
+    in the fill zone (a corner with anisotropy < α₁)."""
+    tau = float(p.get("min_anisotropy", 1e-3))
+    share = None
+    if topo_extras and "isotropic_area_share" in topo_extras:
+        share = float(np.asarray(topo_extras["isotropic_area_share"]))
+    if share is None:
+        from .topology import isotropic_regions
+
+        share = float(isotropic_regions(field, tau)[2]) if tau > 0 else 0.0
+    if not share >= FILL_MIN_SHARE:
+        return field, {}, [], None
+    cross = cross_field(field)
+    filled = filled_field(field, cross)
+    pts, val, tri = cross.singularities()
+    keep = cross.alpha[cross.triangles[tri]].min(axis=1) < FILL_ALPHA1 if len(tri) else np.zeros(0, bool)
+    pts, val = pts[keep], val[keep]
+    seeds = singularity_seeds(filled, pts, val) if p.get("separatrices", True) else None
+    n3, n5 = int((val == 3).sum()), int((val == 5).sum())
+    msg = (f"isotropic regions (anisotropy < {tau:g}) cover {100 * share:.1f}% of the domain: filled with "
+           f"lines along a cross field ({len(cross.u)} nodes, {cross.iterations} CG iterations, "
+           f"{n3} valence-3 and {n5} valence-5 singularities, {cross.seam_edges()} seam edges)")
+    extras = {"cross_singularities": np.ascontiguousarray(pts, np.float64),
+              "cross_singularity_valence": val.astype(np.int8)}
+    return filled, extras, [msg], seeds

@@ -1,0 +1,163 @@
+"""Isotropic fill (issue 14): cross fields and the lines that follow them where the metric is
+isotropic. These tests fail if filling breaks: eq11 traced directly, a disc-shaped isotropic
+hole in an anisotropic field (no kink where the lines leave it), an isotropic rotated square
+(lines follow the walls), the singularities of an isotropic disc (index theorem)."""
+
+import math
+
+import numpy as np
+import pytest
+
+from engine.crossfield import CrossField, cross_field, filled_field
+from engine.delaunay import delaunay
+from engine.fields import AnalyticField, GridField, P1Field
+from engine.placement import resolve_params, trace
+from engine.quality import pseudomesh_stats
+
+
+def _disc_mesh(radius=5.0, rings=24):
+    pts = [(0.0, 0.0)]
+    for k in range(1, rings + 1):
+        r = radius * k / rings
+        n = 6 * k
+        a = 2 * np.pi * (np.arange(n) + 0.5 * (k % 2)) / n
+        pts += list(zip(r * np.cos(a), r * np.sin(a)))
+    pts = np.array(pts)
+    # a little deterministic jitter inside: a perfectly symmetric mesh holds the four zeros of
+    # u ≈ z⁴ together at the centre (a saddle of the energy), as no real mesh does
+    r = np.hypot(pts[:, 0], pts[:, 1])
+    pts = pts + np.where((r < 0.98 * radius)[:, None], 0.008 * radius * np.random.default_rng(1).normal(size=pts.shape), 0)
+    return pts, delaunay(pts)
+
+
+def _angle_mod(a, period):
+    """Angles folded into (−period/2, period/2]."""
+    return (a + 0.5 * period) % period - 0.5 * period
+
+
+def _segments(pm):
+    d, mid, fam = [], [], []
+    for i in range(pm.n_lines):
+        p = pm.points[pm.offsets[i]:pm.offsets[i + 1]]
+        d.append(np.diff(p, axis=0))
+        mid.append(0.5 * (p[1:] + p[:-1]))
+        fam.append(np.full(len(p) - 1, pm.family[i]))
+    return np.concatenate(d), np.concatenate(mid), np.concatenate(fam)
+
+
+def test_option_defaults_and_preset():
+    assert resolve_params()["isotropic"] == "fill"
+    assert resolve_params("paper")["isotropic"] == "blank"
+    assert resolve_params("paper", isotropic="fill")["isotropic"] == "fill"
+    with pytest.raises(Exception):
+        resolve_params(isotropic="maybe")
+
+
+def test_eq11_spacing_and_coverage():
+    field = AnalyticField("eq11")
+    pm = trace(field)
+    assert pm.n_lines > 100
+    st = pseudomesh_stats(pm, field)
+    assert 0.95 <= st["spacing"]["median"] <= 1.05
+    assert st["spacing"]["share_unit_band"] >= 0.90
+    assert st["coverage"]["major"] >= 0.999 and st["coverage"]["minor"] >= 0.999
+    assert st["coverage"]["isotropic"]["probes"] == st["coverage"]["probes"]
+    blank = trace(field, isotropic="blank")
+    assert blank.n_lines == 0
+
+
+def _disc_hole_field(n=101, side=10.0, r0=2.5, r1=3.5, phi=math.radians(30.0), h=0.4):
+    """Anisotropic (α up to 0.5, major eigenvector at ``phi``) outside a disc of radius r0 at the
+    centre, isotropic inside, α ramping smoothly from 0 at r0 to 0.5 at r1; size h."""
+    x = np.linspace(0.0, side, n)
+    gx, gy = np.meshgrid(x, x)
+    r = np.hypot(gx - side / 2, gy - side / 2)
+    s = np.clip((r - r0) / (r1 - r0), 0.0, 1.0)
+    alpha = 0.5 * s * s * (3 - 2 * s)
+    t = 1.0 / h ** 2
+    a, b = alpha * t * math.cos(2 * phi), alpha * t * math.sin(2 * phi)
+    tens = np.stack([t + a, b, t - a], axis=-1)
+    return GridField(tens, origin=(0.0, 0.0), spacing=(x[1] - x[0], x[1] - x[0]), name="disc-hole")
+
+
+def test_disc_hole_lines_meet_without_kink():
+    field = _disc_hole_field()
+    pm = trace(field)
+    blank = trace(field, isotropic="blank")
+    d, mid, fam = _segments(pm)
+    r = np.hypot(mid[:, 0] - 5, mid[:, 1] - 5)
+    ang = np.arctan2(d[:, 1], d[:, 0])
+    want = math.radians(30.0) + fam * np.pi / 2
+    err = np.degrees(np.abs(_angle_mod(ang - want, np.pi)))
+    border = (r > 2.3) & (r < 3.0)
+    assert border.sum() > 50
+    assert err[border].max() <= 2.0
+    # and the hole is filled: lines inside the disc, none in the blank run
+    assert (r < 2.0).sum() > 100
+    _, mid_b, _ = _segments(blank)
+    assert (np.hypot(mid_b[:, 0] - 5, mid_b[:, 1] - 5) < 2.0).sum() == 0
+    # no line turns sharply between consecutive segments near the border
+    for i in range(pm.n_lines):
+        p = pm.points[pm.offsets[i]:pm.offsets[i + 1]]
+        q = np.hypot(p[:, 0] - 5, p[:, 1] - 5)
+        dd = np.diff(p, axis=0)
+        turn = np.degrees(np.abs(_angle_mod(np.diff(np.arctan2(dd[:, 1], dd[:, 0])), 2 * np.pi)))
+        near = (q[1:-1] > 2.0) & (q[1:-1] < 3.5)
+        assert (turn[near] <= 2.0).all()
+
+
+def _rotated_square(angle=math.radians(30.0), side=8.0, n=41, h=0.5):
+    x = np.linspace(0.0, side, n)
+    gx, gy = np.meshgrid(x, x)
+    p = np.column_stack([gx.ravel(), gy.ravel()])
+    c, s = math.cos(angle), math.sin(angle)
+    p = p @ np.array([[c, s], [-s, c]])
+    from engine.crossfield import grid_triangles
+    tens = np.tile([1 / h ** 2, 0.0, 1 / h ** 2], (len(p), 1))
+    return P1Field(p, grid_triangles(n, n), tens, name="rotated-square")
+
+
+def test_isotropic_square_lines_follow_the_walls():
+    field = _rotated_square()
+    cf = cross_field(field)
+    assert np.abs(np.degrees(_angle_mod(cf.theta - math.radians(30.0), np.pi / 2))).max() < 0.1
+    assert len(cf.singularities()[0]) == 0
+    pm = trace(field)
+    st = pseudomesh_stats(pm, field)
+    assert st["coverage"]["major"] >= 0.99 and st["coverage"]["minor"] >= 0.99
+    d, _, _ = _segments(pm)
+    err = np.degrees(np.abs(_angle_mod(np.arctan2(d[:, 1], d[:, 0]) - math.radians(30.0), np.pi / 2)))
+    assert np.percentile(err, 99) < 0.5
+
+
+def test_isotropic_disc_has_four_valence3_singularities():
+    pts, tris = _disc_mesh()
+    tens = np.tile([4.0, 0.0, 4.0], (len(pts), 1))
+    cf = CrossField(pts, tris, tens)
+    sp, val, _ = cf.singularities()
+    assert len(sp) == 4 and (val == 3).all()          # Σ index = 4 × 1/4 = χ(disc)
+    assert (np.hypot(sp[:, 0], sp[:, 1]) < 4.0).all() and (np.hypot(sp[:, 0], sp[:, 1]) > 0.5).all()
+    # traced: lines everywhere, singularities written beside the degenerate points
+    field = P1Field(pts, tris, tens, name="disc")
+    pm = trace(field)
+    assert pm.extras["cross_singularities"].shape == (4, 2)
+    assert (pm.extras["cross_singularity_valence"] == 3).all()
+    st = pseudomesh_stats(pm, field)
+    assert st["coverage"]["major"] >= 0.97 and st["coverage"]["minor"] >= 0.97
+
+
+def test_no_isotropic_region_no_change():
+    field = AnalyticField("eq13")
+    a = trace(field)
+    b = trace(field, isotropic="blank")
+    assert np.array_equal(a.points, b.points) and "cross_singularities" not in a.extras
+
+
+def test_filled_metric_keeps_the_size():
+    field = _disc_hole_field()
+    ff = filled_field(field)
+    xy = np.random.default_rng(0).uniform(0, 10, (500, 2))
+    m, mf = field.metric(xy), ff.metric(xy)
+    assert np.allclose(m[:, 0] + m[:, 2], mf[:, 0] + mf[:, 2])
+    far = np.hypot(xy[:, 0] - 5, xy[:, 1] - 5) > 3.6
+    assert np.array_equal(m[far], mf[far])
