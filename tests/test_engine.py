@@ -229,7 +229,8 @@ def test_invalid_parameters(bad, msg):
 
 
 def test_isotropic_metric_gives_an_explanation_not_a_silent_empty_picture():
-    pm = trace(AnalyticField("eq11"), separatrices=False)
+    # with --isotropic blank (the paper's behaviour; "fill" traces eq11, tests/test_fill.py)
+    pm = trace(AnalyticField("eq11"), separatrices=False, isotropic="blank")
     assert pm.n_lines == 0
     assert any("isotropic" in m and "--eps" in m for m in pm.messages)
 
