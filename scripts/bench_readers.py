@@ -103,6 +103,22 @@ def run_trace(path, out, size_scale):
     return res
 
 
+_READ = r"""
+import json, resource, sys, time
+t0 = time.perf_counter()
+from engine.io import read_source
+d = read_source(sys.argv[1])
+print(json.dumps(dict(read=time.perf_counter() - t0, rss=resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0)))
+"""
+
+
+def run_read(path):
+    """read_source alone in a fresh process: (seconds, peak RSS MB)."""
+    env = dict(os.environ, PYTHONPATH=ROOT)
+    r = subprocess.run([sys.executable, "-c", _READ, path], capture_output=True, text=True, env=env, check=True)
+    return json.loads(r.stdout.strip().splitlines()[-1])
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--n", type=int, default=1001, help="vertices per side (default 1001)")
@@ -122,12 +138,24 @@ def main():
               + ", ".join(f"{k} {v:.0f}" for k, v in sorted(sizes.items())))
         targets = {"ascii": ("grid.mesh", 5.0), "binary": ("grid.meshb", 3.0)}
         out = os.path.join(tmp, "out.npz")
+        # warm the numba cache (a changed engine recompiles on its first run) on a small grid
+        from engine.io import medit
+
+        v, t, m = grid_metric(21)
+        medit.write_mesh(os.path.join(tmp, "warm.mesh"), v, t)
+        medit.write_sol(os.path.join(tmp, "warm.sol"), [("metric", "tensor", m)])
+        run_trace(os.path.join(tmp, "warm.mesh"), out, args.size_scale)
         for fmt in args.formats.split(","):
             name, target = targets[fmt]
             path = os.path.join(folder, name)
             if not os.path.exists(path):
                 print(f"{fmt}: {name} not written (no binary writer)")
                 continue
+            reads = [run_read(path) for _ in range(args.repeats)]
+            rd = statistics.median(r["read"] for r in reads)
+            rd_rss = statistics.median(r["rss"] for r in reads)
+            each_read = ", ".join("%.2f" % r["read"] for r in reads)
+            print(f"{fmt:>6}: read_source alone {rd:.2f} s (runs {each_read}), peak RSS {rd_rss:.0f} MB")
             runs = [run_trace(path, out, args.size_scale) for _ in range(args.repeats)]
             wall = statistics.median(r["wall"] for r in runs)
             rss = statistics.median(r["rss"] for r in runs)

@@ -120,3 +120,34 @@ def test_pos_comments_annotations_and_several_views(tmp_path):
     d = read_source(p)
     assert set(d.fields) == {"metric", "second"} and len(d.triangles) == 8
     np.testing.assert_array_equal(d.fields["metric"], d.fields["second"])
+
+
+# ----------------------------------------------------------------------------------------------
+# the number parsers of the fast paths
+# ----------------------------------------------------------------------------------------------
+def test_parse_numbers_in_threads_equals_one_pass(monkeypatch):
+    from engine.io import _text
+
+    rng = np.random.default_rng(5)
+    x = np.concatenate([rng.standard_normal(40000) * 10.0 ** rng.integers(-300, 300, 40000), [0.0, -0.0, 1e-320]])
+    text = "\n".join(" ".join(repr(float(v)) for v in row) for row in np.array_split(x, 9000)).encode()
+    monkeypatch.setattr(_text, "_CHUNK", 1 << 14)          # many pieces
+    got = _text.parse_numbers(text)
+    np.testing.assert_array_equal(got, x)
+    assert np.array_equal(np.signbit(got), np.signbit(x))
+    bad = text[: len(text) // 2] + b" zero " + text[len(text) // 2:]
+    with pytest.raises(_text.Fallback):
+        _text.parse_numbers(bad)
+    ints = " ".join(str(v) for v in rng.integers(-10 ** 12, 10 ** 12, 50000)).encode()
+    np.testing.assert_array_equal(_text.parse_numbers(ints, np.int64), np.array(ints.split(), np.int64))
+
+
+def test_parse_ints():
+    from engine.io._text import Fallback, parse_ints
+
+    np.testing.assert_array_equal(parse_ints(b" +5\t-3\r\n007 12345678901234567\n", 4),
+                                  [5, -3, 7, 12345678901234567])
+    for text, n in ((b"1 2.0 3", 3), (b"1 2 3", 2), (b"1 2 3", 4), (b"1 1234567890123456789", 2), (b"1 - 2", 3),
+                    (b"1 2e3", 2), (b"1,2", 2), (b"nan", 1)):
+        with pytest.raises(Fallback):
+            parse_ints(text, n)

@@ -21,7 +21,7 @@ import numpy as np
 from ..errors import SourceError
 from ..pseudomesh import write_atomic
 from . import meshb
-from ._text import Fallback, Tokens, is_keyword, parse_numbers, read_bytes
+from ._text import Fallback, Tokens, is_keyword, parse_ints, parse_numbers, read_bytes
 
 # entries per record (after the count) for the element keywords, as a function of dimension
 _WIDTH = {
@@ -142,7 +142,10 @@ def _fast_walk(data, sol):
         end = m.start() if m else n
         region = data[pos:end]
         if key in _PARSED:
-            arr = parse_numbers(region, _PARSED[key])
+            if _PARSED[key] is np.int64:
+                arr = parse_ints(region, count * width)
+            else:
+                arr = parse_numbers(region, _PARSED[key])
             if arr.size != count * width:
                 raise Fallback()
             blocks[key] = (arr.reshape(count, width), types)
@@ -385,7 +388,17 @@ def _unsupported_sol(tok, i, dim):
 def _fmt_rows(f, arr, int_cols=0):
     """Write rows with %.17g floats (exact round trip) and trailing integer columns."""
     fmt = " ".join(["%.17g"] * (arr.shape[1] - int_cols) + ["%d"] * int_cols)
-    np.savetxt(f, arr, fmt=fmt)
+    _savetxt(f, arr, fmt)
+
+
+def _savetxt(f, arr, fmt, rows=100000):
+    """``np.savetxt(f, arr, fmt=fmt)``, the same bytes, but formatted a block of rows at a time
+    (one % operation per block instead of one per row)."""
+    arr = np.asarray(arr)
+    line = fmt + "\n"
+    for start in range(0, len(arr), rows):
+        block = arr[start: start + rows]
+        f.write(((line * len(block)) % tuple(block.ravel().tolist())).encode("latin-1"))
 
 
 def mesh_bytes(vertices, triangles, quadrilaterals=None, vertex_refs=None):
@@ -397,11 +410,11 @@ def mesh_bytes(vertices, triangles, quadrilaterals=None, vertex_refs=None):
     f.write(b"MeshVersionFormatted 2\n\nDimension 2\n\nVertices\n%d\n" % len(v))
     _fmt_rows(f, np.column_stack([v, refs]), 1)
     f.write(b"\nTriangles\n%d\n" % len(t))
-    np.savetxt(f, np.column_stack([t + 1, np.zeros(len(t), np.int64)]), fmt="%d")
+    _savetxt(f, np.column_stack([t + 1, np.zeros(len(t), np.int64)]), "%d %d %d %d")
     if quadrilaterals is not None and len(quadrilaterals):
         q = np.asarray(quadrilaterals, dtype=np.int64)
         f.write(b"\nQuadrilaterals\n%d\n" % len(q))
-        np.savetxt(f, np.column_stack([q + 1, np.zeros(len(q), np.int64)]), fmt="%d")
+        _savetxt(f, np.column_stack([q + 1, np.zeros(len(q), np.int64)]), "%d %d %d %d %d")
     f.write(b"\nEnd\n")
     return f.getvalue()
 

@@ -119,7 +119,7 @@ class _Reader:
         return np.frombuffer(self.data, dtype, n, offset)
 
 
-def _walk(path, data, want_sol):
+def _scan_keywords(path, data, want_sol):
     r = _Reader(path, data)
     dim, blocks = None, {}
     for code, name, at, p, nxt in r.keywords():
@@ -172,7 +172,7 @@ def read_meshb(path, data=None):
         from ._text import read_bytes
 
         data = read_bytes(path)
-    dim, blocks = _walk(path, data, want_sol=False)
+    dim, blocks = _scan_keywords(path, data, want_sol=False)
     if KW_VERTICES not in blocks:
         raise SourceError(f"{path}: no Vertices keyword")
     rec = blocks[KW_VERTICES]
@@ -210,7 +210,7 @@ def read_solb(path, data=None, n_vertices=None):
         from ._text import read_bytes
 
         data = read_bytes(path)
-    dim, blocks = _walk(path, data, want_sol=True)
+    dim, blocks = _scan_keywords(path, data, want_sol=True)
     if KW_SOL not in blocks:
         raise SourceError(f"{path}: no SolAtVertices keyword")
     rec, types, at = blocks[KW_SOL]
