@@ -7,7 +7,8 @@ host (the Blender add-on, in a background thread) can have it done before the us
 
 1. ``import``: numba and the engine's kernel modules;
 2. ``trace``: a P1 field (what the add-on traces: a mesh with a metric attribute) with both
-   interpolations, saturation, degenerate points and the quality measures (spacing, coverage);
+   interpolations, saturation, degenerate points, an isotropic one (the cross-field fill) and
+   the quality measures (spacing, coverage);
 3. ``analytic``: the same on an analytic field (the command line's built-in metrics);
 4. ``operations``: smoothing (Eq. 14), the Hessian metric (Eq. 5) of a P1 solution, the
    Delaunay triangulation of Gmsh point views and the surfaces' connected components.
@@ -45,8 +46,8 @@ def _stage_trace():
     from . import fields, placement, quality
 
     v, t = _grid()
-    tensors = fields.AnalyticField("eq13").metric(v)
-    for interpolation in ("linear", "log"):
+    for metric, interpolation in (("eq13", "linear"), ("eq13", "log"), ("eq11", "linear")):
+        tensors = fields.AnalyticField(metric).metric(v)        # eq11: isotropic, filled (cross field)
         field = fields.P1Field(v, t, tensors, interpolation=interpolation, size_scale=3.0, name="warm-up")
         pm = placement.trace(field)
         if pm.n_lines:
