@@ -76,7 +76,8 @@ class _Reader:
                               f"{nbytes} bytes needed, {max(self.size - offset, 0)} left")
 
     def keywords(self):
-        """Yield (code, name, offset of the record's header, offset after the code and position)."""
+        """Yield (code, name, offset of the record, offset after its code and next-keyword
+        position, that position) for every keyword before End."""
         p, last, prev = 8, 0, None
         while True:
             self._need(p, 4 + self.pos_size, "a keyword header (no End keyword)")
