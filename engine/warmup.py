@@ -11,7 +11,8 @@ host (the Blender add-on, in a background thread) can have it done before the us
    the quality measures (spacing, coverage);
 3. ``analytic``: the same on an analytic field (the command line's built-in metrics);
 4. ``operations``: smoothing (Eq. 14), the Hessian metric (Eq. 5) of a P1 solution, the
-   Delaunay triangulation of Gmsh point views and the surfaces' connected components.
+   Delaunay triangulation of Gmsh point views, the surfaces' connected components and the
+   Medit readers (ASCII and binary).
 
 The problems are tiny (a 6 × 8-vertex grid, sizes 3× the paper's), so the time is the
 compiler's (or the cache's), not the work's. Kernels are compiled for the same argument types
@@ -75,6 +76,24 @@ def _stage_operations():
 
     delaunay(v + 0.01 * np.sin(7.0 * v[:, ::-1]))
     connected_components(len(v), t[:, 0].copy(), t[:, 1].copy())
+    _stage_readers(v, t, tensors)
+
+
+def _stage_readers(v, t, tensors):
+    """Write and read back a tiny Medit file, ASCII and binary (the readers' own kernels)."""
+    import os
+    import tempfile
+
+    from .io import read_source
+    from .io.medit import write_mesh, write_sol
+    from .io.meshb import write_meshb, write_solb
+
+    with tempfile.TemporaryDirectory(prefix="mpm-warm-up-") as tmp:
+        for stem, mesh_writer, sol_writer, ext in (("a", write_mesh, write_sol, (".mesh", ".sol")),
+                                                   ("b", write_meshb, write_solb, (".meshb", ".solb"))):
+            mesh_writer(os.path.join(tmp, stem + ext[0]), v, t)
+            sol_writer(os.path.join(tmp, stem + ext[1]), [("metric", "tensor", tensors)])
+            read_source(os.path.join(tmp, stem + ext[0]))
 
 
 _RUN = {"import": _stage_import, "trace": _stage_trace, "analytic": _stage_analytic,
