@@ -6,8 +6,10 @@
 For each figure: builds its panels (engine results through the loaded add-on, see
 scripts/figures/catalog.py), saves ``figN.blend`` (restyle it in Blender), renders ``figN.png``
 with Cycles on the CPU (palette-compressed by Pillow afterwards), and writes ``figN.json``
-(panel boxes in pixels, what each panel shows, timings). ``--figure all`` also writes the contact
-sheet ``contact_sheet.png``. ``--quick``: small images, few samples and every target size × 3
+(panel boxes in pixels, what each panel shows, timings). ``--figure all`` also renders the
+README's hero image ``hero.png`` (eq13's pseudo-mesh, its glyphs and a legend) and writes the
+contact sheet ``contact_sheet.png``; Fig. 12's leading-edge panel is also cut out as
+``fig12_leading_edge.png`` (the README shows it large). ``--quick``: small images, few samples and every target size × 3
 (fewer lines, same structure): what the tests render.
 
 The house style (white background, orthographic camera fitted to the panels, thin dark lines,
@@ -37,10 +39,11 @@ def script_args(argv):
 
 
 def parse_args(args):
-    from figures.catalog import FIGURES
+    from figures.catalog import EXTRAS, FIGURES
     ap = argparse.ArgumentParser(prog="render_figures.py", description=__doc__.splitlines()[0])
     ap.add_argument("--figure", default="all",
-                    help=f"figure number ({', '.join(map(str, FIGURES))}), a comma list, or 'all' (default)")
+                    help=f"figure number ({', '.join(map(str, FIGURES))}), {', '.join(EXTRAS)} (the README's "
+                         "hero image), a comma list, or 'all' (default: every figure and the hero image)")
     ap.add_argument("--out", default=str(ROOT / "out" / "figures"), help="output directory (default out/figures)")
     ap.add_argument("--resolution", type=int, help=f"longer image side in pixels (default {DEFAULTS['resolution']}, "
                     f"--quick {QUICK['resolution']})")
@@ -54,15 +57,16 @@ def parse_args(args):
                     help="only (re)make the contact sheet from the figN.png/figN.json already in --out")
     a = ap.parse_args(args)
     if a.figure == "all":
-        a.figures = list(FIGURES)
+        a.figures = list(FIGURES) + list(EXTRAS)
     else:
         try:
-            a.figures = [int(x) for x in a.figure.split(",") if x.strip()]
+            a.figures = [x.strip() if x.strip() in EXTRAS else int(x) for x in a.figure.split(",") if x.strip()]
         except ValueError:
-            ap.error(f"--figure: expected numbers or 'all', got {a.figure!r}")
-        bad = [n for n in a.figures if n not in FIGURES]
+            ap.error(f"--figure: expected numbers, {', '.join(EXTRAS)} or 'all', got {a.figure!r}")
+        bad = [n for n in a.figures if n not in FIGURES and n not in EXTRAS]
         if bad or not a.figures:
-            ap.error(f"--figure: no figure {bad or a.figure!r}; there are {', '.join(map(str, FIGURES))}")
+            ap.error(f"--figure: no figure {bad or a.figure!r}; there are {', '.join(map(str, FIGURES))} "
+                     f"and {', '.join(EXTRAS)}")
     base = QUICK if a.quick else DEFAULTS
     a.opts = dict(base)
     if a.resolution is not None:
@@ -112,9 +116,10 @@ def render_figure(number, opts, out, save_blend=True, colors=PALETTE_COLORS):
     bpy.context.preferences.filepaths.save_version = 0      # no .blend1 backups
     t0 = time.perf_counter()
     n_log = len(cases.LOG)
-    fig = catalog.FIGURES[number](opts)
+    build = catalog.FIGURES.get(number) or catalog.EXTRAS[number]
+    fig = build(opts)
     t_build = time.perf_counter() - t0
-    stem = out / f"fig{number}"
+    stem = out / figure_stem(number)
     t1 = time.perf_counter()
     if save_blend:
         bpy.ops.wm.save_as_mainfile(filepath=str(stem.with_suffix(".blend")))
@@ -128,7 +133,7 @@ def render_figure(number, opts, out, save_blend=True, colors=PALETTE_COLORS):
     size = compress_png(png, colors, line_art=not fig.lit) if colors else os.path.getsize(png)
     summary = {
         "figure": number,
-        "doc": (catalog.FIGURES[number].__doc__ or "").strip(),
+        "doc": (build.__doc__ or "").strip(),
         "image": stem.with_suffix(".png").name,
         "size_px": list(fig.image_size()),
         "bytes": size,
@@ -141,13 +146,41 @@ def render_figure(number, opts, out, save_blend=True, colors=PALETTE_COLORS):
         "seconds": {"build": round(t_build, 2), "save_blend": round(t_save, 2), "render": round(t_render, 2),
                     "total": round(time.perf_counter() - t0, 2)},
     }
+    summary["crops"] = write_crops(number, png, fig.pixel_boxes())
+    if getattr(fig, "legend", None):
+        summary["legend"] = list(fig.legend)
+    if getattr(fig, "counts", None):
+        summary["counts"] = dict(fig.counts)
     with open(stem.with_suffix(".json"), "w") as fh:
         json.dump(summary, fh, indent=1)
     s = summary["seconds"]
-    print(f"fig{number}: {summary['size_px'][0]}×{summary['size_px'][1]} px, {size / 1024:.0f} kB, "
+    print(f"{figure_stem(number)}: {summary['size_px'][0]}×{summary['size_px'][1]} px, {size / 1024:.0f} kB, "
           f"{len(fig.panels)} panels; build {s['build']:.1f} s, render {s['render']:.1f} s, "
           f"total {s['total']:.1f} s → {stem.with_suffix('.png')}", flush=True)
     return summary
+
+
+def figure_stem(number):
+    """File stem of a figure: figN for the paper's, the name for the extras (hero)."""
+    return f"fig{number}" if isinstance(number, int) else str(number)
+
+
+CROPS = {12: [(0, "fig12_leading_edge.png")]}     # single panels the README shows large
+LABEL_ROWS = 0.12       # the label band under a panel, as a share of the panel's height
+
+
+def write_crops(number, png, boxes):
+    """Cut the panels of CROPS[number] (with their label) out of the figure's PNG; their names."""
+    from PIL import Image
+    names = []
+    for index, name in CROPS.get(number, ()):
+        c0, r0, c1, r1 = boxes[index]
+        with Image.open(png) as im:
+            band = int(round(LABEL_ROWS * (r1 - r0)))
+            im.crop((max(c0 - 4, 0), max(r0 - 4, 0), min(c1 + 4, im.width), min(r1 + band, im.height))).save(
+                png.parent / name, optimize=True)
+        names.append(name)
+    return names
 
 
 def contact_from_files(out, numbers):
@@ -155,6 +188,8 @@ def contact_from_files(out, numbers):
     from figures.contact import contact_sheet
     summaries = []
     for n in numbers:
+        if not isinstance(n, int):
+            continue
         path = out / f"fig{n}.json"
         if path.is_file():
             with open(path) as fh:
@@ -183,7 +218,7 @@ def main(argv=None):
     summaries = [render_figure(n, args.opts, out, save_blend=not args.no_blend, colors=args.colors) for n in args.figures]
     if args.figure == "all" and not args.no_contact:
         from figures.contact import contact_sheet
-        path = contact_sheet(out, summaries)
+        path = contact_sheet(out, [s for s in summaries if isinstance(s["figure"], int)])
         print(f"contact sheet: {path} ({os.path.getsize(path) / 1024:.0f} kB)")
     print(f"done in {time.perf_counter() - t_all:.1f} s")
     return 0

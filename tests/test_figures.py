@@ -1,11 +1,29 @@
-"""Figure production (issue 7): every figure rendered once with --quick, in one subprocess.
+"""Figure production (issues 7, 16): every figure and the hero image rendered once with --quick,
+in one subprocess, and compared with stored low-resolution references.
 
 The subprocess is ``python scripts/render_figures.py --figure all --quick`` (the bpy module, as
-users run it without a Blender binary). Checks: each PNG exists, matches its JSON, is ≤ 300 kB;
-line pixels cover a plausible share of each panel (the panel boxes come from figN.json); both
-family colours appear in pseudo-mesh panels; two cheap figures re-rendered in a second process
-give identical pixels. Also the argument handling of ``blender -b -P script -- args`` and the
-clipping helpers (pure numpy, no Blender).
+users run it without a Blender binary). Checks that fail on a broken figure:
+
+- each figure matches its reference in ``tests/figures_ref/`` panel by panel: the "ink"
+  (255 − grey level) averaged over REF_BLOCK × REF_BLOCK pixel blocks may differ from the
+  reference's by at most REF_TOLERANCE of the reference's total ink (a blank, shifted, missing
+  or doubled panel is far outside it); the image size and the panel boxes must be the same;
+- the panel count of every figure, the legend of the hero image (its items in figN.json and
+  every swatch colour present in the legend panel), both family colours in every pseudo-mesh
+  panel, no ink on the image borders;
+- the contact sheet: every figure in it, rows that fill the width (no empty cells), titles
+  that fit under their image;
+- Fig. 13: the surfaces clipped to a ball (no ink outside the panel's inscribed circle);
+- two cheap figures re-rendered in a second process give identical pixels.
+
+The references are made by the test tooling from a quick render::
+
+    .venv/bin/python tests/test_figures.py --update-references [DIR]
+
+(renders into DIR, default a temporary folder, then writes tests/figures_ref/*.npy). Do that
+in the same commit as a change to a figure, saying why. Also the argument handling of
+``blender -b -P script -- args``, the clipping helpers and the iso-Mach speckle filter (no
+Blender).
 """
 
 import json
@@ -20,17 +38,17 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 SCRIPT = ROOT / "scripts" / "render_figures.py"
+REF_DIR = Path(__file__).parent / "figures_ref"
 sys.path.insert(0, str(ROOT / "scripts"))
 
 FIGURES = (5, 6, 7, 8, 9, 10, 11, 12, 13)
+IMAGES = tuple(f"fig{n}" for n in FIGURES) + ("hero",)
+PANELS = {"fig5": 3, "fig6": 3, "fig7": 2, "fig8": 3, "fig9": 2, "fig10": 3, "fig11": 4, "fig12": 2,
+          "fig13": 1, "hero": 3}
 MAX_BYTES = 300 * 1024
 WHITE = 245              # a pixel is "ink" if any channel is below this
-SHARE = {                # plausible ink share per panel kind (fraction of the panel's pixels)
-    "lines": (0.004, 0.60),
-    "image": (0.50, 1.0),
-    "surfaces": (0.10, 0.95),
-    "missing": (0.0, 0.05),
-}
+REF_BLOCK = 4            # pixels per reference block side
+REF_TOLERANCE = 0.35     # block-ink L1 difference / reference ink, per panel
 
 
 def _run(out, figure, **env_extra):
@@ -57,45 +75,100 @@ def _pixels(path):
         return np.asarray(im.convert("RGB"))
 
 
-def _summary(out, n):
-    with open(out / f"fig{n}.json") as fh:
+def _summary(out, name):
+    with open(out / f"{name}.json") as fh:
         return json.load(fh)
 
 
-@pytest.mark.parametrize("n", FIGURES)
-def test_figure_files(rendered, n):
+def block_ink(px, block=REF_BLOCK):
+    """255 − grey level, averaged over block × block pixels (edges cropped): uint8 (H/b, W/b)."""
+    grey = px.astype(np.float64).mean(axis=2) if px.ndim == 3 else px.astype(np.float64)
+    h, w = (grey.shape[0] // block) * block, (grey.shape[1] // block) * block
+    ink = 255.0 - grey[:h, :w]
+    return np.round(ink.reshape(h // block, block, w // block, block).mean(axis=(1, 3))).astype(np.uint8)
+
+
+def reference_arrays(out, name):
+    """What is stored for image ``name`` of a render in ``out``: block ink and its meta."""
+    px = _pixels(out / f"{name}.png")
+    s = _summary(out, name)
+    return block_ink(px), {"size_px": [px.shape[1], px.shape[0]], "panels": [p["box_px"] for p in s["panels"]]}
+
+
+def write_references(out):
+    REF_DIR.mkdir(exist_ok=True)
+    meta = {}
+    for name in IMAGES:
+        ink, m = reference_arrays(out, name)
+        np.save(REF_DIR / f"{name}.npy", ink)
+        meta[name] = m
+    with open(REF_DIR / "meta.json", "w") as fh:
+        json.dump(meta, fh, indent=1)
+    return meta
+
+
+# ------------------------------------------------------------------------------ every figure
+@pytest.mark.parametrize("name", IMAGES)
+def test_figure_files_and_panel_count(rendered, name):
     out, _ = rendered
-    png = out / f"fig{n}.png"
-    assert png.is_file() and (out / f"fig{n}.blend").is_file()
-    s = _summary(out, n)
+    png = out / f"{name}.png"
+    assert png.is_file() and (out / f"{name}.blend").is_file()
+    s = _summary(out, name)
     assert s["bytes"] == png.stat().st_size <= MAX_BYTES
     px = _pixels(png)
     assert [px.shape[1], px.shape[0]] == s["size_px"]
-    assert s["seconds"]["total"] > 0 and s["panels"]
-
-
-@pytest.mark.parametrize("n", FIGURES)
-def test_panels_have_plausible_ink(rendered, n):
-    out, _ = rendered
-    s = _summary(out, n)
-    px = _pixels(out / f"fig{n}.png")
+    assert s["seconds"]["total"] > 0
+    assert len(s["panels"]) == PANELS[name], f"{name}: {len(s['panels'])} panels, expected {PANELS[name]}"
     ink = px.min(axis=2) < WHITE
-    for p in s["panels"]:
-        c0, r0, c1, r1 = p["box_px"]
-        inner = ink[r0 + 2:r1 - 2, c0 + 2:c1 - 2]            # inside the frame
-        lo, hi = SHARE[p["kind"]]
-        share = float(inner.mean())
-        assert lo <= share <= hi, f"fig{n} panel {p['label']!r} ({p['kind']}): ink share {share:.4f} not in [{lo}, {hi}]"
-    assert not ink[:2].any() and not ink[-2:].any(), f"fig{n}: ink touches the top or bottom image border"
+    assert not ink[:2].any() and not ink[-2:].any(), f"{name}: ink touches the top or bottom image border"
+
+
+@pytest.mark.parametrize("name", IMAGES)
+def test_figure_matches_its_reference(rendered, name):
+    out, _ = rendered
+    ref_path = REF_DIR / f"{name}.npy"
+    assert ref_path.is_file(), f"no reference for {name}: run tests/test_figures.py --update-references"
+    ref = np.load(ref_path).astype(np.float64)
+    with open(REF_DIR / "meta.json") as fh:
+        meta = json.load(fh)[name]
+    got, m = reference_arrays(out, name)
+    assert m["size_px"] == meta["size_px"], f"{name}: image size {m['size_px']}, reference {meta['size_px']}"
+    assert m["panels"] == meta["panels"], f"{name}: panel boxes moved"
+    got = got.astype(np.float64)
+    for k, (c0, r0, c1, r1) in enumerate(meta["panels"]):
+        sl = (slice(r0 // REF_BLOCK, r1 // REF_BLOCK), slice(c0 // REF_BLOCK, c1 // REF_BLOCK))
+        a, b = ref[sl], got[sl]
+        total = a.sum()
+        assert total > 0, f"{name} panel {k}: the reference panel is blank"
+        diff = np.abs(a - b).sum() / total
+        assert diff <= REF_TOLERANCE, (f"{name} panel {k}: differs from its reference by {diff:.2f} of its ink "
+                                       f"(ink {b.sum() / total:.2f} × the reference's)")
+    whole = np.abs(ref - got).sum() / ref.sum()
+    assert whole <= REF_TOLERANCE, f"{name}: differs from its reference by {whole:.2f} of its ink"
+
+
+def test_a_broken_figure_fails_the_reference_check():
+    """The comparison itself: a blank panel, a shifted one and half the lines are all caught."""
+    ref_path = REF_DIR / "fig6.npy"
+    ref = np.load(ref_path).astype(np.float64)
+    with open(REF_DIR / "meta.json") as fh:
+        c0, r0, c1, r1 = (v // REF_BLOCK for v in json.load(fh)["fig6"]["panels"][2])
+    a = ref[r0:r1, c0:c1]
+    blank = np.zeros_like(a)
+    shifted = np.roll(a, 3, axis=1)
+    half = a.copy()
+    half[:, ::2] = 0
+    for broken in (blank, shifted, half):
+        assert np.abs(a - broken).sum() / a.sum() > REF_TOLERANCE
 
 
 def test_pseudomesh_panels_show_both_families(rendered):
     from figures.scene import COLORS
     out, _ = rendered
     checked = 0
-    for n in FIGURES:
-        px = _pixels(out / f"fig{n}.png").astype(int)
-        for p in _summary(out, n)["panels"]:
+    for name in IMAGES:
+        px = _pixels(out / f"{name}.png").astype(int)
+        for p in _summary(out, name)["panels"]:
             if p["families"] != ["major", "minor"]:        # a pseudo-mesh in the two family colours
                 continue
             c0, r0, c1, r1 = p["box_px"]
@@ -103,17 +176,80 @@ def test_pseudomesh_panels_show_both_families(rendered):
             for fam in ("major", "minor"):
                 target = np.round(255 * np.array(COLORS[fam])).astype(int)
                 near = (np.abs(box - target).max(axis=2) < 40).sum()
-                assert near >= 20, f"fig{n} {p['label']!r}: only {near} pixels of the {fam} colour"
+                assert near >= 20, f"{name} {p['label']!r}: only {near} pixels of the {fam} colour"
             checked += 1
-    assert checked >= 8
+    assert checked >= 9
+
+
+def test_hero_has_its_legend(rendered):
+    from figures.catalog import LEGEND
+    from figures.scene import COLORS
+    out, _ = rendered
+    s = _summary(out, "hero")
+    assert [p["kind"] for p in s["panels"]] == ["lines", "lines", "legend"]
+    assert s["legend"] == [text for _, _, text in LEGEND]
+    assert {c for _, c, _ in LEGEND} >= {"major", "minor", "curve", "isotropic", "ink"}
+    px = _pixels(out / "hero.png").astype(int)
+    c0, r0, c1, r1 = s["panels"][2]["box_px"]
+    box = px[r0:r1, c0:c1]
+    for _, colour, text in LEGEND:
+        target = np.round(255 * np.array(COLORS[colour])).astype(int)
+        near = (np.abs(box - target).max(axis=2) < 40).sum()
+        assert near >= 8, f"hero legend: no swatch of {colour} ({text!r})"
+    # the pseudo-mesh panel shows the grey degenerate curves and the (small) isotropic region too
+    c0, r0, c1, r1 = s["panels"][0]["box_px"]
+    box = px[r0:r1, c0:c1]
+    target = np.round(255 * np.array(COLORS["curve"])).astype(int)
+    assert (np.abs(box - target).max(axis=2) < 30).sum() >= 100, "hero: no grey degenerate curves"
+    # the isotropic region near (5, 7) is drawn (at --quick size the grey curves cover it)
+    assert s["counts"]["isotropic_cells"] > 100
+
+
+def test_fig13_surfaces_are_clipped_to_a_ball(rendered):
+    out, _ = rendered
+    (p,) = _summary(out, "fig13")["panels"]
+    c0, r0, c1, r1 = p["box_px"]
+    ink = _pixels(out / "fig13.png")[r0:r1, c0:c1].min(axis=2) < WHITE
+    yy, xx = np.mgrid[r0:r1, c0:c1]
+    cy, cx = np.nonzero(ink)
+    centre = np.array([cx.mean() + c0, cy.mean() + r0])
+    radius = 0.5 * max(cx.max() - cx.min(), cy.max() - cy.min())
+    outside = np.hypot(xx - centre[0], yy - centre[1]) > radius + 3
+    assert ink[outside].mean() < 0.005, "fig13: surfaces stick out of the clipping ball (fins)"
+    assert ink[~outside].mean() > 0.6
 
 
 def test_contact_sheet(rendered):
+    from figures.contact import MIN_TITLE_PX, PAD, SHEET_WIDTH
     out, _ = rendered
     sheet = out / "contact_sheet.png"
     assert sheet.is_file() and sheet.stat().st_size <= MAX_BYTES
     px = _pixels(sheet)
-    assert px.shape[1] == 1200 and (px.min(axis=2) < WHITE).mean() > 0.05
+    with open(out / "contact_sheet.json") as fh:
+        layout = json.load(fh)
+    assert px.shape[1] == SHEET_WIDTH == layout["width"] and px.shape[0] == layout["height"]
+    cells = layout["cells"]
+    assert sorted(c["figure"] for c in cells) == list(FIGURES)
+    rows = {}
+    for c in cells:
+        rows.setdefault(c["image_px"][1], []).append(c)
+        x0, y0, x1, y1 = c["image_px"]
+        assert c["title_width"] <= x1 - x0 and c["title_px"] >= MIN_TITLE_PX, c
+        assert "…" not in c["title"]
+        img = px[y0:y1, x0:x1]
+        assert (img.min(axis=2) < WHITE).mean() > 0.02, f"contact sheet: Fig. {c['figure']} looks empty"
+    for y, row in rows.items():          # justified: the row fills the sheet, no empty cell
+        row.sort(key=lambda c: c["image_px"][0])
+        assert row[0]["image_px"][0] == PAD and row[-1]["image_px"][2] == SHEET_WIDTH - PAD, row
+
+
+def test_fig12_leading_edge_crop(rendered):
+    out, _ = rendered
+    s = _summary(out, "fig12")
+    assert s["crops"] == ["fig12_leading_edge.png"]
+    crop = _pixels(out / "fig12_leading_edge.png")
+    c0, r0, c1, r1 = s["panels"][0]["box_px"]
+    assert abs(crop.shape[1] - (c1 - c0)) <= 8 and crop.shape[0] >= r1 - r0
 
 
 def test_rerender_is_identical(rendered, tmp_path):
@@ -127,14 +263,14 @@ def test_rerender_is_identical(rendered, tmp_path):
 def test_without_mmg_a_clear_panel(tmp_path):
     stdout, _ = _run(tmp_path, "5", METRIC_PSEUDOMESH_NO_MMG="1")
     assert "MMG NOT available" in stdout
-    s = _summary(tmp_path, 5)
+    s = _summary(tmp_path, "fig5")
     assert [p["kind"] for p in s["panels"]] == ["lines", "missing", "lines"] and s["mmg"] is False
 
 
 def test_stdout_reports_each_figure(rendered):
     _, stdout = rendered
-    for n in FIGURES:
-        assert f"fig{n}: " in stdout and "render" in stdout
+    for name in IMAGES:
+        assert f"{name}: " in stdout and "render" in stdout
     assert "contact sheet:" in stdout
 
 
@@ -183,3 +319,46 @@ def test_iso_lines_of_a_linear_field_are_exact():
     seg = pts[1::2] - pts[0::2]
     # the two straight lines across the unit square: (0.275, 0)-(0, 0.55) and (0.375, 1)-(0.875, 0)
     assert np.isclose(np.hypot(seg[:, 0], seg[:, 1]).sum(), np.hypot(0.275, 0.55) + np.hypot(0.5, 1.0))
+
+
+def test_drop_specks_keeps_long_lines_and_drops_tiny_loops():
+    from figures.cases import drop_specks, grid_points, iso_lines
+    xy, tris, _ = grid_points((-1.0, -1.0, 1.0, 1.0), 0.02)
+    r = np.hypot(xy[:, 0] - 0.5, xy[:, 1] - 0.5)
+    f = 0.3 * xy[:, 0] + 0.5 * np.exp(-(r / 0.03) ** 2)    # level 0: the line x = 0; 0.4: a loop round the bump
+    pts, off = iso_lines(xy, tris, f, [0.0, 0.4])
+    kept, koff = drop_specks(pts, off, 0.5)
+    assert len(koff) < len(off) and np.allclose(kept[:, 0], 0.0, atol=1e-6)     # only the line x = 0
+    assert np.isclose(np.hypot(*(kept[1::2] - kept[0::2]).T).sum(), 2.0)
+
+
+def test_iso_mach_has_no_lines_inside_the_aerofoil():
+    """The MMG case meshes the aerofoil's inside at rest; its noise made the wall speckle."""
+    import importlib
+    from figures import cases
+    from figures.catalog import WINDOWS
+    cases.set_engine(lambda name: importlib.import_module(f"engine.{name}"))
+    pts, off = cases.iso_mach_lines("mmg", WINDOWS["mmg"])
+    mid = 0.5 * (pts[0::2] + pts[1::2])
+    x = np.clip(mid[:, 0], 0.0, 1.0)
+    half = 0.6 * (0.2969 * np.sqrt(x) - 0.126 * x - 0.3516 * x ** 2 + 0.2843 * x ** 3 - 0.1015 * x ** 4)
+    inside = (mid[:, 0] > 0.05) & (mid[:, 0] < 0.95) & (np.abs(mid[:, 1]) < 0.7 * half)
+    assert len(mid) > 1000 and inside.sum() == 0, f"{inside.sum()} iso-Mach segments inside the aerofoil"
+
+
+def main(argv):
+    if argv[:1] != ["--update-references"]:
+        print(__doc__)
+        return 2
+    import tempfile
+    out = Path(argv[1]) if len(argv) > 1 else Path(tempfile.mkdtemp(prefix="figures-ref-"))
+    out.mkdir(parents=True, exist_ok=True)
+    if not (out / "hero.json").is_file():
+        _run(out, "all")
+    meta = write_references(out)
+    print(f"wrote {len(meta)} references to {REF_DIR} from {out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))

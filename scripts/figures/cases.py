@@ -199,6 +199,85 @@ def iso_lines(vertices, triangles, values, levels):
     return segments_as_polylines(np.concatenate(out_a), np.concatenate(out_b))
 
 
+def drop_specks(points, offsets, min_length):
+    """Iso-line segments (two-point polylines) grouped into connected pieces (segments sharing an
+    end point); pieces shorter in total than ``min_length`` are dropped. Noise in the solution
+    (near an aerofoil's wall) makes a speckle of tiny closed iso-lines that says nothing."""
+    pts = np.asarray(points, np.float64)
+    if len(pts) == 0:
+        return pts, np.asarray(offsets)
+    a, b = pts[0::2], pts[1::2]
+    scale = max(float(np.abs(pts).max()), 1e-300) * 1e-9
+    keys = np.round(np.concatenate([a, b]) / scale).astype(np.int64)
+    _, node = np.unique(keys, axis=0, return_inverse=True)
+    node = node.reshape(-1)
+    n = len(a)
+    parent = np.arange(node.max() + 1)
+
+    def find(x):
+        while parent[x] != x:
+            parent[x] = parent[parent[x]]
+            x = parent[x]
+        return x
+
+    for u, v in zip(node[:n], node[n:]):
+        ru, rv = find(u), find(v)
+        if ru != rv:
+            parent[max(ru, rv)] = min(ru, rv)
+    root = np.array([find(u) for u in node[:n]])
+    length = np.hypot(*(b - a).T)
+    total = np.bincount(root, weights=length, minlength=len(parent))
+    keep = total[root] >= min_length
+    from .geometry import segments_as_polylines
+    return segments_as_polylines(a[keep], b[keep])
+
+
+def isotropic_cells(field, window, step, tau=1e-3):
+    """Where ``field`` is isotropic ((λ1 − λ2)/(λ1 + λ2) < τ at the cell centre) on a grid of
+    ``step`` over ``window``: the cells as closed squares (points, offsets), to fill. (The
+    topology's isotropic-region polygons can pinch where degenerate curves meet, and an n-gon
+    that touches itself does not fill.)"""
+    x0, y0, x1, y1 = window
+    xs = np.arange(x0 + 0.5 * step, x1, step)
+    ys = np.arange(y0 + 0.5 * step, y1, step)
+    X, Y = np.meshgrid(xs, ys)
+    c = np.stack([X.ravel(), Y.ravel()], axis=1)
+    t = field.metric(c)
+    tr = t[:, 0] + t[:, 2]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        an = np.hypot(t[:, 0] - t[:, 2], 2.0 * t[:, 1]) / tr
+    c = c[np.isfinite(an) & (an < tau)]
+    h = 0.5 * step
+    corners = np.array([[-h, -h], [h, -h], [h, h], [-h, h], [-h, -h]])
+    pts = (c[:, None, :] + corners[None]).reshape(-1, 2)
+    return pts, np.arange(0, 5 * len(c) + 1, 5, dtype=np.int64)
+
+
+SPECK = 0.03           # iso-Mach pieces shorter than this share of the window's diagonal are noise
+SOLID_MACH = 1e-6      # relative to the largest Mach: vertices at rest (a meshed solid body)
+MACH_LEVELS = 24
+
+
+def mach_levels(mach, n=MACH_LEVELS):
+    lo, hi = np.percentile(mach, [1, 99.5])
+    return np.linspace(lo, hi, n)
+
+
+def iso_mach_lines(case, window):
+    """Iso-Mach lines of a real case, in the fluid only: the MMG case also meshes the aerofoil's
+    inside, at rest (Mach ~1e-12 with noise), whose contours were a speckle along the wall.
+    Triangles with a vertex at rest are left out and the levels come from the fluid's values;
+    pieces shorter than SPECK of the window's diagonal are dropped (:func:`drop_specks`)."""
+    ms = source(case, 0)
+    m = mach(case)
+    tris = np.asarray(ms.triangles, np.int64)
+    fluid = m > SOLID_MACH * float(m.max())
+    tris = tris[fluid[tris].all(axis=1)]
+    pts, off = iso_lines(ms.vertices, tris, m, mach_levels(m[fluid]))
+    x0, y0, x1, y1 = window
+    return drop_specks(pts, off, SPECK * float(np.hypot(x1 - x0, y1 - y0)))
+
+
 def wall_lines(case, radius=5.0):
     """The solid wall of an aerofoil case: boundary edges of its mesh within ``radius`` (Euclidean)
     of the origin, as two-point polylines (points, offsets)."""

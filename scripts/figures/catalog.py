@@ -67,7 +67,38 @@ def draw_polylines(panel, pts_off, colour="ink", width_px=LINE_PX, layer=1):
 
 
 def new_figure(number, opts, columns=None):
-    return Figure(f"fig{number}", opts["resolution"], opts["samples"], columns=columns)
+    return Figure(f"fig{number}" if isinstance(number, int) else str(number), opts["resolution"], opts["samples"],
+                  columns=columns)
+
+
+def close_glyph_rings(obj):
+    """Close the glyph ellipses of ``obj``'s Metric Glyphs modifier (in this scene only).
+
+    The add-on's group instances a cyclic Curve Circle; Cycles renders curves as open strands,
+    so the closing segment (from the last point to the first, at 3 o'clock) is missing: a gap in
+    every ring. Here the circle becomes a Curve Arc swept through the full 2π, whose last point
+    is the first: a closed ring as an open strand. (The add-on's own fix is the same swap in
+    addon/glyphs.py build_group.)"""
+    import math
+
+    for mod in obj.modifiers:
+        ng = getattr(mod, "node_group", None)
+        if mod.type != "NODES" or ng is None:
+            continue
+        for node in [n for n in ng.nodes if n.bl_idname == "GeometryNodeCurvePrimitiveCircle"]:
+            arc = ng.nodes.new("GeometryNodeCurveArc")
+            arc.mode = "RADIUS"
+            arc.inputs["Radius"].default_value = 1.0
+            arc.inputs["Start Angle"].default_value = 0.0
+            arc.inputs["Sweep Angle"].default_value = 2.0 * math.pi
+            arc.location = node.location
+            for link in list(ng.links):
+                if link.to_node == node and link.to_socket.name == "Resolution":
+                    ng.links.new(link.from_socket, arc.inputs["Resolution"])
+                if link.from_node == node:
+                    ng.links.new(arc.outputs["Curve"], link.to_socket)
+            ng.nodes.remove(node)
+    obj.update_tag()
 
 
 GLYPH_SPACING = 0.5    # Euclidean distance between glyph centres (analytic domain units)
@@ -97,6 +128,7 @@ def glyph_panel(panel, name, eps, opts):
     s.glyph_line_width = panel.width_local(LINE_PX)
     cases.run_operator(bpy.ops.metric_pseudomesh.add_glyphs)
     glyph_obj = bpy.data.objects[f"{grid.name} glyphs"]      # parented to the grid by the operator
+    close_glyph_rings(glyph_obj)
     grid.hide_render = True
     panel.adopt(grid, layer=0)
     for coll in list(glyph_obj.users_collection):
@@ -149,15 +181,9 @@ def fig7(opts):
 
 
 # ------------------------------------------------------------------------------ Figs. 8–10
-def _mach_levels(mach, n=24):
-    lo, hi = np.percentile(mach, [1, 99.5])
-    return np.linspace(lo, hi, n)
-
-
 def iso_mach(case):
-    ms = cases.source(case, 0)
-    m = cases.mach(case)
-    return cases.iso_lines(ms.vertices, ms.triangles, m, _mach_levels(m))
+    """Iso-Mach lines of a real case in its window (cases.iso_mach_lines: fluid only, no speckle)."""
+    return cases.iso_mach_lines(case, WINDOWS[case])
 
 
 def _flow_triptych(number, case, title, opts):
@@ -259,6 +285,7 @@ def fig13(opts):
     # one shaded panel: 0.6 of the resolution and half the samples keep it in time and ≤ 300 kB
     fig = Figure("fig13", max(64, int(0.6 * opts["resolution"])), max(1, opts["samples"] // 2))
     fig.lit = True
+    fig.world_light = 0.0          # lit by two suns only (scene3d.surfaces_panel): no sampling noise
     panel = fig.add_panel("tensor surfaces, spherical metric (octant cut away)",
                           scene3d.view_window(meshes, rot), kind="surfaces")
     fig.layout()
@@ -267,4 +294,70 @@ def fig13(opts):
     return fig
 
 
+# ------------------------------------------------------------------------------ the README's hero image
+LEGEND = (   # (kind, colour, text): what the hero image shows, in its legend panel
+    ("line", "major", "major family (along the smaller size h1)"),
+    ("line", "minor", "minor family (along the larger size h2)"),
+    ("curve", "curve", "degenerate curves h1 = h2 (lines end there)"),
+    ("fill", "isotropic", "isotropic region (h1 = h2 over an area)"),
+    ("ring", "ink", "glyph: ellipse of half-axes h1/4, h2/4"),
+)
+LEGEND_WINDOW = (0.0, 0.0, 9.0, 9.0)
+ISOTROPIC_STEP = 0.01  # grid on which the hero fills the isotropic regions (eq13 units)
+LEGEND_TEXT = 1.0      # × LABEL_SIZE
+
+
+def legend_panel(panel, items=LEGEND):
+    """Swatches (data coordinates of ``panel``) and left-aligned texts, top to bottom."""
+    from .scene import LABEL_SIZE, fit_width
+    x0, y0, x1, y1 = panel.window
+    wx0, wy0, wx1, wy1 = panel.world_rect
+    s = panel.scale
+    step = (y1 - y0) / (len(items) + 1)
+    for k, (kind, colour, text) in enumerate(items):
+        y = y1 - (k + 1) * step
+        if kind in ("line", "curve"):
+            width = 2.5 * LINE_PX if kind == "curve" else 2.0 * LINE_PX
+            panel.lines(f"legend {k}", np.array([[0.3, y], [1.3, y]]), [0, 2], COLORS[colour], width, layer=2)
+        elif kind == "fill":
+            sq = np.array([[0.4, y - 0.3], [1.2, y - 0.3], [1.2, y + 0.3], [0.4, y + 0.3], [0.4, y - 0.3]])
+            panel.polygons(f"legend {k}", sq, [0, 5], COLORS[colour])
+        elif kind == "ring":
+            t = np.linspace(0.0, 2.0 * np.pi, 49)
+            ring = np.stack([0.8 + 0.5 * np.cos(t), y + 0.3 * np.sin(t)], axis=1)
+            panel.lines(f"legend {k}", ring, [0, len(ring)], COLORS[colour], LINE_PX, layer=2)
+        obj = panel.figure.text(text, (wx0 + (1.6 - x0) * s, wy0 + (y - y0) * s), LEGEND_TEXT * LABEL_SIZE,
+                                align_y="CENTER")
+        obj.data.align_x = "LEFT"
+        fit_width(obj, wx1 - (wx0 + (1.6 - x0) * s) - 0.02)
+    panel.kind = "legend"
+
+
+def hero(opts):
+    """eq13: the pseudo-mesh with its degenerate curves and isotropic regions | Metric Glyphs | legend."""
+    pm = cases.analytic_pseudomesh("eq13", 0.0, opts["size_scale"])
+    ex = pm.extras
+    fig = new_figure("hero", opts)
+    ppm = fig.add_panel("pseudo-mesh of eq13 (paper Eq. 13)", ANALYTIC_WINDOW)
+    pgl = fig.add_panel("Metric Glyphs of the same metric", ANALYTIC_WINDOW)
+    leg = fig.add_panel("", LEGEND_WINDOW, kind="legend")
+    fig.layout()
+    tau = float(pm.params.get("min_anisotropy", 1e-3))
+    cells = cases.isotropic_cells(cases.analytic_field("eq13", 0.0, 1.0), ANALYTIC_WINDOW, ISOTROPIC_STEP, tau)
+    if len(cells[1]) > 1:
+        ppm.polygons("isotropic regions", *cells, COLORS["isotropic"])
+    fig.counts = {"isotropic_cells": len(cells[1]) - 1}
+    draw_pseudomesh(ppm, pm)
+    draw_polylines(ppm, (ex["degenerate_curves_points"], ex["degenerate_curves_offsets"]), "curve",
+                   2.5 * LINE_PX, layer=5)
+    glyph_panel(pgl, "eq13", 0.0, opts)
+    legend_panel(leg)
+    fig.legend = [text for _, _, text in LEGEND]
+    for p in (ppm, pgl):
+        p.frame()
+    fig.finish(frame_panels=False)
+    return fig
+
+
 FIGURES = {5: fig5, 6: fig6, 7: fig7, 8: fig8, 9: fig9, 10: fig10, 11: fig11, 12: fig12, 13: fig13}
+EXTRAS = {"hero": hero}       # not a figure of the paper: rendered with --figure all or --figure hero

@@ -34,6 +34,8 @@ COLORS = {             # display (sRGB) colours; materials get their linear valu
     "faint_major": (0.60, 0.68, 0.92),
     "faint_minor": (0.95, 0.68, 0.62),
     "degenerate": (0.0, 0.0, 0.0),
+    "curve": (0.42, 0.42, 0.42),     # grey: degenerate curves drawn over a pseudo-mesh (hero image)
+    "isotropic": (0.97, 0.88, 0.42), # pale yellow: isotropic regions (the add-on's colour, opaque)
 }
 INK_LEVELS = (0.35, 0.7, 1.0)   # coverage levels of each colour in the line-art palette
 
@@ -150,6 +152,12 @@ class Panel:
         mesh.materials.append(mat)
         return self._link(bpy.data.objects.new(f"{self.figure.name} photo", mesh), layer=0)
 
+    def polygons(self, name, points, offsets, color, layer=0):
+        """Filled closed polygons (data coordinates, CSR ``offsets``) of one flat colour."""
+        data = _addon().curves.polygons_mesh(f"{self.figure.name} {name}", points, offsets)
+        data.materials.append(flat_material(color))
+        return self._link(bpy.data.objects.new(f"{self.figure.name} {name}", data), layer)
+
     def note(self, text, size=None):
         """A text in the middle of the panel (e.g. "MMG not available")."""
         x0, y0, x1, y1 = self.world_rect
@@ -180,6 +188,7 @@ class Figure:
         bpy.context.scene.collection.children.link(self.collection)
         self.world_per_px = None
         self.lit = False              # True: shaded surfaces (Fig. 13) need light bounces and a sun
+        self.world_light = None       # lit figures: the world's strength as a light (None: WORLD_LIGHT)
         self.extent = None            # world (x0, y0, x1, y1) the camera frames
 
     def add_panel(self, label, window, kind="lines"):
@@ -267,7 +276,7 @@ class Figure:
         self.collection.objects.link(cam)
         scene.camera = cam
         rx, ry = self.image_size()
-        render_settings(scene, rx, ry, self.samples, self.lit)
+        render_settings(scene, rx, ry, self.samples, self.lit, self.world_light)
 
 
 def fit_width(obj, width):
@@ -284,7 +293,7 @@ def flat_material(color):
     return _addon().curves.flat_material(name, tuple(srgb_to_linear(c) for c in color))
 
 
-def render_settings(scene, rx, ry, samples, lit=False):
+def render_settings(scene, rx, ry, samples, lit=False, world_light=None):
     """Cycles on the CPU, white world, exact colours, fixed seed and no adaptive sampling.
 
     ``lit``: the world is white to camera rays but lights the scene at ``WORLD_LIGHT`` only (a
@@ -300,7 +309,7 @@ def render_settings(scene, rx, ry, samples, lit=False):
     c.use_animated_seed = False
     c.use_adaptive_sampling = False
     c.use_denoising = False
-    c.max_bounces = 1 if lit else 0
+    c.max_bounces = 1 if lit and world_light != 0 else 0      # lit by suns only: direct light, no noise
     scene.view_settings.view_transform = "Standard"
     scene.view_settings.look = "None"
     scene.view_settings.exposure = 0.0
@@ -320,7 +329,7 @@ def render_settings(scene, rx, ry, samples, lit=False):
     bg.inputs["Color"].default_value = (1.0, 1.0, 1.0, 1.0)
     bg.inputs["Strength"].default_value = 1.0
     if lit:
-        _camera_white_world(nt, bg)
+        _camera_white_world(nt, bg, WORLD_LIGHT if world_light is None else world_light)
     r.image_settings.file_format = "PNG"
     r.image_settings.color_mode = "RGB"
     r.image_settings.color_depth = "8"
@@ -330,12 +339,12 @@ def render_settings(scene, rx, ry, samples, lit=False):
 WORLD_LIGHT = 0.35      # strength of the world as a light in lit figures (camera rays see 1.0)
 
 
-def _camera_white_world(nt, bg):
-    """Mix: camera rays see ``bg`` (white, 1.0); other rays a dimmer white (WORLD_LIGHT)."""
+def _camera_white_world(nt, bg, strength=WORLD_LIGHT):
+    """Mix: camera rays see ``bg`` (white, 1.0); other rays a dimmer white (``strength``)."""
     out = next(n for n in nt.nodes if n.type == "OUTPUT_WORLD")
     dim = nt.nodes.new("ShaderNodeBackground")
     dim.inputs["Color"].default_value = (1.0, 1.0, 1.0, 1.0)
-    dim.inputs["Strength"].default_value = WORLD_LIGHT
+    dim.inputs["Strength"].default_value = strength
     path = nt.nodes.new("ShaderNodeLightPath")
     mix = nt.nodes.new("ShaderNodeMixShader")
     nt.links.new(path.outputs["Is Camera Ray"], mix.inputs["Fac"])

@@ -37,13 +37,68 @@ def spherical_surfaces(quick):
     return field, result
 
 
+SUN_ENERGY = 3.2
+SUN_ROTATION = (0.35, -0.3, 0.0)   # radians about x, y: tilted from the camera's axis towards the upper left
+BALL = 0.92     # the surfaces are clipped to a ball of this × the box's half-width about the centre
+
+
+def split_by_sphere(verts, faces, surface_id, center, radius):
+    """Split the triangles crossing the sphere |x − center| = radius so that each lies on one side;
+    the new vertices (on the cut edges, shared by both sides) are put exactly on the sphere.
+    Returns (verts, faces, surface_id)."""
+    verts = np.asarray(verts, np.float64)
+    faces = np.asarray(faces, np.int64)
+    surface_id = np.asarray(surface_id)
+    if len(faces) == 0:
+        return verts, faces, surface_id
+    d = np.linalg.norm(verts - center, axis=1) - radius
+    pos = d > 0
+    npos = pos[faces].sum(axis=1)
+    cross = (npos == 1) | (npos == 2)
+    if not cross.any():
+        return verts, faces, surface_id
+    f = faces[cross]
+    p = pos[f]
+    lone = np.where(npos[cross] == 1, np.argmax(p, axis=1), np.argmin(p, axis=1))
+    f = np.take_along_axis(f, (lone[:, None] + np.arange(3)) % 3, axis=1)
+    a, b, c = f[:, 0], f[:, 1], f[:, 2]
+    key = np.sort(np.concatenate([np.stack([a, b], 1), np.stack([a, c], 1)]), axis=1)
+    uniq, inverse = np.unique(key, axis=0, return_inverse=True)
+    inverse = inverse.reshape(-1)
+    u0, u1 = uniq[:, 0], uniq[:, 1]
+    t = d[u0] / (d[u0] - d[u1])
+    nv = verts[u0] + t[:, None] * (verts[u1] - verts[u0])
+    r = nv - center
+    nv = center + radius * r / np.maximum(np.linalg.norm(r, axis=1), 1e-300)[:, None]
+    base = len(verts)
+    pab, pac = base + inverse[:len(a)], base + inverse[len(a):]
+    pieces = np.concatenate([np.stack([a, pab, pac], 1), np.stack([pab, b, c], 1), np.stack([pab, c, pac], 1)])
+    sid_c = surface_id[cross]
+    return (np.concatenate([verts, nv]), np.concatenate([faces[~cross], pieces]),
+            np.concatenate([surface_id[~cross], sid_c, sid_c, sid_c]))
+
+
+def clip_to_ball(verts, faces, surface_id, center, radius):
+    """Keep the parts of the surfaces inside the ball (cut exactly on its sphere)."""
+    surfaces = cases.eng("surfaces")
+    v, f, sid = split_by_sphere(verts, faces, surface_id, center, radius)
+    inside = np.linalg.norm(v[f].mean(axis=1) - center, axis=1) < radius
+    v, f = surfaces.compact_mesh(v, f, inside)
+    return v, f, sid[inside]
+
+
 def cut_meshes(field, result):
-    """Per family: (family, verts (V, 3), faces (F, 3), surface_id (F,)) with the octant cut away."""
+    """Per family: (family, verts (V, 3), faces (F, 3), surface_id (F,)) clipped to a ball about
+    the metric's centre (no ragged ends where the surfaces meet the analysis box), the octant
+    cut away."""
     surfaces = cases.eng("surfaces")
     origin = np.asarray(field.center, np.float64)
+    box = np.asarray(field.bbox, np.float64)
+    radius = BALL * 0.5 * float(np.min(box[3:] - box[:3]))
     out = []
     for fam in result.families:
-        v, f, sid = surfaces.cut_away(fam.verts, fam.faces, fam.surface_id, "octant", origin, "x", (1.0, 1.0, 1.0))
+        v, f, sid = clip_to_ball(fam.verts, fam.faces, fam.surface_id, origin, radius)
+        v, f, sid = surfaces.cut_away(v, f, sid, "octant", origin, "x", (1.0, 1.0, 1.0))
         out.append((fam.family, np.asarray(v, np.float64), f, sid))
     return out
 
@@ -56,6 +111,19 @@ def view_window(meshes, rotation, margin=0.04):
     return (lo[0] - pad, lo[1] - pad, hi[0] + pad, hi[1] + pad)
 
 
+AMBIENT = 0.3       # emission strength in the family colour: light in the shadows that needs no sampling
+
+
+def _with_ambient(mat):
+    """The add-on's family material with a faint emission of its own colour (a noise-free ambient
+    term: the shadowed interior is dim, not black and not grainy)."""
+    bsdf = next((n for n in mat.node_tree.nodes if n.type == "BSDF_PRINCIPLED"), None) if mat.node_tree else None
+    if bsdf is not None and "Emission Color" in bsdf.inputs:
+        bsdf.inputs["Emission Color"].default_value = bsdf.inputs["Base Color"].default_value
+        bsdf.inputs["Emission Strength"].default_value = AMBIENT
+    return mat
+
+
 def surfaces_panel(panel, meshes, rotation):
     """Write the cut surfaces into ``panel`` (rotated into view coordinates) and add a sun."""
     ops_s = importlib.import_module("metric_pseudomesh.addon.operators.surfaces")
@@ -63,13 +131,16 @@ def surfaces_panel(panel, meshes, rotation):
     for family, v, f, sid in meshes:
         name = f"{panel.figure.name} surfaces {family}"
         mesh = ops_s.surface_mesh(name, v, f, sid)
-        mesh.materials.append(ops_s.family_material(family))
+        mesh.materials.append(_with_ambient(ops_s.family_material(family)))
         obj = bpy.data.objects.new(name, mesh)
         panel._link(obj, layer=0)
         obj.matrix_basis = rot4
-    sun_data = bpy.data.lights.new(f"{panel.figure.name} sun", "SUN")
-    sun_data.energy = 3.0
-    sun_data.angle = 0.2
-    sun = bpy.data.objects.new(f"{panel.figure.name} sun", sun_data)
-    sun.rotation_euler = (0.6, -0.5, 0.0)     # from the upper left, in front
+    # light without sampling noise: one point-like sun (Cycles picks one light per sample, so a
+    # second light or the world's soft light leave grain, worst in the shadowed interior), from
+    # the upper left, close enough to the view direction to light the inside of the cut octant
+    data = bpy.data.lights.new(f"{panel.figure.name} sun", "SUN")
+    data.energy = SUN_ENERGY
+    data.angle = 0.0
+    sun = bpy.data.objects.new(f"{panel.figure.name} sun", data)
+    sun.rotation_euler = SUN_ROTATION
     panel.figure.collection.objects.link(sun)
