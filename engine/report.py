@@ -178,17 +178,18 @@ def _metric_area(field, corner, size, sub=4):
 
 def density_cells(field, target=BIN_CELLS, base=8, max_level=6):
     """Map cells for the density and coverage maps: a quadtree over the domain's bounding box,
-    ``base`` cells along the longer side, each split in four while its metric area exceeds
+    ``base`` (nearly square) cells along the longer side tiling it exactly, each split in four while its metric area exceeds
     4 × ``target`` (so the leaves hold about ``target`` unit cells where the metric is fine,
     and are the coarsest cells where it is coarse). Returns (corner (n, 2), size (n, 2),
     metric area (n,))."""
     x0, y0, x1, y1 = (float(v) for v in field.bbox)
     w, h = max(x1 - x0, 1e-300), max(y1 - y0, 1e-300)
     step = max(w, h) / base
-    nx, ny = max(1, int(math.ceil(w / step - 1e-9))), max(1, int(math.ceil(h / step - 1e-9)))
+    nx, ny = max(1, int(round(w / step))), max(1, int(round(h / step)))
+    sx, sy = w / nx, h / ny                    # nearly square cells that tile the box exactly
     i, j = np.meshgrid(np.arange(nx), np.arange(ny))
-    corner = np.stack([x0 + i.ravel() * step, y0 + j.ravel() * step], axis=1).astype(np.float64)
-    size = np.full_like(corner, step)
+    corner = np.stack([x0 + i.ravel() * sx, y0 + j.ravel() * sy], axis=1).astype(np.float64)
+    size = np.tile([sx, sy], (len(corner), 1)).astype(np.float64)
     leaves = []
     for level in range(max_level + 1):
         area = _metric_area(field, corner, size)
@@ -210,11 +211,11 @@ def _in_cells(xy, corner, size, weights=None):
         return out
     w = np.ones(len(xy)) if weights is None else np.asarray(weights, dtype=np.float64)
     # leaves of one quadtree: locate by the finest level's integer grid
-    fine = size[:, 0].min()
+    fx, fy = size[:, 0].min(), size[:, 1].min()
     x0, y0 = corner[:, 0].min(), corner[:, 1].min()
-    span = np.round(size[:, 0] / fine).astype(np.int64)
-    ci = np.round((corner[:, 0] - x0) / fine).astype(np.int64)
-    cj = np.round((corner[:, 1] - y0) / fine).astype(np.int64)
+    span = np.round(size[:, 0] / fx).astype(np.int64)
+    ci = np.round((corner[:, 0] - x0) / fx).astype(np.int64)
+    cj = np.round((corner[:, 1] - y0) / fy).astype(np.int64)
     nx = int((ci + span).max())
     ny = int((cj + span).max())
     owner = np.full((ny, nx), -1, np.int64)
@@ -223,8 +224,8 @@ def _in_cells(xy, corner, size, weights=None):
         for di in range(k):
             for dj in range(k):
                 owner[cj[sel] + dj, ci[sel] + di] = sel
-    pi = np.clip(((xy[:, 0] - x0) / fine).astype(np.int64), 0, nx - 1)
-    pj = np.clip(((xy[:, 1] - y0) / fine).astype(np.int64), 0, ny - 1)
+    pi = np.clip(((xy[:, 0] - x0) / fx).astype(np.int64), 0, nx - 1)
+    pj = np.clip(((xy[:, 1] - y0) / fy).astype(np.int64), 0, ny - 1)
     o = owner[pj, pi]
     ok = o >= 0
     return np.bincount(o[ok], weights=w[ok], minlength=len(corner))
