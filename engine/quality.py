@@ -37,6 +37,17 @@ fragmentation
     segment). Median and mean.
 counts
     Lines and points per family, line ends by stop reason (:meth:`PseudoMesh.stop_counts`).
+crossings
+    Same-family crossings (issue 15 §3, :mod:`engine.crossings`): points where a line crosses
+    itself (``self``) or another line of its family (``other_line``); neighbouring segments and
+    a line's end touching a line are not crossings. 0 for a valid pseudo-mesh.
+cell_density
+    Crossings of a major and a minor line (the pseudo-mesh's cell corners) per unit metric area
+    ∫√det M: 1.0 for a perfect unit pseudo-mesh. ``global`` over the domain; over the coarse
+    cells of :func:`engine.crossings.density_cells` (about 16 unit cells each; those under 2
+    are not measured) the metric-area-weighted p10 / median / p90 and ``share_within_tol``, the
+    share of the measured metric area whose density is within ±30 % of 1. With ``details`` the
+    map itself: ``arrays["density_cells"]`` (corner, size, area) and ``arrays["cell_density"]``.
 
 Python: :func:`pseudomesh_stats`. CLI: ``python -m engine stats OUT.npz SOURCE`` prints the
 same dictionary as JSON; ``--size-scale`` and ``--eps``, when not given, are the values the
@@ -713,6 +724,23 @@ def pseudomesh_stats(pm, field, probes=DEFAULT_PROBES, seed=0, sample_step=DEFAU
     for f, name in enumerate(FAMILY_NAMES):
         alignment["per_family"][name] = _angle_summary(segs.angle[usable & (segs.family == f)])
 
+    # ------------------------------------------------------------------ same-family crossings
+    t0 = time.perf_counter()
+    from .crossings import (cell_density, crossings as major_minor_crossings, density_summary,
+                            family_crossings, family_crossings_summary, line_segments)
+
+    lsegs = line_segments(pm)
+    fc = family_crossings(pm, lsegs, index)
+    crossings = family_crossings_summary(pm, fc, lsegs)
+    timings["crossings"] = time.perf_counter() - t0
+
+    # ------------------------------------------------------------------ cell density
+    t0 = time.perf_counter()
+    cross_xy = major_minor_crossings(pm, lsegs, index)
+    dmap = cell_density(pm, field, cross=cross_xy)
+    density = density_summary(dmap)
+    timings["cell_density"] = time.perf_counter() - t0
+
     # ------------------------------------------------------------------ fragmentation
     if pm.n_lines and np.isfinite(pm.arclength).all():
         lengths, origin = pm.line_lengths_metric(), "arclength"
@@ -723,12 +751,15 @@ def pseudomesh_stats(pm, field, probes=DEFAULT_PROBES, seed=0, sample_step=DEFAU
                      "total_length": _num(np.sum(lengths)), "unit": "metric", "source": origin}
 
     out = {"source": field.describe(), "counts": counts, "spacing": spacing, "coverage": coverage,
-           "alignment": alignment, "fragmentation": fragmentation,
+           "alignment": alignment, "fragmentation": fragmentation, "crossings": crossings,
+           "cell_density": density,
            "timings": {k: round(v, 4) for k, v in timings.items()}, "warnings": warnings}
     if details:
         out["arrays"] = {"sample_xy": sxy, "sample_line": sline, "spacing": spacing_lr,
                          "probe_xy": pxy, "probe_weight": pw, "probe_covered": covered,
-                         "segment_angle": segs.angle}
+                         "segment_angle": segs.angle, "family_crossings_xy": fc.xy,
+                         "crossings_xy": cross_xy, "density_cells": dmap.cells,
+                         "cell_density": dmap.density}
     return out
 
 

@@ -32,11 +32,11 @@ import os
 
 import numpy as np
 
-from ._jit import njit
 from .errors import EngineError, ParameterError
 from .pseudomesh import STOP_REASONS, write_atomic
-from .quality import (DEFAULT_PROBES, UNIT_BAND, SegmentIndex, _query_slot, _union_bbox,
-                      load_pseudomesh, pseudomesh_stats)
+# the cell-density measure lives in engine.crossings (stats uses it too); re-exported here
+from .crossings import BIN_CELLS, MIN_BIN_AREA, _in_cells, _metric_area, crossings, density_cells  # noqa: F401
+from .quality import DEFAULT_PROBES, UNIT_BAND, load_pseudomesh, pseudomesh_stats
 
 FAMILY_COLOURS = ("#0d38b3", "#c72410")     # major, minor: the figures' palette (scripts/figures/scene.py)
 CURVE_COLOUR = "#8c8c8c"                    # degenerate curves
@@ -45,69 +45,8 @@ PANELS = ("pseudo-mesh", "anisotropy", "coverage", "cell density", "spacing", "l
           "stop reasons", "degenerate points", "numbers")
 FORMATS = (".png", ".html")
 MAP_CELLS = 48          # anisotropy map resolution along the longer side of the domain
-BIN_CELLS = 16          # about how many unit cells (metric area) a density / coverage map cell holds
-MIN_BIN_AREA = 2.0      # map cells with less metric area are not measured (grey)
 DPI = 110
 PAGE_INCHES = (12.0, 13.5)
-
-
-# ==============================================================================================
-# the measures the pages add to stats: crossings (cell density)
-# ==============================================================================================
-@njit
-def _crossings_kernel(ix, points, seg_start, seg_family):
-    """Points where a major segment crosses a minor one: (n, 2). Parameters in [0, 1) on both
-    segments, so a crossing at a shared vertex of consecutive segments counts once."""
-    tree, seg_of_item, slot_radius, slot_family, shift, bbox = ix
-    buf = np.empty(256, np.int64)
-    out = np.empty((1024, 2))
-    n_out = 0
-    for j in range(seg_start.shape[0]):
-        if seg_family[j] != 0:
-            continue
-        k = seg_start[j]
-        ax, ay = points[k, 0], points[k, 1]
-        dx, dy = points[k + 1, 0] - ax, points[k + 1, 1] - ay
-        x0, x1 = min(ax, ax + dx), max(ax, ax + dx)
-        y0, y1 = min(ay, ay + dy), max(ay, ay + dy)
-        for t in range(slot_radius.shape[0]):
-            if slot_family[t] != 1:
-                continue
-            r = slot_radius[t]
-            n, buf = _query_slot(tree, bbox, shift, t, x0 - r, y0 - r, x1 + r, y1 + r, buf)
-            for q in range(n):
-                m = seg_start[seg_of_item[buf[q]]]
-                bx, by = points[m, 0], points[m, 1]
-                ex, ey = points[m + 1, 0] - bx, points[m + 1, 1] - by
-                den = dx * ey - dy * ex
-                if den == 0.0:
-                    continue
-                wx, wy = bx - ax, by - ay
-                s = (wx * ey - wy * ex) / den
-                u = (wx * dy - wy * dx) / den
-                if 0.0 <= s < 1.0 and 0.0 <= u < 1.0:
-                    if n_out == out.shape[0]:
-                        grown = np.empty((2 * n_out, 2))
-                        grown[:n_out] = out[:n_out]
-                        out = grown
-                    out[n_out, 0] = ax + s * dx
-                    out[n_out, 1] = ay + s * dy
-                    n_out += 1
-    return out[:n_out].copy()
-
-
-def crossings(pm):
-    """Points (n, 2) where a major line crosses a minor line of ``pm``."""
-    counts = np.diff(pm.offsets)
-    n_seg = np.maximum(counts - 1, 0)
-    line = np.repeat(np.arange(pm.n_lines, dtype=np.int64), n_seg)
-    if len(line) == 0:
-        return np.zeros((0, 2))
-    first = np.concatenate([[0], np.cumsum(n_seg)[:-1]]).astype(np.int64)
-    start = (pm.offsets[:-1][line] + np.arange(len(line)) - first[line]).astype(np.int64)
-    fam = pm.family[line].astype(np.int64)
-    index = SegmentIndex(pm.points, start, fam, _union_bbox(pm.bbox, pm.bbox, pm.points))
-    return _crossings_kernel(index.arrays(), pm.points, start, fam)
 
 
 class _Grid:
@@ -160,74 +99,6 @@ def metric_maps(field, grid):
     if inside.any():
         aniso[inside] = tensor_anisotropy(np.ascontiguousarray(t[inside]))
     return {"anisotropy": grid.coarsen(aniso.reshape(xy.shape[:2]))}
-
-
-def _metric_area(field, corner, size, sub=4):
-    """∫√det M over each box (corner (n, 2), size (n, 2)), midpoint rule on sub × sub points
-    (0 outside the domain)."""
-    u = (np.arange(sub) + 0.5) / sub
-    U, V = np.meshgrid(u, u)
-    uv = np.stack([U.ravel(), V.ravel()], axis=1)
-    xy = corner[:, None, :] + uv[None, :, :] * size[:, None, :]
-    t = field.metric(xy.reshape(-1, 2))
-    with np.errstate(invalid="ignore"):
-        d = np.sqrt(np.maximum(t[:, 0] * t[:, 2] - t[:, 1] ** 2, 0.0))
-    d = np.nan_to_num(d, nan=0.0).reshape(len(corner), -1)
-    return d.mean(axis=1) * size.prod(axis=1)
-
-
-def density_cells(field, target=BIN_CELLS, base=8, max_level=6):
-    """Map cells for the density and coverage maps: a quadtree over the domain's bounding box,
-    ``base`` cells along the longer side, each split in four while its metric area exceeds
-    4 × ``target`` (so the leaves hold about ``target`` unit cells where the metric is fine,
-    and are the coarsest cells where it is coarse). Returns (corner (n, 2), size (n, 2),
-    metric area (n,))."""
-    x0, y0, x1, y1 = (float(v) for v in field.bbox)
-    w, h = max(x1 - x0, 1e-300), max(y1 - y0, 1e-300)
-    step = max(w, h) / base
-    nx, ny = max(1, int(math.ceil(w / step - 1e-9))), max(1, int(math.ceil(h / step - 1e-9)))
-    i, j = np.meshgrid(np.arange(nx), np.arange(ny))
-    corner = np.stack([x0 + i.ravel() * step, y0 + j.ravel() * step], axis=1).astype(np.float64)
-    size = np.full_like(corner, step)
-    leaves = []
-    for level in range(max_level + 1):
-        area = _metric_area(field, corner, size)
-        split = (area > 4.0 * target) & (level < max_level)
-        leaves.append((corner[~split], size[~split], area[~split]))
-        if not split.any():
-            break
-        c, s2 = corner[split], size[split] / 2.0
-        corner = np.concatenate([c, c + s2 * [1, 0], c + s2 * [0, 1], c + s2])
-        size = np.concatenate([s2] * 4)
-    return tuple(np.concatenate([lf[k] for lf in leaves]) for k in range(3))
-
-
-def _in_cells(xy, corner, size, weights=None):
-    """Sum of ``weights`` (default 1) of the points in each cell (cells do not overlap)."""
-    xy = np.asarray(xy, dtype=np.float64).reshape(-1, 2)
-    out = np.zeros(len(corner))
-    if len(xy) == 0:
-        return out
-    w = np.ones(len(xy)) if weights is None else np.asarray(weights, dtype=np.float64)
-    # leaves of one quadtree: locate by the finest level's integer grid
-    fine = size[:, 0].min()
-    x0, y0 = corner[:, 0].min(), corner[:, 1].min()
-    span = np.round(size[:, 0] / fine).astype(np.int64)
-    ci = np.round((corner[:, 0] - x0) / fine).astype(np.int64)
-    cj = np.round((corner[:, 1] - y0) / fine).astype(np.int64)
-    nx = int((ci + span).max())
-    ny = int((cj + span).max())
-    owner = np.full((ny, nx), -1, np.int64)
-    for k in np.unique(span):
-        sel = np.flatnonzero(span == k)
-        for di in range(k):
-            for dj in range(k):
-                owner[cj[sel] + dj, ci[sel] + di] = sel
-    pi = np.clip(((xy[:, 0] - x0) / fine).astype(np.int64), 0, nx - 1)
-    pj = np.clip(((xy[:, 1] - y0) / fine).astype(np.int64), 0, ny - 1)
-    o = owner[pj, pi]
-    ok = o >= 0
-    return np.bincount(o[ok], weights=w[ok], minlength=len(corner))
 
 
 # ==============================================================================================

@@ -1,0 +1,116 @@
+"""Same-family crossings (issue 15 §3): a line never crosses itself or a line of its family."""
+
+import math
+
+import numpy as np
+
+from engine.crossings import family_crossings
+from engine.fields import GridField
+from engine.pseudomesh import PseudoMesh
+from engine.quality import pseudomesh_stats
+
+
+def make_pm(lines, families, box=(0.0, 0.0, 1.0, 1.0)):
+    pts = np.concatenate([np.asarray(line, float) for line in lines])
+    offsets = np.concatenate([[0], np.cumsum([len(line) for line in lines])])
+    return PseudoMesh(pts, offsets, np.asarray(families), box)
+
+
+def count(pm):
+    fc = family_crossings(pm)
+    return len(fc.seg_a), int(fc.same_line.sum())
+
+
+def test_two_crossing_lines_of_one_family():
+    pm = make_pm([[(0.1, 0.1), (0.5, 0.5), (0.9, 0.9)], [(0.1, 0.9), (0.4, 0.6), (0.9, 0.1)]], [0, 0])
+    assert count(pm) == (1, 0)
+    fc = family_crossings(pm)
+    assert np.allclose(fc.xy, [[0.5, 0.5]])      # at a vertex of the first line: counted once
+
+
+def test_lines_of_different_families_may_cross():
+    pm = make_pm([[(0.1, 0.1), (0.9, 0.9)], [(0.1, 0.9), (0.9, 0.1)]], [0, 1])
+    assert count(pm) == (0, 0)
+
+
+def test_a_small_loop_is_a_self_crossing():
+    loop = [(0.1, 0.5), (0.5, 0.5), (0.6, 0.6), (0.55, 0.7), (0.5, 0.6), (0.52, 0.4), (0.55, 0.2)]
+    pm = make_pm([loop], [1])
+    assert count(pm) == (1, 1)
+
+
+def test_touching_ends_and_closed_loops_are_not_crossings():
+    # a line cut where it met another (its end on the other's interior), a polyline with many
+    # consecutive segments, and a closed loop whose last point is its first
+    t = np.linspace(0, 2 * math.pi, 40)
+    circle = np.stack([0.5 + 0.2 * np.cos(t), 0.5 + 0.2 * np.sin(t)], axis=1)
+    circle[-1] = circle[0]
+    wiggle = [(0.05 + 0.02 * k, 0.05 + 0.01 * (k % 2)) for k in range(40)]
+    pm = make_pm([[(0.1, 0.95), (0.9, 0.95)], [(0.5, 0.8), (0.5, 0.9), (0.5, 0.95)], circle, wiggle],
+                 [0, 0, 0, 0])
+    assert count(pm) == (0, 0)
+
+
+def test_collinear_overlap_counts():
+    pm = make_pm([[(0.1, 0.2), (0.6, 0.2)], [(0.4, 0.2), (0.9, 0.2)]], [0, 0])
+    assert count(pm) == (1, 0)
+
+
+def test_stats_report_crossings():
+    tens = np.tile([100.0, 0.0, 100.0], (2, 2, 1))
+    field = GridField(tens, origin=(0, 0), spacing=(1, 1), name="constant")
+    pm = make_pm([[(0.1, 0.1), (0.9, 0.9)], [(0.1, 0.9), (0.9, 0.1)], [(0.1, 0.5), (0.9, 0.5)]], [0, 0, 1])
+    st = pseudomesh_stats(pm, field, probes=500)
+    assert st["crossings"]["same_family"] == 1
+    assert st["crossings"]["per_family"]["major"] == {"self": 0, "other_line": 1}
+    assert st["crossings"]["lines_involved"] == 2
+
+
+def test_traced_eq13_has_no_same_family_crossing():
+    from engine.fields import AnalyticField
+    from engine.placement import trace
+
+    field = AnalyticField("eq13")
+    pm = trace(field)
+    assert count(pm) == (0, 0)
+
+
+def test_cut_keeps_the_longer_piece_of_the_later_line():
+    from engine.crossings import cut_family_crossings
+
+    pm = make_pm([[(0.1, 0.5), (0.9, 0.5)], [(0.3, 0.4), (0.3, 0.45), (0.3, 0.9)]], [0, 0])
+    stops = np.zeros((2, 2), np.int8)
+    arc = np.array([0.0, 8.0, 0.0, 0.5, 5.0])
+    pts, off, fam, st, org, ar, n = cut_family_crossings(pm.points, pm.offsets, pm.family, stops,
+                                                         np.zeros(2, np.int8), arc, pm.bbox, 2)
+    assert n == 1
+    np.testing.assert_allclose(pts[:2], [(0.1, 0.5), (0.9, 0.5)])        # the earlier line: intact
+    np.testing.assert_allclose(pts[off[1]:], [(0.3, 0.5), (0.3, 0.9)])     # the later: from the crossing on
+    assert st[1].tolist() == [2, 0] and ar[off[1]] == 0.0
+    cut = PseudoMesh(pts, off, fam, pm.bbox)
+    assert count(cut) == (0, 0)                                            # a touch, not a crossing
+
+
+def unit_grid(h=0.1):
+    n = int(round(1 / h))
+    xs = (np.arange(n) + 0.5) * h
+    lines = [[(x, 0.0), (x, 1.0)] for x in xs] + [[(0.0, y), (1.0, y)] for y in xs]
+    return make_pm(lines, [0] * n + [1] * n)
+
+
+def test_cell_density_of_a_perfect_unit_grid_is_one():
+    from engine.crossings import cell_density, density_agreement, density_cells
+
+    h = 1.0 / 40.0        # the 8 x 8 map cells hold 5 x 5 unit cells each
+    field = GridField(np.tile([h ** -2, 0.0, h ** -2], (2, 2, 1)), origin=(0, 0), spacing=(1, 1), name="c")
+    pm = unit_grid(h)
+    cells = density_cells(field)
+    assert len(cells.area) == 64 and np.allclose(cells.area, 25.0)
+    dm = cell_density(pm, field, cells)
+    assert dm.count.sum() == 1600 and math.isclose(dm.density_global, 1.0, rel_tol=1e-9)
+    assert density_agreement(dm, None, 0.3) == 1.0 and density_agreement(dm, dm, 0.0) == 1.0
+    st = pseudomesh_stats(pm, field, probes=500)
+    assert st["cell_density"]["crossings"] == 1600
+    assert math.isclose(st["cell_density"]["global"], 1.0, rel_tol=1e-9)
+    assert st["cell_density"]["share_within_tol"] == 1.0
+    assert st["crossings"]["same_family"] == 0
