@@ -28,6 +28,7 @@ from .eigen import deviator
 from .fields import metric_at, metric_at_cold
 from .pseudomesh import (STOP_ANISOTROPY, STOP_DIRECTION, STOP_DOMAIN, STOP_LENGTH,
                          STOP_LOOP, STOP_PROXIMITY, STOP_STEP)
+from .nocross import step_crosses
 from .spatial import qt_insert, qt_query_ellipse
 
 # indices into the parameter vector
@@ -419,6 +420,18 @@ def integrate_half(fd, family, store, start_item, x, y, dx, dy, arc_sign, line, 
             stop, cut = STOP_LENGTH, False     # the store is full
             break
         n_added += 1
+        # a step through a same-family segment ends the line before it (issue 15 §3)
+        while True:
+            crossed = step_crosses(tree, item_back, item_line, item_fam, family, back, q, n11, n12, n22,
+                                   QUERY_STRETCH * (dl + max_step), buf)
+            if crossed != -2:
+                break
+            buf = np.empty(2 * len(buf), np.int64)
+        if crossed == 1:
+            stop = STOP_PROXIMITY
+            if trigger < 0:
+                trigger = max(back, first_new - 1)
+            break
         back = q
         x, y, dx, dy = nx_, ny_, ndx, ndy
         m11, m12, m22 = n11, n12, n22

@@ -33,7 +33,7 @@ from .fields import metric_at_cold
 from .integrate import (P_COS_PAR, P_D_ACCEPT, P_DS, P_GRACE, P_MAX_PTS, P_MAX_STEP, P_MIDGAP,
                         NO_ITEM, P_MIN_ANISO, P_MIN_LEN, P_SEED_STRIDE, add_item, eigvec_aligned, integrate_half,
                         mnorm, side_distances, any_line_within)
-from .pseudomesh import STOP_ANISOTROPY, PseudoMesh
+from .pseudomesh import STOP_ANISOTROPY, STOP_PROXIMITY, PseudoMesh
 from .spatial import grow_tree, new_tree
 
 DEFAULTS = dict(
@@ -912,6 +912,12 @@ def trace(field, progress=None, cancel=None, seed_lines=None, preset="default", 
 
     t0 = time.perf_counter()
     points, offsets, family, stops, origin, arc = sat.to_pseudomesh()
+    # safety net of the no-crossing rule (issue 15 §3): cut what the tracer's step test missed
+    from .crossings import cut_family_crossings
+
+    points, offsets, family, stops, origin, arc, n_cut = cut_family_crossings(
+        points, offsets, family, stops, origin, arc, field.bbox, STOP_PROXIMITY)
+    timings["crossings_cut"] = n_cut
     m = source.metric(points) if len(points) else np.zeros((0, 3))
     tr = 0.5 * (m[:, 0] + m[:, 2])
     rr = np.hypot(0.5 * (m[:, 0] - m[:, 2]), m[:, 1])

@@ -1,0 +1,52 @@
+"""The tracer's no-crossing rule (issue 15 §3): a step that crosses a same-family segment ends
+the line.
+
+The proximity stop (:func:`engine.integrate.proximity_hit`) looks for same-family points within
+d_p inside a cone about the normal, and with ``proximity_tolerance`` > 0 a line may stay too
+close for a while before it stops. A line that meets another at a shallow angle can therefore
+pass *through* it within that tolerance and go on on the other side (measured on MMG supersonic:
+31 crossings, 1°–16° apart, mostly in near-isotropic regions; SU2 transonic 5, SU2 laminar 1).
+This exact test closes that hole: every accepted step is intersected with the stored
+same-family segments near it.
+"""
+
+
+from ._jit import njit_inline
+from .spatial import qt_query_ellipse
+
+
+@njit_inline
+def step_crosses(tree, item_back, item_line, item_fam, family, a, b, m11, m12, m22, r, buf):
+    """Does the step from item ``a`` to item ``b`` (just added) cross a stored segment of the
+    same family? Segments are (item_back[q] → q) of live items; those sharing an end with the
+    step (a or b) are its neighbours and are skipped.
+
+    Candidates are the items within metric distance ``r`` of b (metric M = M(b), the same
+    (m11, m12, m22)); callers pass r ≥ step length + the longest segment (metric units), so a
+    crossing segment has an end in the ball. Returns 1 (crosses), 0 (does not) or −2 (``buf`` is
+    too small: grow it and ask again).
+    """
+    item_xy = tree[4]
+    n = qt_query_ellipse(tree, item_xy[b, 0], item_xy[b, 1], m11, m12, m22, r, buf)
+    if n > len(buf):
+        return -2
+    ax, ay = item_xy[a, 0], item_xy[a, 1]
+    dx, dy = item_xy[b, 0] - ax, item_xy[b, 1] - ay
+    for j in range(n):
+        q = buf[j]
+        if q == a or q == b or item_line[q] < 0 or item_fam[q] != family:
+            continue
+        p = item_back[q]
+        if p < 0 or p == a or p == b or item_line[p] < 0:
+            continue
+        px, py = item_xy[p, 0], item_xy[p, 1]
+        ex, ey = item_xy[q, 0] - px, item_xy[q, 1] - py
+        den = dx * ey - dy * ex
+        if den == 0.0:
+            continue
+        wx, wy = px - ax, py - ay
+        s = (wx * ey - wy * ex) / den
+        u = (wx * dy - wy * dx) / den
+        if 0.0 <= s <= 1.0 and 0.0 <= u <= 1.0:
+            return 1
+    return 0
