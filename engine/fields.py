@@ -10,7 +10,8 @@ Tensors are stored as rows (m11, m12, m22). Target sizes are h_i = λ_i^(-1/2) (
 Kernels see a field as one *field-data tuple* (:attr:`MetricField.data`), laid out as::
 
     (iparams int64 (4,)    [kind, interpolation, nx, ny],
-     fparams float64 (8,)  [1/s², eps, x0, y0, dx, dy, 0, 0],
+     fparams float64 (8,)  [1/s², eps, x0, y0, dx, dy, 0, 0] (grid); P1: [1/s², 0, bounding box
+                           xmin, ymin, xmax, ymax (padded), 1, 0]: outside it is outside,
      verts   float64 (N, 2)  mesh vertices (P1) — empty otherwise,
      tris    int64 (T, 3)    counter-clockwise triangles (P1),
      tens    float64 (N, 3)  tensors at vertices / grid nodes (log-tensors if interpolation=log),
@@ -164,29 +165,65 @@ def _walk(verts, tris, neigh, start, x, y, max_steps):
 
 
 # Walk lengths (triangles) of the point location; typed constants, one compiled _walk.
-WALK_FROM_HINT = np.int64(64)        # from the last triangle found
+WALK_FROM_HINT = np.int64(16)        # from the last triangle found (when the point is near it)
+WALK_FROM_LEAF = np.int64(16)        # from a triangle of a vertex in the point's quadtree leaf
 WALK_FROM_NEAREST = np.int64(256)    # from a triangle of the nearest vertex
+HINT_REACH = 6.0                     # the hint is tried if the point is within this many of its edges
 
 
 @njit_inline
 def locate(fd, x, y, hint):
     """Triangle containing (x, y) in a P1 field and its barycentrics; (-1, ...) if outside.
 
-    Walks from ``hint[0]`` (the last triangle found), then from a triangle of the nearest
-    vertex; updates ``hint[0]`` on success.
+    Walks from ``hint[0]`` (the last triangle found) when the point is near it, else (or if
+    that fails) from a triangle of a vertex in the point's leaf of the vertex quadtree, then
+    from a triangle of the nearest vertex; updates ``hint[0]`` on success.
     """
     return locate_in(fd[2], fd[3], fd[5], fd[6], fd[7], fd[8], fd[9], fd[10], fd[11], fd[12], x, y, hint)
 
 
 @njit_inner
+def _leaf_vertex(node_box, node_child, node_head, x, y):
+    """A vertex in the quadtree leaf holding (x, y) (-1 if that leaf is empty): one descent, no
+    search; a walk from there is a few triangles long."""
+    node = 0
+    while node_child[node] >= 0:
+        half = 0.5 * node_box[node, 2]
+        q = 0
+        if x >= node_box[node, 0] + half:
+            q += 1
+        if y >= node_box[node, 1] + half:
+            q += 2
+        node = node_child[node] + q
+    return node_head[node]
+
+
+@njit_inner
 def locate_in(verts, tris, neigh, vtri, node_box, node_child, node_head, vitem_xy, vitem_next, vcounts, x, y, hint):
-    """:func:`locate` on arrays passed one by one."""
+    """:func:`locate` on arrays passed one by one.
+
+    Point location costs memory traffic (a walk step touches a triangle, its vertices and its
+    neighbours): most calls are integration stages a fraction of a triangle from the last one,
+    so the hint settles them in a step or two; a point far from the hint (a seed popped from
+    the heap, a probe) goes through the vertex quadtree instead of a long walk."""
     ntri = tris.shape[0]
     if ntri == 0:
         return -1, 0.0, 0.0, 0.0
     h = hint[0]
     if h >= 0 and h < ntri:
-        t, w0, w1, w2 = _walk(verts, tris, neigh, h, x, y, WALK_FROM_HINT)
+        i0, i1 = tris[h, 0], tris[h, 1]
+        ex, ey = verts[i1, 0] - verts[i0, 0], verts[i1, 1] - verts[i0, 1]
+        px, py = x - verts[i0, 0], y - verts[i0, 1]
+        if px * px + py * py <= (HINT_REACH * HINT_REACH) * (ex * ex + ey * ey):
+            t, w0, w1, w2 = _walk(verts, tris, neigh, h, x, y, WALK_FROM_HINT)
+            if t >= 0:
+                hint[0] = t
+                return t, w0, w1, w2
+    if vcounts[1] == 0:
+        return -1, 0.0, 0.0, 0.0
+    v = _leaf_vertex(node_box, node_child, node_head, x, y)
+    if v >= 0 and vtri[v] >= 0:
+        t, w0, w1, w2 = _walk(verts, tris, neigh, vtri[v], x, y, WALK_FROM_LEAF)
         if t >= 0:
             hint[0] = t
             return t, w0, w1, w2
@@ -262,6 +299,8 @@ def interpolated_at(fd, x, y, hint):
     interpolated log-tensors), scaled by 1/size_scale²."""
     ip, fp = fd[0], fd[1]
     if ip[0] == KIND_P1:
+        if fp[6] > 0.0 and not (x >= fp[2] and y >= fp[3] and x <= fp[4] and y <= fp[5]):
+            return False, 0.0, 0.0, 0.0
         t, w0, w1, w2 = locate(fd, x, y, hint)
         if t < 0:
             return False, 0.0, 0.0, 0.0
@@ -610,6 +649,11 @@ class P1Field(MetricField):
         ip = np.array([KIND_P1, INTERPOLATIONS[interpolation], 0, 0], np.int64)
         fp = np.zeros(8)
         fp[0] = 1.0 / (s * s)
+        # the bounding box, a little wider than the vertices' (so the point location decides
+        # every point it used to): points beyond it are outside without a walk (integration
+        # stages and the boundary bisection at line ends ask about many)
+        pad = 1e-9 * max(float(self.bbox[2] - self.bbox[0]), float(self.bbox[3] - self.bbox[1]), 1e-300)
+        fp[2:7] = (self.bbox[0] - pad, self.bbox[1] - pad, self.bbox[2] + pad, self.bbox[3] + pad, 1.0)
         self.data = (ip, fp, verts, tris, np.ascontiguousarray(stored), neigh, vtri) + _flat_tree(index.tree)
 
     def describe(self):

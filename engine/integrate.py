@@ -28,7 +28,7 @@ from .eigen import deviator
 from .fields import metric_at, metric_at_cold
 from .pseudomesh import (STOP_ANISOTROPY, STOP_DIRECTION, STOP_DOMAIN, STOP_LENGTH,
                          STOP_LOOP, STOP_PROXIMITY, STOP_STEP)
-from .spatial import qt_insert, qt_query_ellipse
+from .spatial import QUERY_STACK, qt_insert, qt_query_ellipse, qt_query_ellipse_leaves
 
 # indices into the parameter vector
 P_TAN_THETA = 0     # tan(θ_p): proximity cone half-angle about the normal, in metric space
@@ -105,10 +105,12 @@ def mnorm(m11, m12, m22, dx, dy):
 
 
 @njit_inner
-def rk_step(fd, family, x, y, dx, dy, h, cos_turn, hint, k):
+def rk_step(fd, family, x, y, dx, dy, h, cos_turn, hint, k, fsal):
     """One Dormand–Prince step of Euclidean length h from (x, y) along the field near (dx, dy).
 
-    ``k`` is a (7, 2) scratch array for the stage directions. Returns
+    ``k`` is a (7, 2) scratch array for the stage directions. ``fsal``: (dx, dy) is already the
+    aligned eigenvector at (x, y) (the last stage of the step that ended there: first same as
+    last), so the first stage is not evaluated again. Returns
     (status, x5, y5, err, (ex, ey), anisotropy, m11, m12, m22) with status 0 = ok, 1 = a stage
     left the domain, 2 = the field turned more than allowed within the step; ``err`` is the
     Euclidean difference between the 5th- and 4th-order solutions, (ex, ey) the aligned unit
@@ -119,6 +121,10 @@ def rk_step(fd, family, x, y, dx, dy, h, cos_turn, hint, k):
     m11 = m12 = m22 = 0.0
     ex = ey = 0.0
     for stage in range(7):
+        if stage == 0 and fsal:
+            k[0, 0] = dx
+            k[0, 1] = dy
+            continue
         if stage > 0:
             px, py = x, y
             for j in range(stage):
@@ -276,22 +282,32 @@ def any_line_within(tree, item_xy, item_back, item_line, item_fam, item_arc, ite
     """Is some parallel-ish same-family line closer than ``dist`` (metric, M = M(p)) to p?
 
     ``margin``: the metric length of the longest segment. Returns 1 (yes), 0 (no) or -1 (grow
-    ``buf`` and ask again). Stops at the first hit.
+    ``buf`` and ask again). Stops at the first hit: the ball is searched leaf by leaf, nearest
+    first (:func:`engine.spatial.qt_query_ellipse_leaves`), so a covered point costs a few items
+    instead of the whole ball (most seed candidates and probes are covered).
     """
-    n = segment_candidates(tree, item_back, item_line, item_fam, item_arc, item_dir, family,
-                           px, py, dirx, diry, m11, m12, m22, QUERY_STRETCH * dist + margin, cos_par, NO_LINE, 0.0, 0.0, buf)
-    if n > len(buf):
-        return -1
-    for j in range(n):
-        q = buf[j]
-        qx, qy = item_xy[q, 0], item_xy[q, 1]
-        if pair_distance(m11, m12, m22, item_m, q, qx - px, qy - py) < dist:
-            return 1
-        bq = item_back[q]
-        if bq >= 0 and item_line[bq] >= 0:
-            cx, cy = closest_on_segment(m11, m12, m22, px, py, item_xy[bq, 0], item_xy[bq, 1], qx, qy)
-            if pair_distance(m11, m12, m22, item_m, q, cx - px, cy - py) < dist:
+    stack = np.empty(QUERY_STACK, np.int64)
+    stack[0] = 0
+    top = 1
+    r = QUERY_STRETCH * dist + margin
+    while top > 0:
+        n, top = qt_query_ellipse_leaves(tree, stack, top, px, py, m11, m12, m22, r, buf)
+        if n > len(buf):
+            return -1
+        for j in range(n):
+            q = buf[j]
+            if item_line[q] < 0 or item_fam[q] != family:
+                continue
+            if abs(item_dir[q, 0] * dirx + item_dir[q, 1] * diry) < cos_par:
+                continue
+            qx, qy = item_xy[q, 0], item_xy[q, 1]
+            if pair_distance(m11, m12, m22, item_m, q, qx - px, qy - py) < dist:
                 return 1
+            bq = item_back[q]
+            if bq >= 0 and item_line[bq] >= 0:
+                cx, cy = closest_on_segment(m11, m12, m22, px, py, item_xy[bq, 0], item_xy[bq, 1], qx, qy)
+                if pair_distance(m11, m12, m22, item_m, q, cx - px, cy - py) < dist:
+                    return 1
     return 0
 
 
@@ -375,6 +391,7 @@ def integrate_half(fd, family, store, start_item, x, y, dx, dy, arc_sign, line, 
     trigger_arc = 0.0
     stop = STOP_LENGTH
     cut = True            # a natural end: cut back to ``trigger`` if the line is still too close
+    fsal = False          # the first step evaluates its first stage (a separatrix's start direction is given)
     while True:
         if n_added >= max_pts or arc >= max_len:
             stop = STOP_LENGTH
@@ -383,7 +400,7 @@ def integrate_half(fd, family, store, start_item, x, y, dx, dy, arc_sign, line, 
         h = min(h, max_step * size_t)
         h_min = 1e-6 * size_t
         status, nx_, ny_, err, ndx, ndy, aniso, n11, n12, n22 = rk_step(fd, family, x, y, dx, dy, h,
-                                                                         cos_turn, hint, kbuf)
+                                                                         cos_turn, hint, kbuf, fsal)
         if status == 1:
             if h > 0.02 * size_t:
                 h *= 0.5
@@ -421,6 +438,7 @@ def integrate_half(fd, family, store, start_item, x, y, dx, dy, arc_sign, line, 
         n_added += 1
         back = q
         x, y, dx, dy = nx_, ny_, ndx, ndy
+        fsal = True           # (dx, dy) is the aligned eigenvector at the new (x, y)
         m11, m12, m22 = n11, n12, n22
         if aniso < min_aniso and arc >= grace:
             stop = STOP_ANISOTROPY

@@ -212,18 +212,19 @@ def _distances_at(fd, store, family, x, y, dx, dy, m11, m12, m22, near, margin, 
 @njit_inner
 def _march_normal(fd, x, y, nx, ny, dist, hint):
     """Move from (x, y) along the fixed Euclidean direction (nx, ny) by ``dist`` metric units
-    (4 sub-steps, each scaled by the metric where it starts); returns (inside, x, y)."""
+    (4 sub-steps, each scaled by the metric where it starts); returns (inside, x, y, m11, m12,
+    m22) with the metric at the end point (the seed candidate's: not evaluated twice)."""
     steps = 4
     for k in range(steps + 1):
         ok, m11, m12, m22 = metric_at_cold(fd, x, y, hint)
         if not ok or k == steps:
-            return ok, x, y
+            return ok, x, y, m11, m12, m22
         ln = mnorm(m11, m12, m22, nx, ny)
         if ln <= 0.0:
-            return False, x, y
+            return False, x, y, m11, m12, m22
         x += (dist / steps) * nx / ln
         y += (dist / steps) * ny / ln
-    return False, x, y
+    return False, x, y, 0.0, 0.0, 0.0
 
 
 @njit_inner
@@ -247,11 +248,11 @@ def _add_line_seeds(fd, prm, store, heap, first, last, family, buf, hint):
         last_arc = a
         nx, ny = -item_dir[q, 1], item_dir[q, 0]
         for sgn in (1.0, -1.0):
-            ok, sx, sy = _march_normal(fd, item_xy[q, 0], item_xy[q, 1], sgn * nx, sgn * ny, ds, hint)
+            ok, sx, sy, m11, m12, m22 = _march_normal(fd, item_xy[q, 0], item_xy[q, 1], sgn * nx, sgn * ny, ds, hint)
             if not ok:
                 continue
-            ok, dx, dy, aniso, m11, m12, m22 = _seed_direction(fd, family, sx, sy, hint)
-            if not ok or aniso < min_aniso:
+            dx, dy, aniso = eigvec_aligned(m11, m12, m22, family, 0.0, 0.0)
+            if aniso < min_aniso:
                 continue
             dp, dm, dmin, buf = _distances_at(fd, store, family, sx, sy, dx, dy, m11, m12, m22, d_accept, max_step, cos_par, buf)
             if dmin < d_accept:
@@ -430,18 +431,21 @@ def _uniform(state):
 
 
 @njit_inline
-def _push_point(out, n, px, py, w):
-    """Append (px, py, w) to the growable (cap, 3) array ``out``; returns the (new) array."""
+def _push_point(out, n, px, py, w, m11, m12, m22):
+    """Append (px, py, w, m11, m12, m22) to the growable (cap, 6) array ``out``; returns the
+    (new) array."""
     if n >= out.shape[0]:
-        new = np.empty((2 * out.shape[0], 3))
+        new = np.empty((2 * out.shape[0], out.shape[1]))
         for j in range(n):
-            new[j, 0] = out[j, 0]
-            new[j, 1] = out[j, 1]
-            new[j, 2] = out[j, 2]
+            for c in range(out.shape[1]):
+                new[j, c] = out[j, c]
         out = new
     out[n, 0] = px
     out[n, 1] = py
     out[n, 2] = w
+    out[n, 3] = m11
+    out[n, 4] = m12
+    out[n, 5] = m22
     return out
 
 
@@ -455,8 +459,8 @@ def metric_probes(fd, bbox, spacing, seed):
     than 4× across it. A leaf cell of side s then gets k = ⌈s²·max √det M / spacing²⌉ probes
     drawn uniformly in it (its metric area in units of spacing²): in anisotropic regions that is
     h2/h1 times fewer probes than a square grid at the smallest size, with the same metric
-    density. Deterministic for ``seed``. Returns (n, 3) rows (x, y, metric area the probe
-    stands for) of inside points.
+    density. Deterministic for ``seed``. Returns (n, 6) rows (x, y, metric area the probe
+    stands for, m11, m12, m22 the metric there) of inside points.
     """
     state = np.array([(seed * 0x9E3779B97F4A7C15 + 0x2545F4914F6CDD1D) & 0x7FFFFFFFFFFFFFFF], np.uint64)
     hint = np.zeros(1, np.int64)
@@ -465,7 +469,7 @@ def metric_probes(fd, bbox, spacing, seed):
     if side <= 0.0:
         side = 1.0
     min_side = side * 2.0 ** -22
-    out = np.empty((1024, 3))
+    out = np.empty((1024, 6))
     n = 0
     stack = np.empty((256, 3))
     stack[0, 0], stack[0, 1], stack[0, 2] = x0, y0, side
@@ -513,7 +517,7 @@ def metric_probes(fd, bbox, spacing, seed):
             py = cy + s * _uniform(state)
             ok, m11, m12, m22 = metric_at_cold(fd, px, py, hint)
             if ok:
-                out = _push_point(out, n, px, py, w)
+                out = _push_point(out, n, px, py, w, m11, m12, m22)
                 n += 1
     return out[:n].copy()
 
@@ -522,20 +526,24 @@ PROBE_UNKNOWN, PROBE_COVERED, PROBE_SKIP, PROBE_PUSHED = 0, 1, 2, 3
 
 
 @njit
-def update_probes(fd, store, probes, family, state, max_step, cos_par, min_aniso):
+def update_probes(store, probes, tensors, family, state, max_step, cos_par, min_aniso):
     """Classify probes still PROBE_UNKNOWN: COVERED if a line of ``family`` is within one
-    metric unit, SKIP where the field is isotropic (anisotropy < min_aniso); the others stay
-    UNKNOWN (= far from every line: they become seeds). Coverage only grows, so covered
-    probes are never looked at again."""
+    metric unit, SKIP where the field is isotropic (anisotropy < min_aniso) or the probe is
+    outside (a NaN tensor); the others stay UNKNOWN (= far from every line: they become seeds).
+    Coverage only grows, so covered probes are never looked at again. ``tensors`` (n, 3) is
+    the metric at the probes, evaluated once per trace (a probe round locates no point)."""
     tree, item_line, item_fam, item_arc, item_dir, item_back, item_m = store
-    hint = np.zeros(1, np.int64)
     buf = np.empty(256, np.int64)
     for k in range(probes.shape[0]):
         if state[k] != PROBE_UNKNOWN:
             continue
         x, y = probes[k, 0], probes[k, 1]
-        ok, dx, dy, aniso, m11, m12, m22 = _seed_direction(fd, family, x, y, hint)
-        if not ok or aniso < min_aniso:
+        m11, m12, m22 = tensors[k, 0], tensors[k, 1], tensors[k, 2]
+        if not (m11 == m11):
+            state[k] = PROBE_SKIP
+            continue
+        dx, dy, aniso = eigvec_aligned(m11, m12, m22, family, 0.0, 0.0)
+        if aniso < min_aniso:
             state[k] = PROBE_SKIP
             continue
         while True:
@@ -845,8 +853,11 @@ def trace(field, progress=None, cancel=None, seed_lines=None, preset="default", 
 
     t0 = time.perf_counter()
     probes = metric_probes(field.data, np.asarray(field.bbox, np.float64), p["probe_spacing"], p["seed"])
+    probe_tensors = probes[:, 3:6]        # the metric at the probes (a probe round locates no point)
     rng = np.random.default_rng(p["seed"])
-    probes = probes[rng.permutation(len(probes))]
+    perm = rng.permutation(len(probes))
+    probes = probes[perm]
+    probe_tensors = np.ascontiguousarray(probe_tensors[perm])
     expected = max(2.0 * float(probes[:, 2].sum()), 1e-9)   # metric length to trace ≈ 2 × metric area
     probes = np.ascontiguousarray(probes[:, :2])
     timings["probes"] = time.perf_counter() - t0
@@ -873,7 +884,7 @@ def trace(field, progress=None, cancel=None, seed_lines=None, preset="default", 
         rounds = rnd + 1
         n_new = 0
         for fam in (0, 1):
-            update_probes(field.data, sat.stores[fam], probes, fam, state[fam], p["max_step"], cos_par,
+            update_probes(sat.stores[fam], probes, probe_tensors, fam, state[fam], p["max_step"], cos_par,
                           p["min_anisotropy"])
             far = state[fam] == PROBE_UNKNOWN
             if sat.n_lines == 0:

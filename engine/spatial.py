@@ -249,6 +249,62 @@ def _collect(tree, x0, y0, x1, y1, in_ball, px, py, m11, m12, m22, r2, out):
     return n
 
 
+QUERY_STACK = 4 * MAX_DEPTH + 8   # nodes a traversal's stack holds (depth-first, 4 children per level)
+
+
+@njit_inline
+def qt_query_ellipse_leaves(tree, stack, top, px, py, m11, m12, m22, r, out):
+    """:func:`qt_query_ellipse` in pieces, for callers that may stop early (``any hit?``).
+
+    Start with ``stack[0] = 0`` (the root) and ``top = 1``; each call goes on with the
+    depth-first traversal until it has written the items of at least one leaf met by the
+    metric ball of radius ``r`` about p (only items inside the ball), or the traversal is over.
+    Children are visited nearest first (the one holding p), so early hits come early. Returns
+    (number of items written, new top); ``top == 0`` after the last piece. Items beyond
+    ``len(out)`` are counted but not written, as in :func:`qt_query_box`.
+    """
+    node_box, node_child, node_head, node_count, item_xy, item_next, counts = tree
+    n = 0
+    if counts[1] == 0:
+        return 0, 0
+    det = m11 * m22 - m12 * m12
+    if not (det > 0.0):
+        return 0, 0
+    r2 = r * r
+    hx = r * np.sqrt(m22 / det)
+    hy = r * np.sqrt(m11 / det)
+    x0, y0, x1, y1 = px - hx, py - hy, px + hx, py + hy
+    cap = len(out)
+    while top > 0 and n == 0:
+        top -= 1
+        node = stack[top]
+        bx, by, bs = node_box[node, 0], node_box[node, 1], node_box[node, 2]
+        if bx > x1 or by > y1 or bx + bs < x0 or by + bs < y0:
+            continue
+        if _box_metric_dist2(m11, m12, m22, px, py, bx, by, bs) > r2:
+            continue
+        c = node_child[node]
+        if c >= 0:
+            near = _child_of(node_box, node, px, py) if (px >= bx and py >= by and px <= bx + bs
+                                                         and py <= by + bs) else 0
+            for q in range(4):
+                if q != near:
+                    stack[top] = c + q
+                    top += 1
+            stack[top] = c + near      # popped first
+            top += 1
+            continue
+        it = node_head[node]
+        while it >= 0:
+            wx, wy = item_xy[it, 0] - px, item_xy[it, 1] - py
+            if m11 * wx * wx + 2.0 * m12 * wx * wy + m22 * wy * wy <= r2:
+                if n < cap:
+                    out[n] = it
+                n += 1
+            it = item_next[it]
+    return n, top
+
+
 @njit_inner
 def nearest_in(node_box, node_child, node_head, item_xy, item_next, counts, x, y):
     """:func:`qt_nearest` on the tree's arrays passed one by one (cheap to call per step)."""
