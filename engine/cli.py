@@ -29,12 +29,19 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"error: {message}\n")
 
 
-def build_parser():
-    """The argparse parser with every subcommand whose module is importable."""
+def build_parser(only=None):
+    """The argparse parser with every subcommand whose module is importable.
+
+    ``only``: just that subcommand's module is imported and its options added (the others are
+    listed by name and help): a command imports what it needs, not every command's kernels.
+    """
     parser = _Parser(prog="python -m engine", description="Metric Pseudo-Mesh engine: see metric tensors as pseudo-meshes.")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     sub.required = True
     for name, (module_name, help_text) in COMMANDS.items():
+        if only is not None and name != only:
+            sub.add_parser(name, help=help_text, description=help_text)
+            continue
         try:
             module = importlib.import_module(module_name)
         except ImportError:
@@ -70,7 +77,10 @@ def main(argv=None):
     outputs are written atomically, so nothing half-written is left behind.
     """
     try:
-        parser = build_parser()
+        words = sys.argv[1:] if argv is None else list(argv)
+        # the command is the first word (the top-level parser has no options but -h)
+        only = words[0] if words and words[0] in COMMANDS else None
+        parser = build_parser(only)
         args = parser.parse_args(argv)
         return int(args._run(args) or 0)
     except EngineError as exc:

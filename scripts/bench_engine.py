@@ -8,12 +8,22 @@ time of the process (CPU time is what the machine's other load does not inflate)
 the first trace in a fresh process with an *empty* numba cache (compilation included). Quality
 numbers come from ``engine.quality.pseudomesh_stats``. The CLI rows time ``python -m engine
 trace eq13 -o x.npz`` end to end, with a filled and with an empty numba cache.
+
+Fresh process (issue 13 §5): ``fresh`` is the first trace of each case's process (warm numba
+cache: the cached kernels are loaded, numba initialises), against ``wall``, the warm in-process
+time (target: within 0.3 s); ``CLI`` runs ``python -m engine trace <case> -o x.npz`` end to end
+in a fresh process, against the engine time that process reports (target: within 1 s).
+
+Lines (issue 13 §4): a case with >= 20k lines (the Riemann portrait's Hessian metric at size
+scale 0.6, from the shared data; ``--lines-case``) records time against lines from the progress
+callback and checks that the last 10 % of the lines cost no more than 2x the first 10 % per line.
 """
 
 import argparse
 import json
 import os
 import platform
+import re
 import resource
 import statistics
 import subprocess
@@ -30,6 +40,9 @@ CASES = {
     "eq13 paper": dict(source="eq13", preset="paper"),
     "eq12 s=0.25": dict(source="eq12", size_scale=0.25),
 }
+CLI_ARGS = {"eq12": ["eq12"], "eq13": ["eq13"], "eq12 paper": ["eq12", "--preset", "paper"],
+            "eq13 paper": ["eq13", "--preset", "paper"], "eq12 s=0.25": ["eq12", "--size-scale", "0.25"]}
+LINES_CASE = dict(source="riemann", size_scale=0.6)
 TARGETS = "targets: eq12/eq13 <= 0.5 s warm; eq12 s=0.25 <= 20x eq12; CLI warm <= 3 s, cold <= 30 s; " \
           "spacing median in [0.85, 1.2], >= 80% in [1/sqrt2, sqrt2], coverage >= 99%, alignment p95 <= 1 deg"
 
@@ -72,6 +85,75 @@ def run_case(spec, runs):
     print(json.dumps(out))
 
 
+def lines_field(spec):
+    """The field of the lines case (None if its shared data is missing)."""
+    sys.path.insert(0, str(ROOT / "scripts"))
+    from shared_data import shared_data_dir
+
+    from engine.io import read_source
+    from engine.sources import load_source
+
+    path = shared_data_dir() / "riemann_portrait" / "Georg_Friedrich_Bernhard_Riemann.jpeg"
+    if not path.exists():
+        return None
+    return load_source(read_source(str(path))).to_field().with_size_scale(spec["size_scale"])
+
+
+def run_lines_case(spec):
+    """In the child process: one warm-up trace, then (seconds, lines) at every progress tick."""
+    sys.path.insert(0, str(ROOT))
+    from engine.placement import trace
+
+    field = lines_field(spec)
+    if field is None:
+        print(json.dumps(dict(skipped="shared data not found")))
+        return
+    trace(field, max_cells=float("inf"))
+    log = []
+    t0 = time.perf_counter()
+
+    def progress(fraction, message):
+        m = re.search(r"(\d+) lines", message)
+        if m and not message.startswith("done"):
+            log.append((time.perf_counter() - t0, int(m.group(1))))
+
+    pm = trace(field, progress=progress, max_cells=float("inf"))
+    total = time.perf_counter() - t0
+    print(json.dumps(dict(lines=pm.n_lines, points=pm.n_points, total=total, log=log, timings=pm.timings)))
+
+
+def line_costs(log, n_lines):
+    """Seconds per line over the first and the last 10 % of the lines (from the progress log)."""
+    t = [x for x, _ in log]
+    n = [k for _, k in log]
+
+    def at(k):                            # time at which k lines were traced (linear between ticks)
+        for i in range(1, len(n)):
+            if n[i] >= k:
+                f = (k - n[i - 1]) / max(n[i] - n[i - 1], 1)
+                return t[i - 1] + f * (t[i] - t[i - 1])
+        return t[-1]
+
+    lo, hi = int(0.1 * n_lines), int(0.9 * n_lines)
+    first = (at(lo) - t[0]) / max(lo, 1)
+    last = (at(n[-1]) - at(hi)) / max(n[-1] - hi, 1)
+    return first, last
+
+
+def cli_case(name, cache_dir, out):
+    """``python -m engine trace`` for a benchmark case in a fresh process: (wall, engine total)."""
+    env = dict(os.environ, NUMBA_CACHE_DIR=cache_dir, PYTHONPATH=str(ROOT))
+    t0 = time.perf_counter()
+    subprocess.run([sys.executable, "-m", "engine", "trace", *CLI_ARGS[name], "-o", out, "--quiet"], env=env,
+                   check=True, capture_output=True, cwd=ROOT)
+    wall = time.perf_counter() - t0
+    import numpy as np
+
+    with np.load(out) as z:
+        engine = json.loads(str(z["meta"]))["timings"]["total"]
+    return wall, engine
+
+
 def child(spec, runs, cache_dir):
     env = dict(os.environ, NUMBA_CACHE_DIR=cache_dir, PYTHONPATH=str(ROOT))
     r = subprocess.run([sys.executable, __file__, "--child", json.dumps(spec), "--runs", str(runs)],
@@ -92,10 +174,16 @@ def main():
     ap.add_argument("--runs", type=int, default=5)
     ap.add_argument("--cold-runs", type=int, default=3, help="CLI runs on an empty numba cache (median)")
     ap.add_argument("--json", help="also write the results as JSON here")
+    ap.add_argument("--cli-runs", type=int, default=3, help="CLI runs per case on the warm cache (median)")
+    ap.add_argument("--no-lines", action="store_true", help="skip the >= 20k-line case")
     ap.add_argument("--child", help=argparse.SUPPRESS)
+    ap.add_argument("--lines-child", help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.child:
         run_case(json.loads(args.child), args.runs)
+        return 0
+    if args.lines_child:
+        run_lines_case(json.loads(args.lines_child))
         return 0
     warm_cache = os.environ.get("NUMBA_CACHE_DIR", str(ROOT / ".numba_cache"))
     results = {}
@@ -111,6 +199,16 @@ def main():
         cli_warm = statistics.median(cli_time(warm_cache, out) for _ in range(3))
         cli_colds = [cli_time(os.path.join(tmp, f"numba_cli_cold{i}"), out) for i in range(max(1, args.cold_runs))]
         cli_cold = statistics.median(cli_colds)
+        for name in results:
+            runs = [cli_case(name, warm_cache, out) for _ in range(max(1, args.cli_runs))]
+            results[name]["cli"] = statistics.median(w for w, _ in runs)
+            results[name]["cli_engine"] = statistics.median(e for _, e in runs)
+        lines = None
+        if not args.no_lines:
+            env = dict(os.environ, NUMBA_CACHE_DIR=warm_cache, PYTHONPATH=str(ROOT))
+            r = subprocess.run([sys.executable, __file__, "--lines-child", json.dumps(LINES_CASE)], env=env,
+                               capture_output=True, text=True, check=True)
+            lines = json.loads(r.stdout.strip().splitlines()[-1])
     print(f"machine: {platform.node()} {platform.machine()}, {os.cpu_count()} cores, "
           f"load {os.getloadavg()[0]:.2f}; python {platform.python_version()}; "
           f"speed reference {speed_reference():.2f} s (a fixed pure-Python loop; this VM varies by up to 1.5x)")
@@ -127,13 +225,30 @@ def main():
     ratio_cpu = results["eq12 s=0.25"]["cpu"] / results["eq12"]["cpu"]
     print(f"scaling: eq12 s=0.25 / eq12 = {ratio:.1f}x wall, {ratio_cpu:.1f}x cpu "
           f"({results['eq12 s=0.25']['points'] / results['eq12']['points']:.1f}x the points)")
+    print("fresh process (warm cache) against warm in-process, and the CLI end to end (median of "
+          f"{args.cli_runs}) against the engine time it reports:")
+    for name, r in results.items():
+        ok = r["first"] - r["wall"] <= 0.3 and r["cli"] - r["cli_engine"] <= 1.0
+        print(f"  {name:12s} fresh {r['first']:.3f} s, warm {r['wall']:.3f} s (+{r['first'] - r['wall']:.3f}); "
+              f"CLI {r['cli']:.2f} s, its engine {r['cli_engine']:.3f} s (+{r['cli'] - r['cli_engine']:.2f})"
+              f"{'' if ok else '  [target: fresh <= warm + 0.3 s, CLI <= engine + 1 s]'}")
+    if lines is not None and "skipped" not in lines:
+        first, last = line_costs(lines["log"], lines["lines"])
+        verdict = "ok" if last <= 2.0 * first else "FAIL"
+        print(f"lines: Riemann portrait x{LINES_CASE['size_scale']}: {lines['lines']} lines, {lines['points']} points "
+              f"in {lines['total']:.1f} s; per line: first 10 % {first * 1e3:.2f} ms, last 10 % {last * 1e3:.2f} ms "
+              f"({last / first:.2f}x; target <= 2x: {verdict}); longest wait between progress updates "
+              f"{max(b[0] - a[0] for a, b in zip(lines['log'], lines['log'][1:])):.2f} s")
+    elif lines is not None:
+        print(f"lines: skipped ({lines['skipped']})")
     print(f"cold (empty numba cache, first trace of eq13, compilation included): {cold:.1f} s wall, {cold_cpu:.1f} s cpu")
     print(f"CLI end to end (trace eq13 -o x.npz): warm {cli_warm:.2f} s, cold {cli_cold:.1f} s "
           f"(median of {len(cli_colds)}: {', '.join(f'{t:.1f}' for t in cli_colds)})")
     print(TARGETS)
     if args.json:
         Path(args.json).write_text(json.dumps(dict(cases=results, cold=cold, cold_cpu=cold_cpu, cli_warm=cli_warm,
-                                                   cli_cold=cli_cold, cli_colds=cli_colds, scaling=ratio), indent=2))
+                                                   cli_cold=cli_cold, cli_colds=cli_colds, scaling=ratio,
+                                                   lines=lines), indent=2))
     return 0
 
 
