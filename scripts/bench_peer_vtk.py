@@ -23,6 +23,13 @@ in a fresh process (warm numba cache), next to the engine time that process repo
 Target: the engine's two families in no more time than VTK's one family.
 """
 
+try:   # first, before numpy, numba and sys.path changes: vtkEvenlySpacedStreamlines2D has a
+    # memory bug (pyvista issues 1508 and 2334: segfaults that depend on the process's state);
+    # imported after them, it crashed in Update() here every time, imported first it does not
+    import vtkmodules.all as _vtk
+except ImportError:
+    _vtk = None
+
 import argparse
 import json
 import os
@@ -147,9 +154,8 @@ def main():
     ap.add_argument("--no-cli", action="store_true", help="skip the CLI end-to-end rows")
     ap.add_argument("--json", help="also write the results as JSON here")
     args = ap.parse_args()
-    try:
-        import vtkmodules.all as vtk  # noqa: F401
-    except ImportError:
+    vtk = _vtk
+    if vtk is None:
         print("bench_peer_vtk: VTK is not installed (pip install vtk; a benchmark-only dependency): skipped")
         return 0
     from engine.placement import trace
