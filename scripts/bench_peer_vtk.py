@@ -15,6 +15,11 @@ v(x, y) = (−sin πx cos πy + 0.5, cos πx sin πy + 0.3) on [0, 1]², sampled
 - Engine: the same grid as a P1 metric (two triangles per cell), major eigenvector along v,
   target size d_sep across v and d_sep/1.01 along it; both families (``trace``, defaults).
 
+VTK runs in a child process, one filter run per process (its ``Update()`` is timed there): the
+filter has a memory bug (pyvista issues 1508 and 2334) and a second ``Update()`` in the same
+process segfaulted here (d_sep 0.008 then 0.02), as did a first one after numba was imported.
+The runs are interleaved with the engine's, so both see the same load.
+
 Printed per d_sep: wall time (median of ``--runs`` after one warm-up), points, points/s, and the
 spacing stats of ``engine.quality.pseudomesh_stats`` for both (VTK's polylines are measured as a
 one-family pseudo-mesh against the same metric: spacing is in metric units, i.e. d_sep = 1).
@@ -37,6 +42,7 @@ import statistics
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from pathlib import Path
 
@@ -102,9 +108,19 @@ def vtk_run(vtk, dsep):
     f.SetClosedLoopMaximumDistance(0.2 * dsep)
     f.SetMaximumNumberOfSteps(100000)
     f.SetComputeVorticity(False)
-    t0 = time.perf_counter()
-    f.Update()
-    dt = time.perf_counter() - t0
+    # Update() in a new thread: its stack starts as fresh zeroed pages (the crashes depended on
+    # the size of the environment and of argv, i.e. on what was left on the main thread's stack)
+    box = {}
+
+    def run():
+        t0 = time.perf_counter()
+        f.Update()
+        box["dt"] = time.perf_counter() - t0
+
+    th = threading.Thread(target=run)
+    th.start()
+    th.join()
+    dt = box["dt"]
     out = f.GetOutput()
     from vtk.util.numpy_support import vtk_to_numpy
     pts = vtk_to_numpy(out.GetPoints().GetData())[:, :2] if out.GetNumberOfPoints() else np.zeros((0, 2))
@@ -113,6 +129,35 @@ def vtk_run(vtk, dsep):
     offs = vtk_to_numpy(lines.GetOffsetsArray()) if lines.GetNumberOfCells() else np.zeros(1, np.int64)
     polys = [pts[conn[offs[i]:offs[i + 1]]] for i in range(len(offs) - 1) if offs[i + 1] - offs[i] >= 2]
     return dt, polys
+
+
+def vtk_child(dsep, out):
+    """In a child process (``--vtk-child``): one VTK run, its time and polylines into ``out`` (.npz)."""
+    dt, polys = vtk_run(_vtk, dsep)
+    sizes = np.array([len(q) for q in polys], np.int64)
+    pts = np.concatenate(polys) if polys else np.zeros((0, 2))
+    np.savez(out, seconds=dt, sizes=sizes, points=pts)
+
+
+VTK_CRASHES = []   # d_sep of every VTK child that segfaulted (it is run again, at most 8 times)
+
+
+def vtk_once(dsep, tmp):
+    """One VTK run in a fresh child process: (seconds of Update(), list of (n, 2) polylines).
+    A child that segfaults (VTK's bug, see above) is counted in VTK_CRASHES and run again."""
+    out = os.path.join(tmp, "vtk.npz")
+    for _ in range(8):
+        r = subprocess.run([sys.executable, __file__, "--vtk-child", str(dsep), out], capture_output=True, cwd=ROOT)
+        if r.returncode == 0:
+            break
+        if r.returncode != -11:
+            raise RuntimeError(f"VTK child failed ({r.returncode}): {r.stderr.decode()[-2000:]}")
+        VTK_CRASHES.append(dsep)
+    else:
+        raise RuntimeError(f"VTK segfaulted 8 times in a row at d_sep {dsep}")
+    with np.load(out) as z:
+        pts, sizes, dt = z["points"], z["sizes"], float(z["seconds"])
+    return dt, np.split(pts, np.cumsum(sizes)[:-1]) if len(sizes) else []
 
 
 def polylines_pseudomesh(polys, bbox):
@@ -153,9 +198,12 @@ def main():
     ap.add_argument("--dsep", type=float, nargs="+", default=[0.02, 0.008])
     ap.add_argument("--no-cli", action="store_true", help="skip the CLI end-to-end rows")
     ap.add_argument("--json", help="also write the results as JSON here")
+    ap.add_argument("--vtk-child", nargs=2, help=argparse.SUPPRESS)
     args = ap.parse_args()
-    vtk = _vtk
-    if vtk is None:
+    if args.vtk_child:
+        vtk_child(float(args.vtk_child[0]), args.vtk_child[1])
+        return 0
+    if _vtk is None:
         print("bench_peer_vtk: VTK is not installed (pip install vtk; a benchmark-only dependency): skipped")
         return 0
     from engine.placement import trace
@@ -166,13 +214,13 @@ def main():
         for dsep in args.dsep:
             field = p1_field(dsep)
             trace(field, max_cells=float("inf"))            # warm-up (numba cache, caches)
-            vtk_run(vtk, dsep)
+            vtk_once(dsep, tmp)
             ours, theirs = [], []
             for _ in range(args.runs):                       # interleaved: both see the same load
                 t0 = time.perf_counter()
                 pm = trace(field, max_cells=float("inf"))
                 ours.append(time.perf_counter() - t0)
-                dt, polys = vtk_run(vtk, dsep)
+                dt, polys = vtk_once(dsep, tmp)
                 theirs.append(dt)
             st_ours = pseudomesh_stats(pm, field)
             st_vtk = pseudomesh_stats(polylines_pseudomesh(polys, field.bbox), field)
@@ -205,6 +253,8 @@ def main():
             line += (f"; CLI end to end {r['cli']['wall']:.2f} s (engine in that fresh process "
                      f"{r['cli']['engine_fresh']:.2f} s)")
         print(line + ("  [target met]" if ratio <= 1.0 else "  [target: <= 1.0x]"))
+    if VTK_CRASHES:
+        print(f"VTK segfaulted {len(VTK_CRASHES)} times (each run again in a new process): d_sep {VTK_CRASHES}")
     if args.json:
         Path(args.json).write_text(json.dumps({str(k): v for k, v in results.items()}, indent=2))
     return 0
