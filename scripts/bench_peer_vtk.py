@@ -6,7 +6,7 @@ Benchmark-only dependency: VTK from PyPI (``pip install vtk``; measured with vtk
 not in requirements.txt (the engine never needs it); it is the ``bench`` optional dependency in
 pyproject.toml. Without it the script prints a message and exits 0.
 
-The problem (the same for both, in one process): the vector field
+The problem (the same for both): the vector field
 v(x, y) = (−sin πx cos πy + 0.5, cos πx sin πy + 0.3) on [0, 1]², sampled at the nodes of a
 201 × 201 grid.
 
@@ -23,7 +23,7 @@ The runs are interleaved with the engine's, so both see the same load.
 Printed per d_sep: wall time (median of ``--runs`` after one warm-up), points, points/s, and the
 spacing stats of ``engine.quality.pseudomesh_stats`` for both (VTK's polylines are measured as a
 one-family pseudo-mesh against the same metric: spacing is in metric units, i.e. d_sep = 1).
-``--cli`` rows: ``python -m engine trace`` on the metric written as Medit .mesh/.sol, end to end
+CLI rows (unless ``--no-cli``): ``python -m engine trace`` on the metric written as Medit .mesh/.sol, end to end
 in a fresh process (warm numba cache), next to the engine time that process reports.
 Target: the engine's two families in no more time than VTK's one family.
 """
