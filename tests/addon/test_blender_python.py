@@ -245,6 +245,9 @@ def blender_run(linux_zip, blender_python, tmp_path_factory):
     folder = tmp_path_factory.mktemp("blender-python")
     inputs = _write_inputs(folder)
     env = {k: v for k, v in os.environ.items() if not k.startswith(("NUMBA_", "PYTHON"))}
+    # compiled kernels kept beside the bpy-only venv between runs (one folder per engine source,
+    # engine/_jit.py); the cold first compile in a user directory is scripts/bench_blender_python.py's
+    env["NUMBA_CACHE_DIR"] = str(Path(blender_python).parents[1] / "numba_cache")
     proc = subprocess.run([blender_python, "-c", CHILD, str(linux_zip), str(folder / "user"), json.dumps(inputs)],
                           capture_output=True, text=True, env=env, timeout=1500)
     steps = {}
