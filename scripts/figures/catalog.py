@@ -299,7 +299,7 @@ LEGEND = (   # (kind, colour, text): what the hero image shows, in its legend pa
     ("line", "major", "major family (along the smaller size h1)"),
     ("line", "minor", "minor family (along the larger size h2)"),
     ("curve", "curve", "degenerate curves h1 = h2 (lines end there)"),
-    ("fill", "isotropic", "isotropic region (h1 = h2 over an area)"),
+    ("fill", "isotropic", "isotropic region (anisotropy < 0.001: no direction)"),
     ("ring", "ink", "glyph: ellipse of half-axes h1/4, h2/4"),
 )
 LEGEND_WINDOW = (0.0, 0.0, 9.0, 9.0)
