@@ -48,7 +48,7 @@ def test_zip_content(linux_zip):
     with zipfile.ZipFile(linux_zip) as z:
         names = z.namelist()
     assert "blender_manifest.toml" in names and "__init__.py" in names
-    assert "addon/ops.py" in names and "engine/placement.py" in names
+    assert "addon/operators/trace.py" in names and "engine/placement.py" in names
     wheels = sorted(n[len("wheels/"):] for n in names if n.endswith(".whl"))
     binary = sorted(w for w in wheels if not w.endswith("-none-any.whl"))
     pure = sorted(w for w in wheels if w.endswith("-none-any.whl"))
