@@ -14,7 +14,7 @@ BLENDER_PYTHON_DIR ?= $(HOME)/.cache/metric-pseudomesh/blender-python-$(BPY)
 export MPM_BLENDER_PYTHON := $(BLENDER_PYTHON_DIR)/bin/python
 BLENDER_STAMP := $(BLENDER_PYTHON_DIR)/.installed
 
-.PHONY: venv blender-python demo test bench extension clean
+.PHONY: venv blender-python demo lint test bench extension clean
 
 $(STAMP): requirements.txt
 	@command -v $(PYTHON) >/dev/null 2>&1 || { echo "error: $(PYTHON) not found; Metric Pseudo-Mesh needs Python 3.11 (bpy $(BPY) requires it). Set PYTHON=/path/to/python3.11." >&2; exit 2; }
@@ -40,8 +40,12 @@ blender-python: $(BLENDER_STAMP)
 demo: $(STAMP)
 	$(PY) scripts/demo.py
 
+lint: $(STAMP)
+	$(VENV)/bin/ruff check .
+	$(VENV)/bin/ruff format --check .
+
 test: $(STAMP) $(BLENDER_STAMP)
-	$(PY) -m pytest -q tests
+	$(PY) -m pytest -q --durations=15 tests
 
 bench: $(STAMP) $(BLENDER_STAMP)
 	@for f in scripts/bench_*.py; do echo "== $$f"; $(PY) $$f || exit 1; done

@@ -43,7 +43,7 @@ def register():
         menu.remove(fn)  # never twice
         menu.append(fn)
     if not bpy.app.background and not bpy.app.timers.is_registered(_start_warmup):
-        bpy.app.timers.register(_start_warmup, first_interval=0.5)   # after Blender has started
+        bpy.app.timers.register(_start_warmup, first_interval=0.5)  # after Blender has started
     _registered = True
 
 

@@ -21,8 +21,8 @@ from ..engine.errors import EngineError
 from .numba_setup import engine
 
 METRIC_ATTRIBUTE = "metric"
-CLAMP_RATIO = 1e-6          # smallest allowed λ2/λ1 after clamping (h2/h1 ≤ 1000)
-PLANAR_TOLERANCE = 1e-6     # |z - z_mean| allowed, relative to the mesh's XY extent
+CLAMP_RATIO = 1e-6  # smallest allowed λ2/λ1 after clamping (h2/h1 ≤ 1000)
+PLANAR_TOLERANCE = 1e-6  # |z - z_mean| allowed, relative to the mesh's XY extent
 
 
 class MeshInputError(EngineError):
@@ -86,10 +86,16 @@ def point_attribute(mesh, name, data_type, obj_name=None):
         raise MeshInputError(f"{where}: no attribute name given")
     attr = mesh.attributes.get(name)
     if attr is None:
-        have = sorted(a.name for a in mesh.attributes if a.domain == "POINT" and a.data_type == data_type
-                      and not a.name.startswith("."))
-        hint = f"; point {data_type} attributes it has: {', '.join(have)}" if have else (
-            f"; it has no point {data_type} attribute (use Add Analytic Metric or Import Metric)")
+        have = sorted(
+            a.name
+            for a in mesh.attributes
+            if a.domain == "POINT" and a.data_type == data_type and not a.name.startswith(".")
+        )
+        hint = (
+            f"; point {data_type} attributes it has: {', '.join(have)}"
+            if have
+            else (f"; it has no point {data_type} attribute (use Add Analytic Metric or Import Metric)")
+        )
         raise MeshInputError(f"{where} has no attribute {name!r}{hint}")
     if attr.domain != "POINT" or attr.data_type != data_type:
         raise MeshInputError(
@@ -103,8 +109,11 @@ def attribute_names(mesh, data_type):
     """Names of the point-domain attributes of ``data_type`` (for the panel's search)."""
     if mesh is None:
         return []
-    return [a.name for a in mesh.attributes
-            if a.domain == "POINT" and a.data_type == data_type and not a.name.startswith(".")]
+    return [
+        a.name
+        for a in mesh.attributes
+        if a.domain == "POINT" and a.data_type == data_type and not a.name.startswith(".")
+    ]
 
 
 def read_vector_attribute(mesh, name, obj_name=None):

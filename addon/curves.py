@@ -23,10 +23,12 @@ import bpy
 import numpy as np
 
 COLLECTION_SUFFIX = " pseudo-mesh"
-OWNER_KEY = "metric_pseudomesh_source"      # custom property marking what this module made
+OWNER_KEY = "metric_pseudomesh_source"  # custom property marking what this module made
 FAMILY_NAMES = ("major", "minor")
-FAMILY_COLORS = {0: ((0.05, 0.20, 0.75), (0.35, 0.70, 1.00)),   # anisotropy 0 → 1 colour ramp
-                 1: ((0.70, 0.05, 0.05), (1.00, 0.55, 0.25))}
+FAMILY_COLORS = {
+    0: ((0.05, 0.20, 0.75), (0.35, 0.70, 1.00)),  # anisotropy 0 → 1 colour ramp
+    1: ((0.70, 0.05, 0.05), (1.00, 0.55, 0.25)),
+}
 MARKER_GROUP = "Metric Degenerate Markers"
 
 
@@ -91,7 +93,7 @@ def _new_object(name, data, coll, source):
 
 # ------------------------------------------------------------------------------ materials
 def _node_tree(mat):
-    if mat.node_tree is None:          # Blender 4.2: new materials have no node tree yet
+    if mat.node_tree is None:  # Blender 4.2: new materials have no node tree yet
         mat.use_nodes = True
     return mat.node_tree
 
@@ -185,7 +187,9 @@ def new_curves(name, points_xy, offsets, z=0.0, radius=0.01):
         pos[:, 2] = z
         curves.attributes["position"].data.foreach_set("vector", pos.reshape(-1))
         make_polylines(curves, len(sizes))
-        _set_attr(curves, "radius", "POINT", "FLOAT", np.broadcast_to(np.asarray(radius, np.float32), (len(points_xy),)))
+        _set_attr(
+            curves, "radius", "POINT", "FLOAT", np.broadcast_to(np.asarray(radius, np.float32), (len(points_xy),))
+        )
     return curves
 
 
@@ -195,7 +199,7 @@ def default_line_width(bbox):
     return max(xmax - xmin, ymax - ymin, 1e-12) / 500.0
 
 
-SIZE_FRACTION = 0.15   # with thinning, a line is at most this fraction of the local size h1 wide (radius)
+SIZE_FRACTION = 0.15  # with thinning, a line is at most this fraction of the local size h1 wide (radius)
 
 
 def line_radius(width, h1, thin_by_size=True):
@@ -315,7 +319,7 @@ def polygons_mesh(name, points, offsets, z=0.0):
         if b - a >= 2 and np.allclose(pts[a], pts[b - 1]):
             keep[b - 1] = False
     new_index = np.cumsum(keep) - 1
-    sizes = np.array([keep[offsets[i]:offsets[i + 1]].sum() for i in range(len(offsets) - 1)], np.int64)
+    sizes = np.array([keep[offsets[i] : offsets[i + 1]].sum() for i in range(len(offsets) - 1)], np.int64)
     loops = new_index[keep]
     polys = sizes >= 3
     mesh = bpy.data.meshes.new(name)
@@ -367,8 +371,13 @@ def write_pseudomesh(scene, source, pm, z=0.0, line_width=None, marker_size=None
         out["degenerate points"] = obj
     if "degenerate_curves_points" in ex and len(ex["degenerate_curves_points"]):
         name = f"{source.name} degenerate curves"
-        data = new_curves(name, ex["degenerate_curves_points"], ex["degenerate_curves_offsets"], z=z,
-                          radius=0.75 * (line_width or default_line_width(pm.bbox)))
+        data = new_curves(
+            name,
+            ex["degenerate_curves_points"],
+            ex["degenerate_curves_offsets"],
+            z=z,
+            radius=0.75 * (line_width or default_line_width(pm.bbox)),
+        )
         data.materials.append(flat_material("Metric degenerate curve", (0.1, 0.1, 0.1)))
         out["degenerate curves"] = _new_object(name, data, coll, source)
     if "isotropic_regions_points" in ex and len(ex["isotropic_regions_points"]):

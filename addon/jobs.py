@@ -39,7 +39,7 @@ class BackgroundJob:
     def _run(self):
         try:
             self.result = self.work(self._progress, lambda: self._cancel)
-        except BaseException as exc:   # re-raised by the caller in the main thread
+        except BaseException as exc:  # re-raised by the caller in the main thread
             self.error = exc
         finally:
             self.done = True
@@ -73,7 +73,7 @@ class ModalJobOperator:
 
     def _start_modal(self, context):
         job = self.start_job(context)
-        if not isinstance(job, BackgroundJob):       # start_job reported an error
+        if not isinstance(job, BackgroundJob):  # start_job reported an error
             return job
         self._job = job
         wm = context.window_manager

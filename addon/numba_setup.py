@@ -26,6 +26,7 @@ def addon_package():
 def _user_cache_dir():
     try:
         import bpy
+
         return bpy.utils.extension_path_user(_ROOT_PACKAGE, path="numba_cache", create=True)
     except (ValueError, AttributeError, ImportError, OSError):
         path = os.path.join(tempfile.gettempdir(), "metric_pseudomesh_numba_cache")
@@ -47,6 +48,7 @@ def cache_dir():
         os.makedirs(path, exist_ok=True)
         _state["compiled_before"] = _has_cached_kernels(path)
         import numba  # noqa: F401  (imported here, lazily: 0.4-0.6 s)
+
         numba.config.CACHE_DIR = path
         _state["cache_dir"] = path
     return _state["cache_dir"]

@@ -10,7 +10,7 @@ from .props import settings as scene_settings
 
 
 def draw_compile_status(layout):
-    """"Compiling engine… 40%" with a bar while the background warm-up runs (addon/warmup.py)."""
+    """ "Compiling engine… 40%" with a bar while the background warm-up runs (addon/warmup.py)."""
     text = warmup.status_text()
     if not text:
         return
@@ -119,7 +119,7 @@ class METRIC_PSEUDOMESH_PT_main(_MetricPanel, bpy.types.Panel):
 
     def draw(self, context):
         if not bpy.app.background:
-            warmup.start()                   # no-op once started (normally by a timer at enable)
+            warmup.start()  # no-op once started (normally by a timer at enable)
         draw_compile_status(self.layout)
         draw_source(self.layout, context)
 
@@ -161,4 +161,10 @@ class METRIC_PSEUDOMESH_PT_stats(_MetricPanel, bpy.types.Panel):
         draw_stats(self.layout, context)
 
 
-CLASSES = [METRIC_PSEUDOMESH_PT_main, METRIC_PSEUDOMESH_PT_metric, METRIC_PSEUDOMESH_PT_engine, METRIC_PSEUDOMESH_PT_glyphs, METRIC_PSEUDOMESH_PT_stats]
+CLASSES = [
+    METRIC_PSEUDOMESH_PT_main,
+    METRIC_PSEUDOMESH_PT_metric,
+    METRIC_PSEUDOMESH_PT_engine,
+    METRIC_PSEUDOMESH_PT_glyphs,
+    METRIC_PSEUDOMESH_PT_stats,
+]

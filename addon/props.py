@@ -5,8 +5,7 @@ line width in the source's local (Euclidean) units, 0 = automatic (1/500 of the 
 """
 
 import bpy
-from bpy.props import (BoolProperty, EnumProperty, FloatProperty, IntProperty, PointerProperty,
-                       StringProperty)
+from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, PointerProperty, StringProperty
 
 from .attributes import attribute_names
 
@@ -17,7 +16,9 @@ def _source_mesh(settings, context):
 
 
 def _search_vectors(settings, context, edit_text):
-    return [n for n in attribute_names(_source_mesh(settings, context), "FLOAT_VECTOR") if edit_text.lower() in n.lower()]
+    return [
+        n for n in attribute_names(_source_mesh(settings, context), "FLOAT_VECTOR") if edit_text.lower() in n.lower()
+    ]
 
 
 def _search_scalars(settings, context, edit_text):
@@ -37,53 +38,144 @@ def _string(name, default, description, search=None):
 
 class MetricPseudoMeshSettings(bpy.types.PropertyGroup):
     # ---- source
-    source: PointerProperty(name="Source", type=bpy.types.Object, poll=_is_mesh,
-                            description="Mesh carrying the metric (empty: the active object)")
+    source: PointerProperty(
+        name="Source",
+        type=bpy.types.Object,
+        poll=_is_mesh,
+        description="Mesh carrying the metric (empty: the active object)",
+    )
     source_kind: EnumProperty(
         name="Metric from",
-        items=[("METRIC", "Metric Attribute", "A FLOAT_VECTOR point attribute (m11, m12, m22)"),
-               ("HESSIAN", "Hessian of Attribute", "Build the metric of Eq. 5 from the Hessian of a FLOAT point attribute")],
-        default="METRIC")
-    metric_attribute: _string("Attribute", "metric", "Point FLOAT_VECTOR attribute holding (m11, m12, m22)", _search_vectors)
-    solution_attribute: _string("Solution", "", "Point FLOAT attribute (e.g. mach) whose Hessian gives the metric", _search_scalars)
-    hessian_c: FloatProperty(name="C", default=0.0, min=0.0, soft_max=1e6, description="Scale of |Hessian| eigenvalues (Eq. 5), 2/(9 ε) for interpolation error ε; 0: the engine's default (ε = 0.2% of the solution's range)")
-    hessian_hmin: FloatProperty(name="h min", default=0.0, min=0.0, precision=5, description="Smallest target size (local units); 0: 1e-4 × the domain size")
-    hessian_hmax: FloatProperty(name="h max", default=0.0, min=0.0, precision=4, description="Largest target size (local units); 0: 1/20 of the domain size")
-    clamp_spd: BoolProperty(name="Clamp to SPD", default=False, description="Repair tensors float32 storage made not positive-definite (λ2 ≥ 1e-6 λ1) instead of stopping")
+        items=[
+            ("METRIC", "Metric Attribute", "A FLOAT_VECTOR point attribute (m11, m12, m22)"),
+            (
+                "HESSIAN",
+                "Hessian of Attribute",
+                "Build the metric of Eq. 5 from the Hessian of a FLOAT point attribute",
+            ),
+        ],
+        default="METRIC",
+    )
+    metric_attribute: _string(
+        "Attribute", "metric", "Point FLOAT_VECTOR attribute holding (m11, m12, m22)", _search_vectors
+    )
+    solution_attribute: _string(
+        "Solution", "", "Point FLOAT attribute (e.g. mach) whose Hessian gives the metric", _search_scalars
+    )
+    hessian_c: FloatProperty(
+        name="C",
+        default=0.0,
+        min=0.0,
+        soft_max=1e6,
+        description="Scale of |Hessian| eigenvalues (Eq. 5), 2/(9 ε) for interpolation error ε; 0: the engine's default (ε = 0.2% of the solution's range)",
+    )
+    hessian_hmin: FloatProperty(
+        name="h min",
+        default=0.0,
+        min=0.0,
+        precision=5,
+        description="Smallest target size (local units); 0: 1e-4 × the domain size",
+    )
+    hessian_hmax: FloatProperty(
+        name="h max",
+        default=0.0,
+        min=0.0,
+        precision=4,
+        description="Largest target size (local units); 0: 1/20 of the domain size",
+    )
+    clamp_spd: BoolProperty(
+        name="Clamp to SPD",
+        default=False,
+        description="Repair tensors float32 storage made not positive-definite (λ2 ≥ 1e-6 λ1) instead of stopping",
+    )
     interpolation: EnumProperty(
         name="Interpolation",
-        items=[("linear", "Term by Term", "Linear interpolation of the entries (the paper's)"),
-               ("log", "Log-Euclidean", "Linear interpolation of matrix logarithms")],
-        default="linear")
-    smooth_iterations: IntProperty(name="Smoothing", default=0, min=0, soft_max=200, description="Iterations of Laplacian smoothing, Eq. 14, before tracing")
+        items=[
+            ("linear", "Term by Term", "Linear interpolation of the entries (the paper's)"),
+            ("log", "Log-Euclidean", "Linear interpolation of matrix logarithms"),
+        ],
+        default="linear",
+    )
+    smooth_iterations: IntProperty(
+        name="Smoothing",
+        default=0,
+        min=0,
+        soft_max=200,
+        description="Iterations of Laplacian smoothing, Eq. 14, before tracing",
+    )
     smooth_relax: FloatProperty(name="Relax", default=0.1, min=0.0, max=1.0, description="ω of Eq. 14")
-    size_scale: FloatProperty(name="Size Scale", default=1.0, min=1e-6, soft_max=10.0, description="Multiply every target size by this (M / s²): fewer, wider-spaced lines above 1")
+    size_scale: FloatProperty(
+        name="Size Scale",
+        default=1.0,
+        min=1e-6,
+        soft_max=10.0,
+        description="Multiply every target size by this (M / s²): fewer, wider-spaced lines above 1",
+    )
     # ---- engine
     preset: EnumProperty(
         name="Preset",
-        items=[("default", "Unit Spacing", "Lines one metric unit apart"),
-               ("paper", "Paper", "d_p = 1/√2, d_s = √2 as in the paper (lines about √2 apart)")],
-        default="default")
-    override_distances: BoolProperty(name="Custom Distances", default=False, description="Use the d_p and d_s below instead of the preset's")
-    theta_p: FloatProperty(name="θ_p", default=20.0, min=0.0, max=90.0, description="Proximity cone half-angle around the normal (degrees)")
-    d_p: FloatProperty(name="d_p", default=0.75, min=1e-3, soft_max=2.0, description="Proximity stop distance (metric units)")
-    d_s: FloatProperty(name="d_s", default=1.0, min=1e-3, soft_max=3.0, description="Seed distance from a line (metric units)")
-    seed: IntProperty(name="Seed", default=0, min=0, description="Random seed: the same seed gives the same pseudo-mesh")
-    min_anisotropy: FloatProperty(name="Anisotropy Threshold", default=1e-3, min=0.0, max=0.99, precision=4, description="Lines stop where (λ1-λ2)/(λ1+λ2) falls below this")
+        items=[
+            ("default", "Unit Spacing", "Lines one metric unit apart"),
+            ("paper", "Paper", "d_p = 1/√2, d_s = √2 as in the paper (lines about √2 apart)"),
+        ],
+        default="default",
+    )
+    override_distances: BoolProperty(
+        name="Custom Distances", default=False, description="Use the d_p and d_s below instead of the preset's"
+    )
+    theta_p: FloatProperty(
+        name="θ_p", default=20.0, min=0.0, max=90.0, description="Proximity cone half-angle around the normal (degrees)"
+    )
+    d_p: FloatProperty(
+        name="d_p", default=0.75, min=1e-3, soft_max=2.0, description="Proximity stop distance (metric units)"
+    )
+    d_s: FloatProperty(
+        name="d_s", default=1.0, min=1e-3, soft_max=3.0, description="Seed distance from a line (metric units)"
+    )
+    seed: IntProperty(
+        name="Seed", default=0, min=0, description="Random seed: the same seed gives the same pseudo-mesh"
+    )
+    min_anisotropy: FloatProperty(
+        name="Anisotropy Threshold",
+        default=1e-3,
+        min=0.0,
+        max=0.99,
+        precision=4,
+        description="Lines stop where (λ1-λ2)/(λ1+λ2) falls below this",
+    )
     isotropic: EnumProperty(
         name="Isotropic Regions",
-        items=[("preset", "Preset's", "Fill with Unit Spacing, blank with Paper"),
-               ("fill", "Fill", "Lines follow a cross field where the metric is isotropic (spacing stays the metric's)"),
-               ("blank", "Blank", "Lines stop where the metric is isotropic, as in the paper")],
-        default="preset")
-    compute_quality: BoolProperty(name="Quality Stats", default=True, description="After tracing, measure spacing and coverage (engine.quality) for the Last Run panel")
-    thin_lines: BoolProperty(name="Thin Where Refined", default=True, description="Make lines thinner where target sizes are small (radius ≤ 0.15·h1), so refined regions stay readable")
-    line_width: FloatProperty(name="Line Width", default=0.0, min=0.0, precision=5, description="Width of the curves in local units (0: 1/500 of the domain)")
+        items=[
+            ("preset", "Preset's", "Fill with Unit Spacing, blank with Paper"),
+            ("fill", "Fill", "Lines follow a cross field where the metric is isotropic (spacing stays the metric's)"),
+            ("blank", "Blank", "Lines stop where the metric is isotropic, as in the paper"),
+        ],
+        default="preset",
+    )
+    compute_quality: BoolProperty(
+        name="Quality Stats",
+        default=True,
+        description="After tracing, measure spacing and coverage (engine.quality) for the Last Run panel",
+    )
+    thin_lines: BoolProperty(
+        name="Thin Where Refined",
+        default=True,
+        description="Make lines thinner where target sizes are small (radius ≤ 0.15·h1), so refined regions stay readable",
+    )
+    line_width: FloatProperty(
+        name="Line Width",
+        default=0.0,
+        min=0.0,
+        precision=5,
+        description="Width of the curves in local units (0: 1/500 of the domain)",
+    )
     # ---- glyphs
     glyph_scale: FloatProperty(name="Glyph Scale", default=1.0, min=0.0, description="Half-axes are Scale·0.5·h_i")
     glyph_resolution: IntProperty(name="Resolution", default=32, min=3, max=512)
     glyph_density: IntProperty(name="Every n-th Point", default=1, min=1)
-    glyph_line_width: FloatProperty(name="Glyph Line Width", default=0.0, min=0.0, precision=5, description="0: automatic")
+    glyph_line_width: FloatProperty(
+        name="Glyph Line Width", default=0.0, min=0.0, precision=5, description="0: automatic"
+    )
     # ---- last run (read-only in the UI)
     last_source: StringProperty(name="Source")
     last_lines: IntProperty(name="Lines")

@@ -55,13 +55,14 @@ def setup_top_view(scene, obj, resolution=800, samples=16, margin=0.04, backgrou
     scene.view_settings.view_transform = "Standard"
     world = scene.world or bpy.data.worlds.new("Metric world")
     scene.world = world
-    if world.node_tree is None:        # Blender 4.2
+    if world.node_tree is None:  # Blender 4.2
         world.use_nodes = True
     bg = next((n for n in world.node_tree.nodes if n.type == "BACKGROUND"), None)
     if bg is None:
         bg = world.node_tree.nodes.new("ShaderNodeBackground")
-        out = next((n for n in world.node_tree.nodes if n.type == "OUTPUT_WORLD"), None) or \
-            world.node_tree.nodes.new("ShaderNodeOutputWorld")
+        out = next((n for n in world.node_tree.nodes if n.type == "OUTPUT_WORLD"), None) or world.node_tree.nodes.new(
+            "ShaderNodeOutputWorld"
+        )
         world.node_tree.links.new(bg.outputs["Background"], out.inputs["Surface"])
     bg.inputs["Color"].default_value = (*background, 1.0)
     bg.inputs["Strength"].default_value = 1.0
@@ -71,6 +72,7 @@ def setup_top_view(scene, obj, resolution=800, samples=16, margin=0.04, backgrou
 def world_to_pixel(scene, xy):
     """Pixel (column, row from the top) of world points (n, 2) for the top camera of setup_top_view."""
     import numpy as np
+
     cam = scene.camera
     r = scene.render
     scale = cam.data.ortho_scale

@@ -18,7 +18,6 @@ from . import attributes, curves, warmup
 from .jobs import BackgroundJob
 from .numba_setup import engine, engine_optional
 
-
 # source object name -> (PseudoMesh, field) of its last Trace in this session (for the Report)
 LAST_RESULTS = {}
 
@@ -34,6 +33,7 @@ def last_result(name, n_points):
 def resolve_source(context, settings, name=""):
     """The source object: by ``name``, else the panel's source, else the active object."""
     import bpy
+
     if name:
         obj = bpy.data.objects.get(name)
         if obj is None:
@@ -52,8 +52,12 @@ def source_arrays(obj, settings):
     hessian = settings.source_kind == "HESSIAN"
     if hessian:
         xy, tris, values, z = attributes.read_solution(obj, settings.solution_attribute)
-        h = dict(c=settings.hessian_c, hmin=settings.hessian_hmin, hmax=settings.hessian_hmax,
-                 name=settings.solution_attribute)
+        h = dict(
+            c=settings.hessian_c,
+            hmin=settings.hessian_hmin,
+            hmax=settings.hessian_hmax,
+            name=settings.solution_attribute,
+        )
     else:
         mm = attributes.read_metric(obj, settings.metric_attribute, clamp=settings.clamp_spd)
         xy, tris, tens, z = mm.vertices, mm.triangles, mm.tensors, mm.z
@@ -95,8 +99,15 @@ def hessian_tensors(xy, tris, values, c=0.0, hmin=0.0, hmax=0.0, method="lsq", n
     hmax = L/20 for a domain of size L). Returns (tensors (N, 3), notes).
     """
     M, desc, notes = engine("sources").hessian_metric_of_arrays(
-        xy, tris, values, name=name, method=method, C=float(c) if c > 0 else None,
-        hmin=float(hmin) if hmin > 0 else None, hmax=float(hmax) if hmax > 0 else None)
+        xy,
+        tris,
+        values,
+        name=name,
+        method=method,
+        C=float(c) if c > 0 else None,
+        hmin=float(hmin) if hmin > 0 else None,
+        hmax=float(hmax) if hmax > 0 else None,
+    )
     notes = list(notes) + [f"C = {desc['C']:.4g}, hmin = {desc['hmin']:.4g}, hmax = {desc['hmax']:.4g}"]
     return M, notes
 
@@ -108,8 +119,12 @@ def smooth_tensors(xy, tris, tensors, iterations, relax):
 
 def trace_params(settings):
     """Engine parameters from the panel (d_p, d_s only when overriding the preset)."""
-    params = dict(preset=settings.preset, seed=int(settings.seed), theta_p=float(settings.theta_p),
-                  min_anisotropy=float(settings.min_anisotropy))
+    params = dict(
+        preset=settings.preset,
+        seed=int(settings.seed),
+        theta_p=float(settings.theta_p),
+        min_anisotropy=float(settings.min_anisotropy),
+    )
     if settings.override_distances:
         params.update(d_p=float(settings.d_p), d_s=float(settings.d_s))
     isotropic = getattr(settings, "isotropic", "preset")
@@ -141,8 +156,14 @@ class TraceJob:
         t0 = time.perf_counter()
         tensors, self.notes = self._compute()
         fields = engine("fields")
-        self.field = fields.P1Field(self.xy, self.tris, tensors, interpolation=self.interpolation,
-                                    size_scale=self.size_scale, name=self.source_name)
+        self.field = fields.P1Field(
+            self.xy,
+            self.tris,
+            tensors,
+            interpolation=self.interpolation,
+            size_scale=self.size_scale,
+            name=self.source_name,
+        )
         placement = engine("placement")
         self.pm = placement.trace(self.field, progress=progress, cancel=cancel, **self.params)
         self.engine_time = time.perf_counter() - t0
@@ -151,12 +172,15 @@ class TraceJob:
     def finish(self, context, settings):
         """Write the pseudo-mesh into the scene and the stats into ``settings``; returns a summary."""
         import bpy
+
         source = bpy.data.objects.get(self.source_name)
-        if source is None:   # deleted or renamed while the engine ran (interactive Trace)
+        if source is None:  # deleted or renamed while the engine ran (interactive Trace)
             raise attributes.MeshInputError(
-                f"the source object {self.source_name!r} was removed or renamed during the trace; nothing written")
-        written = curves.write_pseudomesh(context.scene, source, self.pm, z=self.z, line_width=self.line_width,
-                                          thin_by_size=self.thin_lines)
+                f"the source object {self.source_name!r} was removed or renamed during the trace; nothing written"
+            )
+        written = curves.write_pseudomesh(
+            context.scene, source, self.pm, z=self.z, line_width=self.line_width, thin_by_size=self.thin_lines
+        )
         LAST_RESULTS[self.source_name] = (self.pm, self.field)
         pm = self.pm
         settings.last_source = self.source_name
@@ -171,8 +195,9 @@ class TraceJob:
         if settings.compute_quality:
             quality_stats(settings, pm, self.field)
         self.written = written
-        return (f"{pm.n_lines} lines, {pm.n_points} points in {self.engine_time:.2f} s"
-                + (f" ({settings.last_message})" if messages else ""))
+        return f"{pm.n_lines} lines, {pm.n_points} points in {self.engine_time:.2f} s" + (
+            f" ({settings.last_message})" if messages else ""
+        )
 
 
 def quality_stats(settings, pm, field):
@@ -199,6 +224,9 @@ class BackgroundTrace(BackgroundJob):
     by the modal Trace; ``job.finish`` then writes the curves in the main thread."""
 
     def __init__(self, job):
-        super().__init__(lambda progress, cancel: job.run(progress=progress, cancel=cancel),
-                         label="Tracing pseudo-mesh", name="metric-pseudomesh-trace")
+        super().__init__(
+            lambda progress, cancel: job.run(progress=progress, cancel=cancel),
+            label="Tracing pseudo-mesh",
+            name="metric-pseudomesh-trace",
+        )
         self.job = job

@@ -20,8 +20,15 @@ import time
 from .numba_setup import cache_dir, engine
 
 _lock = threading.Lock()
-_job = {"thread": None, "fraction": 0.0, "message": "", "error": None, "ready": threading.Event(),
-        "started": None, "seconds": None}
+_job = {
+    "thread": None,
+    "fraction": 0.0,
+    "message": "",
+    "error": None,
+    "ready": threading.Event(),
+    "started": None,
+    "seconds": None,
+}
 
 
 def _work():
@@ -45,7 +52,7 @@ def start():
     with _lock:
         if _job["thread"] is not None:
             return False
-        cache_dir()                    # bpy.utils, and numba's cache folder, in the main thread
+        cache_dir()  # bpy.utils, and numba's cache folder, in the main thread
         _job["started"] = time.perf_counter()
         _job["thread"] = threading.Thread(target=_work, name="metric-pseudomesh-compile", daemon=True)
         _job["thread"].start()

@@ -4,7 +4,7 @@ try:
     from .cli import main
 
     code = main()
-except KeyboardInterrupt:       # Ctrl-C while the engine (numba, numpy) is still importing
+except KeyboardInterrupt:  # Ctrl-C while the engine (numba, numpy) is still importing
     from .cli import interrupted
 
     code = interrupted()

@@ -33,7 +33,6 @@ import os
 import numba
 
 
-
 def source_stamp(root=None):
     """12 hex digits of a hash of every ``.py`` file under ``root`` (default: the engine), by
     relative name and content."""

@@ -17,7 +17,10 @@ COMMANDS = {
     "trace": ("engine.placement", "trace the pseudo-mesh of a metric and write it (.npz .vtk .svg .png)"),
     "stats": ("engine.quality", "quality of a pseudo-mesh: spacing, coverage, alignment, fragmentation (JSON)"),
     "info": ("engine.sources", "list the fields a metric/solution file holds, with ranges"),
-    "convert": ("engine.sources", "read a metric source, apply operations, write it (.mesh/.sol, .vtu) without tracing"),
+    "convert": (
+        "engine.sources",
+        "read a metric source, apply operations, write it (.mesh/.sol, .vtu) without tracing",
+    ),
     "topology": ("engine.topology", "degenerate points, separatrices, degenerate curves and isotropic regions (.npz)"),
     "surfaces": ("engine.surfaces", "3-D tensor surfaces of a 3x3 metric (.npz)"),
     "report": ("engine.report", "one-page visual report of a pseudo-mesh: maps, histograms, numbers (.png .html)"),
@@ -36,7 +39,9 @@ def build_parser(only=None):
     ``only``: just that subcommand's module is imported and its options added (the others are
     listed by name and help): a command imports what it needs, not every command's kernels.
     """
-    parser = _Parser(prog="python -m engine", description="Metric Pseudo-Mesh engine: see metric tensors as pseudo-meshes.")
+    parser = _Parser(
+        prog="python -m engine", description="Metric Pseudo-Mesh engine: see metric tensors as pseudo-meshes."
+    )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     sub.required = True
     for name, (module_name, help_text) in COMMANDS.items():

@@ -39,12 +39,12 @@ import numpy as np
 from ._jit import njit
 from .eigen import anisotropy as tensor_anisotropy
 
-FILL_EPS = 0.02       # ε: anisotropy the filled metric has where the metric is isotropic
-FILL_ALPHA1 = 0.05    # α₁: the fill fades out over anisotropy 0 → α₁ (M' = M above)
+FILL_EPS = 0.02  # ε: anisotropy the filled metric has where the metric is isotropic
+FILL_ALPHA1 = 0.05  # α₁: the fill fades out over anisotropy 0 → α₁ (M' = M above)
 FILL_MIN_SHARE = 0.01  # fill only metrics isotropic on at least this share of the domain area
-KAPPA = 1000.0        # constraint weight, in units of the Laplacian's diagonal
+KAPPA = 1000.0  # constraint weight, in units of the Laplacian's diagonal
 ANALYTIC_NODES = 128  # sampling grid of analytic fields: nodes along the longer side
-RELAX_STEPS = 4      # unit-magnitude relaxation steps after the linear solve
+RELAX_STEPS = 4  # unit-magnitude relaxation steps after the linear solve
 RELAX_WEIGHT = 0.05  # their weight, in units of the Laplacian's diagonal
 GRID_MAX_NODES = 40000  # grid fields with more nodes are solved on a subsampled grid
 
@@ -101,7 +101,7 @@ def support_of(field):
 def cotan_laplacian(verts, tris):
     """CSR (indptr, indices, data) of the P1 stiffness matrix L (∫∇φ_i·∇φ_j, dimensionless)."""
     n = len(verts)
-    p = verts[tris]                                   # (T, 3, 2)
+    p = verts[tris]  # (T, 3, 2)
     rows, cols, vals = [], [], []
     for k in range(3):
         i, j, o = tris[:, (k + 1) % 3], tris[:, (k + 2) % 3], tris[:, k]
@@ -109,7 +109,7 @@ def cotan_laplacian(verts, tris):
         v = p[:, (k + 2) % 3] - p[:, k]
         cross = np.abs(u[:, 0] * v[:, 1] - u[:, 1] * v[:, 0])
         cot = (u * v).sum(1) / np.maximum(cross, 1e-300)
-        w = 0.5 * cot                                 # edge (i, j) opposite corner o
+        w = 0.5 * cot  # edge (i, j) opposite corner o
         rows += [i, j, i, j]
         cols += [j, i, i, j]
         vals += [-w, -w, w, w]
@@ -179,7 +179,7 @@ def cg_solve(indptr, indices, data, w, rhs, x, tol, max_iter):
         rz[1] += r[i, 1] * z[i, 1]
     res = 1.0
     it = 0
-    for it in range(1, max_iter + 1):
+    for it in range(1, max_iter + 1):  # noqa: B007  (the count is returned)
         _matvec(indptr, indices, data, w, p, ap)
         pap0 = 0.0
         pap1 = 0.0
@@ -331,8 +331,19 @@ class CrossField:
     iterations, residual, seconds   of the solve
     """
 
-    def __init__(self, vertices, triangles, tensors, grid=None, alpha1=FILL_ALPHA1, kappa=KAPPA,
-                 tol=1e-6, max_iter=5000, relax=RELAX_STEPS, relax_weight=RELAX_WEIGHT):
+    def __init__(
+        self,
+        vertices,
+        triangles,
+        tensors,
+        grid=None,
+        alpha1=FILL_ALPHA1,
+        kappa=KAPPA,
+        tol=1e-6,
+        max_iter=5000,
+        relax=RELAX_STEPS,
+        relax_weight=RELAX_WEIGHT,
+    ):
         t0 = time.perf_counter()
         self.vertices = np.ascontiguousarray(vertices, np.float64)
         self.triangles = np.ascontiguousarray(triangles, np.int64)
@@ -351,7 +362,9 @@ class CrossField:
         _csr_diag(indptr, indices, data, diag)
         diag = np.maximum(diag, 1e-12)
         w = kappa * diag * s
-        rhs = (w * np.cos(4 * phi))[:, None] * np.array([1.0, 0.0]) + (w * np.sin(4 * phi))[:, None] * np.array([0.0, 1.0])
+        rhs = (w * np.cos(4 * phi))[:, None] * np.array([1.0, 0.0]) + (w * np.sin(4 * phi))[:, None] * np.array(
+            [0.0, 1.0]
+        )
         # boundary: tangent crosses averaged per node
         be = _boundary_edges(self.triangles)
         bu = np.zeros((n, 2))
@@ -366,13 +379,14 @@ class CrossField:
         wb = np.where(on_b, kappa * diag * (1.0 - s), 0.0)
         w = w + wb
         rhs = rhs + wb[:, None] * bu
-        if not (w > 0).any():          # nothing constrains the field: θ = 0
+        if not (w > 0).any():  # nothing constrains the field: θ = 0
             w[0] = kappa * diag[0]
             rhs[0] = (w[0], 0.0)
         x = np.where(w[:, None] > 0, rhs / np.maximum(w, 1e-300)[:, None], 0.0)
         x = np.ascontiguousarray(x)
-        self.iterations, self.residual = cg_solve(indptr, indices, data, np.ascontiguousarray(w),
-                                                  np.ascontiguousarray(rhs), x, tol, max_iter)
+        self.iterations, self.residual = cg_solve(
+            indptr, indices, data, np.ascontiguousarray(w), np.ascontiguousarray(rhs), x, tol, max_iter
+        )
         # unit-magnitude relaxation (Ginzburg-Landau-like): the linear solve lets |u| sag to 0
         # over whole areas far from the constraints (an isotropic disc gets one order-4 zero,
         # u ≈ z⁴); pulling u towards u/|u| spreads it into simple, index ±1/4 zeros.
@@ -446,8 +460,12 @@ def _upsample(line, grid, field):
     j = np.minimum(v.astype(int), ny - 2)
     fu, fv = (u - i)[:, None], (v - j)[:, None]
     k = j * nx + i
-    return ((1 - fu) * (1 - fv) * line[k] + fu * (1 - fv) * line[k + 1]
-            + (1 - fu) * fv * line[k + nx] + fu * fv * line[k + nx + 1])
+    return (
+        (1 - fu) * (1 - fv) * line[k]
+        + fu * (1 - fv) * line[k + 1]
+        + (1 - fu) * fv * line[k + nx]
+        + fu * fv * line[k + nx + 1]
+    )
 
 
 def filled_field(field, cross=None, eps=FILL_EPS, alpha1=FILL_ALPHA1):
@@ -497,7 +515,7 @@ def singularity_seeds(filled, points, valence, samples=96):
     rows = []
     psi = np.linspace(0.0, 2 * np.pi, samples, endpoint=False)
     cp, sp = np.cos(psi), np.sin(psi)
-    for (x, y), v in zip(points, valence):
+    for (x, y), _v in zip(points, valence):
         m = filled.source_field.metric(np.array([[x, y]]))[0]
         if not np.isfinite(m).all():
             continue
@@ -546,9 +564,13 @@ def fill_for_trace(field, p, topo_extras=None):
     pts, val = pts[keep], val[keep]
     seeds = singularity_seeds(filled, pts, val) if p.get("separatrices", True) else None
     n3, n5 = int((val == 3).sum()), int((val == 5).sum())
-    msg = (f"isotropic regions (anisotropy < {tau:g}) cover {100 * share:.1f}% of the domain: filled with "
-           f"lines along a cross field ({len(cross.u)} nodes, {cross.iterations} CG iterations, "
-           f"{n3} valence-3 and {n5} valence-5 singularities, {cross.seam_edges()} seam edges)")
-    extras = {"cross_singularities": np.ascontiguousarray(pts, np.float64),
-              "cross_singularity_valence": val.astype(np.int8)}
+    msg = (
+        f"isotropic regions (anisotropy < {tau:g}) cover {100 * share:.1f}% of the domain: filled with "
+        f"lines along a cross field ({len(cross.u)} nodes, {cross.iterations} CG iterations, "
+        f"{n3} valence-3 and {n5} valence-5 singularities, {cross.seam_edges()} seam edges)"
+    )
+    extras = {
+        "cross_singularities": np.ascontiguousarray(pts, np.float64),
+        "cross_singularity_valence": val.astype(np.int8),
+    }
     return filled, extras, [msg], seeds

@@ -25,7 +25,7 @@ import numpy as np
 
 from ._jit import njit_inner
 
-KIND_P1 = 10   # engine.fields.KIND_P1 (not imported: engine.fields imports this module)
+KIND_P1 = 10  # engine.fields.KIND_P1 (not imported: engine.fields imports this module)
 
 
 @njit_inner

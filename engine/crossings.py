@@ -25,7 +25,7 @@ import numpy as np
 from ._jit import njit, njit_inner
 from .quality import SegmentIndex, _query_slot, _union_bbox
 
-TOUCH_TOL = 1e-6       # parameter units along a segment: closer to a line's end = a touch
+TOUCH_TOL = 1e-6  # parameter units along a segment: closer to a line's end = a touch
 
 #: The segments of a pseudo-mesh, per segment (S,): ``start`` index of its first point in
 #: ``points`` (the segment is points[start], points[start + 1]), ``line``, ``family`` (0 major,
@@ -46,7 +46,7 @@ def line_segments(pm, closed_tol=1e-12):
     counts = np.diff(pm.offsets)
     n_seg = np.maximum(counts - 1, 0).astype(np.int64)
     line = np.repeat(np.arange(L, dtype=np.int64), n_seg)
-    first = (np.concatenate([[0], np.cumsum(n_seg)[:-1]]).astype(np.int64) if L else np.zeros(0, np.int64))
+    first = np.concatenate([[0], np.cumsum(n_seg)[:-1]]).astype(np.int64) if L else np.zeros(0, np.int64)
     rank = (np.arange(len(line)) - first[line]).astype(np.int64)
     start = (pm.offsets[:-1][line] + rank).astype(np.int64)
     family = pm.family[line].astype(np.int64)
@@ -97,7 +97,7 @@ def _segment_crossing(ax, ay, dx, dy, bx, by, ex, ey):
         # parallel: collinear when b lies on a's line
         if abs(wx * dy - wy * dx) > 1e-12 * dd:
             return 0, 0.0, 0.0
-        t0 = (wx * dx + wy * dy) / dd                   # b's ends in a's parameter
+        t0 = (wx * dx + wy * dy) / dd  # b's ends in a's parameter
         t1 = ((wx + ex) * dx + (wy + ey) * dy) / dd
         lo = max(0.0, min(t0, t1))
         hi = min(1.0, max(t0, t1))
@@ -184,13 +184,19 @@ def family_crossings_summary(pm, fc, segs):
     itself) vs other (two lines of one family), and the number of lines involved."""
     fam = segs.family[fc.seg_a] if len(fc.seg_a) else np.zeros(0, np.int64)
     lines = np.unique(np.concatenate([segs.line[fc.seg_a], segs.line[fc.seg_b]])) if len(fc.seg_a) else []
-    out = {"same_family": int(len(fc.seg_a)), "self": int(fc.same_line.sum()),
-           "other_line": int((~fc.same_line).sum()), "lines_involved": int(len(lines)),
-           "per_family": {}}
+    out = {
+        "same_family": int(len(fc.seg_a)),
+        "self": int(fc.same_line.sum()),
+        "other_line": int((~fc.same_line).sum()),
+        "lines_involved": int(len(lines)),
+        "per_family": {},
+    }
     for f, name in enumerate(("major", "minor")):
         sel = fam == f
-        out["per_family"][name] = {"self": int((fc.same_line & sel).sum()),
-                                   "other_line": int((~fc.same_line & sel).sum())}
+        out["per_family"][name] = {
+            "self": int((fc.same_line & sel).sum()),
+            "other_line": int((~fc.same_line & sel).sum()),
+        }
     return out
 
 
@@ -198,8 +204,8 @@ def family_crossings_summary(pm, fc, segs):
 # cell density (issue 15 §1): crossings of a major and a minor line per unit metric area
 # (moved here from engine/report.py, which imports them)
 # ==============================================================================================
-BIN_CELLS = 16          # about how many unit cells (metric area) a density / coverage map cell holds
-MIN_BIN_AREA = 2.0      # map cells with less metric area are not measured
+BIN_CELLS = 16  # about how many unit cells (metric area) a density / coverage map cell holds
+MIN_BIN_AREA = 2.0  # map cells with less metric area are not measured
 
 #: Coarse map cells (leaves of a quadtree over the domain): ``corner`` (n, 2) and ``size``
 #: (n, 2) Euclidean, ``area`` (n,) metric area ∫√det M of each (unit cells).
@@ -290,7 +296,7 @@ def density_cells(field, target=BIN_CELLS, base=8, max_level=6):
     w, h = max(x1 - x0, 1e-300), max(y1 - y0, 1e-300)
     step = max(w, h) / base
     nx, ny = max(1, int(round(w / step))), max(1, int(round(h / step)))
-    sx, sy = w / nx, h / ny                    # nearly square cells that tile the box exactly
+    sx, sy = w / nx, h / ny  # nearly square cells that tile the box exactly
     i, j = np.meshgrid(np.arange(nx), np.arange(ny))
     corner = np.stack([x0 + i.ravel() * sx, y0 + j.ravel() * sy], axis=1).astype(np.float64)
     size = np.tile([sx, sy], (len(corner), 1)).astype(np.float64)
@@ -335,7 +341,6 @@ def _in_cells(xy, corner, size, weights=None):
     return np.bincount(o[ok], weights=w[ok], minlength=len(corner))
 
 
-
 def points_density(xy, weight, cells, total_area):
     """:class:`DensityMap` of points ``xy`` (n, 2), each standing for ``weight`` unit cells of
     metric area (1 for pseudo-mesh crossings; √3/2 for the vertices of a triangle mesh), on
@@ -376,15 +381,25 @@ def density_summary(dm, tol=0.3):
     ok = np.isfinite(dm.density)
     w = dm.cells.area[ok]
     d = dm.density[ok]
-    out = {"global": _jsonable(dm.density_global), "crossings": int(round(float(dm.count.sum()))),
-           "unit": "crossings per unit metric area", "cells": int(len(dm.density)),
-           "cells_measured": int(ok.sum()), "min_cell_area": MIN_BIN_AREA}
+    out = {
+        "global": _jsonable(dm.density_global),
+        "crossings": int(round(float(dm.count.sum()))),
+        "unit": "crossings per unit metric area",
+        "cells": int(len(dm.density)),
+        "cells_measured": int(ok.sum()),
+        "min_cell_area": MIN_BIN_AREA,
+    }
     if len(d):
         order = np.argsort(d)
         cw = np.cumsum(w[order]) / w.sum()
         pick = lambda p: _jsonable(d[order][min(np.searchsorted(cw, p), len(d) - 1)])  # noqa: E731
-        out.update(p10=pick(0.1), median=pick(0.5), p90=pick(0.9),
-                   share_within_tol=_jsonable(density_agreement(dm, None, tol)), tol=tol)
+        out.update(
+            p10=pick(0.1),
+            median=pick(0.5),
+            p90=pick(0.9),
+            share_within_tol=_jsonable(density_agreement(dm, None, tol)),
+            tol=tol,
+        )
     return out
 
 
@@ -449,8 +464,15 @@ def cut_family_crossings(points, offsets, family, stops, origin, arc, bbox, stop
         out_pts.append(pts)
         out_arc.append(ar)
         out_off.append(out_off[-1] + len(pts))
-    return (np.concatenate(out_pts), np.asarray(out_off, np.int64), family, out_stop, origin,
-            np.concatenate(out_arc), int(len(fc.seg_a)))
+    return (
+        np.concatenate(out_pts),
+        np.asarray(out_off, np.int64),
+        family,
+        out_stop,
+        origin,
+        np.concatenate(out_arc),
+        int(len(fc.seg_a)),
+    )
 
 
 class _Lines:

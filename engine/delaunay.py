@@ -27,8 +27,8 @@ import numpy as np
 
 from ._jit import njit, njit_inner
 
-_EPS = 2.0 ** -53  # half an ulp of 1: the unit roundoff of float64
-_SPLITTER = 2.0 ** 27 + 1.0
+_EPS = 2.0**-53  # half an ulp of 1: the unit roundoff of float64
+_SPLITTER = 2.0**27 + 1.0
 _CCW_BOUND = (3.0 + 16.0 * _EPS) * _EPS
 _ICC_BOUND = (10.0 + 96.0 * _EPS) * _EPS
 _WORK = 2048  # float64 scratch for the exact in-circle expansions (needs 1460)
@@ -330,8 +330,7 @@ def _in_disk(pts, tv, t, p, ghost, w):
             x, y = a, b
         s = orient(pts[x, 0], pts[x, 1], pts[y, 0], pts[y, 1], pts[p, 0], pts[p, 1], w)
         return s > 0 or (s == 0 and _strictly_between(pts, x, y, p))
-    return incircle(pts[a, 0], pts[a, 1], pts[b, 0], pts[b, 1], pts[c, 0], pts[c, 1],
-                    pts[p, 0], pts[p, 1], w) > 0
+    return incircle(pts[a, 0], pts[a, 1], pts[b, 0], pts[b, 1], pts[c, 0], pts[c, 1], pts[p, 0], pts[p, 1], w) > 0
 
 
 @njit_inner
@@ -502,11 +501,11 @@ def hilbert_order(points, bits=16):
     p = np.asarray(points, np.float64)
     lo = p.min(axis=0)
     ext = p.max(axis=0) - lo
-    scale = np.where(ext > 0, (2 ** bits - 1) / np.where(ext > 0, ext, 1.0), 0.0)
+    scale = np.where(ext > 0, (2**bits - 1) / np.where(ext > 0, ext, 1.0), 0.0)
     q = np.floor((p - lo) * scale).astype(np.int64)
     x, y = q[:, 0].copy(), q[:, 1].copy()
     d = np.zeros(len(p), np.int64)
-    full = 2 ** bits - 1
+    full = 2**bits - 1
     s = 1 << (bits - 1)
     while s > 0:
         rx = (x & s) > 0

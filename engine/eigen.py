@@ -10,7 +10,7 @@ square. Family 0 = major (tangent e1), 1 = minor (tangent e2).
 
 import numpy as np
 
-from ._jit import njit, njit_inner, njit_inline
+from ._jit import njit, njit_inner
 
 
 @njit_inner
@@ -76,4 +76,4 @@ def anisotropy(tensors):
 def sizes(tensors):
     """Target sizes (n, 2) = (h1, h2), h1 = λ1^(-1/2) ≤ h2 = λ2^(-1/2), Euclidean."""
     l1, l2, _ = eigen_decompose(tensors)
-    return np.stack([l1 ** -0.5, l2 ** -0.5], axis=1)
+    return np.stack([l1**-0.5, l2**-0.5], axis=1)

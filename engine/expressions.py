@@ -16,9 +16,9 @@ import numpy as np
 
 from .errors import SourceError
 
-MAX_LENGTH = 1000   # characters
-MAX_DEPTH = 200     # nesting of operations and calls (a sum of n terms nests n deep)
-MAX_NODES = 2000    # syntax-tree nodes
+MAX_LENGTH = 1000  # characters
+MAX_DEPTH = 200  # nesting of operations and calls (a sum of n terms nests n deep)
+MAX_NODES = 2000  # syntax-tree nodes
 
 _BINARY = {
     ast.Add: np.add,
@@ -114,7 +114,9 @@ def _eval(node, fields, text):
         return float(node.value)
     if isinstance(node, ast.Name):
         if node.id not in fields:
-            raise SourceError(f"--hessian-of {_shown(text)}: unknown field {node.id!r}; available fields: {_available(fields)}")
+            raise SourceError(
+                f"--hessian-of {_shown(text)}: unknown field {node.id!r}; available fields: {_available(fields)}"
+            )
         return np.asarray(fields[node.id], dtype=np.float64)
     if isinstance(node, ast.BinOp) and type(node.op) in _BINARY:
         return _BINARY[type(node.op)](_eval(node.left, fields, text), _eval(node.right, fields, text))
@@ -127,12 +129,16 @@ def _eval(node, fields, text):
         if not (isinstance(idx, ast.Constant) and isinstance(idx.value, int)):
             raise SourceError(f"--hessian-of {_shown(text)}: a component index must be an integer, as in f1[0]")
         if np.ndim(base) != 2 or not (0 <= idx.value < np.shape(base)[1]):
-            raise SourceError(f"--hessian-of {_shown(text)}: component [{idx.value}] does not exist (the field has {np.shape(base)[1] if np.ndim(base) == 2 else 1})")
+            raise SourceError(
+                f"--hessian-of {_shown(text)}: component [{idx.value}] does not exist (the field has {np.shape(base)[1] if np.ndim(base) == 2 else 1})"
+            )
         return base[:, idx.value]
     if isinstance(node, ast.Call) and isinstance(node.func, ast.Name) and not node.keywords:
         name = node.func.id
         if name not in FUNCTIONS:
-            raise SourceError(f"--hessian-of {_shown(text)}: unknown function {name!r}; allowed: {', '.join(FUNCTIONS)}")
+            raise SourceError(
+                f"--hessian-of {_shown(text)}: unknown function {name!r}; allowed: {', '.join(FUNCTIONS)}"
+            )
         fn, arity = FUNCTIONS[name]
         if len(node.args) != arity:
             raise SourceError(f"--hessian-of {_shown(text)}: {name} takes {arity} argument(s)")

@@ -34,10 +34,10 @@ import json
 
 import numpy as np
 
-from ._jit import njit, njit_inner, njit_inline
-from .errors import MetricError, ParameterError
+from ._jit import njit, njit_inline, njit_inner
 from .crossfield_kernel import filled_at
-from .spatial import new_tree, nearest_in, SpatialIndex
+from .errors import MetricError, ParameterError
+from .spatial import SpatialIndex, nearest_in, new_tree
 
 KIND_EQ11, KIND_EQ12, KIND_EQ13, KIND_P1, KIND_GRID = 0, 1, 2, 10, 11
 INTERP_LINEAR, INTERP_LOG = 0, 1
@@ -166,10 +166,10 @@ def _walk(verts, tris, neigh, start, x, y, max_steps):
 
 
 # Walk lengths (triangles) of the point location; typed constants, one compiled _walk.
-WALK_FROM_HINT = np.int64(16)        # from the last triangle found (when the point is near it)
-WALK_FROM_LEAF = np.int64(16)        # from a triangle of a vertex in the point's quadtree leaf
-WALK_FROM_NEAREST = np.int64(256)    # from a triangle of the nearest vertex
-HINT_REACH = 6.0                     # the hint is tried if the point is within this many of its edges
+WALK_FROM_HINT = np.int64(16)  # from the last triangle found (when the point is near it)
+WALK_FROM_LEAF = np.int64(16)  # from a triangle of a vertex in the point's quadtree leaf
+WALK_FROM_NEAREST = np.int64(256)  # from a triangle of the nearest vertex
+HINT_REACH = 6.0  # the hint is tried if the point is within this many of its edges
 
 
 @njit_inline
@@ -276,7 +276,7 @@ def metric_at(fd, x, y, hint):
         ok, m11, m12, m22 = analytic_at(kind, fd[1][0], fd[1][1], x, y)
     else:
         ok, m11, m12, m22 = interpolated_at(fd, x, y, hint)
-    if ok and fd[4].shape[1] > 3:        # a filled field (engine.crossfield): M' below α₁
+    if ok and fd[4].shape[1] > 3:  # a filled field (engine.crossfield): M' below α₁
         return filled_at(fd, x, y, hint, m11, m12, m22)
     return ok, m11, m12, m22
 
@@ -599,8 +599,7 @@ class P1Field(MetricField):
     copied, never modified.
     """
 
-    def __init__(self, vertices, triangles, tensors, interpolation="linear", size_scale=1.0, name="mesh",
-                 index_base=0):
+    def __init__(self, vertices, triangles, tensors, interpolation="linear", size_scale=1.0, name="mesh", index_base=0):
         base = int(index_base)
         verts = np.array(vertices, dtype=np.float64)
         if verts.ndim != 2 or verts.shape[1] < 2:
@@ -620,14 +619,19 @@ class P1Field(MetricField):
             raise MetricError(f"{name}: the mesh has no triangles")
         if tris.min() < 0 or tris.max() >= len(verts):
             bad = int(np.flatnonzero((tris < 0).any(axis=1) | (tris >= len(verts)).any(axis=1))[0])
-            raise MetricError(f"{name}: triangle {bad + base} references a vertex outside "
-                              f"{base}..{len(verts) - 1 + base}")
+            raise MetricError(
+                f"{name}: triangle {bad + base} references a vertex outside {base}..{len(verts) - 1 + base}"
+            )
         if interpolation not in INTERPOLATIONS:
             raise ParameterError(f"interpolation must be one of {list(INTERPOLATIONS)}, got {interpolation!r}")
         used = np.zeros(len(verts), bool)
         used[tris.ravel()] = True
-        check_spd(np.where(used[:, None], tens, 1.0 * np.array([1.0, 0.0, 1.0])), lambda i: f"at vertex {i + base}",
-                  verts, prefix=f"{name}: ")
+        check_spd(
+            np.where(used[:, None], tens, 1.0 * np.array([1.0, 0.0, 1.0])),
+            lambda i: f"at vertex {i + base}",
+            verts,
+            prefix=f"{name}: ",
+        )
         s = _check_size_scale(size_scale)
         # orientation: counter-clockwise; drop zero-area triangles
         p0, p1, p2 = verts[tris[:, 0]], verts[tris[:, 1]], verts[tris[:, 2]]
@@ -635,15 +639,19 @@ class P1Field(MetricField):
             area2 = (p1[:, 0] - p0[:, 0]) * (p2[:, 1] - p0[:, 1]) - (p2[:, 0] - p0[:, 0]) * (p1[:, 1] - p0[:, 1])
         if not np.isfinite(area2).all():
             k = int(np.flatnonzero(~np.isfinite(area2))[0])
-            raise MetricError(f"{name}: triangle {k + base} is too large for floating point (its area overflows; "
-                              f"coordinates up to {np.abs(verts[tris[k]]).max():.3g})")
+            raise MetricError(
+                f"{name}: triangle {k + base} is too large for floating point (its area overflows; "
+                f"coordinates up to {np.abs(verts[tris[k]]).max():.3g})"
+            )
         flip = area2 < 0
         tris[flip] = tris[flip][:, [0, 2, 1]]
         keep = area2 != 0
         self.dropped_triangles = int((~keep).sum())
         if not keep.any():
-            raise MetricError(f"{name}: all {len(tris)} triangles have zero area (their vertices are collinear "
-                              "or coincide); the mesh covers no domain")
+            raise MetricError(
+                f"{name}: all {len(tris)} triangles have zero area (their vertices are collinear "
+                "or coincide); the mesh covers no domain"
+            )
         tris = np.ascontiguousarray(tris[keep])
         self.name = name
         self.size_scale = s
@@ -688,7 +696,9 @@ class P1Field(MetricField):
         v, t = self.vertices, self.triangles
         p0, p1, p2 = v[t[:, 0]], v[t[:, 1]], v[t[:, 2]]
         with np.errstate(all="ignore"):
-            area = 0.5 * np.abs((p1[:, 0] - p0[:, 0]) * (p2[:, 1] - p0[:, 1]) - (p2[:, 0] - p0[:, 0]) * (p1[:, 1] - p0[:, 1]))
+            area = 0.5 * np.abs(
+                (p1[:, 0] - p0[:, 0]) * (p2[:, 1] - p0[:, 1]) - (p2[:, 0] - p0[:, 0]) * (p1[:, 1] - p0[:, 1])
+            )
             d = sqrt_det(self.tensors)
             mean = (d[t[:, 0]] + d[t[:, 1]] + d[t[:, 2]]) / 3.0
             return float((area * mean).sum() * self.data[1][0])
@@ -704,7 +714,9 @@ class GridField(MetricField):
     spacing : (dx, dy)      node spacing, Euclidean
     """
 
-    def __init__(self, tensors, origin=(0.0, 0.0), spacing=(1.0, 1.0), interpolation="linear", size_scale=1.0, name="grid"):
+    def __init__(
+        self, tensors, origin=(0.0, 0.0), spacing=(1.0, 1.0), interpolation="linear", size_scale=1.0, name="grid"
+    ):
         tens = np.array(tensors, dtype=np.float64)
         if tens.ndim != 3 or tens.shape[2] != 3 or tens.shape[0] < 2 or tens.shape[1] < 2:
             raise MetricError(f"{name}: grid tensors must have shape (ny >= 2, nx >= 2, 3), got {tens.shape}")
@@ -738,7 +750,12 @@ class GridField(MetricField):
 
     def describe(self):
         d = super().describe()
-        d.update(shape=list(self.shape), origin=list(self.origin), spacing=list(self.spacing), interpolation=self.interpolation)
+        d.update(
+            shape=list(self.shape),
+            origin=list(self.origin),
+            spacing=list(self.spacing),
+            interpolation=self.interpolation,
+        )
         return d
 
     def unit_cells(self, samples=None):

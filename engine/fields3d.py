@@ -52,8 +52,17 @@ def rows_to_matrices(rows):
 def matrices_to_rows(m):
     """(n, 3, 3) symmetric matrices -> (n, 6) rows (upper triangle, symmetrised)."""
     m = np.asarray(m, dtype=np.float64)
-    return np.stack([m[:, 0, 0], 0.5 * (m[:, 0, 1] + m[:, 1, 0]), 0.5 * (m[:, 0, 2] + m[:, 2, 0]),
-                     m[:, 1, 1], 0.5 * (m[:, 1, 2] + m[:, 2, 1]), m[:, 2, 2]], axis=1)
+    return np.stack(
+        [
+            m[:, 0, 0],
+            0.5 * (m[:, 0, 1] + m[:, 1, 0]),
+            0.5 * (m[:, 0, 2] + m[:, 2, 0]),
+            m[:, 1, 1],
+            0.5 * (m[:, 1, 2] + m[:, 2, 1]),
+            m[:, 2, 2],
+        ],
+        axis=1,
+    )
 
 
 def frame_to_rows(sizes, frame):
@@ -182,7 +191,9 @@ def spd_check_3d(rows, where, labels=None):
         i = int(bad[0])
         what = "is not finite" if not finite[i] else f"is not positive-definite (smallest eigenvalue {lam_min[i]:.6g})"
         name = labels(i) if labels else f"row {i}"
-        raise MetricError(f"{where}: tensor at {name} {what}: {tuple(np.round(r[i], 6))} ({len(bad)} bad tensors in all)")
+        raise MetricError(
+            f"{where}: tensor at {name} {what}: {tuple(np.round(r[i], 6))} ({len(bad)} bad tensors in all)"
+        )
 
 
 def _check_size_scale(size_scale):
@@ -195,7 +206,9 @@ def _check_size_scale(size_scale):
 def _check_box(bbox, what="bbox"):
     b = np.asarray(bbox, dtype=np.float64).reshape(-1)
     if b.shape != (6,) or not np.isfinite(b).all() or not (b[3:] > b[:3]).all():
-        raise ParameterError(f"{what} must be 6 finite numbers xmin ymin zmin xmax ymax zmax with max > min, got {bbox!r}")
+        raise ParameterError(
+            f"{what} must be 6 finite numbers xmin ymin zmin xmax ymax zmax with max > min, got {bbox!r}"
+        )
     return b
 
 
@@ -244,12 +257,40 @@ def _math(name):
 exact_exp, exact_log = _math("exp"), _math("log")
 
 _EXPR_FUNCS = {name: _math(name) for name in _MATH_OPS}
-_EXPR_FUNCS.update({"sqrt": np.sqrt, "abs": np.abs, "min": np.minimum, "max": np.maximum, "minimum": np.minimum,
-                    "maximum": np.maximum, "where": np.where})
+_EXPR_FUNCS.update(
+    {
+        "sqrt": np.sqrt,
+        "abs": np.abs,
+        "min": np.minimum,
+        "max": np.maximum,
+        "minimum": np.minimum,
+        "maximum": np.maximum,
+        "where": np.where,
+    }
+)
 _EXPR_CONSTS = {"pi": np.pi, "e": np.e}
-_EXPR_NODES = (ast.Expression, ast.BinOp, ast.UnaryOp, ast.Call, ast.Name, ast.Load, ast.Constant,
-               ast.Add, ast.Sub, ast.Mult, ast.Div, ast.Pow, ast.USub, ast.UAdd, ast.Mod,
-               ast.Compare, ast.Lt, ast.LtE, ast.Gt, ast.GtE)
+_EXPR_NODES = (
+    ast.Expression,
+    ast.BinOp,
+    ast.UnaryOp,
+    ast.Call,
+    ast.Name,
+    ast.Load,
+    ast.Constant,
+    ast.Add,
+    ast.Sub,
+    ast.Mult,
+    ast.Div,
+    ast.Pow,
+    ast.USub,
+    ast.UAdd,
+    ast.Mod,
+    ast.Compare,
+    ast.Lt,
+    ast.LtE,
+    ast.Gt,
+    ast.GtE,
+)
 
 
 class SizeExpression:
@@ -270,7 +311,12 @@ class SizeExpression:
         for node in ast.walk(tree):
             if not isinstance(node, _EXPR_NODES):
                 raise ParameterError(f"{what} {self.text!r}: {type(node).__name__} is not allowed in a size expression")
-            if isinstance(node, ast.Name) and node.id not in _EXPR_FUNCS and node.id not in _EXPR_CONSTS and node.id != variable:
+            if (
+                isinstance(node, ast.Name)
+                and node.id not in _EXPR_FUNCS
+                and node.id not in _EXPR_CONSTS
+                and node.id != variable
+            ):
                 raise ParameterError(f"{what} {self.text!r}: unknown name {node.id!r} (the variable is {variable!r})")
             if isinstance(node, ast.Call) and not (isinstance(node.func, ast.Name) and node.func.id in _EXPR_FUNCS):
                 raise ParameterError(f"{what} {self.text!r}: only the functions {', '.join(_EXPR_FUNCS)} may be called")
@@ -327,7 +373,7 @@ class MetricField3D:
         out = np.full((len(p), 6), np.nan)
         ins = self.in_box(p)
         if ins.any():
-            out[ins] = self._rows(p[ins]) / (self.size_scale ** 2)
+            out[ins] = self._rows(p[ins]) / (self.size_scale**2)
         return out
 
     def with_size_scale(self, size_scale):
@@ -339,8 +385,12 @@ class MetricField3D:
 
     def describe(self):
         """JSON-serialisable description."""
-        return {"name": self.name, "kind": type(self).__name__, "size_scale": self.size_scale,
-                "bbox": [float(v) for v in self.bbox]}
+        return {
+            "name": self.name,
+            "kind": type(self).__name__,
+            "size_scale": self.size_scale,
+            "bbox": [float(v) for v in self.bbox],
+        }
 
     def __repr__(self):
         return f"<{type(self).__name__} {self.name!r} bbox={tuple(np.round(self.bbox, 6))}>"
@@ -363,8 +413,16 @@ class SphericalField(MetricField3D):
     φ family's half-planes Δφ apart — all three exactly integrable (outside the r_core tube).
     """
 
-    def __init__(self, center=(0.0, 0.0, 0.0), hr="0.08+0.06*r", h_theta=15.0, h_phi=24.0,
-                 bbox=DEFAULT_BOX, r_core=0.05, size_scale=1.0):
+    def __init__(
+        self,
+        center=(0.0, 0.0, 0.0),
+        hr="0.08+0.06*r",
+        h_theta=15.0,
+        h_phi=24.0,
+        bbox=DEFAULT_BOX,
+        r_core=0.05,
+        size_scale=1.0,
+    ):
         c = np.asarray(center, dtype=np.float64).reshape(-1)
         if c.shape != (3,) or not np.isfinite(c).all():
             raise ParameterError(f"--center must be 3 finite numbers X Y Z, got {center!r}")
@@ -388,8 +446,10 @@ class SphericalField(MetricField3D):
         h = self.hr(r_probe)
         bad = np.flatnonzero(~(np.isfinite(h) & (h > 0)))
         if len(bad):
-            raise ParameterError(f"--hr {self.hr.text!r} must be a positive size for r in [0, {r_max:.4g}], "
-                                 f"but gives {h[bad[0]]!r} at r = {r_probe[bad[0]]:.4g}")
+            raise ParameterError(
+                f"--hr {self.hr.text!r} must be a positive size for r in [0, {r_max:.4g}], "
+                f"but gives {h[bad[0]]!r} at r = {r_probe[bad[0]]:.4g}"
+            )
 
     def spherical_frame(self, xyz):
         """(r (n,), frame (n, 3, 3)) with columns e_r, e_θ, e_φ at points (n, 3).
@@ -421,8 +481,14 @@ class SphericalField(MetricField3D):
         d = np.asarray(xyz, dtype=np.float64).reshape(-1, 3) - self.center
         rho = np.sqrt(d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1])
         r = np.sqrt(rho * rho + d[:, 2] * d[:, 2])
-        h = np.stack([self.hr(r), np.radians(self.h_theta) * np.maximum(r, self.r_core),
-                      np.radians(self.h_phi) * np.maximum(rho, self.r_core)], axis=1)
+        h = np.stack(
+            [
+                self.hr(r),
+                np.radians(self.h_theta) * np.maximum(r, self.r_core),
+                np.radians(self.h_phi) * np.maximum(rho, self.r_core),
+            ],
+            axis=1,
+        )
         return h * self.size_scale
 
     def _rows(self, xyz):
@@ -436,8 +502,13 @@ class SphericalField(MetricField3D):
 
     def describe(self):
         d = super().describe()
-        d.update(center=[float(v) for v in self.center], hr=self.hr.text, h_theta_deg=self.h_theta,
-                 h_phi_deg=self.h_phi, r_core=self.r_core)
+        d.update(
+            center=[float(v) for v in self.center],
+            hr=self.hr.text,
+            h_theta_deg=self.h_theta,
+            h_phi_deg=self.h_phi,
+            r_core=self.r_core,
+        )
         return d
 
 
@@ -456,8 +527,15 @@ class GridField3D(MetricField3D):
     non-finite or non-positive-definite tensor is an error naming its node.
     """
 
-    def __init__(self, tensors, origin=(0.0, 0.0, 0.0), spacing=(1.0, 1.0, 1.0), interpolation="linear",
-                 size_scale=1.0, name="grid3d"):
+    def __init__(
+        self,
+        tensors,
+        origin=(0.0, 0.0, 0.0),
+        spacing=(1.0, 1.0, 1.0),
+        interpolation="linear",
+        size_scale=1.0,
+        name="grid3d",
+    ):
         tens = np.array(tensors, dtype=np.float64)
         if tens.ndim != 4 or tens.shape[3] != 6 or min(tens.shape[:3]) < 2:
             raise MetricError(f"{name}: grid tensors must have shape (nz >= 2, ny >= 2, nx >= 2, 6), got {tens.shape}")
@@ -468,7 +546,9 @@ class GridField3D(MetricField3D):
         if h.shape != (3,) or not (np.isfinite(h).all() and (h > 0).all()):
             raise SourceError(f"{name}: spacing must be 3 positive numbers, got {spacing!r}")
         if interpolation not in INTERPOLATIONS_3D:
-            raise ParameterError(f"{name}: interpolation must be one of {', '.join(INTERPOLATIONS_3D)}, got {interpolation!r}")
+            raise ParameterError(
+                f"{name}: interpolation must be one of {', '.join(INTERPOLATIONS_3D)}, got {interpolation!r}"
+            )
         nz, ny, nx = tens.shape[:3]
         flat = tens.reshape(-1, 6)
 
@@ -521,8 +601,12 @@ class GridField3D(MetricField3D):
 
     def describe(self):
         d = super().describe()
-        d.update(shape=list(self.shape), origin=[float(v) for v in self.origin],
-                 spacing=[float(v) for v in self.spacing], interpolation=self.interpolation)
+        d.update(
+            shape=list(self.shape),
+            origin=[float(v) for v in self.origin],
+            spacing=[float(v) for v in self.spacing],
+            interpolation=self.interpolation,
+        )
         return d
 
 
@@ -554,8 +638,13 @@ def sample_grid3d(field, shape, bbox=None, interpolation="linear"):
     nodes = grid_nodes(b, (nx, ny, nz))
     rows = field.metric(nodes.reshape(-1, 3))
     spacing = (b[3:] - b[:3]) / (np.array([nx, ny, nz]) - 1)
-    return GridField3D(rows.reshape(nz, ny, nx, 6), origin=b[:3], spacing=spacing, interpolation=interpolation,
-                       name=f"{field.name} sampled {nx}x{ny}x{nz}")
+    return GridField3D(
+        rows.reshape(nz, ny, nx, 6),
+        origin=b[:3],
+        spacing=spacing,
+        interpolation=interpolation,
+        name=f"{field.name} sampled {nx}x{ny}x{nz}",
+    )
 
 
 # ----------------------------------------------------------------------------------------------
@@ -565,12 +654,19 @@ def save_grid3d(path, field):
     """Write a :class:`GridField3D` as ``.npz`` (format in the module docstring), atomically."""
     if not isinstance(field, GridField3D):
         raise ParameterError(f"{path}: only grid fields can be saved as grid files, got {type(field).__name__}")
-    tens = np.asarray(field.tensors) / field.size_scale ** 2
+    tens = np.asarray(field.tensors) / field.size_scale**2
 
     def write(f):
-        np.savez_compressed(f, format=np.array(GRID_FORMAT), version=np.array(GRID_VERSION), tensors=tens,
-                            origin=field.origin, spacing=field.spacing,
-                            interpolation=np.array(field.interpolation), name=np.array(field.name))
+        np.savez_compressed(
+            f,
+            format=np.array(GRID_FORMAT),
+            version=np.array(GRID_VERSION),
+            tensors=tens,
+            origin=field.origin,
+            spacing=field.spacing,
+            interpolation=np.array(field.interpolation),
+            name=np.array(field.name),
+        )
 
     write_atomic(path, write)
 
@@ -602,8 +698,9 @@ def load_grid3d(path, interpolation=None, size_scale=1.0):
     interp = interpolation or str(arrays.get("interpolation", "linear"))
     name = os.path.basename(path)
     try:
-        return GridField3D(tens, arrays["origin"], arrays["spacing"], interpolation=interp,
-                           size_scale=size_scale, name=name)
+        return GridField3D(
+            tens, arrays["origin"], arrays["spacing"], interpolation=interp, size_scale=size_scale, name=name
+        )
     except MetricError as exc:
         raise MetricError(f"{path}: {exc}") from None
 
@@ -617,22 +714,50 @@ SOURCES_3D = {"spherical": "spherical metric about --center: h_r = --hr(r), h_θ
 def add_source3d_arguments(parser):
     """SOURCE positional and the options of the 3-D sources."""
     parser.add_argument("source", metavar="SOURCE", help="'spherical' or a 3-D grid file (.npz, see engine.fields3d)")
-    parser.add_argument("--center", type=float, nargs=3, default=(0.0, 0.0, 0.0), metavar=("X", "Y", "Z"),
-                        help="centre of the spherical metric (default 0 0 0)")
-    parser.add_argument("--hr", default="0.08+0.06*r", metavar="EXPR",
-                        help="radial size h_r(r) as an expression of r, Euclidean (default 0.08+0.06*r)")
-    parser.add_argument("--h-theta", type=float, default=15.0, metavar="DEG",
-                        help="polar angular size in degrees: h_theta = r*DEG (default 15)")
-    parser.add_argument("--h-phi", type=float, default=24.0, metavar="DEG",
-                        help="azimuthal angular size in degrees: h_phi = r*sin(theta)*DEG (default 24)")
-    parser.add_argument("--bbox", type=float, nargs=6, default=DEFAULT_BOX, metavar="V",
-                        help="domain box of the spherical metric: xmin ymin zmin xmax ymax zmax (default -1 -1 -1 1 1 1)")
-    parser.add_argument("--size-scale", type=float, default=1.0, metavar="S",
-                        help="multiply every target size by S (M/S^2)")
+    parser.add_argument(
+        "--center",
+        type=float,
+        nargs=3,
+        default=(0.0, 0.0, 0.0),
+        metavar=("X", "Y", "Z"),
+        help="centre of the spherical metric (default 0 0 0)",
+    )
+    parser.add_argument(
+        "--hr",
+        default="0.08+0.06*r",
+        metavar="EXPR",
+        help="radial size h_r(r) as an expression of r, Euclidean (default 0.08+0.06*r)",
+    )
+    parser.add_argument(
+        "--h-theta",
+        type=float,
+        default=15.0,
+        metavar="DEG",
+        help="polar angular size in degrees: h_theta = r*DEG (default 15)",
+    )
+    parser.add_argument(
+        "--h-phi",
+        type=float,
+        default=24.0,
+        metavar="DEG",
+        help="azimuthal angular size in degrees: h_phi = r*sin(theta)*DEG (default 24)",
+    )
+    parser.add_argument(
+        "--bbox",
+        type=float,
+        nargs=6,
+        default=DEFAULT_BOX,
+        metavar="V",
+        help="domain box of the spherical metric: xmin ymin zmin xmax ymax zmax (default -1 -1 -1 1 1 1)",
+    )
+    parser.add_argument(
+        "--size-scale", type=float, default=1.0, metavar="S", help="multiply every target size by S (M/S^2)"
+    )
 
 
-def load_field3d(source, center=(0.0, 0.0, 0.0), hr="0.08+0.06*r", h_theta=15.0, h_phi=24.0,
-                 bbox=DEFAULT_BOX, size_scale=1.0):
+def load_field3d(
+    source, center=(0.0, 0.0, 0.0), hr="0.08+0.06*r", h_theta=15.0, h_phi=24.0, bbox=DEFAULT_BOX, size_scale=1.0
+):
     """A 3-D field from 'spherical' (with its options) or a grid file path."""
     if source == "spherical":
         return SphericalField(center=center, hr=hr, h_theta=h_theta, h_phi=h_phi, bbox=bbox, size_scale=size_scale)
@@ -643,5 +768,12 @@ def load_field3d(source, center=(0.0, 0.0, 0.0), hr="0.08+0.06*r", h_theta=15.0,
 
 def field3d_from_args(args):
     """The field described by parsed arguments (see :func:`add_source3d_arguments`)."""
-    return load_field3d(args.source, center=args.center, hr=args.hr, h_theta=args.h_theta, h_phi=args.h_phi,
-                        bbox=args.bbox, size_scale=args.size_scale)
+    return load_field3d(
+        args.source,
+        center=args.center,
+        hr=args.hr,
+        h_theta=args.h_theta,
+        h_phi=args.h_phi,
+        bbox=args.bbox,
+        size_scale=args.size_scale,
+    )

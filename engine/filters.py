@@ -28,7 +28,7 @@ def kernel_symmetry(w):
     if len(w) % 2 == 0:
         return 0
     r = len(w) // 2
-    left, right = w[r - 1::-1] if r else w[:0], w[r + 1:]
+    left, right = w[r - 1 :: -1] if r else w[:0], w[r + 1 :]
     if np.all(np.abs(right - left) <= DBL_EPSILON):
         return 1
     if np.all(np.abs(right + left) <= DBL_EPSILON):
@@ -61,7 +61,7 @@ def correlate1d(a, w, axis):
     n = a.shape[axis]
 
     def tap(offset):  # in[i + offset] for every output i (offset in [-size1, size2])
-        return p[size1 + offset: size1 + offset + n]
+        return p[size1 + offset : size1 + offset + n]
 
     symmetry = kernel_symmetry(w)
     if symmetry:

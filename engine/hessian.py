@@ -195,8 +195,10 @@ def _check_values(vertices, values, where):
     bad = ~np.isfinite(v)
     if bad.any():
         i = int(np.flatnonzero(bad)[0])
-        raise SourceError(f"{where}: {int(bad.sum())} solution values are NaN or infinite; the first is at vertex {i} "
-                          f"(x, y) = ({vertices[i][0]:.6g}, {vertices[i][1]:.6g})")
+        raise SourceError(
+            f"{where}: {int(bad.sum())} solution values are NaN or infinite; the first is at vertex {i} "
+            f"(x, y) = ({vertices[i][0]:.6g}, {vertices[i][1]:.6g})"
+        )
     return np.ascontiguousarray(v)
 
 
@@ -245,8 +247,13 @@ def hessian_l2(vertices, triangles, values, where="solution"):
     uy = _project_p1(t, gy, area, n)
     gxx, gxy, _ = _p0_gradients(v, t, ux)
     gyx, gyy, _ = _p0_gradients(v, t, uy)
-    H = np.column_stack([_project_p1(t, gxx, area, n), 0.5 * (_project_p1(t, gxy, area, n) + _project_p1(t, gyx, area, n)),
-                         _project_p1(t, gyy, area, n)])
+    H = np.column_stack(
+        [
+            _project_p1(t, gxx, area, n),
+            0.5 * (_project_p1(t, gxy, area, n) + _project_p1(t, gyx, area, n)),
+            _project_p1(t, gyy, area, n),
+        ]
+    )
     bnd = boundary_vertices(t, n)
     if bnd.any() and not bnd.all():
         e = mesh_edges(t)
@@ -284,7 +291,7 @@ def gaussian_kernels(sigma, truncate=4.0):
     w0 = g / g.sum()
     w1 = i * g
     w1 = w1 / (i * w1).sum()
-    w2 = (i * i / sigma ** 4 - 1.0 / sigma ** 2) * g
+    w2 = (i * i / sigma**4 - 1.0 / sigma**2) * g
     w2 = w2 - w0 * w2.sum()
     w2 = 2.0 * w2 / (i * i * w2).sum()
     return w0, w1, w2
@@ -302,7 +309,9 @@ def hessian_grid(values, method="gaussian", sigma=1.0, spacing=(1.0, 1.0), where
     bad = ~np.isfinite(u)
     if bad.any():
         j, i = np.argwhere(bad)[0]
-        raise SourceError(f"{where}: {int(bad.sum())} values are NaN or infinite; the first at pixel (x, y) = ({i}, {j})")
+        raise SourceError(
+            f"{where}: {int(bad.sum())} values are NaN or infinite; the first at pixel (x, y) = ({i}, {j})"
+        )
     dx, dy = float(spacing[0]), float(spacing[1])
     if method == "gaussian":
         if not (sigma > 0):

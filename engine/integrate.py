@@ -23,50 +23,76 @@ Parameter vector ``prm`` (float64), by index — see :data:`PRM_NAMES`.
 
 import numpy as np
 
-from ._jit import njit, njit_inner, njit_inline
+from ._jit import njit_inline, njit_inner
 from .eigen import deviator
 from .fields import metric_at, metric_at_cold
-from .pseudomesh import (STOP_ANISOTROPY, STOP_DIRECTION, STOP_DOMAIN, STOP_LENGTH,
-                         STOP_LOOP, STOP_PROXIMITY, STOP_STEP)
 from .nocross import step_crosses
+from .pseudomesh import STOP_ANISOTROPY, STOP_DIRECTION, STOP_DOMAIN, STOP_LENGTH, STOP_LOOP, STOP_PROXIMITY, STOP_STEP
 from .spatial import QUERY_STACK, qt_insert, qt_query_ellipse, qt_query_ellipse_leaves
 
 # indices into the parameter vector
-P_TAN_THETA = 0     # tan(θ_p): proximity cone half-angle about the normal, in metric space
-P_DP = 1            # d_p: proximity distance (metric)
-P_MIN_ANISO = 2     # min anisotropy r/t
-P_MAX_STEP = 3      # largest step (metric length)
-P_TOL = 4           # RK error tolerance, relative to the local size along the line
-P_MAX_LEN = 5       # maximum metric length of a half-line
-P_MAX_PTS = 6       # maximum number of points of a half-line
-P_COS_TURN = 7      # cos of the largest turn of the tangent within one step
-P_COS_PAR = 8       # same-family segments count only if |cos(angle)| ≥ this (parallel-ish)
-P_SELF_EXCL = 9     # own-line items closer than this along the line (metric arc) are ignored
-P_GRACE = 10        # metric arc during which a separatrix line ignores the anisotropy stop
-P_DS = 11           # seed distance d_s (metric), used by placement
-P_D_ACCEPT = 12     # a seed is traced only if its nearest same-family line is ≥ this (metric)
+P_TAN_THETA = 0  # tan(θ_p): proximity cone half-angle about the normal, in metric space
+P_DP = 1  # d_p: proximity distance (metric)
+P_MIN_ANISO = 2  # min anisotropy r/t
+P_MAX_STEP = 3  # largest step (metric length)
+P_TOL = 4  # RK error tolerance, relative to the local size along the line
+P_MAX_LEN = 5  # maximum metric length of a half-line
+P_MAX_PTS = 6  # maximum number of points of a half-line
+P_COS_TURN = 7  # cos of the largest turn of the tangent within one step
+P_COS_PAR = 8  # same-family segments count only if |cos(angle)| ≥ this (parallel-ish)
+P_SELF_EXCL = 9  # own-line items closer than this along the line (metric arc) are ignored
+P_GRACE = 10  # metric arc during which a separatrix line ignores the anisotropy stop
+P_DS = 11  # seed distance d_s (metric), used by placement
+P_D_ACCEPT = 12  # a seed is traced only if its nearest same-family line is ≥ this (metric)
 P_SEED_STRIDE = 13  # metric arc between seed candidates along a line
-P_MIN_LEN = 14      # lines shorter than this (metric) are discarded
-P_MIDGAP = 15       # 1: move seeds to the middle of gaps narrower than 2 units; 0: paper
-P_PROX_TOL = 16     # metric arc a line may stay too close before it stops (0: the paper's rule)
+P_MIN_LEN = 14  # lines shorter than this (metric) are discarded
+P_MIDGAP = 15  # 1: move seeds to the middle of gaps narrower than 2 units; 0: paper
+P_PROX_TOL = 16  # metric arc a line may stay too close before it stops (0: the paper's rule)
 N_PRM = 17
-PRM_NAMES = ("tan_theta_p", "d_p", "min_anisotropy", "max_step", "rk_tol", "max_length",
-             "max_points", "cos_turn", "cos_parallel", "self_exclusion", "grace",
-             "d_s", "d_accept", "seed_stride", "min_line_length", "midgap", "proximity_tolerance")
+PRM_NAMES = (
+    "tan_theta_p",
+    "d_p",
+    "min_anisotropy",
+    "max_step",
+    "rk_tol",
+    "max_length",
+    "max_points",
+    "cos_turn",
+    "cos_parallel",
+    "self_exclusion",
+    "grace",
+    "d_s",
+    "d_accept",
+    "seed_stride",
+    "min_line_length",
+    "midgap",
+    "proximity_tolerance",
+)
 
 # Dormand–Prince 5(4) tableau: stage nodes use rows of _DP_A; the 7th stage is the 5th-order
 # solution (FSAL), _DP_E = b5 − b4 gives the embedded error estimate.
-_DP_A = np.array([
-    [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-    [1.0 / 5, 0.0, 0.0, 0.0, 0.0, 0.0],
-    [3.0 / 40, 9.0 / 40, 0.0, 0.0, 0.0, 0.0],
-    [44.0 / 45, -56.0 / 15, 32.0 / 9, 0.0, 0.0, 0.0],
-    [19372.0 / 6561, -25360.0 / 2187, 64448.0 / 6561, -212.0 / 729, 0.0, 0.0],
-    [9017.0 / 3168, -355.0 / 33, 46732.0 / 5247, 49.0 / 176, -5103.0 / 18656, 0.0],
-    [35.0 / 384, 0.0, 500.0 / 1113, 125.0 / 192, -2187.0 / 6784, 11.0 / 84],
-])
-_DP_E = np.array([35.0 / 384 - 5179.0 / 57600, 0.0, 500.0 / 1113 - 7571.0 / 16695, 125.0 / 192 - 393.0 / 640,
-                  -2187.0 / 6784 + 92097.0 / 339200, 11.0 / 84 - 187.0 / 2100, -1.0 / 40])
+_DP_A = np.array(
+    [
+        [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [1.0 / 5, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [3.0 / 40, 9.0 / 40, 0.0, 0.0, 0.0, 0.0],
+        [44.0 / 45, -56.0 / 15, 32.0 / 9, 0.0, 0.0, 0.0],
+        [19372.0 / 6561, -25360.0 / 2187, 64448.0 / 6561, -212.0 / 729, 0.0, 0.0],
+        [9017.0 / 3168, -355.0 / 33, 46732.0 / 5247, 49.0 / 176, -5103.0 / 18656, 0.0],
+        [35.0 / 384, 0.0, 500.0 / 1113, 125.0 / 192, -2187.0 / 6784, 11.0 / 84],
+    ]
+)
+_DP_E = np.array(
+    [
+        35.0 / 384 - 5179.0 / 57600,
+        0.0,
+        500.0 / 1113 - 7571.0 / 16695,
+        125.0 / 192 - 393.0 / 640,
+        -2187.0 / 6784 + 92097.0 / 339200,
+        11.0 / 84 - 187.0 / 2100,
+        -1.0 / 40,
+    ]
+)
 
 
 @njit_inner
@@ -165,9 +191,9 @@ def closest_on_segment(m11, m12, m22, px, py, ax, ay, bx, by):
 
 # Typed constants for arguments of compiled (not inlined) helpers: a bare literal such as -1 makes
 # numba compile one more specialisation of the callee (Literal[int](-1)) per distinct value.
-NO_LINE = np.int64(-7)   # "no own line" for segment_candidates
-NO_ITEM = np.int64(-1)   # "no previous point" for add_item
-QUERY_STRETCH = 1.5   # metric balls are searched this much wider: M(p) may overestimate distances
+NO_LINE = np.int64(-7)  # "no own line" for segment_candidates
+NO_ITEM = np.int64(-1)  # "no previous point" for add_item
+QUERY_STRETCH = 1.5  # metric balls are searched this much wider: M(p) may overestimate distances
 
 
 @njit_inner
@@ -180,8 +206,28 @@ def pair_distance(m11, m12, m22, item_m, q, wx, wy):
 
 
 @njit_inner
-def segment_candidates(tree, item_back, item_line, item_fam, item_arc, item_dir,
-                       family, px, py, dirx, diry, m11, m12, m22, r, cos_par, line, arc, excl, buf):
+def segment_candidates(
+    tree,
+    item_back,
+    item_line,
+    item_fam,
+    item_arc,
+    item_dir,
+    family,
+    px,
+    py,
+    dirx,
+    diry,
+    m11,
+    m12,
+    m22,
+    r,
+    cos_par,
+    line,
+    arc,
+    excl,
+    buf,
+):
     """Collect ids of same-family items within metric distance ``r`` of p (metric M = M(p))
     whose segments may count (helper for queries). Callers add to ``r`` the metric length of a
     segment (the largest step), so that a segment crossing their ball has an end point inside.
@@ -208,8 +254,28 @@ def segment_candidates(tree, item_back, item_line, item_fam, item_arc, item_dir,
 
 
 @njit_inline
-def proximity_hit(tree, item_xy, item_back, item_line, item_fam, item_arc, item_dir, item_m,
-                  family, px, py, dirx, diry, m11, m12, m22, prm, line, arc, buf):
+def proximity_hit(
+    tree,
+    item_xy,
+    item_back,
+    item_line,
+    item_fam,
+    item_arc,
+    item_dir,
+    item_m,
+    family,
+    px,
+    py,
+    dirx,
+    diry,
+    m11,
+    m12,
+    m22,
+    prm,
+    line,
+    arc,
+    buf,
+):
     """Is a same-family line within d_p of p, inside the ±θ_p cone about the normal?
 
     Distances are metric, with M = M(p); the cone is measured in metric space (for an isotropic
@@ -217,9 +283,28 @@ def proximity_hit(tree, item_xy, item_back, item_line, item_fam, item_arc, item_
     """
     dp = prm[P_DP]
     excl = prm[P_SELF_EXCL]
-    n = segment_candidates(tree, item_back, item_line, item_fam, item_arc, item_dir, family,
-                           px, py, dirx, diry, m11, m12, m22, QUERY_STRETCH * dp + prm[P_MAX_STEP], prm[P_COS_PAR],
-                           line, arc, excl, buf)
+    n = segment_candidates(
+        tree,
+        item_back,
+        item_line,
+        item_fam,
+        item_arc,
+        item_dir,
+        family,
+        px,
+        py,
+        dirx,
+        diry,
+        m11,
+        m12,
+        m22,
+        QUERY_STRETCH * dp + prm[P_MAX_STEP],
+        prm[P_COS_PAR],
+        line,
+        arc,
+        excl,
+        buf,
+    )
     if n > len(buf):
         return -2  # caller grows the buffer and asks again
     nx, ny = -diry, dirx
@@ -245,16 +330,56 @@ def proximity_hit(tree, item_xy, item_back, item_line, item_fam, item_arc, item_
 
 
 @njit_inline
-def side_distances(tree, item_xy, item_back, item_line, item_fam, item_arc, item_dir, item_m,
-                   family, px, py, dirx, diry, m11, m12, m22, dmax, margin, cos_par, buf):
+def side_distances(
+    tree,
+    item_xy,
+    item_back,
+    item_line,
+    item_fam,
+    item_arc,
+    item_dir,
+    item_m,
+    family,
+    px,
+    py,
+    dirx,
+    diry,
+    m11,
+    m12,
+    m22,
+    dmax,
+    margin,
+    cos_par,
+    buf,
+):
     """Metric distances from p to the nearest same-family line on each side of the normal.
 
     Returns (d_plus, d_minus, d_min): along +n = (−diry, dirx), along −n, and overall, each
     capped at ``dmax``. Only parallel-ish segments count; ``margin`` is the metric length of
     the longest segment. d_min < 0 means "grow the buffer".
     """
-    n = segment_candidates(tree, item_back, item_line, item_fam, item_arc, item_dir, family,
-                           px, py, dirx, diry, m11, m12, m22, QUERY_STRETCH * dmax + margin, cos_par, NO_LINE, 0.0, 0.0, buf)
+    n = segment_candidates(
+        tree,
+        item_back,
+        item_line,
+        item_fam,
+        item_arc,
+        item_dir,
+        family,
+        px,
+        py,
+        dirx,
+        diry,
+        m11,
+        m12,
+        m22,
+        QUERY_STRETCH * dmax + margin,
+        cos_par,
+        NO_LINE,
+        0.0,
+        0.0,
+        buf,
+    )
     if n > len(buf):
         return 0.0, 0.0, -1.0
     nx, ny = -diry, dirx
@@ -278,8 +403,28 @@ def side_distances(tree, item_xy, item_back, item_line, item_fam, item_arc, item
 
 
 @njit_inline
-def any_line_within(tree, item_xy, item_back, item_line, item_fam, item_arc, item_dir, item_m,
-                    family, px, py, dirx, diry, m11, m12, m22, dist, margin, cos_par, buf):
+def any_line_within(
+    tree,
+    item_xy,
+    item_back,
+    item_line,
+    item_fam,
+    item_arc,
+    item_dir,
+    item_m,
+    family,
+    px,
+    py,
+    dirx,
+    diry,
+    m11,
+    m12,
+    m22,
+    dist,
+    margin,
+    cos_par,
+    buf,
+):
     """Is some parallel-ish same-family line closer than ``dist`` (metric, M = M(p)) to p?
 
     ``margin``: the metric length of the longest segment. Returns 1 (yes), 0 (no) or -1 (grow
@@ -388,11 +533,11 @@ def integrate_half(fd, family, store, start_item, x, y, dx, dy, arc_sign, line, 
     back = start_item
     sx, sy = x, y
     n_added = 0
-    trigger = -1          # item where the line first came too close (-1: not close)
+    trigger = -1  # item where the line first came too close (-1: not close)
     trigger_arc = 0.0
     stop = STOP_LENGTH
-    cut = True            # a natural end: cut back to ``trigger`` if the line is still too close
-    fsal = False          # the first step evaluates its first stage (a separatrix's start direction is given)
+    cut = True  # a natural end: cut back to ``trigger`` if the line is still too close
+    fsal = False  # the first step evaluates its first stage (a separatrix's start direction is given)
     while True:
         if n_added >= max_pts or arc >= max_len:
             stop = STOP_LENGTH
@@ -400,8 +545,9 @@ def integrate_half(fd, family, store, start_item, x, y, dx, dy, arc_sign, line, 
         size_t = 1.0 / max(mnorm(m11, m12, m22, dx, dy), 1e-300)
         h = min(h, max_step * size_t)
         h_min = 1e-6 * size_t
-        status, nx_, ny_, err, ndx, ndy, aniso, n11, n12, n22 = rk_step(fd, family, x, y, dx, dy, h,
-                                                                         cos_turn, hint, kbuf, fsal)
+        status, nx_, ny_, err, ndx, ndy, aniso, n11, n12, n22 = rk_step(
+            fd, family, x, y, dx, dy, h, cos_turn, hint, kbuf, fsal
+        )
         if status == 1:
             if h > 0.02 * size_t:
                 h *= 0.5
@@ -410,8 +556,9 @@ def integrate_half(fd, family, store, start_item, x, y, dx, dy, arc_sign, line, 
             if trigger < 0:
                 bx, by, s = _boundary_point(fd, x, y, dx, dy, 4.0 * h, hint)
                 if s > 1e-3 * size_t:
-                    q = add_item(store, bx, by, line, family, arc_sign * (arc + s / size_t), dx, dy, back,
-                                 m11, m12, m22)
+                    q = add_item(
+                        store, bx, by, line, family, arc_sign * (arc + s / size_t), dx, dy, back, m11, m12, m22
+                    )
                     if q >= 0:
                         n_added += 1
             break
@@ -423,7 +570,7 @@ def integrate_half(fd, family, store, start_item, x, y, dx, dy, arc_sign, line, 
             break
         enorm = err / (tol * size_t)
         if enorm > 1.0:
-            h *= max(0.2, 0.9 * enorm ** -0.2)
+            h *= max(0.2, 0.9 * enorm**-0.2)
             if h < h_min:
                 stop = STOP_STEP
                 break
@@ -434,13 +581,25 @@ def integrate_half(fd, family, store, start_item, x, y, dx, dy, arc_sign, line, 
         arc += dl
         q = add_item(store, nx_, ny_, line, family, arc_sign * arc, ndx, ndy, back, n11, n12, n22)
         if q < 0:
-            stop, cut = STOP_LENGTH, False     # the store is full
+            stop, cut = STOP_LENGTH, False  # the store is full
             break
         n_added += 1
         # a step through a same-family segment ends the line before it (issue 15 §3)
         while True:
-            crossed = step_crosses(tree, item_back, item_line, item_fam, family, back, q, n11, n12, n22,
-                                   QUERY_STRETCH * (dl + max_step), buf)
+            crossed = step_crosses(
+                tree,
+                item_back,
+                item_line,
+                item_fam,
+                family,
+                back,
+                q,
+                n11,
+                n12,
+                n22,
+                QUERY_STRETCH * (dl + max_step),
+                buf,
+            )
             if crossed != -2:
                 break
             buf = np.empty(2 * len(buf), np.int64)
@@ -451,7 +610,7 @@ def integrate_half(fd, family, store, start_item, x, y, dx, dy, arc_sign, line, 
             break
         back = q
         x, y, dx, dy = nx_, ny_, ndx, ndy
-        fsal = True           # (dx, dy) is the aligned eigenvector at the new (x, y)
+        fsal = True  # (dx, dy) is the aligned eigenvector at the new (x, y)
         m11, m12, m22 = n11, n12, n22
         if aniso < min_aniso and arc >= grace:
             stop = STOP_ANISOTROPY
@@ -461,8 +620,28 @@ def integrate_half(fd, family, store, start_item, x, y, dx, dy, arc_sign, line, 
             stop, cut = STOP_LOOP, False
             break
         while True:
-            hit = proximity_hit(tree, item_xy, item_back, item_line, item_fam, item_arc, item_dir, item_m,
-                                family, x, y, dx, dy, m11, m12, m22, prm, line, arc_sign * arc, buf)
+            hit = proximity_hit(
+                tree,
+                item_xy,
+                item_back,
+                item_line,
+                item_fam,
+                item_arc,
+                item_dir,
+                item_m,
+                family,
+                x,
+                y,
+                dx,
+                dy,
+                m11,
+                m12,
+                m22,
+                prm,
+                line,
+                arc_sign * arc,
+                buf,
+            )
             if hit != -2:
                 break
             buf = np.empty(2 * len(buf), np.int64)
@@ -474,11 +653,11 @@ def integrate_half(fd, family, store, start_item, x, y, dx, dy, arc_sign, line, 
                 trigger = q
                 trigger_arc = arc
             if arc - trigger_arc >= prox_tol:
-                break      # stayed too close for prox_tol units: cut back below
+                break  # stayed too close for prox_tol units: cut back below
         else:
             trigger = -1
         if enorm > 0.0:
-            h *= min(4.0, 0.9 * enorm ** -0.2)
+            h *= min(4.0, 0.9 * enorm**-0.2)
         else:
             h *= 4.0
     if cut and trigger >= 0:

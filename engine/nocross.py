@@ -10,7 +10,6 @@ This exact test closes that hole: every accepted step is intersected with the st
 same-family segments near it.
 """
 
-
 from ._jit import njit_inline
 from .spatial import qt_query_ellipse
 

@@ -183,9 +183,9 @@ def normalise_to_complexity(hessian, areas, target, p=1.0, hmin=None, hmax=None)
     k = target / integral
     m1, m2 = k * scale_local * a1, k * scale_local * a2
     if hmax is not None:
-        m1, m2 = np.maximum(m1, hmax ** -2), np.maximum(m2, hmax ** -2)
+        m1, m2 = np.maximum(m1, hmax**-2), np.maximum(m2, hmax**-2)
     if hmin is not None:
-        m1, m2 = np.minimum(m1, hmin ** -2), np.minimum(m2, hmin ** -2)
+        m1, m2 = np.minimum(m1, hmin**-2), np.minimum(m2, hmin**-2)
     return _compose(m1, m2, c, s)
 
 
@@ -203,9 +203,9 @@ def clamp(tensors, hmin=None, hmax=None, max_anisotropy=None):
         raise ParameterError(f"--max-anisotropy must be ≥ 1, got {max_anisotropy!r}")
     l1, l2, c, s = _eig(t)
     if hmax is not None:
-        l1, l2 = np.maximum(l1, hmax ** -2), np.maximum(l2, hmax ** -2)
+        l1, l2 = np.maximum(l1, hmax**-2), np.maximum(l2, hmax**-2)
     if hmin is not None:
-        l1, l2 = np.minimum(l1, hmin ** -2), np.minimum(l2, hmin ** -2)
+        l1, l2 = np.minimum(l1, hmin**-2), np.minimum(l2, hmin**-2)
     if max_anisotropy is not None:
         l2 = np.maximum(l2, l1 / float(max_anisotropy) ** 2)
     return _compose(l1, l2, c, s)
@@ -220,7 +220,9 @@ def fix_spd(tensors, floor):
     bad = ~np.isfinite(t).all(axis=1)
     if bad.any():
         i = int(np.flatnonzero(bad)[0])
-        raise MetricError(f"{int(bad.sum())} metric tensors are NaN or infinite (first: vertex {i}); --fix-spd cannot repair them")
+        raise MetricError(
+            f"{int(bad.sum())} metric tensors are NaN or infinite (first: vertex {i}); --fix-spd cannot repair them"
+        )
     if not (floor > 0):
         raise ParameterError(f"fix_spd floor must be positive, got {floor!r}")
     l1, l2, c, s = _eig(t)
@@ -307,8 +309,9 @@ def smooth(vertices, edges, tensors, iterations, relax=0.1, index_base=0):
     length = np.sqrt(((v[nbrs] - v[src]) ** 2).sum(axis=1))
     if np.any(length <= 0):
         k = int(np.flatnonzero(length <= 0)[0])
-        raise MetricError(f"vertices {src[k] + index_base} and {nbrs[k] + index_base} coincide (a zero-length edge); "
-                          "cannot smooth")
+        raise MetricError(
+            f"vertices {src[k] + index_base} and {nbrs[k] + index_base} coincide (a zero-length edge); cannot smooth"
+        )
     squeeze = t.ndim == 1
     t2 = np.ascontiguousarray(t.reshape(len(t), -1))
     if t2.shape[1] != 3:

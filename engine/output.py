@@ -24,10 +24,10 @@ import numpy as np
 from .errors import EngineError
 from .pseudomesh import write_atomic
 
-FAMILY_COLOURS = ("#1f3d99", "#c0501a")   # major (family 0), minor (family 1)
+FAMILY_COLOURS = ("#1f3d99", "#c0501a")  # major (family 0), minor (family 1)
 BACKGROUND = "#ffffff"
-DEFAULT_SIZE = 1600                        # pixels on the longer side of a picture
-DEFAULT_LINE_WIDTH = 1.0                   # pixels
+DEFAULT_SIZE = 1600  # pixels on the longer side of a picture
+DEFAULT_LINE_WIDTH = 1.0  # pixels
 
 
 def supported_extensions():
@@ -47,13 +47,14 @@ def write_pseudomesh(pm, path, **options):
     writer = _WRITERS.get(ext)
     if writer is None:
         got = f"extension {ext!r}" if ext else "no extension"
-        raise EngineError(f"{path}: cannot write a pseudo-mesh with {got}; "
-                          f"supported: {', '.join(_WRITERS)}")
+        raise EngineError(f"{path}: cannot write a pseudo-mesh with {got}; supported: {', '.join(_WRITERS)}")
     allowed = _OPTIONS[ext]
     unknown = sorted(set(options) - allowed)
     if unknown:
-        raise EngineError(f"{path}: option(s) {', '.join(unknown)} do not apply to {ext} output"
-                          + (f" (it takes {', '.join(sorted(allowed))})" if allowed else ""))
+        raise EngineError(
+            f"{path}: option(s) {', '.join(unknown)} do not apply to {ext} output"
+            + (f" (it takes {', '.join(sorted(allowed))})" if allowed else "")
+        )
     writer(pm, path, **options)
     return path
 
@@ -74,17 +75,24 @@ def vtk_bytes(pm, binary=True):
     P, L = pm.n_points, pm.n_lines
     out = io.BytesIO()
     kind = b"BINARY" if binary else b"ASCII"
-    title = f"Metric Pseudo-Mesh: {L} tensor lines ({int((pm.family == 0).sum())} major, " \
-            f"{int((pm.family == 1).sum())} minor)"
-    out.write(b"# vtk DataFile Version 4.2\n" + title.encode("ascii", "replace")[:255] + b"\n"
-              + kind + b"\nDATASET POLYDATA\n")
+    title = (
+        f"Metric Pseudo-Mesh: {L} tensor lines ({int((pm.family == 0).sum())} major, "
+        f"{int((pm.family == 1).sum())} minor)"
+    )
+    out.write(
+        b"# vtk DataFile Version 4.2\n"
+        + title.encode("ascii", "replace")[:255]
+        + b"\n"
+        + kind
+        + b"\nDATASET POLYDATA\n"
+    )
     xyz = np.zeros((P, 3))
     xyz[:, :2] = pm.points
     out.write(f"POINTS {P} double\n".encode())
     _vtk_array(out, xyz, ">f8", binary, per_line=3)
     counts = np.diff(pm.offsets)
     cells = np.empty(L + P, np.int64)
-    starts = pm.offsets[:-1] + np.arange(L)          # position of each cell's count
+    starts = pm.offsets[:-1] + np.arange(L)  # position of each cell's count
     cells[starts] = counts
     mask = np.ones(L + P, bool)
     mask[starts] = False
@@ -95,15 +103,22 @@ def vtk_bytes(pm, binary=True):
         out.write(b"\n")
     else:
         for i in range(L):
-            out.write((" ".join(map(str, cells[starts[i]:starts[i] + counts[i] + 1])) + "\n").encode())
-    cell_arrays = [("family", pm.family), ("line_origin", pm.line_origin),
-                   ("stop_start", pm.stop_reason[:, 0]), ("stop_end", pm.stop_reason[:, 1])]
+            out.write((" ".join(map(str, cells[starts[i] : starts[i] + counts[i] + 1])) + "\n").encode())
+    cell_arrays = [
+        ("family", pm.family),
+        ("line_origin", pm.line_origin),
+        ("stop_start", pm.stop_reason[:, 0]),
+        ("stop_end", pm.stop_reason[:, 1]),
+    ]
     out.write(f"CELL_DATA {L}\n".encode())
     _vtk_attributes(out, [(n, np.asarray(v).astype(np.int64)) for n, v in cell_arrays], binary)
-    point_arrays = [("anisotropy", pm.anisotropy), ("arclength", pm.arclength),
-                    ("h1", pm.sizes[:, 0]), ("h2", pm.sizes[:, 1])]
-    point_arrays = [(n, np.asarray(v, np.float64)) for n, v in point_arrays
-                    if len(v) and not np.isnan(v).all()]
+    point_arrays = [
+        ("anisotropy", pm.anisotropy),
+        ("arclength", pm.arclength),
+        ("h1", pm.sizes[:, 0]),
+        ("h2", pm.sizes[:, 1]),
+    ]
+    point_arrays = [(n, np.asarray(v, np.float64)) for n, v in point_arrays if len(v) and not np.isnan(v).all()]
     if point_arrays:
         out.write(f"POINT_DATA {P}\n".encode())
         _vtk_attributes(out, point_arrays, binary)
@@ -113,6 +128,7 @@ def vtk_bytes(pm, binary=True):
 def _vtk_attributes(out, arrays, binary):
     """The first array as the active SCALARS, the others in a FIELD block (VTK's readers load
     every FIELD array, but only the first SCALARS unless told otherwise)."""
+
     def vtk_type(values):
         return ("int", ">i4") if values.dtype.kind in "iub" else ("double", ">f8")
 
@@ -135,9 +151,9 @@ def _vtk_array(out, values, dtype, binary, per_line=9):
         out.write(np.ascontiguousarray(values, dtype=dtype).tobytes())
         out.write(b"\n")
         return
-    flat = values.reshape(-1).tolist()   # Python numbers: repr is the shortest exact form
+    flat = values.reshape(-1).tolist()  # Python numbers: repr is the shortest exact form
     for k in range(0, len(flat), per_line):
-        out.write((" ".join(map(repr, flat[k:k + per_line])) + "\n").encode())
+        out.write((" ".join(map(repr, flat[k : k + per_line])) + "\n").encode())
 
 
 def write_vtk(pm, path, binary=True):
@@ -193,15 +209,17 @@ def svg_text(pm, size=DEFAULT_SIZE, line_width=DEFAULT_LINE_WIDTH):
         '<?xml version="1.0" encoding="UTF-8"?>\n',
         f'<svg xmlns="http://www.w3.org/2000/svg" width="{frame.width}" height="{frame.height}" '
         f'viewBox="0 0 {frame.width} {frame.height}">\n',
-        f'<title>pseudo-mesh: {pm.n_lines} lines, {pm.n_points} points</title>\n',
+        f"<title>pseudo-mesh: {pm.n_lines} lines, {pm.n_points} points</title>\n",
         f'<rect width="100%" height="100%" fill="{BACKGROUND}"/>\n',
     ]
     names = ("major", "minor")
     for fam in (0, 1):
-        parts.append(f'<g id="{names[fam]}" fill="none" stroke="{FAMILY_COLOURS[fam]}" '
-                     f'stroke-width="{line_width:g}" stroke-linejoin="round" stroke-linecap="round">\n')
+        parts.append(
+            f'<g id="{names[fam]}" fill="none" stroke="{FAMILY_COLOURS[fam]}" '
+            f'stroke-width="{line_width:g}" stroke-linejoin="round" stroke-linecap="round">\n'
+        )
         for i in np.flatnonzero(pm.family == fam):
-            seg = uv[pm.offsets[i]:pm.offsets[i + 1]]
+            seg = uv[pm.offsets[i] : pm.offsets[i + 1]]
             if len(seg) < 2:
                 continue
             coords = " ".join(f"{u:.2f},{v:.2f}" for u, v in seg)
@@ -230,15 +248,21 @@ def png_bytes(pm, size=DEFAULT_SIZE, line_width=DEFAULT_LINE_WIDTH):
     ax = fig.add_axes((0.0, 0.0, 1.0, 1.0))
     ax.set_axis_off()
     ax.set_xlim(0, frame.width)
-    ax.set_ylim(frame.height, 0)          # pixel rows grow downwards; frame.pixels flips y
+    ax.set_ylim(frame.height, 0)  # pixel rows grow downwards; frame.pixels flips y
     uv = frame.pixels(pm.points) if pm.n_points else np.zeros((0, 2))
     width_pt = line_width * 72.0 / dpi
     for fam in (0, 1):
-        lines = [uv[pm.offsets[i]:pm.offsets[i + 1]] for i in np.flatnonzero(pm.family == fam)
-                 if pm.offsets[i + 1] - pm.offsets[i] >= 2]
+        lines = [
+            uv[pm.offsets[i] : pm.offsets[i + 1]]
+            for i in np.flatnonzero(pm.family == fam)
+            if pm.offsets[i + 1] - pm.offsets[i] >= 2
+        ]
         if lines:
-            ax.add_collection(LineCollection(lines, colors=FAMILY_COLOURS[fam], linewidths=width_pt,
-                                             capstyle="round", joinstyle="round"))
+            ax.add_collection(
+                LineCollection(
+                    lines, colors=FAMILY_COLOURS[fam], linewidths=width_pt, capstyle="round", joinstyle="round"
+                )
+            )
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=dpi, facecolor=BACKGROUND)
     return buf.getvalue()
@@ -251,5 +275,4 @@ def write_png(pm, path, size=DEFAULT_SIZE, line_width=DEFAULT_LINE_WIDTH):
 
 
 _WRITERS = {".npz": write_npz, ".vtk": write_vtk, ".svg": write_svg, ".png": write_png}
-_OPTIONS = {".npz": set(), ".vtk": {"binary"}, ".svg": {"size", "line_width"},
-            ".png": {"size", "line_width"}}
+_OPTIONS = {".npz": set(), ".vtk": {"binary"}, ".svg": {"size", "line_width"}, ".png": {"size", "line_width"}}

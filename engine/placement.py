@@ -26,48 +26,71 @@ import time
 import numpy as np
 
 from . import integrate as ig
-from ._jit import njit, njit_inner, njit_inline
+from ._jit import njit, njit_inline, njit_inner
 from .eigen import deviator
 from .errors import Cancelled, ParameterError
 from .fields import metric_at_cold
-from .integrate import (P_COS_PAR, P_D_ACCEPT, P_DS, P_GRACE, P_MAX_PTS, P_MAX_STEP, P_MIDGAP,
-                        NO_ITEM, P_MIN_ANISO, P_MIN_LEN, P_SEED_STRIDE, add_item, eigvec_aligned, integrate_half,
-                        mnorm, side_distances, any_line_within)
+from .integrate import (
+    NO_ITEM,
+    P_COS_PAR,
+    P_D_ACCEPT,
+    P_DS,
+    P_GRACE,
+    P_MAX_PTS,
+    P_MAX_STEP,
+    P_MIDGAP,
+    P_MIN_ANISO,
+    P_MIN_LEN,
+    P_SEED_STRIDE,
+    add_item,
+    any_line_within,
+    eigvec_aligned,
+    integrate_half,
+    mnorm,
+    side_distances,
+)
 from .pseudomesh import STOP_ANISOTROPY, STOP_PROXIMITY, PseudoMesh
 from .spatial import grow_tree, new_tree
 
 DEFAULTS = dict(
     seed=0,
-    theta_p=20.0,          # degrees, proximity cone half-angle about the normal
-    d_p=0.75,              # metric: a line stops closer than this to a same-family line
-    d_s=1.0,               # metric: seed distance
-    d_accept=0.8,          # metric: seeds closer than this to a same-family line are discarded
-    midgap=True,           # move seeds to the middle of gaps narrower than 2 units
-    min_anisotropy=1e-3,   # r/t below which a line stops (isotropic)
-    max_step=0.25,         # metric length of the largest integration step
-    rk_tol=1e-3,           # RK error tolerance relative to the local size along the line
-    max_length=1e4,        # metric length of a half-line
-    max_points=20000,      # points of a half-line
-    turn_angle=30.0,       # degrees: the tangent may not turn more within one step
-    parallel_angle=45.0,   # degrees: same-family segments at a larger angle are not neighbours
-    self_exclusion=2.0,    # metric arc: own-line points nearer along the line are not neighbours
-    seed_stride=1.0,       # metric arc between seed candidates along a line
-    min_line_length=0.5,   # metric: shorter lines are dropped
-    probe_spacing=0.7,     # metric spacing of the saturation probes
+    theta_p=20.0,  # degrees, proximity cone half-angle about the normal
+    d_p=0.75,  # metric: a line stops closer than this to a same-family line
+    d_s=1.0,  # metric: seed distance
+    d_accept=0.8,  # metric: seeds closer than this to a same-family line are discarded
+    midgap=True,  # move seeds to the middle of gaps narrower than 2 units
+    min_anisotropy=1e-3,  # r/t below which a line stops (isotropic)
+    max_step=0.25,  # metric length of the largest integration step
+    rk_tol=1e-3,  # RK error tolerance relative to the local size along the line
+    max_length=1e4,  # metric length of a half-line
+    max_points=20000,  # points of a half-line
+    turn_angle=30.0,  # degrees: the tangent may not turn more within one step
+    parallel_angle=45.0,  # degrees: same-family segments at a larger angle are not neighbours
+    self_exclusion=2.0,  # metric arc: own-line points nearer along the line are not neighbours
+    seed_stride=1.0,  # metric arc between seed candidates along a line
+    min_line_length=0.5,  # metric: shorter lines are dropped
+    probe_spacing=0.7,  # metric spacing of the saturation probes
     max_probe_rounds=12,
     proximity_tolerance=1.0,  # metric arc a line may stay too close before it stops (paper: 0)
-    separatrices=True,     # seed from degenerate points (engine.topology) when available
-    cancel_distance=1.0,   # metric: wedge/trisector pairs closer than this are not seeded (paper: 0)
-    isotropic="fill",      # isotropic regions: "fill" (cross-field lines, engine.crossfield) or "blank"
+    separatrices=True,  # seed from degenerate points (engine.topology) when available
+    cancel_distance=1.0,  # metric: wedge/trisector pairs closer than this are not seeded (paper: 0)
+    isotropic="fill",  # isotropic regions: "fill" (cross-field lines, engine.crossfield) or "blank"
 )
 ISOTROPIC_MODES = ("fill", "blank")
 
 PRESETS = {
     "default": {},
     # the paper's values: seeds at √2, proximity at 1/√2 (lines about √2 apart), no mid-gap
-    "paper": dict(d_p=1.0 / math.sqrt(2.0), d_s=math.sqrt(2.0), d_accept=1.0 / math.sqrt(2.0),
-                  midgap=False, min_line_length=0.0, proximity_tolerance=0.0, cancel_distance=0.0,
-                  isotropic="blank"),
+    "paper": dict(
+        d_p=1.0 / math.sqrt(2.0),
+        d_s=math.sqrt(2.0),
+        d_accept=1.0 / math.sqrt(2.0),
+        midgap=False,
+        min_line_length=0.0,
+        proximity_tolerance=0.0,
+        cancel_distance=0.0,
+        isotropic="blank",
+    ),
 }
 
 # Bounds on a run's work, decided before the work starts (issue 17); one place for all of them.
@@ -78,12 +101,12 @@ PRESETS = {
 # per pixel before tracing). Each is raised on the command line by the option named in its
 # refusal.
 LIMITS = dict(
-    max_cells=50_000,            # --max-cells: ∫√det M over the domain (≈ unit cells), × max(1, 0.25 / max_step)
-    max_pixels=4_000_000,        # --max-pixels: pixels of an image source, checked from its header
-    max_smooth_work=2_000_000_000,   # --max-smooth-work: --smooth iterations × vertices (pixels)
-    max_filter_work=3_000_000_000,   # --max-filter-work: pixels × Gaussian taps (2⌈4σ⌉ + 1) per pass
+    max_cells=50_000,  # --max-cells: ∫√det M over the domain (≈ unit cells), × max(1, 0.25 / max_step)
+    max_pixels=4_000_000,  # --max-pixels: pixels of an image source, checked from its header
+    max_smooth_work=2_000_000_000,  # --max-smooth-work: --smooth iterations × vertices (pixels)
+    max_filter_work=3_000_000_000,  # --max-filter-work: pixels × Gaussian taps (2⌈4σ⌉ + 1) per pass
 )
-SEED_MAX = 2 ** 63 - 1   # seeds are 0 .. 2^63 - 1 (one int64 kernel specialisation)
+SEED_MAX = 2**63 - 1  # seeds are 0 .. 2^63 - 1 (one int64 kernel specialisation)
 
 DIST_CAP = 1.5  # metric: distances beyond this are "far" for seed priorities
 
@@ -91,7 +114,7 @@ DIST_CAP = 1.5  # metric: distances beyond this are "far" for seed priorities
 # ----------------------------------------------------------------------------------------------
 # seed heap (binary min-heap on (key, order)), flat arrays
 # ----------------------------------------------------------------------------------------------
-HEAP_TOP = np.int64(0)   # typed: a literal 0 argument compiles one more copy of each helper
+HEAP_TOP = np.int64(0)  # typed: a literal 0 argument compiles one more copy of each helper
 
 
 @njit_inner
@@ -160,8 +183,14 @@ def heap_pop(heap):
 
 
 def new_heap(capacity):
-    return (np.zeros(capacity), np.zeros(capacity, np.int64), np.zeros(capacity), np.zeros(capacity),
-            np.zeros(capacity, np.int64), np.zeros(2, np.int64))
+    return (
+        np.zeros(capacity),
+        np.zeros(capacity, np.int64),
+        np.zeros(capacity),
+        np.zeros(capacity),
+        np.zeros(capacity, np.int64),
+        np.zeros(2, np.int64),
+    )
 
 
 def grow_heap(heap, free):
@@ -197,16 +226,56 @@ def _distances_at(fd, store, family, x, y, dx, dy, m11, m12, m22, near, margin, 
     seed is rejected: most are, and the small search settles them without the large one)."""
     tree, item_line, item_fam, item_arc, item_dir, item_back, item_m = store
     while True:
-        r = any_line_within(tree, tree[4], item_back, item_line, item_fam, item_arc, item_dir, item_m,
-                            family, x, y, dx, dy, m11, m12, m22, near, margin, cos_par, buf)
+        r = any_line_within(
+            tree,
+            tree[4],
+            item_back,
+            item_line,
+            item_fam,
+            item_arc,
+            item_dir,
+            item_m,
+            family,
+            x,
+            y,
+            dx,
+            dy,
+            m11,
+            m12,
+            m22,
+            near,
+            margin,
+            cos_par,
+            buf,
+        )
         if r >= 0:
             break
         buf = np.empty(2 * len(buf), np.int64)
     if r == 1:
         return 0.0, 0.0, 0.0, buf
     while True:
-        dp, dm, dmin = side_distances(tree, tree[4], item_back, item_line, item_fam, item_arc, item_dir, item_m,
-                                      family, x, y, dx, dy, m11, m12, m22, DIST_CAP, margin, cos_par, buf)
+        dp, dm, dmin = side_distances(
+            tree,
+            tree[4],
+            item_back,
+            item_line,
+            item_fam,
+            item_arc,
+            item_dir,
+            item_m,
+            family,
+            x,
+            y,
+            dx,
+            dy,
+            m11,
+            m12,
+            m22,
+            DIST_CAP,
+            margin,
+            cos_par,
+            buf,
+        )
         if dmin >= 0.0:
             return dp, dm, dmin, buf
         buf = np.empty(2 * len(buf), np.int64)
@@ -257,7 +326,9 @@ def _add_line_seeds(fd, prm, store, heap, first, last, family, buf, hint):
             dx, dy, aniso = eigvec_aligned(m11, m12, m22, family, 0.0, 0.0)
             if aniso < min_aniso:
                 continue
-            dp, dm, dmin, buf = _distances_at(fd, store, family, sx, sy, dx, dy, m11, m12, m22, d_accept, max_step, cos_par, buf)
+            dp, dm, dmin, buf = _distances_at(
+                fd, store, family, sx, sy, dx, dy, m11, m12, m22, d_accept, max_step, cos_par, buf
+            )
             if dmin < d_accept:
                 continue
             if not heap_push(heap, abs(dmin - 1.0), sx, sy, family):
@@ -339,8 +410,12 @@ def saturate(fd, prm, stores, heap, lines, acc, max_lines, buf, hint):
         if done >= max_lines:
             return 1, buf
         line = lines[-1][0]
-        if (not _has_room(stores[0], max_pts) or not _has_room(stores[1], max_pts)
-                or len(hkey) - hcnt[0] < 4 * max_pts + 8 or line >= len(lines[0])):
+        if (
+            not _has_room(stores[0], max_pts)
+            or not _has_room(stores[1], max_pts)
+            or len(hkey) - hcnt[0] < 4 * max_pts + 8
+            or line >= len(lines[0])
+        ):
             return 2, buf
         key, x, y, family = heap_pop(heap)
         store = stores[family]
@@ -348,7 +423,9 @@ def saturate(fd, prm, stores, heap, lines, acc, max_lines, buf, hint):
         ok, dx, dy, aniso, m11, m12, m22 = _seed_direction(fd, family, x, y, hint)
         if not ok or aniso < min_aniso:
             continue
-        dp, dm, dmin, buf = _distances_at(fd, store, family, x, y, dx, dy, m11, m12, m22, d_accept, max_step, cos_par, buf)
+        dp, dm, dmin, buf = _distances_at(
+            fd, store, family, x, y, dx, dy, m11, m12, m22, d_accept, max_step, cos_par, buf
+        )
         if dmin < d_accept:
             continue
         if midgap and min(dp, dm) < ds and max(dp, dm) < DIST_CAP and dp + dm < 2.0 * ds:
@@ -361,15 +438,18 @@ def saturate(fd, prm, stores, heap, lines, acc, max_lines, buf, hint):
             ok, dx, dy, aniso, m11, m12, m22 = _seed_direction(fd, family, x, y, hint)
             if not ok or aniso < min_aniso:
                 continue
-            dp, dm, dmin, buf = _distances_at(fd, store, family, x, y, dx, dy, m11, m12, m22, d_accept, max_step, cos_par, buf)
+            dp, dm, dmin, buf = _distances_at(
+                fd, store, family, x, y, dx, dy, m11, m12, m22, d_accept, max_step, cos_par, buf
+            )
             if dmin < d_accept:
                 continue
         newkey = abs(min(dmin, DIST_CAP) - 1.0)
         if newkey > key + 1e-12 and hcnt[0] > 0 and newkey > hkey[0]:
             heap_push(heap, newkey, x, y, family)
             continue
-        a0, n1, s1, b0, n2, s2, length, buf = _trace_line(fd, prm, store, line, x, y, family, dx, dy,
-                                                          True, 0.0, buf, hint)
+        a0, n1, s1, b0, n2, s2, length, buf = _trace_line(
+            fd, prm, store, line, x, y, family, dx, dy, True, 0.0, buf, hint
+        )
         if length < min_len or n1 + n2 == 0:
             _remove_items(store, a0)
             continue
@@ -411,8 +491,9 @@ def trace_seed_lines(fd, prm, stores, lines, acc, seed_lines, start, max_lines, 
         ok, m11, m12, m22 = metric_at_cold(fd, x, y, hint)
         if not ok:
             continue
-        a0, n1, s1, b0, n2, s2, length, buf = _trace_line(fd, prm, store, line, x, y, family, dx / nrm,
-                                                          dy / nrm, False, grace, buf, hint)
+        a0, n1, s1, b0, n2, s2, length, buf = _trace_line(
+            fd, prm, store, line, x, y, family, dx / nrm, dy / nrm, False, grace, buf, hint
+        )
         if n1 == 0:
             _remove_items(store, a0)
             continue
@@ -471,7 +552,7 @@ def metric_probes(fd, bbox, spacing, seed):
     side = max(bbox[2] - bbox[0], bbox[3] - bbox[1])
     if side <= 0.0:
         side = 1.0
-    min_side = side * 2.0 ** -22
+    min_side = side * 2.0**-22
     out = np.empty((1024, 6))
     n = 0
     stack = np.empty((256, 3))
@@ -484,7 +565,7 @@ def metric_probes(fd, bbox, spacing, seed):
         h2min = np.inf
         dmin = np.inf
         dmax = 0.0
-        for k in range(5):      # the centre and the 4 corners
+        for k in range(5):  # the centre and the 4 corners
             if k == 0:
                 px, py = cx + 0.5 * s, cy + 0.5 * s
             else:
@@ -499,7 +580,7 @@ def metric_probes(fd, bbox, spacing, seed):
                 dmin = min(dmin, d)
                 dmax = max(dmax, d)
         if h1min == np.inf:
-            split = s > side / 64.0          # no sample inside yet: look closer
+            split = s > side / 64.0  # no sample inside yet: look closer
         else:
             split = s > spacing * h2min or (s > spacing * h1min and dmax > 4.0 * dmin)
         if split and s > min_side and top + 4 <= stack.shape[0]:
@@ -512,7 +593,7 @@ def metric_probes(fd, bbox, spacing, seed):
             continue
         if h1min == np.inf:
             continue
-        area = s * s * dmax                  # metric area of the cell (at its densest sample)
+        area = s * s * dmax  # metric area of the cell (at its densest sample)
         k_probes = min(max(int(np.ceil(area / (spacing * spacing))), 1), 1 << 16)
         w = area / k_probes
         for _ in range(k_probes):
@@ -550,8 +631,28 @@ def update_probes(store, probes, tensors, family, state, max_step, cos_par, min_
             state[k] = PROBE_SKIP
             continue
         while True:
-            r = ig.any_line_within(tree, tree[4], item_back, item_line, item_fam, item_arc, item_dir, item_m,
-                                   family, x, y, dx, dy, m11, m12, m22, 1.0, max_step, cos_par, buf)
+            r = ig.any_line_within(
+                tree,
+                tree[4],
+                item_back,
+                item_line,
+                item_fam,
+                item_arc,
+                item_dir,
+                item_m,
+                family,
+                x,
+                y,
+                dx,
+                dy,
+                m11,
+                m12,
+                m22,
+                1.0,
+                max_step,
+                cos_par,
+                buf,
+            )
             if r >= 0:
                 break
             buf = np.empty(2 * len(buf), np.int64)
@@ -679,16 +780,30 @@ class _Saturation:
         item_m): per line point its line, family, signed metric arc, unit tangent, previous point
         of its line and the metric (m11, m12, m22) there."""
         tree = new_tree(bbox, item_capacity=cap, node_capacity=cap)
-        return (tree, np.full(cap, -1, np.int64), np.zeros(cap, np.int64), np.zeros(cap),
-                np.zeros((cap, 2)), np.full(cap, -1, np.int64), np.zeros((cap, 3)))
+        return (
+            tree,
+            np.full(cap, -1, np.int64),
+            np.zeros(cap, np.int64),
+            np.zeros(cap),
+            np.zeros((cap, 2)),
+            np.full(cap, -1, np.int64),
+            np.zeros((cap, 3)),
+        )
 
     @staticmethod
     def _new_lines(cap):
         """Line table: family, seed item, n first half, first item of second half, n second
         half, stop reasons (start end, last end), origin, [count]."""
-        return (np.zeros(cap, np.int64), np.zeros(cap, np.int64), np.zeros(cap, np.int64),
-                np.zeros(cap, np.int64), np.zeros(cap, np.int64), np.zeros((cap, 2), np.int64),
-                np.zeros(cap, np.int64), np.zeros(1, np.int64))
+        return (
+            np.zeros(cap, np.int64),
+            np.zeros(cap, np.int64),
+            np.zeros(cap, np.int64),
+            np.zeros(cap, np.int64),
+            np.zeros(cap, np.int64),
+            np.zeros((cap, 2), np.int64),
+            np.zeros(cap, np.int64),
+            np.zeros(1, np.int64),
+        )
 
     def _grow_store(self, store):
         max_pts = int(self.prm[P_MAX_PTS])
@@ -724,8 +839,9 @@ class _Saturation:
     def run_seed_lines(self, seed_lines, tick):
         start = 0
         while True:
-            start, status, self.buf = trace_seed_lines(self.field.data, self.prm, self.stores, self.lines,
-                                                       self.acc, seed_lines, start, 64, self.buf, self.hint)
+            start, status, self.buf = trace_seed_lines(
+                self.field.data, self.prm, self.stores, self.lines, self.acc, seed_lines, start, 64, self.buf, self.hint
+            )
             if status == 2:
                 self.grow()
             elif status == 0:
@@ -734,8 +850,9 @@ class _Saturation:
 
     def run_heap(self, tick):
         while True:
-            status, self.buf = saturate(self.field.data, self.prm, self.stores, self.heap, self.lines,
-                                        self.acc, 64, self.buf, self.hint)
+            status, self.buf = saturate(
+                self.field.data, self.prm, self.stores, self.heap, self.lines, self.acc, 64, self.buf, self.hint
+            )
             if status == 2:
                 self.grow()
             elif status == 0:
@@ -744,8 +861,12 @@ class _Saturation:
 
     def push(self, xy, fam, keys):
         self.heap = grow_heap(self.heap, len(xy) + 1)
-        push_seeds(self.heap, np.ascontiguousarray(xy), np.ascontiguousarray(fam, np.int64),
-                   np.ascontiguousarray(keys, np.float64))
+        push_seeds(
+            self.heap,
+            np.ascontiguousarray(xy),
+            np.ascontiguousarray(fam, np.int64),
+            np.ascontiguousarray(keys, np.float64),
+        )
 
     def to_pseudomesh(self):
         """Assemble the polylines: second half reversed, the seed, then the first half."""
@@ -758,8 +879,8 @@ class _Saturation:
         for i in range(L):
             a0, n1, b0, n2 = int(first[i]), int(n_first[i]), int(second[i]), int(n_second[i])
             o = int(offsets[i])
-            order[o:o + n2] = np.arange(b0 + n2 - 1, b0 - 1, -1)
-            order[o + n2:o + n2 + 1 + n1] = np.arange(a0, a0 + n1 + 1)
+            order[o : o + n2] = np.arange(b0 + n2 - 1, b0 - 1, -1)
+            order[o + n2 : o + n2 + 1 + n1] = np.arange(a0, a0 + n1 + 1)
         fam_of_point = np.repeat(fam[:L], sizes)
         points = np.empty((len(order), 2))
         arc = np.empty(len(order))
@@ -809,11 +930,13 @@ def check_cells(field, max_cells=None, max_step=None):
         raise ParameterError(
             f"{name}: the metric asks for about {cells:.3g} unit cells (∫√det M over the domain, at size scale "
             f"{s:g}); the limit is {limit:.0f} (about a minute of tracing). Sizes too small for the domain? "
-            f"A larger --size-scale S divides the count by S²{hint}; or raise the limit with --max-cells N")
+            f"A larger --size-scale S divides the count by S²{hint}; or raise the limit with --max-cells N"
+        )
     raise ParameterError(
         f"{name}: --max-step {step:g} takes about {factor:.3g} times the steps of the default "
         f"{DEFAULTS['max_step']:g}: about {work:.3g} cell-equivalents of work for {cells:.3g} unit cells; the limit "
-        f"is {limit:.0f}. Use a larger --max-step, or raise the limit with --max-cells N")
+        f"is {limit:.0f}. Use a larger --max-step, or raise the limit with --max-cells N"
+    )
 
 
 def trace(field, progress=None, cancel=None, seed_lines=None, preset="default", max_cells=None, **params):
@@ -865,19 +988,22 @@ def trace(field, progress=None, cancel=None, seed_lines=None, preset="default", 
         extras.update(fill_extras)
         messages.extend(fill_messages)
         if fill_seeds is not None and len(fill_seeds):
-            seed_lines = fill_seeds if seed_lines is None or not len(seed_lines) else np.concatenate(
-                [np.asarray(seed_lines, np.float64).reshape(-1, 5), fill_seeds])
+            seed_lines = (
+                fill_seeds
+                if seed_lines is None or not len(seed_lines)
+                else np.concatenate([np.asarray(seed_lines, np.float64).reshape(-1, 5), fill_seeds])
+            )
         timings["cross_field"] = time.perf_counter() - t0
     sat = _Saturation(field, prm)
 
     t0 = time.perf_counter()
     probes = metric_probes(field.data, np.asarray(field.bbox, np.float64), p["probe_spacing"], p["seed"])
-    probe_tensors = probes[:, 3:6]        # the metric at the probes (a probe round locates no point)
+    probe_tensors = probes[:, 3:6]  # the metric at the probes (a probe round locates no point)
     rng = np.random.default_rng(p["seed"])
     perm = rng.permutation(len(probes))
     probes = probes[perm]
     probe_tensors = np.ascontiguousarray(probe_tensors[perm])
-    expected = max(2.0 * float(probes[:, 2].sum()), 1e-9)   # metric length to trace ≈ 2 × metric area
+    expected = max(2.0 * float(probes[:, 2].sum()), 1e-9)  # metric length to trace ≈ 2 × metric area
     probes = np.ascontiguousarray(probes[:, :2])
     timings["probes"] = time.perf_counter() - t0
 
@@ -903,8 +1029,9 @@ def trace(field, progress=None, cancel=None, seed_lines=None, preset="default", 
         rounds = rnd + 1
         n_new = 0
         for fam in (0, 1):
-            update_probes(sat.stores[fam], probes, probe_tensors, fam, state[fam], p["max_step"], cos_par,
-                          p["min_anisotropy"])
+            update_probes(
+                sat.stores[fam], probes, probe_tensors, fam, state[fam], p["max_step"], cos_par, p["min_anisotropy"]
+            )
             far = state[fam] == PROBE_UNKNOWN
             if sat.n_lines == 0:
                 # start from one probe per family (the seed's permutation chooses it)
@@ -927,7 +1054,8 @@ def trace(field, progress=None, cancel=None, seed_lines=None, preset="default", 
     from .crossings import cut_family_crossings
 
     points, offsets, family, stops, origin, arc, n_cut = cut_family_crossings(
-        points, offsets, family, stops, origin, arc, field.bbox, STOP_PROXIMITY)
+        points, offsets, family, stops, origin, arc, field.bbox, STOP_PROXIMITY
+    )
     timings["crossings_cut"] = n_cut
     m = source.metric(points) if len(points) else np.zeros((0, 3))
     tr = 0.5 * (m[:, 0] + m[:, 2])
@@ -941,27 +1069,44 @@ def trace(field, progress=None, cancel=None, seed_lines=None, preset="default", 
         if len(probes) == 0:
             messages.append(
                 "no tensor line could be traced: no probe fell inside the domain (it is too thin or too "
-                "small next to its bounding box, or the sizes are much larger than the domain)")
+                "small next to its bounding box, or the sizes are much larger than the domain)"
+            )
         elif isotropic_share >= 0.5:
             messages.append(
                 f"no tensor line could be traced: the metric is isotropic (anisotropy "
                 f"(λ1-λ2)/(λ1+λ2) < {p['min_anisotropy']:g}) on {100 * isotropic_share:.0f}% of the domain; "
-                "make it slightly anisotropic (e.g. eq12 with --eps) or smooth it, or lower --min-anisotropy")
+                "make it slightly anisotropic (e.g. eq12 with --eps) or smooth it, or lower --min-anisotropy"
+            )
         elif not cells >= 10.0:
             messages.append(
                 f"no tensor line could be traced: the domain holds only about {cells:.3g} unit cells "
                 f"(∫√det M), so every line is shorter than --min-line-length {p['min_line_length']:g}: the "
-                "sizes are larger than the domain; use a smaller --size-scale")
+                "sizes are larger than the domain; use a smaller --size-scale"
+            )
         else:
             messages.append(
                 f"no tensor line could be traced, though the metric is anisotropic on "
-                f"{100 * (1 - isotropic_share):.0f}% of the domain (about {cells:.3g} unit cells)")
+                f"{100 * (1 - isotropic_share):.0f}% of the domain (about {cells:.3g} unit cells)"
+            )
     if progress is not None:
         progress(1.0, f"done: {len(family)} lines, {len(points)} points")
     params_out = {k: (float(v) if isinstance(v, (np.floating,)) else v) for k, v in p.items()}
-    return PseudoMesh(points, offsets, family, field.bbox, stop_reason=stops, line_origin=origin,
-                      anisotropy=aniso, sizes=sizes, arclength=arc, params=params_out, timings=timings,
-                      source=source.describe(), extras=extras, messages=messages)
+    return PseudoMesh(
+        points,
+        offsets,
+        family,
+        field.bbox,
+        stop_reason=stops,
+        line_origin=origin,
+        anisotropy=aniso,
+        sizes=sizes,
+        arclength=arc,
+        params=params_out,
+        timings=timings,
+        source=source.describe(),
+        extras=extras,
+        messages=messages,
+    )
 
 
 def _topology_seeds(field, p):
@@ -976,7 +1121,7 @@ def _topology_seeds(field, p):
     seeds, topo = fn(field, min_anisotropy=p["min_anisotropy"], cancel_distance=p["cancel_distance"])
     msgs = []
     msg_fn = getattr(topology, "isotropy_message", None)
-    if msg_fn is not None and p.get("isotropic") != "fill":   # fill: engine.crossfield says it
+    if msg_fn is not None and p.get("isotropic") != "fill":  # fill: engine.crossfield says it
         m = msg_fn(topo)
         if m:
             msgs.append(m)
@@ -990,44 +1135,86 @@ def add_trace_arguments(parser):
     from .sources import add_source_arguments
 
     add_source_arguments(parser)
-    parser.add_argument("-o", "--output", required=True, metavar="OUT",
-                        help="output file: .npz (arrays), .vtk (ParaView), .svg or .png (quick look)")
+    parser.add_argument(
+        "-o",
+        "--output",
+        required=True,
+        metavar="OUT",
+        help="output file: .npz (arrays), .vtk (ParaView), .svg or .png (quick look)",
+    )
     g = parser.add_argument_group("tracing (metric units unless noted)")
-    g.add_argument("--preset", choices=sorted(PRESETS), default="default",
-                   help="'paper': d_p=1/sqrt2, d_s=sqrt2 as in the paper (lines about sqrt2 apart)")
+    g.add_argument(
+        "--preset",
+        choices=sorted(PRESETS),
+        default="default",
+        help="'paper': d_p=1/sqrt2, d_s=sqrt2 as in the paper (lines about sqrt2 apart)",
+    )
     g.add_argument("--seed", type=int, default=None, help="random seed, 0 .. 2^63-1 (default 0)")
     g.add_argument("--theta-p", type=float, default=None, metavar="DEG", help="proximity cone half-angle (default 20)")
     g.add_argument("--dp", type=float, default=None, metavar="X", help="proximity distance d_p (default 0.75)")
     g.add_argument("--ds", type=float, default=None, metavar="X", help="seed distance d_s (default 1)")
-    g.add_argument("--d-accept", type=float, default=None, metavar="X",
-                   help="seeds nearer than this to a same-family line are dropped (default 0.8)")
-    g.add_argument("--min-anisotropy", type=float, default=None, metavar="TAU",
-                   help="stop where (l1-l2)/(l1+l2) < TAU (default 1e-3)")
+    g.add_argument(
+        "--d-accept",
+        type=float,
+        default=None,
+        metavar="X",
+        help="seeds nearer than this to a same-family line are dropped (default 0.8)",
+    )
+    g.add_argument(
+        "--min-anisotropy",
+        type=float,
+        default=None,
+        metavar="TAU",
+        help="stop where (l1-l2)/(l1+l2) < TAU (default 1e-3)",
+    )
     g.add_argument("--max-step", type=float, default=None, help="largest step, metric (default 0.25)")
     g.add_argument("--max-length", type=float, default=None, help="largest half-line, metric (default 1e4)")
     g.add_argument("--min-line-length", type=float, default=None, help="drop shorter lines (default 0.5)")
     g.add_argument("--no-midgap", action="store_true", help="do not centre seeds in narrow gaps")
     g.add_argument("--no-separatrices", action="store_true", help="do not seed from degenerate points")
-    g.add_argument("--cancel-distance", type=float, default=None, metavar="X",
-                   help="do not seed wedge/trisector pairs closer than X metric units (default 1; "
-                        "0 seeds every degenerate point, as the paper)")
-    g.add_argument("--isotropic", choices=ISOTROPIC_MODES, default=None,
-                   help="isotropic regions: 'fill' (lines follow a cross field there; the default) or 'blank' "
-                        "(lines stop, as in the paper; the default of --preset paper)")
+    g.add_argument(
+        "--cancel-distance",
+        type=float,
+        default=None,
+        metavar="X",
+        help="do not seed wedge/trisector pairs closer than X metric units (default 1; "
+        "0 seeds every degenerate point, as the paper)",
+    )
+    g.add_argument(
+        "--isotropic",
+        choices=ISOTROPIC_MODES,
+        default=None,
+        help="isotropic regions: 'fill' (lines follow a cross field there; the default) or 'blank' "
+        "(lines stop, as in the paper; the default of --preset paper)",
+    )
     g.add_argument("--quiet", action="store_true", help="no progress bar")
-    parser.add_argument("--max-cells", type=float, default=None, metavar="N",
-                        help=f"refuse metrics asking for more unit cells (integral of sqrt(det M)) than N, before tracing "
-                             f"(default {LIMITS['max_cells']:g}, about a minute)")
+    parser.add_argument(
+        "--max-cells",
+        type=float,
+        default=None,
+        metavar="N",
+        help=f"refuse metrics asking for more unit cells (integral of sqrt(det M)) than N, before tracing "
+        f"(default {LIMITS['max_cells']:g}, about a minute)",
+    )
 
 
 def params_from_args(args):
     """Tracing parameters from parsed CLI arguments (None = default)."""
-    return dict(seed=args.seed, theta_p=args.theta_p, d_p=args.dp, d_s=args.ds, d_accept=args.d_accept,
-                min_anisotropy=args.min_anisotropy, max_step=args.max_step, max_length=args.max_length,
-                min_line_length=args.min_line_length,
-                midgap=False if args.no_midgap else None,
-                separatrices=False if args.no_separatrices else None, cancel_distance=args.cancel_distance,
-                isotropic=getattr(args, "isotropic", None))
+    return dict(
+        seed=args.seed,
+        theta_p=args.theta_p,
+        d_p=args.dp,
+        d_s=args.ds,
+        d_accept=args.d_accept,
+        min_anisotropy=args.min_anisotropy,
+        max_step=args.max_step,
+        max_length=args.max_length,
+        min_line_length=args.min_line_length,
+        midgap=False if args.no_midgap else None,
+        separatrices=False if args.no_separatrices else None,
+        cancel_distance=args.cancel_distance,
+        isotropic=getattr(args, "isotropic", None),
+    )
 
 
 def cmd_trace(args):
@@ -1048,8 +1235,13 @@ def cmd_trace(args):
     bar = None if args.quiet else ProgressBar("trace")
     t0 = time.perf_counter()
     try:
-        pm = trace(field, progress=bar, preset=args.preset, max_cells=max_cells,
-                   **{k: v for k, v in p.items() if k in DEFAULTS})
+        pm = trace(
+            field,
+            progress=bar,
+            preset=args.preset,
+            max_cells=max_cells,
+            **{k: v for k, v in p.items() if k in DEFAULTS},
+        )
     finally:
         if bar is not None:
             bar.close()

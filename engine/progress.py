@@ -20,7 +20,7 @@ _LINES = re.compile(r"^(?P<phase>[^:]+): (?P<n>\d+) lines$")
 
 
 def plain_message(message):
-    """"saturation: 12345 lines" -> "saturation, 12,345 lines"; other messages unchanged."""
+    """ "saturation: 12345 lines" -> "saturation, 12,345 lines"; other messages unchanged."""
     m = _LINES.match(message)
     if m is None:
         return message
@@ -43,7 +43,7 @@ class ProgressBar:
         self.clock = clock
         self.t0 = clock()
         self.bar = None
-        self.last = None              # time of the last plain line
+        self.last = None  # time of the last plain line
         if tty is None:
             try:
                 tty = bool(self.stream.isatty())
@@ -70,8 +70,14 @@ class ProgressBar:
         if self.bar is None:
             from tqdm import tqdm
 
-            self.bar = tqdm(total=100, unit="%", desc=self.label, leave=False, file=self.stream,
-                            bar_format="{desc}: {percentage:3.0f}%|{bar}| {postfix} [{elapsed}]")
+            self.bar = tqdm(
+                total=100,
+                unit="%",
+                desc=self.label,
+                leave=False,
+                file=self.stream,
+                bar_format="{desc}: {percentage:3.0f}%|{bar}| {postfix} [{elapsed}]",
+            )
         self.bar.n = pct
         self.bar.set_postfix_str(message, refresh=False)
         self.bar.refresh()

@@ -20,14 +20,14 @@ import numpy as np
 from .errors import EngineError
 
 # Why a half-line stopped (Teem-style stop reasons). Values are stable: they go into files.
-STOP_DOMAIN = 0        # left the domain (ends on the boundary)
-STOP_ANISOTROPY = 1    # anisotropy fell below the threshold (isotropic point / region / curve)
-STOP_PROXIMITY = 2     # came closer than d_p to a same-family line (a "hanging node")
-STOP_LOOP = 3          # closed on itself
-STOP_LENGTH = 4        # reached the maximum metric length / number of points
-STOP_CANCELLED = 5     # the caller cancelled
-STOP_DIRECTION = 6     # the eigenvector turned abruptly (crossed a degenerate curve)
-STOP_STEP = 7          # the adaptive step underflowed (field too rough)
+STOP_DOMAIN = 0  # left the domain (ends on the boundary)
+STOP_ANISOTROPY = 1  # anisotropy fell below the threshold (isotropic point / region / curve)
+STOP_PROXIMITY = 2  # came closer than d_p to a same-family line (a "hanging node")
+STOP_LOOP = 3  # closed on itself
+STOP_LENGTH = 4  # reached the maximum metric length / number of points
+STOP_CANCELLED = 5  # the caller cancelled
+STOP_DIRECTION = 6  # the eigenvector turned abruptly (crossed a degenerate curve)
+STOP_STEP = 7  # the adaptive step underflowed (field too rough)
 STOP_REASONS = {
     STOP_DOMAIN: "domain",
     STOP_ANISOTROPY: "anisotropy",
@@ -53,18 +53,36 @@ class PseudoMesh:
     arrays), messages (list of str: warnings for the user, e.g. "isotropic everywhere").
     """
 
-    def __init__(self, points, offsets, family, bbox, stop_reason=None, line_origin=None,
-                 anisotropy=None, sizes=None, arclength=None, params=None, timings=None,
-                 source=None, extras=None, messages=None):
+    def __init__(
+        self,
+        points,
+        offsets,
+        family,
+        bbox,
+        stop_reason=None,
+        line_origin=None,
+        anisotropy=None,
+        sizes=None,
+        arclength=None,
+        params=None,
+        timings=None,
+        source=None,
+        extras=None,
+        messages=None,
+    ):
         self.points = np.ascontiguousarray(points, dtype=np.float64).reshape(-1, 2)
         self.offsets = np.ascontiguousarray(offsets, dtype=np.int64)
         self.family = np.ascontiguousarray(family, dtype=np.int8)
         L, P = len(self.family), len(self.points)
         self.bbox = np.asarray(bbox, dtype=np.float64).reshape(4)
-        self.stop_reason = (np.full((L, 2), STOP_LENGTH, np.int8) if stop_reason is None
-                            else np.ascontiguousarray(stop_reason, dtype=np.int8).reshape(L, 2))
-        self.line_origin = (np.zeros(L, np.int8) if line_origin is None
-                            else np.ascontiguousarray(line_origin, dtype=np.int8))
+        self.stop_reason = (
+            np.full((L, 2), STOP_LENGTH, np.int8)
+            if stop_reason is None
+            else np.ascontiguousarray(stop_reason, dtype=np.int8).reshape(L, 2)
+        )
+        self.line_origin = (
+            np.zeros(L, np.int8) if line_origin is None else np.ascontiguousarray(line_origin, dtype=np.int8)
+        )
         self.anisotropy = np.full(P, np.nan) if anisotropy is None else np.asarray(anisotropy, np.float64)
         self.sizes = np.full((P, 2), np.nan) if sizes is None else np.asarray(sizes, np.float64).reshape(P, 2)
         self.arclength = np.full(P, np.nan) if arclength is None else np.asarray(arclength, np.float64)
@@ -87,7 +105,7 @@ class PseudoMesh:
 
     def line(self, i):
         """Points (n, 2) of line i."""
-        return self.points[self.offsets[i]:self.offsets[i + 1]]
+        return self.points[self.offsets[i] : self.offsets[i + 1]]
 
     def lines(self, family=None):
         """Iterate over the point arrays of all lines (optionally of one family)."""
@@ -114,9 +132,12 @@ class PseudoMesh:
             "params": self.params,
             "timings": self.timings,
             "messages": self.messages,
-            "counts": {"lines": self.n_lines, "points": self.n_points,
-                       "major_lines": int((self.family == 0).sum()),
-                       "minor_lines": int((self.family == 1).sum())},
+            "counts": {
+                "lines": self.n_lines,
+                "points": self.n_points,
+                "major_lines": int((self.family == 0).sum()),
+                "minor_lines": int((self.family == 1).sum()),
+            },
             "stop_reasons": self.stop_counts(),
         }
 
@@ -155,15 +176,36 @@ class PseudoMesh:
                 if key not in names:
                     raise EngineError(f"{path}: not a pseudo-mesh file (array {key!r} is missing)")
             meta = json.loads(str(z["meta"])) if "meta" in names else {}
-            known = {"points", "offsets", "family", "bbox", "stop_reason", "line_origin",
-                     "anisotropy", "sizes", "arclength", "meta"}
+            known = {
+                "points",
+                "offsets",
+                "family",
+                "bbox",
+                "stop_reason",
+                "line_origin",
+                "anisotropy",
+                "sizes",
+                "arclength",
+                "meta",
+            }
             extras = {k: z[k] for k in names - known}
-            get = (lambda k: z[k] if k in names else None)
-            return cls(z["points"], z["offsets"], z["family"], z["bbox"],
-                       stop_reason=get("stop_reason"), line_origin=get("line_origin"),
-                       anisotropy=get("anisotropy"), sizes=get("sizes"), arclength=get("arclength"),
-                       params=meta.get("params"), timings=meta.get("timings"),
-                       source=meta.get("source"), extras=extras, messages=meta.get("messages"))
+            get = lambda k: z[k] if k in names else None
+            return cls(
+                z["points"],
+                z["offsets"],
+                z["family"],
+                z["bbox"],
+                stop_reason=get("stop_reason"),
+                line_origin=get("line_origin"),
+                anisotropy=get("anisotropy"),
+                sizes=get("sizes"),
+                arclength=get("arclength"),
+                params=meta.get("params"),
+                timings=meta.get("timings"),
+                source=meta.get("source"),
+                extras=extras,
+                messages=meta.get("messages"),
+            )
 
 
 def _umask():
@@ -189,7 +231,7 @@ def write_atomic(path, write):
     try:
         with os.fdopen(fd, "wb") as f:
             write(f)
-        os.chmod(tmp, 0o666 & ~_umask())      # mkstemp makes 0600; a new file gets the usual mode
+        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600; a new file gets the usual mode
         os.replace(tmp, path)
     except OSError as exc:
         os.unlink(tmp) if os.path.exists(tmp) else None

@@ -74,17 +74,17 @@ from .spatial import SpatialIndex, qt_query_box
 UNIT_BAND = (1.0 / math.sqrt(2.0), math.sqrt(2.0))
 FAMILY_NAMES = ("major", "minor")
 
-DEFAULT_SAMPLE_STEP = 0.5      # metric units between spacing samples along a line
-DEFAULT_CUTOFF = 3.0           # metric units: farther neighbours are "no line on that side"
-DEFAULT_OWN_GAP = 1.0          # metric arc length before a line can be its own neighbour
-DEFAULT_PROBES = 20000         # coverage probes (about; the subdivision decides the exact count)
-DEFAULT_RADIUS = 1.0           # metric units: coverage radius
-DEFAULT_ISOTROPIC = 1e-3       # τ when the pseudo-mesh does not record min_anisotropy
-RAY_STEP = 0.1                 # metric units per ray-marching step (at most)
-RAY_RATIO = 1.5                # a step is halved while √(nᵀMn) changes more than this
-RAY_CHUNK = 1.5                # metric units of ray marched between two index queries
-MIN_SLOT_SHARE = 0.05          # a length class with fewer segments than this share is merged
-RAY_MAX_STEPS = 1024           # hard cap on ray-marching steps per side
+DEFAULT_SAMPLE_STEP = 0.5  # metric units between spacing samples along a line
+DEFAULT_CUTOFF = 3.0  # metric units: farther neighbours are "no line on that side"
+DEFAULT_OWN_GAP = 1.0  # metric arc length before a line can be its own neighbour
+DEFAULT_PROBES = 20000  # coverage probes (about; the subdivision decides the exact count)
+DEFAULT_RADIUS = 1.0  # metric units: coverage radius
+DEFAULT_ISOTROPIC = 1e-3  # τ when the pseudo-mesh does not record min_anisotropy
+RAY_STEP = 0.1  # metric units per ray-marching step (at most)
+RAY_RATIO = 1.5  # a step is halved while √(nᵀMn) changes more than this
+RAY_CHUNK = 1.5  # metric units of ray marched between two index queries
+MIN_SLOT_SHARE = 0.05  # a length class with fewer segments than this share is merged
+RAY_MAX_STEPS = 1024  # hard cap on ray-marching steps per side
 
 
 # ==============================================================================================
@@ -144,7 +144,7 @@ class SegmentIndex:
         pitch = 2.0 * max(x1 - x0, y1 - y0, 1e-300)
         slots = []
         if usable.any():
-            r0 = max(half[usable].min(), half[usable].max() * 2.0 ** -40)
+            r0 = max(half[usable].min(), half[usable].max() * 2.0**-40)
             cls = np.floor(np.log2(np.maximum(half, r0) / r0)).astype(np.int64)
             for f in (0, 1):
                 fam = usable & (seg_family == f)
@@ -168,8 +168,10 @@ class SegmentIndex:
         self.family = np.array([f for f, _, _ in slots], np.int64)
         self.shift = np.ascontiguousarray(shift, dtype=np.float64)
         n_items = sum(len(sel) for _, _, sel in slots)
-        index = SpatialIndex((x0, y0, x0 + (ncol - 1) * pitch + (x1 - x0), y0 + (nrow - 1) * pitch + (y1 - y0)),
-                             item_capacity=n_items + 1)
+        index = SpatialIndex(
+            (x0, y0, x0 + (ncol - 1) * pitch + (x1 - x0), y0 + (nrow - 1) * pitch + (y1 - y0)),
+            item_capacity=n_items + 1,
+        )
         self.seg_of_item = np.empty(n_items, np.int64)
         for k, (_, _, sel) in enumerate(slots):
             ids = index.insert(mid[sel] + shift[k])
@@ -265,8 +267,27 @@ def _quad(m11, m12, m22, dx, dy):
 
 
 @njit_inner
-def _first_hit(ix, fam, points, seg_start, seg_line, seg_cum, seg_len, line_len, line_loop,
-               own_line, own_arc, own_gap, px, py, nx, ny, s0, s1, buf):
+def _first_hit(
+    ix,
+    fam,
+    points,
+    seg_start,
+    seg_line,
+    seg_cum,
+    seg_len,
+    line_len,
+    line_loop,
+    own_line,
+    own_arc,
+    own_gap,
+    px,
+    py,
+    nx,
+    ny,
+    s0,
+    s1,
+    buf,
+):
     """Smallest ray parameter s in [s0, s1] where p + s·n crosses a same-family segment (or inf).
 
     ``ix`` = (tree, seg_of_item, radius, family, shift, bbox) of a :class:`SegmentIndex`.
@@ -307,9 +328,30 @@ def _first_hit(ix, fam, points, seg_start, seg_line, seg_cum, seg_len, line_len,
 
 
 @njit_inner
-def _cast_ray(fd, hint, ix, fam, points, seg_start,
-              seg_line, seg_cum, seg_len, line_len, line_loop, own_line, own_arc, own_gap,
-              px, py, nx, ny, cutoff, ts, ls, buf):
+def _cast_ray(
+    fd,
+    hint,
+    ix,
+    fam,
+    points,
+    seg_start,
+    seg_line,
+    seg_cum,
+    seg_len,
+    line_len,
+    line_loop,
+    own_line,
+    own_arc,
+    own_gap,
+    px,
+    py,
+    nx,
+    ny,
+    cutoff,
+    ts,
+    ls,
+    buf,
+):
     """Metric length of the ray p + s·n (s ≥ 0) up to the first same-family line, or NaN.
 
     The ray is marched in steps of about RAY_STEP metric units (Euclidean step RAY_STEP/√(nᵀMn),
@@ -331,7 +373,7 @@ def _cast_ray(fd, hint, ix, fam, points, seg_start,
     s = 0.0
     ell = 0.0
     x, y = px, py
-    remaining = np.inf        # upper bound of the Euclidean distance to the domain boundary
+    remaining = np.inf  # upper bound of the Euclidean distance to the domain boundary
     exited = False
     chunk_end = RAY_CHUNK
     while True:
@@ -379,8 +421,27 @@ def _cast_ray(fd, hint, ix, fam, points, seg_start,
         # to it (lines lying on the boundary count)
         s_end = s + 2.0 * remaining + 1e-12 * s if exited else s
         if s_end > s_chunk:
-            hit, buf = _first_hit(ix, fam, points, seg_start, seg_line, seg_cum, seg_len, line_len, line_loop,
-                                  own_line, own_arc, own_gap, px, py, nx, ny, s_chunk, s_end, buf)
+            hit, buf = _first_hit(
+                ix,
+                fam,
+                points,
+                seg_start,
+                seg_line,
+                seg_cum,
+                seg_len,
+                line_len,
+                line_loop,
+                own_line,
+                own_arc,
+                own_gap,
+                px,
+                py,
+                nx,
+                ny,
+                s_chunk,
+                s_end,
+                buf,
+            )
             if s < hit < np.inf:
                 d = ell + (hit - s) * g
                 return (d if d <= cutoff else np.nan), buf
@@ -397,9 +458,25 @@ def _cast_ray(fd, hint, ix, fam, points, seg_start,
 
 
 @njit
-def _spacing_kernel(fd, ix, points, seg_start, seg_line,
-                    seg_family, seg_cum, seg_len, line_len, line_loop, sample_xy, sample_tan,
-                    sample_seg, sample_arc, cutoff, own_gap, out):
+def _spacing_kernel(
+    fd,
+    ix,
+    points,
+    seg_start,
+    seg_line,
+    seg_family,
+    seg_cum,
+    seg_len,
+    line_len,
+    line_loop,
+    sample_xy,
+    sample_tan,
+    sample_seg,
+    sample_arc,
+    cutoff,
+    own_gap,
+    out,
+):
     """out[i, 0 / 1]: metric spacing on the left / right of sample i (NaN: no line there)."""
     hint = np.zeros(1, np.int64)
     ts = np.empty(RAY_MAX_STEPS)
@@ -413,10 +490,30 @@ def _spacing_kernel(fd, ix, points, seg_start, seg_line,
             sign = 1.0 if side == 0 else -1.0
             nx = -sign * sample_tan[i, 1]
             ny = sign * sample_tan[i, 0]
-            d, buf = _cast_ray(fd, hint, ix, fam, points,
-                               seg_start, seg_line, seg_cum, seg_len, line_len, line_loop,
-                               line, sample_arc[i], own_gap, sample_xy[i, 0], sample_xy[i, 1],
-                               nx, ny, cutoff, ts, ls, buf)
+            d, buf = _cast_ray(
+                fd,
+                hint,
+                ix,
+                fam,
+                points,
+                seg_start,
+                seg_line,
+                seg_cum,
+                seg_len,
+                line_len,
+                line_loop,
+                line,
+                sample_arc[i],
+                own_gap,
+                sample_xy[i, 0],
+                sample_xy[i, 1],
+                nx,
+                ny,
+                cutoff,
+                ts,
+                ls,
+                buf,
+            )
             out[i, side] = d
 
 
@@ -474,8 +571,7 @@ def domain_probes(field, n_probes=DEFAULT_PROBES, seed=0, base=64, max_level=20,
                 break
             parent = corner[split]
             size = size / 2.0
-            corner = np.concatenate([parent, parent + [size[0], 0.0], parent + [0.0, size[1]],
-                                     parent + size])
+            corner = np.concatenate([parent, parent + [size[0], 0.0], parent + [0.0, size[1]], parent + size])
             dens = cell_density(corner, size)
         area = np.concatenate(leaves_area)
         expected = float(np.minimum(1.0, area / target).sum())
@@ -528,13 +624,13 @@ def _coverage_kernel(ix, points, seg_start, probes, tensors, radius, out):
                 if slot_family[t] != f or out[i, f]:
                     continue
                 r = slot_radius[t]
-                n, buf = _query_slot(tree, bbox, shift, t, px - ex - r, py - ey - r,
-                                     px + ex + r, py + ey + r, buf)
+                n, buf = _query_slot(tree, bbox, shift, t, px - ex - r, py - ey - r, px + ex + r, py + ey + r, buf)
                 for q in range(n):
                     k = seg_start[seg_of_item[buf[q]]]
                     ax, ay = points[k, 0], points[k, 1]
-                    d2 = _segment_metric_dist2(m11, m12, m22, px, py, ax, ay,
-                                               points[k + 1, 0] - ax, points[k + 1, 1] - ay)
+                    d2 = _segment_metric_dist2(
+                        m11, m12, m22, px, py, ax, ay, points[k + 1, 0] - ax, points[k + 1, 1] - ay
+                    )
                     if d2 <= r2:
                         out[i, f] = True
                         break
@@ -586,8 +682,9 @@ class _Segments:
         self.angle = np.empty(n)
         self.aniso = np.empty(n)
         self.inside = np.empty(n, np.bool_)
-        _segment_measures(field.data, pm.points, self.start, self.family, self.length, self.angle,
-                          self.aniso, self.inside)
+        _segment_measures(
+            field.data, pm.points, self.start, self.family, self.length, self.angle, self.aniso, self.inside
+        )
         length0 = np.nan_to_num(self.length, nan=0.0)
         # metric arc length at each segment's start, within its line
         csum = np.cumsum(length0) - length0
@@ -609,17 +706,26 @@ def _check_inputs(pm, field):
     src = pm.source or {}
     desc = field.describe()
     if src.get("name") not in (None, desc.get("name")):
-        warnings.append(f"the pseudo-mesh was traced from {src.get('name')!r}, "
-                        f"measured against {desc.get('name')!r}")
+        warnings.append(f"the pseudo-mesh was traced from {src.get('name')!r}, measured against {desc.get('name')!r}")
     if src.get("size_scale") is not None and not np.isclose(float(src["size_scale"]), field.size_scale):
-        warnings.append(f"the pseudo-mesh was traced with size_scale {src['size_scale']}, "
-                        f"measured with {field.size_scale}")
+        warnings.append(
+            f"the pseudo-mesh was traced with size_scale {src['size_scale']}, measured with {field.size_scale}"
+        )
     return warnings
 
 
-def pseudomesh_stats(pm, field, probes=DEFAULT_PROBES, seed=0, sample_step=DEFAULT_SAMPLE_STEP,
-                     cutoff=DEFAULT_CUTOFF, own_gap=DEFAULT_OWN_GAP, radius=DEFAULT_RADIUS,
-                     isotropic_threshold=None, details=False):
+def pseudomesh_stats(
+    pm,
+    field,
+    probes=DEFAULT_PROBES,
+    seed=0,
+    sample_step=DEFAULT_SAMPLE_STEP,
+    cutoff=DEFAULT_CUTOFF,
+    own_gap=DEFAULT_OWN_GAP,
+    radius=DEFAULT_RADIUS,
+    isotropic_threshold=None,
+    details=False,
+):
     """Quality measures of pseudo-mesh ``pm`` against ``field`` (see the module docstring).
 
     Parameters: ``probes`` about how many coverage probes; ``seed`` their random seed;
@@ -676,20 +782,43 @@ def pseudomesh_stats(pm, field, probes=DEFAULT_PROBES, seed=0, sample_step=DEFAU
 
     # ------------------------------------------------------------------ spacing
     t0 = time.perf_counter()
-    sxy, stan, sseg, sarc, sline = _line_samples(pm.points, pm.offsets, segs.first,
-                                                 segs.length_for_sampling, float(sample_step))
+    sxy, stan, sseg, sarc, sline = _line_samples(
+        pm.points, pm.offsets, segs.first, segs.length_for_sampling, float(sample_step)
+    )
     line_loop = (pm.stop_reason == STOP_LOOP).any(axis=1) if pm.n_lines else np.zeros(0, np.bool_)
     spacing_lr = np.full((len(sxy), 2), np.nan)
     if len(sxy):
-        _spacing_kernel(field.data, index.arrays(), pm.points,
-                        segs.start, segs.line, segs.family, segs.cum, segs.length_for_sampling,
-                        segs.line_length, line_loop, sxy, stan, sseg, sarc, float(cutoff),
-                        float(own_gap), spacing_lr)
+        _spacing_kernel(
+            field.data,
+            index.arrays(),
+            pm.points,
+            segs.start,
+            segs.line,
+            segs.family,
+            segs.cum,
+            segs.length_for_sampling,
+            segs.line_length,
+            line_loop,
+            sxy,
+            stan,
+            sseg,
+            sarc,
+            float(cutoff),
+            float(own_gap),
+            spacing_lr,
+        )
     sample_family = segs.family[sseg] if len(sseg) else np.zeros(0, np.int64)
     spacing = _distribution(spacing_lr[np.isfinite(spacing_lr)], UNIT_BAND)
-    spacing.update(samples=int(len(sxy)), sides_without_line=int((~np.isfinite(spacing_lr)).sum()),
-                   unit="metric", sample_step=float(sample_step), cutoff=float(cutoff),
-                   own_gap=float(own_gap), unit_band=[UNIT_BAND[0], UNIT_BAND[1]], per_family={})
+    spacing.update(
+        samples=int(len(sxy)),
+        sides_without_line=int((~np.isfinite(spacing_lr)).sum()),
+        unit="metric",
+        sample_step=float(sample_step),
+        cutoff=float(cutoff),
+        own_gap=float(own_gap),
+        unit_band=[UNIT_BAND[0], UNIT_BAND[1]],
+        per_family={},
+    )
     for f, name in enumerate(FAMILY_NAMES):
         v = spacing_lr[sample_family == f]
         spacing["per_family"][name] = _distribution(v[np.isfinite(v)], UNIT_BAND)
@@ -707,27 +836,36 @@ def pseudomesh_stats(pm, field, probes=DEFAULT_PROBES, seed=0, sample_step=DEFAU
     covered = np.zeros((len(pxy), 2), np.bool_)
     _coverage_kernel(index.arrays(), pm.points, segs.start, pxy, ptens, float(radius), covered)
     iso = tensor_anisotropy(ptens) < tau
-    coverage = {"major": _weighted_share(covered[:, 0], pw), "minor": _weighted_share(covered[:, 1], pw),
-                "probes": int(len(pxy)), "radius": float(radius), "unit": "share of metric area",
-                "isotropic_threshold": tau, "seed": int(seed)}
+    coverage = {
+        "major": _weighted_share(covered[:, 0], pw),
+        "minor": _weighted_share(covered[:, 1], pw),
+        "probes": int(len(pxy)),
+        "radius": float(radius),
+        "unit": "share of metric area",
+        "isotropic_threshold": tau,
+        "seed": int(seed),
+    }
     for key, sel in (("isotropic", iso), ("anisotropic", ~iso)):
-        coverage[key] = {"probes": int(sel.sum()),
-                         "major": _weighted_share(covered[sel, 0], pw[sel]),
-                         "minor": _weighted_share(covered[sel, 1], pw[sel])}
+        coverage[key] = {
+            "probes": int(sel.sum()),
+            "major": _weighted_share(covered[sel, 0], pw[sel]),
+            "minor": _weighted_share(covered[sel, 1], pw[sel]),
+        }
     timings["coverage"] = time.perf_counter() - t0
 
     # ------------------------------------------------------------------ alignment
     usable = segs.inside & np.isfinite(segs.angle) & (segs.aniso >= tau)
     alignment = _angle_summary(segs.angle[usable])
-    alignment.update(segments=int(usable.sum()), excluded=int(len(usable) - usable.sum()),
-                     unit="degrees", per_family={})
+    alignment.update(
+        segments=int(usable.sum()), excluded=int(len(usable) - usable.sum()), unit="degrees", per_family={}
+    )
     for f, name in enumerate(FAMILY_NAMES):
         alignment["per_family"][name] = _angle_summary(segs.angle[usable & (segs.family == f)])
 
     # ------------------------------------------------------------------ same-family crossings
     t0 = time.perf_counter()
-    from .crossings import (cell_density, crossings as major_minor_crossings, density_summary,
-                            family_crossings, family_crossings_summary, line_segments)
+    from .crossings import cell_density, density_summary, family_crossings, family_crossings_summary, line_segments
+    from .crossings import crossings as major_minor_crossings
 
     lsegs = line_segments(pm)
     fc = family_crossings(pm, lsegs, index)
@@ -746,20 +884,40 @@ def pseudomesh_stats(pm, field, probes=DEFAULT_PROBES, seed=0, sample_step=DEFAU
         lengths, origin = pm.line_lengths_metric(), "arclength"
     else:
         lengths, origin = segs.line_length, "field"
-    fragmentation = {"median_line_length": _num(np.median(lengths)) if len(lengths) else None,
-                     "mean_line_length": _num(np.mean(lengths)) if len(lengths) else None,
-                     "total_length": _num(np.sum(lengths)), "unit": "metric", "source": origin}
+    fragmentation = {
+        "median_line_length": _num(np.median(lengths)) if len(lengths) else None,
+        "mean_line_length": _num(np.mean(lengths)) if len(lengths) else None,
+        "total_length": _num(np.sum(lengths)),
+        "unit": "metric",
+        "source": origin,
+    }
 
-    out = {"source": field.describe(), "counts": counts, "spacing": spacing, "coverage": coverage,
-           "alignment": alignment, "fragmentation": fragmentation, "crossings": crossings,
-           "cell_density": density,
-           "timings": {k: round(v, 4) for k, v in timings.items()}, "warnings": warnings}
+    out = {
+        "source": field.describe(),
+        "counts": counts,
+        "spacing": spacing,
+        "coverage": coverage,
+        "alignment": alignment,
+        "fragmentation": fragmentation,
+        "crossings": crossings,
+        "cell_density": density,
+        "timings": {k: round(v, 4) for k, v in timings.items()},
+        "warnings": warnings,
+    }
     if details:
-        out["arrays"] = {"sample_xy": sxy, "sample_line": sline, "spacing": spacing_lr,
-                         "probe_xy": pxy, "probe_weight": pw, "probe_covered": covered,
-                         "segment_angle": segs.angle, "family_crossings_xy": fc.xy,
-                         "crossings_xy": cross_xy, "density_cells": dmap.cells,
-                         "cell_density": dmap.density}
+        out["arrays"] = {
+            "sample_xy": sxy,
+            "sample_line": sline,
+            "spacing": spacing_lr,
+            "probe_xy": pxy,
+            "probe_weight": pw,
+            "probe_covered": covered,
+            "segment_angle": segs.angle,
+            "family_crossings_xy": fc.xy,
+            "crossings_xy": cross_xy,
+            "density_cells": dmap.cells,
+            "cell_density": dmap.density,
+        }
     return out
 
 
@@ -810,16 +968,31 @@ def add_stats_arguments(parser):
     for action in parser._actions:
         if action.dest in ("size_scale", "eps") and action.help:
             action.help = action.help.split(" (default")[0] + " (default: as traced, from OUT.npz)"
-    parser.add_argument("--probes", type=int, default=DEFAULT_PROBES,
-                        help=f"about how many coverage probes (default {DEFAULT_PROBES})")
+    parser.add_argument(
+        "--probes", type=int, default=DEFAULT_PROBES, help=f"about how many coverage probes (default {DEFAULT_PROBES})"
+    )
     parser.add_argument("--seed", type=int, default=0, help="seed of the coverage probes (default 0)")
-    parser.add_argument("--sample-step", type=float, default=DEFAULT_SAMPLE_STEP, metavar="X",
-                        help=f"metric units between spacing samples (default {DEFAULT_SAMPLE_STEP})")
-    parser.add_argument("--cutoff", type=float, default=DEFAULT_CUTOFF, metavar="X",
-                        help=f"ignore spacing sides with no line within X metric units (default {DEFAULT_CUTOFF})")
-    parser.add_argument("--isotropic", type=float, default=None, metavar="TAU",
-                        help="anisotropy below which a probe counts as isotropic "
-                             "(default: the pseudo-mesh's min_anisotropy)")
+    parser.add_argument(
+        "--sample-step",
+        type=float,
+        default=DEFAULT_SAMPLE_STEP,
+        metavar="X",
+        help=f"metric units between spacing samples (default {DEFAULT_SAMPLE_STEP})",
+    )
+    parser.add_argument(
+        "--cutoff",
+        type=float,
+        default=DEFAULT_CUTOFF,
+        metavar="X",
+        help=f"ignore spacing sides with no line within X metric units (default {DEFAULT_CUTOFF})",
+    )
+    parser.add_argument(
+        "--isotropic",
+        type=float,
+        default=None,
+        metavar="TAU",
+        help="anisotropy below which a probe counts as isotropic (default: the pseudo-mesh's min_anisotropy)",
+    )
     parser.add_argument("--indent", type=int, default=2, help="JSON indentation (default 2)")
 
 
@@ -833,9 +1006,15 @@ def cmd_stats(args):
     if args.eps is None:
         args.eps = float(recorded.get("eps", 0.01))
     field = field_from_args(args)
-    stats = pseudomesh_stats(pm, field, probes=args.probes, seed=args.seed,
-                             sample_step=args.sample_step, cutoff=args.cutoff,
-                             isotropic_threshold=args.isotropic)
+    stats = pseudomesh_stats(
+        pm,
+        field,
+        probes=args.probes,
+        seed=args.seed,
+        sample_step=args.sample_step,
+        cutoff=args.cutoff,
+        isotropic_threshold=args.isotropic,
+    )
     stats["pseudomesh"] = {"path": os.fspath(args.pseudomesh), "source": pm.source, "params": pm.params}
     json.dump(stats, sys.stdout, indent=args.indent if args.indent > 0 else None, allow_nan=False)
     sys.stdout.write("\n")

@@ -32,19 +32,28 @@ import os
 
 import numpy as np
 
-from .errors import EngineError, ParameterError
-from .pseudomesh import STOP_REASONS, write_atomic
 # the cell-density measure lives in engine.crossings (stats uses it too); re-exported here
 from .crossings import BIN_CELLS, MIN_BIN_AREA, _in_cells, _metric_area, crossings, density_cells  # noqa: F401
+from .errors import EngineError, ParameterError
+from .pseudomesh import STOP_REASONS, write_atomic
 from .quality import DEFAULT_PROBES, UNIT_BAND, load_pseudomesh, pseudomesh_stats
 
-FAMILY_COLOURS = ("#0d38b3", "#c72410")     # major, minor: the figures' palette (scripts/figures/scene.py)
-CURVE_COLOUR = "#8c8c8c"                    # degenerate curves
+FAMILY_COLOURS = ("#0d38b3", "#c72410")  # major, minor: the figures' palette (scripts/figures/scene.py)
+CURVE_COLOUR = "#8c8c8c"  # degenerate curves
 KIND_NAMES = ("wedge", "trisector")
-PANELS = ("pseudo-mesh", "anisotropy", "coverage", "cell density", "spacing", "line length",
-          "stop reasons", "degenerate points", "numbers")
+PANELS = (
+    "pseudo-mesh",
+    "anisotropy",
+    "coverage",
+    "cell density",
+    "spacing",
+    "line length",
+    "stop reasons",
+    "degenerate points",
+    "numbers",
+)
 FORMATS = (".png", ".html")
-MAP_CELLS = 48          # anisotropy map resolution along the longer side of the domain
+MAP_CELLS = 48  # anisotropy map resolution along the longer side of the domain
 DPI = 110
 PAGE_INCHES = (12.0, 13.5)
 
@@ -122,22 +131,42 @@ def report_numbers(pm, stats, n_crossings, unit_cells):
     s, c, f = stats["spacing"], stats["coverage"], stats["fragmentation"]
     a, n = stats["alignment"], stats["counts"]
     nums = {
-        "lines": n["lines"], "points": n["points"],
-        "major lines": n["major"]["lines"], "minor lines": n["minor"]["lines"],
-        "spacing median": s["median"], "spacing p10": s["p10"], "spacing p90": s["p90"],
-        "spacing in unit band": s["share_unit_band"], "spacing values": s["n"],
-        "coverage major": c["major"], "coverage minor": c["minor"], "coverage probes": c["probes"],
-        "alignment p50 (deg)": a["p50"], "alignment p95 (deg)": a["p95"],
-        "median line length": f["median_line_length"], "mean line length": f["mean_line_length"],
+        "lines": n["lines"],
+        "points": n["points"],
+        "major lines": n["major"]["lines"],
+        "minor lines": n["minor"]["lines"],
+        "spacing median": s["median"],
+        "spacing p10": s["p10"],
+        "spacing p90": s["p90"],
+        "spacing in unit band": s["share_unit_band"],
+        "spacing values": s["n"],
+        "coverage major": c["major"],
+        "coverage minor": c["minor"],
+        "coverage probes": c["probes"],
+        "alignment p50 (deg)": a["p50"],
+        "alignment p95 (deg)": a["p95"],
+        "median line length": f["median_line_length"],
+        "mean line length": f["mean_line_length"],
         "total line length": f["total_length"],
     }
     for reason in STOP_REASONS.values():
         nums[f"ends: {reason}"] = int(n["stop_reasons"].get(reason, 0))
     deg = _degenerate(pm)
-    nums.update({"wedges": deg["wedge"], "trisectors": deg["trisector"],
-                 "degenerate curves": deg["curves"], "isotropic regions": deg["isotropic_regions"]})
-    nums.update({"crossings": int(n_crossings), "metric area": float(unit_cells),
-                 "cell density": (float(n_crossings / unit_cells) if unit_cells > 0 else None)})
+    nums.update(
+        {
+            "wedges": deg["wedge"],
+            "trisectors": deg["trisector"],
+            "degenerate curves": deg["curves"],
+            "isotropic regions": deg["isotropic_regions"],
+        }
+    )
+    nums.update(
+        {
+            "crossings": int(n_crossings),
+            "metric area": float(unit_cells),
+            "cell density": (float(n_crossings / unit_cells) if unit_cells > 0 else None),
+        }
+    )
     return nums
 
 
@@ -160,11 +189,13 @@ def _cells_collection(corner, size, values, cmap, norm):
 
     x, y = corner[:, 0], corner[:, 1]
     w, h = size[:, 0], size[:, 1]
-    quads = np.stack([np.stack([x, y], 1), np.stack([x + w, y], 1), np.stack([x + w, y + h], 1),
-                      np.stack([x, y + h], 1)], axis=1)
+    quads = np.stack(
+        [np.stack([x, y], 1), np.stack([x + w, y], 1), np.stack([x + w, y + h], 1), np.stack([x, y + h], 1)], axis=1
+    )
     cmap = cmap.with_extremes(bad="#e6e6e6")
-    pc = PolyCollection(quads, array=np.ma.masked_invalid(values), cmap=cmap, norm=norm,
-                        edgecolors="none", antialiased=False)
+    pc = PolyCollection(
+        quads, array=np.ma.masked_invalid(values), cmap=cmap, norm=norm, edgecolors="none", antialiased=False
+    )
     return pc
 
 
@@ -200,29 +231,65 @@ def _draw(pm, field, stats, cross, maps, grid, cells, nums):
     handles = []
     for fam in (0, 1):
         segs = [pm.line(i) for i in range(pm.n_lines) if pm.family[i] == fam]
-        handles.append(ax.add_collection(LineCollection(segs, colors=FAMILY_COLOURS[fam], linewidths=0.5,
-                                                        label=("major family", "minor family")[fam])))
+        handles.append(
+            ax.add_collection(
+                LineCollection(
+                    segs, colors=FAMILY_COLOURS[fam], linewidths=0.5, label=("major family", "minor family")[fam]
+                )
+            )
+        )
     ex = pm.extras
     if "degenerate_curves_offsets" in ex and len(ex["degenerate_curves_offsets"]) > 1:
         cp, co = ex["degenerate_curves_points"], ex["degenerate_curves_offsets"]
-        handles.append(ax.add_collection(LineCollection([cp[co[i]:co[i + 1]] for i in range(len(co) - 1)],
-                                                        colors=CURVE_COLOUR, linewidths=1.6,
-                                                        label="degenerate curves")))
+        handles.append(
+            ax.add_collection(
+                LineCollection(
+                    [cp[co[i] : co[i + 1]] for i in range(len(co) - 1)],
+                    colors=CURVE_COLOUR,
+                    linewidths=1.6,
+                    label="degenerate curves",
+                )
+            )
+        )
     kinds = np.asarray(ex.get("degenerate_kind", np.zeros(0))).astype(int)
     dpts = np.asarray(ex.get("degenerate_points", np.zeros((0, 2)))).reshape(-1, 2)
     for k, (marker, name) in enumerate((("o", "wedge"), ("^", "trisector"))):
         sel = kinds == k
         if sel.any():
-            handles.append(ax.scatter(dpts[sel, 0], dpts[sel, 1], s=14, marker=marker, facecolors="none",
-                                      edgecolors="k", linewidths=0.7, label=name, zorder=3))
+            handles.append(
+                ax.scatter(
+                    dpts[sel, 0],
+                    dpts[sel, 1],
+                    s=14,
+                    marker=marker,
+                    facecolors="none",
+                    edgecolors="k",
+                    linewidths=0.7,
+                    label=name,
+                    zorder=3,
+                )
+            )
     frame(ax, "pseudo-mesh")
-    ax.legend(handles=handles, fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.07),
-              ncol=min(3, len(handles)), frameon=False)
+    ax.legend(
+        handles=handles,
+        fontsize=7,
+        loc="upper center",
+        bbox_to_anchor=(0.5, -0.07),
+        ncol=min(3, len(handles)),
+        frameon=False,
+    )
 
     # 2 anisotropy
     ax = axes[1]
-    im = ax.imshow(maps["anisotropy"], origin="lower", extent=grid.extent, cmap="viridis",
-                   vmin=0.0, vmax=1.0, interpolation="nearest")
+    im = ax.imshow(
+        maps["anisotropy"],
+        origin="lower",
+        extent=grid.extent,
+        cmap="viridis",
+        vmin=0.0,
+        vmax=1.0,
+        interpolation="nearest",
+    )
     frame(ax, "metric anisotropy (λ1 − λ2)/(λ1 + λ2)")
     cbars["anisotropy"] = fig.colorbar(im, ax=ax, fraction=0.046, pad=0.03)
 
@@ -235,13 +302,18 @@ def _draw(pm, field, stats, cross, maps, grid, cells, nums):
     wsum = _in_cells(pxy, corner, size, pw)
     with np.errstate(invalid="ignore", divide="ignore"):
         share = np.where(wsum > 0, _in_cells(pxy, corner, size, pw * both) / wsum, np.nan)
-    pc = ax.add_collection(_cells_collection(corner, size, share, matplotlib.colormaps["Reds_r"],
-                                             Normalize(0.0, 1.0)))
+    pc = ax.add_collection(_cells_collection(corner, size, share, matplotlib.colormaps["Reds_r"], Normalize(0.0, 1.0)))
     faint_lines(ax)
     miss = ~both
     if miss.any():
-        ax.scatter(pxy[miss, 0], pxy[miss, 1], s=3, c="k", linewidths=0,
-                   label=f"{int(miss.sum())} probes not covered by both families")
+        ax.scatter(
+            pxy[miss, 0],
+            pxy[miss, 1],
+            s=3,
+            c="k",
+            linewidths=0,
+            label=f"{int(miss.sum())} probes not covered by both families",
+        )
         ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.07), frameon=False)
     frame(ax, f"coverage (major {_pct(nums['coverage major'])}, minor {_pct(nums['coverage minor'])})")
     cbars["coverage"] = fig.colorbar(pc, ax=ax, fraction=0.046, pad=0.03, label="share covered by both")
@@ -252,12 +324,19 @@ def _draw(pm, field, stats, cross, maps, grid, cells, nums):
     with np.errstate(invalid="ignore", divide="ignore"):
         dens = np.where(area >= MIN_BIN_AREA, counts / np.maximum(area, 1e-300), np.nan)
     dens = np.where(np.isfinite(dens), np.clip(dens, 1 / 8, 8), np.nan)
-    pc = ax.add_collection(_cells_collection(corner, size, dens, matplotlib.colormaps["RdBu_r"],
-                                             LogNorm(vmin=1 / 8, vmax=8)))
+    pc = ax.add_collection(
+        _cells_collection(corner, size, dens, matplotlib.colormaps["RdBu_r"], LogNorm(vmin=1 / 8, vmax=8))
+    )
     faint_lines(ax)
     frame(ax, f"cell density: crossings / ∫√det M (all: {_fmt(nums['cell density'])})")
-    cb = fig.colorbar(pc, ax=ax, fraction=0.046, pad=0.03, ticks=[1 / 8, 1 / 4, 1 / 2, 1, 2, 4, 8],
-                      label="red too dense, blue too sparse")
+    cb = fig.colorbar(
+        pc,
+        ax=ax,
+        fraction=0.046,
+        pad=0.03,
+        ticks=[1 / 8, 1 / 4, 1 / 2, 1, 2, 4, 8],
+        label="red too dense, blue too sparse",
+    )
     cb.ax.set_yticklabels(["⅛", "¼", "½", "1", "2", "4", "8"], fontsize=7)
     cbars["cell density"] = cb
 
@@ -269,8 +348,10 @@ def _draw(pm, field, stats, cross, maps, grid, cells, nums):
     if len(sp):
         ax.hist(np.clip(sp, 0, 3), bins=np.linspace(0, 3, 61), color="#555555", zorder=1)
     ax.axvline(1.0, color="k", lw=0.8, ls="--")
-    ax.set_title(f"spacing (metric units): median {_fmt(nums['spacing median'])}, "
-                 f"{_pct(nums['spacing in unit band'])} in band", fontsize=10)
+    ax.set_title(
+        f"spacing (metric units): median {_fmt(nums['spacing median'])}, {_pct(nums['spacing in unit band'])} in band",
+        fontsize=10,
+    )
     ax.set_xlabel("spacing to the nearest same-family line", fontsize=8)
     ax.set_ylabel("samples", fontsize=8)
     ax.legend(fontsize=7, loc="upper right")
@@ -283,8 +364,14 @@ def _draw(pm, field, stats, cross, maps, grid, cells, nums):
         v = lengths[pm.family == fam] if len(lengths) else lengths
         if len(v):
             hi = max(float(np.percentile(lengths, 99)), 1.0)
-            ax.hist(np.clip(v, 0, hi), bins=np.linspace(0, hi, 41), histtype="step", lw=1.3,
-                    color=FAMILY_COLOURS[fam], label=("major", "minor")[fam])
+            ax.hist(
+                np.clip(v, 0, hi),
+                bins=np.linspace(0, hi, 41),
+                histtype="step",
+                lw=1.3,
+                color=FAMILY_COLOURS[fam],
+                label=("major", "minor")[fam],
+            )
     ax.set_title(f"line length (metric units): median {_fmt(nums['median line length'])}", fontsize=10)
     ax.set_xlabel("metric length of a line", fontsize=8)
     ax.set_ylabel("lines", fontsize=8)
@@ -318,12 +405,25 @@ def _draw(pm, field, stats, cross, maps, grid, cells, nums):
     # 9 numbers
     ax = axes[8]
     ax.axis("off")
-    keys = ["spacing median", "spacing p10", "spacing p90", "spacing in unit band", "coverage major",
-            "coverage minor", "alignment p95 (deg)", "median line length", "crossings", "metric area",
-            "cell density", "major lines", "minor lines"]
+    keys = [
+        "spacing median",
+        "spacing p10",
+        "spacing p90",
+        "spacing in unit band",
+        "coverage major",
+        "coverage minor",
+        "alignment p95 (deg)",
+        "median line length",
+        "crossings",
+        "metric area",
+        "cell density",
+        "major lines",
+        "minor lines",
+    ]
     rows = [[k, _fmt(nums[k])] for k in keys]
-    tab = ax.table(cellText=rows, colLabels=["measure", "value"], loc="upper center", cellLoc="left",
-                   colWidths=[0.62, 0.34])
+    tab = ax.table(
+        cellText=rows, colLabels=["measure", "value"], loc="upper center", cellLoc="left", colWidths=[0.62, 0.34]
+    )
     tab.auto_set_font_size(False)
     tab.set_fontsize(8)
     tab.scale(1.0, 1.22)
@@ -340,7 +440,7 @@ def _panel_boxes(fig, axes, cbars):
     """Pixel boxes (c0, r0, c1, r1; rows from the top) of each panel: the axes' own area, and
     the extended area with titles, labels and colour bar (for the HTML crops)."""
     fig.canvas.draw()
-    fig.set_layout_engine("none")            # the boxes stay where the layout put them
+    fig.set_layout_engine("none")  # the boxes stay where the layout put them
     renderer = fig.canvas.get_renderer()
     H = fig.bbox.height
     out = []
@@ -352,8 +452,12 @@ def _panel_boxes(fig, axes, cbars):
 
             t = Bbox.union([t, cbars[name].ax.get_tightbbox(renderer)])
         box = [int(math.floor(p.x0)), int(math.floor(H - p.y1)), int(math.ceil(p.x1)), int(math.ceil(H - p.y0))]
-        ext = [max(0, int(t.x0) - 4), max(0, int(H - t.y1) - 4), min(int(fig.bbox.width), int(t.x1) + 4),
-               min(int(H), int(H - t.y0) + 4)]
+        ext = [
+            max(0, int(t.x0) - 4),
+            max(0, int(H - t.y1) - 4),
+            min(int(fig.bbox.width), int(t.x1) + 4),
+            min(int(H), int(H - t.y0) + 4),
+        ]
         out.append({"name": name, "box_px": box, "extended_px": ext})
     return out
 
@@ -395,8 +499,10 @@ def check_match(pm, field):
     mid = pm.points
     inside = np.isfinite(field.metric(mid)).all(axis=1)
     if inside.mean() < 0.95:
-        raise EngineError(f"{100 * (1 - inside.mean()):.0f} % of the pseudo-mesh's points are outside the domain "
-                          f"of {want!r}: the source does not match the pseudo-mesh")
+        raise EngineError(
+            f"{100 * (1 - inside.mean()):.0f} % of the pseudo-mesh's points are outside the domain "
+            f"of {want!r}: the source does not match the pseudo-mesh"
+        )
 
 
 def html_page(png, nums, panels, title):
@@ -410,8 +516,12 @@ def html_page(png, nums, panels, title):
             buf = io.BytesIO()
             page.crop(tuple(p["extended_px"])).save(buf, format="PNG", optimize=True)
             crops.append((p["name"], base64.b64encode(buf.getvalue()).decode("ascii")))
-    figs = "\n".join(f'<figure><img alt="{html.escape(n)}" src="data:image/png;base64,{b}">'
-                     f"<figcaption>{html.escape(n)}</figcaption></figure>" for n, b in crops if n != "numbers")
+    figs = "\n".join(
+        f'<figure><img alt="{html.escape(n)}" src="data:image/png;base64,{b}">'
+        f"<figcaption>{html.escape(n)}</figcaption></figure>"
+        for n, b in crops
+        if n != "numbers"
+    )
     rows = "\n".join(f"<tr><td>{html.escape(k)}</td><td>{html.escape(_fmt(v))}</td></tr>" for k, v in nums.items())
     return f"""<!DOCTYPE html>
 <html lang="en"><head><meta charset="utf-8"><title>{html.escape(title)}</title>
@@ -462,8 +572,14 @@ def add_report_arguments(parser):
     from .quality import add_stats_arguments
 
     add_stats_arguments(parser)
-    parser.add_argument("-o", "--output", action="append", required=True, metavar="REPORT",
-                        help="report.png or report.html (repeat for both)")
+    parser.add_argument(
+        "-o",
+        "--output",
+        action="append",
+        required=True,
+        metavar="REPORT",
+        help="report.png or report.html (repeat for both)",
+    )
 
 
 def cmd_report(args):
@@ -487,8 +603,15 @@ def cmd_report(args):
     if args.eps is None:
         args.eps = float(recorded.get("eps", 0.01))
     field = field_from_args(args)
-    png, nums, panels, _ = render(pm, field, probes=args.probes, seed=args.seed, sample_step=args.sample_step,
-                                  cutoff=args.cutoff, isotropic_threshold=args.isotropic)
+    png, nums, panels, _ = render(
+        pm,
+        field,
+        probes=args.probes,
+        seed=args.seed,
+        sample_step=args.sample_step,
+        cutoff=args.cutoff,
+        isotropic_threshold=args.isotropic,
+    )
     for out in args.output:
         _write(out, png, nums, panels, pm)
         print(f"{out}: report of {pm.n_lines} lines ({len(panels)} panels)", file=sys.stderr)

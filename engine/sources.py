@@ -49,7 +49,8 @@ import numpy as np
 
 from . import operations as ops
 from .errors import MetricError, ParameterError, SourceError
-from .expressions import _shown as shown_expression, evaluate, names_in
+from .expressions import _shown as shown_expression
+from .expressions import evaluate, names_in
 from .fields import ANALYTIC, INTERPOLATIONS, AnalyticField, GridField, P1Field, spd_violations
 from .hessian import GRID_METHODS, MESH_METHODS, hessian_grid, recover_hessian
 from .io import SourceData, check_not_inputs, input_files, metric_rows, read_source
@@ -84,7 +85,7 @@ OPTION_DEFAULTS = dict(
     max_anisotropy=None,
     fix_spd=False,
     interpolation="linear",
-    max_pixels=None,          # None: the defaults of engine.placement.LIMITS
+    max_pixels=None,  # None: the defaults of engine.placement.LIMITS
     max_smooth_work=None,
     max_filter_work=None,
 )
@@ -95,51 +96,120 @@ OPTION_DEFAULTS = dict(
 # ----------------------------------------------------------------------------------------------
 def add_source_arguments(parser):
     """SOURCE positional and every metric-shaping option (see the module docstring)."""
-    parser.add_argument("source", metavar="SOURCE",
-                        help="a built-in metric (see `list`) or a file: .mesh(+.sol) .meshb(+.solb) .su2(+restart) .msh .pos .vtu .vtk .png .jpg")
+    parser.add_argument(
+        "source",
+        metavar="SOURCE",
+        help="a built-in metric (see `list`) or a file: .mesh(+.sol) .meshb(+.solb) .su2(+restart) .msh .pos .vtu .vtk .png .jpg",
+    )
     parser.add_argument("--eps", type=float, default=0.01, help="anisotropy of eq12 (default 0.01)")
-    parser.add_argument("--size-scale", type=float, default=1.0, metavar="S",
-                        help="multiply every target size by S (M/S^2): grows or shrinks the work")
+    parser.add_argument(
+        "--size-scale",
+        type=float,
+        default=1.0,
+        metavar="S",
+        help="multiply every target size by S (M/S^2): grows or shrinks the work",
+    )
     g = parser.add_argument_group("what to read")
-    g.add_argument("--sol", metavar="FILE", help="solution file: .sol/.solb for a .mesh/.meshb (default: same stem), "
-                   "CSV/tab restart for a .su2 (default: solution_flow/restart_flow .csv/.dat beside it)")
+    g.add_argument(
+        "--sol",
+        metavar="FILE",
+        help="solution file: .sol/.solb for a .mesh/.meshb (default: same stem), "
+        "CSV/tab restart for a .su2 (default: solution_flow/restart_flow .csv/.dat beside it)",
+    )
     g.add_argument("--metric-field", metavar="K", help="use tensor field K as the metric (Medit: f0, f1, ...)")
-    g.add_argument("--hessian-of", metavar="EXPR",
-                   help="metric from the Hessian of a field or expression, e.g. mach, Density, 'norm(f1)/f4'")
-    g.add_argument("--hessian-method", choices=MESH_METHODS, default="lsq",
-                   help="meshes: quadratic least squares over vertex patches (lsq, default) or double L2 projection (l2)")
-    g.add_argument("--image-hessian", choices=GRID_METHODS, default="gaussian",
-                   help="images: Gaussian derivatives (default) or finite differences")
-    g.add_argument("--image-sigma", type=float, default=IMAGE_SIGMA, metavar="PX",
-                   help=f"images: Gaussian derivative scale in pixels (default {IMAGE_SIGMA:g})")
+    g.add_argument(
+        "--hessian-of",
+        metavar="EXPR",
+        help="metric from the Hessian of a field or expression, e.g. mach, Density, 'norm(f1)/f4'",
+    )
+    g.add_argument(
+        "--hessian-method",
+        choices=MESH_METHODS,
+        default="lsq",
+        help="meshes: quadratic least squares over vertex patches (lsq, default) or double L2 projection (l2)",
+    )
+    g.add_argument(
+        "--image-hessian",
+        choices=GRID_METHODS,
+        default="gaussian",
+        help="images: Gaussian derivatives (default) or finite differences",
+    )
+    g.add_argument(
+        "--image-sigma",
+        type=float,
+        default=IMAGE_SIGMA,
+        metavar="PX",
+        help=f"images: Gaussian derivative scale in pixels (default {IMAGE_SIGMA:g})",
+    )
     g = parser.add_argument_group("Hessian metric, paper Eq. 5 (L = largest side of the domain)")
     g.add_argument("--C", type=float, help="scale C of Eq. 5 (default 2/(9 eps))")
-    g.add_argument("--error", type=float, metavar="EPS",
-                   help=f"target interpolation error eps, C = 2/(9 eps) (default {MESH_ERROR_REL:g} x solution range "
-                        f"for meshes, {IMAGE_ERROR_REL:g} x range for images)")
-    g.add_argument("--hmin", type=float, help=f"smallest size (default {MESH_HMIN_REL:g} L; images {IMAGE_HMIN:g} px); "
-                   "with --metric-field: clamp sizes")
-    g.add_argument("--hmax", type=float, help=f"largest size (default {HMAX_REL:g} L); with --metric-field: clamp sizes")
-    g.add_argument("--complexity", type=float, metavar="N",
-                   help="instead of C: L^p-normalise to complexity N = integral of sqrt(det M) (about N vertices)")
+    g.add_argument(
+        "--error",
+        type=float,
+        metavar="EPS",
+        help=f"target interpolation error eps, C = 2/(9 eps) (default {MESH_ERROR_REL:g} x solution range "
+        f"for meshes, {IMAGE_ERROR_REL:g} x range for images)",
+    )
+    g.add_argument(
+        "--hmin",
+        type=float,
+        help=f"smallest size (default {MESH_HMIN_REL:g} L; images {IMAGE_HMIN:g} px); with --metric-field: clamp sizes",
+    )
+    g.add_argument(
+        "--hmax", type=float, help=f"largest size (default {HMAX_REL:g} L); with --metric-field: clamp sizes"
+    )
+    g.add_argument(
+        "--complexity",
+        type=float,
+        metavar="N",
+        help="instead of C: L^p-normalise to complexity N = integral of sqrt(det M) (about N vertices)",
+    )
     g.add_argument("--norm-order", type=float, default=1.0, metavar="P", help="p of the L^p normalisation (default 1)")
     g = parser.add_argument_group("metric operations")
-    g.add_argument("--smooth", type=int, default=0, metavar="N", help="Laplacian smoothing iterations, paper Eq. 14 (default 0)")
-    g.add_argument("--relax", type=float, default=0.1, metavar="W", help="relaxation factor of the smoothing (default 0.1)")
-    g.add_argument("--hgrad", type=float, nargs="?", const=1.3, default=None, metavar="H",
-                   help="MMG-style gradation, sizes grow by at most H per unit (bare --hgrad: 1.3; default: none)")
-    g.add_argument("--intersect", metavar="SOURCE2", help="intersect with the metric of another source (its own default choice)")
+    g.add_argument(
+        "--smooth", type=int, default=0, metavar="N", help="Laplacian smoothing iterations, paper Eq. 14 (default 0)"
+    )
+    g.add_argument(
+        "--relax", type=float, default=0.1, metavar="W", help="relaxation factor of the smoothing (default 0.1)"
+    )
+    g.add_argument(
+        "--hgrad",
+        type=float,
+        nargs="?",
+        const=1.3,
+        default=None,
+        metavar="H",
+        help="MMG-style gradation, sizes grow by at most H per unit (bare --hgrad: 1.3; default: none)",
+    )
+    g.add_argument(
+        "--intersect", metavar="SOURCE2", help="intersect with the metric of another source (its own default choice)"
+    )
     g.add_argument("--max-anisotropy", type=float, metavar="A", help="clamp the size ratio h2/h1 to at most A")
-    g.add_argument("--fix-spd", action="store_true", help="clamp the eigenvalues of non-SPD file tensors instead of failing")
-    g.add_argument("--interpolation", choices=list(INTERPOLATIONS), default="linear",
-                   help="inside triangles/cells: term by term (linear, the paper's) or log-Euclidean (log)")
+    g.add_argument(
+        "--fix-spd", action="store_true", help="clamp the eigenvalues of non-SPD file tensors instead of failing"
+    )
+    g.add_argument(
+        "--interpolation",
+        choices=list(INTERPOLATIONS),
+        default="linear",
+        help="inside triangles/cells: term by term (linear, the paper's) or log-Euclidean (log)",
+    )
     g = parser.add_argument_group("limits on the work (refused before it starts; raise them for bigger runs)")
-    g.add_argument("--max-pixels", type=float, metavar="N",
-                   help=f"largest image, in pixels (default {LIMITS['max_pixels']:.3g})")
-    g.add_argument("--max-smooth-work", type=float, metavar="N",
-                   help=f"largest --smooth iterations x vertices (default {LIMITS['max_smooth_work']:.3g})")
-    g.add_argument("--max-filter-work", type=float, metavar="N",
-                   help=f"largest image pixels x Gaussian taps 2*ceil(4 sigma)+1 (default {LIMITS['max_filter_work']:.3g})")
+    g.add_argument(
+        "--max-pixels", type=float, metavar="N", help=f"largest image, in pixels (default {LIMITS['max_pixels']:.3g})"
+    )
+    g.add_argument(
+        "--max-smooth-work",
+        type=float,
+        metavar="N",
+        help=f"largest --smooth iterations x vertices (default {LIMITS['max_smooth_work']:.3g})",
+    )
+    g.add_argument(
+        "--max-filter-work",
+        type=float,
+        metavar="N",
+        help=f"largest image pixels x Gaussian taps 2*ceil(4 sigma)+1 (default {LIMITS['max_filter_work']:.3g})",
+    )
 
 
 def options_from_args(args):
@@ -149,8 +219,12 @@ def options_from_args(args):
 
 def field_from_args(args):
     """The field described by parsed CLI arguments (see :func:`add_source_arguments`)."""
-    return load_field(args.source, eps=getattr(args, "eps", 0.01), size_scale=getattr(args, "size_scale", 1.0),
-                      **options_from_args(args))
+    return load_field(
+        args.source,
+        eps=getattr(args, "eps", 0.01),
+        size_scale=getattr(args, "size_scale", 1.0),
+        **options_from_args(args),
+    )
 
 
 # ----------------------------------------------------------------------------------------------
@@ -195,8 +269,15 @@ class MetricSource:
             ny, nx = self.grid_shape
             f = SourceGridField(self.metric.reshape(ny, nx, 3), (0.0, 0.0), (1.0, 1.0), interpolation, size_scale, name)
         else:
-            f = SourceP1Field(self.vertices, self.triangles, self.metric, interpolation, size_scale, name,
-                              index_base=self.data.index_base)
+            f = SourceP1Field(
+                self.vertices,
+                self.triangles,
+                self.metric,
+                interpolation,
+                size_scale,
+                name,
+                index_base=self.data.index_base,
+            )
         f.source_description = self.description
         f.notes = self.notes
         return f
@@ -235,8 +316,10 @@ def domain_size(vertices):
 def _choose_message(data):
     listing = ", ".join(f"{k} ({data.kinds[k]})" for k in data.fields) or "(none)"
     extra = "" if data.fields else " (the file holds no solution: pass --sol FILE)"
-    return (f"{data.path}: which metric? give --metric-field K (a tensor field) or --hessian-of EXPR "
-            f"(a field or expression); available fields: {listing}{extra}")
+    return (
+        f"{data.path}: which metric? give --metric-field K (a tensor field) or --hessian-of EXPR "
+        f"(a field or expression); available fields: {listing}{extra}"
+    )
 
 
 def _default_choice(data):
@@ -270,13 +353,17 @@ def _solution_values(data, expression):
     if np.ndim(u) == 0:
         raise SourceError(f"{where}: the expression is a constant; its Hessian is zero")
     if u.ndim != 1:
-        raise SourceError(f"{where}: the expression is a {u.shape[1]}-component field, not a scalar (use norm(...) or [i])")
+        raise SourceError(
+            f"{where}: the expression is a {u.shape[1]}-component field, not a scalar (use norm(...) or [i])"
+        )
     bad = ~np.isfinite(u)
     if bad.any():
         i = int(np.flatnonzero(bad)[0])
         x, y = data.vertices[i]
-        raise SourceError(f"{where}: {int(bad.sum())} values are NaN or infinite; the first at {data.vertex_name(i)} "
-                          f"(x, y) = ({x:.6g}, {y:.6g}) (fields used: {', '.join(names_in(expression))})")
+        raise SourceError(
+            f"{where}: {int(bad.sum())} values are NaN or infinite; the first at {data.vertex_name(i)} "
+            f"(x, y) = ({x:.6g}, {y:.6g}) (fields used: {', '.join(names_in(expression))})"
+        )
     return u
 
 
@@ -285,8 +372,12 @@ def _hessian_metric(data, expression, o, notes):
     L = domain_size(data.vertices)
     image = data.grid_shape is not None
     if image:
-        H = hessian_grid(u.reshape(data.grid_shape), o["image_hessian"], o["image_sigma"], where=data.path).reshape(-1, 3)
-        method = {"method": o["image_hessian"]} | ({"sigma_px": o["image_sigma"]} if o["image_hessian"] == "gaussian" else {})
+        H = hessian_grid(u.reshape(data.grid_shape), o["image_hessian"], o["image_sigma"], where=data.path).reshape(
+            -1, 3
+        )
+        method = {"method": o["image_hessian"]} | (
+            {"sigma_px": o["image_sigma"]} if o["image_hessian"] == "gaussian" else {}
+        )
     else:
         H, failed = recover_hessian(data.vertices, data.triangles, u, o["hessian_method"], where=data.path)
         method = {"method": o["hessian_method"]}
@@ -296,7 +387,9 @@ def _hessian_metric(data, expression, o, notes):
     hmax = o["hmax"] if o["hmax"] is not None else HMAX_REL * L
     given = [k for k in ("C", "error", "complexity") if o[k] is not None]
     if len(given) > 1:
-        raise ParameterError(f"give only one of --C, --error and --complexity (got {', '.join('--' + k for k in given)})")
+        raise ParameterError(
+            f"give only one of --C, --error and --complexity (got {', '.join('--' + k for k in given)})"
+        )
     desc = {"metric": "hessian", "of": expression, **method, "hmin": hmin, "hmax": hmax, "domain_size": L}
     if o["complexity"] is not None:
         M = ops.normalise_to_complexity(H, _areas(data), o["complexity"], o["norm_order"], hmin, hmax)
@@ -310,8 +403,10 @@ def _hessian_metric(data, expression, o, notes):
             else:
                 span = float(np.ptp(u))
                 if span == 0:
-                    raise SourceError(f"{data.path}: --hessian-of {shown_expression(str(expression))} is constant; "
-                                      "its Hessian is zero")
+                    raise SourceError(
+                        f"{data.path}: --hessian-of {shown_expression(str(expression))} is constant; "
+                        "its Hessian is zero"
+                    )
                 eps = (IMAGE_ERROR_REL if image else MESH_ERROR_REL) * span
             C = ops.c_from_error(eps)
             desc["error"] = eps
@@ -348,8 +443,10 @@ def _file_metric(data, name, o, notes):
             L = domain_size(data.vertices)
             floor = (o["hmax"] if o["hmax"] is not None else L) ** -2
             M, changed = ops.fix_spd(M, floor)
-            notes.append(f"--fix-spd: clamped the eigenvalues of {changed} tensors to >= {floor:.6g} "
-                         f"(first: {data.vertex_name(i)})")
+            notes.append(
+                f"--fix-spd: clamped the eigenvalues of {changed} tensors to >= {floor:.6g} "
+                f"(first: {data.vertex_name(i)})"
+            )
         else:
             x, y = data.vertices[i]
             hint = "" if nan else " (--fix-spd clamps their eigenvalues)"
@@ -384,7 +481,9 @@ def apply_operations(data, M, o, desc, notes):
             M[inside] = ops.intersect(M[inside], Mo[inside])
         desc["intersect"] = o["intersect"]
         if not inside.all():
-            notes.append(f"--intersect: {int((~inside).sum())} vertices lie outside {o['intersect']}; kept as they were")
+            notes.append(
+                f"--intersect: {int((~inside).sum())} vertices lie outside {o['intersect']}; kept as they were"
+            )
     if o["smooth"]:
         if data.grid_shape is not None:
             M = ops.smooth_grid(M.reshape(*data.grid_shape, 3), o["smooth"], o["relax"]).reshape(-1, 3)
@@ -420,10 +519,15 @@ def check_work(data, o):
         if it * n > limit:
             raise ParameterError(
                 f"{data.path}: --smooth {it} on {n} vertices is {float(it) * n:.3g} vertex-iterations; the limit is "
-                f"{limit:.3g} (about half a minute): use fewer iterations, or raise the limit with --max-smooth-work N")
+                f"{limit:.3g} (about half a minute): use fewer iterations, or raise the limit with --max-smooth-work N"
+            )
     image = data.grid_shape is not None
-    uses_sigma = image and o["image_hessian"] == "gaussian" and (o["metric_field"] is None) and (
-        o["hessian_of"] is not None or _default_choice(data)[1] is not None)
+    uses_sigma = (
+        image
+        and o["image_hessian"] == "gaussian"
+        and (o["metric_field"] is None)
+        and (o["hessian_of"] is not None or _default_choice(data)[1] is not None)
+    )
     if uses_sigma:
         sigma = o["image_sigma"]
         ny, nx = data.grid_shape
@@ -434,14 +538,17 @@ def check_work(data, o):
         if not (np.isfinite(sigma) and sigma > 0):
             raise ParameterError(f"--image-sigma must be a positive number of pixels, got {o['image_sigma']!r}")
         if sigma > max(nx, ny):
-            raise ParameterError(f"{data.path}: --image-sigma {sigma:g} px is larger than the image ({nx} x {ny} px); "
-                                 "the Gaussian would blur it flat")
+            raise ParameterError(
+                f"{data.path}: --image-sigma {sigma:g} px is larger than the image ({nx} x {ny} px); "
+                "the Gaussian would blur it flat"
+            )
         taps = 2 * max(1, math.ceil(4.0 * sigma)) + 1
         limit = limit_value("max_filter_work", o["max_filter_work"])
         if float(n) * taps > limit:
             raise ParameterError(
                 f"{data.path}: --image-sigma {sigma:g} on {nx} x {ny} px is {float(n) * taps:.3g} pixel-taps per filter "
-                f"pass; the limit is {limit:.3g}: use a smaller --image-sigma, or raise the limit with --max-filter-work N")
+                f"pass; the limit is {limit:.3g}: use a smaller --image-sigma, or raise the limit with --max-filter-work N"
+            )
 
 
 def build_metric(data, **options):
@@ -464,7 +571,9 @@ def build_metric(data, **options):
         metric_field, hessian_of = _default_choice(data)
         if not metric_field and not hessian_of:
             return None, {"source": data.describe()}, notes
-        notes.append(f"metric: {'field ' + metric_field if metric_field else 'Hessian of ' + hessian_of} (default choice)")
+        notes.append(
+            f"metric: {'field ' + metric_field if metric_field else 'Hessian of ' + hessian_of} (default choice)"
+        )
     if metric_field:
         M, desc = _file_metric(data, metric_field, o, notes)
     else:
@@ -477,8 +586,7 @@ def build_metric(data, **options):
     return np.ascontiguousarray(M), desc, notes
 
 
-def hessian_metric_of_arrays(vertices, triangles, values, name="solution", method="lsq", C=None, hmin=None,
-                             hmax=None):
+def hessian_metric_of_arrays(vertices, triangles, values, name="solution", method="lsq", C=None, hmin=None, hmax=None):
     """The metric of Eq. 5 from a P1 solution given as arrays (a host's mesh, e.g. Blender's).
 
     ``values`` (N,) at ``vertices`` (N, 2) of ``triangles`` (T, 3); ``name`` is how messages
@@ -486,8 +594,7 @@ def hessian_metric_of_arrays(vertices, triangles, values, name="solution", metho
     Euclidean sizes (None: the defaults of :func:`load_source`). Returns (metric rows (N, 3),
     description, notes), as :func:`build_metric` does for a file.
     """
-    data = SourceData(name, "arrays", vertices, triangles, {name: np.asarray(values, np.float64)},
-                      {name: "scalar"})
+    data = SourceData(name, "arrays", vertices, triangles, {name: np.asarray(values, np.float64)}, {name: "scalar"})
     return build_metric(data, hessian_of=name, hessian_method=method, C=C, hmin=hmin, hmax=hmax)
 
 
@@ -500,8 +607,9 @@ def load_source(source, sol=None, **options):
     ``relax``, ``hgrad``, ``intersect`` (another source), ``max_anisotropy``, ``fix_spd``,
     ``interpolation`` (only recorded here).
     """
-    data = source if isinstance(source, SourceData) else read_source(source, sol=sol,
-                                                                     max_pixels=options.get("max_pixels"))
+    data = (
+        source if isinstance(source, SourceData) else read_source(source, sol=sol, max_pixels=options.get("max_pixels"))
+    )
     M, desc, notes = build_metric(data, **options)
     return MetricSource(data, M, desc, notes)
 
@@ -511,14 +619,22 @@ def load_field(source, eps=0.01, size_scale=1.0, **options):
     o = dict(OPTION_DEFAULTS)
     o.update(options)
     if isinstance(source, str) and source in ANALYTIC:
-        changed = [k for k, v in o.items() if k not in ("interpolation", "norm_order", "relax", "hessian_method",
-                                                          "image_hessian", "image_sigma") and v not in (None, False, 0)]
+        changed = [
+            k
+            for k, v in o.items()
+            if k not in ("interpolation", "norm_order", "relax", "hessian_method", "image_hessian", "image_sigma")
+            and v not in (None, False, 0)
+        ]
         if changed:
-            raise ParameterError(f"{source} is a built-in analytic metric; "
-                                 f"{', '.join('--' + k.replace('_', '-') for k in changed)} apply to file sources only")
+            raise ParameterError(
+                f"{source} is a built-in analytic metric; "
+                f"{', '.join('--' + k.replace('_', '-') for k in changed)} apply to file sources only"
+            )
         return AnalyticField(source, eps=eps, size_scale=size_scale)
     if isinstance(source, str) and not os.path.exists(source) and os.path.splitext(source)[1] == "":
-        raise SourceError(f"unknown source {source!r}: not a built-in metric ({', '.join(ANALYTIC)}) nor a readable file")
+        raise SourceError(
+            f"unknown source {source!r}: not a built-in metric ({', '.join(ANALYTIC)}) nor a readable file"
+        )
     sol = o.pop("sol")
     ms = load_source(source, sol=sol, **o)
     return ms.to_field(o["interpolation"], size_scale)
@@ -541,8 +657,9 @@ def add_info_arguments(parser):
     parser.add_argument("source", metavar="FILE", help="a metric/solution file")
     parser.add_argument("--sol", metavar="FILE", help="solution file (default: as for trace)")
     parser.add_argument("--json", action="store_true", help="print JSON instead of a table")
-    parser.add_argument("--max-pixels", type=float, metavar="N",
-                        help=f"largest image, in pixels (default {LIMITS['max_pixels']:.3g})")
+    parser.add_argument(
+        "--max-pixels", type=float, metavar="N", help=f"largest image, in pixels (default {LIMITS['max_pixels']:.3g})"
+    )
 
 
 def field_summary(name, kind, arr, vertices):
@@ -621,9 +738,12 @@ def cmd_info(args):
 
 def add_convert_arguments(parser):
     add_source_arguments(parser)
-    parser.add_argument("output", metavar="OUT",
-                        help="OUT.mesh (writes OUT.mesh and OUT.sol with the metric), OUT.sol (the metric only), their "
-                             "binary forms OUT.meshb (+ OUT.solb) and OUT.solb, or OUT.vtu")
+    parser.add_argument(
+        "output",
+        metavar="OUT",
+        help="OUT.mesh (writes OUT.mesh and OUT.sol with the metric), OUT.sol (the metric only), their "
+        "binary forms OUT.meshb (+ OUT.solb) and OUT.solb, or OUT.vtu",
+    )
 
 
 def write_metric(ms, output, size_scale=1.0):
@@ -651,7 +771,9 @@ def write_metric(ms, output, size_scale=1.0):
         point_data = {k: v for k, v in ms.fields.items() if ms.kinds[k] in ("scalar", "vector") and np.ndim(v) <= 2}
         vtk.write_vtu(output, ms.vertices, ms.triangles, point_data, M)
         return [output]
-    raise ParameterError(f"{output}: unknown output type {ext!r}; use .mesh (+.sol), .sol, .meshb (+.solb), .solb or .vtu")
+    raise ParameterError(
+        f"{output}: unknown output type {ext!r}; use .mesh (+.sol), .sol, .meshb (+.solb), .solb or .vtu"
+    )
 
 
 def output_files(output):

@@ -25,11 +25,11 @@ Interface: :func:`qt_insert`, :func:`qt_query_box` (collect ids in a box), :func
 
 import numpy as np
 
-from ._jit import njit, njit_inner, njit_inline
+from ._jit import njit, njit_inline, njit_inner
 
 LEAF_CAPACITY = 12
 MAX_DEPTH = 48
-ROOT_NODE = np.int64(0)   # the root node; typed, so that helpers called with it compile once
+ROOT_NODE = np.int64(0)  # the root node; typed, so that helpers called with it compile once
 
 
 def new_tree(bbox, item_capacity=1024, node_capacity=None):
@@ -200,7 +200,7 @@ def qt_query_ellipse(tree, px, py, m11, m12, m22, r, out):
     det = m11 * m22 - m12 * m12
     if not (det > 0.0):
         return 0
-    hx = r * np.sqrt(m22 / det)      # half-widths of the ellipse's bounding box: r·√(M⁻¹)ii
+    hx = r * np.sqrt(m22 / det)  # half-widths of the ellipse's bounding box: r·√(M⁻¹)ii
     hy = r * np.sqrt(m11 / det)
     return _collect(tree, px - hx, py - hy, px + hx, py + hy, True, px, py, m11, m12, m22, r * r, out)
 
@@ -249,7 +249,7 @@ def _collect(tree, x0, y0, x1, y1, in_ball, px, py, m11, m12, m22, r2, out):
     return n
 
 
-QUERY_STACK = 4 * MAX_DEPTH + 8   # nodes a traversal's stack holds (depth-first, 4 children per level)
+QUERY_STACK = 4 * MAX_DEPTH + 8  # nodes a traversal's stack holds (depth-first, 4 children per level)
 
 
 @njit_inline
@@ -285,13 +285,14 @@ def qt_query_ellipse_leaves(tree, stack, top, px, py, m11, m12, m22, r, out):
             continue
         c = node_child[node]
         if c >= 0:
-            near = _child_of(node_box, node, px, py) if (px >= bx and py >= by and px <= bx + bs
-                                                         and py <= by + bs) else 0
+            near = (
+                _child_of(node_box, node, px, py) if (px >= bx and py >= by and px <= bx + bs and py <= by + bs) else 0
+            )
             for q in range(4):
                 if q != near:
                     stack[top] = c + q
                     top += 1
-            stack[top] = c + near      # popped first
+            stack[top] = c + near  # popped first
             top += 1
             continue
         it = node_head[node]
@@ -321,7 +322,7 @@ def nearest_in(node_box, node_child, node_head, item_xy, item_next, counts, x, y
         n = qt_query_box(tree, x - r, y - r, x + r, y + r, buf)
         if n > len(buf):
             buf = np.empty(2 * n, np.int64)
-            continue   # the same box again, with room
+            continue  # the same box again, with room
         best = -1
         best_d2 = np.inf
         for k in range(n):

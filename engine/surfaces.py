@@ -53,8 +53,17 @@ from .errors import Cancelled, ParameterError
 from .fields3d import add_source3d_arguments, eigen3, field3d_from_args, grid_nodes
 from .pseudomesh import write_atomic
 
-DEFAULTS = dict(resolution=64, families=(0, 1, 2), seed=0, min_alignment=0.7, max_edge_advance=0.45,
-                min_faces=8, min_extent=4.0, coarse_sweeps=300, sweeps=20)
+DEFAULTS = dict(
+    resolution=64,
+    families=(0, 1, 2),
+    seed=0,
+    min_alignment=0.7,
+    max_edge_advance=0.45,
+    min_faces=8,
+    min_extent=4.0,
+    coarse_sweeps=300,
+    sweeps=20,
+)
 
 _PERMS = np.array([[0, 1, 2], [0, 2, 1], [1, 0, 2], [1, 2, 0], [2, 0, 1], [2, 1, 0]], np.int64)
 
@@ -143,8 +152,14 @@ def _coherence(vec, valid, nx, ny, nz, perms):
         kk = cur // (nx * ny)
         m = 1.0
         for s in range(6):
-            if (s == 0 and i == nx - 1) or (s == 1 and i == 0) or (s == 2 and j == ny - 1) or \
-                    (s == 3 and j == 0) or (s == 4 and kk == nz - 1) or (s == 5 and kk == 0):
+            if (
+                (s == 0 and i == nx - 1)
+                or (s == 1 and i == 0)
+                or (s == 2 and j == ny - 1)
+                or (s == 3 and j == 0)
+                or (s == 4 and kk == nz - 1)
+                or (s == 5 and kk == 0)
+            ):
                 continue
             nb = cur + steps[s]
             if not valid[nb]:
@@ -188,8 +203,14 @@ def _match_families(vec, valid, nx, ny, nz, seeds, perms, coh):
             j = (cur // nx) % ny
             kk = cur // (nx * ny)
             for s in range(6):
-                if (s == 0 and i == nx - 1) or (s == 1 and i == 0) or (s == 2 and j == ny - 1) or \
-                        (s == 3 and j == 0) or (s == 4 and kk == nz - 1) or (s == 5 and kk == 0):
+                if (
+                    (s == 0 and i == nx - 1)
+                    or (s == 1 and i == 0)
+                    or (s == 2 and j == ny - 1)
+                    or (s == 3 and j == 0)
+                    or (s == 4 and kk == nz - 1)
+                    or (s == 5 and kk == 0)
+                ):
                     continue
                 nb = cur + steps[s]
                 if done[nb] or not valid[nb]:
@@ -227,8 +248,10 @@ def match_families(lam, vec, valid, shape):
     """
     nz, ny, nx = shape
     with np.errstate(invalid="ignore", divide="ignore"):
-        rel = np.stack([(lam[:, 0] - lam[:, 1]) / (lam[:, 0] + lam[:, 1]),
-                        (lam[:, 1] - lam[:, 2]) / (lam[:, 1] + lam[:, 2])], axis=1).min(axis=1)
+        rel = np.stack(
+            [(lam[:, 0] - lam[:, 1]) / (lam[:, 0] + lam[:, 1]), (lam[:, 1] - lam[:, 2]) / (lam[:, 1] + lam[:, 2])],
+            axis=1,
+        ).min(axis=1)
     rel = np.where(valid, np.nan_to_num(rel, nan=-1.0), -2.0)
     vec_c = np.ascontiguousarray(np.nan_to_num(vec))
     coh = _coherence(vec_c, valid, nx, ny, nz, _PERMS)
@@ -521,7 +544,7 @@ def _normalise_components(z, rs):
     src, dst = np.concatenate(src), np.concatenate(dst)
     _, label = connected_components(z.size, src, dst)
     flat = z.reshape(-1)
-    power = np.bincount(label, weights=flat.real ** 2 + flat.imag ** 2)
+    power = np.bincount(label, weights=flat.real**2 + flat.imag**2)
     size = np.bincount(label)
     scale = np.where(power > 0, 1.0 / np.sqrt(np.where(power > 0, power, 1.0) / size), 0.0)
     flat *= scale[label]
@@ -615,8 +638,23 @@ def _cell_alpha(theta, amp, W, i, j, k, tree, cube_edges, max_residual, min_ampl
 
 
 @njit
-def _march(theta, amp, W, nodes, tets, cases, tree, cube_edges, max_residual, min_amplitude,
-           keys, ga_out, gb_out, t_out, up_out):
+def _march(
+    theta,
+    amp,
+    W,
+    nodes,
+    tets,
+    cases,
+    tree,
+    cube_edges,
+    max_residual,
+    min_amplitude,
+    keys,
+    ga_out,
+    gb_out,
+    t_out,
+    up_out,
+):
     """Marching tetrahedra over all cells and integer levels of the unwrapped phase.
 
     Returns (triangles, singular cells). For the first ``len(up_out)`` triangles it writes, per
@@ -634,8 +672,7 @@ def _march(theta, amp, W, nodes, tets, cases, tree, cube_edges, max_residual, mi
     for k in range(nz - 1):
         for j in range(ny - 1):
             for i in range(nx - 1):
-                status = _cell_alpha(theta, amp, W, i, j, k, tree, cube_edges, max_residual,
-                                     min_amplitude, g, alpha)
+                status = _cell_alpha(theta, amp, W, i, j, k, tree, cube_edges, max_residual, min_amplitude, g, alpha)
                 if status != 0:
                     singular += status == 1
                     continue
@@ -685,8 +722,18 @@ def extract_levels(theta, amp, ws, nodes, max_residual=0.4, min_amplitude=0.05):
     level) and faces oriented with normals towards increasing phase (+e_k).
     """
     W = _node_advances(ws, theta.shape)
-    args = (np.ascontiguousarray(theta), np.ascontiguousarray(amp), W, np.ascontiguousarray(nodes), _TETS, _TET_CASES,
-            _TREE_A, _CUBE_EDGES_A, float(max_residual), float(min_amplitude))
+    args = (
+        np.ascontiguousarray(theta),
+        np.ascontiguousarray(amp),
+        W,
+        np.ascontiguousarray(nodes),
+        _TETS,
+        _TET_CASES,
+        _TREE_A,
+        _CUBE_EDGES_A,
+        float(max_residual),
+        float(min_amplitude),
+    )
     capacity = 3 * theta.size  # enough for most fields (a 64³ spherical family needs ~2 per node)
     while True:
         keys = np.empty(3 * capacity, np.int64)
@@ -700,7 +747,7 @@ def extract_levels(theta, amp, ws, nodes, max_residual=0.4, min_amplitude=0.05):
         capacity = ntri
     if ntri == 0:
         return np.zeros((0, 3)), np.zeros((0, 3), np.int64), singular
-    keys, ga, gb, t, up = keys[:3 * ntri], ga[:3 * ntri], gb[:3 * ntri], t[:3 * ntri], up[:ntri]
+    keys, ga, gb, t, up = keys[: 3 * ntri], ga[: 3 * ntri], gb[: 3 * ntri], t[: 3 * ntri], up[:ntri]
     _, first, inverse = np.unique(keys, return_index=True, return_inverse=True)
     a, b, t = ga[first], gb[first], t[first]
     verts = nodes[a] + t[:, None] * (nodes[b] - nodes[a])
@@ -750,7 +797,9 @@ def _component_extents(verts, faces, sid, n):
     """Largest bounding-box side (Euclidean) of each of the n surfaces."""
     lo = np.full((n, 3), np.inf)
     hi = np.full((n, 3), -np.inf)
-    _extents_kernel(np.ascontiguousarray(verts), np.ascontiguousarray(faces), np.ascontiguousarray(sid, np.int64), lo, hi)
+    _extents_kernel(
+        np.ascontiguousarray(verts), np.ascontiguousarray(faces), np.ascontiguousarray(sid, np.int64), lo, hi
+    )
     return (hi - lo).max(axis=1)
 
 
@@ -798,11 +847,16 @@ def integrability(u, h, ws, spacing, theta=None, amp=None, min_amplitude=0.05):
     hol_xy = wx[:, :-1, :] + wy[:, :, 1:] - wx[:, 1:, :] - wy[:, :, :-1]
     hol_yz = wy[:-1, :, :] + wz[:, 1:, :] - wy[1:, :, :] - wz[:, :-1, :]
     hol_zx = wz[:, :, :-1] + wx[1:, :, :] - wz[:, :, 1:] - wx[:-1, :, :]
-    curl_g = [np.abs(hol_xy) / (dx * dy) * h[:, :-1, :-1] ** 2,
-              np.abs(hol_yz) / (dy * dz) * h[:-1, :-1, :] ** 2,
-              np.abs(hol_zx) / (dz * dx) * h[:-1, :, :-1] ** 2]
-    stats = {"twist": _summary(twist[regular]), "curl": _summary(np.concatenate([c.ravel() for c in curl_g])),
-             "regular_nodes": int(np.count_nonzero(regular))}
+    curl_g = [
+        np.abs(hol_xy) / (dx * dy) * h[:, :-1, :-1] ** 2,
+        np.abs(hol_yz) / (dy * dz) * h[:-1, :-1, :] ** 2,
+        np.abs(hol_zx) / (dz * dx) * h[:-1, :, :-1] ** 2,
+    ]
+    stats = {
+        "twist": _summary(twist[regular]),
+        "curl": _summary(np.concatenate([c.ravel() for c in curl_g])),
+        "regular_nodes": int(np.count_nonzero(regular)),
+    }
     if theta is not None:
         res, adv = [], []
         for axis, w in enumerate(ws):
@@ -817,9 +871,9 @@ def integrability(u, h, ws, spacing, theta=None, amp=None, min_amplitude=0.05):
             adv.append(w[ok])
         res = np.concatenate(res)
         adv = np.concatenate(adv)
-        rms = float(np.sqrt(np.mean(res ** 2))) if len(res) else None
+        rms = float(np.sqrt(np.mean(res**2))) if len(res) else None
         stats["fit_residual"] = rms
-        stats["fit_relative"] = rms / float(np.sqrt(np.mean(adv ** 2))) if len(res) and np.any(adv) else None
+        stats["fit_relative"] = rms / float(np.sqrt(np.mean(adv**2))) if len(res) and np.any(adv) else None
     return stats
 
 
@@ -869,7 +923,10 @@ class SurfaceSet:
     def save_npz(self, path):
         """Write ``verts_k``, ``faces_k``, ``surface_id_k`` per family k, plus ``families``,
         ``bbox`` and JSON strings ``params``, ``source``, ``stats`` (per family), atomically."""
-        arrays = {"families": np.array([f.family for f in self.families], np.int64), "bbox": np.asarray(self.bbox, np.float64)}
+        arrays = {
+            "families": np.array([f.family for f in self.families], np.int64),
+            "bbox": np.asarray(self.bbox, np.float64),
+        }
         for f in self.families:
             arrays[f"verts_{f.family}"] = np.asarray(f.verts, np.float64)
             arrays[f"faces_{f.family}"] = np.asarray(f.faces, np.int64)
@@ -888,9 +945,12 @@ def load_surfaces_npz(path):
         stats = json.loads(str(z["stats"]))
         for k in z["families"]:
             k = int(k)
-            fams.append(FamilySurfaces(k, z[f"verts_{k}"], z[f"faces_{k}"], z[f"surface_id_{k}"], stats.get(str(k), {})))
-        return SurfaceSet(fams, z["bbox"], json.loads(str(z["params"])), json.loads(str(z["source"])),
-                          json.loads(str(z["timings"])))
+            fams.append(
+                FamilySurfaces(k, z[f"verts_{k}"], z[f"faces_{k}"], z[f"surface_id_{k}"], stats.get(str(k), {}))
+            )
+        return SurfaceSet(
+            fams, z["bbox"], json.loads(str(z["params"])), json.loads(str(z["source"])), json.loads(str(z["timings"]))
+        )
 
 
 def analysis_shape(bbox, resolution):
@@ -915,8 +975,22 @@ def _check_params(families, min_alignment, max_edge_advance, min_faces):
     return fams
 
 
-def _family_surfaces(k, u_k, h_k, checkpoint, spacing, nodes, shape, seed, min_alignment, max_edge_advance,
-                     min_faces, min_extent, coarse_sweeps, sweeps):
+def _family_surfaces(
+    k,
+    u_k,
+    h_k,
+    checkpoint,
+    spacing,
+    nodes,
+    shape,
+    seed,
+    min_alignment,
+    max_edge_advance,
+    min_faces,
+    min_extent,
+    coarse_sweeps,
+    sweeps,
+):
     """Surfaces of family k from its oriented vectors u_k (N, 3) and sizes h_k (N,) on the grid.
 
     Returns (FamilySurfaces, timings). ``checkpoint()`` raises Cancelled when asked to stop.
@@ -949,17 +1023,34 @@ def _family_surfaces(k, u_k, h_k, checkpoint, spacing, nodes, shape, seed, min_a
     counts = counts[kept_ids]
     timings[f"extract_{k}"] = time.perf_counter() - t3
     stats = integrability(u, h, ws, spacing, theta, amp, min_amp)
-    stats.update(surfaces=int(len(counts)), faces=int(len(faces)), vertices=int(len(verts)),
-                 singular_cells=singular, unresolved_edges=unresolved, edges=n_edges,
-                 size_range=[float(np.nanmin(h)), float(np.nanmax(h))] if vu.any() else None,
-                 size_median=float(np.nanmedian(h)) if vu.any() else None)
+    stats.update(
+        surfaces=int(len(counts)),
+        faces=int(len(faces)),
+        vertices=int(len(verts)),
+        singular_cells=singular,
+        unresolved_edges=unresolved,
+        edges=n_edges,
+        size_range=[float(np.nanmin(h)), float(np.nanmax(h))] if vu.any() else None,
+        size_median=float(np.nanmedian(h)) if vu.any() else None,
+    )
     return FamilySurfaces(k, verts, faces, sid, stats), timings
 
 
-def tensor_surfaces(field, resolution=DEFAULTS["resolution"], families=DEFAULTS["families"], seed=DEFAULTS["seed"],
-                    min_alignment=DEFAULTS["min_alignment"], max_edge_advance=DEFAULTS["max_edge_advance"],
-                    min_faces=DEFAULTS["min_faces"], min_extent=DEFAULTS["min_extent"], coarse_sweeps=DEFAULTS["coarse_sweeps"],
-                    sweeps=DEFAULTS["sweeps"], workers=None, progress=None, cancel=None):
+def tensor_surfaces(
+    field,
+    resolution=DEFAULTS["resolution"],
+    families=DEFAULTS["families"],
+    seed=DEFAULTS["seed"],
+    min_alignment=DEFAULTS["min_alignment"],
+    max_edge_advance=DEFAULTS["max_edge_advance"],
+    min_faces=DEFAULTS["min_faces"],
+    min_extent=DEFAULTS["min_extent"],
+    coarse_sweeps=DEFAULTS["coarse_sweeps"],
+    sweeps=DEFAULTS["sweeps"],
+    workers=None,
+    progress=None,
+    cancel=None,
+):
     """Tensor surfaces of a 3-D metric field (:mod:`engine.fields3d`), one set per family.
 
     resolution: analysis-grid nodes along the longest side of the field's box. min_alignment:
@@ -999,9 +1090,18 @@ def tensor_surfaces(field, resolution=DEFAULTS["resolution"], families=DEFAULTS[
     u_all, h_all = match_families(lam, vec, valid, shape)
     timings["families"] = time.perf_counter() - t1
 
-    opts = dict(spacing=spacing, nodes=nodes, shape=shape, seed=seed, min_alignment=min_alignment,
-                max_edge_advance=max_edge_advance, min_faces=min_faces, min_extent=min_extent,
-                coarse_sweeps=coarse_sweeps, sweeps=sweeps)
+    opts = dict(
+        spacing=spacing,
+        nodes=nodes,
+        shape=shape,
+        seed=seed,
+        min_alignment=min_alignment,
+        max_edge_advance=max_edge_advance,
+        min_faces=min_faces,
+        min_extent=min_extent,
+        coarse_sweeps=coarse_sweeps,
+        sweeps=sweeps,
+    )
     stop = threading.Event()
 
     def checkpoint():
@@ -1034,9 +1134,18 @@ def tensor_surfaces(field, resolution=DEFAULTS["resolution"], families=DEFAULTS[
         timings.update(fam_timings)
     timings["total"] = time.perf_counter() - t0
     report(1.0, "done")
-    params = dict(resolution=int(resolution), grid_shape=[nx, ny, nz], families=list(fams), seed=int(seed),
-                  min_alignment=float(min_alignment), max_edge_advance=float(max_edge_advance),
-                  min_faces=int(min_faces), min_extent=float(min_extent), coarse_sweeps=int(coarse_sweeps), sweeps=int(sweeps))
+    params = dict(
+        resolution=int(resolution),
+        grid_shape=[nx, ny, nz],
+        families=list(fams),
+        seed=int(seed),
+        min_alignment=float(min_alignment),
+        max_edge_advance=float(max_edge_advance),
+        min_faces=int(min_faces),
+        min_extent=float(min_extent),
+        coarse_sweeps=int(coarse_sweeps),
+        sweeps=int(sweeps),
+    )
     return SurfaceSet(results, bbox, params, field.describe(), timings)
 
 
@@ -1080,8 +1189,8 @@ def split_by_plane(verts, faces, surface_id, axis, offset):
     t = d[u0] / (d[u0] - d[u1])
     new_verts = verts[u0] + t[:, None] * (verts[u1] - verts[u0])
     base = len(verts)
-    pab = base + inverse[:len(a)]
-    pac = base + inverse[len(a):]
+    pab = base + inverse[: len(a)]
+    pac = base + inverse[len(a) :]
     pieces = np.concatenate([np.stack([a, pab, pac], 1), np.stack([pab, b, c], 1), np.stack([pab, c, pac], 1)])
     sid_c = surface_id[cross]
     out_faces = np.concatenate([faces[~cross], pieces])
@@ -1128,27 +1237,63 @@ def cut_away(verts, faces, surface_id, mode="octant", origin=(0.0, 0.0, 0.0), ax
 # CLI: python -m engine surfaces SOURCE -o OUT.npz
 # ----------------------------------------------------------------------------------------------
 def add_surfaces_arguments(parser):
-    parser.epilog = ("OUT.npz holds, per family k (0: smallest sizes, 2: largest): verts_k float64 (V, 3), "
-                     "faces_k int64 (F, 3) with normals along +e_k, surface_id_k int32 (F,); plus families, bbox "
-                     "and JSON strings params, source, timings and stats (per family: twist, curl, fit residual — "
-                     "how far from integrable —, surfaces, singular cells, unresolved edges).")
+    parser.epilog = (
+        "OUT.npz holds, per family k (0: smallest sizes, 2: largest): verts_k float64 (V, 3), "
+        "faces_k int64 (F, 3) with normals along +e_k, surface_id_k int32 (F,); plus families, bbox "
+        "and JSON strings params, source, timings and stats (per family: twist, curl, fit residual — "
+        "how far from integrable —, surfaces, singular cells, unresolved edges)."
+    )
     add_source3d_arguments(parser)
     parser.add_argument("-o", "--output", required=True, metavar="OUT.npz", help="output file (.npz)")
-    parser.add_argument("--resolution", type=int, default=DEFAULTS["resolution"], metavar="N",
-                        help="analysis-grid nodes along the longest side of the box (default 64)")
-    parser.add_argument("--families", type=int, nargs="+", default=list(DEFAULTS["families"]), metavar="K",
-                        help="families to extract, among 0 1 2 (default all)")
+    parser.add_argument(
+        "--resolution",
+        type=int,
+        default=DEFAULTS["resolution"],
+        metavar="N",
+        help="analysis-grid nodes along the longest side of the box (default 64)",
+    )
+    parser.add_argument(
+        "--families",
+        type=int,
+        nargs="+",
+        default=list(DEFAULTS["families"]),
+        metavar="K",
+        help="families to extract, among 0 1 2 (default all)",
+    )
     parser.add_argument("--seed", type=int, default=DEFAULTS["seed"], help="random seed of the phase fit (default 0)")
-    parser.add_argument("--min-faces", type=int, default=DEFAULTS["min_faces"], metavar="F",
-                        help="drop surface fragments with fewer faces (default 8)")
-    parser.add_argument("--cut", choices=CUT_MODES, default="none", help="cut away a half-space or an octant (default none)")
+    parser.add_argument(
+        "--min-faces",
+        type=int,
+        default=DEFAULTS["min_faces"],
+        metavar="F",
+        help="drop surface fragments with fewer faces (default 8)",
+    )
+    parser.add_argument(
+        "--cut", choices=CUT_MODES, default="none", help="cut away a half-space or an octant (default none)"
+    )
     parser.add_argument("--cut-axis", choices=tuple(AXES), default="x", help="axis of the half-space cut (default x)")
-    parser.add_argument("--cut-origin", type=float, nargs=3, default=None, metavar=("X", "Y", "Z"),
-                        help="corner of the cut (default: the metric's centre, else the centre of the box)")
-    parser.add_argument("--cut-signs", type=float, nargs=3, default=(1, 1, 1), metavar=("SX", "SY", "SZ"),
-                        help="which side is cut away, per axis (default + + +)")
-    parser.add_argument("--save-grid", metavar="GRID.npz", default=None,
-                        help="also write the metric sampled on the analysis grid as a 3-D grid file")
+    parser.add_argument(
+        "--cut-origin",
+        type=float,
+        nargs=3,
+        default=None,
+        metavar=("X", "Y", "Z"),
+        help="corner of the cut (default: the metric's centre, else the centre of the box)",
+    )
+    parser.add_argument(
+        "--cut-signs",
+        type=float,
+        nargs=3,
+        default=(1, 1, 1),
+        metavar=("SX", "SY", "SZ"),
+        help="which side is cut away, per axis (default + + +)",
+    )
+    parser.add_argument(
+        "--save-grid",
+        metavar="GRID.npz",
+        default=None,
+        help="also write the metric sampled on the analysis grid as a 3-D grid file",
+    )
 
 
 def cmd_surfaces(args):
@@ -1157,8 +1302,9 @@ def cmd_surfaces(args):
     field = field3d_from_args(args)
     if not str(args.output).endswith(".npz"):
         raise ParameterError(f"{args.output}: the surfaces output must be a .npz file")
-    result = tensor_surfaces(field, resolution=args.resolution, families=args.families, seed=args.seed,
-                             min_faces=args.min_faces)
+    result = tensor_surfaces(
+        field, resolution=args.resolution, families=args.families, seed=args.seed, min_faces=args.min_faces
+    )
     if args.cut != "none":
         origin = args.cut_origin
         if origin is None:
@@ -1166,18 +1312,25 @@ def cmd_surfaces(args):
         if origin is None:
             origin = 0.5 * (result.bbox[:3] + result.bbox[3:])
         for f in result.families:
-            f.verts, f.faces, f.surface_id = cut_away(f.verts, f.faces, f.surface_id, args.cut, origin,
-                                                      args.cut_axis, args.cut_signs)
-        result.params.update(cut=args.cut, cut_axis=args.cut_axis, cut_origin=[float(v) for v in origin],
-                             cut_signs=[float(v) for v in args.cut_signs])
+            f.verts, f.faces, f.surface_id = cut_away(
+                f.verts, f.faces, f.surface_id, args.cut, origin, args.cut_axis, args.cut_signs
+            )
+        result.params.update(
+            cut=args.cut,
+            cut_axis=args.cut_axis,
+            cut_origin=[float(v) for v in origin],
+            cut_signs=[float(v) for v in args.cut_signs],
+        )
     result.save_npz(args.output)
     if args.save_grid:
         save_grid3d(args.save_grid, sample_grid3d(field, result.params["grid_shape"]))
     for f in result.families:
         s = f.stats
-        print(f"family {f.family}: {s['surfaces']} surfaces, {len(f.faces)} faces; twist rms "
-              f"{_fmt(s['twist']['rms'])}, curl rms {_fmt(s['curl']['rms'])}, fit residual {_fmt(s.get('fit_relative'))} "
-              f"(relative); {s['singular_cells']} singular cells, {s['unresolved_edges']} unresolved edges")
+        print(
+            f"family {f.family}: {s['surfaces']} surfaces, {len(f.faces)} faces; twist rms "
+            f"{_fmt(s['twist']['rms'])}, curl rms {_fmt(s['curl']['rms'])}, fit residual {_fmt(s.get('fit_relative'))} "
+            f"(relative); {s['singular_cells']} singular cells, {s['unresolved_edges']} unresolved edges"
+        )
     print(f"wrote {args.output} in {result.timings['total']:.2f} s")
     return 0
 

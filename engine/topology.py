@@ -51,16 +51,16 @@ import numpy as np
 from ._jit import njit, njit_inner
 from .eigen import anisotropy
 from .errors import ParameterError
-from .fields import GridField, P1Field, INTERP_LOG
+from .fields import INTERP_LOG, GridField, P1Field
 from .pseudomesh import ENGINE_VERSION, write_atomic
 from .spatial import SpatialIndex, qt_query_box
 
-DEFAULT_MIN_ANISOTROPY = 1e-3   # τ: isotropic where (λ1 − λ2)/(λ1 + λ2) < τ
-DEFAULT_UNSTABLE_TOL = 1e-3     # |normalised δ| below this flags a degenerate point unstable
-DEFAULT_CELLS_PER_SIZE = 4.0    # background cells per local target size (analytic fields)
+DEFAULT_MIN_ANISOTROPY = 1e-3  # τ: isotropic where (λ1 − λ2)/(λ1 + λ2) < τ
+DEFAULT_UNSTABLE_TOL = 1e-3  # |normalised δ| below this flags a degenerate point unstable
+DEFAULT_CELLS_PER_SIZE = 4.0  # background cells per local target size (analytic fields)
 MAX_BACKGROUND_CELLS_PER_AXIS = 4096
-SEED_OFFSET = 1e-3              # separatrix seeds start this many background cells along their ray
-DEFAULT_CANCEL_DISTANCE = 1.0   # metric: wedge/trisector pairs closer than this cancel (seeding)
+SEED_OFFSET = 1e-3  # separatrix seeds start this many background cells along their ray
+DEFAULT_CANCEL_DISTANCE = 1.0  # metric: wedge/trisector pairs closer than this cancel (seeding)
 WEDGE, TRISECTOR = 0, 1
 KIND_NAMES = {WEDGE: "wedge", TRISECTOR: "trisector"}
 
@@ -97,8 +97,9 @@ class Background:
         self.linear_deviator = bool(linear_deviator)
         self.kind = kind
         t = 0.5 * (self.tensors[:, 0] + self.tensors[:, 2])
-        self.dev = np.ascontiguousarray(np.stack([0.5 * (self.tensors[:, 0] - self.tensors[:, 2]),
-                                                  self.tensors[:, 1]], axis=1))
+        self.dev = np.ascontiguousarray(
+            np.stack([0.5 * (self.tensors[:, 0] - self.tensors[:, 2]), self.tensors[:, 1]], axis=1)
+        )
         self.dev_scale = np.ones(len(t)) if self.log else np.where(t > 0, t, 1.0)
         self.anisotropy = np.ascontiguousarray(anisotropy, dtype=np.float64)
         area2 = np.empty(len(self.triangles))
@@ -114,8 +115,10 @@ class Background:
 def _twice_areas(nodes, tris, out):
     for t in range(tris.shape[0]):
         i0, i1, i2 = tris[t, 0], tris[t, 1], tris[t, 2]
-        out[t] = abs((nodes[i1, 0] - nodes[i0, 0]) * (nodes[i2, 1] - nodes[i0, 1])
-                     - (nodes[i2, 0] - nodes[i0, 0]) * (nodes[i1, 1] - nodes[i0, 1]))
+        out[t] = abs(
+            (nodes[i1, 0] - nodes[i0, 0]) * (nodes[i2, 1] - nodes[i0, 1])
+            - (nodes[i2, 0] - nodes[i0, 0]) * (nodes[i1, 1] - nodes[i0, 1])
+        )
 
 
 def _anisotropy_rows(m):
@@ -148,12 +151,12 @@ def grid_neighbours(nx, ny):
     c = j * cx + i
     low = np.empty((C, 3), np.int64)
     up = np.empty((C, 3), np.int64)
-    low[:, 0] = np.where(i + 1 < cx, C + c + 1, -1)      # right edge -> U of cell (i+1, j)
-    low[:, 1] = C + c                                     # diagonal -> U of the same cell
-    low[:, 2] = np.where(j > 0, C + c - cx, -1)          # bottom edge -> U of cell (i, j-1)
-    up[:, 0] = np.where(j + 1 < cy, c + cx, -1)           # top edge -> L of cell (i, j+1)
-    up[:, 1] = np.where(i > 0, c - 1, -1)                 # left edge -> L of cell (i-1, j)
-    up[:, 2] = c                                          # diagonal -> L of the same cell
+    low[:, 0] = np.where(i + 1 < cx, C + c + 1, -1)  # right edge -> U of cell (i+1, j)
+    low[:, 1] = C + c  # diagonal -> U of the same cell
+    low[:, 2] = np.where(j > 0, C + c - cx, -1)  # bottom edge -> U of cell (i, j-1)
+    up[:, 0] = np.where(j + 1 < cy, c + cx, -1)  # top edge -> L of cell (i, j+1)
+    up[:, 1] = np.where(i > 0, c - 1, -1)  # left edge -> L of cell (i-1, j)
+    up[:, 2] = c  # diagonal -> L of the same cell
     return np.concatenate([low, up])
 
 
@@ -202,8 +205,8 @@ def graded_background(field, cells_per_size=DEFAULT_CELLS_PER_SIZE, min_cells=64
         hy = 1.0 / np.sqrt(m[..., 2])
     hx[~np.isfinite(hx)] = np.inf
     hy[~np.isfinite(hy)] = np.inf
-    col = hx.min(axis=0)   # over y, per x probe
-    row = hy.min(axis=1)   # over x, per y probe
+    col = hx.min(axis=0)  # over y, per x probe
+    row = hy.min(axis=1)  # over x, per y probe
     cps = float(cells_per_size)
     while True:
         xs = _graded_axis(x0, x1, col, px, cps, min_cells)
@@ -219,12 +222,20 @@ def graded_background(field, cells_per_size=DEFAULT_CELLS_PER_SIZE, min_cells=64
     ok = np.isfinite(tens).all(axis=1)
     keep = ok[tris].all(axis=1)
     if not keep.all():
-        new_id = np.full(len(tris) + 1, -1, np.int64)     # entry -1 maps -1 to -1
+        new_id = np.full(len(tris) + 1, -1, np.int64)  # entry -1 maps -1 to -1
         new_id[:-1][keep] = np.arange(int(keep.sum()))
         tris, neigh = tris[keep], new_id[neigh[keep]]
     tens = np.where(ok[:, None], tens, np.array([1.0, 0.0, 1.0]))
-    bg = Background(nodes, tris, tens, log=False, linear_deviator=False,
-                    anisotropy=_anisotropy_rows(tens), kind="graded", neighbours=neigh)
+    bg = Background(
+        nodes,
+        tris,
+        tens,
+        log=False,
+        linear_deviator=False,
+        anisotropy=_anisotropy_rows(tens),
+        kind="graded",
+        neighbours=neigh,
+    )
     bg.axes = (xs, ys)
     return bg
 
@@ -238,8 +249,16 @@ def background_for(field, cells_per_size=DEFAULT_CELLS_PER_SIZE):
         used = np.zeros(len(field.vertices), bool)
         used[field.triangles.ravel()] = True
         tens = np.where(used[:, None], field.tensors, np.array([1.0, 0.0, 1.0]))
-        return Background(field.vertices, field.triangles, stored, log=log, linear_deviator=True,
-                          anisotropy=_anisotropy_rows(tens), kind="p1", neighbours=fd[5])
+        return Background(
+            field.vertices,
+            field.triangles,
+            stored,
+            log=log,
+            linear_deviator=True,
+            anisotropy=_anisotropy_rows(tens),
+            kind="p1",
+            neighbours=fd[5],
+        )
     if isinstance(field, GridField):
         ny, nx = field.shape
         x0, y0 = field.origin
@@ -247,9 +266,16 @@ def background_for(field, cells_per_size=DEFAULT_CELLS_PER_SIZE):
         X, Y = np.meshgrid(x0 + dx * np.arange(nx), y0 + dy * np.arange(ny))
         nodes = np.stack([X.ravel(), Y.ravel()], axis=1)
         log = field.data[0][1] == INTERP_LOG
-        bg = Background(nodes, grid_triangles(nx, ny), field.data[4], log=log, linear_deviator=False,
-                        anisotropy=_anisotropy_rows(field.tensors.reshape(-1, 3)), kind="grid",
-                        neighbours=grid_neighbours(nx, ny))
+        bg = Background(
+            nodes,
+            grid_triangles(nx, ny),
+            field.data[4],
+            log=log,
+            linear_deviator=False,
+            anisotropy=_anisotropy_rows(field.tensors.reshape(-1, 3)),
+            kind="grid",
+            neighbours=grid_neighbours(nx, ny),
+        )
         return bg
     return graded_background(field, cells_per_size=cells_per_size)
 
@@ -476,8 +502,9 @@ def _deviator_and_jacobian(field, xy, h):
     a = 0.5 * (m[..., 0] - m[..., 2])
     b = m[..., 1]
     t = 0.5 * (m[0, :, 0] + m[0, :, 2])
-    jac = np.stack([(a[1] - a[2]) / (2 * h), (a[3] - a[4]) / (2 * h),
-                    (b[1] - b[2]) / (2 * h), (b[3] - b[4]) / (2 * h)], axis=1)
+    jac = np.stack(
+        [(a[1] - a[2]) / (2 * h), (a[3] - a[4]) / (2 * h), (b[1] - b[2]) / (2 * h), (b[3] - b[4]) / (2 * h)], axis=1
+    )
     return np.stack([a[0], b[0]], 1), jac, t
 
 
@@ -570,7 +597,7 @@ def classify(gradients, unstable_tol=DEFAULT_UNSTABLE_TOL):
     """
     g = np.asarray(gradients, dtype=np.float64).reshape(-1, 4)
     delta = g[:, 0] * g[:, 3] - g[:, 1] * g[:, 2]
-    norm = 0.5 * (g ** 2).sum(axis=1)
+    norm = 0.5 * (g**2).sum(axis=1)
     with np.errstate(invalid="ignore", divide="ignore"):
         nd = np.where(norm > 0, delta / norm, 0.0)
     kind = np.where(delta < 0, TRISECTOR, WEDGE).astype(np.int8)
@@ -766,7 +793,7 @@ def separatrices(points, gradients):
     """
     xy = np.ascontiguousarray(points, dtype=np.float64).reshape(-1, 2)
     g = np.ascontiguousarray(gradients, dtype=np.float64).reshape(-1, 4)
-    if len(xy) == 0:   # (no kernel call: nothing to compile on a first run either)
+    if len(xy) == 0:  # (no kernel call: nothing to compile on a first run either)
         return np.zeros((0, 5)), np.zeros(0, np.int64)
     rows = np.empty((6 * len(xy), 5))
     owner = np.empty(6 * len(xy), np.int64)
@@ -934,7 +961,7 @@ def _crossings(bg, tris_mask, values):
     mixed = (cnt == 1) | (cnt == 2)
     tri, ids, neg = tri[mixed], ids[mixed], neg[mixed]
     # edge e goes from corner e to corner e+1 (CCW); it is crossed when the signs differ
-    enter = np.zeros((len(tri), 3), bool)   # positive -> negative along the CCW walk
+    enter = np.zeros((len(tri), 3), bool)  # positive -> negative along the CCW walk
     leave = np.zeros((len(tri), 3), bool)
     for e in range(3):
         n0, n1 = neg[:, e], neg[:, (e + 1) % 3]
@@ -1012,9 +1039,9 @@ def _line_degenerate_kernel(nd, tris, neigh, collinear_tol, min_dev, mask, u):
         if not ok:
             continue
         if nzero == 2:
-            nb = neigh[t, kn]            # across the edge opposite the non-zero corner
+            nb = neigh[t, kn]  # across the edge opposite the non-zero corner
             if nb < 0:
-                continue                 # an isotropic stretch of the domain boundary
+                continue  # an isotropic stretch of the domain boundary
             else:
                 # the deviator must keep the same line on the other side too (a curve), else
                 # the isotropic edge is the rim of an isotropic area or a sliver of one
@@ -1073,18 +1100,19 @@ def degenerate_curves(field, background=None, refine=True):
     ea = np.argmax(crossed, axis=1)
     eb = 2 - np.argmax(crossed[:, ::-1], axis=1)
     r = np.arange(len(tri))
-    pairs = np.concatenate([np.stack([tri[r, ea], tri[r, (ea + 1) % 3]], 1),
-                            np.stack([tri[r, eb], tri[r, (eb + 1) % 3]], 1)])
+    pairs = np.concatenate(
+        [np.stack([tri[r, ea], tri[r, (ea + 1) % 3]], 1), np.stack([tri[r, eb], tri[r, (eb + 1) % 3]], 1)]
+    )
     edge_id, edges = _unique_edges(pairs, n_nodes)
-    seg_a, seg_b = edge_id[:len(tri)], edge_id[len(tri):]
+    seg_a, seg_b = edge_id[: len(tri)], edge_id[len(tri) :]
     # crossing position on each unique edge, from node projections along the edge's own direction
     i0, i1 = edges[:, 0], edges[:, 1]
     nd = bg.dev / bg.dev_scale[:, None]
     ref = np.where((np.hypot(*nd[i0].T) >= np.hypot(*nd[i1].T))[:, None], nd[i0], nd[i1])
     ue = _canonical_direction(ref / np.hypot(*ref.T)[:, None])
-    v0 = (bg.dev[i0] * ue).sum(1)      # the raw deviator is linear along the edge (P1)
+    v0 = (bg.dev[i0] * ue).sum(1)  # the raw deviator is linear along the edge (P1)
     v1 = (bg.dev[i1] * ue).sum(1)
-    flip = v0 >= 0                       # orient each edge from its negative end
+    flip = v0 >= 0  # orient each edge from its negative end
     a_node = np.where(flip, i1, i0)
     b_node = np.where(flip, i0, i1)
     va = np.where(flip, v1, v0)
@@ -1092,24 +1120,27 @@ def degenerate_curves(field, background=None, refine=True):
     sp = _linear_crossing(va, vb)
     p0, p1 = bg.nodes[a_node], bg.nodes[b_node]
     if refine and not bg.linear_deviator:
+
         def proj(pts, ue=ue):
             m = field.metric(pts)
             return 0.5 * (m[:, 0] - m[:, 2]) * ue[:, 0] + m[:, 1] * ue[:, 1]
+
         sp = _bisect_edges(proj, p0, p1, np.zeros(len(sp)), np.ones(len(sp)))
     pts = p0 + sp[:, None] * (p1 - p0)
     order = np.empty(2 * len(seg_a) + 2, np.int64)
     offsets = np.empty(len(seg_a) + 2, np.int64)
     closed = np.empty(len(seg_a) + 1, np.bool_)
-    nch, w = _chain_undirected(np.ascontiguousarray(seg_a), np.ascontiguousarray(seg_b), len(edges),
-                               order, offsets, closed)
-    pts, offs = _drop_repeats(pts[order[:w]], offsets[:nch + 1])
+    nch, w = _chain_undirected(
+        np.ascontiguousarray(seg_a), np.ascontiguousarray(seg_b), len(edges), order, offsets, closed
+    )
+    pts, offs = _drop_repeats(pts[order[:w]], offsets[: nch + 1])
     if refine and not bg.linear_deviator and not bg.log:
         pts = _join_crossings(field, pts, offs)
     return pts, offs
 
 
 MAX_JOIN_POINTS = 200_000
-TURN_COS = 0.866       # cos 30°: a branch whose arms are within 30° of straight does not turn back
+TURN_COS = 0.866  # cos 30°: a branch whose arms are within 30° of straight does not turn back
 
 
 def _join_crossings(field, pts, offsets):
@@ -1142,8 +1173,12 @@ def _join_crossings(field, pts, offsets):
         near = np.array([j for dx in (-1, 0, 1) for dy in (-1, 0, 1) for j in buckets.get((kx + dx, ky + dy), ())])
         for i in members:
             d = np.hypot(*(pts[near] - pts[i]).T)
-            ok = ((near > i) & (d > 0) & (d < np.minimum(reach[i], reach[near]))
-                  & ~((line[near] == line[i]) & (np.abs(near - i) <= 3)))
+            ok = (
+                (near > i)
+                & (d > 0)
+                & (d < np.minimum(reach[i], reach[near]))
+                & ~((line[near] == line[i]) & (np.abs(near - i) <= 3))
+            )
             for j, dj in zip(near[ok], d[ok]):
                 best[(i, int(j))] = float(dj)
     if not best:
@@ -1156,14 +1191,17 @@ def _join_crossings(field, pts, offsets):
             continue
         mid = 0.5 * (pts[i] + pts[j])
         if any(np.hypot(*(mid - x)) <= 3.0 * r for x, r in joined):
-            continue                     # the same crossing, seen from another pair
+            continue  # the same crossing, seen from another pair
         p = _saddle(field, pts, offsets, line, i, j, dij)
         if p is not None:
             out[i] = p
             out[j] = p
-            for k in (i, j):             # and its neighbours stay: one join per crossing
-                moved.update(range(offsets[line[k]], offsets[line[k] + 1])[max(0, k - offsets[line[k]] - 2):
-                                                                           k - offsets[line[k]] + 3])
+            for k in (i, j):  # and its neighbours stay: one join per crossing
+                moved.update(
+                    range(offsets[line[k]], offsets[line[k] + 1])[
+                        max(0, k - offsets[line[k]] - 2) : k - offsets[line[k]] + 3
+                    ]
+                )
             joined.append((p, dij))
     return out
 
@@ -1200,7 +1238,7 @@ def _saddle(field, pts, offsets, line, i, j, dij, tol=0.02, ring=32):
         c = line[k]
         two = _arm_lines(pts, offsets[c], offsets[c + 1], k, dij)
         if len(two) != 2 or two[0][1] @ two[1][1] < -TURN_COS:
-            return None                  # a branch that does not turn back here (or ends)
+            return None  # a branch that does not turn back here (or ends)
         arms += two
     A = np.zeros((2, 2))
     rhs = np.zeros(2)
@@ -1208,13 +1246,13 @@ def _saddle(field, pts, offsets, line, i, j, dij, tol=0.02, ring=32):
         nrm = np.array([-d[1], d[0]])
         A += np.outer(nrm, nrm)
         rhs += nrm * (nrm @ p)
-    if abs(np.linalg.det(A)) < 0.1:      # of 4 unit normals: the arms are not all parallel
+    if abs(np.linalg.det(A)) < 0.1:  # of 4 unit normals: the arms are not all parallel
         return None
     x = np.linalg.solve(A, rhs)
     mid = 0.5 * (pts[i] + pts[j])
     resid = [abs(np.array([-d[1], d[0]]) @ (x - p)) for p, d in arms]
     if not (np.hypot(*(x - mid)) <= 1.5 * dij and max(resid) <= 0.5 * dij):
-        return None                      # the four arms do not meet near the two vertices
+        return None  # the four arms do not meet near the two vertices
     ang = 2 * np.pi * np.arange(ring) / ring
     q = np.concatenate([x[None], x + dij * np.stack([np.cos(ang), np.sin(ang)], axis=1)])
     m = field.metric(q)
@@ -1236,7 +1274,7 @@ def _drop_repeats(pts, offsets):
         return np.ascontiguousarray(pts), np.asarray(offsets, np.int64).copy()
     same = np.zeros(len(pts), bool)
     same[1:] = (pts[1:] == pts[:-1]).all(axis=1)
-    same[offsets[:-1]] = False           # a chain's first point is never a repeat
+    same[offsets[:-1]] = False  # a chain's first point is never a repeat
     line = np.repeat(np.arange(len(offsets) - 1), np.diff(offsets))
     keep = ~same
     counts = np.bincount(line[keep], minlength=len(offsets) - 1)
@@ -1254,8 +1292,10 @@ def _aniso_crossing_exact(t0, t1, tau, log):
     interpolation of log-tensors, r/t = tanh(r_L) so a_L² + b_L² − atanh(τ)² = 0. The node at
     s = 0 is the isotropic one (q < 0).
     """
+
     def abt(t):
         return 0.5 * (t[:, 0] - t[:, 2]), t[:, 1], 0.5 * (t[:, 0] + t[:, 2])
+
     a0, b0, c0 = abt(t0)
     a1, b1, c1 = abt(t1)
     da, db, dc = a1 - a0, b1 - b0, c1 - c0
@@ -1291,7 +1331,7 @@ def _drop_collinear(pts, offsets):
     out_pts = []
     out_off = [0]
     for g in range(len(offsets) - 1):
-        ring = pts[offsets[g]:offsets[g + 1]]
+        ring = pts[offsets[g] : offsets[g + 1]]
         core = ring[:-1]
         if len(core) > 3:
             prev = np.roll(core, 1, axis=0)
@@ -1321,7 +1361,7 @@ def ring_areas(points, offsets):
     cross = np.zeros(len(p))
     if len(p) > 1:
         cross[:-1] = p[:-1, 0] * p[1:, 1] - p[1:, 0] * p[:-1, 1]
-    cross[off[1:] - 1] = 0.0          # no term from a ring's last point to the next ring
+    cross[off[1:] - 1] = 0.0  # no term from a ring's last point to the next ring
     csum = np.concatenate([[0.0], np.cumsum(cross)])
     return 0.5 * (csum[off[1:]] - csum[off[:-1]])
 
@@ -1359,8 +1399,8 @@ def isotropic_regions(field, tau=DEFAULT_MIN_ANISOTROPY, background=None, refine
     bmix = bneg0 != bneg1
     allp = np.concatenate([pairs[:, 0], pairs[:, 1], bnd[bmix]])
     edge_id, edges = _unique_edges(allp, n_nodes) if len(allp) else (np.zeros(0, np.int64), np.zeros((0, 2), np.int64))
-    e_in, e_out = edge_id[:m], edge_id[m:2 * m]
-    e_b = edge_id[2 * m:]
+    e_in, e_out = edge_id[:m], edge_id[m : 2 * m]
+    e_b = edge_id[2 * m :]
     # iso-segments go from the leaving crossing to the entering one (region on the left)
     seg_a = [n_nodes + e_out]
     seg_b = [n_nodes + e_in]
@@ -1368,7 +1408,7 @@ def isotropic_regions(field, tau=DEFAULT_MIN_ANISOTROPY, background=None, refine
     seg_a.append(bnd[both, 0])
     seg_b.append(bnd[both, 1])
     bm = bnd[bmix]
-    into = neg[bm[:, 0]]                  # negative start: node -> crossing; else crossing -> node
+    into = neg[bm[:, 0]]  # negative start: node -> crossing; else crossing -> node
     seg_a.append(np.where(into, bm[:, 0], n_nodes + e_b))
     seg_b.append(np.where(into, n_nodes + e_b, bm[:, 1]))
     seg_a = np.ascontiguousarray(np.concatenate(seg_a).astype(np.int64))
@@ -1378,7 +1418,7 @@ def isotropic_regions(field, tau=DEFAULT_MIN_ANISOTROPY, background=None, refine
     key_xy[:n_nodes] = bg.nodes
     if len(edges):
         i0, i1 = edges[:, 0], edges[:, 1]
-        flip = ~neg[i0]                    # orient from the isotropic (negative) end
+        flip = ~neg[i0]  # orient from the isotropic (negative) end
         a_node = np.where(flip, i1, i0)
         b_node = np.where(flip, i0, i1)
         p0, p1 = bg.nodes[a_node], bg.nodes[b_node]
@@ -1387,15 +1427,17 @@ def isotropic_regions(field, tau=DEFAULT_MIN_ANISOTROPY, background=None, refine
         else:
             sp = _linear_crossing(f[a_node], f[b_node])
             if refine:
+
                 def g(pts):
                     return anisotropy(field.metric(pts)) - tau
+
                 sp = _bisect_edges(g, p0, p1, np.zeros(len(sp)), np.ones(len(sp)), iterations=50)
         key_xy[n_nodes:] = p0 + sp[:, None] * (p1 - p0)
     order = np.empty(2 * len(seg_a) + 2, np.int64)
     offsets = np.empty(len(seg_a) + 2, np.int64)
     nr, w = _chain_directed(seg_a, seg_b, len(key_xy), order, offsets)
     keys = order[:w]
-    offsets = offsets[:nr + 1].copy()
+    offsets = offsets[: nr + 1].copy()
     pts = key_xy[keys]
     pts, offsets = _drop_collinear(pts, offsets)
     share = float(ring_areas(pts, offsets).sum() / bg.area) if bg.area > 0 else 0.0
@@ -1473,7 +1515,7 @@ def point_isolation(field, points, reach=4.0):
     return out
 
 
-CANCEL_BANDS = 8   # distance bands of the pair cancellation (memory: the pairs of one band)
+CANCEL_BANDS = 8  # distance bands of the pair cancellation (memory: the pairs of one band)
 
 
 @njit
@@ -1557,7 +1599,7 @@ def cancel_pairs(field, points, kinds, distance=DEFAULT_CANCEL_DISTANCE):
     bands = np.linspace(0.0, float(distance), CANCEL_BANDS + 1)
     for lo, hi in zip(bands[:-1], bands[1:]):
         pi, pj, pd = _opposite_pairs(tree, xy, h, kinds, lo, hi, partner)
-        order = np.argsort(pd, kind="stable")   # ties keep the (deterministic) order of generation
+        order = np.argsort(pd, kind="stable")  # ties keep the (deterministic) order of generation
         _greedy_match(pi, pj, order, partner)
     return partner
 
@@ -1575,9 +1617,14 @@ def _point_in_isotropic_cell(bg, cell, tau):
     return (bg.anisotropy[tri] < tau).all(axis=1)
 
 
-def compute_topology(field, min_anisotropy=DEFAULT_MIN_ANISOTROPY, unstable_tol=DEFAULT_UNSTABLE_TOL,
-                     cells_per_size=DEFAULT_CELLS_PER_SIZE, background=None,
-                     cancel_distance=DEFAULT_CANCEL_DISTANCE):
+def compute_topology(
+    field,
+    min_anisotropy=DEFAULT_MIN_ANISOTROPY,
+    unstable_tol=DEFAULT_UNSTABLE_TOL,
+    cells_per_size=DEFAULT_CELLS_PER_SIZE,
+    background=None,
+    cancel_distance=DEFAULT_CANCEL_DISTANCE,
+):
     """All topology products of a field as a dict of npz-ready arrays (see module docstring).
 
     ``cancel_distance`` (metric units) sets ``degenerate_partner``: see :func:`cancel_pairs`.
@@ -1642,9 +1689,15 @@ def topology_arrays(topo):
     return {k: v for k, v in topo.items() if isinstance(v, np.ndarray)}
 
 
-def separatrix_seeds(field, min_anisotropy=DEFAULT_MIN_ANISOTROPY, include_unstable=False,
-                     unstable_tol=DEFAULT_UNSTABLE_TOL, min_isolation=0.0, topo=None,
-                     cancel_distance=DEFAULT_CANCEL_DISTANCE):
+def separatrix_seeds(
+    field,
+    min_anisotropy=DEFAULT_MIN_ANISOTROPY,
+    include_unstable=False,
+    unstable_tol=DEFAULT_UNSTABLE_TOL,
+    min_isolation=0.0,
+    topo=None,
+    cancel_distance=DEFAULT_CANCEL_DISTANCE,
+):
     """Seeds for the placement: (seed_lines (S, 5) rows (x, y, family, dx, dy), topo arrays dict).
 
     Every row starts one half-line at a degenerate point along a separatrix direction (unit
@@ -1662,8 +1715,9 @@ def separatrix_seeds(field, min_anisotropy=DEFAULT_MIN_ANISOTROPY, include_unsta
     if not (min_isolation >= 0):
         raise ParameterError(f"min_isolation must be >= 0, got {min_isolation!r}")
     if topo is None:
-        topo = compute_topology(field, min_anisotropy=min_anisotropy, unstable_tol=unstable_tol,
-                                cancel_distance=cancel_distance)
+        topo = compute_topology(
+            field, min_anisotropy=min_anisotropy, unstable_tol=unstable_tol, cancel_distance=cancel_distance
+        )
     rows = topo["separatrix_seeds"]
     owner = topo["separatrix_point"]
     keep = topo["degenerate_in_isotropic"][owner] == 0
@@ -1686,17 +1740,21 @@ def isotropy_message(topo, threshold_share=0.02):
     share = float(np.asarray(topo["isotropic_area_share"]))
     tau = float(np.asarray(topo.get("isotropic_threshold", DEFAULT_MIN_ANISOTROPY)))
     if share >= 0.999:
-        return (f"the metric is isotropic everywhere (anisotropy (λ1-λ2)/(λ1+λ2) < {tau:g} on "
-                f"{100 * share:.1f}% of the domain): tensor lines have no direction there, so the "
-                f"pseudo-mesh is empty. Make the metric slightly anisotropic (the paper's Eq. 12: "
-                f"`eq12 --eps 0.01`, i.e. a 1% size difference), smooth it, or lower --min-anisotropy.")
+        return (
+            f"the metric is isotropic everywhere (anisotropy (λ1-λ2)/(λ1+λ2) < {tau:g} on "
+            f"{100 * share:.1f}% of the domain): tensor lines have no direction there, so the "
+            f"pseudo-mesh is empty. Make the metric slightly anisotropic (the paper's Eq. 12: "
+            f"`eq12 --eps 0.01`, i.e. a 1% size difference), smooth it, or lower --min-anisotropy."
+        )
     if share >= threshold_share:
         g = len(topo["isotropic_regions_offsets"]) - 1
-        return (f"isotropic regions (anisotropy < {tau:g}) cover {100 * share:.1f}% of the domain "
-                f"({g} boundary rings): lines stop there and those areas stay blank. Where a "
-                f"Hessian metric is clamped at h_max (a flat solution) that is the metric itself; "
-                f"isolated spots are noise that a little smoothing (about 10 iterations, "
-                f"relaxation 0.1) removes.")
+        return (
+            f"isotropic regions (anisotropy < {tau:g}) cover {100 * share:.1f}% of the domain "
+            f"({g} boundary rings): lines stop there and those areas stay blank. Where a "
+            f"Hessian metric is clamped at h_max (a flat solution) that is the metric itself; "
+            f"isolated spots are noise that a little smoothing (about 10 iterations, "
+            f"relaxation 0.1) removes."
+        )
     return None
 
 
@@ -1740,20 +1798,45 @@ def save_topology(path, topo, field, params):
 def add_topology_arguments(parser):
     """``python -m engine topology SOURCE -o OUT.npz`` options."""
     from .sources import add_source_arguments
+
     add_source_arguments(parser)
     parser.add_argument("-o", "--output", required=True, metavar="OUT.npz", help="output .npz file")
-    parser.add_argument("--min-anisotropy", type=float, default=DEFAULT_MIN_ANISOTROPY, metavar="TAU",
-                        help=f"isotropic where (l1-l2)/(l1+l2) < TAU (default {DEFAULT_MIN_ANISOTROPY:g})")
-    parser.add_argument("--unstable-tol", type=float, default=DEFAULT_UNSTABLE_TOL, metavar="T",
-                        help=f"flag degenerate points with |normalised delta| < T unstable (default {DEFAULT_UNSTABLE_TOL:g})")
-    parser.add_argument("--cancel-distance", type=float, default=DEFAULT_CANCEL_DISTANCE, metavar="D",
-                        help="wedge/trisector pairs closer than D metric units cancel: not seeded "
-                             f"(degenerate_partner; default {DEFAULT_CANCEL_DISTANCE:g}, 0 = none, as the paper)")
-    parser.add_argument("--cells-per-size", type=float, default=DEFAULT_CELLS_PER_SIZE, metavar="K",
-                        help="background cells per local size, analytic metrics (default %(default)s)")
-    parser.add_argument("--max-cells", type=float, default=None, metavar="N",
-                        help="refuse metrics asking for more unit cells (integral of sqrt(det M)) than N "
-                             "(default: as for trace)")
+    parser.add_argument(
+        "--min-anisotropy",
+        type=float,
+        default=DEFAULT_MIN_ANISOTROPY,
+        metavar="TAU",
+        help=f"isotropic where (l1-l2)/(l1+l2) < TAU (default {DEFAULT_MIN_ANISOTROPY:g})",
+    )
+    parser.add_argument(
+        "--unstable-tol",
+        type=float,
+        default=DEFAULT_UNSTABLE_TOL,
+        metavar="T",
+        help=f"flag degenerate points with |normalised delta| < T unstable (default {DEFAULT_UNSTABLE_TOL:g})",
+    )
+    parser.add_argument(
+        "--cancel-distance",
+        type=float,
+        default=DEFAULT_CANCEL_DISTANCE,
+        metavar="D",
+        help="wedge/trisector pairs closer than D metric units cancel: not seeded "
+        f"(degenerate_partner; default {DEFAULT_CANCEL_DISTANCE:g}, 0 = none, as the paper)",
+    )
+    parser.add_argument(
+        "--cells-per-size",
+        type=float,
+        default=DEFAULT_CELLS_PER_SIZE,
+        metavar="K",
+        help="background cells per local size, analytic metrics (default %(default)s)",
+    )
+    parser.add_argument(
+        "--max-cells",
+        type=float,
+        default=None,
+        metavar="N",
+        help="refuse metrics asking for more unit cells (integral of sqrt(det M)) than N (default: as for trace)",
+    )
 
 
 def cmd_topology(args):
@@ -1761,17 +1844,27 @@ def cmd_topology(args):
     from .io import check_not_inputs
     from .placement import check_cells, limit_value
     from .sources import field_from_args, source_inputs
+
     if not str(args.output).endswith(".npz"):
         raise ParameterError(f"{args.output}: the topology output must be a .npz file")
     check_not_inputs([args.output], source_inputs(args))
     max_cells = limit_value("max_cells", getattr(args, "max_cells", None))
     field = field_from_args(args)
     if not isinstance(field, (P1Field, GridField)):
-        check_cells(field, max_cells)     # analytic fields: the background is graded by the sizes
-    topo = compute_topology(field, min_anisotropy=args.min_anisotropy, unstable_tol=args.unstable_tol,
-                            cells_per_size=args.cells_per_size, cancel_distance=args.cancel_distance)
-    params = {"min_anisotropy": args.min_anisotropy, "unstable_tol": args.unstable_tol,
-              "cells_per_size": args.cells_per_size, "cancel_distance": args.cancel_distance}
+        check_cells(field, max_cells)  # analytic fields: the background is graded by the sizes
+    topo = compute_topology(
+        field,
+        min_anisotropy=args.min_anisotropy,
+        unstable_tol=args.unstable_tol,
+        cells_per_size=args.cells_per_size,
+        cancel_distance=args.cancel_distance,
+    )
+    params = {
+        "min_anisotropy": args.min_anisotropy,
+        "unstable_tol": args.unstable_tol,
+        "cells_per_size": args.cells_per_size,
+        "cancel_distance": args.cancel_distance,
+    }
     meta = save_topology(args.output, topo, field, params)
     out = dict(meta["counts"])
     out["timings"] = {k: round(v, 4) for k, v in meta["timings"].items()}

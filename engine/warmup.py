@@ -48,7 +48,7 @@ def _stage_trace():
 
     v, t = _grid()
     for metric, interpolation in (("eq13", "linear"), ("eq13", "log"), ("eq11", "linear")):
-        tensors = fields.AnalyticField(metric).metric(v)        # eq11: isotropic, filled (cross field)
+        tensors = fields.AnalyticField(metric).metric(v)  # eq11: isotropic, filled (cross field)
         field = fields.P1Field(v, t, tensors, interpolation=interpolation, size_scale=3.0, name="warm-up")
         pm = placement.trace(field)
         if pm.n_lines:
@@ -89,15 +89,16 @@ def _stage_readers(v, t, tensors):
     from .io.meshb import write_meshb, write_solb
 
     with tempfile.TemporaryDirectory(prefix="mpm-warm-up-") as tmp:
-        for stem, mesh_writer, sol_writer, ext in (("a", write_mesh, write_sol, (".mesh", ".sol")),
-                                                   ("b", write_meshb, write_solb, (".meshb", ".solb"))):
+        for stem, mesh_writer, sol_writer, ext in (
+            ("a", write_mesh, write_sol, (".mesh", ".sol")),
+            ("b", write_meshb, write_solb, (".meshb", ".solb")),
+        ):
             mesh_writer(os.path.join(tmp, stem + ext[0]), v, t)
             sol_writer(os.path.join(tmp, stem + ext[1]), [("metric", "tensor", tensors)])
             read_source(os.path.join(tmp, stem + ext[0]))
 
 
-_RUN = {"import": _stage_import, "trace": _stage_trace, "analytic": _stage_analytic,
-        "operations": _stage_operations}
+_RUN = {"import": _stage_import, "trace": _stage_trace, "analytic": _stage_analytic, "operations": _stage_operations}
 
 
 class _CompileCounter:
@@ -144,7 +145,7 @@ def warm_up(stages=STAGES, progress=None, cancel=None):
         raise ValueError(f"unknown warm-up stage(s) {unknown}; known: {list(STAGES)}")
     total = sum(_WEIGHTS[s] for s in stages) or 1.0
     done, seconds = 0.0, {}
-    _stage_import()                     # numba itself, before the compile listener
+    _stage_import()  # numba itself, before the compile listener
     with _CompileCounter() as counter:
         for stage in stages:
             if cancel is not None and cancel():

@@ -26,8 +26,10 @@ def load_addon(user_prefix="mpm-user-"):
         os.environ["BLENDER_USER_RESOURCES"] = tempfile.mkdtemp(prefix=user_prefix)
     os.environ.setdefault("NUMBA_CACHE_DIR", str(ROOT / ".numba_cache"))
     import bpy  # noqa: F401  (after BLENDER_USER_RESOURCES)
-    spec = importlib.util.spec_from_file_location("metric_pseudomesh", ROOT / "__init__.py",
-                                                  submodule_search_locations=[str(ROOT)])
+
+    spec = importlib.util.spec_from_file_location(
+        "metric_pseudomesh", ROOT / "__init__.py", submodule_search_locations=[str(ROOT)]
+    )
     pkg = importlib.util.module_from_spec(spec)
     sys.modules["metric_pseudomesh"] = pkg
     spec.loader.exec_module(pkg)

@@ -51,18 +51,28 @@ def bench_curve_writing(pkg, bpy, np, runs=5):
     rng = np.random.default_rng(0)
     n_lines, per = 20000, 50
     points = np.cumsum(rng.normal(size=(n_lines * per, 2)) * 1e-3, axis=0)
-    pm = pm_mod.PseudoMesh(points, np.arange(0, n_lines * per + 1, per), (np.arange(n_lines) % 2).astype(np.int8),
-                           bbox=(points[:, 0].min(), points[:, 1].min(), points[:, 0].max(), points[:, 1].max()),
-                           anisotropy=rng.random(n_lines * per), arclength=np.arange(n_lines * per, dtype=float),
-                           sizes=np.ones((n_lines * per, 2)))
+    pm = pm_mod.PseudoMesh(
+        points,
+        np.arange(0, n_lines * per + 1, per),
+        (np.arange(n_lines) % 2).astype(np.int8),
+        bbox=(points[:, 0].min(), points[:, 1].min(), points[:, 0].max(), points[:, 1].max()),
+        anisotropy=rng.random(n_lines * per),
+        arclength=np.arange(n_lines * per, dtype=float),
+        sizes=np.ones((n_lines * per, 2)),
+    )
     mesh = bpy.data.meshes.new("src")
     mesh.from_pydata([(0, 0, 0), (1, 0, 0), (0, 1, 0)], [], [(0, 1, 2)])
     src = bpy.data.objects.new("src", mesh)
     bpy.context.scene.collection.objects.link(src)
     med, _ = median_time(lambda: pkg.addon.curves.write_pseudomesh(bpy.context.scene, src, pm), runs)
     clear_scene(bpy)
-    return {"case": "write 1M curve points", "median_s": med, "target_s": 1.0, "ok": med <= 1.0,
-            "detail": f"{n_lines} lines x {per} points"}
+    return {
+        "case": "write 1M curve points",
+        "median_s": med,
+        "target_s": 1.0,
+        "ok": med <= 1.0,
+        "detail": f"{n_lines} lines x {per} points",
+    }
 
 
 def bench_trace_operator(pkg, bpy, np, runs=3):
@@ -71,7 +81,7 @@ def bench_trace_operator(pkg, bpy, np, runs=3):
     assert res == {"FINISHED"}
     s = bpy.context.scene.metric_pseudomesh
     s.compute_quality = False
-    bpy.ops.metric_pseudomesh.trace()            # warm-up (compiles on a cold cache)
+    bpy.ops.metric_pseudomesh.trace()  # warm-up (compiles on a cold cache)
     op_times, overheads, cpu_times = [], [], []
     for _ in range(runs):
         t0, c0 = time.perf_counter(), time.process_time()
@@ -79,18 +89,22 @@ def bench_trace_operator(pkg, bpy, np, runs=3):
         wall = time.perf_counter() - t0
         cpu_times.append(time.process_time() - c0)
         op_times.append(wall)
-        overheads.append(wall - s.last_time)     # everything but the engine, in the same run
+        overheads.append(wall - s.last_time)  # everything but the engine, in the same run
     op, over = statistics.median(op_times), statistics.median(overheads)
     eng = op - over
     lines, points = s.last_lines, s.last_points
     standalone, standalone_cpu, n_standalone = engine_standalone(pkg, path, runs=max(1, runs - 1))
     clear_scene(bpy)
-    return {"case": "Trace operator, MMG supersonic", "median_s": op, "target_s": eng + 1.0,
-            "ok": over <= 1.0,
-            "detail": f"engine {eng:.2f} s inside the operator, add-on overhead {over:.3f} s "
-                      f"(read attributes, build the field, write curves); {lines} lines, {points} points; "
-                      f"CPU {statistics.median(cpu_times):.2f} s; engine alone on the file's float64 metric "
-                      f"{standalone:.2f} s, CPU {standalone_cpu:.2f} s ({n_standalone} points)"}
+    return {
+        "case": "Trace operator, MMG supersonic",
+        "median_s": op,
+        "target_s": eng + 1.0,
+        "ok": over <= 1.0,
+        "detail": f"engine {eng:.2f} s inside the operator, add-on overhead {over:.3f} s "
+        f"(read attributes, build the field, write curves); {lines} lines, {points} points; "
+        f"CPU {statistics.median(cpu_times):.2f} s; engine alone on the file's float64 metric "
+        f"{standalone:.2f} s, CPU {standalone_cpu:.2f} s ({n_standalone} points)",
+    }
 
 
 def engine_standalone(pkg, path, runs=2):
@@ -119,7 +133,7 @@ def bench_glyphs(pkg, bpy, np, runs=5, n=100_000, resolution=32):
     h1 = 0.1 + rng.random(n)
     h2 = h1 * (1 + 3 * rng.random(n))
     c, s_ = np.cos(phi), np.sin(phi)
-    l1, l2 = h1 ** -2, h2 ** -2
+    l1, l2 = h1**-2, h2**-2
     tens = np.column_stack([l1 * c * c + l2 * s_ * s_, (l1 - l2) * c * s_, l1 * s_ * s_ + l2 * c * c])
     mesh = bpy.data.meshes.new("pts")
     mesh.vertices.add(n)
@@ -151,19 +165,27 @@ def bench_glyphs(pkg, bpy, np, runs=5, n=100_000, resolution=32):
         geo = ev.evaluated_geometry()
         count = f"; {len(geo.curves.curves) if geo.curves else 0} ellipses"
     clear_scene(bpy)
-    return {"case": f"glyphs, {n // 1000}k points", "median_s": med, "target_s": 1.0, "ok": med <= 1.0,
-            "detail": f"resolution {resolution}{count}"}
+    return {
+        "case": f"glyphs, {n // 1000}k points",
+        "median_s": med,
+        "target_s": 1.0,
+        "ok": med <= 1.0,
+        "detail": f"resolution {resolution}{count}",
+    }
 
 
 def main():
     pkg = load_addon()
     import bpy
     import numpy as np
+
     clear_scene(bpy)
     rows = [bench_curve_writing(pkg, bpy, np), bench_glyphs(pkg, bpy, np), bench_trace_operator(pkg, bpy, np)]
     print(f"{'case':34s} {'median s':>9s} {'target s':>9s}  ok   detail")
     for r in rows:
-        print(f"{r['case']:34s} {r['median_s']:9.3f} {r['target_s']:9.3f}  {'yes' if r['ok'] else 'NO '}  {r['detail']}")
+        print(
+            f"{r['case']:34s} {r['median_s']:9.3f} {r['target_s']:9.3f}  {'yes' if r['ok'] else 'NO '}  {r['detail']}"
+        )
     return 0 if all(r["ok"] for r in rows) else 1
 
 

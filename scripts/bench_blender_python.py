@@ -22,7 +22,7 @@ sys.path.insert(0, str(ROOT / "scripts"))
 TARGET_FIRST_TRACE = 2.0
 RUNS = 3
 
-SESSION = r'''
+SESSION = r"""
 import importlib, json, os, sys, time
 zip_path, user_dir, install = sys.argv[1], sys.argv[2], sys.argv[3] == "1"
 os.environ["BLENDER_USER_RESOURCES"] = user_dir
@@ -49,7 +49,7 @@ t_trace = time.perf_counter() - t0
 print("RESULT " + json.dumps(dict(enable=t_enabled, ready=t_ready, trace=t_trace, engine=s.last_time,
                                   points=s.last_points, result=sorted(res), error=repr(warmup.status()[2]))), flush=True)
 os._exit(0)
-'''
+"""
 
 
 def blender_python():
@@ -62,12 +62,17 @@ def blender_python():
 
 def session(python, zip_path, user_dir, install):
     env = {k: v for k, v in os.environ.items() if not k.startswith(("NUMBA_", "PYTHON"))}
-    proc = subprocess.run([python, "-c", SESSION, str(zip_path), str(user_dir), "1" if install else "0"],
-                          capture_output=True, text=True, env=env, timeout=1200)
+    proc = subprocess.run(
+        [python, "-c", SESSION, str(zip_path), str(user_dir), "1" if install else "0"],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=1200,
+    )
     lines = [ln for ln in proc.stdout.splitlines() if ln.startswith("RESULT ")]
     if proc.returncode != 0 or not lines:
         sys.exit(f"error: session failed ({proc.returncode}):\n{proc.stdout[-2000:]}\n{proc.stderr[-2000:]}")
-    return json.loads(lines[-1][len("RESULT "):])
+    return json.loads(lines[-1][len("RESULT ") :])
 
 
 def main():
@@ -81,13 +86,19 @@ def main():
         cold = session(python, zip_path, user, install=True)
         warm = [session(python, zip_path, user, install=False) for _ in range(RUNS)]
     print(f"\n{'session':<28}{'enable→ready':>14}{'first Trace':>13}{'engine':>9}{'points':>9}")
-    print(f"{'first (compiles)':<28}{cold['ready']:>13.2f}s{cold['trace']:>12.2f}s{cold['engine']:>8.2f}s{cold['points']:>9}")
+    print(
+        f"{'first (compiles)':<28}{cold['ready']:>13.2f}s{cold['trace']:>12.2f}s{cold['engine']:>8.2f}s{cold['points']:>9}"
+    )
     med = {k: statistics.median(w[k] for w in warm) for k in ("ready", "trace", "engine")}
-    print(f"{f'later (cache), median of {RUNS}':<28}{med['ready']:>13.2f}s{med['trace']:>12.2f}s{med['engine']:>8.2f}s"
-          f"{warm[0]['points']:>9}")
+    print(
+        f"{f'later (cache), median of {RUNS}':<28}{med['ready']:>13.2f}s{med['trace']:>12.2f}s{med['engine']:>8.2f}s"
+        f"{warm[0]['points']:>9}"
+    )
     worst = max([cold["trace"]] + [w["trace"] for w in warm])
     ok = worst <= TARGET_FIRST_TRACE and all(r["result"] == ["FINISHED"] for r in [cold, *warm])
-    print(f"first Trace after ready: worst {worst:.2f} s, target ≤ {TARGET_FIRST_TRACE:.0f} s: {'ok' if ok else 'MISSED'}")
+    print(
+        f"first Trace after ready: worst {worst:.2f} s, target ≤ {TARGET_FIRST_TRACE:.0f} s: {'ok' if ok else 'MISSED'}"
+    )
     return 0 if ok else 1
 
 

@@ -40,11 +40,18 @@ CASES = {
     "eq13 paper": dict(source="eq13", preset="paper"),
     "eq12 s=0.25": dict(source="eq12", size_scale=0.25),
 }
-CLI_ARGS = {"eq12": ["eq12"], "eq13": ["eq13"], "eq12 paper": ["eq12", "--preset", "paper"],
-            "eq13 paper": ["eq13", "--preset", "paper"], "eq12 s=0.25": ["eq12", "--size-scale", "0.25"]}
+CLI_ARGS = {
+    "eq12": ["eq12"],
+    "eq13": ["eq13"],
+    "eq12 paper": ["eq12", "--preset", "paper"],
+    "eq13 paper": ["eq13", "--preset", "paper"],
+    "eq12 s=0.25": ["eq12", "--size-scale", "0.25"],
+}
 LINES_CASE = dict(source="riemann", size_scale=0.6)
-TARGETS = "targets: eq12/eq13 <= 0.5 s warm; eq12 s=0.25 <= 20x eq12; CLI warm <= 3 s, cold <= 30 s; " \
-          "spacing median in [0.85, 1.2], >= 80% in [1/sqrt2, sqrt2], coverage >= 99%, alignment p95 <= 1 deg"
+TARGETS = (
+    "targets: eq12/eq13 <= 0.5 s warm; eq12 s=0.25 <= 20x eq12; CLI warm <= 3 s, cold <= 30 s; "
+    "spacing median in [0.85, 1.2], >= 80% in [1/sqrt2, sqrt2], coverage >= 99%, alignment p95 <= 1 deg"
+)
 
 
 def speed_reference():
@@ -76,12 +83,23 @@ def run_case(spec, runs):
         walls.append(time.perf_counter() - t0)
         cpus.append(time.process_time() - c0)
     st = pseudomesh_stats(pm, field)
-    out = dict(lines=pm.n_lines, points=pm.n_points, first=first, first_cpu=first_cpu, wall=statistics.median(walls),
-               cpu=statistics.median(cpus), rss_mb=resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
-               spacing_median=st["spacing"]["median"], spacing_band=st["spacing"]["share_unit_band"],
-               coverage_major=st["coverage"]["major"], coverage_minor=st["coverage"]["minor"],
-               align_p95=st["alignment"]["p95"], median_length=st["fragmentation"]["median_line_length"],
-               mean_length=st["fragmentation"]["mean_line_length"], timings=pm.timings)
+    out = dict(
+        lines=pm.n_lines,
+        points=pm.n_points,
+        first=first,
+        first_cpu=first_cpu,
+        wall=statistics.median(walls),
+        cpu=statistics.median(cpus),
+        rss_mb=resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+        spacing_median=st["spacing"]["median"],
+        spacing_band=st["spacing"]["share_unit_band"],
+        coverage_major=st["coverage"]["major"],
+        coverage_minor=st["coverage"]["minor"],
+        align_p95=st["alignment"]["p95"],
+        median_length=st["fragmentation"]["median_line_length"],
+        mean_length=st["fragmentation"]["mean_line_length"],
+        timings=pm.timings,
+    )
     print(json.dumps(out))
 
 
@@ -127,7 +145,7 @@ def line_costs(log, n_lines):
     t = [x for x, _ in log]
     n = [k for _, k in log]
 
-    def at(k):                            # time at which k lines were traced (linear between ticks)
+    def at(k):  # time at which k lines were traced (linear between ticks)
         for i in range(1, len(n)):
             if n[i] >= k:
                 f = (k - n[i - 1]) / max(n[i] - n[i - 1], 1)
@@ -144,8 +162,13 @@ def cli_case(name, cache_dir, out):
     """``python -m engine trace`` for a benchmark case in a fresh process: (wall, engine total)."""
     env = dict(os.environ, NUMBA_CACHE_DIR=cache_dir, PYTHONPATH=str(ROOT))
     t0 = time.perf_counter()
-    subprocess.run([sys.executable, "-m", "engine", "trace", *CLI_ARGS[name], "-o", out, "--quiet"], env=env,
-                   check=True, capture_output=True, cwd=ROOT)
+    subprocess.run(
+        [sys.executable, "-m", "engine", "trace", *CLI_ARGS[name], "-o", out, "--quiet"],
+        env=env,
+        check=True,
+        capture_output=True,
+        cwd=ROOT,
+    )
     wall = time.perf_counter() - t0
     import numpy as np
 
@@ -156,16 +179,26 @@ def cli_case(name, cache_dir, out):
 
 def child(spec, runs, cache_dir):
     env = dict(os.environ, NUMBA_CACHE_DIR=cache_dir, PYTHONPATH=str(ROOT))
-    r = subprocess.run([sys.executable, __file__, "--child", json.dumps(spec), "--runs", str(runs)],
-                       env=env, capture_output=True, text=True, check=True)
+    r = subprocess.run(
+        [sys.executable, __file__, "--child", json.dumps(spec), "--runs", str(runs)],
+        env=env,
+        capture_output=True,
+        text=True,
+        check=True,
+    )
     return json.loads(r.stdout.strip().splitlines()[-1])
 
 
 def cli_time(cache_dir, out):
     env = dict(os.environ, NUMBA_CACHE_DIR=cache_dir, PYTHONPATH=str(ROOT))
     t0 = time.perf_counter()
-    subprocess.run([sys.executable, "-m", "engine", "trace", "eq13", "-o", out, "--quiet"], env=env,
-                   check=True, capture_output=True, cwd=ROOT)
+    subprocess.run(
+        [sys.executable, "-m", "engine", "trace", "eq13", "-o", out, "--quiet"],
+        env=env,
+        check=True,
+        capture_output=True,
+        cwd=ROOT,
+    )
     return time.perf_counter() - t0
 
 
@@ -206,49 +239,106 @@ def main():
         lines = None
         if not args.no_lines:
             env = dict(os.environ, NUMBA_CACHE_DIR=warm_cache, PYTHONPATH=str(ROOT))
-            r = subprocess.run([sys.executable, __file__, "--lines-child", json.dumps(LINES_CASE)], env=env,
-                               capture_output=True, text=True, check=True)
+            r = subprocess.run(
+                [sys.executable, __file__, "--lines-child", json.dumps(LINES_CASE)],
+                env=env,
+                capture_output=True,
+                text=True,
+                check=True,
+            )
             lines = json.loads(r.stdout.strip().splitlines()[-1])
-    print(f"machine: {platform.node()} {platform.machine()}, {os.cpu_count()} cores, "
-          f"load {os.getloadavg()[0]:.2f}; python {platform.python_version()}; "
-          f"speed reference {speed_reference():.2f} s (a fixed pure-Python loop; this VM varies by up to 1.5x)")
-    head = ("case", "lines", "points", "wall s", "cpu s", "pts/s", "RSS MB", "spacing", "in band",
-            "cov maj", "cov min", "align95", "med len", "mean len")
+    print(
+        f"machine: {platform.node()} {platform.machine()}, {os.cpu_count()} cores, "
+        f"load {os.getloadavg()[0]:.2f}; python {platform.python_version()}; "
+        f"speed reference {speed_reference():.2f} s (a fixed pure-Python loop; this VM varies by up to 1.5x)"
+    )
+    head = (
+        "case",
+        "lines",
+        "points",
+        "wall s",
+        "cpu s",
+        "pts/s",
+        "RSS MB",
+        "spacing",
+        "in band",
+        "cov maj",
+        "cov min",
+        "align95",
+        "med len",
+        "mean len",
+    )
     print(" | ".join(f"{h:>10}" for h in head))
     for name, r in results.items():
-        row = (name, r["lines"], r["points"], f"{r['wall']:.3f}", f"{r['cpu']:.3f}", f"{r['points'] / r['wall']:.0f}",
-               f"{r['rss_mb']:.0f}", f"{r['spacing_median']:.3f}", f"{r['spacing_band']:.3f}",
-               f"{r['coverage_major']:.4f}", f"{r['coverage_minor']:.4f}", f"{r['align_p95']:.3f}",
-               f"{r['median_length']:.2f}", f"{r['mean_length']:.2f}")
+        row = (
+            name,
+            r["lines"],
+            r["points"],
+            f"{r['wall']:.3f}",
+            f"{r['cpu']:.3f}",
+            f"{r['points'] / r['wall']:.0f}",
+            f"{r['rss_mb']:.0f}",
+            f"{r['spacing_median']:.3f}",
+            f"{r['spacing_band']:.3f}",
+            f"{r['coverage_major']:.4f}",
+            f"{r['coverage_minor']:.4f}",
+            f"{r['align_p95']:.3f}",
+            f"{r['median_length']:.2f}",
+            f"{r['mean_length']:.2f}",
+        )
         print(" | ".join(f"{str(v):>10}" for v in row))
     ratio = results["eq12 s=0.25"]["wall"] / results["eq12"]["wall"]
     ratio_cpu = results["eq12 s=0.25"]["cpu"] / results["eq12"]["cpu"]
-    print(f"scaling: eq12 s=0.25 / eq12 = {ratio:.1f}x wall, {ratio_cpu:.1f}x cpu "
-          f"({results['eq12 s=0.25']['points'] / results['eq12']['points']:.1f}x the points)")
-    print("fresh process (warm cache) against warm in-process, and the CLI end to end (median of "
-          f"{args.cli_runs}) against the engine time it reports:")
+    print(
+        f"scaling: eq12 s=0.25 / eq12 = {ratio:.1f}x wall, {ratio_cpu:.1f}x cpu "
+        f"({results['eq12 s=0.25']['points'] / results['eq12']['points']:.1f}x the points)"
+    )
+    print(
+        "fresh process (warm cache) against warm in-process, and the CLI end to end (median of "
+        f"{args.cli_runs}) against the engine time it reports:"
+    )
     for name, r in results.items():
         ok = r["first"] - r["wall"] <= 0.3 and r["cli"] - r["cli_engine"] <= 1.0
-        print(f"  {name:12s} fresh {r['first']:.3f} s, warm {r['wall']:.3f} s (+{r['first'] - r['wall']:.3f}); "
-              f"CLI {r['cli']:.2f} s, its engine {r['cli_engine']:.3f} s (+{r['cli'] - r['cli_engine']:.2f})"
-              f"{'' if ok else '  [target: fresh <= warm + 0.3 s, CLI <= engine + 1 s]'}")
+        print(
+            f"  {name:12s} fresh {r['first']:.3f} s, warm {r['wall']:.3f} s (+{r['first'] - r['wall']:.3f}); "
+            f"CLI {r['cli']:.2f} s, its engine {r['cli_engine']:.3f} s (+{r['cli'] - r['cli_engine']:.2f})"
+            f"{'' if ok else '  [target: fresh <= warm + 0.3 s, CLI <= engine + 1 s]'}"
+        )
     if lines is not None and "skipped" not in lines:
         first, last = line_costs(lines["log"], lines["lines"])
         verdict = "ok" if last <= 2.0 * first else "FAIL"
-        print(f"lines: Riemann portrait x{LINES_CASE['size_scale']}: {lines['lines']} lines, {lines['points']} points "
-              f"in {lines['total']:.1f} s; per line: first 10 % {first * 1e3:.2f} ms, last 10 % {last * 1e3:.2f} ms "
-              f"({last / first:.2f}x; target <= 2x: {verdict}); longest wait between progress updates "
-              f"{max(b[0] - a[0] for a, b in zip(lines['log'], lines['log'][1:])):.2f} s")
+        print(
+            f"lines: Riemann portrait x{LINES_CASE['size_scale']}: {lines['lines']} lines, {lines['points']} points "
+            f"in {lines['total']:.1f} s; per line: first 10 % {first * 1e3:.2f} ms, last 10 % {last * 1e3:.2f} ms "
+            f"({last / first:.2f}x; target <= 2x: {verdict}); longest wait between progress updates "
+            f"{max(b[0] - a[0] for a, b in zip(lines['log'], lines['log'][1:])):.2f} s"
+        )
     elif lines is not None:
         print(f"lines: skipped ({lines['skipped']})")
-    print(f"cold (empty numba cache, first trace of eq13, compilation included): {cold:.1f} s wall, {cold_cpu:.1f} s cpu")
-    print(f"CLI end to end (trace eq13 -o x.npz): warm {cli_warm:.2f} s, cold {cli_cold:.1f} s "
-          f"(median of {len(cli_colds)}: {', '.join(f'{t:.1f}' for t in cli_colds)})")
+    print(
+        f"cold (empty numba cache, first trace of eq13, compilation included): {cold:.1f} s wall, {cold_cpu:.1f} s cpu"
+    )
+    print(
+        f"CLI end to end (trace eq13 -o x.npz): warm {cli_warm:.2f} s, cold {cli_cold:.1f} s "
+        f"(median of {len(cli_colds)}: {', '.join(f'{t:.1f}' for t in cli_colds)})"
+    )
     print(TARGETS)
     if args.json:
-        Path(args.json).write_text(json.dumps(dict(cases=results, cold=cold, cold_cpu=cold_cpu, cli_warm=cli_warm,
-                                                   cli_cold=cli_cold, cli_colds=cli_colds, scaling=ratio,
-                                                   lines=lines), indent=2))
+        Path(args.json).write_text(
+            json.dumps(
+                dict(
+                    cases=results,
+                    cold=cold,
+                    cold_cpu=cold_cpu,
+                    cli_warm=cli_warm,
+                    cli_cold=cli_cold,
+                    cli_colds=cli_colds,
+                    scaling=ratio,
+                    lines=lines,
+                ),
+                indent=2,
+            )
+        )
     return 0
 
 

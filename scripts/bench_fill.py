@@ -23,12 +23,12 @@ import numpy as np  # noqa: E402
 
 from scripts.shared_data import shared_data_dir  # noqa: E402
 
-BAND = (2 ** -0.5, 2 ** 0.5)
+BAND = (2**-0.5, 2**0.5)
 
 
 def sources():
     from engine.fields import AnalyticField
-    from engine.sources import field_from_args, add_source_arguments
+    from engine.sources import add_source_arguments, field_from_args
 
     data = shared_data_dir()
 
@@ -41,8 +41,12 @@ def sources():
         "eq11": lambda: AnalyticField("eq11"),
         "eq12": lambda: AnalyticField("eq12"),
         "eq13": lambda: AnalyticField("eq13"),
-        "mmg": lambda: cli_field([str(data / "mmg_naca_supersonic" / "naca-multiSols.mesh"), "--hessian-of", "norm(f1)/f4"]),
-        "su2": lambda: cli_field([str(data / "su2_naca0012_transonic" / "mesh_NACA0012_inv.su2"), "--hessian-of", "mach"]),
+        "mmg": lambda: cli_field(
+            [str(data / "mmg_naca_supersonic" / "naca-multiSols.mesh"), "--hessian-of", "norm(f1)/f4"]
+        ),
+        "su2": lambda: cli_field(
+            [str(data / "su2_naca0012_transonic" / "mesh_NACA0012_inv.su2"), "--hessian-of", "mach"]
+        ),
     }
 
 
@@ -60,10 +64,12 @@ def split_stats(st, field, tau=1e-3):
         v = sp[ss].ravel()
         v = v[np.isfinite(v)]
         w = pw[sp_sel]
-        d = {"spacing_n": int(len(v)),
-             "spacing_median": round(float(np.median(v)), 4) if len(v) else None,
-             "band": round(float(np.mean((v >= BAND[0]) & (v <= BAND[1]))), 4) if len(v) else None,
-             "probe_share": round(float(w.sum() / pw.sum()), 4) if pw.sum() else 0.0}
+        d = {
+            "spacing_n": int(len(v)),
+            "spacing_median": round(float(np.median(v)), 4) if len(v) else None,
+            "band": round(float(np.mean((v >= BAND[0]) & (v <= BAND[1]))), 4) if len(v) else None,
+            "probe_share": round(float(w.sum() / pw.sum()), 4) if pw.sum() else 0.0,
+        }
         for f, name in enumerate(("major", "minor")):
             d["cov_" + name] = round(float((w * cov[sp_sel, f]).sum() / w.sum()), 4) if w.sum() else None
         out[key] = d
@@ -90,10 +96,17 @@ def main():
             pm = trace(field, **kw)
             times.append(time.perf_counter() - t0)
         st = pseudomesh_stats(pm, field, details=True)
-        row = {"case": name, "isotropic": args.isotropic, "time": round(statistics.median(times), 3),
-               "lines": pm.n_lines, "points": pm.n_points,
-               "spacing_median": st["spacing"]["median"], "band": st["spacing"]["share_unit_band"],
-               "cov_major": st["coverage"]["major"], "cov_minor": st["coverage"]["minor"]}
+        row = {
+            "case": name,
+            "isotropic": args.isotropic,
+            "time": round(statistics.median(times), 3),
+            "lines": pm.n_lines,
+            "points": pm.n_points,
+            "spacing_median": st["spacing"]["median"],
+            "band": st["spacing"]["share_unit_band"],
+            "cov_major": st["coverage"]["major"],
+            "cov_minor": st["coverage"]["minor"],
+        }
         row.update(split_stats(st, field))
         print(json.dumps(row), flush=True)
 

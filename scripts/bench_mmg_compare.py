@@ -41,15 +41,14 @@ CASES = {
     "su2": (os.path.join(DATA, "su2_naca0012_transonic", "mesh_NACA0012_inv.su2"), dict(hessian_of="mach")),
     "laminar": (os.path.join(DATA, "su2_naca0012_laminar", "mesh_NACA0012_lam_hybrid_v1.su2"), dict()),
 }
-MMG_CELL_AREA = np.sqrt(3.0) / 2.0     # metric area per vertex of a unit equilateral mesh
+MMG_CELL_AREA = np.sqrt(3.0) / 2.0  # metric area per vertex of a unit equilateral mesh
 
 
 def mmg_vertices(ms):
     """Vertices (N, 2) of MMG2D's adaptation of the source mesh to its metric (hgrad −1)."""
     import mmgpy
 
-    mesh = mmgpy.MmgMesh2D(np.ascontiguousarray(ms.vertices, np.float64),
-                           np.ascontiguousarray(ms.triangles, np.int32))
+    mesh = mmgpy.MmgMesh2D(np.ascontiguousarray(ms.vertices, np.float64), np.ascontiguousarray(ms.triangles, np.int32))
     mesh.set_field("tensor", np.ascontiguousarray(ms.metric, np.float64))
     mesh.remesh(verbose=-1, hgrad=-1)
     return np.asarray(mesh.get_vertices(), np.float64)[:, :2]
@@ -69,11 +68,18 @@ def run_case(path, options, tol):
     verts = mmg_vertices(ms)
     t_mmg = time.perf_counter() - t0
     mmd = points_density(verts, MMG_CELL_AREA, cells, field.unit_cells())
-    return {"lines": pm.n_lines, "mmg_vertices": len(verts), "unit_cells": float(field.unit_cells()),
-            "pm": pmd.density_global, "mmg": mmd.density_global,
-            "agree": density_agreement(pmd, mmd, tol),
-            "pm_unit": density_agreement(pmd, None, tol), "mmg_unit": density_agreement(mmd, None, tol),
-            "t_trace": t_trace, "t_mmg": t_mmg}
+    return {
+        "lines": pm.n_lines,
+        "mmg_vertices": len(verts),
+        "unit_cells": float(field.unit_cells()),
+        "pm": pmd.density_global,
+        "mmg": mmd.density_global,
+        "agree": density_agreement(pmd, mmd, tol),
+        "pm_unit": density_agreement(pmd, None, tol),
+        "mmg_unit": density_agreement(mmd, None, tol),
+        "t_trace": t_trace,
+        "t_mmg": t_mmg,
+    }
 
 
 def main(argv=None):
@@ -86,13 +92,18 @@ def main(argv=None):
         if c not in CASES:
             ap.error(f"unknown case {c!r}")
     pct = f"±{100 * args.tol:.0f}%"
-    print(f"{'case':8s} {'∫√detM':>8s} {'lines':>6s} {'MMG vx':>7s} {'pm dens':>8s} {'MMG dens':>8s} "
-          f"{'agree ' + pct:>10s} {'pm~1 ' + pct:>10s} {'MMG~1 ' + pct:>10s} {'trace s':>8s} {'MMG s':>6s}")
+    print(
+        f"{'case':8s} {'∫√detM':>8s} {'lines':>6s} {'MMG vx':>7s} {'pm dens':>8s} {'MMG dens':>8s} "
+        f"{'agree ' + pct:>10s} {'pm~1 ' + pct:>10s} {'MMG~1 ' + pct:>10s} {'trace s':>8s} {'MMG s':>6s}"
+    )
     for name in names:
         r = run_case(*CASES[name], args.tol)
-        print(f"{name:8s} {r['unit_cells']:8.0f} {r['lines']:6d} {r['mmg_vertices']:7d} {r['pm']:8.3f} "
-              f"{r['mmg']:8.3f} {100 * r['agree']:9.1f}% {100 * r['pm_unit']:9.1f}% {100 * r['mmg_unit']:9.1f}% "
-              f"{r['t_trace']:8.1f} {r['t_mmg']:6.1f}", flush=True)
+        print(
+            f"{name:8s} {r['unit_cells']:8.0f} {r['lines']:6d} {r['mmg_vertices']:7d} {r['pm']:8.3f} "
+            f"{r['mmg']:8.3f} {100 * r['agree']:9.1f}% {100 * r['pm_unit']:9.1f}% {100 * r['mmg_unit']:9.1f}% "
+            f"{r['t_trace']:8.1f} {r['t_mmg']:6.1f}",
+            flush=True,
+        )
     return 0
 
 

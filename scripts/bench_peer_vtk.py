@@ -28,7 +28,7 @@ in a fresh process (warm numba cache), next to the engine time that process repo
 Target: the engine's two families in no more time than VTK's one family.
 """
 
-try:   # first, before numpy, numba and sys.path changes: vtkEvenlySpacedStreamlines2D has a
+try:  # first, before numpy, numba and sys.path changes: vtkEvenlySpacedStreamlines2D has a
     # memory bug (pyvista issues 1508 and 2334: segfaults that depend on the process's state);
     # imported after them, it crashed in Update() here every time, imported first it does not
     import vtkmodules.all as _vtk
@@ -60,7 +60,7 @@ def velocity(x, y):
 
 def grid_xy():
     g = np.linspace(0.0, 1.0, N)
-    gx, gy = np.meshgrid(g, g)         # row j is y
+    gx, gy = np.meshgrid(g, g)  # row j is y
     return gx.ravel(), gy.ravel()
 
 
@@ -71,8 +71,8 @@ def metric_rows(dsep):
     nrm = np.hypot(vx, vy)
     nrm[nrm == 0] = 1.0
     c, s = vx / nrm, vy / nrm
-    l1 = (ANISO / dsep) ** 2          # along v (the major direction: the smaller size)
-    l2 = (1.0 / dsep) ** 2            # across
+    l1 = (ANISO / dsep) ** 2  # along v (the major direction: the smaller size)
+    l2 = (1.0 / dsep) ** 2  # across
     return np.column_stack([l1 * c * c + l2 * s * s, (l1 - l2) * c * s, l1 * s * s + l2 * c * c])
 
 
@@ -94,6 +94,7 @@ def vtk_run(vtk, dsep):
     x, y = grid_xy()
     vx, vy = velocity(x, y)
     from vtk.util.numpy_support import numpy_to_vtk
+
     vec = np.ascontiguousarray(np.column_stack([vx, vy, np.zeros_like(vx)]))
     arr = numpy_to_vtk(vec, deep=True)
     arr.SetName("v")
@@ -101,7 +102,7 @@ def vtk_run(vtk, dsep):
     f = vtk.vtkEvenlySpacedStreamlines2D()
     f.SetInputData(img)
     f.SetStartPosition(0.5, 0.5, 0.0)
-    f.SetIntegrationStepUnit(1)            # LENGTH_UNIT: d_sep and steps in coordinates
+    f.SetIntegrationStepUnit(1)  # LENGTH_UNIT: d_sep and steps in coordinates
     f.SetSeparatingDistance(dsep)
     f.SetSeparatingDistanceRatio(0.5)
     f.SetInitialIntegrationStep(0.2 * dsep)
@@ -123,11 +124,12 @@ def vtk_run(vtk, dsep):
     dt = box["dt"]
     out = f.GetOutput()
     from vtk.util.numpy_support import vtk_to_numpy
+
     pts = vtk_to_numpy(out.GetPoints().GetData())[:, :2] if out.GetNumberOfPoints() else np.zeros((0, 2))
     lines = out.GetLines()
     conn = vtk_to_numpy(lines.GetConnectivityArray()) if lines.GetNumberOfCells() else np.zeros(0, np.int64)
     offs = vtk_to_numpy(lines.GetOffsetsArray()) if lines.GetNumberOfCells() else np.zeros(1, np.int64)
-    polys = [pts[conn[offs[i]:offs[i + 1]]] for i in range(len(offs) - 1) if offs[i + 1] - offs[i] >= 2]
+    polys = [pts[conn[offs[i] : offs[i + 1]]] for i in range(len(offs) - 1) if offs[i + 1] - offs[i] >= 2]
     return dt, polys
 
 
@@ -139,7 +141,7 @@ def vtk_child(dsep, out):
     np.savez(out, seconds=dt, sizes=sizes, points=pts)
 
 
-VTK_CRASHES = []   # d_sep of every VTK child that segfaulted (it is run again, at most 8 times)
+VTK_CRASHES = []  # d_sep of every VTK child that segfaulted (it is run again, at most 8 times)
 
 
 def vtk_once(dsep, tmp):
@@ -184,8 +186,13 @@ def cli_run(field, dsep, tmp):
     out = os.path.join(tmp, f"peer{dsep}.npz")
     env = dict(os.environ, PYTHONPATH=str(ROOT))
     t0 = time.perf_counter()
-    subprocess.run([sys.executable, "-m", "engine", "trace", mesh, "-o", out, "--quiet", "--max-cells", "1e9"],
-                   check=True, capture_output=True, cwd=ROOT, env=env)
+    subprocess.run(
+        [sys.executable, "-m", "engine", "trace", mesh, "-o", out, "--quiet", "--max-cells", "1e9"],
+        check=True,
+        capture_output=True,
+        cwd=ROOT,
+        env=env,
+    )
     wall = time.perf_counter() - t0
     with np.load(out) as z:
         meta = json.loads(str(z["meta"]))
@@ -213,10 +220,10 @@ def main():
     with tempfile.TemporaryDirectory() as tmp:
         for dsep in args.dsep:
             field = p1_field(dsep)
-            trace(field, max_cells=float("inf"))            # warm-up (numba cache, caches)
+            trace(field, max_cells=float("inf"))  # warm-up (numba cache, caches)
             vtk_once(dsep, tmp)
             ours, theirs = [], []
-            for _ in range(args.runs):                       # interleaved: both see the same load
+            for _ in range(args.runs):  # interleaved: both see the same load
                 t0 = time.perf_counter()
                 pm = trace(field, max_cells=float("inf"))
                 ours.append(time.perf_counter() - t0)
@@ -225,16 +232,30 @@ def main():
             st_ours = pseudomesh_stats(pm, field)
             st_vtk = pseudomesh_stats(polylines_pseudomesh(polys, field.bbox), field)
             n_vtk = int(sum(len(p) for p in polys))
-            r = dict(engine=dict(wall=statistics.median(ours), runs=ours, points=pm.n_points, lines=pm.n_lines,
-                                 saturation=pm.timings.get("saturation"), topology=pm.timings.get("topology"),
-                                 spacing=spacing_summary(st_ours)),
-                     vtk=dict(wall=statistics.median(theirs), runs=theirs, points=n_vtk, lines=len(polys),
-                              spacing=spacing_summary(st_vtk)))
+            r = dict(
+                engine=dict(
+                    wall=statistics.median(ours),
+                    runs=ours,
+                    points=pm.n_points,
+                    lines=pm.n_lines,
+                    saturation=pm.timings.get("saturation"),
+                    topology=pm.timings.get("topology"),
+                    spacing=spacing_summary(st_ours),
+                ),
+                vtk=dict(
+                    wall=statistics.median(theirs),
+                    runs=theirs,
+                    points=n_vtk,
+                    lines=len(polys),
+                    spacing=spacing_summary(st_vtk),
+                ),
+            )
             if not args.no_cli:
-                cli_run(field, dsep, tmp)                    # first: writes the files
+                cli_run(field, dsep, tmp)  # first: writes the files
                 walls = [cli_run(field, dsep, tmp) for _ in range(max(1, args.runs))]
-                r["cli"] = dict(wall=statistics.median(w for w, _ in walls),
-                                engine_fresh=statistics.median(e for _, e in walls))
+                r["cli"] = dict(
+                    wall=statistics.median(w for w, _ in walls), engine_fresh=statistics.median(e for _, e in walls)
+                )
             results[dsep] = r
     print(f"load {os.getloadavg()[0]:.2f}; median of {args.runs} interleaved runs")
     head = ("d_sep", "who", "families", "lines", "points", "wall s", "pts/s", "spacing med", "in band", "p10", "p90")
@@ -242,16 +263,30 @@ def main():
     for dsep, r in results.items():
         for who, fams in (("vtk", 1), ("engine", 2)):
             e = r[who]
-            row = (dsep, who, fams, e["lines"], e["points"], f"{e['wall']:.3f}", f"{e['points'] / e['wall']:.0f}",
-                   f"{e['spacing']['median']:.3f}", f"{e['spacing']['band']:.3f}", f"{e['spacing']['p10']:.3f}",
-                   f"{e['spacing']['p90']:.3f}")
+            row = (
+                dsep,
+                who,
+                fams,
+                e["lines"],
+                e["points"],
+                f"{e['wall']:.3f}",
+                f"{e['points'] / e['wall']:.0f}",
+                f"{e['spacing']['median']:.3f}",
+                f"{e['spacing']['band']:.3f}",
+                f"{e['spacing']['p10']:.3f}",
+                f"{e['spacing']['p90']:.3f}",
+            )
             print(" | ".join(f"{str(v):>11}" for v in row))
         ratio = r["engine"]["wall"] / r["vtk"]["wall"]
-        line = (f"d_sep {dsep}: engine (2 families) / VTK (1 family) = {ratio:.2f}x time; per point "
-                f"{r['engine']['wall'] / r['engine']['points'] * 1e6:.1f} us vs {r['vtk']['wall'] / r['vtk']['points'] * 1e6:.1f} us")
+        line = (
+            f"d_sep {dsep}: engine (2 families) / VTK (1 family) = {ratio:.2f}x time; per point "
+            f"{r['engine']['wall'] / r['engine']['points'] * 1e6:.1f} us vs {r['vtk']['wall'] / r['vtk']['points'] * 1e6:.1f} us"
+        )
         if "cli" in r:
-            line += (f"; CLI end to end {r['cli']['wall']:.2f} s (engine in that fresh process "
-                     f"{r['cli']['engine_fresh']:.2f} s)")
+            line += (
+                f"; CLI end to end {r['cli']['wall']:.2f} s (engine in that fresh process "
+                f"{r['cli']['engine_fresh']:.2f} s)"
+            )
         print(line + ("  [target met]" if ratio <= 1.0 else "  [target: <= 1.0x]"))
     if VTK_CRASHES:
         print(f"VTK segfaulted {len(VTK_CRASHES)} times (each run again in a new process): d_sep {VTK_CRASHES}")

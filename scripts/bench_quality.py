@@ -53,7 +53,7 @@ def synthetic_eq12(eps=0.01, step=0.035):
 
 
 def run(name, pm, field, repeats=5):
-    pseudomesh_stats(pm, field)            # warm-up (JIT cache load)
+    pseudomesh_stats(pm, field)  # warm-up (JIT cache load)
     times, cpu = [], []
     for _ in range(repeats):
         t0, c0 = time.perf_counter(), time.process_time()
@@ -61,15 +61,19 @@ def run(name, pm, field, repeats=5):
         times.append(time.perf_counter() - t0)
         cpu.append(time.process_time() - c0)
     sp, cov, al, fr = st["spacing"], st["coverage"], st["alignment"], st["fragmentation"]
-    print(f"{name:15s} {pm.n_points:8d} {sp['samples']:8d} {cov['probes']:7d} "
-          f"{statistics.median(times):8.3f} {statistics.median(cpu):8.3f} {sp['median']:7.3f} {sp['share_unit_band']:6.3f} "
-          f"{cov['major']:6.4f} {cov['minor']:6.4f} {al['p95']:7.3f} {fr['median_line_length']:8.2f}")
+    print(
+        f"{name:15s} {pm.n_points:8d} {sp['samples']:8d} {cov['probes']:7d} "
+        f"{statistics.median(times):8.3f} {statistics.median(cpu):8.3f} {sp['median']:7.3f} {sp['share_unit_band']:6.3f} "
+        f"{cov['major']:6.4f} {cov['minor']:6.4f} {al['p95']:7.3f} {fr['median_line_length']:8.2f}"
+    )
     return st
 
 
 def main():
-    print(f"{'case':15s} {'points':>8s} {'samples':>8s} {'probes':>7s} {'wall_s':>8s} {'cpu_s':>8s} "
-          f"{'spacing':>7s} {'band':>6s} {'cov_M':>6s} {'cov_m':>6s} {'al_p95':>7s} {'len_med':>8s}")
+    print(
+        f"{'case':15s} {'points':>8s} {'samples':>8s} {'probes':>7s} {'wall_s':>8s} {'cpu_s':>8s} "
+        f"{'spacing':>7s} {'band':>6s} {'cov_M':>6s} {'cov_m':>6s} {'al_p95':>7s} {'len_med':>8s}"
+    )
     field = AnalyticField("eq12")
     st = run("synthetic-eq12", synthetic_eq12(), field)
     assert abs(st["spacing"]["median"] - 1.0) < 0.01, st["spacing"]

@@ -55,7 +55,7 @@ def grid_metric(n):
     x, y = v[:, 0], v[:, 1]
     h1 = h_profile(x, 3.5, 5.0)
     h2 = h_profile(y, 4.5, 7.0)
-    l1, l2 = h1 ** -2.0, h2 ** -2.0
+    l1, l2 = h1**-2.0, h2**-2.0
     th = 0.15 * np.sin(0.5 * x) * np.cos(0.4 * y)
     c, s = np.cos(th), np.sin(th)
     m11 = l1 * c * c + l2 * s * s
@@ -99,7 +99,9 @@ def run_trace(path, out, size_scale):
     if res["code"] != 0:
         raise SystemExit(f"trace failed ({res['code']}): {res['stderr']}")
     m = re.search(r"(\d+) lines, (\d+) points in ([0-9.]+) s", res["stderr"])
-    res["lines"], res["points"], res["trace"] = (int(m.group(1)), int(m.group(2)), float(m.group(3))) if m else (0, 0, 0.0)
+    res["lines"], res["points"], res["trace"] = (
+        (int(m.group(1)), int(m.group(2)), float(m.group(3))) if m else (0, 0, 0.0)
+    )
     return res
 
 
@@ -133,9 +135,12 @@ def main():
         os.makedirs(folder, exist_ok=True)
         t_ascii, t_bin = write_files(folder, args.n)
         sizes = {f: os.path.getsize(os.path.join(folder, f)) / 1e6 for f in os.listdir(folder) if f.startswith("grid.")}
-        print(f"{args.n} x {args.n} vertices; written in {t_ascii:.1f} s (ASCII)"
-              + (f", {t_bin:.1f} s (binary)" if t_bin is not None else "") + "; sizes MB: "
-              + ", ".join(f"{k} {v:.0f}" for k, v in sorted(sizes.items())))
+        print(
+            f"{args.n} x {args.n} vertices; written in {t_ascii:.1f} s (ASCII)"
+            + (f", {t_bin:.1f} s (binary)" if t_bin is not None else "")
+            + "; sizes MB: "
+            + ", ".join(f"{k} {v:.0f}" for k, v in sorted(sizes.items()))
+        )
         targets = {"ascii": ("grid.mesh", 5.0), "binary": ("grid.meshb", 3.0)}
         out = os.path.join(tmp, "out.npz")
         # warm the numba cache (a changed engine recompiles on its first run) on a small grid
@@ -161,9 +166,11 @@ def main():
             rss = statistics.median(r["rss"] for r in runs)
             tr = statistics.median(r["trace"] for r in runs)
             each = ", ".join(f"{r['wall']:.2f}" for r in runs)
-            print(f"{fmt:>6}: end to end {wall:.2f} s (runs {each}; target "
-                  f"<= {target:g} s), trace {tr:.2f} s, peak RSS {rss:.0f} MB (target <= 800), "
-                  f"{runs[0]['lines']} lines, {runs[0]['points']} points")
+            print(
+                f"{fmt:>6}: end to end {wall:.2f} s (runs {each}; target "
+                f"<= {target:g} s), trace {tr:.2f} s, peak RSS {rss:.0f} MB (target <= 800), "
+                f"{runs[0]['lines']} lines, {runs[0]['points']} points"
+            )
     return 0
 
 

@@ -89,10 +89,15 @@ def stats_line(pm, field):
     st = pseudomesh_stats(pm, field)
     sp, cov = st["spacing"], st["coverage"]
     aniso, iso = cov["anisotropic"], cov["isotropic"]
-    return json.dumps({"spacing_median": sp.get("median"), "spacing_unit_band": sp.get("share_unit_band"),
-                       "coverage_outside_iso": [aniso["major"], aniso["minor"]],
-                       "coverage_inside_iso": [iso["major"], iso["minor"]],
-                       "iso_probe_share": iso["probes"] / max(cov["probes"], 1)})
+    return json.dumps(
+        {
+            "spacing_median": sp.get("median"),
+            "spacing_unit_band": sp.get("share_unit_band"),
+            "coverage_outside_iso": [aniso["major"], aniso["minor"]],
+            "coverage_inside_iso": [iso["major"], iso["minor"]],
+            "iso_probe_share": iso["probes"] / max(cov["probes"], 1),
+        }
+    )
 
 
 def main(argv=None):

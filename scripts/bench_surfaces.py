@@ -63,8 +63,10 @@ def main(argv=None):
         surfaces = [f.n_surfaces for f in result.families]
         ok = med["wall"] <= TARGET
         failed |= not ok
-        print(f"{name:15s} {args.resolution}^3  median {med['wall']:.2f} s wall ({med['cpu']:.2f} s CPU) of {args.repeats} "
-              f"(target <= {TARGET:.0f} s: {'ok' if ok else 'MISSED'})  surfaces {surfaces}  faces {faces}")
+        print(
+            f"{name:15s} {args.resolution}^3  median {med['wall']:.2f} s wall ({med['cpu']:.2f} s CPU) of {args.repeats} "
+            f"(target <= {TARGET:.0f} s: {'ok' if ok else 'MISSED'})  surfaces {surfaces}  faces {faces}"
+        )
         print(f"{'':15s} phases (median s): {phases}")
     return 1 if failed else 0
 

@@ -84,10 +84,16 @@ def run_once(field, bg, do_trace):
     topo = T.compute_topology(field)
     t["topology"] = time.perf_counter() - t0
     seeds, _ = T.separatrix_seeds(field, topo=topo)
-    counts = dict(points=len(xy), wedges=int((kind == T.WEDGE).sum()), trisectors=int((kind == T.TRISECTOR).sum()),
-                  seeds=len(seeds), curves=len(topo["degenerate_curves_offsets"]) - 1,
-                  iso_share=float(topo["isotropic_area_share"]), lines=0,
-                  cancelled=int((topo["degenerate_partner"] >= 0).sum()))
+    counts = dict(
+        points=len(xy),
+        wedges=int((kind == T.WEDGE).sum()),
+        trisectors=int((kind == T.TRISECTOR).sum()),
+        seeds=len(seeds),
+        curves=len(topo["degenerate_curves_offsets"]) - 1,
+        iso_share=float(topo["isotropic_area_share"]),
+        lines=0,
+        cancelled=int((topo["degenerate_partner"] >= 0).sum()),
+    )
     if do_trace:
         from engine.placement import trace
 
@@ -111,8 +117,10 @@ def main(argv=None):
         if c not in CASES:
             ap.error(f"unknown case {c!r}")
     print(f"load average before: {' '.join(f'{v:.2f}' for v in os.getloadavg())} on {os.cpu_count()} CPUs")
-    print(f"{'case':12s} {'points':>7s} {'wedge':>6s} {'trisec':>6s} {'seeds':>7s} {'curves':>6s} {'iso%':>5s} "
-          f"{'locate':>7s} {'classify':>8s} {'topology':>8s} {'trace':>7s} {'lines':>6s}  targets")
+    print(
+        f"{'case':12s} {'points':>7s} {'wedge':>6s} {'trisec':>6s} {'seeds':>7s} {'curves':>6s} {'iso%':>5s} "
+        f"{'locate':>7s} {'classify':>8s} {'topology':>8s} {'trace':>7s} {'lines':>6s}  targets"
+    )
     failed = False
     for name in names:
         make, targets = CASES[name]
@@ -130,11 +138,17 @@ def main(argv=None):
                 failed |= not ok
                 verdict.append(f"{phase} <= {limit:g}: {'ok' if ok else 'SLOW'}")
         tr = f"{med['trace']:7.2f}" if "trace" in med else f"{'-':>7s}"
-        print(f"{name:12s} {c['points']:7d} {c['wedges']:6d} {c['trisectors']:6d} {c['seeds']:7d} {c['curves']:6d} "
-              f"{100 * c['iso_share']:5.1f} {med['locate']:7.3f} {med['classify']:8.3f} {med['topology']:8.3f} "
-              f"{tr} {c['lines']:6d}  {'; '.join(verdict)}", flush=True)
+        print(
+            f"{name:12s} {c['points']:7d} {c['wedges']:6d} {c['trisectors']:6d} {c['seeds']:7d} {c['curves']:6d} "
+            f"{100 * c['iso_share']:5.1f} {med['locate']:7.3f} {med['classify']:8.3f} {med['topology']:8.3f} "
+            f"{tr} {c['lines']:6d}  {'; '.join(verdict)}",
+            flush=True,
+        )
         cpu = f"locate {med['locate_cpu']:.3f} s" + (f", trace {med['trace_cpu']:.2f} s" if "trace_cpu" in med else "")
-        print(f"{'':12s} CPU (this process, all threads): {cpu}; {c['cancelled']} points cancelled in pairs (not seeded); separatrix lines {c.get('sep_lines', 0)}", flush=True)
+        print(
+            f"{'':12s} CPU (this process, all threads): {cpu}; {c['cancelled']} points cancelled in pairs (not seeded); separatrix lines {c.get('sep_lines', 0)}",
+            flush=True,
+        )
     return 0  # SLOW rows are reported, not fatal (timings depend on the machine)
 
 

@@ -41,33 +41,36 @@ ROOT = Path(__file__).resolve().parents[1]
 WHEEL_DIR = ROOT / "wheels"
 # distribution -> version; the import name is in IMPORT_NAMES where it differs
 BINARY = {
-    "numba": "0.68.1",          # the engine's kernels
-    "llvmlite": "0.50.0",       # numba's compiler
-    "pillow": "11.3.0",         # image sources (PNG/JPEG, 8/16-bit), matplotlib's images
-    "matplotlib": "3.9.4",      # .png pictures of a pseudo-mesh, reports
-    "kiwisolver": "1.5.1",      # matplotlib's layout
-    "contourpy": "1.3.3",       # matplotlib's contours
+    "numba": "0.68.1",  # the engine's kernels
+    "llvmlite": "0.50.0",  # numba's compiler
+    "pillow": "11.3.0",  # image sources (PNG/JPEG, 8/16-bit), matplotlib's images
+    "matplotlib": "3.9.4",  # .png pictures of a pseudo-mesh, reports
+    "kiwisolver": "1.5.1",  # matplotlib's layout
+    "contourpy": "1.3.3",  # matplotlib's contours
 }
 PURE = {
-    "meshio": "5.3.5",          # SU2 meshes, VTK .vtu/.vtk, Gmsh .msh
-    "rich": "15.0.0",           # imported by meshio
+    "meshio": "5.3.5",  # SU2 meshes, VTK .vtu/.vtk, Gmsh .msh
+    "rich": "15.0.0",  # imported by meshio
     "markdown-it-py": "4.3.0",  # rich's
-    "mdurl": "0.1.2",           # markdown-it-py's
-    "pygments": "2.21.0",       # rich's
-    "tqdm": "4.67.1",           # progress on the command line
-    "cycler": "0.12.1",         # matplotlib's
-    "fonttools": "4.69.1",      # matplotlib's
-    "packaging": "26.4",        # matplotlib's
-    "pyparsing": "3.3.3",       # matplotlib's
+    "mdurl": "0.1.2",  # markdown-it-py's
+    "pygments": "2.21.0",  # rich's
+    "tqdm": "4.67.1",  # progress on the command line
+    "cycler": "0.12.1",  # matplotlib's
+    "fonttools": "4.69.1",  # matplotlib's
+    "packaging": "26.4",  # matplotlib's
+    "pyparsing": "3.3.3",  # matplotlib's
     "python-dateutil": "4.0.0",  # matplotlib's
 }
-IMPORT_NAMES = {"pillow": "PIL", "markdown-it-py": "markdown_it", "python-dateutil": "dateutil",
-                "fonttools": "fontTools"}
-PYTHONS = ("3.11", "3.13")            # Blender 4.2-5.0, Blender 5.1+
-BLENDER_RANGES = {"3.11": ("4.2.0", "5.1.0"), "3.13": ("5.1.0", None)}   # [min, max) of each Python
-PLATFORMS = {                          # Blender platform -> pip --platform tags (newest first)
-    "linux-x64": ("manylinux_2_28_x86_64", "manylinux_2_27_x86_64", "manylinux_2_17_x86_64",
-                  "manylinux2014_x86_64"),
+IMPORT_NAMES = {
+    "pillow": "PIL",
+    "markdown-it-py": "markdown_it",
+    "python-dateutil": "dateutil",
+    "fonttools": "fontTools",
+}
+PYTHONS = ("3.11", "3.13")  # Blender 4.2-5.0, Blender 5.1+
+BLENDER_RANGES = {"3.11": ("4.2.0", "5.1.0"), "3.13": ("5.1.0", None)}  # [min, max) of each Python
+PLATFORMS = {  # Blender platform -> pip --platform tags (newest first)
+    "linux-x64": ("manylinux_2_28_x86_64", "manylinux_2_27_x86_64", "manylinux_2_17_x86_64", "manylinux2014_x86_64"),
     "windows-x64": ("win_amd64",),
     "macos-arm64": ("macosx_12_0_arm64", "macosx_11_0_arm64"),
 }
@@ -93,6 +96,7 @@ def bpy_tools():
     """(blender_ext.py, tags.py) from the installed bpy wheel."""
     try:
         import importlib.util
+
         spec = importlib.util.find_spec("bpy")
     except ImportError:
         spec = None
@@ -113,7 +117,7 @@ def manifest():
 
 def parse_wheel(name):
     """(distribution, version, python tag, platform tag) of a wheel file name."""
-    parts = name[:-len(".whl")].split("-")
+    parts = name[: -len(".whl")].split("-")
     if len(parts) < 5:
         raise ValueError(f"not a wheel file name: {name}")
     return normalise(parts[0]), parts[1], parts[-3], parts[-1]
@@ -138,8 +142,19 @@ def wheel_fits(name, platforms):
 
 
 def _pip_download(specs, dest, args):
-    cmd = [sys.executable, "-m", "pip", "download", "-q", "--only-binary=:all:", "--no-deps",
-           "-d", str(dest), *args, *specs]
+    cmd = [
+        sys.executable,
+        "-m",
+        "pip",
+        "download",
+        "-q",
+        "--only-binary=:all:",
+        "--no-deps",
+        "-d",
+        str(dest),
+        *args,
+        *specs,
+    ]
     proc = subprocess.run(cmd, capture_output=True, text=True)
     if proc.returncode != 0:
         fail(f"pip download {' '.join(specs)} failed:\n{proc.stderr.strip()[-2000:]}")
@@ -151,11 +166,12 @@ def download_all(platforms, dest):
     for plat in platforms:
         for py in PYTHONS:
             plat_args = [a for tag in PLATFORMS[plat] for a in ("--platform", tag)]
-            _pip_download([f"{d}=={v}" for d, v in BINARY.items()], dest,
-                          [*plat_args, "--python-version", py])
-    _pip_download([f"{d}=={v}" for d, v in PURE.items()], dest,
-                  ["--platform", "any", "--implementation", "py", "--abi", "none",
-                   "--python-version", PYTHONS[0]])
+            _pip_download([f"{d}=={v}" for d, v in BINARY.items()], dest, [*plat_args, "--python-version", py])
+    _pip_download(
+        [f"{d}=={v}" for d, v in PURE.items()],
+        dest,
+        ["--platform", "any", "--implementation", "py", "--abi", "none", "--python-version", PYTHONS[0]],
+    )
 
 
 def expected_wheels(names):
@@ -186,17 +202,19 @@ def update_manifest():
     """Download every pinned wheel and write their names into ``blender_manifest.toml``."""
     download_all(list(PLATFORMS), WHEEL_DIR)
     pins = {normalise(d): v for d, v in {**BINARY, **PURE}.items()}
-    names = sorted(n.name for n in WHEEL_DIR.glob("*.whl")
-                   if pins.get(parse_wheel(n.name)[0]) == parse_wheel(n.name)[1]
-                   and wheel_platform(n.name) is not None
-                   and parse_wheel(n.name)[2] in ("py3", *(f"cp{p.replace('.', '')}" for p in PYTHONS)))
+    names = sorted(
+        n.name
+        for n in WHEEL_DIR.glob("*.whl")
+        if pins.get(parse_wheel(n.name)[0]) == parse_wheel(n.name)[1]
+        and wheel_platform(n.name) is not None
+        and parse_wheel(n.name)[2] in ("py3", *(f"cp{p.replace('.', '')}" for p in PYTHONS))
+    )
     problems = expected_wheels(names)
     if problems:
         fail("; ".join(problems))
     path = ROOT / "blender_manifest.toml"
     text = path.read_text()
-    text = re.sub(r"^wheels = \[[^\]]*\]", _toml_list("wheels", [f"./wheels/{n}" for n in names]),
-                  text, flags=re.M)
+    text = re.sub(r"^wheels = \[[^\]]*\]", _toml_list("wheels", [f"./wheels/{n}" for n in names]), text, flags=re.M)
     path.write_text(text)
     print(f"{path}: {len(names)} wheels")
 
@@ -232,14 +250,14 @@ def _manifest_for(platforms, wheels, py):
     """The manifest text narrowed to ``platforms``, ``wheels`` and the Blender range of ``py``."""
     text = (ROOT / "blender_manifest.toml").read_text()
     text = re.sub(r"^platforms = \[[^\]]*\]", _toml_list("platforms", platforms), text, flags=re.M)
-    text = re.sub(r"^wheels = \[[^\]]*\]", _toml_list("wheels", [f"./wheels/{n}" for n in wheels]), text,
-                  flags=re.M)
+    text = re.sub(r"^wheels = \[[^\]]*\]", _toml_list("wheels", [f"./wheels/{n}" for n in wheels]), text, flags=re.M)
     low, high = BLENDER_RANGES[py]
     text = re.sub(r'^blender_version_min = "[^"]*"', f'blender_version_min = "{low}"', text, flags=re.M)
     text = re.sub(r"^blender_version_max = .*\n", "", text, flags=re.M)
     if high is not None:
-        text = text.replace(f'blender_version_min = "{low}"\n',
-                            f'blender_version_min = "{low}"\nblender_version_max = "{high}"\n')
+        text = text.replace(
+            f'blender_version_min = "{low}"\n', f'blender_version_min = "{low}"\nblender_version_max = "{high}"\n'
+        )
     return text
 
 
@@ -301,8 +319,11 @@ def build(platforms=None, output_dir=None, download=True, pythons=PYTHONS):
         raw = ROOT / "build" / f"zips-{python_tag(py)}"
         shutil.rmtree(raw, ignore_errors=True)
         raw.mkdir(parents=True)
-        print(run_tool(tool, "build", "--source-dir", str(staging), "--output-dir", str(raw),
-                       "--split-platforms", *tag_args))
+        print(
+            run_tool(
+                tool, "build", "--source-dir", str(staging), "--output-dir", str(raw), "--split-platforms", *tag_args
+            )
+        )
         for p in platforms:
             built = raw / f"{m['id']}-{m['version']}-{p.replace('-', '_')}.zip"
             if not built.is_file():
@@ -318,14 +339,22 @@ def build(platforms=None, output_dir=None, download=True, pythons=PYTHONS):
 
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--platform", action="append", choices=sorted(PLATFORMS),
-                        help="build only this platform (repeatable; default: the manifest's)")
-    parser.add_argument("--python", action="append", choices=PYTHONS,
-                        help="build only for this Python (repeatable; default: both)")
+    parser.add_argument(
+        "--platform",
+        action="append",
+        choices=sorted(PLATFORMS),
+        help="build only this platform (repeatable; default: the manifest's)",
+    )
+    parser.add_argument(
+        "--python", action="append", choices=PYTHONS, help="build only for this Python (repeatable; default: both)"
+    )
     parser.add_argument("--output-dir", default=None, help="where the zips go (default: dist/)")
     parser.add_argument("--no-download", action="store_true", help="fail instead of downloading missing wheels")
-    parser.add_argument("--update-manifest", action="store_true",
-                        help="download every pinned wheel and rewrite the manifest's wheel list")
+    parser.add_argument(
+        "--update-manifest",
+        action="store_true",
+        help="download every pinned wheel and rewrite the manifest's wheel list",
+    )
     args = parser.parse_args(argv)
     if args.update_manifest:
         update_manifest()

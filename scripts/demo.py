@@ -49,7 +49,7 @@ def main(argv=None):
     import bpy
 
     bpy.ops.wm.read_factory_settings(use_empty=True)
-    bpy.context.preferences.filepaths.save_version = 0      # no demo.blend1 backups
+    bpy.context.preferences.filepaths.save_version = 0  # no demo.blend1 backups
     scene = bpy.context.scene
     s = scene.metric_pseudomesh
 
@@ -58,11 +58,15 @@ def main(argv=None):
     t0 = time.perf_counter()
     s.line_width = 0.02
     run(bpy.ops.metric_pseudomesh.trace)
-    print(f"traced {s.last_lines} lines, {s.last_points} points: engine {s.last_time:.2f} s, "
-          f"operator {time.perf_counter() - t0:.2f} s (the first run compiles the engine)")
+    print(
+        f"traced {s.last_lines} lines, {s.last_points} points: engine {s.last_time:.2f} s, "
+        f"operator {time.perf_counter() - t0:.2f} s (the first run compiles the engine)"
+    )
     if s.last_spacing >= 0:
-        print(f"spacing median {s.last_spacing:.3f} (metric units), {100 * s.last_spacing_band:.0f}% in "
-              f"[1/√2, √2]; coverage major {100 * s.last_coverage_major:.1f}%, minor {100 * s.last_coverage_minor:.1f}%")
+        print(
+            f"spacing median {s.last_spacing:.3f} (metric units), {100 * s.last_spacing_band:.0f}% in "
+            f"[1/√2, √2]; coverage major {100 * s.last_coverage_major:.1f}%, minor {100 * s.last_coverage_minor:.1f}%"
+        )
 
     run(bpy.ops.metric_pseudomesh.add_analytic_metric, metric="eq13", cells_per_unit=2)
     coarse = bpy.context.active_object
@@ -82,8 +86,10 @@ def main(argv=None):
     scene.render.image_settings.file_format = "PNG"
     t0 = time.perf_counter()
     bpy.ops.render.render(write_still=True)
-    print(f"wrote {blend} and {out / 'demo.png'} (render {time.perf_counter() - t0:.1f} s, "
-          f"total {time.perf_counter() - t_all:.1f} s)")
+    print(
+        f"wrote {blend} and {out / 'demo.png'} (render {time.perf_counter() - t0:.1f} s, "
+        f"total {time.perf_counter() - t_all:.1f} s)"
+    )
     return 0
 
 

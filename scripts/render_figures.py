@@ -28,33 +28,49 @@ sys.path.insert(0, str(ROOT / "scripts"))
 
 DEFAULTS = dict(resolution=2000, samples=16, size_scale=1.0)
 QUICK = dict(resolution=480, samples=4, size_scale=3.0)
-PALETTE_COLORS = 48     # colours of the compressed PNGs of shaded figures (Fig. 13)
+PALETTE_COLORS = 48  # colours of the compressed PNGs of shaded figures (Fig. 13)
 
 
 def script_args(argv):
     """The script's own arguments: those after ``--`` (``blender -b -P script -- ...``), else argv[1:]."""
     if "--" in argv:
-        return argv[argv.index("--") + 1:]
+        return argv[argv.index("--") + 1 :]
     return argv[1:]
 
 
 def parse_args(args):
     from figures.catalog import EXTRAS, FIGURES
+
     ap = argparse.ArgumentParser(prog="render_figures.py", description=__doc__.splitlines()[0])
-    ap.add_argument("--figure", default="all",
-                    help=f"figure number ({', '.join(map(str, FIGURES))}), {', '.join(EXTRAS)} (the README's "
-                         "hero image), a comma list, or 'all' (default: every figure and the hero image)")
+    ap.add_argument(
+        "--figure",
+        default="all",
+        help=f"figure number ({', '.join(map(str, FIGURES))}), {', '.join(EXTRAS)} (the README's "
+        "hero image), a comma list, or 'all' (default: every figure and the hero image)",
+    )
     ap.add_argument("--out", default=str(ROOT / "out" / "figures"), help="output directory (default out/figures)")
-    ap.add_argument("--resolution", type=int, help=f"longer image side in pixels (default {DEFAULTS['resolution']}, "
-                    f"--quick {QUICK['resolution']})")
-    ap.add_argument("--samples", type=int, help=f"Cycles samples (default {DEFAULTS['samples']}, --quick {QUICK['samples']})")
+    ap.add_argument(
+        "--resolution",
+        type=int,
+        help=f"longer image side in pixels (default {DEFAULTS['resolution']}, --quick {QUICK['resolution']})",
+    )
+    ap.add_argument(
+        "--samples", type=int, help=f"Cycles samples (default {DEFAULTS['samples']}, --quick {QUICK['samples']})"
+    )
     ap.add_argument("--quick", action="store_true", help="small, fast renders (tests): see the module docstring")
-    ap.add_argument("--colors", type=int, default=PALETTE_COLORS,
-                    help=f"0: keep Blender's RGB PNG; else palette PNGs (line art: a fixed palette; shaded: this many colours, default {PALETTE_COLORS})")
+    ap.add_argument(
+        "--colors",
+        type=int,
+        default=PALETTE_COLORS,
+        help=f"0: keep Blender's RGB PNG; else palette PNGs (line art: a fixed palette; shaded: this many colours, default {PALETTE_COLORS})",
+    )
     ap.add_argument("--no-blend", action="store_true", help="do not save the .blend files")
     ap.add_argument("--no-contact", action="store_true", help="with --figure all, skip the contact sheet")
-    ap.add_argument("--contact-only", action="store_true",
-                    help="only (re)make the contact sheet from the figN.png/figN.json already in --out")
+    ap.add_argument(
+        "--contact-only",
+        action="store_true",
+        help="only (re)make the contact sheet from the figN.png/figN.json already in --out",
+    )
     a = ap.parse_args(args)
     if a.figure == "all":
         a.figures = list(FIGURES) + list(EXTRAS)
@@ -65,8 +81,10 @@ def parse_args(args):
             ap.error(f"--figure: expected numbers, {', '.join(EXTRAS)} or 'all', got {a.figure!r}")
         bad = [n for n in a.figures if n not in FIGURES and n not in EXTRAS]
         if bad or not a.figures:
-            ap.error(f"--figure: no figure {bad or a.figure!r}; there are {', '.join(map(str, FIGURES))} "
-                     f"and {', '.join(EXTRAS)}")
+            ap.error(
+                f"--figure: no figure {bad or a.figure!r}; there are {', '.join(map(str, FIGURES))} "
+                f"and {', '.join(EXTRAS)}"
+            )
     base = QUICK if a.quick else DEFAULTS
     a.opts = dict(base)
     if a.resolution is not None:
@@ -93,8 +111,9 @@ def compress_png(path, colors=PALETTE_COLORS, line_art=True):
     palette of scene.line_art_palette (white, each ink colour at a few coverage levels, greys),
     which removes sampling speckle and shrinks files several times; shaded figures get an
     adaptive palette of ``colors`` colours. Returns the new size in bytes."""
-    from PIL import Image
     from figures.scene import line_art_palette
+    from PIL import Image
+
     with Image.open(path) as im:
         rgb = im.convert("RGB")
     if line_art:
@@ -112,8 +131,9 @@ def render_figure(number, opts, out, save_blend=True, colors=PALETTE_COLORS):
     """Build, save and render figure ``number``; returns its summary (also written as figN.json)."""
     import bpy
     from figures import cases, catalog
+
     bpy.ops.wm.read_factory_settings(use_empty=True)
-    bpy.context.preferences.filepaths.save_version = 0      # no .blend1 backups
+    bpy.context.preferences.filepaths.save_version = 0  # no .blend1 backups
     t0 = time.perf_counter()
     n_log = len(cases.LOG)
     build = catalog.FIGURES.get(number) or catalog.EXTRAS[number]
@@ -139,12 +159,23 @@ def render_figure(number, opts, out, save_blend=True, colors=PALETTE_COLORS):
         "bytes": size,
         "options": opts,
         "mmg": cases.mmg_available(),
-        "panels": [{"label": p.label, "kind": p.kind, "box_px": list(b), "window": list(p.window),
-                    "families": list(p.families)}
-                   for p, b in zip(fig.panels, fig.pixel_boxes())],
+        "panels": [
+            {
+                "label": p.label,
+                "kind": p.kind,
+                "box_px": list(b),
+                "window": list(p.window),
+                "families": list(p.families),
+            }
+            for p, b in zip(fig.panels, fig.pixel_boxes())
+        ],
         "steps": [[what, round(dt, 3)] for what, dt in cases.LOG[n_log:]],
-        "seconds": {"build": round(t_build, 2), "save_blend": round(t_save, 2), "render": round(t_render, 2),
-                    "total": round(time.perf_counter() - t0, 2)},
+        "seconds": {
+            "build": round(t_build, 2),
+            "save_blend": round(t_save, 2),
+            "render": round(t_render, 2),
+            "total": round(time.perf_counter() - t0, 2),
+        },
     }
     summary["crops"] = write_crops(number, png, fig.pixel_boxes())
     if getattr(fig, "legend", None):
@@ -154,9 +185,12 @@ def render_figure(number, opts, out, save_blend=True, colors=PALETTE_COLORS):
     with open(stem.with_suffix(".json"), "w") as fh:
         json.dump(summary, fh, indent=1)
     s = summary["seconds"]
-    print(f"{figure_stem(number)}: {summary['size_px'][0]}×{summary['size_px'][1]} px, {size / 1024:.0f} kB, "
-          f"{len(fig.panels)} panels; build {s['build']:.1f} s, render {s['render']:.1f} s, "
-          f"total {s['total']:.1f} s → {stem.with_suffix('.png')}", flush=True)
+    print(
+        f"{figure_stem(number)}: {summary['size_px'][0]}×{summary['size_px'][1]} px, {size / 1024:.0f} kB, "
+        f"{len(fig.panels)} panels; build {s['build']:.1f} s, render {s['render']:.1f} s, "
+        f"total {s['total']:.1f} s → {stem.with_suffix('.png')}",
+        flush=True,
+    )
     return summary
 
 
@@ -165,20 +199,22 @@ def figure_stem(number):
     return f"fig{number}" if isinstance(number, int) else str(number)
 
 
-CROPS = {12: [(0, "fig12_leading_edge.png")]}     # single panels the README shows large
-LABEL_ROWS = 0.12       # the label band under a panel, as a share of the panel's height
+CROPS = {12: [(0, "fig12_leading_edge.png")]}  # single panels the README shows large
+LABEL_ROWS = 0.12  # the label band under a panel, as a share of the panel's height
 
 
 def write_crops(number, png, boxes):
     """Cut the panels of CROPS[number] (with their label) out of the figure's PNG; their names."""
     from PIL import Image
+
     names = []
     for index, name in CROPS.get(number, ()):
         c0, r0, c1, r1 = boxes[index]
         with Image.open(png) as im:
             band = int(round(LABEL_ROWS * (r1 - r0)))
             im.crop((max(c0 - 4, 0), max(r0 - 4, 0), min(c1 + 4, im.width), min(r1 + band, im.height))).save(
-                png.parent / name, optimize=True)
+                png.parent / name, optimize=True
+            )
         names.append(name)
     return names
 
@@ -186,6 +222,7 @@ def write_crops(number, png, boxes):
 def contact_from_files(out, numbers):
     """The contact sheet of the figures whose figN.json is in ``out`` (no Blender needed)."""
     from figures.contact import contact_sheet
+
     summaries = []
     for n in numbers:
         if not isinstance(n, int):
@@ -211,13 +248,20 @@ def main(argv=None):
         return contact_from_files(out, args.figures)
     pkg = load_addon()
     from figures import cases
+
     cases.set_engine(pkg.addon.numba_setup.engine)
-    print(f"rendering figure(s) {', '.join(map(str, args.figures))} to {out} "
-          f"({args.opts['resolution']} px, {args.opts['samples']} samples, size scale {args.opts['size_scale']:g}; "
-          f"MMG {'available' if cases.mmg_available() else 'NOT available'})", flush=True)
-    summaries = [render_figure(n, args.opts, out, save_blend=not args.no_blend, colors=args.colors) for n in args.figures]
+    print(
+        f"rendering figure(s) {', '.join(map(str, args.figures))} to {out} "
+        f"({args.opts['resolution']} px, {args.opts['samples']} samples, size scale {args.opts['size_scale']:g}; "
+        f"MMG {'available' if cases.mmg_available() else 'NOT available'})",
+        flush=True,
+    )
+    summaries = [
+        render_figure(n, args.opts, out, save_blend=not args.no_blend, colors=args.colors) for n in args.figures
+    ]
     if args.figure == "all" and not args.no_contact:
         from figures.contact import contact_sheet
+
         path = contact_sheet(out, [s for s in summaries if isinstance(s["figure"], int)])
         print(f"contact sheet: {path} ({os.path.getsize(path) / 1024:.0f} kB)")
     print(f"done in {time.perf_counter() - t_all:.1f} s")

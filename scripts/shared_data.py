@@ -17,14 +17,15 @@ ROOT = Path(__file__).resolve().parents[1]
 def _origin_path(root):
     """The local path the checkout at ``root`` was cloned from, or None."""
     try:
-        url = subprocess.run(["git", "-C", str(root), "config", "--get", "remote.origin.url"],
-                             capture_output=True, text=True, timeout=10).stdout.strip()
+        url = subprocess.run(
+            ["git", "-C", str(root), "config", "--get", "remote.origin.url"], capture_output=True, text=True, timeout=10
+        ).stdout.strip()
     except (OSError, subprocess.SubprocessError):
         return None
     if url.startswith("file://"):
-        url = url[len("file://"):]
+        url = url[len("file://") :]
     if not url or "://" in url or ":" in url.split("/")[0]:
-        return None                                   # a remote URL, not a local folder
+        return None  # a remote URL, not a local folder
     path = Path(url)
     return path if path.is_absolute() else (root / path).resolve()
 

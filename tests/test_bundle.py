@@ -19,10 +19,35 @@ sys.path.insert(0, str(ROOT / "scripts"))
 import build_extension  # noqa: E402
 
 # what `pip install bpy` brings (= what Blender bundles), and Blender's own modules
-BLENDER_PYTHON = {"numpy", "requests", "Cython", "zstandard", "certifi", "idna", "urllib3",
-                  "charset_normalizer", "bpy", "bpy_extras", "bpy_types", "mathutils", "bmesh",
-                  "gpu", "gpu_extras", "bl_ui", "bl_operators", "idprop", "aud", "freestyle",
-                  "imbuf", "bl_math", "rna_prop_ui", "addon_utils", "bgl", "blf", "_bpy"}
+BLENDER_PYTHON = {
+    "numpy",
+    "requests",
+    "Cython",
+    "zstandard",
+    "certifi",
+    "idna",
+    "urllib3",
+    "charset_normalizer",
+    "bpy",
+    "bpy_extras",
+    "bpy_types",
+    "mathutils",
+    "bmesh",
+    "gpu",
+    "gpu_extras",
+    "bl_ui",
+    "bl_operators",
+    "idprop",
+    "aud",
+    "freestyle",
+    "imbuf",
+    "bl_math",
+    "rna_prop_ui",
+    "addon_utils",
+    "bgl",
+    "blf",
+    "_bpy",
+}
 
 
 def imported_modules(path):
@@ -35,10 +60,15 @@ def imported_modules(path):
             names = [a.name for a in node.names]
         elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
             names = [node.module]
-        elif (isinstance(node, ast.Call) and isinstance(node.func, ast.Attribute)
-              and node.func.attr == "import_module" and node.args
-              and isinstance(node.args[0], ast.Constant) and isinstance(node.args[0].value, str)
-              and not node.args[0].value.startswith(".")):
+        elif (
+            isinstance(node, ast.Call)
+            and isinstance(node.func, ast.Attribute)
+            and node.func.attr == "import_module"
+            and node.args
+            and isinstance(node.args[0], ast.Constant)
+            and isinstance(node.args[0].value, str)
+            and not node.args[0].value.startswith(".")
+        ):
             names = [node.args[0].value]
         for name in names:
             found.setdefault(name.split(".")[0], node.lineno)
@@ -60,14 +90,18 @@ def third_party_imports():
 def test_every_import_is_blenders_or_bundled():
     allowed = BLENDER_PYTHON | build_extension.import_names()
     missing = {m: where for m, where in third_party_imports().items() if m not in allowed}
-    assert not missing, ("imported but neither in Blender's Python nor bundled "
-                         f"(add a wheel to scripts/build_extension.py or replace it): {missing}")
+    assert not missing, (
+        "imported but neither in Blender's Python nor bundled "
+        f"(add a wheel to scripts/build_extension.py or replace it): {missing}"
+    )
 
 
 def test_the_guard_sees_lazy_and_importlib_imports(tmp_path):
     src = tmp_path / "m.py"
-    src.write_text("import os\n\ndef f():\n    from scipy import ndimage\n    import importlib\n"
-                   "    importlib.import_module('PIL.Image')\n    from . import sibling\n")
+    src.write_text(
+        "import os\n\ndef f():\n    from scipy import ndimage\n    import importlib\n"
+        "    importlib.import_module('PIL.Image')\n    from . import sibling\n"
+    )
     assert imported_modules(src) == {"os": 1, "scipy": 4, "importlib": 5, "PIL": 6}
 
 
@@ -84,13 +118,16 @@ def test_the_manifest_lists_every_pinned_wheel():
     assert sorted(manifest["platforms"]) == sorted(build_extension.PLATFORMS)
 
 
-@pytest.mark.parametrize("name, expected", [
-    ("numba-0.68.1-cp311-cp311-manylinux_2_27_x86_64.manylinux_2_28_x86_64.whl", "linux-x64"),
-    ("matplotlib-3.9.4-cp313-cp313-manylinux_2_17_x86_64.manylinux2014_x86_64.whl", "linux-x64"),
-    ("pillow-11.3.0-cp311-cp311-macosx_11_0_arm64.whl", "macos-arm64"),
-    ("pillow-11.3.0-cp311-cp311-win_amd64.whl", "windows-x64"),
-    ("meshio-5.3.5-py3-none-any.whl", "any"),
-    ("pillow-11.3.0-cp311-cp311-macosx_10_10_x86_64.whl", None),
-])
+@pytest.mark.parametrize(
+    "name, expected",
+    [
+        ("numba-0.68.1-cp311-cp311-manylinux_2_27_x86_64.manylinux_2_28_x86_64.whl", "linux-x64"),
+        ("matplotlib-3.9.4-cp313-cp313-manylinux_2_17_x86_64.manylinux2014_x86_64.whl", "linux-x64"),
+        ("pillow-11.3.0-cp311-cp311-macosx_11_0_arm64.whl", "macos-arm64"),
+        ("pillow-11.3.0-cp311-cp311-win_amd64.whl", "windows-x64"),
+        ("meshio-5.3.5-py3-none-any.whl", "any"),
+        ("pillow-11.3.0-cp311-cp311-macosx_10_10_x86_64.whl", None),
+    ],
+)
 def test_wheel_platforms(name, expected):
     assert build_extension.wheel_platform(name) == expected

@@ -25,7 +25,7 @@ def test_two_crossing_lines_of_one_family():
     pm = make_pm([[(0.1, 0.1), (0.5, 0.5), (0.9, 0.9)], [(0.1, 0.9), (0.4, 0.6), (0.9, 0.1)]], [0, 0])
     assert count(pm) == (1, 0)
     fc = family_crossings(pm)
-    assert np.allclose(fc.xy, [[0.5, 0.5]])      # at a vertex of the first line: counted once
+    assert np.allclose(fc.xy, [[0.5, 0.5]])  # at a vertex of the first line: counted once
 
 
 def test_lines_of_different_families_may_cross():
@@ -46,8 +46,7 @@ def test_touching_ends_and_closed_loops_are_not_crossings():
     circle = np.stack([0.5 + 0.2 * np.cos(t), 0.5 + 0.2 * np.sin(t)], axis=1)
     circle[-1] = circle[0]
     wiggle = [(0.05 + 0.02 * k, 0.05 + 0.01 * (k % 2)) for k in range(40)]
-    pm = make_pm([[(0.1, 0.95), (0.9, 0.95)], [(0.5, 0.8), (0.5, 0.9), (0.5, 0.95)], circle, wiggle],
-                 [0, 0, 0, 0])
+    pm = make_pm([[(0.1, 0.95), (0.9, 0.95)], [(0.5, 0.8), (0.5, 0.9), (0.5, 0.95)], circle, wiggle], [0, 0, 0, 0])
     assert count(pm) == (0, 0)
 
 
@@ -81,14 +80,15 @@ def test_cut_keeps_the_longer_piece_of_the_later_line():
     pm = make_pm([[(0.1, 0.5), (0.9, 0.5)], [(0.3, 0.4), (0.3, 0.45), (0.3, 0.9)]], [0, 0])
     stops = np.zeros((2, 2), np.int8)
     arc = np.array([0.0, 8.0, 0.0, 0.5, 5.0])
-    pts, off, fam, st, org, ar, n = cut_family_crossings(pm.points, pm.offsets, pm.family, stops,
-                                                         np.zeros(2, np.int8), arc, pm.bbox, 2)
+    pts, off, fam, st, org, ar, n = cut_family_crossings(
+        pm.points, pm.offsets, pm.family, stops, np.zeros(2, np.int8), arc, pm.bbox, 2
+    )
     assert n == 1
-    np.testing.assert_allclose(pts[:2], [(0.1, 0.5), (0.9, 0.5)])        # the earlier line: intact
-    np.testing.assert_allclose(pts[off[1]:], [(0.3, 0.5), (0.3, 0.9)])     # the later: from the crossing on
+    np.testing.assert_allclose(pts[:2], [(0.1, 0.5), (0.9, 0.5)])  # the earlier line: intact
+    np.testing.assert_allclose(pts[off[1] :], [(0.3, 0.5), (0.3, 0.9)])  # the later: from the crossing on
     assert st[1].tolist() == [2, 0] and ar[off[1]] == 0.0
     cut = PseudoMesh(pts, off, fam, pm.bbox)
-    assert count(cut) == (0, 0)                                            # a touch, not a crossing
+    assert count(cut) == (0, 0)  # a touch, not a crossing
 
 
 def unit_grid(h=0.1):
@@ -101,8 +101,8 @@ def unit_grid(h=0.1):
 def test_cell_density_of_a_perfect_unit_grid_is_one():
     from engine.crossings import cell_density, density_agreement, density_cells
 
-    h = 1.0 / 40.0        # the 8 x 8 map cells hold 5 x 5 unit cells each
-    field = GridField(np.tile([h ** -2, 0.0, h ** -2], (2, 2, 1)), origin=(0, 0), spacing=(1, 1), name="c")
+    h = 1.0 / 40.0  # the 8 x 8 map cells hold 5 x 5 unit cells each
+    field = GridField(np.tile([h**-2, 0.0, h**-2], (2, 2, 1)), origin=(0, 0), spacing=(1, 1), name="c")
     pm = unit_grid(h)
     cells = density_cells(field)
     assert len(cells.area) == 64 and np.allclose(cells.area, 25.0)

@@ -115,8 +115,14 @@ def circle(n, centre=True):
 def square_border(k):
     """Many points on each side of the unit square (hull edges with collinear points) + inside."""
     s = np.linspace(0, 1, k + 1)[:-1]
-    border = np.concatenate([np.stack([s, 0 * s], 1), np.stack([1 + 0 * s, s], 1),
-                             np.stack([1 - s, 1 + 0 * s], 1), np.stack([0 * s, 1 - s], 1)])
+    border = np.concatenate(
+        [
+            np.stack([s, 0 * s], 1),
+            np.stack([1 + 0 * s, s], 1),
+            np.stack([1 - s, 1 + 0 * s], 1),
+            np.stack([0 * s, 1 - s], 1),
+        ]
+    )
     inside = np.random.default_rng(k).random((3 * k, 2)) * 0.8 + 0.1
     return np.vstack([border, inside])
 
@@ -169,7 +175,10 @@ def test_large_random_set_matches_scipy():
     t = delaunay(p)
     ref = spatial.Delaunay(p).simplices
     assert len(t) == len(ref)
-    assert (np.sort(np.sort(t, 1).view("i8,i8,i8"), axis=0) == np.sort(np.sort(ref, 1).astype(np.int64).view("i8,i8,i8"), axis=0)).all()
+    assert (
+        np.sort(np.sort(t, 1).view("i8,i8,i8"), axis=0)
+        == np.sort(np.sort(ref, 1).astype(np.int64).view("i8,i8,i8"), axis=0)
+    ).all()
 
 
 def test_grids_give_empty_circumcircles():
@@ -197,12 +206,15 @@ def test_rows_start_at_their_smallest_index_and_are_sorted():
     assert (np.lexsort((t[:, 2], t[:, 1], t[:, 0])) == np.arange(len(t))).all()
 
 
-@pytest.mark.parametrize("points", [
-    np.array([[0.0, 0.0], [1.0, 1.0]]),
-    np.stack([np.linspace(0, 1, 50), 2 * np.linspace(0, 1, 50) + 1], 1),  # collinear up to rounding
-    np.stack([np.linspace(0, 1, 50), 0.3 * np.linspace(0, 1, 50)], 1)[::-1] * 1e6 + 7,
-    np.stack([np.full(10, 0.3), np.arange(10.0)], 1),
-])
+@pytest.mark.parametrize(
+    "points",
+    [
+        np.array([[0.0, 0.0], [1.0, 1.0]]),
+        np.stack([np.linspace(0, 1, 50), 2 * np.linspace(0, 1, 50) + 1], 1),  # collinear up to rounding
+        np.stack([np.linspace(0, 1, 50), 0.3 * np.linspace(0, 1, 50)], 1)[::-1] * 1e6 + 7,
+        np.stack([np.full(10, 0.3), np.arange(10.0)], 1),
+    ],
+)
 def test_collinear_or_too_few_points_raise(points):
     with pytest.raises(DelaunayError):
         delaunay(points)
@@ -268,8 +280,8 @@ def test_incircle_is_exact_near_degeneracy():
     # exactly cocircular points with exact coordinates: a 3-4-5 circle
     a, b, c, d = np.array([[5.0, 0.0]]), np.array([[0.0, 5.0]]), np.array([[-3.0, 4.0]]), np.array([[4.0, -3.0]])
     assert incircle_many(a, b, c, d)[0] == 0
-    assert incircle_many(a, b, c, d * (1 - 2 ** -52))[0] == 1
-    assert incircle_many(a, b, c, d * (1 + 2 ** -52))[0] == -1
+    assert incircle_many(a, b, c, d * (1 - 2**-52))[0] == 1
+    assert incircle_many(a, b, c, d * (1 + 2**-52))[0] == -1
 
 
 # ----------------------------------------------------------------------------------------------
@@ -290,10 +302,13 @@ def test_gmsh_points_on_a_grid_become_a_valid_mesh(tmp_path):
     assert len(d.triangles) == 2 * 8 * 6
 
 
-@pytest.mark.parametrize("xy,message", [
-    ([(0, 0), (1, 1), (2, 2), (3, 3)], "all points are collinear; cannot make a mesh"),
-    ([(0, 0), (1, 1)], "fewer than 3 distinct points; cannot make a mesh"),
-])
+@pytest.mark.parametrize(
+    "xy,message",
+    [
+        ([(0, 0), (1, 1), (2, 2), (3, 3)], "all points are collinear; cannot make a mesh"),
+        ([(0, 0), (1, 1)], "fewer than 3 distinct points; cannot make a mesh"),
+    ],
+)
 def test_gmsh_degenerate_points_name_the_file(tmp_path, xy, message):
     from engine.errors import SourceError
     from engine.sources import read_source

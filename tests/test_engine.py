@@ -29,7 +29,7 @@ def constant_metric(h_major, h_minor, angle_deg):
     """(m11, m12, m22) with size h_major along direction angle, h_minor across it."""
     c, s = math.cos(math.radians(angle_deg)), math.sin(math.radians(angle_deg))
     R = np.array([[c, -s], [s, c]])
-    M = R @ np.diag([h_major ** -2, h_minor ** -2]) @ R.T
+    M = R @ np.diag([h_major**-2, h_minor**-2]) @ R.T
     return np.array([M[0, 0], M[0, 1], M[1, 1]])
 
 
@@ -76,7 +76,7 @@ def test_analytic_sizes_follow_the_paper():
     assert h1_eq13(5.0) == pytest.approx(0.2)
     m = AnalyticField("eq12", eps=0.01).metric([[1.0, 3.0]])[0]
     h = h_eq11(3.0)
-    np.testing.assert_allclose(m, [h ** -2, 0.0, h ** -2 / 1.01 ** 2])
+    np.testing.assert_allclose(m, [h**-2, 0.0, h**-2 / 1.01**2])
     m13 = AnalyticField("eq13").metric([[1.0, 3.0]])[0]
     np.testing.assert_allclose(m13, [h1_eq13(1.0) ** -2, 0.0, h_eq11(3.0) ** -2])
     assert np.isnan(AnalyticField("eq13").metric([[8.0, 1.0]])).all()
@@ -101,7 +101,9 @@ def test_p1_field_interpolates_and_respects_holes():
 
 def test_log_interpolation_differs_from_linear_between_rotated_tensors():
     verts = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]])
-    tens = np.array([constant_metric(0.01, 1.0, 0.0), constant_metric(0.01, 1.0, 90.0), constant_metric(0.01, 1.0, 0.0)])
+    tens = np.array(
+        [constant_metric(0.01, 1.0, 0.0), constant_metric(0.01, 1.0, 90.0), constant_metric(0.01, 1.0, 0.0)]
+    )
     lin = P1Field(verts, [[0, 1, 2]], tens).metric([[0.5, 0.0]])[0]
     log = P1Field(verts, [[0, 1, 2]], tens, interpolation="log").metric([[0.5, 0.0]])[0]
     det = lambda m: m[0] * m[2] - m[1] ** 2
@@ -127,7 +129,7 @@ def test_non_spd_tensors_are_reported_with_count_and_first_vertex():
 @pytest.mark.parametrize("angle", [0.0, 30.0])
 def test_constant_metric_gives_straight_parallel_lines_at_unit_spacing(angle):
     verts, tris = grid_mesh(5, 0.0, 0.0, 10.0, 10.0)
-    h_major_dir, h_minor_dir = 0.5, 1.0   # size 0.5 along `angle`, 1.0 across it
+    h_major_dir, h_minor_dir = 0.5, 1.0  # size 0.5 along `angle`, 1.0 across it
     tens = np.tile(constant_metric(h_major_dir, h_minor_dir, angle), (len(verts), 1))
     pm = trace(P1Field(verts, tris, tens), separatrices=False)
     # the major eigenvector points along the smallest size, i.e. along `angle`
@@ -153,7 +155,12 @@ def test_eq12_major_lines_horizontal_minor_vertical():
     assert np.percentile(np.abs((maj + 90) % 180 - 90), 99) < 0.5
     assert np.percentile(np.abs(mino - 90), 99) < 0.5
     assert pm.n_lines > 50
-    inside = (pm.points[:, 0] >= -1e-9) & (pm.points[:, 0] <= 7 + 1e-9) & (pm.points[:, 1] >= -1e-9) & (pm.points[:, 1] <= 9 + 1e-9)
+    inside = (
+        (pm.points[:, 0] >= -1e-9)
+        & (pm.points[:, 0] <= 7 + 1e-9)
+        & (pm.points[:, 1] >= -1e-9)
+        & (pm.points[:, 1] <= 9 + 1e-9)
+    )
     assert inside.all()
     assert set(pm.stop_counts()) <= set(STOP_REASONS.values())
 
@@ -194,8 +201,7 @@ def test_progress_and_cancel():
 
 def horizontal_metric_gaps(pm, eps=0.01):
     """Metric distances between consecutive full-width horizontal (major) lines of eq12."""
-    ys = np.sort([pm.line(i)[0, 1] for i in range(pm.n_lines)
-                  if pm.family[i] == 0 and np.ptp(pm.line(i)[:, 0]) > 6.9])
+    ys = np.sort([pm.line(i)[0, 1] for i in range(pm.n_lines) if pm.family[i] == 0 and np.ptp(pm.line(i)[:, 0]) > 6.9])
     gaps = []
     for a, b in zip(ys[:-1], ys[1:]):
         t = np.linspace(a, b, 201)
@@ -215,14 +221,17 @@ def test_default_spacing_is_unit_and_paper_preset_is_sqrt2():
     assert np.median(paper) == pytest.approx(math.sqrt(2), abs=0.15)
 
 
-@pytest.mark.parametrize("bad, msg", [
-    (dict(theta_p=95.0), "theta_p"),
-    (dict(theta_p=0.0), "theta_p"),
-    (dict(d_p=1.2, d_s=1.0), "d_p must be smaller than d_s"),
-    (dict(min_anisotropy=1.5), "min_anisotropy"),
-    (dict(seed=-1), "seed"),
-    (dict(bogus=1), "unknown trace parameter"),
-])
+@pytest.mark.parametrize(
+    "bad, msg",
+    [
+        (dict(theta_p=95.0), "theta_p"),
+        (dict(theta_p=0.0), "theta_p"),
+        (dict(d_p=1.2, d_s=1.0), "d_p must be smaller than d_s"),
+        (dict(min_anisotropy=1.5), "min_anisotropy"),
+        (dict(seed=-1), "seed"),
+        (dict(bogus=1), "unknown trace parameter"),
+    ],
+)
 def test_invalid_parameters(bad, msg):
     with pytest.raises(ParameterError, match=msg):
         resolve_params(**bad)
@@ -240,14 +249,14 @@ def test_isotropic_metric_gives_an_explanation_not_a_silent_empty_picture():
 def smooth_spd_fields(draw):
     """Random smooth SPD field on a 9×9 node grid over [0, 4]²: rotations and sizes varying."""
     n = 9
-    rng = np.random.default_rng(draw(st.integers(0, 2 ** 31 - 1)))
+    rng = np.random.default_rng(draw(st.integers(0, 2**31 - 1)))
     xs, ys = np.meshgrid(np.linspace(0, 4, n), np.linspace(0, 4, n))
     k = rng.normal(size=6)
     angle = k[0] * xs + k[1] * ys + k[2]
     h1 = 0.2 * np.exp(0.4 * np.sin(k[3] * xs + ys))
     h2 = h1 * (1.2 + 2.0 * np.abs(np.cos(k[4] * ys + k[5])))
     c, s = np.cos(angle), np.sin(angle)
-    l1, l2 = h1 ** -2, h2 ** -2
+    l1, l2 = h1**-2, h2**-2
     m11 = l1 * c * c + l2 * s * s
     m12 = (l1 - l2) * c * s
     m22 = l1 * s * s + l2 * c * c
@@ -291,7 +300,7 @@ def test_cli_trace_bad_input_exits_2_names_the_problem_and_writes_nothing(case, 
     elif case == "non-SPD file":
         verts, tris = grid_mesh(4)
         tens = np.tile(constant_metric(0.1, 0.3, 0.0), (len(verts), 1))
-        tens[5] = [1.0, 2.0, 1.0]           # indefinite
+        tens[5] = [1.0, 2.0, 1.0]  # indefinite
         tens[9] = [-1.0, 0.0, 1.0]
         _write_medit(tmp_path / "m.mesh", verts, tris, tens)
         argv[1], expect = str(tmp_path / "m.mesh"), "2 of 16 tensors"
@@ -302,9 +311,11 @@ def test_cli_trace_bad_input_exits_2_names_the_problem_and_writes_nothing(case, 
     err = capsys.readouterr().err
     assert err.startswith("error: ") and expect in err, err
     assert not out.exists()
-    assert not out.parent.exists() or not list(out.parent.glob("*.npz*"))   # no temporary left either
+    assert not out.parent.exists() or not list(out.parent.glob("*.npz*"))  # no temporary left either
     if case == "non-SPD file":
-        assert "vertex 6" in err and "(1, 2, 1)" in err, err    # the first bad vertex (numbered from 1, as Medit does) and its tensor
+        assert "vertex 6" in err and "(1, 2, 1)" in err, (
+            err
+        )  # the first bad vertex (numbered from 1, as Medit does) and its tensor
 
 
 def test_close_wedge_trisector_pair_is_seeded_only_with_the_papers_rule():
@@ -314,7 +325,7 @@ def test_close_wedge_trisector_pair_is_seeded_only_with_the_papers_rule():
     n = 81
     xs, ys = np.meshgrid(np.linspace(-2, 2, n), np.linspace(-2, 2, n))
     t = 4.0
-    a = (xs ** 2 - 0.01) / 8.0
+    a = (xs**2 - 0.01) / 8.0
     b = ys / 8.0
     grid = np.stack([t + a, b, t - a], axis=-1)
     field = GridField(grid, origin=(-2.0, -2.0), spacing=(4.0 / (n - 1), 4.0 / (n - 1)))
@@ -322,7 +333,7 @@ def test_close_wedge_trisector_pair_is_seeded_only_with_the_papers_rule():
     paper_rule = trace(field, cancel_distance=0.0)
     assert len(default.extras["degenerate_points"]) == 2
     assert (default.line_origin == 1).sum() == 0
-    assert (paper_rule.line_origin == 1).sum() >= 4      # wedge: 1 or 3 rays, trisector: 3, per family
+    assert (paper_rule.line_origin == 1).sum() >= 4  # wedge: 1 or 3 rays, trisector: 3, per family
     assert trace(field, preset="paper").params["cancel_distance"] == 0.0
     with pytest.raises(ParameterError, match="cancel_distance"):
         resolve_params(cancel_distance=-1.0)

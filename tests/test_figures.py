@@ -43,21 +43,39 @@ sys.path.insert(0, str(ROOT / "scripts"))
 
 FIGURES = (5, 6, 7, 8, 9, 10, 11, 12, 13)
 IMAGES = tuple(f"fig{n}" for n in FIGURES) + ("hero",)
-PANELS = {"fig5": 3, "fig6": 3, "fig7": 2, "fig8": 3, "fig9": 2, "fig10": 3, "fig11": 4, "fig12": 2,
-          "fig13": 1, "hero": 3}
+PANELS = {
+    "fig5": 3,
+    "fig6": 3,
+    "fig7": 2,
+    "fig8": 3,
+    "fig9": 2,
+    "fig10": 3,
+    "fig11": 4,
+    "fig12": 2,
+    "fig13": 1,
+    "hero": 3,
+}
 MAX_BYTES = 300 * 1024
-WHITE = 245              # a pixel is "ink" if any channel is below this
-REF_BLOCK = 4            # pixels per reference block side
-REF_TOLERANCE = 0.35     # block-ink L1 difference / reference ink, per panel
+WHITE = 245  # a pixel is "ink" if any channel is below this
+REF_BLOCK = 4  # pixels per reference block side
+REF_TOLERANCE = 0.35  # block-ink L1 difference / reference ink, per panel
 
 
 def _run(out, figure, **env_extra):
     env = dict(os.environ, **env_extra)
     env.setdefault("NUMBA_CACHE_DIR", str(ROOT / ".numba_cache"))
     t0 = time.perf_counter()
-    proc = subprocess.run([sys.executable, str(SCRIPT), "--figure", figure, "--quick", "--out", str(out)],
-                          cwd=ROOT, env=env, capture_output=True, text=True, timeout=1500)
-    assert proc.returncode == 0, f"render_figures.py --figure {figure} failed:\n{proc.stdout[-3000:]}\n{proc.stderr[-3000:]}"
+    proc = subprocess.run(
+        [sys.executable, str(SCRIPT), "--figure", figure, "--quick", "--out", str(out)],
+        cwd=ROOT,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=1500,
+    )
+    assert proc.returncode == 0, (
+        f"render_figures.py --figure {figure} failed:\n{proc.stdout[-3000:]}\n{proc.stderr[-3000:]}"
+    )
     return proc.stdout, time.perf_counter() - t0
 
 
@@ -71,6 +89,7 @@ def rendered(tmp_path_factory):
 
 def _pixels(path):
     from PIL import Image
+
     with Image.open(path) as im:
         return np.asarray(im.convert("RGB"))
 
@@ -141,8 +160,10 @@ def test_figure_matches_its_reference(rendered, name):
         total = a.sum()
         assert total > 0, f"{name} panel {k}: the reference panel is blank"
         diff = np.abs(a - b).sum() / total
-        assert diff <= REF_TOLERANCE, (f"{name} panel {k}: differs from its reference by {diff:.2f} of its ink "
-                                       f"(ink {b.sum() / total:.2f} × the reference's)")
+        assert diff <= REF_TOLERANCE, (
+            f"{name} panel {k}: differs from its reference by {diff:.2f} of its ink "
+            f"(ink {b.sum() / total:.2f} × the reference's)"
+        )
     whole = np.abs(ref - got).sum() / ref.sum()
     assert whole <= REF_TOLERANCE, f"{name}: differs from its reference by {whole:.2f} of its ink"
 
@@ -164,12 +185,13 @@ def test_a_broken_figure_fails_the_reference_check():
 
 def test_pseudomesh_panels_show_both_families(rendered):
     from figures.scene import COLORS
+
     out, _ = rendered
     checked = 0
     for name in IMAGES:
         px = _pixels(out / f"{name}.png").astype(int)
         for p in _summary(out, name)["panels"]:
-            if p["families"] != ["major", "minor"]:        # a pseudo-mesh in the two family colours
+            if p["families"] != ["major", "minor"]:  # a pseudo-mesh in the two family colours
                 continue
             c0, r0, c1, r1 = p["box_px"]
             box = px[r0:r1, c0:c1]
@@ -184,6 +206,7 @@ def test_pseudomesh_panels_show_both_families(rendered):
 def test_hero_has_its_legend(rendered):
     from figures.catalog import LEGEND
     from figures.scene import COLORS
+
     out, _ = rendered
     s = _summary(out, "hero")
     assert [p["kind"] for p in s["panels"]] == ["lines", "lines", "legend"]
@@ -221,6 +244,7 @@ def test_fig13_surfaces_are_clipped_to_a_ball(rendered):
 
 def test_contact_sheet(rendered):
     from figures.contact import MIN_TITLE_PX, PAD, SHEET_WIDTH
+
     out, _ = rendered
     sheet = out / "contact_sheet.png"
     assert sheet.is_file() and sheet.stat().st_size <= MAX_BYTES
@@ -238,7 +262,7 @@ def test_contact_sheet(rendered):
         assert "…" not in c["title"]
         img = px[y0:y1, x0:x1]
         assert (img.min(axis=2) < WHITE).mean() > 0.02, f"contact sheet: Fig. {c['figure']} looks empty"
-    for y, row in rows.items():          # justified: the row fills the sheet, no empty cell
+    for _y, row in rows.items():  # justified: the row fills the sheet, no empty cell
         row.sort(key=lambda c: c["image_px"][0])
         assert row[0]["image_px"][0] == PAD and row[-1]["image_px"][2] == SHEET_WIDTH - PAD, row
 
@@ -257,7 +281,9 @@ def test_rerender_is_identical(rendered, tmp_path):
     _run(tmp_path, "6,7")
     for n in (6, 7):
         a, b = _pixels(out / f"fig{n}.png"), _pixels(tmp_path / f"fig{n}.png")
-        assert a.shape == b.shape and np.array_equal(a, b), f"fig{n}: {np.count_nonzero((a != b).any(axis=2))} pixels differ"
+        assert a.shape == b.shape and np.array_equal(a, b), (
+            f"fig{n}: {np.count_nonzero((a != b).any(axis=2))} pixels differ"
+        )
 
 
 def test_without_mmg_a_clear_panel(tmp_path):
@@ -277,23 +303,30 @@ def test_stdout_reports_each_figure(rendered):
 # ------------------------------------------------------------------------------ no Blender needed
 def test_script_args_after_double_dash():
     from render_figures import script_args
+
     assert script_args(["blender", "-b", "-P", "x.py", "--", "--figure", "5"]) == ["--figure", "5"]
     assert script_args(["x.py", "--figure", "all", "--quick"]) == ["--figure", "all", "--quick"]
     assert script_args(["blender", "-b", "-P", "x.py", "--"]) == []
 
 
 def test_bad_figure_number_is_a_clear_error():
-    proc = subprocess.run([sys.executable, str(SCRIPT), "--figure", "4", "--out", "/nonexistent"],
-                          cwd=ROOT, capture_output=True, text=True, timeout=120)
+    proc = subprocess.run(
+        [sys.executable, str(SCRIPT), "--figure", "4", "--out", "/nonexistent"],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert proc.returncode == 2 and "no figure [4]" in proc.stderr
 
 
 def test_clip_polylines_cuts_on_the_border():
     from figures.geometry import clip_polylines
+
     pts = np.array([[-1.0, 0.5], [0.5, 0.5], [2.0, 0.5], [2.0, 2.0], [0.5, 0.8], [0.2, 0.2]])
     off = np.array([0, 3, 6])
     p, o, src, idx = clip_polylines(pts, off, (0.0, 0.0, 1.0, 1.0))
-    lines = [p[o[i]:o[i + 1]] for i in range(len(o) - 1)]
+    lines = [p[o[i] : o[i + 1]] for i in range(len(o) - 1)]
     assert np.allclose(lines[0], [[0.0, 0.5], [0.5, 0.5], [1.0, 0.5]])
     assert list(src) == [0, 1] and len(idx) == len(p)
     assert np.all((p >= 0) & (p <= 1))
@@ -302,6 +335,7 @@ def test_clip_polylines_cuts_on_the_border():
 
 def test_clip_segments_drops_outside_ones():
     from figures.geometry import clip_segments
+
     a = np.array([[-1.0, -1.0], [0.2, 0.2], [3.0, 3.0]])
     b = np.array([[2.0, 2.0], [0.4, 0.4], [4.0, 3.0]])
     a2, b2, kept = clip_segments(a, b, (0.0, 0.0, 1.0, 1.0))
@@ -311,8 +345,9 @@ def test_clip_segments_drops_outside_ones():
 
 def test_iso_lines_of_a_linear_field_are_exact():
     from figures.cases import grid_points, iso_lines
+
     xy, tris, _ = grid_points((0.0, 0.0, 1.0, 1.0), 0.1)
-    pts, off = iso_lines(xy, tris, 2.0 * xy[:, 0] + xy[:, 1], [0.55, 1.75])   # levels miss the vertices
+    pts, off = iso_lines(xy, tris, 2.0 * xy[:, 0] + xy[:, 1], [0.55, 1.75])  # levels miss the vertices
     assert len(off) > 10 and np.all(np.diff(off) == 2)
     f = 2.0 * pts[:, 0] + pts[:, 1]
     assert np.all(np.isclose(f, 0.55) | np.isclose(f, 1.75))
@@ -323,25 +358,28 @@ def test_iso_lines_of_a_linear_field_are_exact():
 
 def test_drop_specks_keeps_long_lines_and_drops_tiny_loops():
     from figures.cases import drop_specks, grid_points, iso_lines
+
     xy, tris, _ = grid_points((-1.0, -1.0, 1.0, 1.0), 0.02)
     r = np.hypot(xy[:, 0] - 0.5, xy[:, 1] - 0.5)
-    f = 0.3 * xy[:, 0] + 0.5 * np.exp(-(r / 0.03) ** 2)    # level 0: the line x = 0; 0.4: a loop round the bump
+    f = 0.3 * xy[:, 0] + 0.5 * np.exp(-((r / 0.03) ** 2))  # level 0: the line x = 0; 0.4: a loop round the bump
     pts, off = iso_lines(xy, tris, f, [0.0, 0.4])
     kept, koff = drop_specks(pts, off, 0.5)
-    assert len(koff) < len(off) and np.allclose(kept[:, 0], 0.0, atol=1e-6)     # only the line x = 0
+    assert len(koff) < len(off) and np.allclose(kept[:, 0], 0.0, atol=1e-6)  # only the line x = 0
     assert np.isclose(np.hypot(*(kept[1::2] - kept[0::2]).T).sum(), 2.0)
 
 
 def test_iso_mach_has_no_lines_inside_the_aerofoil():
     """The MMG case meshes the aerofoil's inside at rest; its noise made the wall speckle."""
     import importlib
+
     from figures import cases
     from figures.catalog import WINDOWS
+
     cases.set_engine(lambda name: importlib.import_module(f"engine.{name}"))
     pts, off = cases.iso_mach_lines("mmg", WINDOWS["mmg"])
     mid = 0.5 * (pts[0::2] + pts[1::2])
     x = np.clip(mid[:, 0], 0.0, 1.0)
-    half = 0.6 * (0.2969 * np.sqrt(x) - 0.126 * x - 0.3516 * x ** 2 + 0.2843 * x ** 3 - 0.1015 * x ** 4)
+    half = 0.6 * (0.2969 * np.sqrt(x) - 0.126 * x - 0.3516 * x**2 + 0.2843 * x**3 - 0.1015 * x**4)
     inside = (mid[:, 0] > 0.05) & (mid[:, 0] < 0.95) & (np.abs(mid[:, 1]) < 0.7 * half)
     assert len(mid) > 1000 and inside.sum() == 0, f"{inside.sum()} iso-Mach segments inside the aerofoil"
 
@@ -351,6 +389,7 @@ def main(argv):
         print(__doc__)
         return 2
     import tempfile
+
     out = Path(argv[1]) if len(argv) > 1 else Path(tempfile.mkdtemp(prefix="figures-ref-"))
     out.mkdir(parents=True, exist_ok=True)
     if not (out / "hero.json").is_file():

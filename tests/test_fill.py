@@ -10,6 +10,7 @@ import pytest
 
 from engine.crossfield import CrossField, cross_field, filled_field
 from engine.delaunay import delaunay
+from engine.errors import ParameterError
 from engine.fields import AnalyticField, GridField, P1Field
 from engine.placement import resolve_params, trace
 from engine.quality import pseudomesh_stats
@@ -26,7 +27,9 @@ def _disc_mesh(radius=5.0, rings=24):
     # a little deterministic jitter inside: a perfectly symmetric mesh holds the four zeros of
     # u ≈ z⁴ together at the centre (a saddle of the energy), as no real mesh does
     r = np.hypot(pts[:, 0], pts[:, 1])
-    pts = pts + np.where((r < 0.98 * radius)[:, None], 0.008 * radius * np.random.default_rng(1).normal(size=pts.shape), 0)
+    pts = pts + np.where(
+        (r < 0.98 * radius)[:, None], 0.008 * radius * np.random.default_rng(1).normal(size=pts.shape), 0
+    )
     return pts, delaunay(pts)
 
 
@@ -38,7 +41,7 @@ def _angle_mod(a, period):
 def _segments(pm):
     d, mid, fam = [], [], []
     for i in range(pm.n_lines):
-        p = pm.points[pm.offsets[i]:pm.offsets[i + 1]]
+        p = pm.points[pm.offsets[i] : pm.offsets[i + 1]]
         d.append(np.diff(p, axis=0))
         mid.append(0.5 * (p[1:] + p[:-1]))
         fam.append(np.full(len(p) - 1, pm.family[i]))
@@ -49,7 +52,7 @@ def test_option_defaults_and_preset():
     assert resolve_params()["isotropic"] == "fill"
     assert resolve_params("paper")["isotropic"] == "blank"
     assert resolve_params("paper", isotropic="fill")["isotropic"] == "fill"
-    with pytest.raises(Exception):
+    with pytest.raises(ParameterError):
         resolve_params(isotropic="maybe")
 
 
@@ -66,7 +69,7 @@ def test_eq11_spacing_and_coverage():
     assert blank.n_lines == 0
 
 
-def _disc_hole_field(n=101, side=10.0, r0=2.5, r1=3.5, phi=math.radians(30.0), h=0.4):
+def _disc_hole_field(n=101, side=10.0, r0=2.5, r1=3.5, phi=math.pi / 6, h=0.4):
     """Anisotropic (α up to 0.5, major eigenvector at ``phi``) outside a disc of radius r0 at the
     centre, isotropic inside, α ramping smoothly from 0 at r0 to 0.5 at r1; size h."""
     x = np.linspace(0.0, side, n)
@@ -74,7 +77,7 @@ def _disc_hole_field(n=101, side=10.0, r0=2.5, r1=3.5, phi=math.radians(30.0), h
     r = np.hypot(gx - side / 2, gy - side / 2)
     s = np.clip((r - r0) / (r1 - r0), 0.0, 1.0)
     alpha = 0.5 * s * s * (3 - 2 * s)
-    t = 1.0 / h ** 2
+    t = 1.0 / h**2
     a, b = alpha * t * math.cos(2 * phi), alpha * t * math.sin(2 * phi)
     tens = np.stack([t + a, b, t - a], axis=-1)
     return GridField(tens, origin=(0.0, 0.0), spacing=(x[1] - x[0], x[1] - x[0]), name="disc-hole")
@@ -98,7 +101,7 @@ def test_disc_hole_lines_meet_without_kink():
     assert (np.hypot(mid_b[:, 0] - 5, mid_b[:, 1] - 5) < 2.0).sum() == 0
     # no line turns sharply between consecutive segments near the border
     for i in range(pm.n_lines):
-        p = pm.points[pm.offsets[i]:pm.offsets[i + 1]]
+        p = pm.points[pm.offsets[i] : pm.offsets[i + 1]]
         q = np.hypot(p[:, 0] - 5, p[:, 1] - 5)
         dd = np.diff(p, axis=0)
         turn = np.degrees(np.abs(_angle_mod(np.diff(np.arctan2(dd[:, 1], dd[:, 0])), 2 * np.pi)))
@@ -106,14 +109,15 @@ def test_disc_hole_lines_meet_without_kink():
         assert (turn[near] <= 2.0).all()
 
 
-def _rotated_square(angle=math.radians(30.0), side=8.0, n=41, h=0.5):
+def _rotated_square(angle=math.pi / 6, side=8.0, n=41, h=0.5):
     x = np.linspace(0.0, side, n)
     gx, gy = np.meshgrid(x, x)
     p = np.column_stack([gx.ravel(), gy.ravel()])
     c, s = math.cos(angle), math.sin(angle)
     p = p @ np.array([[c, s], [-s, c]])
     from engine.crossfield import grid_triangles
-    tens = np.tile([1 / h ** 2, 0.0, 1 / h ** 2], (len(p), 1))
+
+    tens = np.tile([1 / h**2, 0.0, 1 / h**2], (len(p), 1))
     return P1Field(p, grid_triangles(n, n), tens, name="rotated-square")
 
 
@@ -135,7 +139,7 @@ def test_isotropic_disc_has_four_valence3_singularities():
     tens = np.tile([4.0, 0.0, 4.0], (len(pts), 1))
     cf = CrossField(pts, tris, tens)
     sp, val, _ = cf.singularities()
-    assert len(sp) == 4 and (val == 3).all()          # Σ index = 4 × 1/4 = χ(disc)
+    assert len(sp) == 4 and (val == 3).all()  # Σ index = 4 × 1/4 = χ(disc)
     assert (np.hypot(sp[:, 0], sp[:, 1]) < 4.0).all() and (np.hypot(sp[:, 0], sp[:, 1]) > 0.5).all()
     # traced: lines everywhere, singularities written beside the degenerate points
     field = P1Field(pts, tris, tens, name="disc")

@@ -65,7 +65,9 @@ def test_hessian_grid_equals_the_scipy_filters():
     sigma, dx, dy = 1.7, 0.5, 2.0
     w0, w1, w2 = gaussian_kernels(sigma)
     c = lambda a, w, axis: ndimage.correlate1d(a, w, axis=axis, mode="reflect")
-    ref = np.stack([c(c(u, w2, 1), w0, 0) / (dx * dx), c(c(u, w1, 1), w1, 0) / (dx * dy),
-                    c(c(u, w2, 0), w0, 1) / (dy * dy)], axis=-1)
+    ref = np.stack(
+        [c(c(u, w2, 1), w0, 0) / (dx * dx), c(c(u, w1, 1), w1, 0) / (dx * dy), c(c(u, w2, 0), w0, 1) / (dy * dy)],
+        axis=-1,
+    )
     got = hessian_grid(u, "gaussian", sigma=sigma, spacing=(dx, dy))
     assert np.array_equal(got, ref)

@@ -22,8 +22,8 @@ import numpy as np
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-WALL_LIMIT = 30.0          # seconds per CLI run (startup with a warm numba cache is about 1 s)
-RSS_LIMIT_MB = 1500        # peak resident memory of the CLI process
+WALL_LIMIT = 30.0  # seconds per CLI run (startup with a warm numba cache is about 1 s)
+RSS_LIMIT_MB = 1500  # peak resident memory of the CLI process
 
 
 # ----------------------------------------------------------------------------------------------
@@ -105,6 +105,7 @@ def su2_bad_triangle(d):
 
 def png_bytes(width, height, rows):
     """A greyscale 8-bit PNG; ``rows(j)`` gives row j's bytes (streamed, so huge images are cheap)."""
+
     def chunk(tag, data):
         return struct.pack(">I", len(data)) + tag + data + struct.pack(">I", zlib.crc32(tag + data) & 0xFFFFFFFF)
 
@@ -121,8 +122,10 @@ def textured_png(d, name, width, height):
     """Grey levels of a smooth periodic texture (compresses well, nontrivial Hessian)."""
     period = 64
     x = np.arange(width)
-    base = [(128 + 100 * np.sin(2 * np.pi * (x / period + j / (2 * period)))).astype(np.uint8).tobytes()
-            for j in range(2 * period)]
+    base = [
+        (128 + 100 * np.sin(2 * np.pi * (x / period + j / (2 * period)))).astype(np.uint8).tobytes()
+        for j in range(2 * period)
+    ]
     p = d / name
     p.write_bytes(png_bytes(width, height, lambda j: base[j % (2 * period)]))
     return p
@@ -149,8 +152,9 @@ def run_cli(args, cwd, timeout=120):
     out_path, err_path = Path(cwd) / ".stdout", Path(cwd) / ".stderr"
     with open(out_path, "w") as fo, open(err_path, "w") as fe:
         t0 = time.perf_counter()
-        p = subprocess.Popen([sys.executable, "-m", "engine", *map(str, args)], cwd=cwd, env=_env(),
-                             stdout=fo, stderr=fe)
+        p = subprocess.Popen(
+            [sys.executable, "-m", "engine", *map(str, args)], cwd=cwd, env=_env(), stdout=fo, stderr=fe
+        )
         deadline = t0 + timeout
         while True:
             pid, status, usage = os.wait4(p.pid, os.WNOHANG)
@@ -211,101 +215,237 @@ def expect_clean_error(tmp_path, args, pattern, names, wall_limit=WALL_LIMIT):
 # ----------------------------------------------------------------------------------------------
 CASES = {
     # 1: all triangles collinear (zero area), trace and topology
-    "1-trace-collinear-mesh": (lambda d: ["trace", collinear_mesh(d), "-o", "out.npz"],
-                               r"all 2 triangles have zero area", ["flat.mesh"]),
-    "1-topology-collinear-mesh": (lambda d: ["topology", collinear_mesh(d), "-o", "out.npz"],
-                                  r"all 2 triangles have zero area", ["flat.mesh"]),
+    "1-trace-collinear-mesh": (
+        lambda d: ["trace", collinear_mesh(d), "-o", "out.npz"],
+        r"all 2 triangles have zero area",
+        ["flat.mesh"],
+    ),
+    "1-topology-collinear-mesh": (
+        lambda d: ["topology", collinear_mesh(d), "-o", "out.npz"],
+        r"all 2 triangles have zero area",
+        ["flat.mesh"],
+    ),
     # 2: Gmsh .pos with 10 collinear TP points
-    "2-pos-collinear-points": (lambda d: ["trace", collinear_pos(d), "-o", "out.npz"],
-                               r"(?i)collinear", ["line.pos"]),
+    "2-pos-collinear-points": (lambda d: ["trace", collinear_pos(d), "-o", "out.npz"], r"(?i)collinear", ["line.pos"]),
     # 3: .su2 triangle naming point 7 of 3
-    "3-su2-point-out-of-range": (lambda d: ["trace", su2_bad_triangle(d), "--hessian-of", "Mach", "-o", "out.npz"],
-                                 r"bad\.su2:3: element 0 \(a triangle\) uses point 7, but the file has 3 points", ["bad.su2"]),
+    "3-su2-point-out-of-range": (
+        lambda d: ["trace", su2_bad_triangle(d), "--hessian-of", "Mach", "-o", "out.npz"],
+        r"bad\.su2:3: element 0 \(a triangle\) uses point 7, but the file has 3 points",
+        ["bad.su2"],
+    ),
     # 4: a 400-digit integer in the expression
-    "4-expression-huge-integer": (lambda d: ["trace", unit_square(d, "m", (100.0, 0.0, 400.0), n=4),
-                                             "--hessian-of", "1" * 400, "-o", "out.npz"],
-                                  r"too large for a float", ["m.mesh", "--hessian-of"]),
+    "4-expression-huge-integer": (
+        lambda d: ["trace", unit_square(d, "m", (100.0, 0.0, 400.0), n=4), "--hessian-of", "1" * 400, "-o", "out.npz"],
+        r"too large for a float",
+        ["m.mesh", "--hessian-of"],
+    ),
     # 5: very long / deep expressions
-    "5-expression-20000-terms": (lambda d: ["trace", unit_square(d, "m", (100.0, 0.0, 400.0), n=4),
-                                            "--hessian-of", " + ".join(["f0"] * 20000), "-o", "out.npz"],
-                                 r"longer than 1000 characters", ["m.mesh", "--hessian-of"]),
-    "5-expression-100000-minus": (lambda d: ["trace", unit_square(d, "m", (100.0, 0.0, 400.0), n=4),
-                                             "--hessian-of=" + "-" * 100000 + "f0", "-o", "out.npz"],
-                                  r"longer than 1000 characters", ["m.mesh", "--hessian-of"]),
-    "5-expression-3000-powers": (lambda d: ["trace", unit_square(d, "m", (100.0, 0.0, 400.0), n=4),
-                                            "--hessian-of", "f0" + "**f0" * 3000, "-o", "out.npz"],
-                                 r"longer than 1000 characters", ["m.mesh", "--hessian-of"]),
-    "5-expression-deep-but-short": (lambda d: ["trace", unit_square(d, "m", (100.0, 0.0, 400.0), n=4),
-                                               "--hessian-of=" + "-" * 990 + "f0[0]", "-o", "out.npz"],
-                                    r"nested too deeply", ["m.mesh", "--hessian-of"]),
+    "5-expression-20000-terms": (
+        lambda d: [
+            "trace",
+            unit_square(d, "m", (100.0, 0.0, 400.0), n=4),
+            "--hessian-of",
+            " + ".join(["f0"] * 20000),
+            "-o",
+            "out.npz",
+        ],
+        r"longer than 1000 characters",
+        ["m.mesh", "--hessian-of"],
+    ),
+    "5-expression-100000-minus": (
+        lambda d: [
+            "trace",
+            unit_square(d, "m", (100.0, 0.0, 400.0), n=4),
+            "--hessian-of=" + "-" * 100000 + "f0",
+            "-o",
+            "out.npz",
+        ],
+        r"longer than 1000 characters",
+        ["m.mesh", "--hessian-of"],
+    ),
+    "5-expression-3000-powers": (
+        lambda d: [
+            "trace",
+            unit_square(d, "m", (100.0, 0.0, 400.0), n=4),
+            "--hessian-of",
+            "f0" + "**f0" * 3000,
+            "-o",
+            "out.npz",
+        ],
+        r"longer than 1000 characters",
+        ["m.mesh", "--hessian-of"],
+    ),
+    "5-expression-deep-but-short": (
+        lambda d: [
+            "trace",
+            unit_square(d, "m", (100.0, 0.0, 400.0), n=4),
+            "--hessian-of=" + "-" * 990 + "f0[0]",
+            "-o",
+            "out.npz",
+        ],
+        r"nested too deeply",
+        ["m.mesh", "--hessian-of"],
+    ),
     # 6: a 13500 x 13500 black PNG (Pillow's decompression bomb)
-    "6-png-decompression-bomb": (lambda d: ["trace", black_png(d, "bomb.png", 13500, 13500), "-o", "out.npz"],
-                                 r"13500 x 13500 = .* pixels; the limit is .*--max-pixels", ["bomb.png"]),
+    "6-png-decompression-bomb": (
+        lambda d: ["trace", black_png(d, "bomb.png", 13500, 13500), "-o", "out.npz"],
+        r"13500 x 13500 = .* pixels; the limit is .*--max-pixels",
+        ["bomb.png"],
+    ),
     # 7: seeds outside 0 .. 2^63 - 1
-    "7-seed-2^70": (lambda d: ["trace", "eq13", "--seed", str(2 ** 70), "-o", "out.npz"],
-                    r"seed must be an integer in 0 \.\. 2\^63 - 1", ["1180591620717411303424"]),
-    "7-seed-2^63": (lambda d: ["trace", "eq13", "--seed", str(2 ** 63), "-o", "out.npz"],
-                    r"seed must be an integer in 0 \.\. 2\^63 - 1", [str(2 ** 63)]),
+    "7-seed-2^70": (
+        lambda d: ["trace", "eq13", "--seed", str(2**70), "-o", "out.npz"],
+        r"seed must be an integer in 0 \.\. 2\^63 - 1",
+        ["1180591620717411303424"],
+    ),
+    "7-seed-2^63": (
+        lambda d: ["trace", "eq13", "--seed", str(2**63), "-o", "out.npz"],
+        r"seed must be an integer in 0 \.\. 2\^63 - 1",
+        [str(2**63)],
+    ),
     # 9: meshio's sys.exit on garbage
-    "9-garbage-vtu": (lambda d: ["trace", _write(d / "garbage.vtu", b"\x07garbage<xml oops" * 50), "-o", "out.npz"],
-                      r"cannot be read as vtu", ["garbage.vtu"]),
-    "9-empty-vtk": (lambda d: ["trace", _write(d / "empty.vtk", b""), "-o", "out.npz"],
-                    r"cannot be read as vtk \(Illegal VTK header", ["empty.vtk"]),
-    "9-garbage-msh": (lambda d: ["trace", _write(d / "garbage.msh", b"hello world\nthis is not gmsh\n"), "-o", "out.npz"],
-                      r"cannot be read as gmsh", ["garbage.msh"]),
+    "9-garbage-vtu": (
+        lambda d: ["trace", _write(d / "garbage.vtu", b"\x07garbage<xml oops" * 50), "-o", "out.npz"],
+        r"cannot be read as vtu",
+        ["garbage.vtu"],
+    ),
+    "9-empty-vtk": (
+        lambda d: ["trace", _write(d / "empty.vtk", b""), "-o", "out.npz"],
+        r"cannot be read as vtk \(Illegal VTK header",
+        ["empty.vtk"],
+    ),
+    "9-garbage-msh": (
+        lambda d: ["trace", _write(d / "garbage.msh", b"hello world\nthis is not gmsh\n"), "-o", "out.npz"],
+        r"cannot be read as gmsh",
+        ["garbage.msh"],
+    ),
     # 10: tiny size scale on an analytic metric
-    "10-size-scale-1e-9": (lambda d: ["trace", "eq13", "--size-scale", "1e-9", "-o", "out.npz"],
-                           r"about 9\.4\de\+20 unit cells .*the limit is 50000.*--size-scale.*--max-cells", ["eq13"]),
+    "10-size-scale-1e-9": (
+        lambda d: ["trace", "eq13", "--size-scale", "1e-9", "-o", "out.npz"],
+        r"about 9\.4\de\+20 unit cells .*the limit is 50000.*--size-scale.*--max-cells",
+        ["eq13"],
+    ),
     # 11: isotropic h = 1e-6 on the unit square
-    "11-isotropic-h-1e-6": (lambda d: ["trace", unit_square(d, "iso", (1e12, 0.0, 1e12)), "-o", "out.npz"],
-                            r"about 1e\+12 unit cells.*--max-cells", ["iso.mesh"]),
+    "11-isotropic-h-1e-6": (
+        lambda d: ["trace", unit_square(d, "iso", (1e12, 0.0, 1e12)), "-o", "out.npz"],
+        r"about 1e\+12 unit cells.*--max-cells",
+        ["iso.mesh"],
+    ),
     # 12: very anisotropic sizes on the unit square
-    "12-h1-1e-5-h2-0.1": (lambda d: ["trace", unit_square(d, "aniso", (1e10, 0.0, 100.0)), "-o", "out.npz"],
-                          r"about 1e\+06 unit cells.*--max-cells", ["aniso.mesh"]),
-    "12-h1-1e-8-h2-1": (lambda d: ["trace", unit_square(d, "aniso", (1e16, 0.0, 1.0)), "-o", "out.npz"],
-                        r"about 1e\+08 unit cells.*--max-cells", ["aniso.mesh"]),
+    "12-h1-1e-5-h2-0.1": (
+        lambda d: ["trace", unit_square(d, "aniso", (1e10, 0.0, 100.0)), "-o", "out.npz"],
+        r"about 1e\+06 unit cells.*--max-cells",
+        ["aniso.mesh"],
+    ),
+    "12-h1-1e-8-h2-1": (
+        lambda d: ["trace", unit_square(d, "aniso", (1e16, 0.0, 1.0)), "-o", "out.npz"],
+        r"about 1e\+08 unit cells.*--max-cells",
+        ["aniso.mesh"],
+    ),
     # 13: Gaussian sigma far beyond the image
-    "13-image-sigma-1e6": (lambda d: ["trace", textured_png(d, "small.png", 64, 48), "--image-sigma", "1e6", "-o", "out.npz"],
-                           r"--image-sigma 1e\+06 px is larger than the image \(64 x 48 px\)", ["small.png"]),
-    "13-image-sigma-work": (lambda d: ["trace", textured_png(d, "wide.png", 1500, 1500), "--image-sigma", "1000",
-                                       "-o", "out.npz"],
-                            r"pixel-taps per filter pass; the limit is .*--max-filter-work", ["wide.png"]),
+    "13-image-sigma-1e6": (
+        lambda d: ["trace", textured_png(d, "small.png", 64, 48), "--image-sigma", "1e6", "-o", "out.npz"],
+        r"--image-sigma 1e\+06 px is larger than the image \(64 x 48 px\)",
+        ["small.png"],
+    ),
+    "13-image-sigma-work": (
+        lambda d: ["trace", textured_png(d, "wide.png", 1500, 1500), "--image-sigma", "1000", "-o", "out.npz"],
+        r"pixel-taps per filter pass; the limit is .*--max-filter-work",
+        ["wide.png"],
+    ),
     # 14: steps and iterations that never end
-    "14-max-step-1e-12": (lambda d: ["trace", "eq13", "--max-step", "1e-12", "-o", "out.npz"],
-                          r"--max-step 1e-12 .*--max-cells", ["eq13"]),
-    "14-smooth-1e8": (lambda d: ["convert", unit_square(d, "m", (100.0, 0.0, 400.0), n=8), "out.mesh",
-                                 "--smooth", "100000000"],
-                      r"--smooth 100000000 on 64 vertices .*--max-smooth-work", ["m.mesh"]),
+    "14-max-step-1e-12": (
+        lambda d: ["trace", "eq13", "--max-step", "1e-12", "-o", "out.npz"],
+        r"--max-step 1e-12 .*--max-cells",
+        ["eq13"],
+    ),
+    "14-smooth-1e8": (
+        lambda d: ["convert", unit_square(d, "m", (100.0, 0.0, 400.0), n=8), "out.mesh", "--smooth", "100000000"],
+        r"--smooth 100000000 on 64 vertices .*--max-smooth-work",
+        ["m.mesh"],
+    ),
     # 15: an 8000 x 8000 textured PNG
-    "15-png-8000x8000": (lambda d: ["trace", textured_png(d, "big.png", 8000, 8000), "-o", "out.npz"],
-                         r"8000 x 8000 = 6\.4e\+07 pixels; the limit is 4e\+06.*--max-pixels", ["big.png"]),
+    "15-png-8000x8000": (
+        lambda d: ["trace", textured_png(d, "big.png", 8000, 8000), "-o", "out.npz"],
+        r"8000 x 8000 = 6\.4e\+07 pixels; the limit is 4e\+06.*--max-pixels",
+        ["big.png"],
+    ),
     # 16: never write over an input (same path, companion file, links)
-    "16-convert-onto-itself": (lambda d: ["convert", unit_square(d, "m", (100.0, 0.0, 400.0)), d / "m.mesh",
-                                          "--size-scale", "2"],
-                               r"this output is the input file .*overwrite", ["m.mesh"]),
-    "16-convert-onto-its-sol": (lambda d: ["convert", unit_square(d, "m", (100.0, 0.0, 400.0)), d / "m.sol"],
-                                r"this output is the input file .*overwrite", ["m.sol"]),
-    "16-convert-companion-hard-link": (lambda d: _hard_link_case(d), r"this output is the input file .*overwrite",
-                                       ["alias.sol", "m.sol"]),
-    "16-trace-onto-symlinked-input": (lambda d: _symlink_case(d), r"this output is the input file .*overwrite",
-                                      ["link.png", "small.png"]),
+    "16-convert-onto-itself": (
+        lambda d: ["convert", unit_square(d, "m", (100.0, 0.0, 400.0)), d / "m.mesh", "--size-scale", "2"],
+        r"this output is the input file .*overwrite",
+        ["m.mesh"],
+    ),
+    "16-convert-onto-its-sol": (
+        lambda d: ["convert", unit_square(d, "m", (100.0, 0.0, 400.0)), d / "m.sol"],
+        r"this output is the input file .*overwrite",
+        ["m.sol"],
+    ),
+    "16-convert-companion-hard-link": (
+        lambda d: _hard_link_case(d),
+        r"this output is the input file .*overwrite",
+        ["alias.sol", "m.sol"],
+    ),
+    "16-trace-onto-symlinked-input": (
+        lambda d: _symlink_case(d),
+        r"this output is the input file .*overwrite",
+        ["link.png", "small.png"],
+    ),
     # 17: a .pos cut in half (no closing };)
-    "17-pos-truncated": (lambda d: ["trace", truncated_pos(d), "-o", "out.npz"], r"(?i)truncated|unclosed|ends",
-                         ["cut.pos"]),
+    "17-pos-truncated": (
+        lambda d: ["trace", truncated_pos(d), "-o", "out.npz"],
+        r"(?i)truncated|unclosed|ends",
+        ["cut.pos"],
+    ),
     # Smaller: vertices numbered as the file counts them (Medit from 1)
-    "S-medit-vertex-numbered-from-1": (lambda d: ["trace", _non_spd_vertex_3(d), "-o", "out.npz"],
-                                       r"the first is at vertex 3 \(x, y\) = \(1, 1\)", ["nanv.mesh"]),
-    "S-non-integer-triangle-index": (lambda d: ["trace", write_medit(d, "frac", [(0, 0), (1, 0), (1, 1), (0, 1)], [],
-                                                                     [(1.0, 0.0, 2.0)] * 4,
-                                                                     tri_text=["1 2 3 0", "1 3.5 4 0"]), "-o", "out.npz"],
-                                     r"frac\.mesh:12: triangle 2: vertex number '3\.5' is not an integer", ["frac.mesh"]),
-    "S-non-manifold-names-the-file": (lambda d: ["trace", write_medit(d, "nm", [(0, 0), (1, 0), (1, 1), (0, 1), (2, 0.5)],
-                                                                      [(0, 1, 2), (0, 2, 3), (0, 2, 4)], [(1.0, 0.0, 2.0)] * 5),
-                                                 "-o", "out.npz"],
-                                      r"edge between vertices 1 and 3 is shared by more than two triangles", ["nm.mesh"]),
-    "S-vertex-at-1e300": (lambda d: ["trace", write_medit(d, "far", [(0, 0), (1e300, 0), (0, 1)], [(0, 1, 2)],
-                                                          [(1.0, 0.0, 2.0)] * 3), "-o", "out.npz"],
-                          r"unit cells.*--max-cells", ["far.mesh"]),
+    "S-medit-vertex-numbered-from-1": (
+        lambda d: ["trace", _non_spd_vertex_3(d), "-o", "out.npz"],
+        r"the first is at vertex 3 \(x, y\) = \(1, 1\)",
+        ["nanv.mesh"],
+    ),
+    "S-non-integer-triangle-index": (
+        lambda d: [
+            "trace",
+            write_medit(
+                d,
+                "frac",
+                [(0, 0), (1, 0), (1, 1), (0, 1)],
+                [],
+                [(1.0, 0.0, 2.0)] * 4,
+                tri_text=["1 2 3 0", "1 3.5 4 0"],
+            ),
+            "-o",
+            "out.npz",
+        ],
+        r"frac\.mesh:12: triangle 2: vertex number '3\.5' is not an integer",
+        ["frac.mesh"],
+    ),
+    "S-non-manifold-names-the-file": (
+        lambda d: [
+            "trace",
+            write_medit(
+                d,
+                "nm",
+                [(0, 0), (1, 0), (1, 1), (0, 1), (2, 0.5)],
+                [(0, 1, 2), (0, 2, 3), (0, 2, 4)],
+                [(1.0, 0.0, 2.0)] * 5,
+            ),
+            "-o",
+            "out.npz",
+        ],
+        r"edge between vertices 1 and 3 is shared by more than two triangles",
+        ["nm.mesh"],
+    ),
+    "S-vertex-at-1e300": (
+        lambda d: [
+            "trace",
+            write_medit(d, "far", [(0, 0), (1e300, 0), (0, 1)], [(0, 1, 2)], [(1.0, 0.0, 2.0)] * 3),
+            "-o",
+            "out.npz",
+        ],
+        r"unit cells.*--max-cells",
+        ["far.mesh"],
+    ),
 }
 
 XFAIL = {}
@@ -318,13 +458,13 @@ def _write(path, data):
 
 def _non_spd_vertex_3(d):
     t = [(1.0, 0.0, 2.0)] * 4
-    t[2] = (1.0, 0.0, -1.0)        # the third vertex in the file: vertex 3 as Medit counts
+    t[2] = (1.0, 0.0, -1.0)  # the third vertex in the file: vertex 3 as Medit counts
     return write_medit(d, "nanv", [(0, 0), (1, 0), (1, 1), (0, 1)], [(0, 1, 2), (0, 2, 3)], t)
 
 
 def _hard_link_case(d):
     mesh = unit_square(d, "m", (100.0, 0.0, 400.0))
-    os.link(d / "m.sol", d / "alias.sol")          # convert m.mesh alias.mesh would write alias.sol
+    os.link(d / "m.sol", d / "alias.sol")  # convert m.mesh alias.mesh would write alias.sol
     return ["convert", mesh, d / "alias.mesh"]
 
 
@@ -357,7 +497,7 @@ def test_huge_and_tiny_spd_tensors_are_spd(tmp_path, stem, tensor):
 
 
 def test_sizes_larger_than_the_domain_get_a_note_that_does_not_contradict_itself(tmp_path):
-    mesh = unit_square(tmp_path, "big", (1e-2, 0.0, 1e-4))    # h1 = 10, h2 = 100 on the unit square
+    mesh = unit_square(tmp_path, "big", (1e-2, 0.0, 1e-4))  # h1 = 10, h2 = 100 on the unit square
     code, out, err, wall, rss = run_cli(["trace", mesh, "-o", "out.npz", "--quiet"], tmp_path)
     assert code == 0, err
     notes = [ln for ln in err.splitlines() if ln.startswith("note: ")]
@@ -369,8 +509,10 @@ def test_the_limits_are_options(tmp_path):
     code, out, err, wall, rss = run_cli(["trace", "eq13", "--max-cells", "100", "-o", "a.npz"], tmp_path)
     assert code == 2 and "about 945 unit cells" in err and "--max-cells" in err, err
     assert not (tmp_path / "a.npz").exists()
-    code, out, err, wall, rss = run_cli(["trace", "eq13", "--size-scale", "0.1", "--max-cells", "1e6", "--quiet",
-                                         "--max-step", "0.25", "-o", "b.npz"], tmp_path)
+    code, out, err, wall, rss = run_cli(
+        ["trace", "eq13", "--size-scale", "0.1", "--max-cells", "1e6", "--quiet", "--max-step", "0.25", "-o", "b.npz"],
+        tmp_path,
+    )
     assert code == 0 and (tmp_path / "b.npz").is_file(), err
 
 
@@ -381,8 +523,14 @@ def test_the_limits_are_options(tmp_path):
 def test_ctrl_c_is_a_clean_interrupted_exit_130(tmp_path, delay):
     """SIGINT while numba imports (first second) or while tracing: no traceback, nothing written."""
     out = tmp_path / "x.npz"
-    p = subprocess.Popen([sys.executable, "-m", "engine", "trace", "eq12", "--size-scale", "0.3", "-o", str(out)],
-                         cwd=tmp_path, env=_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    p = subprocess.Popen(
+        [sys.executable, "-m", "engine", "trace", "eq12", "--size-scale", "0.3", "-o", str(out)],
+        cwd=tmp_path,
+        env=_env(),
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     time.sleep(delay)
     p.send_signal(signal.SIGINT)
     stdout, stderr = p.communicate(timeout=60)
@@ -397,18 +545,34 @@ def test_ctrl_c_is_a_clean_interrupted_exit_130(tmp_path, delay):
 # ----------------------------------------------------------------------------------------------
 # property-based: random small meshes and tensors, degenerate and extreme ones included
 # ----------------------------------------------------------------------------------------------
-from hypothesis import HealthCheck, given, settings, strategies as st  # noqa: E402
+from hypothesis import HealthCheck, given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
 
-_EXTREME = [0.0, -0.0, 1.0, -1.0, 1e-300, -1e-300, 1e300, -1e300, 5e-324, 1e-12, 1e12,
-            float("nan"), float("inf"), float("-inf")]
+_EXTREME = [
+    0.0,
+    -0.0,
+    1.0,
+    -1.0,
+    1e-300,
+    -1e-300,
+    1e300,
+    -1e300,
+    5e-324,
+    1e-12,
+    1e12,
+    float("nan"),
+    float("inf"),
+    float("-inf"),
+]
 _coord = st.one_of(st.floats(-3.0, 3.0, allow_nan=False), st.sampled_from([0.0, 1.0, 1e-300, 1e300, -1e300, 1e-9]))
 _entry = st.one_of(st.floats(-10.0, 1e4, allow_nan=False), st.sampled_from(_EXTREME))
 
 
 _GRID = [(float(i % 3) / 2, float(i // 3) / 2) for i in range(9)]
 _GRID_TRIS = [(a, a + 1, a + 4) for a in (0, 1, 3, 4)] + [(a, a + 4, a + 3) for a in (0, 1, 3, 4)]
-_size = st.one_of(st.floats(0.05, 2.0), st.floats(0.05, 2.0), st.floats(1e-3, 1e3),
-                  st.sampled_from([1e-150, 1e150, 1e-8, 1e8]))       # extreme sizes a quarter of the time
+_size = st.one_of(
+    st.floats(0.05, 2.0), st.floats(0.05, 2.0), st.floats(1e-3, 1e3), st.sampled_from([1e-150, 1e150, 1e-8, 1e8])
+)  # extreme sizes a quarter of the time
 
 
 @st.composite
@@ -416,7 +580,7 @@ def spd_tensor(draw):
     h1, h2 = draw(_size), draw(_size)
     a = draw(st.floats(0.0, 3.2))
     c, s = np.cos(a), np.sin(a)
-    l1, l2 = h1 ** -2.0, h2 ** -2.0
+    l1, l2 = h1**-2.0, h2**-2.0
     return (l1 * c * c + l2 * s * s, (l1 - l2) * c * s, l1 * s * s + l2 * c * c)
 
 
@@ -427,7 +591,7 @@ def small_metric_meshes(draw):
     grid = draw(st.booleans())
     if grid:
         verts = list(_GRID)
-        if draw(st.integers(0, 4)) == 0:       # one vertex moved anywhere (folds, slivers, far away)
+        if draw(st.integers(0, 4)) == 0:  # one vertex moved anywhere (folds, slivers, far away)
             verts[draw(st.integers(0, 8))] = (draw(_coord), draw(_coord))
     else:
         verts = draw(st.lists(st.tuples(_coord, _coord), min_size=3, max_size=9))
@@ -439,7 +603,7 @@ def small_metric_meshes(draw):
         tris = draw(st.lists(st.tuples(index, index, index), min_size=1, max_size=8))
     entry = st.tuples(_entry, _entry, _entry) if draw(st.integers(0, 2)) == 0 else spd_tensor()
     if draw(st.booleans()):
-        tens = [draw(entry)] * n        # one tensor everywhere (isotropic or not)
+        tens = [draw(entry)] * n  # one tensor everywhere (isotropic or not)
     else:
         tens = draw(st.lists(entry, min_size=n, max_size=n))
     return verts, tris, tens
@@ -466,9 +630,10 @@ def test_random_meshes_give_a_result_or_an_engine_error(case, interpolation, siz
 OUTCOMES = {"error": 0, "traced": 0}
 
 
-@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
-@given(small_metric_meshes(), st.sampled_from([None, "f0[0]", "f0[0]*f0[2]", "norm(f0)"]),
-       st.sampled_from([0, 3]))
+@settings(
+    max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture]
+)
+@given(small_metric_meshes(), st.sampled_from([None, "f0[0]", "f0[0]*f0[2]", "norm(f0)"]), st.sampled_from([0, 3]))
 def test_random_medit_files_read_to_a_field_or_an_engine_error(tmp_path_factory, case, hessian_of, smooth):
     from engine.errors import EngineError
     from engine.sources import load_field

@@ -33,10 +33,18 @@ CASES = {
     "eq12_paper": ["trace", "eq12", "--preset", "paper"],
     "mmg": ["trace", str(DATA / "mmg_naca_supersonic" / "naca-multiSols.mesh"), "--hessian-of", "norm(f1)/f4"],
     "su2": ["trace", str(DATA / "su2_naca0012_transonic" / "mesh_NACA0012_inv.su2"), "--hessian-of", "mach"],
-    "portrait": ["trace", str(DATA / "riemann_portrait" / "Georg_Friedrich_Bernhard_Riemann.jpeg"),
-                 "--size-scale", "4"],
-    "topology_su2": ["topology", str(DATA / "su2_naca0012_transonic" / "mesh_NACA0012_inv.su2"),
-                     "--hessian-of", "mach"],
+    "portrait": [
+        "trace",
+        str(DATA / "riemann_portrait" / "Georg_Friedrich_Bernhard_Riemann.jpeg"),
+        "--size-scale",
+        "4",
+    ],
+    "topology_su2": [
+        "topology",
+        str(DATA / "su2_naca0012_transonic" / "mesh_NACA0012_inv.su2"),
+        "--hessian-of",
+        "mach",
+    ],
     "surfaces": ["surfaces", "spherical", "--resolution", "16"],
 }
 
@@ -52,6 +60,7 @@ def _meta_without_timings(text):
         if isinstance(obj, list):
             return [strip(v) for v in obj]
         return obj
+
     return json.dumps(strip(json.loads(text)), sort_keys=True)
 
 

@@ -65,7 +65,7 @@ def _sin_cos_error(method, n):
     H, _ = recover_hessian(p, t, u, method)
     interior = ~boundary_vertices(t, len(p))
     e = np.abs(H - exact)[interior]
-    return np.sqrt((e ** 2).mean()), e.max()
+    return np.sqrt((e**2).mean()), e.max()
 
 
 def test_lsq_converges_at_first_order_on_sin_cos():

@@ -7,8 +7,7 @@ import pytest
 
 from engine.errors import SourceError
 from engine.expressions import evaluate
-from engine.io import grid_triangles, metric_rows, read_source, split_quadrilaterals
-from engine.io import medit
+from engine.io import grid_triangles, medit, metric_rows, read_source, split_quadrilaterals
 from engine.io.su2 import read_restart
 
 MMG = "mmg_naca_supersonic/naca-multiSols.mesh"
@@ -169,7 +168,9 @@ def test_gmsh_msh_nodedata_tensor(tmp_path):
     meshio.write(tmp_path / "q.msh", m, file_format="gmsh22", binary=False)
     d = read_source(tmp_path / "q.msh")
     assert len(d.triangles) == 2
-    np.testing.assert_array_equal(metric_rows("M", d.kinds["M"], d.fields["M"]), np.column_stack([[1, 2, 3, 4], [0.5] * 4, [5, 6, 7, 8]]))
+    np.testing.assert_array_equal(
+        metric_rows("M", d.kinds["M"], d.fields["M"]), np.column_stack([[1, 2, 3, 4], [0.5] * 4, [5, 6, 7, 8]])
+    )
     np.testing.assert_array_equal(metric_rows("M3", d.kinds["M3"], d.fields["M3"]), three)
 
 
@@ -189,8 +190,11 @@ def test_gmsh_pos_tensor_views(tmp_path):
     np.testing.assert_array_equal(M[k], [5.0, 0.5, 4.0])
     assert d.fields["u"][k] == 7.0
     # points only: Delaunay of the points
-    (tmp_path / "p.pos").write_text('View "m" {\n' + "".join(
-        f"TP({x},{y},0){{1,0,0,0,2,0,0,0,1}};\n" for x, y in [(0, 0), (1, 0), (0, 1), (1, 1), (0.5, 0.4)]) + "};\n")
+    (tmp_path / "p.pos").write_text(
+        'View "m" {\n'
+        + "".join(f"TP({x},{y},0){{1,0,0,0,2,0,0,0,1}};\n" for x, y in [(0, 0), (1, 0), (0, 1), (1, 1), (0.5, 0.4)])
+        + "};\n"
+    )
     d = read_source(tmp_path / "p.pos")
     assert d.n_vertices == 5 and len(d.triangles) == 4
 
@@ -231,13 +235,16 @@ def test_vertex_count_mismatch_between_mesh_and_sol(tmp_path):
     v, t = _random_mesh(rng)
     medit.write_mesh(tmp_path / "c.mesh", v, t)
     medit.write_sol(tmp_path / "c.sol", [("s", "scalar", np.ones(len(v) - 1))])
-    with pytest.raises(SourceError, match=rf"c\.sol:\d+: the solution has {len(v) - 1} vertices but the mesh has {len(v)}"):
+    with pytest.raises(
+        SourceError, match=rf"c\.sol:\d+: the solution has {len(v) - 1} vertices but the mesh has {len(v)}"
+    ):
         read_source(tmp_path / "c.mesh")
 
 
 def test_triangle_index_out_of_range(tmp_path):
-    (tmp_path / "d.mesh").write_text("MeshVersionFormatted 2\nDimension 2\nVertices\n3\n0 0 0\n1 0 0\n0 1 0\n"
-                                     "Triangles\n1\n1 2 4 0\nEnd\n")
+    (tmp_path / "d.mesh").write_text(
+        "MeshVersionFormatted 2\nDimension 2\nVertices\n3\n0 0 0\n1 0 0\n0 1 0\nTriangles\n1\n1 2 4 0\nEnd\n"
+    )
     with pytest.raises(SourceError, match=r"d\.mesh:10: triangle 1 uses vertex 4, but the file has 3 vertices"):
         medit.read_mesh(tmp_path / "d.mesh")
 

@@ -22,8 +22,11 @@ def small_mesh():
     q = np.array([[3, 4, 7, 6], [4, 5, 8, 7]])
     refs = np.arange(9) % 3
     m = np.column_stack([1.0 + np.arange(9), 0.1 * np.arange(9), 2.0 + np.arange(9) ** 2])
-    fields = [("s", "scalar", np.linspace(-1, 1, 9) / 3), ("v", "vector", np.arange(18.0).reshape(9, 2) / 7),
-              ("m", "tensor", m)]
+    fields = [
+        ("s", "scalar", np.linspace(-1, 1, 9) / 3),
+        ("v", "vector", np.arange(18.0).reshape(9, 2) / 7),
+        ("m", "tensor", m),
+    ]
     return v, t, q, refs, fields
 
 
@@ -86,7 +89,7 @@ def test_meshb_written_by_mmg(tmp_path):
     mmgpy = pytest.importorskip("mmgpy")
     from engine.io import grid_triangles
 
-    v, t = small_mesh()[0], grid_triangles(3, 3)          # every vertex used (MMG drops the others)
+    v, t = small_mesh()[0], grid_triangles(3, 3)  # every vertex used (MMG drops the others)
     p = tmp_path / "mmg.meshb"
     cwd = os.getcwd()
     try:
@@ -104,8 +107,11 @@ def test_meshb_written_by_mmg(tmp_path):
 @pytest.mark.parametrize("version", [1, 3, 4])
 def test_every_truncation_is_a_clear_error(tmp_path, kind, version):
     v, t, q, refs, fields = small_mesh()
-    data = (meshb.meshb_bytes(v, t, q, refs, version=version) if kind == "meshb"
-            else meshb.solb_bytes(fields, version=version))
+    data = (
+        meshb.meshb_bytes(v, t, q, refs, version=version)
+        if kind == "meshb"
+        else meshb.solb_bytes(fields, version=version)
+    )
     p = tmp_path / f"cut.{kind}"
     read = medit.read_mesh if kind == "meshb" else medit.read_sol
     for n in range(len(data)):
@@ -132,20 +138,26 @@ def test_bad_binary_files(tmp_path):
     tt = t.copy()
     tt[1, 2] = 9
     p.write_bytes(meshb.meshb_bytes(v, tt))
-    with pytest.raises(SourceError, match=r"bad\.meshb: Triangles at byte \d+: triangle 2 uses vertex 10, but the file "
-                                          r"has 9 vertices \(1\.\.9\)"):
+    with pytest.raises(
+        SourceError,
+        match=r"bad\.meshb: Triangles at byte \d+: triangle 2 uses vertex 10, but the file "
+        r"has 9 vertices \(1\.\.9\)",
+    ):
         medit.read_mesh(p)
     # a next-keyword position pointing into the records
     raw = bytearray(good)
-    raw[24:28] = (30).to_bytes(4, "little")     # Vertices (at byte 20) says the next keyword is at 30
+    raw[24:28] = (30).to_bytes(4, "little")  # Vertices (at byte 20) says the next keyword is at 30
     p.write_bytes(bytes(raw))
     with pytest.raises(SourceError, match=r"bad\.meshb: byte \d+: Vertices: \d+ records .* run past the next keyword"):
         medit.read_mesh(p)
     # solution count differs from the mesh
     s = tmp_path / "bad.solb"
     s.write_bytes(meshb.solb_bytes(fields))
-    with pytest.raises(SourceError, match=r"bad\.solb: SolAtVertices at byte 20: the solution has 9 vertices but the "
-                                          r"mesh has 8"):
+    with pytest.raises(
+        SourceError,
+        match=r"bad\.solb: SolAtVertices at byte 20: the solution has 9 vertices but the "
+        r"mesh has 8",
+    ):
         medit.read_sol(s, 8)
     with pytest.raises(SourceError, match="give the .mesh/.meshb file"):
         read_source(s)
@@ -163,8 +175,9 @@ def test_cli_convert_writes_meshb_and_solb_and_traces_them(tmp_path):
     medit.write_sol(tmp_path / "g.sol", [("m", "tensor", m)])
 
     def cli(*args):
-        r = subprocess.run([sys.executable, "-m", "engine", *map(str, args)], cwd=tmp_path, env=env,
-                           capture_output=True, text=True)
+        r = subprocess.run(
+            [sys.executable, "-m", "engine", *map(str, args)], cwd=tmp_path, env=env, capture_output=True, text=True
+        )
         assert r.returncode == 0, r.stderr
         return r
 
@@ -205,11 +218,15 @@ def test_fast_ascii_equals_token_reader_on_the_shared_mmg_file():
     _same_as_tokens(d / "naca-multiSols.mesh", d / "naca-multiSols.sol")
 
 
-@pytest.mark.parametrize("variant", ["plain", "comments", "same-line-keyword", "float-indices", "nan", "crlf",
-                                     "dimension3", "unknown-block", "tabs"])
+@pytest.mark.parametrize(
+    "variant",
+    ["plain", "comments", "same-line-keyword", "float-indices", "nan", "crlf", "dimension3", "unknown-block", "tabs"],
+)
 def test_fast_ascii_equals_token_reader(tmp_path, variant):
-    text = ("MeshVersionFormatted 2\nDimension 2\nVertices\n4\n0 0 1\n1 0 2\n1 1 3\n0 1 4\n"
-            "Triangles\n2\n1 2 3 0\n1 3 4 0\nEnd\n")
+    text = (
+        "MeshVersionFormatted 2\nDimension 2\nVertices\n4\n0 0 1\n1 0 2\n1 1 3\n0 1 4\n"
+        "Triangles\n2\n1 2 3 0\n1 3 4 0\nEnd\n"
+    )
     sol = "MeshVersionFormatted 2\nDimension 2\nSolAtVertices\n4\n1 3\n1 0 2\n1 0 2\n2 0.5 3\n1 0 2\nEnd\n"
     if variant == "comments":
         text = "# made by hand\n" + text.replace("1 1 3\n", "1 1 3 # top right\n")

@@ -28,8 +28,11 @@ def test_no_engine_or_addon_module_imports_scipy():
 
 def test_scipy_free_code_paths_run_without_scipy(tmp_path):
     pos = tmp_path / "points.pos"
-    pos.write_text('View "m" {\n' + "".join(f"TP({i * 0.5},{j * 0.25},0){{1,0,0,0,2,0,0,0,1}};\n"
-                                           for i in range(6) for j in range(5)) + "};\n")
+    pos.write_text(
+        'View "m" {\n'
+        + "".join(f"TP({i * 0.5},{j * 0.25},0){{1,0,0,0,2,0,0,0,1}};\n" for i in range(6) for j in range(5))
+        + "};\n"
+    )
     script = textwrap.dedent(f"""
         import sys
         sys.modules["scipy"] = None  # any scipy import now raises ImportError

@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 from scipy.spatial import Delaunay
 
-from engine.errors import MetricError, ParameterError
 from engine import operations as ops
+from engine.errors import MetricError, ParameterError
 
 
 def rot(theta):
@@ -26,7 +26,7 @@ def mats(r):
 def psd(a, ref, tol=1e-9):
     """All rows of a (rows) positive semi-definite, tolerance relative to the rows of ref."""
     scale = np.abs(ref).max(axis=1)
-    return (a[:, 0] >= -tol * scale) & (a[:, 2] >= -tol * scale) & (a[:, 0] * a[:, 2] - a[:, 1] ** 2 >= -tol * scale ** 2)
+    return (a[:, 0] >= -tol * scale) & (a[:, 2] >= -tol * scale) & (a[:, 0] * a[:, 2] - a[:, 1] ** 2 >= -tol * scale**2)
 
 
 def mesh(n=12, seed=0):
@@ -152,7 +152,7 @@ def test_gradation_bounds_growth_along_edges():
     edges = np.stack([np.arange(n - 1), np.arange(1, n)], 1)
     h = np.full(n, 0.5)
     h[0] = 0.001
-    M = np.column_stack([h ** -2, np.zeros(n), h ** -2])
+    M = np.column_stack([h**-2, np.zeros(n), h**-2])
     G, sweeps = ops.gradation(p, edges, M, 1.3)
     hg = G[:, 0] ** -0.5
     assert hg[0] == pytest.approx(0.001)

@@ -14,19 +14,28 @@ from engine.pseudomesh import STOP_DOMAIN, STOP_PROXIMITY, PseudoMesh
 
 def small_pseudomesh():
     """Three lines on [0, 4] x [0, 2]: two major (horizontal, one only near the top), one minor."""
-    lines = [np.c_[np.linspace(0, 4, 9), np.full(9, 1.9)],        # major, top
-             np.c_[np.linspace(0, 2, 5), np.full(5, 1.0)],        # major, middle, left half
-             np.c_[np.full(6, 3.5), np.linspace(0, 2, 6)]]        # minor, right
+    lines = [
+        np.c_[np.linspace(0, 4, 9), np.full(9, 1.9)],  # major, top
+        np.c_[np.linspace(0, 2, 5), np.full(5, 1.0)],  # major, middle, left half
+        np.c_[np.full(6, 3.5), np.linspace(0, 2, 6)],
+    ]  # minor, right
     pts = np.concatenate(lines)
     offsets = np.array([0, 9, 14, 20])
     P = len(pts)
     rng = np.random.default_rng(0)
-    return PseudoMesh(pts, offsets, [0, 0, 1], (0, 0, 4, 2),
-                      stop_reason=[[STOP_DOMAIN, STOP_DOMAIN], [STOP_DOMAIN, STOP_PROXIMITY],
-                                   [STOP_PROXIMITY, STOP_DOMAIN]],
-                      line_origin=[0, 1, 0], anisotropy=rng.random(P), sizes=rng.random((P, 2)) + 0.1,
-                      arclength=np.concatenate([np.linspace(0, 8, 9), np.linspace(0, 4, 5), np.linspace(0, 5, 6)]),
-                      params={"seed": 0}, source={"name": "test"})
+    return PseudoMesh(
+        pts,
+        offsets,
+        [0, 0, 1],
+        (0, 0, 4, 2),
+        stop_reason=[[STOP_DOMAIN, STOP_DOMAIN], [STOP_DOMAIN, STOP_PROXIMITY], [STOP_PROXIMITY, STOP_DOMAIN]],
+        line_origin=[0, 1, 0],
+        anisotropy=rng.random(P),
+        sizes=rng.random((P, 2)) + 0.1,
+        arclength=np.concatenate([np.linspace(0, 8, 9), np.linspace(0, 4, 5), np.linspace(0, 5, 6)]),
+        params={"seed": 0},
+        source={"name": "test"},
+    )
 
 
 # ----------------------------------------------------------------------------------------------
@@ -38,16 +47,16 @@ class _Tokens:
 
     def line(self):
         end = self.data.index(b"\n", self.pos)
-        text = self.data[self.pos:end].decode("ascii")
+        text = self.data[self.pos : end].decode("ascii")
         self.pos = end + 1
         return text
 
     def values(self, n, binary, dtype):
         if binary:
             size = np.dtype(dtype).itemsize * n
-            arr = np.frombuffer(self.data[self.pos:self.pos + size], dtype=dtype)
+            arr = np.frombuffer(self.data[self.pos : self.pos + size], dtype=dtype)
             self.pos += size
-            if self.data[self.pos:self.pos + 1] == b"\n":
+            if self.data[self.pos : self.pos + 1] == b"\n":
                 self.pos += 1
             return arr
         out = []
@@ -73,7 +82,7 @@ def read_vtk_polydata(path):
     flat = t.values(int(size), binary, ">i4")
     lines, k = [], 0
     for _ in range(int(n_lines)):
-        lines.append(np.asarray(flat[k + 1:k + 1 + flat[k]]))
+        lines.append(np.asarray(flat[k + 1 : k + 1 + flat[k]]))
         k += 1 + flat[k]
     assert k == int(size)
     arrays = {"CELL_DATA": {}, "POINT_DATA": {}}
@@ -124,7 +133,7 @@ def test_vtk_polydata_lines_with_family(tmp_path, binary):
     assert np.array_equal(cells["line_origin"], [0, 1, 0])
     assert np.array_equal(cells["stop_start"], pm.stop_reason[:, 0])
     assert np.array_equal(cells["stop_end"], pm.stop_reason[:, 1])
-    assert np.array_equal(point_data["anisotropy"], pm.anisotropy)   # exact, also in ASCII
+    assert np.array_equal(point_data["anisotropy"], pm.anisotropy)  # exact, also in ASCII
     assert np.array_equal(point_data["arclength"], pm.arclength)
     assert np.array_equal(point_data["h1"], pm.sizes[:, 0]) and np.array_equal(point_data["h2"], pm.sizes[:, 1])
 
@@ -133,7 +142,7 @@ def test_vtk_leaves_out_arrays_that_were_not_computed(tmp_path):
     pm = small_pseudomesh()
     pm.arclength = np.full(pm.n_points, np.nan)
     pm.sizes = np.full((pm.n_points, 2), np.nan)
-    path = tmp_path / "PM.VTK"                      # extensions are case-insensitive
+    path = tmp_path / "PM.VTK"  # extensions are case-insensitive
     write_pseudomesh(pm, path)
     _, _, cells, point_data = read_vtk_polydata(path)
     assert set(point_data) == {"anisotropy"}
@@ -152,8 +161,10 @@ def test_svg_groups_families_with_y_up_and_aspect_kept(tmp_path):
     assert rect.get("fill") == "#ffffff"
     groups = {g.get("id"): g for g in root.findall("s:g", ns)}
     assert groups["major"].get("stroke") == FAMILY_COLOURS[0] != groups["minor"].get("stroke") == FAMILY_COLOURS[1]
-    major = [np.array([p.split(",") for p in pl.get("points").split()], float)
-             for pl in groups["major"].findall("s:polyline", ns)]
+    major = [
+        np.array([p.split(",") for p in pl.get("points").split()], float)
+        for pl in groups["major"].findall("s:polyline", ns)
+    ]
     assert len(major) == 2 and len(groups["minor"].findall("s:polyline", ns)) == 1
     # the top line (y = 1.9) is drawn above the middle one (y = 1.0): smaller pixel row
     assert major[0][:, 1].max() < major[1][:, 1].min()
@@ -164,7 +175,7 @@ def test_svg_groups_families_with_y_up_and_aspect_kept(tmp_path):
 
 
 def _hex(c):
-    return np.array([int(c[k:k + 2], 16) for k in (1, 3, 5)])
+    return np.array([int(c[k : k + 2], 16) for k in (1, 3, 5)])
 
 
 def test_png_quick_look(tmp_path):
@@ -174,11 +185,11 @@ def test_png_quick_look(tmp_path):
     img = np.asarray(Image.open(path).convert("RGB")).astype(int)
     H, W, _ = img.shape
     assert max(W, H) == 400 and W / H == pytest.approx(2.0, rel=0.02)
-    assert (img[0, 0] == 255).all() and (img[H // 2 + 20, W // 8] == 255).all()   # white background
+    assert (img[0, 0] == 255).all() and (img[H // 2 + 20, W // 8] == 255).all()  # white background
     major, minor = _hex(FAMILY_COLOURS[0]), _hex(FAMILY_COLOURS[1])
 
     def near(colour):
-        return (np.abs(img - colour).sum(axis=2) < 60)
+        return np.abs(img - colour).sum(axis=2) < 60
 
     rows_major = np.flatnonzero(near(major).any(axis=1))
     cols_minor = np.flatnonzero(near(minor).any(axis=0))

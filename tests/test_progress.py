@@ -32,8 +32,11 @@ def test_log_mode_first_line_after_a_second_then_every_five_seconds():
         bar(t / 20.0, f"saturation: {int(1000 * t)} lines")
     bar.close()
     lines = out.getvalue().splitlines()
-    assert lines == ["trace: 5% (saturation, 1,050 lines)", "trace: 30% (saturation, 6,100 lines)",
-                     "trace: 55% (saturation, 11,200 lines)"]
+    assert lines == [
+        "trace: 5% (saturation, 1,050 lines)",
+        "trace: 30% (saturation, 6,100 lines)",
+        "trace: 55% (saturation, 11,200 lines)",
+    ]
     assert "\r" not in out.getvalue()
 
 
@@ -67,8 +70,9 @@ sys.stderr.write("finished\\n")
 
 
 def _child(stderr):
-    return subprocess.Popen([sys.executable, "-c", _CHILD.format(root=str(ROOT))], stdout=subprocess.DEVNULL,
-                            stderr=stderr)
+    return subprocess.Popen(
+        [sys.executable, "-c", _CHILD.format(root=str(ROOT))], stdout=subprocess.DEVNULL, stderr=stderr
+    )
 
 
 def test_pipe_gets_a_few_plain_lines():
@@ -77,14 +81,14 @@ def test_pipe_gets_a_few_plain_lines():
     lines = err.splitlines()
     assert lines[-1] == "finished"
     reports = lines[:-1]
-    assert 2 <= len(reports) <= 4, err                 # 0.1 s, then every 0.5 s over 1.6 s
+    assert 2 <= len(reports) <= 4, err  # 0.1 s, then every 0.5 s over 1.6 s
     assert all(r.startswith("trace: ") and r.endswith(" lines)") for r in reports), err
     assert "\r" not in err and "\x1b" not in err
 
 
 def test_terminal_gets_a_live_bar():
     master, slave = pty.openpty()
-    fcntl.ioctl(slave, termios.TIOCSWINSZ, struct.pack("HHHH", 24, 100, 0, 0))    # a 100-column terminal
+    fcntl.ioctl(slave, termios.TIOCSWINSZ, struct.pack("HHHH", 24, 100, 0, 0))  # a 100-column terminal
     p = _child(slave)
     os.close(slave)
     chunks = []
@@ -94,7 +98,7 @@ def test_terminal_gets_a_live_bar():
             break
         try:
             data = os.read(master, 65536)
-        except OSError:                                # EIO: the child closed the terminal
+        except OSError:  # EIO: the child closed the terminal
             break
         if not data:
             break
@@ -103,8 +107,8 @@ def test_terminal_gets_a_live_bar():
     os.close(master)
     out = b"".join(chunks).decode(errors="replace")
     assert "finished" in out
-    assert out.count("\r") > 5, out                    # redrawn in place, many times
-    assert "trace:" in out and "|" in out              # tqdm's bar
+    assert out.count("\r") > 5, out  # redrawn in place, many times
+    assert "trace:" in out and "|" in out  # tqdm's bar
 
 
 def test_cli_trace_into_a_log(tmp_path):
@@ -116,8 +120,13 @@ def test_cli_trace_into_a_log(tmp_path):
     log = tmp_path / "log.txt"
     t0 = time.monotonic()
     with open(log, "w") as f:
-        r = subprocess.run([sys.executable, "-m", "engine", "trace", "eq13", "--size-scale", "0.4", "-o",
-                            str(tmp_path / "o.npz")], env=env, stderr=f, stdout=subprocess.DEVNULL, timeout=300)
+        r = subprocess.run(
+            [sys.executable, "-m", "engine", "trace", "eq13", "--size-scale", "0.4", "-o", str(tmp_path / "o.npz")],
+            env=env,
+            stderr=f,
+            stdout=subprocess.DEVNULL,
+            timeout=300,
+        )
     wall = time.monotonic() - t0
     text = log.read_text()
     assert r.returncode == 0, text

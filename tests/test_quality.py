@@ -22,7 +22,7 @@ def constant_field(h1, h2, angle_deg=0.0, box=(0.0, 0.0, 1.0, 1.0)):
     """Constant metric with size h1 along (cos θ, sin θ) (the major direction) and h2 across."""
     c, s = math.cos(math.radians(angle_deg)), math.sin(math.radians(angle_deg))
     R = np.array([[c, -s], [s, c]])
-    M = R @ np.diag([h1 ** -2, h2 ** -2]) @ R.T
+    M = R @ np.diag([h1**-2, h2**-2]) @ R.T
     tens = np.tile([M[0, 0], M[0, 1], M[1, 1]], (2, 2, 1))
     return GridField(tens, origin=box[:2], spacing=(box[2] - box[0], box[3] - box[1]), name="constant")
 
@@ -90,8 +90,7 @@ def values_of(stats):
 def test_unit_parallel_lines_in_a_constant_metric():
     f = constant_field(0.1, 0.2)
     box = (0.0, 0.0, 1.0, 1.0)
-    lines = (parallel_lines(0, 0.2, box, 0.05, 0, through=(0, 0))
-             + parallel_lines(90, 0.1, box, 0.05, 1, through=(0, 0)))
+    lines = parallel_lines(0, 0.2, box, 0.05, 0, through=(0, 0)) + parallel_lines(90, 0.1, box, 0.05, 1, through=(0, 0))
     assert len(lines) == 6 + 11
     st = pseudomesh_stats(pseudomesh(lines, box), f, probes=2000)
     sp = st["spacing"]
@@ -121,7 +120,7 @@ def test_lines_two_units_apart_are_outside_the_unit_band():
 def test_neighbours_beyond_the_cutoff_are_ignored():
     f = constant_field(0.1, 0.2)
     box = (0.0, 0.0, 1.0, 1.0)
-    pm = pseudomesh(parallel_lines(0, 0.8, box, 0.05, 0, through=(0, 0.1)), box)   # 4 units apart
+    pm = pseudomesh(parallel_lines(0, 0.8, box, 0.05, 0, through=(0, 0.1)), box)  # 4 units apart
     assert pm.n_lines == 2
     st = pseudomesh_stats(pm, f, probes=500)
     assert st["spacing"]["n"] == 0 and st["spacing"]["median"] is None
@@ -173,7 +172,7 @@ def test_a_line_is_its_own_neighbour_only_far_along_it():
     leg2 = np.c_[x[::-1], np.full_like(x, 0.6)]
     pm = pseudomesh([(np.concatenate([leg1, turn, leg2]), 0)], box)
     st = pseudomesh_stats(pm, f, probes=500)
-    leg_samples = 2 * 14     # each leg is 7 metric units long: 14 samples
+    leg_samples = 2 * 14  # each leg is 7 metric units long: 14 samples
     values = st["spacing"]
     assert values["n"] >= leg_samples
     assert values["median"] == pytest.approx(1.0, abs=1e-9)
@@ -187,7 +186,7 @@ def test_closed_loop_ends_are_not_neighbours():
     box = (0.0, 0.0, 1.0, 1.0)
     a = np.linspace(0, 2 * math.pi, 200)
     circle = np.c_[0.5 + 0.3 * np.cos(a), 0.5 + 0.3 * np.sin(a)]
-    circle[-1] += (1e-4, 0.0)     # an imperfect closure, as integrators leave it
+    circle[-1] += (1e-4, 0.0)  # an imperfect closure, as integrators leave it
     pm = pseudomesh([(circle, 0)], box, stop_reason=[[STOP_LOOP, STOP_LOOP]])
     st = pseudomesh_stats(pm, f, probes=500, cutoff=10.0)
     assert st["spacing"]["n"] > 0
@@ -217,10 +216,10 @@ def test_rays_stop_at_holes_of_the_domain():
     st = pseudomesh_stats(pseudomesh(lines, box), field, probes=1000, cutoff=10.0, details=True)
     A = st["arrays"]
     spacing, line = A["spacing"], A["sample_line"]
-    assert np.isnan(spacing[line < 2]).all()                 # across the hole: nothing
+    assert np.isnan(spacing[line < 2]).all()  # across the hole: nothing
     side = spacing[line >= 2]
-    assert np.isfinite(side).sum() == (line >= 2).sum()      # one side each (the other: 10+ units)
-    assert np.nanmax(np.abs(side - 6.0)) < 1e-6              # 1.2 Euclidean = 6 metric units
+    assert np.isfinite(side).sum() == (line >= 2).sum()  # one side each (the other: 10+ units)
+    assert np.nanmax(np.abs(side - 6.0)) < 1e-6  # 1.2 Euclidean = 6 metric units
     assert A["probe_covered"].shape == (len(A["probe_xy"]), 2) and field.inside(A["probe_xy"]).all()
     assert A["segment_angle"].shape == (4 * 12,)
 
@@ -270,10 +269,12 @@ def test_probes_follow_the_metric_density():
 def test_fragmentation_from_arclength_or_from_the_field():
     f = constant_field(0.1, 0.2)
     box = (0.0, 0.0, 1.0, 1.0)
-    lines = [(np.c_[np.linspace(0, 1, 11), np.full(11, 0.2)], 0),
-             (np.c_[np.linspace(0, 1, 11), np.full(11, 0.4)], 0),
-             (np.c_[np.linspace(0, 0.5, 6), np.full(6, 0.6)], 0),
-             (np.c_[np.full(5, 0.5), np.linspace(0, 0.8, 5)], 1)]   # minor: 0.8 / 0.2 = 4 units
+    lines = [
+        (np.c_[np.linspace(0, 1, 11), np.full(11, 0.2)], 0),
+        (np.c_[np.linspace(0, 1, 11), np.full(11, 0.4)], 0),
+        (np.c_[np.linspace(0, 0.5, 6), np.full(6, 0.6)], 0),
+        (np.c_[np.full(5, 0.5), np.linspace(0, 0.8, 5)], 1),
+    ]  # minor: 0.8 / 0.2 = 4 units
     pm = pseudomesh(lines, box, stop_reason=[[STOP_DOMAIN, STOP_DOMAIN]] * 3 + [[STOP_DOMAIN, STOP_PROXIMITY]])
     st = pseudomesh_stats(pm, f, probes=500)
     fr = st["fragmentation"]
@@ -281,8 +282,9 @@ def test_fragmentation_from_arclength_or_from_the_field():
     assert fr["median_line_length"] == pytest.approx(7.5)
     assert fr["mean_line_length"] == pytest.approx((10 + 10 + 5 + 4) / 4)
     assert fr["total_length"] == pytest.approx(29.0)
-    arc = np.concatenate([np.linspace(0, 10, 11), np.linspace(0, 10, 11), np.linspace(0, 5, 6),
-                          np.linspace(0, 3, 5)])          # a tracer's own (different) record
+    arc = np.concatenate(
+        [np.linspace(0, 10, 11), np.linspace(0, 10, 11), np.linspace(0, 5, 6), np.linspace(0, 3, 5)]
+    )  # a tracer's own (different) record
     pm.arclength = arc
     fr = pseudomesh_stats(pm, f, probes=500)["fragmentation"]
     assert fr["source"] == "arclength" and fr["mean_line_length"] == pytest.approx(28 / 4)
@@ -377,8 +379,13 @@ def test_cli_stats_bad_inputs(tmp_path, capsys):
     assert main(["stats", str(good), "no-such-metric"]) == 2
     assert "unknown source 'no-such-metric'" in capsys.readouterr().err
     bad_offsets = tmp_path / "offsets.npz"
-    np.savez(bad_offsets, points=np.zeros((3, 2)), offsets=np.array([0, 5]), family=np.zeros(1, np.int8),
-             bbox=np.array([0, 0, 1, 1.0]))
+    np.savez(
+        bad_offsets,
+        points=np.zeros((3, 2)),
+        offsets=np.array([0, 5]),
+        family=np.zeros(1, np.int8),
+        bbox=np.array([0, 0, 1, 1.0]),
+    )
     assert main(["stats", str(bad_offsets), "eq12"]) == 2
     assert "offsets" in capsys.readouterr().err
 

@@ -8,9 +8,11 @@ from engine.errors import SourceError
 from engine.io import gmsh, read_source, su2
 from scripts.shared_data import shared_data_dir
 
-SU2_BASE = ("NDIME= 2\nNELEM= 4\n5 0 1 4 0\n5 0 4 3 1\n9 1 2 5 4 2\n5 3 4 6 3\n"
-            "NPOIN= 7\n0 0 0\n1 0 1\n2 0 2\n0 1 3\n1 1 4\n2 1 5\n0.5 2 6\n"
-            "NMARK= 1\nMARKER_TAG= wall\nMARKER_ELEMS= 2\n3 0 1\n3 1 2\n")
+SU2_BASE = (
+    "NDIME= 2\nNELEM= 4\n5 0 1 4 0\n5 0 4 3 1\n9 1 2 5 4 2\n5 3 4 6 3\n"
+    "NPOIN= 7\n0 0 0\n1 0 1\n2 0 2\n0 1 3\n1 1 4\n2 1 5\n0.5 2 6\n"
+    "NMARK= 1\nMARKER_TAG= wall\nMARKER_ELEMS= 2\n3 0 1\n3 1 2\n"
+)
 
 
 def _su2_variant(variant):
@@ -34,7 +36,7 @@ def _su2_variant(variant):
         text = text.replace(" ", "\t").replace("=\t", "= ").replace("\n", "\r\n")
     elif variant == "points-first":
         a, b = text.index("NPOIN"), text.index("NMARK")
-        text = text[:text.index("NELEM")] + text[a:b] + text[text.index("NELEM"):a] + text[b:]
+        text = text[: text.index("NELEM")] + text[a:b] + text[text.index("NELEM") : a] + text[b:]
     elif variant == "triangles-only":
         text = text.replace("9 1 2 5 4 2\n", "5 1 2 5 2\n")
     elif variant == "halo-count":
@@ -42,8 +44,9 @@ def _su2_variant(variant):
     return text
 
 
-@pytest.mark.parametrize("variant", ["plain", "no-index", "comments", "tabs-crlf", "points-first", "triangles-only",
-                                     "halo-count"])
+@pytest.mark.parametrize(
+    "variant", ["plain", "no-index", "comments", "tabs-crlf", "points-first", "triangles-only", "halo-count"]
+)
 def test_su2_numpy_reader_equals_meshio(tmp_path, variant):
     p = tmp_path / "m.su2"
     p.write_text(_su2_variant(variant))
@@ -56,8 +59,10 @@ def test_su2_numpy_reader_equals_meshio(tmp_path, variant):
 
 def test_su2_numpy_reader_equals_meshio_on_the_shared_files():
     d = shared_data_dir()
-    paths = [d / "su2_naca0012_laminar" / "mesh_NACA0012_lam_hybrid_v1.su2",
-             d / "su2_naca0012_transonic" / "mesh_NACA0012_inv.su2"]
+    paths = [
+        d / "su2_naca0012_laminar" / "mesh_NACA0012_lam_hybrid_v1.su2",
+        d / "su2_naca0012_transonic" / "mesh_NACA0012_inv.su2",
+    ]
     paths = [p for p in paths if p.is_file()]
     if not paths:
         pytest.skip("shared data not found")
@@ -69,8 +74,11 @@ def test_su2_numpy_reader_equals_meshio_on_the_shared_files():
 def test_su2_errors_keep_file_and_line(tmp_path):
     p = tmp_path / "bad.su2"
     p.write_text(SU2_BASE.replace("5 3 4 6 3", "5 3 4 9 3"))
-    with pytest.raises(SourceError, match=r"bad\.su2:6: element 3 \(a triangle\) uses point 9, but the file has 7 "
-                                          r"points \(0\.\.6, SU2 counts from 0\)"):
+    with pytest.raises(
+        SourceError,
+        match=r"bad\.su2:6: element 3 \(a triangle\) uses point 9, but the file has 7 "
+        r"points \(0\.\.6, SU2 counts from 0\)",
+    ):
         su2.read_su2_mesh(p)
     p.write_text(SU2_BASE.replace("NPOIN= 7\n0 0 0\n1 0 1\n2 0 2\n0 1 3\n1 1 4\n2 1 5\n0.5 2 6\n", "NPOIN= 7\n0 0 0\n"))
     with pytest.raises(SourceError, match=r"bad\.su2: not a readable SU2 mesh"):
@@ -115,8 +123,11 @@ def test_pos_text_between_records_is_refused(tmp_path):
 def test_pos_comments_annotations_and_several_views(tmp_path):
     text = _pos_text(3)
     p = tmp_path / "ok.pos"
-    p.write_text("// written by hand\n" + text.replace("};\nTT", "}; /* a comment */\nTT", 1)
-                 .replace("\n};", '\nT2(10, 20, 0){"a label"};\n};') + text.replace('"metric"', '"second"'))
+    p.write_text(
+        "// written by hand\n"
+        + text.replace("};\nTT", "}; /* a comment */\nTT", 1).replace("\n};", '\nT2(10, 20, 0){"a label"};\n};')
+        + text.replace('"metric"', '"second"')
+    )
     d = read_source(p)
     assert set(d.fields) == {"metric", "second"} and len(d.triangles) == 8
     np.testing.assert_array_equal(d.fields["metric"], d.fields["second"])
@@ -131,23 +142,30 @@ def test_parse_numbers_in_threads_equals_one_pass(monkeypatch):
     rng = np.random.default_rng(5)
     x = np.concatenate([rng.standard_normal(40000) * 10.0 ** rng.integers(-300, 300, 40000), [0.0, -0.0, 1e-320]])
     text = "\n".join(" ".join(repr(float(v)) for v in row) for row in np.array_split(x, 9000)).encode()
-    monkeypatch.setattr(_text, "_CHUNK", 1 << 14)          # many pieces
+    monkeypatch.setattr(_text, "_CHUNK", 1 << 14)  # many pieces
     got = _text.parse_numbers(text)
     np.testing.assert_array_equal(got, x)
     assert np.array_equal(np.signbit(got), np.signbit(x))
-    bad = text[: len(text) // 2] + b" zero " + text[len(text) // 2:]
+    bad = text[: len(text) // 2] + b" zero " + text[len(text) // 2 :]
     with pytest.raises(_text.Fallback):
         _text.parse_numbers(bad)
-    ints = " ".join(str(v) for v in rng.integers(-10 ** 12, 10 ** 12, 50000)).encode()
+    ints = " ".join(str(v) for v in rng.integers(-(10**12), 10**12, 50000)).encode()
     np.testing.assert_array_equal(_text.parse_numbers(ints, np.int64), np.array(ints.split(), np.int64))
 
 
 def test_parse_ints():
     from engine.io._text import Fallback, parse_ints
 
-    np.testing.assert_array_equal(parse_ints(b" +5\t-3\r\n007 12345678901234567\n", 4),
-                                  [5, -3, 7, 12345678901234567])
-    for text, n in ((b"1 2.0 3", 3), (b"1 2 3", 2), (b"1 2 3", 4), (b"1 1234567890123456789", 2), (b"1 - 2", 3),
-                    (b"1 2e3", 2), (b"1,2", 2), (b"nan", 1)):
+    np.testing.assert_array_equal(parse_ints(b" +5\t-3\r\n007 12345678901234567\n", 4), [5, -3, 7, 12345678901234567])
+    for text, n in (
+        (b"1 2.0 3", 3),
+        (b"1 2 3", 2),
+        (b"1 2 3", 4),
+        (b"1 1234567890123456789", 2),
+        (b"1 - 2", 3),
+        (b"1 2e3", 2),
+        (b"1,2", 2),
+        (b"nan", 1),
+    ):
         with pytest.raises(Fallback):
             parse_ints(text, n)

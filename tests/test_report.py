@@ -37,8 +37,14 @@ def built(eq13, tmp_path_factory):
 def _cli(*args):
     env = dict(os.environ)
     env.setdefault("NUMBA_CACHE_DIR", str(ROOT / ".numba_cache"))
-    return subprocess.run([sys.executable, "-m", "engine", "report", *map(str, args)], cwd=ROOT, env=env,
-                          capture_output=True, text=True, timeout=300)
+    return subprocess.run(
+        [sys.executable, "-m", "engine", "report", *map(str, args)],
+        cwd=ROOT,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
 
 
 def test_numbers_are_stats_numbers(eq13, built):
@@ -48,11 +54,16 @@ def test_numbers_are_stats_numbers(eq13, built):
     n = res["numbers"]
     assert n["lines"] == s["counts"]["lines"] and n["points"] == s["counts"]["points"]
     assert n["major lines"] == s["counts"]["major"]["lines"] and n["minor lines"] == s["counts"]["minor"]["lines"]
-    for key, (group, name) in {"spacing median": ("spacing", "median"), "spacing p10": ("spacing", "p10"),
-                               "spacing p90": ("spacing", "p90"), "spacing in unit band": ("spacing", "share_unit_band"),
-                               "coverage major": ("coverage", "major"), "coverage minor": ("coverage", "minor"),
-                               "alignment p95 (deg)": ("alignment", "p95"),
-                               "median line length": ("fragmentation", "median_line_length")}.items():
+    for key, (group, name) in {
+        "spacing median": ("spacing", "median"),
+        "spacing p10": ("spacing", "p10"),
+        "spacing p90": ("spacing", "p90"),
+        "spacing in unit band": ("spacing", "share_unit_band"),
+        "coverage major": ("coverage", "major"),
+        "coverage minor": ("coverage", "minor"),
+        "alignment p95 (deg)": ("alignment", "p95"),
+        "median line length": ("fragmentation", "median_line_length"),
+    }.items():
         assert n[key] == s[group][name], key
     for reason, count in s["counts"]["stop_reasons"].items():
         assert n[f"ends: {reason}"] == count
@@ -71,8 +82,8 @@ def test_crossings_of_a_grid():
     for y in (0.5, 1.5, 2.5):
         lines.append([[0.0, y], [2.0, y], [4.0, y]])
         fam.append(0)
-    for x in (0.5, 1.5, 2.0, 3.5):          # x = 2 passes through the major lines' shared vertex
-        lines.append([[x, 0.0], [x, 1.5], [x, 3.0]])   # and y = 1.5 through its own shared vertex
+    for x in (0.5, 1.5, 2.0, 3.5):  # x = 2 passes through the major lines' shared vertex
+        lines.append([[x, 0.0], [x, 1.5], [x, 3.0]])  # and y = 1.5 through its own shared vertex
         fam.append(1)
     pts = np.concatenate(lines)
     off = np.arange(0, 3 * len(lines) + 1, 3)
@@ -84,6 +95,7 @@ def test_crossings_of_a_grid():
 
 def test_png_has_every_panel_and_none_is_blank(built):
     from PIL import Image
+
     d, res, _ = built
     assert [p["name"] for p in res["panels"]] == list(report.PANELS) and len(report.PANELS) == 9
     with Image.open(d / "r.png") as im:
@@ -105,7 +117,7 @@ def test_png_has_every_panel_and_none_is_blank(built):
 def test_html_holds_panels_and_numbers(built):
     d, _, res = built
     text = (d / "r.html").read_text()
-    assert text.count("data:image/png;base64,") == len(report.PANELS) - 1       # the numbers are a table
+    assert text.count("data:image/png;base64,") == len(report.PANELS) - 1  # the numbers are a table
     nums = json.loads(re.search(r'id="numbers-json">(.*?)</script>', text, re.S).group(1).replace("&quot;", '"'))
     assert nums == json.loads(json.dumps(res["numbers"]))
     for k, v in res["numbers"].items():
@@ -115,8 +127,14 @@ def test_html_holds_panels_and_numbers(built):
 def test_cli_writes_both(tmp_path):
     npz = tmp_path / "eq13.npz"
     env = dict(os.environ, NUMBA_CACHE_DIR=os.environ.get("NUMBA_CACHE_DIR", str(ROOT / ".numba_cache")))
-    subprocess.run([sys.executable, "-m", "engine", "trace", "eq13", "--size-scale", "2", "-o", str(npz)],
-                   cwd=ROOT, env=env, check=True, capture_output=True, timeout=300)
+    subprocess.run(
+        [sys.executable, "-m", "engine", "trace", "eq13", "--size-scale", "2", "-o", str(npz)],
+        cwd=ROOT,
+        env=env,
+        check=True,
+        capture_output=True,
+        timeout=300,
+    )
     proc = _cli(npz, "eq13", "-o", tmp_path / "r.png", "-o", tmp_path / "r.html")
     assert proc.returncode == 0, proc.stderr
     assert (tmp_path / "r.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
@@ -131,8 +149,9 @@ def small_npz(tmp_path_factory, eq13):
     return d
 
 
-@pytest.mark.parametrize("case", ["missing", "not_zip", "not_pseudomesh", "other_source", "output_is_input",
-                                  "bad_extension", "no_directory"])
+@pytest.mark.parametrize(
+    "case", ["missing", "not_zip", "not_pseudomesh", "other_source", "output_is_input", "bad_extension", "no_directory"]
+)
 def test_bad_inputs_exit_2_and_write_nothing(small_npz, tmp_path, case):
     npz = small_npz / "eq13.npz"
     before = npz.read_bytes()
@@ -172,6 +191,7 @@ def test_bad_inputs_exit_2_and_write_nothing(small_npz, tmp_path, case):
 def test_api_refuses_a_field_that_does_not_match(eq13, tmp_path):
     pm, _ = eq13
     from engine.errors import EngineError
+
     with pytest.raises(EngineError, match="not from 'eq12'"):
         report.build_report(pm, engine.AnalyticField("eq12"), tmp_path / "r.png")
     assert not os.listdir(tmp_path)

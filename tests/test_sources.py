@@ -42,8 +42,15 @@ def test_expressions_are_parsed_safely():
     np.testing.assert_allclose(evaluate("norm(f1)/f0", f), [5.0, 0.5])
     np.testing.assert_allclose(evaluate("sqrt(abs(-f0)) + log(f0) * 0 + f1[1] ** 2", f), [17.0, 6.0])
     np.testing.assert_allclose(evaluate("max(f0, 2)", f), [2.0, 4.0])
-    for bad in ("__import__('os').system('true')", "f0.__class__", "(lambda: 1)()", "open('x')", "f0 if f0 else f0",
-                "[f0]", "f0 @ f0"):
+    for bad in (
+        "__import__('os').system('true')",
+        "f0.__class__",
+        "(lambda: 1)()",
+        "open('x')",
+        "f0 if f0 else f0",
+        "[f0]",
+        "f0 @ f0",
+    ):
         with pytest.raises(SourceError):
             evaluate(bad, f)
     with pytest.raises(SourceError, match="unknown field 'f9'; available fields: f0, f1"):
@@ -75,7 +82,9 @@ def _mats(r):
 
 
 def test_mmg_needs_a_choice_and_lists_the_fields(data_dir):
-    with pytest.raises(SourceError, match=r"which metric\? .*available fields: f0 \(scalar\), f1 \(vector\).*f8 \(tensor\)"):
+    with pytest.raises(
+        SourceError, match=r"which metric\? .*available fields: f0 \(scalar\), f1 \(vector\).*f8 \(tensor\)"
+    ):
         load_field(str(data_dir / MMG))
     ms = load_source(str(data_dir / MMG))
     assert ms.metric is None and list(ms.fields) == [f"f{k}" for k in range(9)]
@@ -105,10 +114,15 @@ def test_portrait_is_a_grid_field(data_dir):
     assert ms.description["method"] == "gaussian" and ms.description["sigma_px"] == 2.0
     s10 = load_source(str(data_dir / PORTRAIT), smooth=10, relax=0.1)
     # smoothing lowers the anisotropy spread (the paper's Fig. 11 observation)
-    an0 = np.hypot(0.5 * (ms.metric[:, 0] - ms.metric[:, 2]), ms.metric[:, 1]) / (0.5 * (ms.metric[:, 0] + ms.metric[:, 2]))
+    an0 = np.hypot(0.5 * (ms.metric[:, 0] - ms.metric[:, 2]), ms.metric[:, 1]) / (
+        0.5 * (ms.metric[:, 0] + ms.metric[:, 2])
+    )
     m = s10.metric
     an10 = np.hypot(0.5 * (m[:, 0] - m[:, 2]), m[:, 1]) / (0.5 * (m[:, 0] + m[:, 2]))
-    assert np.abs(np.diff(an10.reshape(986, 903), axis=1)).mean() < 0.7 * np.abs(np.diff(an0.reshape(986, 903), axis=1)).mean()
+    assert (
+        np.abs(np.diff(an10.reshape(986, 903), axis=1)).mean()
+        < 0.7 * np.abs(np.diff(an0.reshape(986, 903), axis=1)).mean()
+    )
 
 
 def test_complexity_option(tmp_path):
@@ -122,7 +136,9 @@ def test_complexity_option(tmp_path):
 
 
 def test_operations_applied_in_order(tmp_path):
-    path = small_case(tmp_path, tensors=lambda v: np.column_stack([1 + 99 * (v[:, 0] > 0.5), 0 * v[:, 0], np.ones(len(v))]))
+    path = small_case(
+        tmp_path, tensors=lambda v: np.column_stack([1 + 99 * (v[:, 0] > 0.5), 0 * v[:, 0], np.ones(len(v))])
+    )
     base = load_source(path)
     assert base.description["field"] == "f0"
     sm = load_source(path, smooth=5, relax=0.5)
@@ -159,8 +175,11 @@ def test_non_spd_metric_and_fix_spd(tmp_path):
         return m
 
     path = small_case(tmp_path, tensors=tens)
-    with pytest.raises(MetricError, match=r"field f0: 2 of 64 tensors are NaN/infinite or not symmetric positive-definite; "
-                                          r"the first is at vertex 4 .*--fix-spd"):  # row 3, numbered from 1 as Medit does
+    with pytest.raises(
+        MetricError,
+        match=r"field f0: 2 of 64 tensors are NaN/infinite or not symmetric positive-definite; "
+        r"the first is at vertex 4 .*--fix-spd",
+    ):  # row 3, numbered from 1 as Medit does
         load_field(path)
     f = load_field(path, fix_spd=True)
     assert (np.linalg.eigvalsh(_mats(f.tensors)) > 0).all()
@@ -257,10 +276,18 @@ def _bad_inputs(tmp_path, data_dir):
     (src / "bad.jpg").write_bytes(b"\xff\xd8\xff\xe0 truncated jpeg")
     return [
         ("truncated mesh", [str(src / "trunc.mesh")], r"trunc\.mesh:\d+: file ends early"),
-        ("vertex counts differ", [str(src / "count.mesh")], r"count\.sol:\d+: the solution has 34 vertices but the mesh has 36"),
+        (
+            "vertex counts differ",
+            [str(src / "count.mesh")],
+            r"count\.sol:\d+: the solution has 34 vertices but the mesh has 36",
+        ),
         ("non-SPD tensors", [str(src / "spd.mesh")], r"1 of 36 tensors .* the first is at vertex 8 .*--fix-spd"),
         ("NaN in solution", [str(src / "nan.mesh")], r"1 values are NaN or infinite; the first at vertex 5"),
-        ("unknown field", [str(data_dir / MMG), "--hessian-of", "f9"], r"unknown field 'f9'; available fields: f0, f1, .*f8"),
+        (
+            "unknown field",
+            [str(data_dir / MMG), "--hessian-of", "f9"],
+            r"unknown field 'f9'; available fields: f0, f1, .*f8",
+        ),
         ("unreadable image", [str(src / "bad.jpg")], r"bad\.jpg: not a readable image"),
     ]
 

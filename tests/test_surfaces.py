@@ -16,8 +16,7 @@ import pytest
 
 from engine.cli import main
 from engine.errors import Cancelled, MetricError, ParameterError, SourceError
-from engine.fields3d import (GridField3D, SizeExpression, SphericalField, eigen3, load_grid3d, sample_grid3d,
-                             save_grid3d)
+from engine.fields3d import GridField3D, SizeExpression, SphericalField, eigen3, load_grid3d, sample_grid3d, save_grid3d
 from engine.surfaces import cut_away, load_surfaces_npz, tensor_surfaces
 
 RES = 64
@@ -106,6 +105,7 @@ def test_families_are_numbered_by_size(centred):
     field, result = centred
     assert [f.family for f in result.families] == [0, 1, 2]
     from engine.fields3d import grid_nodes
+
     nodes = grid_nodes(field.bbox, (RES, RES, RES)).reshape(-1, 3)
     want = np.median(field.sizes(nodes), axis=0)  # (h_r, h_θ, h_φ): radial sizes are the smallest
     got = [f.stats["size_median"] for f in result.families]
@@ -185,7 +185,7 @@ def twisted_grid(k=2.0, n=33):
     e2 = np.stack([-np.sin(a), np.cos(a), 0 * a], -1)
     e3 = np.stack([0 * a, 0 * a, 1 + 0 * a], -1)
     h = (0.2, 0.3, 0.4)
-    m = sum(np.einsum("...i,...j->...ij", e, e) / hk ** 2 for e, hk in zip((e1, e2, e3), h))
+    m = sum(np.einsum("...i,...j->...ij", e, e) / hk**2 for e, hk in zip((e1, e2, e3), h))
     rows = np.stack([m[..., 0, 0], m[..., 0, 1], m[..., 0, 2], m[..., 1, 1], m[..., 1, 2], m[..., 2, 2]], -1)
     return GridField3D(rows, origin=(-1, -1, -1), spacing=(x[1] - x[0],) * 3, name="twisted"), h
 
@@ -244,8 +244,9 @@ def test_bad_parameters():
 def test_cancel_and_progress():
     seen = []
     with pytest.raises(Cancelled):
-        tensor_surfaces(SphericalField(), resolution=16, progress=lambda f, m: seen.append(f),
-                        cancel=lambda: len(seen) >= 2)
+        tensor_surfaces(
+            SphericalField(), resolution=16, progress=lambda f, m: seen.append(f), cancel=lambda: len(seen) >= 2
+        )
     assert seen == sorted(seen) and len(seen) == 2
 
 
@@ -261,10 +262,10 @@ def test_cut_away_octant_and_half():
     v2, f2, s2 = cut_away(v, f, sid, "octant", (0, 0, 0))  # triangle 1 lies in the + + + octant
     assert set(s2.tolist()) == {0} and _area(v2, f2) == pytest.approx(0.5)
     v3, f3, s3 = cut_away(v, f, sid, "octant", (0, 0, 0), signs=(-1, -1, -1))  # a 0.2² corner of 0
-    assert set(s3.tolist()) == {0, 1} and _area(v3, f3) == pytest.approx(1.0 - 0.2 ** 2)
+    assert set(s3.tolist()) == {0, 1} and _area(v3, f3) == pytest.approx(1.0 - 0.2**2)
     v4, f4, s4 = cut_away(v, f, sid, "half", (0.5, 0, 0), axis="x", signs=(-1, 1, 1))  # x < 0.5 goes
     assert (v4[f4][..., 0] >= 0.5 - 1e-12).all() and set(s4.tolist()) == {0, 1}
-    assert _area(v4, f4) == pytest.approx(0.5 * 0.3 ** 2 + 0.5)
+    assert _area(v4, f4) == pytest.approx(0.5 * 0.3**2 + 0.5)
     with pytest.raises(ParameterError):
         cut_away(v, f, sid, "wedge")
 
@@ -276,22 +277,29 @@ def test_spherical_field_eigen_structure():
     field = SphericalField(center=(0.3, 0.1, -0.2), hr="0.1+0.05*r", h_theta=10, h_phi=20)
     p = np.random.default_rng(1).uniform(-1, 1, (200, 3))
     lam, vec = eigen3(field.metric(p))
-    np.testing.assert_allclose(np.sort(lam ** -0.5, axis=1), np.sort(field.sizes(p), axis=1), rtol=1e-10)
+    np.testing.assert_allclose(np.sort(lam**-0.5, axis=1), np.sort(field.sizes(p), axis=1), rtol=1e-10)
     r, frame = field.spherical_frame(p)
     np.testing.assert_allclose(field.sizes(p)[:, 0], 0.1 + 0.05 * r)
     # e_r is the eigenvector of h_r
     m = field.metric(p)
     er = frame[:, :, 0]
     from engine.fields3d import rows_to_matrices
-    np.testing.assert_allclose(np.einsum("nij,nj->ni", rows_to_matrices(m), er), er / (0.1 + 0.05 * r[:, None]) ** 2, rtol=1e-9)
+
+    np.testing.assert_allclose(
+        np.einsum("nij,nj->ni", rows_to_matrices(m), er), er / (0.1 + 0.05 * r[:, None]) ** 2, rtol=1e-9
+    )
     assert np.isnan(field.metric([[5.0, 0, 0]])).all()
     np.testing.assert_allclose(field.with_size_scale(2.0).metric(p), m / 4.0)
 
 
 def test_size_expression_is_safe_and_checked():
     assert SizeExpression("max(0.1, 0.2*r)")(np.array([0.0, 1.0])).tolist() == [0.1, 0.2]
-    for bad, what in (("__import__('os')", "not allowed|unknown|only"), ("x+1", "unknown name"),
-                      ("r.real", "not allowed"), ("1 +", "not an expression")):
+    for bad, what in (
+        ("__import__('os')", "not allowed|unknown|only"),
+        ("x+1", "unknown name"),
+        ("r.real", "not allowed"),
+        ("1 +", "not an expression"),
+    ):
         with pytest.raises(ParameterError, match=what):
             SizeExpression(bad)
     with pytest.raises(ParameterError, match="positive"):
@@ -309,7 +317,9 @@ def test_grid_field_trilinear_is_exact_on_affine_tensors():
     # log interpolation reproduces a constant tensor and stays SPD between different ones
     glog = GridField3D(rows, origin=(0, 0, 0), spacing=(0.25, 0.2, 2 / 3), interpolation="log")
     np.testing.assert_allclose(glog.metric([[0, 0, 0]]), rows[:1, :1, :1].reshape(1, 6), rtol=1e-10)
-    assert (np.linalg.eigvalsh(__import__("engine.fields3d", fromlist=["x"]).rows_to_matrices(glog.metric(p))) > 0).all()
+    assert (
+        np.linalg.eigvalsh(__import__("engine.fields3d", fromlist=["x"]).rows_to_matrices(glog.metric(p))) > 0
+    ).all()
 
 
 def test_grid_file_round_trip(tmp_path):
@@ -346,8 +356,24 @@ def test_grid_file_errors_name_the_problem(tmp_path):
 def test_cli_writes_documented_arrays(tmp_path, capsys):
     out = tmp_path / "s.npz"
     grid = tmp_path / "grid.npz"
-    rc = main(["surfaces", "spherical", "--center", "0.1", "0", "0", "--resolution", "24", "-o", str(out),
-               "--cut", "octant", "--save-grid", str(grid)])
+    rc = main(
+        [
+            "surfaces",
+            "spherical",
+            "--center",
+            "0.1",
+            "0",
+            "0",
+            "--resolution",
+            "24",
+            "-o",
+            str(out),
+            "--cut",
+            "octant",
+            "--save-grid",
+            str(grid),
+        ]
+    )
     assert rc == 0
     assert "family 2:" in capsys.readouterr().out
     with np.load(out) as z:
@@ -394,6 +420,7 @@ def test_cut_away_splits_triangles_exactly():
     assert area.sum() == pytest.approx(0.75)
     # shared cut vertices: the remaining mesh stays connected
     from engine.surfaces import surface_components
+
     assert surface_components(len(v3), f3)[1].tolist() == [len(f3)]
 
 
@@ -403,7 +430,8 @@ def test_eigen3_agrees_with_lapack():
     lam = np.exp(rng.uniform(-8, 8, (500, 3)))
     lam[:50, 1] = lam[:50, 0]  # repeated eigenvalues
     from engine.fields3d import frame_to_rows, rows_to_matrices
-    rows = frame_to_rows(lam ** -0.5, q)
+
+    rows = frame_to_rows(lam**-0.5, q)
     rows[7] = np.nan
     got_lam, got_vec = eigen3(rows)
     want = np.linalg.eigh(rows_to_matrices(np.nan_to_num(rows)))[0][:, ::-1]
@@ -415,7 +443,9 @@ def test_eigen3_agrees_with_lapack():
     # M v = λ v and V orthonormal
     mv = np.einsum("nij,njk->nik", m, got_vec[ok])
     assert (np.abs(mv - got_vec[ok] * got_lam[ok][:, None, :]) <= 1e-12 * scale[:, :, None]).all()
-    np.testing.assert_allclose(np.einsum("nji,njk->nik", got_vec[ok], got_vec[ok]), np.broadcast_to(np.eye(3), (499, 3, 3)), atol=1e-12)
+    np.testing.assert_allclose(
+        np.einsum("nji,njk->nik", got_vec[ok], got_vec[ok]), np.broadcast_to(np.eye(3), (499, 3, 3)), atol=1e-12
+    )
     assert (np.diff(got_lam[ok], axis=1) <= 0).all()
 
 
@@ -448,13 +478,16 @@ def cylindrical_grid(n=49):
     h_φ = 30°·ρ, h_z = 0.3. Its surfaces are cylinders, half-planes and planes z = const — the
     same method, with nothing spherical about it."""
     from engine.fields3d import frame_to_rows, grid_nodes
+
     p = grid_nodes(DEFAULT_BOX3, (n, n, n)).reshape(-1, 3)
     x, y = p[:, 0], p[:, 1]
     rho = np.hypot(x, y)
     on_axis = rho == 0
     rs = np.where(on_axis, 1.0, rho)
     cx, cy = np.where(on_axis, 1.0, x / rs), np.where(on_axis, 0.0, y / rs)
-    frame = np.stack([np.stack([cx, cy, 0 * x], 1), np.stack([-cy, cx, 0 * x], 1), np.tile([0, 0, 1.0], (len(p), 1))], 2)
+    frame = np.stack(
+        [np.stack([cx, cy, 0 * x], 1), np.stack([-cy, cx, 0 * x], 1), np.tile([0, 0, 1.0], (len(p), 1))], 2
+    )
     sizes = np.stack([0.1 + 0.05 * rho, np.radians(30) * np.maximum(rho, 0.05), np.full(len(p), 0.3)], 1)
     rows = frame_to_rows(sizes, frame).reshape(n, n, n, 6)
     return GridField3D(rows, (-1, -1, -1), (2 / (n - 1),) * 3, name="cylindrical")

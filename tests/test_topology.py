@@ -65,10 +65,10 @@ def grid_mesh(x0, x1, y0, y1, nx, ny, jitter=0.0, seed=1):
     return V, T.grid_triangles(nx, ny)
 
 
-P0 = np.array([0.3141592653589, -0.2718281828459])   # off every vertex of the meshes below
-TRISECTOR_GRAD = (1.0, 0.0, 0.0, -1.0)                 # a = x, b = −y
-WEDGE1_GRAD = (1.0, 0.0, 0.0, 1.0)                      # a = x, b = y: one separatrix
-WEDGE3_GRAD = (1.0, 0.0, 0.0, 3.0)                      # a = x, b = 3y: three radial directions
+P0 = np.array([0.3141592653589, -0.2718281828459])  # off every vertex of the meshes below
+TRISECTOR_GRAD = (1.0, 0.0, 0.0, -1.0)  # a = x, b = −y
+WEDGE1_GRAD = (1.0, 0.0, 0.0, 1.0)  # a = x, b = y: one separatrix
+WEDGE3_GRAD = (1.0, 0.0, 0.0, 3.0)  # a = x, b = 3y: three radial directions
 # major rays (degrees) of the unrotated fields, from f(θ) = b̂ cos 2θ − â sin 2θ = 0, â cos 2θ + b̂ sin 2θ > 0
 MAJOR_RAYS = {TRISECTOR_GRAD: [0.0, 120.0, 240.0], WEDGE1_GRAD: [0.0], WEDGE3_GRAD: [0.0, 30.0, 330.0]}
 KIND = {TRISECTOR_GRAD: T.TRISECTOR, WEDGE1_GRAD: T.WEDGE, WEDGE3_GRAD: T.WEDGE}
@@ -105,12 +105,11 @@ def angular_match(found, expected):
 def family_direction_error(field, rows, rho=1e-3):
     """Per seed row: |sin| of the angle between its direction and its family's eigenvector at
     a point a distance rho along the ray (a separatrix ray is an eigenvector direction)."""
-    p = rows[:, :2] + rho * rows[:, 3:5]      # rows start on the ray already
+    p = rows[:, :2] + rho * rows[:, 3:5]  # rows start on the ray already
     m = field.metric(p)
     a = 0.5 * (m[:, 0] - m[:, 2])
     phi = 0.5 * np.arctan2(m[:, 1], a)
-    e = np.where(rows[:, 2:3] == 0, np.stack([np.cos(phi), np.sin(phi)], 1),
-                 np.stack([-np.sin(phi), np.cos(phi)], 1))
+    e = np.where(rows[:, 2:3] == 0, np.stack([np.cos(phi), np.sin(phi)], 1), np.stack([-np.sin(phi), np.cos(phi)], 1))
     return np.abs(e[:, 0] * rows[:, 4] - e[:, 1] * rows[:, 3])
 
 
@@ -131,9 +130,9 @@ def test_linear_point_location_kind_and_separatrices_follow_rotation(grad, alpha
     assert topo["degenerate_unstable"].tolist() == [0]
     rows = topo["separatrix_seeds"]
     start = rows[:, :2] - pts[0]
-    assert np.all(np.hypot(*start.T) <= 1e-3 * 0.25)       # a 1000th of a background cell
+    assert np.all(np.hypot(*start.T) <= 1e-3 * 0.25)  # a 1000th of a background cell
     assert np.abs(start[:, 0] * rows[:, 4] - start[:, 1] * rows[:, 3]).max() <= 1e-15
-    assert np.all((start * rows[:, 3:5]).sum(axis=1) > 0)   # on the ray, not behind the point
+    assert np.all((start * rows[:, 3:5]).sum(axis=1) > 0)  # on the ray, not behind the point
     expected = np.array(MAJOR_RAYS[grad]) + alpha_deg
     assert angular_match(ray_angles_deg(rows, 0), expected) <= 1e-6
     # every major ray has the opposite minor ray
@@ -165,7 +164,7 @@ def test_separatrix_roots_match_a_dense_scan_for_random_gradients():
     out = np.empty(3)
     for ax, ay, bx, by in rng.normal(size=(300, 4)):
         f = (bx * c + by * s) * np.cos(2 * th) - (ax * c + ay * s) * np.sin(2 * th)
-        fe = np.append(f, -f[0])                       # f(π) = −f(0)
+        fe = np.append(f, -f[0])  # f(π) = −f(0)
         expected = th[np.flatnonzero(np.sign(fe[1:]) != np.sign(fe[:-1]))]
         n = T.separatrix_angles(ax, ay, bx, by, out)
         assert n in (1, 3)
@@ -184,7 +183,7 @@ def sine_field(t=3.0):
 
 SINE_BOX = (-0.5, -0.5, 2 * np.pi + 0.5, np.pi + 0.5)
 SINE_POINTS = np.array([(k * np.pi, l * np.pi) for k in range(3) for l in range(2)])
-SINE_KINDS = np.array([(k + l) % 2 for k in range(3) for l in range(2)])   # 0 wedge, 1 trisector
+SINE_KINDS = np.array([(k + l) % 2 for k in range(3) for l in range(2)])  # 0 wedge, 1 trisector
 
 
 def match_points(found, expected):
@@ -204,8 +203,11 @@ def test_several_points_of_both_kinds(kind, tol):
         field = P1Field(V, tris, fn(V[:, 0], V[:, 1]))
     else:
         V, _ = grid_mesh(SINE_BOX[0], SINE_BOX[2], SINE_BOX[1], SINE_BOX[3], 151, 81)
-        field = GridField(fn(V[:, 0], V[:, 1]).reshape(81, 151, 3), origin=SINE_BOX[:2],
-                          spacing=((SINE_BOX[2] - SINE_BOX[0]) / 150, (SINE_BOX[3] - SINE_BOX[1]) / 80))
+        field = GridField(
+            fn(V[:, 0], V[:, 1]).reshape(81, 151, 3),
+            origin=SINE_BOX[:2],
+            spacing=((SINE_BOX[2] - SINE_BOX[0]) / 150, (SINE_BOX[3] - SINE_BOX[1]) / 80),
+        )
     topo = T.compute_topology(field)
     pts, kinds = topo["degenerate_points"], topo["degenerate_kind"]
     assert len(pts) == 6
@@ -220,9 +222,9 @@ def test_several_points_of_both_kinds(kind, tol):
 
 
 def test_isolation_is_the_metric_distance_to_the_nearest_point_and_filters_seeds():
-    fn = sine_field()                       # t = 3: h = 1/√3 at the points, π apart
+    fn = sine_field()  # t = 3: h = 1/√3 at the points, π apart
     V, tris = grid_mesh(SINE_BOX[0], SINE_BOX[2], SINE_BOX[1], SINE_BOX[3], 151, 81, jitter=0.2)
-    field = P1Field(V, tris, fn(V[:, 0], V[:, 1])).with_size_scale(3.0)   # h = √3
+    field = P1Field(V, tris, fn(V[:, 0], V[:, 1])).with_size_scale(3.0)  # h = √3
     topo = T.compute_topology(field)
     assert np.allclose(topo["degenerate_isolation"], np.pi / np.sqrt(3.0), rtol=2e-3)
     assert np.allclose(T.compute_topology(field.with_size_scale(1.0))["degenerate_isolation"], 4.0)  # capped
@@ -241,7 +243,7 @@ def pair_field(eps, t=1.0, b_of=lambda x, y: y):
 
 @pytest.mark.parametrize("eps,cancelled", [(0.3, True), (0.45, True), (0.55, False), (1.5, False)])
 def test_close_wedge_trisector_pairs_cancel_and_are_not_seeded(eps, cancelled):
-    field = pair_field(eps)                     # h = 1: the pair is 2·eps metric units apart
+    field = pair_field(eps)  # h = 1: the pair is 2·eps metric units apart
     topo = T.compute_topology(field)
     pts, kinds = topo["degenerate_points"], topo["degenerate_kind"]
     order = np.argsort(pts[:, 0])
@@ -418,9 +420,9 @@ def distance_to_polylines(p, pts, offsets):
     """Euclidean distance from each point p (n, 2) to the nearest segment of the polylines."""
     best = np.full(len(p), np.inf)
     for c in range(len(offsets) - 1):
-        q = pts[offsets[c]:offsets[c + 1]]
+        q = pts[offsets[c] : offsets[c + 1]]
         a, ab = q[:-1], q[1:] - q[:-1]
-        t = ((p[:, None, :] - a[None]) * ab[None]).sum(2) / np.maximum((ab ** 2).sum(1), 1e-300)[None]
+        t = ((p[:, None, :] - a[None]) * ab[None]).sum(2) / np.maximum((ab**2).sum(1), 1e-300)[None]
         foot = a[None] + np.clip(t, 0.0, 1.0)[..., None] * ab[None]
         best = np.minimum(best, np.hypot(*(p[:, None, :] - foot).transpose(2, 0, 1)).min(axis=1))
     return best
@@ -430,8 +432,9 @@ def test_eq13_lines_end_cleanly_at_the_degenerate_curves():
     """Paper §4.1 (Fig. 6): across h1(x) = h2(y) the major family swaps directions; the paper's lines
     were stopped early there by perpendicular lines of the same family (proximity). Here they run
     up to the curve and stop on the anisotropy, and proximity stops are rare."""
-    from engine.pseudomesh import STOP_ANISOTROPY, STOP_DIRECTION, STOP_DOMAIN, STOP_PROXIMITY
     from engine.placement import trace
+    from engine.pseudomesh import STOP_ANISOTROPY, STOP_DIRECTION, STOP_DOMAIN, STOP_PROXIMITY
+
     field = AnalyticField("eq13")
     pm = trace(field, seed=0)
     cp, co = pm.extras["degenerate_curves_points"], pm.extras["degenerate_curves_offsets"]
@@ -439,10 +442,10 @@ def test_eq13_lines_end_cleanly_at_the_degenerate_curves():
     ends = np.concatenate([pm.points[pm.offsets[:-1]], pm.points[pm.offsets[1:] - 1]])
     why = np.concatenate([pm.stop_reason[:, 0], pm.stop_reason[:, 1]])
     m = field.metric(ends)
-    h = 1.0 / np.sqrt(np.maximum(m[:, 0], m[:, 2]))            # the smaller size at each end
+    h = 1.0 / np.sqrt(np.maximum(m[:, 0], m[:, 2]))  # the smaller size at each end
     d = distance_to_polylines(ends, cp, co) / h
     near = d < 1.0
-    assert near.sum() >= 0.5 * len(ends)                       # the curves are where lines end
+    assert near.sum() >= 0.5 * len(ends)  # the curves are where lines end
     clean = np.isin(why, [STOP_ANISOTROPY, STOP_DIRECTION, STOP_DOMAIN])
     assert clean[near].mean() >= 0.95, dict(zip(*np.unique(why[near], return_counts=True)))
     # a line that stops on the anisotropy does so at a curve, not before it
@@ -457,7 +460,7 @@ def test_rotated_diagonal_p1_metric_has_exact_degenerate_curves():
     m = np.stack([1.5 + V[:, 0] ** 2, 0 * V[:, 0], 1.5 + V[:, 1] ** 2], axis=1)
     field = P1Field(V, tris, m)
     topo = T.compute_topology(field)
-    pts, off = topo["degenerate_curves_points"], topo["degenerate_curves_offsets"]
+    pts = topo["degenerate_curves_points"]
     assert len(pts) > 20 and len(topo["degenerate_points"]) == 0
     mm = field.metric(pts)
     assert np.abs(mm[:, 0] - mm[:, 2]).max() <= 1e-12 * mm[:, 0].max()
@@ -508,10 +511,12 @@ def test_eq12_has_no_isotropic_region_and_no_message():
 
 def annulus_field(r1, r2, k=0.5, t=2.0):
     """Isotropic exactly where r1 < ρ < r2 (ρ the distance to the origin), anisotropic elsewhere."""
+
     def fn(x, y):
         rho = np.hypot(x, y)
         a = k * (np.maximum(r1 - rho, 0.0) + np.maximum(rho - r2, 0.0))
         return tensors_from_deviator(a, 0.3 * a, t + 0 * x)
+
     return fn
 
 
@@ -555,11 +560,12 @@ def test_isotropic_region_touching_the_boundary_is_closed_along_it():
     assert len(off) == 2
     assert T.ring_areas(pts, off)[0] == pytest.approx(0.26, rel=1e-9)
     assert float(topo["isotropic_area_share"]) == pytest.approx(0.26, rel=1e-9)
-    assert len(pts) <= 8      # straight boundary runs are simplified
+    assert len(pts) <= 8  # straight boundary runs are simplified
 
 
 def test_structured_grid_neighbours_match_the_generic_ones():
     from engine.fields import triangle_neighbours
+
     for nx, ny in [(2, 2), (3, 2), (5, 4), (7, 9)]:
         assert np.array_equal(T.grid_neighbours(nx, ny), triangle_neighbours(T.grid_triangles(nx, ny)))
 
@@ -589,8 +595,9 @@ def test_inputs_are_not_modified():
 # ----------------------------------------------------------------------------------------------
 def run_cli(*args, tmp_path):
     env = dict(__import__("os").environ, PYTHONPATH=str(ROOT))
-    return subprocess.run([sys.executable, "-m", "engine", *args], cwd=tmp_path, env=env,
-                          capture_output=True, text=True, timeout=600)
+    return subprocess.run(
+        [sys.executable, "-m", "engine", *args], cwd=tmp_path, env=env, capture_output=True, text=True, timeout=600
+    )
 
 
 def test_cli_topology_writes_the_npz_arrays(tmp_path):
@@ -599,9 +606,14 @@ def test_cli_topology_writes_the_npz_arrays(tmp_path):
     assert r.returncode == 0, r.stderr
     summary = json.loads(r.stdout)
     with np.load(out) as z:
-        for key, dtype in [("degenerate_points", np.float64), ("degenerate_kind", np.int8),
-                           ("degenerate_curves_points", np.float64), ("degenerate_curves_offsets", np.int64),
-                           ("isotropic_regions_points", np.float64), ("isotropic_regions_offsets", np.int64)]:
+        for key, dtype in [
+            ("degenerate_points", np.float64),
+            ("degenerate_kind", np.int8),
+            ("degenerate_curves_points", np.float64),
+            ("degenerate_curves_offsets", np.int64),
+            ("isotropic_regions_points", np.float64),
+            ("isotropic_regions_offsets", np.int64),
+        ]:
             assert z[key].dtype == dtype, key
         assert z["degenerate_points"].shape == (0, 2)
         assert len(z["degenerate_curves_offsets"]) - 1 == summary["degenerate_curves"] >= 1
@@ -633,6 +645,7 @@ def test_cli_errors_exit_2_without_output(tmp_path):
 @pytest.fixture(scope="module")
 def sine_p1_traces():
     from engine.placement import trace
+
     fn = sine_field()
     V, tris = grid_mesh(SINE_BOX[0], SINE_BOX[2], SINE_BOX[1], SINE_BOX[3], 61, 31, jitter=0.2)
     field = P1Field(V, tris, fn(V[:, 0], V[:, 1])).with_size_scale(0.3)
@@ -683,25 +696,25 @@ def test_eq13_degenerate_curves_cross_where_they_meet():
         d = np.hypot(pts[:, 0] - q[0], pts[:, 1] - q[1])
         assert (d <= 1e-3).sum() >= 2, f"the curves do not meet at {q}: nearest vertices {np.sort(d)[:3]}"
     h1, h2 = eq13_sizes(pts)
-    assert np.all(np.abs(h1 - h2) <= 1e-3 * np.minimum(h1, h2))        # still on h1 = h2
+    assert np.all(np.abs(h1 - h2) <= 1e-3 * np.minimum(h1, h2))  # still on h1 = h2
 
 
 def _hyperbola_grid(c):
     """A grid metric whose deviator is (x·y − c, 0): degenerate curves x·y = c (the axes for c = 0)."""
     from engine.fields import GridField
+
     xs = -1.03 + 0.1 * np.arange(21)
     ys = -0.97 + 0.1 * np.arange(21)
     X, Y = np.meshgrid(xs, ys)
     a = X * Y - c
-    return GridField(np.stack([2.0 + a, np.zeros_like(a), 2.0 - a], axis=-1), origin=(xs[0], ys[0]),
-                     spacing=(0.1, 0.1))
+    return GridField(np.stack([2.0 + a, np.zeros_like(a), 2.0 - a], axis=-1), origin=(xs[0], ys[0]), spacing=(0.1, 0.1))
 
 
 def test_crossing_curves_are_joined_and_a_real_gap_is_kept():
     pts, off = T.degenerate_curves(_hyperbola_grid(0.0))
-    assert np.hypot(pts[:, 0], pts[:, 1]).min() <= 1e-6          # the axes cross at the origin
+    assert np.hypot(pts[:, 0], pts[:, 1]).min() <= 1e-6  # the axes cross at the origin
     assert np.all(np.abs(pts[:, 0] * pts[:, 1]) <= 1e-9)
-    c = 0.003                                                    # branches 2·√(2c) ≈ 0.15 apart (1.5 cells)
+    c = 0.003  # branches 2·√(2c) ≈ 0.15 apart (1.5 cells)
     pts, off = T.degenerate_curves(_hyperbola_grid(c))
-    assert np.all(np.abs(pts[:, 0] * pts[:, 1] - c) <= 1e-9)     # nothing moved off the curves
+    assert np.all(np.abs(pts[:, 0] * pts[:, 1] - c) <= 1e-9)  # nothing moved off the curves
     assert np.hypot(pts[:, 0], pts[:, 1]).min() >= 0.9 * np.sqrt(2 * c)

@@ -10,6 +10,7 @@ from ..numba_setup import cache_dir
 
 class METRIC_PSEUDOMESH_OT_clear_numba_cache(bpy.types.Operator):
     """Delete the compiled engine kernels (they are compiled again on the next run)"""
+
     bl_idname = "metric_pseudomesh.clear_numba_cache"
     bl_label = "Clear Compiled Kernels"
 

@@ -20,6 +20,7 @@ COMPILE_NOTICE = "Metric Pseudo-Mesh: compiling the engine (first run, up to a m
 
 def reported(method):
     """Turn engine/input errors (and unexpected ones) into operator reports; never a traceback."""
+
     @functools.wraps(method)
     def wrapper(self, context, *args):
         err = errors()
@@ -31,7 +32,7 @@ def reported(method):
         except err.EngineError as exc:
             self.report({"ERROR"}, str(exc))
             return {"CANCELLED"}
-        except OSError as exc:   # a file that cannot be written or read: the user's to fix
+        except OSError as exc:  # a file that cannot be written or read: the user's to fix
             where = f"{exc.filename}: " if getattr(exc, "filename", None) else ""
             self.report({"ERROR"}, f"{where}{exc.strerror or exc}")
             return {"CANCELLED"}
@@ -39,6 +40,7 @@ def reported(method):
             traceback.print_exc()
             self.report({"ERROR"}, f"unexpected {type(exc).__name__}: {exc} (see the console)")
             return {"CANCELLED"}
+
     return wrapper
 
 
@@ -75,7 +77,7 @@ def mesh_from_arrays(name, vertices, faces_tris=None, grid_shape=None, z=0.0):
     mesh.vertices.foreach_set("co", co.reshape(-1))
     if grid_shape is not None:
         ny, nx = grid_shape
-        j, i = np.mgrid[0:ny - 1, 0:nx - 1]
+        j, i = np.mgrid[0 : ny - 1, 0 : nx - 1]
         k = (j * nx + i).ravel()
         loops = np.stack([k, k + 1, k + nx + 1, k + nx], axis=1)
     else:

@@ -11,12 +11,16 @@ from .common import reported
 
 class METRIC_PSEUDOMESH_OT_add_glyphs(bpy.types.Operator):
     """Show the metric as ellipses (Geometry Nodes "Metric Glyphs") on a "<source> glyphs" curves object"""
+
     bl_idname = "metric_pseudomesh.add_glyphs"
     bl_label = "Add Glyphs"
     bl_options = {"REGISTER", "UNDO"}
 
-    in_place: BoolProperty(name="On the Object Itself", default=False,  # undo: see docs/blender-addon.md
-                           description="Add the modifier to the source object instead of a '<source> glyphs' curves object reading it")
+    in_place: BoolProperty(
+        name="On the Object Itself",
+        default=False,  # undo: see docs/blender-addon.md
+        description="Add the modifier to the source object instead of a '<source> glyphs' curves object reading it",
+    )
 
     @reported
     def execute(self, context):
@@ -35,7 +39,7 @@ class METRIC_PSEUDOMESH_OT_add_glyphs(bpy.types.Operator):
         source = None
         if self.in_place:
             target = obj
-        else:   # a Curves object (Cycles renders curves only there) reading the source's vertices
+        else:  # a Curves object (Cycles renders curves only there) reading the source's vertices
             source = obj
             name = f"{obj.name} glyphs"
             target = bpy.data.objects.get(name)
@@ -49,13 +53,23 @@ class METRIC_PSEUDOMESH_OT_add_glyphs(bpy.types.Operator):
         mat = curves.flat_material("Metric glyph", (0.05, 0.05, 0.05))
         if not target.data.materials:
             target.data.materials.append(mat)
-        glyphs.add_glyphs(target, attribute=s.metric_attribute, scale=s.glyph_scale,
-                          resolution=s.glyph_resolution, density=s.glyph_density,
-                          line_width=width, material=mat, source=source)
+        glyphs.add_glyphs(
+            target,
+            attribute=s.metric_attribute,
+            scale=s.glyph_scale,
+            resolution=s.glyph_resolution,
+            density=s.glyph_density,
+            line_width=width,
+            material=mat,
+            source=source,
+        )
         self.report({"INFO"}, f"{target.name}: Metric Glyphs on attribute {s.metric_attribute!r}")
         if n_bad:
-            self.report({"WARNING"}, f"mesh {obj.name!r}, attribute {s.metric_attribute!r}: {n_bad} of "
-                                     f"{len(tensors)} tensors are not symmetric positive-definite; they get no glyph")
+            self.report(
+                {"WARNING"},
+                f"mesh {obj.name!r}, attribute {s.metric_attribute!r}: {n_bad} of "
+                f"{len(tensors)} tensors are not symmetric positive-definite; they get no glyph",
+            )
         return {"FINISHED"}
 
 

@@ -17,17 +17,28 @@ from .common import link_new_object, mesh_from_arrays, notice_compile, reported
 
 class METRIC_PSEUDOMESH_OT_add_analytic_metric(bpy.types.Operator):
     """Add a grid mesh over [0, 7] × [0, 9] with a `metric` attribute sampled from a paper metric"""
+
     bl_idname = "metric_pseudomesh.add_analytic_metric"
     bl_label = "Add Analytic Metric"
     bl_options = {"REGISTER", "UNDO"}
 
-    metric: EnumProperty(name="Metric", default="eq13", items=[
-        ("eq11", "Eq. 11", "Isotropic, size h(y) from 1 to 0.05"),
-        ("eq12", "Eq. 12", "Eq. 11 made slightly anisotropic (ε)"),
-        ("eq13", "Eq. 13", "Anisotropic diagonal metric diag(h1(x)⁻², h2(y)⁻²)")])
+    metric: EnumProperty(
+        name="Metric",
+        default="eq13",
+        items=[
+            ("eq11", "Eq. 11", "Isotropic, size h(y) from 1 to 0.05"),
+            ("eq12", "Eq. 12", "Eq. 11 made slightly anisotropic (ε)"),
+            ("eq13", "Eq. 13", "Anisotropic diagonal metric diag(h1(x)⁻², h2(y)⁻²)"),
+        ],
+    )
     eps: FloatProperty(name="ε", default=0.01, min=-0.99, soft_max=1.0, description="Anisotropy of Eq. 12")
-    cells_per_unit: IntProperty(name="Cells per Unit", default=10, min=1, soft_max=100,
-                                description="Grid resolution (the grid spans 7 × 9 units)")
+    cells_per_unit: IntProperty(
+        name="Cells per Unit",
+        default=10,
+        min=1,
+        soft_max=100,
+        description="Grid resolution (the grid spans 7 × 9 units)",
+    )
 
     @reported
     def execute(self, context):
@@ -74,19 +85,29 @@ def _write_attribute(mesh, name, data_type, values):
 
 class METRIC_PSEUDOMESH_OT_import_metric(bpy.types.Operator, ImportHelper):
     """Import a metric or solution file (Medit .mesh/.sol, SU2, Gmsh, VTK, images) as a mesh with point attributes"""
+
     bl_idname = "metric_pseudomesh.import_metric"
     bl_label = "Import Metric"
     bl_options = {"REGISTER", "UNDO"}
 
-    filter_glob: StringProperty(default="*.mesh;*.meshb;*.su2;*.msh;*.pos;*.vtu;*.vtk;*.png;*.jpg;*.jpeg", options={"HIDDEN"})
-    metric_field: StringProperty(name="Metric Field", default="",
-                                 description="Tensor field to use as the `metric` attribute")
-    hessian_of: StringProperty(name="Hessian of", default="",
-                               description="Field or expression (e.g. norm(f1)/f4) whose Hessian metric (Eq. 5) "
-                                           "becomes the `metric` attribute; empty with no metric field: the "
-                                           "engine's default choice (SU2: mach, images: grey)")
-    solution_name: StringProperty(name="Solution Attribute", default="solution",
-                                  description="Name of the attribute holding an evaluated 'Hessian of' expression")
+    filter_glob: StringProperty(
+        default="*.mesh;*.meshb;*.su2;*.msh;*.pos;*.vtu;*.vtk;*.png;*.jpg;*.jpeg", options={"HIDDEN"}
+    )
+    metric_field: StringProperty(
+        name="Metric Field", default="", description="Tensor field to use as the `metric` attribute"
+    )
+    hessian_of: StringProperty(
+        name="Hessian of",
+        default="",
+        description="Field or expression (e.g. norm(f1)/f4) whose Hessian metric (Eq. 5) "
+        "becomes the `metric` attribute; empty with no metric field: the "
+        "engine's default choice (SU2: mach, images: grey)",
+    )
+    solution_name: StringProperty(
+        name="Solution Attribute",
+        default="solution",
+        description="Name of the attribute holding an evaluated 'Hessian of' expression",
+    )
 
     @reported
     def execute(self, context):
@@ -99,8 +120,9 @@ class METRIC_PSEUDOMESH_OT_import_metric(bpy.types.Operator, ImportHelper):
         if self.hessian_of and self.hessian_of not in data.fields:
             solution = engine("expressions").evaluate(self.hessian_of, data.fields)
         name = os.path.splitext(os.path.basename(self.filepath))[0]
-        mesh = mesh_from_arrays(name, data.vertices, data.triangles if data.grid_shape is None else None,
-                                grid_shape=data.grid_shape)
+        mesh = mesh_from_arrays(
+            name, data.vertices, data.triangles if data.grid_shape is None else None, grid_shape=data.grid_shape
+        )
         written = []
         if metric is not None:
             attributes.write_vector_attribute(mesh, attributes.METRIC_ATTRIBUTE, metric)
@@ -120,23 +142,31 @@ class METRIC_PSEUDOMESH_OT_import_metric(bpy.types.Operator, ImportHelper):
         s.metric_attribute = attributes.METRIC_ATTRIBUTE
         if metric is None:
             listing = ", ".join(f"{k} ({data.kinds[k]})" for k in data.fields) or "(none)"
-            self.report({"WARNING"}, f"{obj.name}: no metric chosen; set Metric Field or Hessian of "
-                                     f"(fields: {listing}), or use Build Hessian Metric")
+            self.report(
+                {"WARNING"},
+                f"{obj.name}: no metric chosen; set Metric Field or Hessian of "
+                f"(fields: {listing}), or use Build Hessian Metric",
+            )
         extra = f" ({'; '.join(notes)})" if notes else ""
-        self.report({"INFO"}, f"{obj.name}: {len(data.vertices)} vertices, attributes: {', '.join(written) or 'none'}{extra}")
+        self.report(
+            {"INFO"}, f"{obj.name}: {len(data.vertices)} vertices, attributes: {', '.join(written) or 'none'}{extra}"
+        )
         return {"FINISHED"}
 
 
 class METRIC_PSEUDOMESH_OT_export_metric(bpy.types.Operator, ExportHelper):
     """Export the source's metric attribute as Medit .sol (and the mesh as .mesh beside it)"""
+
     bl_idname = "metric_pseudomesh.export_metric"
     bl_label = "Export Metric"
     bl_options = {"REGISTER"}
 
     filename_ext = ".sol"
-    check_extension = None          # keep a .solb the user typed (execute adds .sol to a bare name)
+    check_extension = None  # keep a .solb the user typed (execute adds .sol to a bare name)
     filter_glob: StringProperty(default="*.sol;*.solb", options={"HIDDEN"})
-    write_mesh: BoolProperty(name="Write .mesh", default=True, description="Also write the mesh (.mesh of the same stem)")
+    write_mesh: BoolProperty(
+        name="Write .mesh", default=True, description="Also write the mesh (.mesh of the same stem)"
+    )
 
     @reported
     def execute(self, context):
@@ -145,7 +175,7 @@ class METRIC_PSEUDOMESH_OT_export_metric(bpy.types.Operator, ExportHelper):
         mm = attributes.read_metric(obj, s.metric_attribute, clamp=s.clamp_spd)
         medit = engine("io.medit")
         path = self.filepath if self.filepath.lower().endswith((".sol", ".solb")) else self.filepath + ".sol"
-        b = "b" if path.lower().endswith(".solb") else ""       # binary .solb, with a .meshb beside it
+        b = "b" if path.lower().endswith(".solb") else ""  # binary .solb, with a .meshb beside it
         if self.write_mesh:
             getattr(medit, "write_mesh" + b)(os.path.splitext(path)[0] + ".mesh" + b, mm.vertices, mm.triangles)
         getattr(medit, "write_sol" + b)(path, [(s.metric_attribute, "tensor", mm.tensors)])
@@ -155,6 +185,7 @@ class METRIC_PSEUDOMESH_OT_export_metric(bpy.types.Operator, ExportHelper):
 
 class METRIC_PSEUDOMESH_OT_smooth_metric(bpy.types.Operator):
     """Smooth the metric attribute by Eq. 14 into a new attribute (the original is kept)"""
+
     bl_idname = "metric_pseudomesh.smooth_metric"
     bl_label = "Smooth Metric"
     bl_options = {"REGISTER", "UNDO"}
@@ -179,6 +210,7 @@ class METRIC_PSEUDOMESH_OT_smooth_metric(bpy.types.Operator):
 
 class METRIC_PSEUDOMESH_OT_hessian_metric(bpy.types.Operator):
     """Build a metric attribute (Eq. 5) from the Hessian of the panel's solution attribute"""
+
     bl_idname = "metric_pseudomesh.hessian_metric"
     bl_label = "Build Hessian Metric"
     bl_options = {"REGISTER", "UNDO"}
@@ -190,13 +222,17 @@ class METRIC_PSEUDOMESH_OT_hessian_metric(bpy.types.Operator):
         s = scene_settings(context)
         obj = tracing.resolve_source(context, s)
         xy, tris, values, _z = attributes.read_solution(obj, s.solution_attribute)
-        tens, notes = tracing.hessian_tensors(xy, tris, values, s.hessian_c, s.hessian_hmin, s.hessian_hmax,
-                                              name=s.solution_attribute)
+        tens, notes = tracing.hessian_tensors(
+            xy, tris, values, s.hessian_c, s.hessian_hmin, s.hessian_hmax, name=s.solution_attribute
+        )
         if self.output == s.solution_attribute:
             raise attributes.MeshInputError("the output attribute must differ from the solution attribute")
         attributes.write_vector_attribute(obj.data, self.output, tens)
-        self.report({"INFO"}, f"{obj.name}: wrote attribute {self.output!r} from the Hessian of "
-                              f"{s.solution_attribute!r} ({'; '.join(notes)})")
+        self.report(
+            {"INFO"},
+            f"{obj.name}: wrote attribute {self.output!r} from the Hessian of "
+            f"{s.solution_attribute!r} ({'; '.join(notes)})",
+        )
         return {"FINISHED"}
 
 

@@ -7,6 +7,7 @@ from ..render import setup_top_view
 
 class METRIC_PSEUDOMESH_OT_frame_for_render(bpy.types.Operator):
     """Add an orthographic top camera framing the source and set Cycles (CPU) with a white world"""
+
     bl_idname = "metric_pseudomesh.frame_for_render"
     bl_label = "Frame Metric for Render"
     bl_options = {"REGISTER", "UNDO"}

@@ -18,7 +18,15 @@ import json
 
 import bpy
 import numpy as np
-from bpy.props import BoolProperty, BoolVectorProperty, EnumProperty, FloatProperty, FloatVectorProperty, IntProperty, StringProperty
+from bpy.props import (
+    BoolProperty,
+    BoolVectorProperty,
+    EnumProperty,
+    FloatProperty,
+    FloatVectorProperty,
+    IntProperty,
+    StringProperty,
+)
 
 from ..jobs import BackgroundJob, ModalJobOperator
 from ..numba_setup import engine, errors
@@ -89,45 +97,107 @@ def _remove_family_object(family):
 
 class METRIC_PSEUDOMESH_OT_tensor_surfaces(ModalJobOperator, bpy.types.Operator):
     """Tensor surfaces of a 3-D metric (spherical or a grid file): one mesh object per family"""
+
     bl_idname = "metric_pseudomesh.tensor_surfaces"
     bl_label = "Tensor Surfaces"
     bl_options = {"REGISTER", "UNDO"}
 
-    source: EnumProperty(name="Source", default="SPHERICAL", items=[
-        ("SPHERICAL", "Spherical", "Spherical metric M = R diag(h_r⁻², h_θ⁻², h_φ⁻²) Rᵀ about a centre"),
-        ("FILE", "Grid File", "A 3-D metric grid file (.npz: tensors, origin, spacing; see engine.fields3d)")])
-    filepath: StringProperty(name="Grid File", default="", subtype="FILE_PATH",
-                             description="3-D metric grid file (.npz) when Source is Grid File")
-    center: FloatVectorProperty(name="Centre", size=3, default=(0.0, 0.0, 0.0), subtype="XYZ",
-                                description="Centre of the spherical metric")
-    hr: StringProperty(name="h_r(r)", default="0.08+0.06*r",
-                       description="Radial size as an expression of the distance r to the centre (Euclidean)")
-    h_theta: FloatProperty(name="Δθ", default=15.0, min=0.1, max=180.0, description="Polar angular size in degrees: h_θ = r·Δθ")
-    h_phi: FloatProperty(name="Δφ", default=24.0, min=0.1, max=180.0,
-                         description="Azimuthal angular size in degrees: h_φ = r·sin θ·Δφ")
-    box_min: FloatVectorProperty(name="Box Min", size=3, default=(-1.0, -1.0, -1.0), subtype="XYZ",
-                                 description="Lower corner of the spherical metric's domain")
-    box_max: FloatVectorProperty(name="Box Max", size=3, default=(1.0, 1.0, 1.0), subtype="XYZ",
-                                 description="Upper corner of the spherical metric's domain")
-    size_scale: FloatProperty(name="Size Scale", default=1.0, min=1e-3, soft_max=10.0,
-                              description="Multiply every target size by this (M / s²)")
-    resolution: IntProperty(name="Resolution", default=64, min=4, soft_max=128,
-                            description="Analysis-grid nodes along the longest side of the box")
-    families: BoolVectorProperty(name="Families", size=3, default=(True, True, True),
-                                 description="Families to build (0: smallest sizes ... 2: largest)")
+    source: EnumProperty(
+        name="Source",
+        default="SPHERICAL",
+        items=[
+            ("SPHERICAL", "Spherical", "Spherical metric M = R diag(h_r⁻², h_θ⁻², h_φ⁻²) Rᵀ about a centre"),
+            ("FILE", "Grid File", "A 3-D metric grid file (.npz: tensors, origin, spacing; see engine.fields3d)"),
+        ],
+    )
+    filepath: StringProperty(
+        name="Grid File",
+        default="",
+        subtype="FILE_PATH",
+        description="3-D metric grid file (.npz) when Source is Grid File",
+    )
+    center: FloatVectorProperty(
+        name="Centre", size=3, default=(0.0, 0.0, 0.0), subtype="XYZ", description="Centre of the spherical metric"
+    )
+    hr: StringProperty(
+        name="h_r(r)",
+        default="0.08+0.06*r",
+        description="Radial size as an expression of the distance r to the centre (Euclidean)",
+    )
+    h_theta: FloatProperty(
+        name="Δθ", default=15.0, min=0.1, max=180.0, description="Polar angular size in degrees: h_θ = r·Δθ"
+    )
+    h_phi: FloatProperty(
+        name="Δφ", default=24.0, min=0.1, max=180.0, description="Azimuthal angular size in degrees: h_φ = r·sin θ·Δφ"
+    )
+    box_min: FloatVectorProperty(
+        name="Box Min",
+        size=3,
+        default=(-1.0, -1.0, -1.0),
+        subtype="XYZ",
+        description="Lower corner of the spherical metric's domain",
+    )
+    box_max: FloatVectorProperty(
+        name="Box Max",
+        size=3,
+        default=(1.0, 1.0, 1.0),
+        subtype="XYZ",
+        description="Upper corner of the spherical metric's domain",
+    )
+    size_scale: FloatProperty(
+        name="Size Scale",
+        default=1.0,
+        min=1e-3,
+        soft_max=10.0,
+        description="Multiply every target size by this (M / s²)",
+    )
+    resolution: IntProperty(
+        name="Resolution",
+        default=64,
+        min=4,
+        soft_max=128,
+        description="Analysis-grid nodes along the longest side of the box",
+    )
+    families: BoolVectorProperty(
+        name="Families",
+        size=3,
+        default=(True, True, True),
+        description="Families to build (0: smallest sizes ... 2: largest)",
+    )
     seed: IntProperty(name="Seed", default=0, min=0, description="Random seed of the phase fit")
-    cut: EnumProperty(name="Cut Away", default="OCTANT", items=[
-        ("NONE", "None", "Keep every face"),
-        ("HALF", "Half-Space", "Remove the faces on one side of a plane through the cut origin"),
-        ("OCTANT", "Octant", "Remove the faces in one octant about the cut origin")])
-    cut_axis: EnumProperty(name="Axis", default="X", items=[("X", "X", ""), ("Y", "Y", ""), ("Z", "Z", "")],
-                           description="Normal axis of the half-space cut")
-    cut_negative: BoolVectorProperty(name="Negative Side", size=3, default=(False, False, False),
-                                     description="Per axis: cut away the negative side instead of the positive one")
-    cut_at_center: BoolProperty(name="Cut at Centre", default=True,
-                                description="Cut about the metric's centre (spherical) or the box centre (grid file)")
-    cut_origin: FloatVectorProperty(name="Cut Origin", size=3, default=(0.0, 0.0, 0.0), subtype="XYZ",
-                                    description="Corner of the cut when Cut at Centre is off")
+    cut: EnumProperty(
+        name="Cut Away",
+        default="OCTANT",
+        items=[
+            ("NONE", "None", "Keep every face"),
+            ("HALF", "Half-Space", "Remove the faces on one side of a plane through the cut origin"),
+            ("OCTANT", "Octant", "Remove the faces in one octant about the cut origin"),
+        ],
+    )
+    cut_axis: EnumProperty(
+        name="Axis",
+        default="X",
+        items=[("X", "X", ""), ("Y", "Y", ""), ("Z", "Z", "")],
+        description="Normal axis of the half-space cut",
+    )
+    cut_negative: BoolVectorProperty(
+        name="Negative Side",
+        size=3,
+        default=(False, False, False),
+        description="Per axis: cut away the negative side instead of the positive one",
+    )
+    cut_at_center: BoolProperty(
+        name="Cut at Centre",
+        default=True,
+        description="Cut about the metric's centre (spherical) or the box centre (grid file)",
+    )
+    cut_origin: FloatVectorProperty(
+        name="Cut Origin",
+        size=3,
+        default=(0.0, 0.0, 0.0),
+        subtype="XYZ",
+        description="Corner of the cut when Cut at Centre is off",
+    )
 
     def draw(self, context):
         layout = self.layout
@@ -154,8 +224,14 @@ class METRIC_PSEUDOMESH_OT_tensor_surfaces(ModalJobOperator, bpy.types.Operator)
             if not path:
                 raise errors().SourceError("Tensor Surfaces: choose a 3-D grid file (.npz)")
             return fields3d.load_grid3d(path, size_scale=self.size_scale)
-        return fields3d.SphericalField(center=tuple(self.center), hr=self.hr, h_theta=self.h_theta, h_phi=self.h_phi,
-                                       bbox=tuple(self.box_min) + tuple(self.box_max), size_scale=self.size_scale)
+        return fields3d.SphericalField(
+            center=tuple(self.center),
+            hr=self.hr,
+            h_theta=self.h_theta,
+            h_phi=self.h_phi,
+            bbox=tuple(self.box_min) + tuple(self.box_max),
+            size_scale=self.size_scale,
+        )
 
     def _cut_origin(self, field):
         if not self.cut_at_center:
@@ -180,8 +256,9 @@ class METRIC_PSEUDOMESH_OT_tensor_surfaces(ModalJobOperator, bpy.types.Operator)
         coll = surfaces_collection(context.scene)
         made = []
         for fam in result.families:
-            verts, faces, sid = surfaces.cut_away(fam.verts, fam.faces, fam.surface_id, self.cut.lower(), origin,
-                                                  self.cut_axis.lower(), signs)
+            verts, faces, sid = surfaces.cut_away(
+                fam.verts, fam.faces, fam.surface_id, self.cut.lower(), origin, self.cut_axis.lower(), signs
+            )
             _remove_family_object(fam.family)
             name = object_name(fam.family)
             mesh = surface_mesh(name, verts, faces, sid)
@@ -200,7 +277,9 @@ class METRIC_PSEUDOMESH_OT_tensor_surfaces(ModalJobOperator, bpy.types.Operator)
             view_layer.objects.active = made[0][0]
             for obj, _ in made:
                 obj.select_set(True)
-        parts = [f"{fam.family}: {fam.n_surfaces} surfaces (twist {_fmt(fam.stats['twist']['median'])})" for _, fam in made]
+        parts = [
+            f"{fam.family}: {fam.n_surfaces} surfaces (twist {_fmt(fam.stats['twist']['median'])})" for _, fam in made
+        ]
         self.report({"INFO"}, f"Tensor Surfaces in {result.timings['total']:.1f} s — " + "; ".join(parts))
         return {"FINISHED"}
 
@@ -210,8 +289,9 @@ class METRIC_PSEUDOMESH_OT_tensor_surfaces(ModalJobOperator, bpy.types.Operator)
         wm = context.window_manager
         wm.progress_begin(0, 100)
         try:
-            result = engine("surfaces").tensor_surfaces(field, progress=lambda f, _m: wm.progress_update(int(100 * f)),
-                                                        **options)
+            result = engine("surfaces").tensor_surfaces(
+                field, progress=lambda f, _m: wm.progress_update(int(100 * f)), **options
+            )
         finally:
             wm.progress_end()
         return self._build(context, field, result)

@@ -14,12 +14,17 @@ from .common import notice_compile, reported
 
 class METRIC_PSEUDOMESH_OT_trace(ModalJobOperator, bpy.types.Operator):
     """Trace the pseudo-mesh of the source's metric into "<source> pseudo-mesh" curves"""
+
     bl_idname = "metric_pseudomesh.trace"
     bl_label = "Trace Pseudo-Mesh"
     bl_options = {"REGISTER", "UNDO"}
 
-    source: StringProperty(name="Source", default="", options={"SKIP_SAVE"},
-                           description="Object name (empty: the panel's source, else the active object)")
+    source: StringProperty(
+        name="Source",
+        default="",
+        options={"SKIP_SAVE"},
+        description="Object name (empty: the panel's source, else the active object)",
+    )
 
     def _job(self, context):
         settings = scene_settings(context)
@@ -51,6 +56,7 @@ class METRIC_PSEUDOMESH_OT_trace(ModalJobOperator, bpy.types.Operator):
 
 class METRIC_PSEUDOMESH_OT_clear(bpy.types.Operator):
     """Remove the source's "<source> pseudo-mesh" collection and its objects"""
+
     bl_idname = "metric_pseudomesh.clear"
     bl_label = "Clear Pseudo-Mesh"
     bl_options = {"REGISTER", "UNDO"}
@@ -65,18 +71,23 @@ class METRIC_PSEUDOMESH_OT_clear(bpy.types.Operator):
 
 class METRIC_PSEUDOMESH_OT_report(bpy.types.Operator, ExportHelper):
     """Write a one-page report of the source's pseudo-mesh (PNG or HTML): the picture, spacing and
-line-length histograms, coverage and cell-density maps, stop reasons, degenerate points"""
+    line-length histograms, coverage and cell-density maps, stop reasons, degenerate points"""
+
     bl_idname = "metric_pseudomesh.report"
     bl_label = "Pseudo-Mesh Report"
     bl_options = {"REGISTER", "UNDO"}
 
     filename_ext = ".png"
     filter_glob: StringProperty(default="*.png;*.html", options={"HIDDEN"})
-    source: StringProperty(name="Source", default="", options={"SKIP_SAVE"},
-                           description="Object name (empty: the panel's source, else the active object)")
+    source: StringProperty(
+        name="Source",
+        default="",
+        options={"SKIP_SAVE"},
+        description="Object name (empty: the panel's source, else the active object)",
+    )
 
     def check(self, context):
-        return False        # keep a .html the user typed (ExportHelper would append .png)
+        return False  # keep a .html the user typed (ExportHelper would append .png)
 
     @reported
     def execute(self, context):
@@ -88,7 +99,7 @@ line-length histograms, coverage and cell-density maps, stop reasons, degenerate
         if not path.lower().endswith((".png", ".html")):
             path += ".png"
         result = tracing.last_result(obj.name, s.last_points) if s.last_source == obj.name else None
-        if result is None:          # not traced in this session: trace again (same settings, same seed)
+        if result is None:  # not traced in this session: trace again (same settings, same seed)
             job = tracing.TraceJob(context, obj, s)
             notice_compile(self)
             job.run()

@@ -46,8 +46,9 @@ class SourceData:
                                so that messages count as the file does
     """
 
-    def __init__(self, path, format, vertices, triangles, fields, kinds, grid_shape=None, notes=None, sol_path=None,
-                 index_base=0):
+    def __init__(
+        self, path, format, vertices, triangles, fields, kinds, grid_shape=None, notes=None, sol_path=None, index_base=0
+    ):
         self.path = str(path)
         self.index_base = int(index_base)
         self.sol_path = sol_path
@@ -79,11 +80,18 @@ class SourceData:
     def field(self, name):
         """The array of field ``name``; the error lists the available fields."""
         if name not in self.fields:
-            raise SourceError(f"{self.path}: unknown field {name!r}; available fields: {', '.join(self.fields) or '(none)'}")
+            raise SourceError(
+                f"{self.path}: unknown field {name!r}; available fields: {', '.join(self.fields) or '(none)'}"
+            )
         return self.fields[name]
 
     def describe(self):
-        d = {"path": self.path, "format": self.format, "vertices": int(self.n_vertices), "fields": {k: self.kinds[k] for k in self.fields}}
+        d = {
+            "path": self.path,
+            "format": self.format,
+            "vertices": int(self.n_vertices),
+            "fields": {k: self.kinds[k] for k in self.fields},
+        }
         if self.sol_path:
             d["solution"] = self.sol_path
         if self.grid_shape is not None:
@@ -97,7 +105,7 @@ class SourceData:
 
 def grid_triangles(ny, nx):
     """Two counter-clockwise triangles per cell of an (ny, nx) node grid (row-major nodes)."""
-    j, i = np.mgrid[0: ny - 1, 0: nx - 1]
+    j, i = np.mgrid[0 : ny - 1, 0 : nx - 1]
     k = (j * nx + i).ravel().astype(np.int64)
     a, b, c, d = k, k + 1, k + nx + 1, k + nx
     return np.concatenate([np.stack([a, b, c], 1), np.stack([a, c, d], 1)])
@@ -146,7 +154,7 @@ def _triangulate(vertices, tris, quads, polys, notes):
 
 
 def array_kind(arr):
-    """"scalar" (N,), "vector" (N, 2|3) or "tensor" (N, 4|6|9) from an array's shape."""
+    """ "scalar" (N,), "vector" (N, 2|3) or "tensor" (N, 4|6|9) from an array's shape."""
     a = np.asarray(arr)
     if a.ndim == 1:
         return "scalar"
@@ -167,7 +175,9 @@ def metric_rows(name, kind, arr, path=""):
     """
     a = np.asarray(arr, dtype=np.float64)
     if a.ndim != 2:
-        raise SourceError(f"{path}: field {name!r} is a {kind}, not a tensor; it cannot be a metric (use --hessian-of {name})")
+        raise SourceError(
+            f"{path}: field {name!r} is a {kind}, not a tensor; it cannot be a metric (use --hessian-of {name})"
+        )
     k = a.shape[1]
     if k == 3:
         return np.ascontiguousarray(a)
@@ -249,8 +259,10 @@ def check_not_inputs(outputs, inputs):
                 except OSError:
                     same = False
             if same:
-                raise ParameterError(f"{out}: this output is the input file {inp}; writing it would overwrite the "
-                                     "input. Choose another output name")
+                raise ParameterError(
+                    f"{out}: this output is the input file {inp}; writing it would overwrite the "
+                    "input. Choose another output name"
+                )
 
 
 def read_source(path, sol=None, max_pixels=None):
@@ -284,8 +296,9 @@ def read_source(path, sol=None, max_pixels=None):
         data.sol_path = sol_path
         return data
     if ext in MEDIT_SOL:
-        raise SourceError(f"{path}: give the .mesh/.meshb file (its {ext} of the same stem is read with it, or pass "
-                          f"--sol {path})")
+        raise SourceError(
+            f"{path}: give the .mesh/.meshb file (its {ext} of the same stem is read with it, or pass --sol {path})"
+        )
     if ext == ".su2":
         from .su2 import find_restart, read_restart, read_su2_mesh
 
@@ -322,8 +335,16 @@ def read_source(path, sol=None, max_pixels=None):
 
         grey = read_grey(path, limit_value("max_pixels", max_pixels))
         ny, nx = grey.shape
-        return SourceData(path, "image", grid_vertices(ny, nx), None, {"grey": grey.ravel()}, {"grey": "scalar"},
-                          grid_shape=(ny, nx), notes=[f"{nx}x{ny} pixels; grey levels in [0, 1], 1 unit = 1 pixel, y up"])
+        return SourceData(
+            path,
+            "image",
+            grid_vertices(ny, nx),
+            None,
+            {"grey": grey.ravel()},
+            {"grey": "scalar"},
+            grid_shape=(ny, nx),
+            notes=[f"{nx}x{ny} pixels; grey levels in [0, 1], 1 unit = 1 pixel, y up"],
+        )
     raise SourceError(
         f"{path}: unknown file type {ext!r}; supported: .mesh (+.sol), .meshb (+.solb), .su2 (+restart .csv/.dat), .msh, .pos, .vtu, .vtk, "
         + ", ".join(IMAGE_EXTENSIONS)

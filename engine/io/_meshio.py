@@ -23,8 +23,9 @@ def meshio_read(path, file_format=None):
             return meshio.read(path, file_format=file_format)
     except (Exception, SystemExit) as exc:  # ReadError, ValueError, IndexError, ...; sys.exit(1) on some
         msg = failure_reason(exc, sink)
-        raise SourceError(f"{path}: cannot be read as {file_format or 'a mesh'} ({msg}; truncated or not "
-                          f"this format?)") from None
+        raise SourceError(
+            f"{path}: cannot be read as {file_format or 'a mesh'} ({msg}; truncated or not this format?)"
+        ) from None
 
 
 @contextlib.contextmanager

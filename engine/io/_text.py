@@ -111,7 +111,7 @@ def read_bytes(path):
         raise SourceError(f"{path}: cannot read ({exc.strerror or exc})") from None
 
 
-_CHUNK = 8 << 20          # bytes of text per thread, at least
+_CHUNK = 8 << 20  # bytes of text per thread, at least
 
 
 def _parse_one(data, dtype):
@@ -160,8 +160,8 @@ def parse_numbers(data, dtype=np.float64):
             return _parse_one(data, dtype)
         from concurrent.futures import ThreadPoolExecutor
 
-        def work(k):                 # the "error" filter above is process-wide: it holds in the threads too
-            return _parse_one(data[cuts[k]: cuts[k + 1]], dtype)
+        def work(k):  # the "error" filter above is process-wide: it holds in the threads too
+            return _parse_one(data[cuts[k] : cuts[k + 1]], dtype)
 
         with ThreadPoolExecutor(len(cuts) - 1) as pool:
             parts = list(pool.map(work, range(len(cuts) - 1)))

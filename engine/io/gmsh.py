@@ -52,8 +52,10 @@ def _numbers(text, path, offset, source_text, what):
 
 
 # inside a view: a record, a text annotation (T2/T3, skipped) or the view's closing "};"
-_RECORD = re.compile(r"\s*(?:([SVT])([PLTQ])\s*\(([^(){};\"]*)\)\s*\{([^(){};\"]*)\}\s*;"
-                     r"|(T[23]\s*\([^)]*\)\s*\{[^}]*\}\s*;)|(\}\s*;))")
+_RECORD = re.compile(
+    r"\s*(?:([SVT])([PLTQ])\s*\(([^(){};\"]*)\)\s*\{([^(){};\"]*)\}\s*;"
+    r"|(T[23]\s*\([^)]*\)\s*\{[^}]*\}\s*;)|(\}\s*;))"
+)
 _COMMENTS = re.compile(r"//[^\n]*|/\*.*?\*/", re.S)
 
 
@@ -81,11 +83,15 @@ def _view_records(text, path, name, start):
             if not rest or rest.startswith("View"):
                 raise SourceError(f"{path}:{_line(text, at)}: view {name!r} is not closed by '}};' (truncated file?)")
             if "};" not in rest:
-                raise SourceError(f"{path}:{_line(text, at)}: view {name!r}: the file ends inside a record, and the "
-                                  "view is not closed by '};' (truncated file?)")
+                raise SourceError(
+                    f"{path}:{_line(text, at)}: view {name!r}: the file ends inside a record, and the "
+                    "view is not closed by '};' (truncated file?)"
+                )
             snippet = rest[:40].splitlines()[0]
-            raise SourceError(f"{path}:{_line(text, at)}: view {name!r}: unexpected {snippet!r} (expected a record "
-                              "such as TT(x1,y1,z1,...){v1,...}; or the view's closing '};'; truncated file?)")
+            raise SourceError(
+                f"{path}:{_line(text, at)}: view {name!r}: unexpected {snippet!r} (expected a record "
+                "such as TT(x1,y1,z1,...){v1,...}; or the view's closing '};'; truncated file?)"
+            )
         pos = m.end()
         if m.group(6):
             return recs, pos
@@ -108,11 +114,16 @@ def _parse_group(recs, text, path, kind, shape):
             vals = parse_numbers(val_text.replace(",", " ").encode("latin-1"))
         except Fallback:
             pass
-    if xyz is None or vals is None or len(xyz) != 3 * nn * len(recs) or len(vals) != nval.sum() \
-            or ((nval < nn * nc) | (nval % (nn * nc) != 0)).any():
+    if (
+        xyz is None
+        or vals is None
+        or len(xyz) != 3 * nn * len(recs)
+        or len(vals) != nval.sum()
+        or ((nval < nn * nc) | (nval % (nn * nc) != 0)).any()
+    ):
         # something to report (or unusual spacing, empty items): the per-record reader says what
         out_xy, out_v = [], []
-        for kind_, shape_, ctext, vtext, at in recs:
+        for _kind, _shape, ctext, vtext, at in recs:
             line = _line(text, at)
             c = _numbers(ctext, path, at, text, f"{kind}{shape} coordinates")
             v = _numbers(vtext, path, at, text, f"{kind}{shape} values")
@@ -124,8 +135,8 @@ def _parse_group(recs, text, path, kind, shape):
             out_v.append(v[: nn * nc].reshape(nn, nc))
         return np.array(out_xy).reshape(-1, nn, 2), np.array(out_v).reshape(-1, nn, nc)
     xy = xyz.reshape(len(recs), nn, 3)[:, :, :2]
-    first = np.concatenate([[0], np.cumsum(nval)[:-1]])           # first value of each record
-    take = first[:, None] + np.arange(nn * nc)[None, :]            # the first time step only
+    first = np.concatenate([[0], np.cumsum(nval)[:-1]])  # first value of each record
+    take = first[:, None] + np.arange(nn * nc)[None, :]  # the first time step only
     return xy, vals[take].reshape(len(recs), nn, nc)
 
 
@@ -166,7 +177,7 @@ def read_pos(path):
             order.append(np.repeat(idx, _NODES[shape]) * 4 + np.tile(np.arange(_NODES[shape]), len(idx)))
             xy_parts.append(xy.reshape(-1, 2))
             val_parts.append(vals.reshape(len(xy.reshape(-1, 2)), -1))
-        perm = np.argsort(np.concatenate(order), kind="stable")    # nodes back in file order
+        perm = np.argsort(np.concatenate(order), kind="stable")  # nodes back in file order
         per_view.append((name, shapes, np.concatenate(xy_parts)[perm], np.concatenate(val_parts)[perm]))
     allxy = np.concatenate([v[2] for v in per_view])
     nodes, inverse = np.unique(allxy, axis=0, return_inverse=True)
@@ -176,10 +187,10 @@ def read_pos(path):
     pos = 0
     for name, shapes, xy, vals in per_view:
         nnodes = np.array([_NODES[sh] for sh in shapes])
-        ids = inverse[pos: pos + len(xy)]
+        ids = inverse[pos : pos + len(xy)]
         pos += len(xy)
         arr = np.full((len(nodes), vals.shape[1]), np.nan)
-        arr[ids] = vals                                             # later records win, as in the file
+        arr[ids] = vals  # later records win, as in the file
         starts = np.concatenate([[0], np.cumsum(nnodes)[:-1]])
         for shape in "TQ":
             sel = starts[shapes == shape]
@@ -190,7 +201,7 @@ def read_pos(path):
     for shape in "TQ":
         c = np.concatenate(cells[shape]) if cells[shape] else np.zeros((0, _NODES[shape]), np.int64)
         if len(c):
-            _, first = np.unique(np.sort(c, axis=1), axis=0, return_index=True)   # each cell once, first kept
+            _, first = np.unique(np.sort(c, axis=1), axis=0, return_index=True)  # each cell once, first kept
             c = c[np.sort(first)]
         out[shape] = c.astype(np.int64)
     if len(out["T"]) or len(out["Q"]):

@@ -38,7 +38,8 @@ def read_grey(path, max_pixels=None):
                 raise SourceError(
                     f"{path}: the image has {nx} x {ny} = {nx * ny:.4g} pixels; the limit is {max_pixels:.4g} (decoding "
                     f"and tracing it would take about {200 * nx * ny / 1e9:.2g} GB): scale it down, or raise the limit "
-                    "with --max-pixels N")
+                    "with --max-pixels N"
+                )
             img.load()
             mode = img.mode
             if mode in ("I;16", "I;16B", "I;16L", "I"):

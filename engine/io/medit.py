@@ -73,8 +73,13 @@ def _ascii_text(path, data):
 _WORD = re.compile(rb"\s*(\S+)")
 _NEXT_KEYWORD = re.compile(rb"\n[ \t\r\f\v]*[A-Za-z]")
 _LETTER_TOKEN = re.compile(rb"(?:^|\s)[A-Za-z]")
-_PARSED = {"vertices": np.float64, "triangles": np.int64, "quadrilaterals": np.int64, "edges": np.int64,
-           "solatvertices": np.float64}
+_PARSED = {
+    "vertices": np.float64,
+    "triangles": np.int64,
+    "quadrilaterals": np.int64,
+    "edges": np.int64,
+    "solatvertices": np.float64,
+}
 
 
 def _fast_walk(data, sol):
@@ -131,7 +136,7 @@ def _fast_walk(data, sol):
             count, width, types = integer(), _WIDTH[key](dim), None
         elif sol and key.startswith("solat"):
             raise Fallback()
-        else:                                     # unknown block: numbers up to the next keyword
+        else:  # unknown block: numbers up to the next keyword
             end = m.start() if m else n
             if _LETTER_TOKEN.search(data, pos, end):
                 raise Fallback()
@@ -178,8 +183,9 @@ def _fast_mesh(path, data):
             raise Fallback()
         return np.ascontiguousarray(idx)
 
-    return MeditMesh(vertices, elements("triangles", 3), elements("quadrilaterals", 4), elements("edges", 2), refs,
-                     dim, path)
+    return MeditMesh(
+        vertices, elements("triangles", 3), elements("quadrilaterals", 4), elements("edges", 2), refs, dim, path
+    )
 
 
 def _fast_sol(path, data, n_vertices):
@@ -198,7 +204,7 @@ def sol_fields(rec, types, dim=2):
     col = 0
     for k, t in enumerate(types):
         w = _sol_width(t, dim)
-        arr = np.ascontiguousarray(rec[:, col: col + w], dtype=np.float64)
+        arr = np.ascontiguousarray(rec[:, col : col + w], dtype=np.float64)
         fields.append((f"f{k}", SOL_TYPES[t], arr[:, 0].copy() if w == 1 else arr))
         col += w
     return fields
@@ -291,13 +297,17 @@ def _read_mesh_tokens(path, data=None):
         if key not in blocks:
             return np.zeros((0, nodes), np.int64)
         start, cnt, width, kw = blocks[key]
-        arr = tok.numbers(start, cnt * width, f"{key.capitalize()} ({cnt} records of {width} numbers)").reshape(cnt, width)
+        arr = tok.numbers(start, cnt * width, f"{key.capitalize()} ({cnt} records of {width} numbers)").reshape(
+            cnt, width
+        )
         corners = arr[:, :nodes]
         whole = np.isfinite(corners) & (corners == np.round(corners))
         if not whole.all():
             r, c = (int(v) for v in np.argwhere(~whole)[0])
-            raise SourceError(f"{tok.where(start + r * width + c)}: {label} {r + 1}: vertex number "
-                              f"{tok.words[start + r * width + c]!r} is not an integer")
+            raise SourceError(
+                f"{tok.where(start + r * width + c)}: {label} {r + 1}: vertex number "
+                f"{tok.words[start + r * width + c]!r} is not an integer"
+            )
         idx = corners.astype(np.int64) - 1
         bad = (idx < 0) | (idx >= count)
         if bad.any():
@@ -327,7 +337,9 @@ def _sol_block(tok, i, dim):
     types = [tok.integer(i + 3 + k, f"type of field {k}") for k in range(nf)]
     for k, t in enumerate(types):
         if t not in SOL_TYPES:
-            raise SourceError(f"{tok.where(i + 3 + k)}: field f{k} has type {t}; supported: 1 scalar, 2 vector, 3 symmetric tensor")
+            raise SourceError(
+                f"{tok.where(i + 3 + k)}: field f{k} has type {t}; supported: 1 scalar, 2 vector, 3 symmetric tensor"
+            )
     width = sum(_sol_width(t, dim) for t in types)
     tok._sol_types = types
     return count, i + 3 + nf, width
@@ -367,15 +379,13 @@ def _read_sol_tokens(path, n_vertices=None, data=None):
     if dim == 3:
         raise SourceError(f"{path}: a 3-D solution (Dimension 3); 2-D only")
     if n_vertices is not None and count != n_vertices:
-        raise SourceError(
-            f"{tok.where(kw + 1)}: the solution has {count} vertices but the mesh has {n_vertices}"
-        )
+        raise SourceError(f"{tok.where(kw + 1)}: the solution has {count} vertices but the mesh has {n_vertices}")
     rec = tok.numbers(start, count * width, f"SolAtVertices ({count} records of {width} numbers)").reshape(count, width)
     fields = []
     col = 0
     for k, t in enumerate(tok._sol_types):
         w = _sol_width(t, dim)
-        arr = np.ascontiguousarray(rec[:, col: col + w])
+        arr = np.ascontiguousarray(rec[:, col : col + w])
         fields.append((f"f{k}", SOL_TYPES[t], arr[:, 0].copy() if w == 1 else arr))
         col += w
     return fields
@@ -397,7 +407,7 @@ def _savetxt(f, arr, fmt, rows=100000):
     arr = np.asarray(arr)
     line = fmt + "\n"
     for start in range(0, len(arr), rows):
-        block = arr[start: start + rows]
+        block = arr[start : start + rows]
         f.write(((line * len(block)) % tuple(block.ravel().tolist())).encode("latin-1"))
 
 

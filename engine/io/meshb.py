@@ -26,16 +26,39 @@ from ..pseudomesh import write_atomic
 
 KW_DIMENSION, KW_VERTICES, KW_EDGES, KW_TRIANGLES, KW_QUADS, KW_END, KW_SOL = 3, 4, 5, 6, 7, 54, 62
 # keyword codes of libMeshb that matter for messages and for knowing which keywords carry a count
-NAMES = {1: "MeshVersionFormatted", 3: "Dimension", 4: "Vertices", 5: "Edges", 6: "Triangles", 7: "Quadrilaterals",
-         8: "Tetrahedra", 9: "Prisms", 10: "Hexahedra", 13: "Corners", 14: "Ridges", 15: "RequiredVertices",
-         16: "RequiredEdges", 17: "RequiredTriangles", 18: "RequiredQuadrilaterals", 49: "Pyramids",
-         54: "End", 59: "Tangents", 60: "Normals", 61: "TangentAtVertices", 62: "SolAtVertices", 63: "SolAtEdges",
-         64: "SolAtTriangles", 65: "SolAtQuadrilaterals", 66: "SolAtTetrahedra", 67: "SolAtPrisms",
-         68: "SolAtHexahedra"}
+NAMES = {
+    1: "MeshVersionFormatted",
+    3: "Dimension",
+    4: "Vertices",
+    5: "Edges",
+    6: "Triangles",
+    7: "Quadrilaterals",
+    8: "Tetrahedra",
+    9: "Prisms",
+    10: "Hexahedra",
+    13: "Corners",
+    14: "Ridges",
+    15: "RequiredVertices",
+    16: "RequiredEdges",
+    17: "RequiredTriangles",
+    18: "RequiredQuadrilaterals",
+    49: "Pyramids",
+    54: "End",
+    59: "Tangents",
+    60: "Normals",
+    61: "TangentAtVertices",
+    62: "SolAtVertices",
+    63: "SolAtEdges",
+    64: "SolAtTriangles",
+    65: "SolAtQuadrilaterals",
+    66: "SolAtTetrahedra",
+    67: "SolAtPrisms",
+    68: "SolAtHexahedra",
+}
 SOL_TYPES = {1: "scalar", 2: "vector", 3: "tensor"}
 _ELEMENT_NODES = {KW_EDGES: 2, KW_TRIANGLES: 3, KW_QUADS: 4}
 VERSIONS = (1, 2, 3, 4)
-MAX_KEYWORD = 1000          # libMeshb 7 defines about 230 keywords
+MAX_KEYWORD = 1000  # libMeshb 7 defines about 230 keywords
 
 
 def is_binary(data):
@@ -49,15 +72,19 @@ class _Reader:
     def __init__(self, path, data):
         self.path, self.data, self.size = path, data, len(data)
         if self.size < 8:
-            raise SourceError(f"{path}: {self.size} bytes: too short for a binary Medit file (an 8-byte header, "
-                              "then keywords); truncated?")
+            raise SourceError(
+                f"{path}: {self.size} bytes: too short for a binary Medit file (an 8-byte header, "
+                "then keywords); truncated?"
+            )
         if data[:4] == b"\x01\0\0\0":
             self.bo = "<"
         elif data[:4] == b"\0\0\0\x01":
             self.bo = ">"
         else:
-            raise SourceError(f"{path}: not a binary Medit (libMeshb) file: the first word at byte 0 is "
-                              f"{data[:4].hex()}, not the code word 1")
+            raise SourceError(
+                f"{path}: not a binary Medit (libMeshb) file: the first word at byte 0 is "
+                f"{data[:4].hex()}, not the code word 1"
+            )
         self.version = self._int(4, 4)
         if self.version not in VERSIONS:
             raise SourceError(f"{path}: byte 4: version {self.version} is not a libMeshb version (1 to 4)")
@@ -72,8 +99,10 @@ class _Reader:
 
     def _need(self, offset, nbytes, what):
         if offset + nbytes > self.size:
-            raise SourceError(f"{self.path}: byte {offset}: file ends early (truncated?) while reading {what}: "
-                              f"{nbytes} bytes needed, {max(self.size - offset, 0)} left")
+            raise SourceError(
+                f"{self.path}: byte {offset}: file ends early (truncated?) while reading {what}: "
+                f"{nbytes} bytes needed, {max(self.size - offset, 0)} left"
+            )
 
     def keywords(self):
         """Yield (code, name, offset of the record, offset after its code and next-keyword
@@ -87,14 +116,20 @@ class _Reader:
             if code == KW_END:
                 return
             if not 1 <= code <= MAX_KEYWORD:
-                raise SourceError(f"{self.path}: byte {p}: {code} is not a keyword code" + (
-                    f" ({prev} at byte {last} says its records end here; a corrupt file)" if prev else ""))
+                raise SourceError(
+                    f"{self.path}: byte {p}: {code} is not a keyword code"
+                    + (f" ({prev} at byte {last} says its records end here; a corrupt file)" if prev else "")
+                )
             if nxt < 0 or (nxt and nxt <= p):
-                raise SourceError(f"{self.path}: byte {p}: {name}: next-keyword position {nxt} does not lie "
-                                  "after this keyword (a corrupt file)")
+                raise SourceError(
+                    f"{self.path}: byte {p}: {name}: next-keyword position {nxt} does not lie "
+                    "after this keyword (a corrupt file)"
+                )
             if nxt > self.size:
-                raise SourceError(f"{self.path}: byte {p}: {name}: the next keyword should be at byte {nxt}, but the "
-                                  f"file has {self.size} bytes (truncated?)")
+                raise SourceError(
+                    f"{self.path}: byte {p}: {name}: the next keyword should be at byte {nxt}, but the "
+                    f"file has {self.size} bytes (truncated?)"
+                )
             yield code, name, p, p + 4 + self.pos_size, nxt
             if nxt == 0:
                 return
@@ -111,12 +146,16 @@ class _Reader:
         """n records of ``dtype`` at ``offset``, which must end by ``end`` (the next keyword)."""
         nbytes = n * dtype.itemsize
         if offset + nbytes > self.size:
-            raise SourceError(f"{self.path}: byte {offset}: file ends early (truncated?) while reading {name}: "
-                              f"{n} records of {dtype.itemsize} bytes need {nbytes} bytes, "
-                              f"{max(self.size - offset, 0)} left")
+            raise SourceError(
+                f"{self.path}: byte {offset}: file ends early (truncated?) while reading {name}: "
+                f"{n} records of {dtype.itemsize} bytes need {nbytes} bytes, "
+                f"{max(self.size - offset, 0)} left"
+            )
         if end and offset + nbytes > end:
-            raise SourceError(f"{self.path}: byte {offset}: {name}: {n} records of {dtype.itemsize} bytes run past "
-                              f"the next keyword at byte {end} (a corrupt file)")
+            raise SourceError(
+                f"{self.path}: byte {offset}: {name}: {n} records of {dtype.itemsize} bytes run past "
+                f"the next keyword at byte {end} (a corrupt file)"
+            )
         return np.frombuffer(self.data, dtype, n, offset)
 
 
@@ -149,8 +188,10 @@ def _scan_keywords(path, data, want_sol):
             types = [int(t) for t in np.frombuffer(data, f"{r.bo}i4", nf, p + 4)]
             for k, t in enumerate(types):
                 if t not in SOL_TYPES:
-                    raise SourceError(f"{path}: byte {p + 4 + 4 * k}: field f{k} has type {t}; supported: 1 scalar, "
-                                      "2 vector, 3 symmetric tensor")
+                    raise SourceError(
+                        f"{path}: byte {p + 4 + 4 * k}: field f{k} has type {t}; supported: 1 scalar, "
+                        "2 vector, 3 symmetric tensor"
+                    )
             if dim != 2:
                 raise SourceError(f"{path}: a 3-D solution (Dimension 3); 2-D only")
             width = sum({1: 1, 2: dim, 3: dim * (dim + 1) // 2}[t] for t in types)
@@ -193,12 +234,21 @@ def read_meshb(path, data=None):
         bad = (idx < 0) | (idx >= count)
         if bad.any():
             r = int(np.flatnonzero(bad.any(axis=1))[0])
-            raise SourceError(f"{path}: {NAMES[code]} at byte {at}: {label} {r + 1} uses vertex "
-                              f"{idx[r][bad[r]][0] + 1}, but the file has {count} vertices (1..{count})")
+            raise SourceError(
+                f"{path}: {NAMES[code]} at byte {at}: {label} {r + 1} uses vertex "
+                f"{idx[r][bad[r]][0] + 1}, but the file has {count} vertices (1..{count})"
+            )
         return idx
 
-    return MeditMesh(vertices, elements(KW_TRIANGLES, "triangle"), elements(KW_QUADS, "quadrilateral"),
-                     elements(KW_EDGES, "edge"), refs, dim, path)
+    return MeditMesh(
+        vertices,
+        elements(KW_TRIANGLES, "triangle"),
+        elements(KW_QUADS, "quadrilateral"),
+        elements(KW_EDGES, "edge"),
+        refs,
+        dim,
+        path,
+    )
 
 
 def read_solb(path, data=None, n_vertices=None):
@@ -216,8 +266,9 @@ def read_solb(path, data=None, n_vertices=None):
         raise SourceError(f"{path}: no SolAtVertices keyword")
     rec, types, at = blocks[KW_SOL]
     if n_vertices is not None and len(rec) != n_vertices:
-        raise SourceError(f"{path}: SolAtVertices at byte {at}: the solution has {len(rec)} vertices but the mesh "
-                          f"has {n_vertices}")
+        raise SourceError(
+            f"{path}: SolAtVertices at byte {at}: the solution has {len(rec)} vertices but the mesh has {n_vertices}"
+        )
     return sol_fields(rec.astype(np.float64), types, dim)
 
 
@@ -255,7 +306,7 @@ class _Writer:
 def _check_int_range(w, arrays):
     if w.int.itemsize == 4:
         for a in arrays:
-            if len(a) and (a.max() > 2 ** 31 - 1 or a.min() < -2 ** 31):
+            if len(a) and (a.max() > 2**31 - 1 or a.min() < -(2**31)):
                 raise SourceError(f"libMeshb version {w.version} stores 32-bit integers; the mesh needs version 4")
 
 
@@ -265,7 +316,11 @@ def meshb_bytes(vertices, triangles, quadrilaterals=None, vertex_refs=None, vers
     v = np.asarray(vertices, dtype=np.float64)[:, :2]
     t = np.asarray(triangles, dtype=np.int64).reshape(-1, 3)
     refs = np.zeros(len(v), np.int64) if vertex_refs is None else np.asarray(vertex_refs, np.int64)
-    q = None if quadrilaterals is None or not len(quadrilaterals) else np.asarray(quadrilaterals, np.int64).reshape(-1, 4)
+    q = (
+        None
+        if quadrilaterals is None or not len(quadrilaterals)
+        else np.asarray(quadrilaterals, np.int64).reshape(-1, 4)
+    )
     _check_int_range(w, [refs, t + 1] + ([q + 1] if q is not None else []) + [np.array([len(v), len(t)])])
     w.keyword(KW_DIMENSION, np.array([2], f"{w.bo}i4").tobytes())
     rec = np.empty(len(v), np.dtype([("x", w.real, (2,)), ("ref", w.int)]))

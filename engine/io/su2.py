@@ -63,7 +63,7 @@ def _fast_su2(data):
         if at < 0:
             continue
         if data.find(name, at + 1) >= 0:
-            raise Fallback()                        # several zones, or a marker named like a keyword
+            raise Fallback()  # several zones, or a marker named like a keyword
         m = _SU2_SECTION.match(data, data.rfind(b"\n", 0, at) + 1)
         if m is None:
             raise Fallback()
@@ -83,7 +83,7 @@ def _fast_su2(data):
     def region(name):
         m = marks[name]
         later = [s for s in starts if s > m.start()]
-        return data[m.end(): later[0] if later else len(data)]
+        return data[m.end() : later[0] if later else len(data)]
 
     elem = parse_numbers(region(b"NELEM"), np.int64)
     pts = parse_numbers(region(b"NPOIN"), np.float64)
@@ -99,12 +99,12 @@ def _fast_su2(data):
     nodes = _SU2_NODES.get(int(elem[0])) if len(elem) else None
     if nodes is None or len(first_line) not in (nodes + 1, nodes + 2):
         raise Fallback()
-    extra = len(first_line) - nodes                   # 1 (type) or 2 (type, index)
+    extra = len(first_line) - nodes  # 1 (type) or 2 (type, index)
     stride = nodes + extra
     if len(elem) == nelem * stride and (elem[::stride] == elem[0]).all():
         rec = elem.reshape(nelem, stride)
         types, offsets = rec[:, 0], np.arange(nelem) * stride
-    else:                                             # mixed types: walk the records
+    else:  # mixed types: walk the records
         types, offsets, i = [], [], 0
         while i < len(elem):
             k = _SU2_NODES.get(int(elem[i]))
@@ -117,7 +117,7 @@ def _fast_su2(data):
             raise Fallback()
         types, offsets = np.array(types), np.array(offsets)
     if (types == 3).any():
-        raise Fallback()                              # line elements in NELEM: let meshio decide
+        raise Fallback()  # line elements in NELEM: let meshio decide
     out = []
     for kind, k in ((5, 3), (9, 4)):
         sel = offsets[types == kind]
@@ -167,14 +167,16 @@ def _bad_element_message(path, n_points):
             break
         try:
             kind = int(words[0])
-            ids = [int(w) for w in words[1: 1 + _SU2_NODES.get(kind, 0)]]
+            ids = [int(w) for w in words[1 : 1 + _SU2_NODES.get(kind, 0)]]
         except ValueError:
             return f"{path}:{j + 1}: element {k}: not a list of integers"
         bad = [i for i in ids if not 0 <= i < n_points]
         if bad:
             shape = {3: "line", 5: "triangle", 9: "quadrilateral"}.get(kind, f"type {kind}")
-            return (f"{path}:{j + 1}: element {k} (a {shape}) uses point {bad[0]}, but the file has {n_points} "
-                    f"points (0..{n_points - 1}, SU2 counts from 0)")
+            return (
+                f"{path}:{j + 1}: element {k} (a {shape}) uses point {bad[0]}, but the file has {n_points} "
+                f"points (0..{n_points - 1}, SU2 counts from 0)"
+            )
         k += 1
     return generic
 
@@ -190,7 +192,9 @@ def _cells_of(mesh, path):
         elif block.type == "quad":
             quads.append(np.asarray(block.data, np.int64))
         elif block.type in ("triangle6", "quad8", "quad9", "tetra", "hexahedron", "wedge", "pyramid"):
-            raise SourceError(f"{path}: {block.type} cells are not supported (linear 2-D triangles and quadrilaterals only)")
+            raise SourceError(
+                f"{path}: {block.type} cells are not supported (linear 2-D triangles and quadrilaterals only)"
+            )
     t = np.concatenate(tris) if tris else np.zeros((0, 3), np.int64)
     q = np.concatenate(quads) if quads else np.zeros((0, 4), np.int64)
     if pts.shape[1] == 3 and len(pts) and np.ptp(pts[:, 2]) > 1e-12 * max(1.0, np.abs(pts).max()):

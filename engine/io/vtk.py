@@ -10,7 +10,7 @@ import tempfile
 
 import numpy as np
 
-from ..errors import EngineError, SourceError
+from ..errors import EngineError
 from ._meshio import meshio_read, planar_cells, point_arrays
 
 

@@ -23,22 +23,30 @@ from shared_data import shared_data_dir  # noqa: E402
 
 DATA = str(shared_data_dir())
 
-REAL_CASES = {   # name: (path below DATA, engine.sources options, short description)
-    "mmg": ("mmg_naca_supersonic/naca-multiSols.mesh", dict(hessian_of="norm(f1)/f4"),
-            "MMG supersonic NACA 0012, Hessian of Mach = |f1|/f4"),
-    "su2": ("su2_naca0012_transonic/mesh_NACA0012_inv.su2", dict(),
-            "SU2 transonic NACA 0012 (M 0.8), Hessian of Mach"),
-    "laminar": ("su2_naca0012_laminar/mesh_NACA0012_lam_hybrid_v1.su2", dict(),
-                "SU2 laminar NACA 0012 (M 0.5, Re 5000), Hessian of Mach"),
-    "riemann": ("riemann_portrait/Georg_Friedrich_Bernhard_Riemann.jpeg", dict(),
-                "Riemann portrait, Hessian of the grey levels"),
+REAL_CASES = {  # name: (path below DATA, engine.sources options, short description)
+    "mmg": (
+        "mmg_naca_supersonic/naca-multiSols.mesh",
+        dict(hessian_of="norm(f1)/f4"),
+        "MMG supersonic NACA 0012, Hessian of Mach = |f1|/f4",
+    ),
+    "su2": ("su2_naca0012_transonic/mesh_NACA0012_inv.su2", dict(), "SU2 transonic NACA 0012 (M 0.8), Hessian of Mach"),
+    "laminar": (
+        "su2_naca0012_laminar/mesh_NACA0012_lam_hybrid_v1.su2",
+        dict(),
+        "SU2 laminar NACA 0012 (M 0.5, Re 5000), Hessian of Mach",
+    ),
+    "riemann": (
+        "riemann_portrait/Georg_Friedrich_Bernhard_Riemann.jpeg",
+        dict(),
+        "Riemann portrait, Hessian of the grey levels",
+    ),
 }
 RELAX = 0.1
 SEED = 0
 
 _engine = None
 _memo = {}
-LOG = []        # (what, seconds) of the expensive steps of this run
+LOG = []  # (what, seconds) of the expensive steps of this run
 
 
 def set_engine(engine_module):
@@ -74,8 +82,11 @@ def source(case, smooth=0):
     opts = dict(options)
     if smooth:
         opts.update(smooth=int(smooth), relax=RELAX)
-    return _timed(("source", case, smooth), f"{case} metric (smooth {smooth})",
-                  lambda: eng("sources").load_source(data_path(case), **opts))
+    return _timed(
+        ("source", case, smooth),
+        f"{case} metric (smooth {smooth})",
+        lambda: eng("sources").load_source(data_path(case), **opts),
+    )
 
 
 def real_field(case, smooth=0, size_scale=1.0):
@@ -89,8 +100,11 @@ def analytic_field(name, eps=0.01, size_scale=1.0):
 def pseudomesh(key, field_fn, **params):
     """engine.placement.trace(field_fn(), seed=0, **params) once per ``key`` (a tuple naming the field)."""
     key = tuple(key) + tuple(sorted(params.items()))
-    return _timed(("trace",) + key, f"trace {' '.join(str(k) for k in key)}",
-                  lambda: eng("placement").trace(field_fn(), seed=SEED, **params))
+    return _timed(
+        ("trace",) + key,
+        f"trace {' '.join(str(k) for k in key)}",
+        lambda: eng("placement").trace(field_fn(), seed=SEED, **params),
+    )
 
 
 def real_pseudomesh(case, smooth=0, size_scale=1.0, **params):
@@ -138,8 +152,8 @@ def mmg_adapt(key, vertices, triangles, tensors):
 
     def run():
         import mmgpy
-        mesh = mmgpy.MmgMesh2D(np.ascontiguousarray(vertices, np.float64),
-                               np.ascontiguousarray(triangles, np.int32))
+
+        mesh = mmgpy.MmgMesh2D(np.ascontiguousarray(vertices, np.float64), np.ascontiguousarray(triangles, np.int32))
         mesh.set_field("tensor", np.ascontiguousarray(tensors, np.float64))
         mesh.remesh(verbose=-1, hgrad=-1)
         return np.asarray(mesh.get_vertices(), np.float64)[:, :2], np.asarray(mesh.get_triangles(), np.int64)
@@ -157,7 +171,7 @@ def analytic_mmg(name, eps, size_scale=1.0):
 def real_mmg(case, size_scale=1.0):
     """MMG mesh of a real case's unsmoothed metric, adapted from the case's own mesh."""
     ms = source(case, 0)
-    return mmg_adapt((case, size_scale), ms.vertices, ms.triangles, ms.metric / size_scale ** 2)
+    return mmg_adapt((case, size_scale), ms.vertices, ms.triangles, ms.metric / size_scale**2)
 
 
 # ------------------------------------------------------------------------------ solutions
@@ -174,23 +188,24 @@ def iso_lines(vertices, triangles, values, levels):
     offsets): one segment per triangle and level, by linear interpolation on its edges (numpy
     only, so it runs in Blender's own Python, which has no matplotlib)."""
     from .geometry import segments_as_polylines
+
     tri = np.asarray(triangles, np.int64)
-    val = np.asarray(values, np.float64)[tri]                     # (T, 3)
-    pos = np.asarray(vertices, np.float64)[tri]                   # (T, 3, 2)
+    val = np.asarray(values, np.float64)[tri]  # (T, 3)
+    pos = np.asarray(vertices, np.float64)[tri]  # (T, 3, 2)
     rows = np.arange(len(tri))
     edges = ((0, 1), (1, 2), (2, 0))
     out_a, out_b = [], []
     for level in levels:
         d = val - float(level)
         neg = d < 0
-        cross = np.stack([neg[:, i] != neg[:, j] for i, j in edges], axis=1)     # (T, 3)
+        cross = np.stack([neg[:, i] != neg[:, j] for i, j in edges], axis=1)  # (T, 3)
         pts = []
         for i, j in edges:
             with np.errstate(divide="ignore", invalid="ignore"):
                 t = np.where(neg[:, i] != neg[:, j], d[:, i] / (d[:, i] - d[:, j]), 0.0)
             pts.append(pos[:, i] + t[:, None] * (pos[:, j] - pos[:, i]))
-        pts = np.stack(pts, axis=1)                                               # (T, 3, 2)
-        hit = cross.sum(axis=1) == 2            # a sign split crosses exactly two edges
+        pts = np.stack(pts, axis=1)  # (T, 3, 2)
+        hit = cross.sum(axis=1) == 2  # a sign split crosses exactly two edges
         first = np.argsort(~cross, axis=1, kind="stable")[:, :2]
         out_a.append(pts[rows, first[:, 0]][hit])
         out_b.append(pts[rows, first[:, 1]][hit])
@@ -229,6 +244,7 @@ def drop_specks(points, offsets, min_length):
     total = np.bincount(root, weights=length, minlength=len(parent))
     keep = total[root] >= min_length
     from .geometry import segments_as_polylines
+
     return segments_as_polylines(a[keep], b[keep])
 
 
@@ -253,8 +269,8 @@ def isotropic_cells(field, window, step, tau=1e-3):
     return pts, np.arange(0, 5 * len(c) + 1, 5, dtype=np.int64)
 
 
-SPECK = 0.03           # iso-Mach pieces shorter than this share of the window's diagonal are noise
-SOLID_MACH = 1e-6      # relative to the largest Mach: vertices at rest (a meshed solid body)
+SPECK = 0.03  # iso-Mach pieces shorter than this share of the window's diagonal are noise
+SOLID_MACH = 1e-6  # relative to the largest Mach: vertices at rest (a meshed solid body)
 MACH_LEVELS = 24
 
 
@@ -282,6 +298,7 @@ def wall_lines(case, radius=5.0):
     """The solid wall of an aerofoil case: boundary edges of its mesh within ``radius`` (Euclidean)
     of the origin, as two-point polylines (points, offsets)."""
     from .geometry import segments_as_polylines
+
     ms = source(case, 0)
     t = np.asarray(ms.triangles, np.int64)
     e = np.sort(np.concatenate([t[:, [0, 1]], t[:, [1, 2]], t[:, [2, 0]]]), axis=1)
@@ -296,6 +313,7 @@ def wall_lines(case, radius=5.0):
 def addon():
     """The loaded add-on's Blender package (``metric_pseudomesh.addon``)."""
     import sys
+
     return sys.modules["metric_pseudomesh"].addon
 
 

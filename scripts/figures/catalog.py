@@ -13,13 +13,13 @@ from . import cases
 from .geometry import clip_polylines, clip_segments, mesh_edges
 from .scene import COLORS, Figure
 
-LINE_PX = 1.5          # pseudo-mesh, mesh and iso-line width (pixels at the figure's resolution)
+LINE_PX = 1.5  # pseudo-mesh, mesh and iso-line width (pixels at the figure's resolution)
 ANALYTIC_WINDOW = (0.0, 0.0, 7.0, 9.0)
-WINDOWS = {            # data windows of the real cases (Euclidean, file units)
-    "mmg": (-0.9, -1.3, 2.1, 1.3),          # bow shock ahead of the nose, shocks off the trailing edge
-    "su2": (-0.6, -0.9, 1.8, 0.9),          # the upper-surface shock near x = 0.62
-    "laminar_le": (-0.04, -0.06, 0.10, 0.06),   # leading edge
-    "laminar_bl": (0.40, 0.045, 0.60, 0.115),   # boundary layer on the upper surface at mid-chord
+WINDOWS = {  # data windows of the real cases (Euclidean, file units)
+    "mmg": (-0.9, -1.3, 2.1, 1.3),  # bow shock ahead of the nose, shocks off the trailing edge
+    "su2": (-0.6, -0.9, 1.8, 0.9),  # the upper-surface shock near x = 0.62
+    "laminar_le": (-0.04, -0.06, 0.10, 0.06),  # leading edge
+    "laminar_bl": (0.40, 0.045, 0.60, 0.115),  # boundary layer on the upper surface at mid-chord
 }
 MMG_MISSING = "MMG not available (pip install --no-deps mmgpy==0.17.1 rich)"
 
@@ -67,8 +67,9 @@ def draw_polylines(panel, pts_off, colour="ink", width_px=LINE_PX, layer=1):
 
 
 def new_figure(number, opts, columns=None):
-    return Figure(f"fig{number}" if isinstance(number, int) else str(number), opts["resolution"], opts["samples"],
-                  columns=columns)
+    return Figure(
+        f"fig{number}" if isinstance(number, int) else str(number), opts["resolution"], opts["samples"], columns=columns
+    )
 
 
 def close_glyph_rings(obj):
@@ -101,7 +102,7 @@ def close_glyph_rings(obj):
     obj.update_tag()
 
 
-GLYPH_SPACING = 0.5    # Euclidean distance between glyph centres (analytic domain units)
+GLYPH_SPACING = 0.5  # Euclidean distance between glyph centres (analytic domain units)
 
 
 def glyph_panel(panel, name, eps, opts):
@@ -109,11 +110,13 @@ def glyph_panel(panel, name, eps, opts):
     GLYPH_SPACING wide over an analytic metric's domain; half-axes h_i / 4, so circles touch
     where h = 1 (one glyph per cell, none straddling the domain's border)."""
     import bpy
+
     addon = cases.addon()
     field = cases.analytic_field(name, eps, 1.0)
     x0, y0, x1, y1 = (float(v) for v in field.bbox)
-    gx, gy = np.meshgrid(np.arange(x0 + GLYPH_SPACING / 2, x1, GLYPH_SPACING),
-                         np.arange(y0 + GLYPH_SPACING / 2, y1, GLYPH_SPACING))
+    gx, gy = np.meshgrid(
+        np.arange(x0 + GLYPH_SPACING / 2, x1, GLYPH_SPACING), np.arange(y0 + GLYPH_SPACING / 2, y1, GLYPH_SPACING)
+    )
     xy = np.stack([gx.ravel(), gy.ravel()], axis=1)
     mesh = addon.operators.common.mesh_from_arrays(f"{name} glyph centres", xy, np.zeros((0, 3), np.int64))
     addon.attributes.write_vector_attribute(mesh, addon.attributes.METRIC_ATTRIBUTE, field.metric(xy))
@@ -127,7 +130,7 @@ def glyph_panel(panel, name, eps, opts):
     s.glyph_density = 1
     s.glyph_line_width = panel.width_local(LINE_PX)
     cases.run_operator(bpy.ops.metric_pseudomesh.add_glyphs)
-    glyph_obj = bpy.data.objects[f"{grid.name} glyphs"]      # parented to the grid by the operator
+    glyph_obj = bpy.data.objects[f"{grid.name} glyphs"]  # parented to the grid by the operator
     close_glyph_rings(glyph_obj)
     grid.hide_render = True
     panel.adopt(grid, layer=0)
@@ -140,11 +143,14 @@ def glyph_panel(panel, name, eps, opts):
 def _analytic_triptych(number, name, eps, glyph_label, opts):
     ss = opts["size_scale"]
     fig = new_figure(number, opts)
-    labels = (f"ellipse glyphs ({glyph_label})", f"MMG adapted mesh ({glyph_label})",
-              f"pseudo-mesh ({'eq12, ε = %g' % eps if name == 'eq12' else 'eq13'})")
+    labels = (
+        f"ellipse glyphs ({glyph_label})",
+        f"MMG adapted mesh ({glyph_label})",
+        f"pseudo-mesh ({'eq12, ε = %g' % eps if name == 'eq12' else 'eq13'})",
+    )
     pg, pmmg, ppm = (fig.add_panel(lab, ANALYTIC_WINDOW) for lab in labels)
     fig.layout()
-    mesh_metric = "eq11" if name == "eq12" else name     # the paper's icons and meshes use ε = 0
+    mesh_metric = "eq11" if name == "eq12" else name  # the paper's icons and meshes use ε = 0
     glyph_panel(pg, mesh_metric, 0.0, opts)
     draw_mesh(pmmg, cases.analytic_mmg(mesh_metric, 0.0, ss))
     draw_pseudomesh(ppm, cases.analytic_pseudomesh(name, eps, ss))
@@ -279,15 +285,17 @@ def fig12(opts):
 def fig13(opts):
     """The tensor surfaces of the spherical metric (all three families, one octant cut away)."""
     from . import scene3d
+
     field, result = scene3d.spherical_surfaces(opts["size_scale"] > 1)
     meshes = scene3d.cut_meshes(field, result)
     rot = scene3d.view_rotation()
     # one shaded panel: 0.6 of the resolution and half the samples keep it in time and ≤ 300 kB
     fig = Figure("fig13", max(64, int(0.6 * opts["resolution"])), max(1, opts["samples"] // 2))
     fig.lit = True
-    fig.world_light = 0.0          # lit by two suns only (scene3d.surfaces_panel): no sampling noise
-    panel = fig.add_panel("tensor surfaces, spherical metric (octant cut away)",
-                          scene3d.view_window(meshes, rot), kind="surfaces")
+    fig.world_light = 0.0  # lit by two suns only (scene3d.surfaces_panel): no sampling noise
+    panel = fig.add_panel(
+        "tensor surfaces, spherical metric (octant cut away)", scene3d.view_window(meshes, rot), kind="surfaces"
+    )
     fig.layout()
     scene3d.surfaces_panel(panel, meshes, rot)
     fig.finish(frame_panels=False)
@@ -295,7 +303,7 @@ def fig13(opts):
 
 
 # ------------------------------------------------------------------------------ the README's hero image
-LEGEND = (   # (kind, colour, text): what the hero image shows, in its legend panel
+LEGEND = (  # (kind, colour, text): what the hero image shows, in its legend panel
     ("line", "major", "major family (along the smaller size h1)"),
     ("line", "minor", "minor family (along the larger size h2)"),
     ("curve", "curve", "degenerate curves h1 = h2 (lines end there)"),
@@ -304,12 +312,13 @@ LEGEND = (   # (kind, colour, text): what the hero image shows, in its legend pa
 )
 LEGEND_WINDOW = (0.0, 0.0, 9.0, 9.0)
 ISOTROPIC_STEP = 0.01  # grid on which the hero fills the isotropic regions (eq13 units)
-LEGEND_TEXT = 1.0      # × LABEL_SIZE
+LEGEND_TEXT = 1.0  # × LABEL_SIZE
 
 
 def legend_panel(panel, items=LEGEND):
     """Swatches (data coordinates of ``panel``) and left-aligned texts, top to bottom."""
     from .scene import LABEL_SIZE, fit_width
+
     x0, y0, x1, y1 = panel.window
     wx0, wy0, wx1, wy1 = panel.world_rect
     s = panel.scale
@@ -326,8 +335,9 @@ def legend_panel(panel, items=LEGEND):
             t = np.linspace(0.0, 2.0 * np.pi, 49)
             ring = np.stack([0.8 + 0.5 * np.cos(t), y + 0.3 * np.sin(t)], axis=1)
             panel.lines(f"legend {k}", ring, [0, len(ring)], COLORS[colour], LINE_PX, layer=2)
-        obj = panel.figure.text(text, (wx0 + (1.6 - x0) * s, wy0 + (y - y0) * s), LEGEND_TEXT * LABEL_SIZE,
-                                align_y="CENTER")
+        obj = panel.figure.text(
+            text, (wx0 + (1.6 - x0) * s, wy0 + (y - y0) * s), LEGEND_TEXT * LABEL_SIZE, align_y="CENTER"
+        )
         obj.data.align_x = "LEFT"
         fit_width(obj, wx1 - (wx0 + (1.6 - x0) * s) - 0.02)
     panel.kind = "legend"
@@ -348,8 +358,9 @@ def hero(opts):
         ppm.polygons("isotropic regions", *cells, COLORS["isotropic"])
     fig.counts = {"isotropic_cells": len(cells[1]) - 1}
     draw_pseudomesh(ppm, pm)
-    draw_polylines(ppm, (ex["degenerate_curves_points"], ex["degenerate_curves_offsets"]), "curve",
-                   2.5 * LINE_PX, layer=5)
+    draw_polylines(
+        ppm, (ex["degenerate_curves_points"], ex["degenerate_curves_offsets"]), "curve", 2.5 * LINE_PX, layer=5
+    )
     glyph_panel(pgl, "eq13", 0.0, opts)
     legend_panel(leg)
     fig.legend = [text for _, _, text in LEGEND]
@@ -360,4 +371,4 @@ def hero(opts):
 
 
 FIGURES = {5: fig5, 6: fig6, 7: fig7, 8: fig8, 9: fig9, 10: fig10, 11: fig11, 12: fig12, 13: fig13}
-EXTRAS = {"hero": hero}       # not a figure of the paper: rendered with --figure all or --figure hero
+EXTRAS = {"hero": hero}  # not a figure of the paper: rendered with --figure all or --figure hero

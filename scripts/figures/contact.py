@@ -9,11 +9,11 @@ import os
 
 from PIL import Image, ImageDraw, ImageFont
 
-SHEET_WIDTH = 1200       # pixels
-PAD = 12                 # pixels
+SHEET_WIDTH = 1200  # pixels
+PAD = 12  # pixels
 TITLE_PX = 15
 MIN_TITLE_PX = 10
-ROWS = ((5, 6), (7, 13, 9), (8, 10), (11, 12))   # wide figures together, tall ones together
+ROWS = ((5, 6), (7, 13, 9), (8, 10), (11, 12))  # wide figures together, tall ones together
 TITLES = {
     5: "Fig. 5 · eq12: glyphs | MMG mesh | pseudo-mesh",
     6: "Fig. 6 · eq13: glyphs | MMG mesh | pseudo-mesh",
@@ -35,7 +35,7 @@ def _font(size):
             pass
     try:
         return ImageFont.load_default(size=size)
-    except TypeError:        # Pillow < 10.1
+    except TypeError:  # Pillow < 10.1
         return ImageFont.load_default()
 
 
@@ -97,8 +97,9 @@ def contact_sheet(out, summaries, name="contact_sheet.png", colors=64):
             font, size = fit_title(scratch, title, w)
             tw = draw.textlength(title, font=font)
             draw.text((x + (w - tw) / 2, y + h + PAD // 2), title, fill=(20, 20, 20), font=font)
-            boxes.append({"figure": n, "image_px": [x, y, x + w, y + h], "title": title, "title_px": size,
-                          "title_width": tw})
+            boxes.append(
+                {"figure": n, "image_px": [x, y, x + w, y + h], "title": title, "title_px": size, "title_width": tw}
+            )
         y += h + TITLE_PX + 2 * PAD
     path = os.path.join(out, name)
     # octree keeps the families' hues (median cut turned the thin blue lines grey)

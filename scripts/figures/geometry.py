@@ -64,16 +64,16 @@ def clip_polylines(points, offsets, window):
         # runs of consecutive inside points
         edges = np.diff(np.concatenate([[0], m.astype(np.int8), [0]]))
         starts = np.flatnonzero(edges == 1)
-        ends = np.flatnonzero(edges == -1)          # exclusive
+        ends = np.flatnonzero(edges == -1)  # exclusive
         for r0, r1 in zip(starts, ends):
-            run = [pts[s + r0:s + r1]]
+            run = [pts[s + r0 : s + r1]]
             idx = [np.arange(s + r0, s + r1)]
-            if r0 > 0:                                # entering: cut the segment before the run
+            if r0 > 0:  # entering: cut the segment before the run
                 a, b, k = clip_segments(pts[s + r0 - 1][None], pts[s + r0][None], window)
                 if len(k):
                     run.insert(0, a)
                     idx.insert(0, [s + r0])
-            if r1 < e - s:                            # leaving: cut the segment after the run
+            if r1 < e - s:  # leaving: cut the segment after the run
                 a, b, k = clip_segments(pts[s + r1 - 1][None], pts[s + r1][None], window)
                 if len(k):
                     run.append(b)
@@ -86,8 +86,12 @@ def clip_polylines(points, offsets, window):
                 out_src.append(i)
     if not out_pts:
         return np.zeros((0, 2)), np.zeros(1, np.int64), np.zeros(0, np.int64), np.zeros(0, np.int64)
-    return (np.concatenate(out_pts), np.asarray(out_off, np.int64), np.asarray(out_src, np.int64),
-            np.concatenate(out_idx).astype(np.int64))
+    return (
+        np.concatenate(out_pts),
+        np.asarray(out_off, np.int64),
+        np.asarray(out_src, np.int64),
+        np.concatenate(out_idx).astype(np.int64),
+    )
 
 
 def mesh_edges(triangles):
@@ -125,11 +129,22 @@ def clip_pseudomesh(pm, window, pseudomesh_class):
     if "isotropic_regions_points" in ex and len(ex["isotropic_regions_points"]):
         rp, ro = np.asarray(ex["isotropic_regions_points"]), np.asarray(ex["isotropic_regions_offsets"])
         ins = inside(rp, window)
-        keep = [i for i in range(len(ro) - 1) if ins[ro[i]:ro[i + 1]].all()]
+        keep = [i for i in range(len(ro) - 1) if ins[ro[i] : ro[i + 1]].all()]
         if keep:
-            extras["isotropic_regions_points"] = np.concatenate([rp[ro[i]:ro[i + 1]] for i in keep])
+            extras["isotropic_regions_points"] = np.concatenate([rp[ro[i] : ro[i + 1]] for i in keep])
             extras["isotropic_regions_offsets"] = np.concatenate([[0], np.cumsum([ro[i + 1] - ro[i] for i in keep])])
-    return pseudomesh_class(pts, off, pm.family[src], window, stop_reason=pm.stop_reason[src],
-                            line_origin=pm.line_origin[src], anisotropy=pm.anisotropy[idx],
-                            sizes=pm.sizes[idx], arclength=pm.arclength[idx], params=pm.params,
-                            source=pm.source, extras=extras, messages=pm.messages)
+    return pseudomesh_class(
+        pts,
+        off,
+        pm.family[src],
+        window,
+        stop_reason=pm.stop_reason[src],
+        line_origin=pm.line_origin[src],
+        anisotropy=pm.anisotropy[idx],
+        sizes=pm.sizes[idx],
+        arclength=pm.arclength[idx],
+        params=pm.params,
+        source=pm.source,
+        extras=extras,
+        messages=pm.messages,
+    )

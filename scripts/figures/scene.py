@@ -20,24 +20,24 @@ import math
 import bpy
 import numpy as np
 
-PANEL_HEIGHT = 1.0      # world units
-GAP = 0.05              # world units between panels
-LABEL_BAND = 0.10       # world units under each panel for its label
-LABEL_SIZE = 0.045      # world units (text height)
-MARGIN = 0.03           # world units around the figure
+PANEL_HEIGHT = 1.0  # world units
+GAP = 0.05  # world units between panels
+LABEL_BAND = 0.10  # world units under each panel for its label
+LABEL_SIZE = 0.045  # world units (text height)
+MARGIN = 0.03  # world units around the figure
 
-COLORS = {             # display (sRGB) colours; materials get their linear values
-    "major": (0.05, 0.22, 0.70),     # dark blue
-    "minor": (0.78, 0.14, 0.06),     # dark red
-    "ink": (0.08, 0.08, 0.08),       # near-black: meshes, iso-lines, glyphs, labels
-    "frame": (0.70, 0.70, 0.70),     # light grey panel frames
+COLORS = {  # display (sRGB) colours; materials get their linear values
+    "major": (0.05, 0.22, 0.70),  # dark blue
+    "minor": (0.78, 0.14, 0.06),  # dark red
+    "ink": (0.08, 0.08, 0.08),  # near-black: meshes, iso-lines, glyphs, labels
+    "frame": (0.70, 0.70, 0.70),  # light grey panel frames
     "faint_major": (0.60, 0.68, 0.92),
     "faint_minor": (0.95, 0.68, 0.62),
     "degenerate": (0.0, 0.0, 0.0),
-    "curve": (0.42, 0.42, 0.42),     # grey: degenerate curves drawn over a pseudo-mesh (hero image)
-    "isotropic": (0.97, 0.88, 0.42), # pale yellow: isotropic regions (the add-on's colour, opaque)
+    "curve": (0.42, 0.42, 0.42),  # grey: degenerate curves drawn over a pseudo-mesh (hero image)
+    "isotropic": (0.97, 0.88, 0.42),  # pale yellow: isotropic regions (the add-on's colour, opaque)
 }
-INK_LEVELS = (0.35, 0.7, 1.0)   # coverage levels of each colour in the line-art palette
+INK_LEVELS = (0.35, 0.7, 1.0)  # coverage levels of each colour in the line-art palette
 
 
 def srgb_to_linear(c):
@@ -64,6 +64,7 @@ def line_art_palette(grey_levels=12):
 
 def _addon():
     import sys
+
     return sys.modules["metric_pseudomesh"].addon
 
 
@@ -75,11 +76,11 @@ class Panel:
         self.index = index
         self.label = label
         self.window = tuple(float(v) for v in window)
-        self.kind = kind              # "lines", "image", "missing" or "surfaces" (what the tests expect)
-        self.world_rect = None        # (x0, y0, x1, y1) set by Figure.layout
+        self.kind = kind  # "lines", "image", "missing" or "surfaces" (what the tests expect)
+        self.world_rect = None  # (x0, y0, x1, y1) set by Figure.layout
         self.empty = None
         self.objects = []
-        self.families = ()            # the two colour names, when the panel draws a pseudo-mesh
+        self.families = ()  # the two colour names, when the panel draws a pseudo-mesh
 
     @property
     def aspect(self):
@@ -100,7 +101,7 @@ class Panel:
         coll.objects.link(obj)
         obj.parent = self.empty
         obj.matrix_parent_inverse.identity()
-        obj.location.z = layer * 1e-3 / self.scale   # higher layers are drawn on top (top camera)
+        obj.location.z = layer * 1e-3 / self.scale  # higher layers are drawn on top (top camera)
         self.objects.append(obj)
         return obj
 
@@ -110,8 +111,9 @@ class Panel:
         curves_mod = _addon().curves
         pts = np.asarray(points, np.float64).reshape(-1, 2)
         offsets = np.asarray(offsets, np.int64)
-        data = curves_mod.new_curves(f"{self.figure.name} {name}", pts, offsets,
-                                     radius=0.5 * self.width_local(width_px))
+        data = curves_mod.new_curves(
+            f"{self.figure.name} {name}", pts, offsets, radius=0.5 * self.width_local(width_px)
+        )
         data.materials.append(flat_material(color))
         obj = bpy.data.objects.new(f"{self.figure.name} {name}", data)
         return self._link(obj, layer)
@@ -119,6 +121,7 @@ class Panel:
     def segments(self, name, a, b, color, width_px=1.0, layer=1):
         """Straight segments a[k]→b[k] (data coordinates) as two-point curves."""
         from .geometry import segments_as_polylines
+
         pts, off = segments_as_polylines(np.asarray(a, np.float64), np.asarray(b, np.float64))
         return self.lines(name, pts, off, color, width_px, layer)
 
@@ -187,9 +190,9 @@ class Figure:
         self.collection = bpy.data.collections.new(name)
         bpy.context.scene.collection.children.link(self.collection)
         self.world_per_px = None
-        self.lit = False              # True: shaded surfaces (Fig. 13) need light bounces and a sun
-        self.world_light = None       # lit figures: the world's strength as a light (None: WORLD_LIGHT)
-        self.extent = None            # world (x0, y0, x1, y1) the camera frames
+        self.lit = False  # True: shaded surfaces (Fig. 13) need light bounces and a sun
+        self.world_light = None  # lit figures: the world's strength as a light (None: WORLD_LIGHT)
+        self.extent = None  # world (x0, y0, x1, y1) the camera frames
 
     def add_panel(self, label, window, kind="lines"):
         p = Panel(self, len(self.panels), label, window, kind)
@@ -203,7 +206,7 @@ class Figure:
         row_h = PANEL_HEIGHT + LABEL_BAND
         width = 0.0
         for r in range(rows):
-            row = self.panels[r * cols:(r + 1) * cols]
+            row = self.panels[r * cols : (r + 1) * cols]
             x = 0.0
             y0 = (rows - 1 - r) * (row_h + GAP) + LABEL_BAND
             for p in row:
@@ -309,7 +312,7 @@ def render_settings(scene, rx, ry, samples, lit=False, world_light=None):
     c.use_animated_seed = False
     c.use_adaptive_sampling = False
     c.use_denoising = False
-    c.max_bounces = 1 if lit and world_light != 0 else 0      # lit by suns only: direct light, no noise
+    c.max_bounces = 1 if lit and world_light != 0 else 0  # lit by suns only: direct light, no noise
     scene.view_settings.view_transform = "Standard"
     scene.view_settings.look = "None"
     scene.view_settings.exposure = 0.0
@@ -336,7 +339,7 @@ def render_settings(scene, rx, ry, samples, lit=False, world_light=None):
     r.image_settings.compression = 90
 
 
-WORLD_LIGHT = 0.35      # strength of the world as a light in lit figures (camera rays see 1.0)
+WORLD_LIGHT = 0.35  # strength of the world as a light in lit figures (camera rays see 1.0)
 
 
 def _camera_white_world(nt, bg, strength=WORLD_LIGHT):

@@ -14,8 +14,8 @@ from mathutils import Matrix
 
 from . import cases
 
-VIEW = (1.0, 0.8, 0.7)     # direction (3-D metric coordinates) the camera looks from: into the cut octant
-RESOLUTION = 64            # analysis grid of engine.surfaces (nodes along the box's longest side)
+VIEW = (1.0, 0.8, 0.7)  # direction (3-D metric coordinates) the camera looks from: into the cut octant
+RESOLUTION = 64  # analysis grid of engine.surfaces (nodes along the box's longest side)
 QUICK_RESOLUTION = 32
 
 
@@ -32,14 +32,17 @@ def spherical_surfaces(quick):
     """(field, engine.surfaces.SurfaceSet) of the add-on's default spherical metric, once per run."""
     res = QUICK_RESOLUTION if quick else RESOLUTION
     field = cases.eng("fields3d").SphericalField()
-    result = cases._timed(("surfaces", res), f"tensor surfaces {res}³",
-                          lambda: cases.eng("surfaces").tensor_surfaces(field, resolution=res, seed=cases.SEED))
+    result = cases._timed(
+        ("surfaces", res),
+        f"tensor surfaces {res}³",
+        lambda: cases.eng("surfaces").tensor_surfaces(field, resolution=res, seed=cases.SEED),
+    )
     return field, result
 
 
 SUN_ENERGY = 3.2
-SUN_ROTATION = (0.35, -0.3, 0.0)   # radians about x, y: tilted from the camera's axis towards the upper left
-BALL = 0.92     # the surfaces are clipped to a ball of this × the box's half-width about the centre
+SUN_ROTATION = (0.35, -0.3, 0.0)  # radians about x, y: tilted from the camera's axis towards the upper left
+BALL = 0.92  # the surfaces are clipped to a ball of this × the box's half-width about the centre
 
 
 def split_by_sphere(verts, faces, surface_id, center, radius):
@@ -71,11 +74,14 @@ def split_by_sphere(verts, faces, surface_id, center, radius):
     r = nv - center
     nv = center + radius * r / np.maximum(np.linalg.norm(r, axis=1), 1e-300)[:, None]
     base = len(verts)
-    pab, pac = base + inverse[:len(a)], base + inverse[len(a):]
+    pab, pac = base + inverse[: len(a)], base + inverse[len(a) :]
     pieces = np.concatenate([np.stack([a, pab, pac], 1), np.stack([pab, b, c], 1), np.stack([pab, c, pac], 1)])
     sid_c = surface_id[cross]
-    return (np.concatenate([verts, nv]), np.concatenate([faces[~cross], pieces]),
-            np.concatenate([surface_id[~cross], sid_c, sid_c, sid_c]))
+    return (
+        np.concatenate([verts, nv]),
+        np.concatenate([faces[~cross], pieces]),
+        np.concatenate([surface_id[~cross], sid_c, sid_c, sid_c]),
+    )
 
 
 def clip_to_ball(verts, faces, surface_id, center, radius):
@@ -111,7 +117,7 @@ def view_window(meshes, rotation, margin=0.04):
     return (lo[0] - pad, lo[1] - pad, hi[0] + pad, hi[1] + pad)
 
 
-AMBIENT = 0.3       # emission strength in the family colour: light in the shadows that needs no sampling
+AMBIENT = 0.3  # emission strength in the family colour: light in the shadows that needs no sampling
 
 
 def _with_ambient(mat):

@@ -47,8 +47,7 @@ def load_addon_package():
     """Import the project root as the package ``metric_pseudomesh`` (once)."""
     if PACKAGE in sys.modules:
         return sys.modules[PACKAGE]
-    spec = importlib.util.spec_from_file_location(PACKAGE, ROOT / "__init__.py",
-                                                  submodule_search_locations=[str(ROOT)])
+    spec = importlib.util.spec_from_file_location(PACKAGE, ROOT / "__init__.py", submodule_search_locations=[str(ROOT)])
     module = importlib.util.module_from_spec(spec)
     sys.modules[PACKAGE] = module
     spec.loader.exec_module(module)
@@ -62,8 +61,15 @@ def reset_scene():
         bpy.data.objects.remove(obj, do_unlink=True)
     for coll in list(bpy.data.collections):
         bpy.data.collections.remove(coll)
-    for datablocks in (bpy.data.meshes, bpy.data.hair_curves, bpy.data.curves, bpy.data.materials,
-                       bpy.data.node_groups, bpy.data.cameras, bpy.data.lights):
+    for datablocks in (
+        bpy.data.meshes,
+        bpy.data.hair_curves,
+        bpy.data.curves,
+        bpy.data.materials,
+        bpy.data.node_groups,
+        bpy.data.cameras,
+        bpy.data.lights,
+    ):
         for block in list(datablocks):
             datablocks.remove(block)
     bpy.context.view_layer.update()
@@ -129,9 +135,13 @@ def eq13_grid(scene):
 
 def scene_state():
     """A summary of the scene's content (to check that a failing operator changed nothing)."""
-    return (sorted(o.name for o in bpy.data.objects), sorted(c.name for c in bpy.data.collections),
-            sorted(m.name for m in bpy.data.meshes), sorted(c.name for c in bpy.data.hair_curves),
-            {m.name: sorted(a.name for a in m.attributes) for m in bpy.data.meshes})
+    return (
+        sorted(o.name for o in bpy.data.objects),
+        sorted(c.name for c in bpy.data.collections),
+        sorted(m.name for m in bpy.data.meshes),
+        sorted(c.name for c in bpy.data.hair_curves),
+        {m.name: sorted(a.name for a in m.attributes) for m in bpy.data.meshes},
+    )
 
 
 def curve_positions(obj):
@@ -148,4 +158,5 @@ def engine_module(name):
     """The engine submodule the add-on uses (``metric_pseudomesh.engine.<name>``)."""
     load_addon_package()
     import importlib
+
     return importlib.import_module(f"{PACKAGE}.addon.numba_setup").engine(name)

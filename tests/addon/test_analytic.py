@@ -3,7 +3,6 @@
 import bpy
 import numpy as np
 import pytest
-
 from conftest import engine_module
 
 
@@ -53,7 +52,7 @@ def test_clamp_option_lets_trace_read_the_metric(addon, scene):
     vals = np.empty(len(obj.data.vertices) * 3, np.float32)
     obj.data.attributes["metric"].data.foreach_get("vector", vals)
     vals = vals.reshape(-1, 3)
-    vals[5] = (1.0, 1.0, 1.0)                       # singular: det = 0
+    vals[5] = (1.0, 1.0, 1.0)  # singular: det = 0
     obj.data.attributes["metric"].data.foreach_set("vector", vals.ravel())
     attributes = addon.addon.attributes
     with pytest.raises(attributes.MeshInputError, match="1 of .* tensors"):

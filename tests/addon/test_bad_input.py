@@ -3,14 +3,15 @@
 import bpy
 import numpy as np
 import pytest
-
 from conftest import make_active, scene_state
 
 
 def _grid(scene, name="grid", z=None, faces=True):
     mesh = bpy.data.meshes.new(name)
     verts = [(x, y, 0.0 if z is None else z(x, y)) for y in range(3) for x in range(3)]
-    quads = [(j * 3 + i, j * 3 + i + 1, j * 3 + i + 4, j * 3 + i + 3) for j in range(2) for i in range(2)] if faces else []
+    quads = (
+        [(j * 3 + i, j * 3 + i + 1, j * 3 + i + 4, j * 3 + i + 3) for j in range(2) for i in range(2)] if faces else []
+    )
     mesh.from_pydata(verts, [], quads)
     obj = bpy.data.objects.new(name, mesh)
     scene.collection.objects.link(obj)
@@ -30,8 +31,11 @@ def _fails(op, match, **kw):
     assert scene_state() == before
 
 
-OPS_ON_METRIC = [lambda: bpy.ops.metric_pseudomesh.trace, lambda: bpy.ops.metric_pseudomesh.smooth_metric,
-                 lambda: bpy.ops.metric_pseudomesh.add_glyphs]
+OPS_ON_METRIC = [
+    lambda: bpy.ops.metric_pseudomesh.trace,
+    lambda: bpy.ops.metric_pseudomesh.smooth_metric,
+    lambda: bpy.ops.metric_pseudomesh.add_glyphs,
+]
 
 
 @pytest.mark.parametrize("get_op", OPS_ON_METRIC)
@@ -65,7 +69,7 @@ def test_wrongly_typed_attribute(addon, scene, get_op):
 def test_non_spd_values_are_counted(addon, scene):
     obj = _grid(scene)
     vals = np.tile([1.0, 0.0, 1.0], (9, 1))
-    vals[[2, 5, 7]] = (1.0, 3.0, 1.0)          # indefinite
+    vals[[2, 5, 7]] = (1.0, 3.0, 1.0)  # indefinite
     _metric(obj, vals)
     for op in (bpy.ops.metric_pseudomesh.trace, bpy.ops.metric_pseudomesh.smooth_metric):
         _fails(op, r"3 of 9 tensors are not symmetric positive-definite .*first is vertex 2")
@@ -120,7 +124,11 @@ def test_export_to_a_missing_folder_is_a_report(addon, scene, tmp_path):
     obj = _grid(scene)
     _metric(obj, np.tile([1, 0, 1], 9))
     path = tmp_path / "no such folder" / "out.sol"
-    _fails(bpy.ops.metric_pseudomesh.export_metric, r"no such folder.*(does not exist|No such file or directory)", filepath=str(path))
+    _fails(
+        bpy.ops.metric_pseudomesh.export_metric,
+        r"no such folder.*(does not exist|No such file or directory)",
+        filepath=str(path),
+    )
 
 
 def test_source_removed_during_an_interactive_trace(addon, scene):
@@ -153,8 +161,11 @@ def test_invoke_in_background_mode_runs_synchronously(addon, scene):
     scene.metric_pseudomesh.compute_quality = False
     assert bpy.app.background
     assert bpy.ops.metric_pseudomesh.trace("INVOKE_DEFAULT") == {"FINISHED"}
-    assert scene.metric_pseudomesh.last_points == len(bpy.data.objects["eq13 major"].data.points) + \
-        len(bpy.data.objects["eq13 minor"].data.points) > 0
+    assert (
+        scene.metric_pseudomesh.last_points
+        == len(bpy.data.objects["eq13 major"].data.points) + len(bpy.data.objects["eq13 minor"].data.points)
+        > 0
+    )
 
 
 def test_export_over_a_folder_is_a_plain_report(addon, scene, tmp_path, capsys):

@@ -15,7 +15,6 @@ engine and meshio in the project venv.
 import json
 import os
 import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -30,7 +29,7 @@ SU2_TRANSONIC = DATA / "su2_naca0012_transonic" / "mesh_NACA0012_inv.su2"
 SU2_LAMINAR = DATA / "su2_naca0012_laminar" / "mesh_NACA0012_lam_hybrid_v1.su2"
 PORTRAIT = DATA / "riemann_portrait" / "Georg_Friedrich_Bernhard_Riemann.jpeg"
 
-CHILD = r'''
+CHILD = r"""
 import json, os, sys, time, traceback
 zip_path, user_dir, inputs = sys.argv[1], sys.argv[2], json.loads(sys.argv[3])
 os.environ["BLENDER_USER_RESOURCES"] = user_dir
@@ -183,7 +182,7 @@ step("bad tensor_surfaces file", bpy.ops.metric_pseudomesh.tensor_surfaces, reso
 step("clear_numba_cache", bpy.ops.metric_pseudomesh.clear_numba_cache)
 emit(label="done")
 os._exit(0)     # bpy 4.2 crashes in static destructors at exit (see conftest.py)
-'''
+"""
 
 
 def _write_inputs(folder):
@@ -197,7 +196,7 @@ def _write_inputs(folder):
     v = grid_vertices(ny, nx, spacing=(1.0 / (nx - 1), 1.0 / (ny - 1)))
     t = grid_triangles(ny, nx)
     h1, h2 = 0.02 + 0.1 * v[:, 0], 0.05 + 0.05 * v[:, 1]
-    metric = np.column_stack([h1 ** -2, np.zeros(len(v)), h2 ** -2])
+    metric = np.column_stack([h1**-2, np.zeros(len(v)), h2**-2])
     paths = {"out": str(folder / "out")}
     (folder / "out").mkdir()
     paths["vtu"] = str(folder / "square.vtu")
@@ -234,8 +233,7 @@ def _write_inputs(folder):
     mesh_text = Path(MMG).read_text()
     (bad / "truncated.mesh").write_text(mesh_text[: len(mesh_text) // 3])
     paths["bad"] = {p.stem + p.suffix.replace(".", "_"): str(p) for p in sorted(bad.iterdir())}
-    paths.update(mmg=str(MMG), su2_transonic=str(SU2_TRANSONIC), su2_laminar=str(SU2_LAMINAR),
-                 portrait=str(PORTRAIT))
+    paths.update(mmg=str(MMG), su2_transonic=str(SU2_TRANSONIC), su2_laminar=str(SU2_LAMINAR), portrait=str(PORTRAIT))
     return paths
 
 
@@ -248,8 +246,13 @@ def blender_run(linux_zip, blender_python, tmp_path_factory):
     # compiled kernels kept beside the bpy-only venv between runs (one folder per engine source,
     # engine/_jit.py); the cold first compile in a user directory is scripts/bench_blender_python.py's
     env["NUMBA_CACHE_DIR"] = str(Path(blender_python).parents[1] / "numba_cache")
-    proc = subprocess.run([blender_python, "-c", CHILD, str(linux_zip), str(folder / "user"), json.dumps(inputs)],
-                          capture_output=True, text=True, env=env, timeout=1500)
+    proc = subprocess.run(
+        [blender_python, "-c", CHILD, str(linux_zip), str(folder / "user"), json.dumps(inputs)],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=1500,
+    )
     steps = {}
     for line in proc.stdout.splitlines():
         if line.startswith("STEP "):
@@ -259,12 +262,36 @@ def blender_run(linux_zip, blender_python, tmp_path_factory):
 
 
 OPERATOR_STEPS = [
-    "add_analytic_metric", "trace eq13", "report", "add_glyphs", "add_glyphs in place", "smooth_metric",
-    "export_metric", "frame_for_render", "clear", "import exported", "import MMG", "trace MMG",
-    "hessian_metric MMG", "import SU2 transonic", "trace SU2 transonic", "import SU2 laminar",
-    "import msh", "trace msh", "import pos_triangles", "trace pos_triangles", "import pos_points",
-    "trace pos_points", "import vtu", "trace vtu", "import vtk", "trace vtk", "import portrait",
-    "trace portrait", "tensor_surfaces", "clear_numba_cache",
+    "add_analytic_metric",
+    "trace eq13",
+    "report",
+    "add_glyphs",
+    "add_glyphs in place",
+    "smooth_metric",
+    "export_metric",
+    "frame_for_render",
+    "clear",
+    "import exported",
+    "import MMG",
+    "trace MMG",
+    "hessian_metric MMG",
+    "import SU2 transonic",
+    "trace SU2 transonic",
+    "import SU2 laminar",
+    "import msh",
+    "trace msh",
+    "import pos_triangles",
+    "trace pos_triangles",
+    "import pos_points",
+    "trace pos_points",
+    "import vtu",
+    "trace vtu",
+    "import vtk",
+    "trace vtk",
+    "import portrait",
+    "trace portrait",
+    "tensor_surfaces",
+    "clear_numba_cache",
 ]
 
 
@@ -281,8 +308,14 @@ def test_the_environment_is_blenders(blender_run):
     install = steps["install"]
     assert install["result"] == ["FINISHED"] and install["enabled"], proc.stdout[-3000:]
     # installed wheels: everything but scipy (not needed, not bundled)
-    assert install["importable"] == {"scipy": False, "meshio": True, "PIL": True, "matplotlib": True,
-                                     "tqdm": True, "numba": True}
+    assert install["importable"] == {
+        "scipy": False,
+        "meshio": True,
+        "PIL": True,
+        "matplotlib": True,
+        "tqdm": True,
+        "numba": True,
+    }
 
 
 def test_background_compile_then_a_quick_first_trace(blender_run):
@@ -334,13 +367,16 @@ def test_bad_input_is_a_report_and_the_scene_is_unchanged(blender_run, key):
     assert rec["error"] is not None and name in rec["error"] and "Traceback" not in rec["error"], rec
 
 
-@pytest.mark.parametrize("label, words", [
-    ("bad hessian_of", ["__import__"]),
-    ("bad trace non-SPD", ["view_tt", "metric", "positive-definite"]),
-    ("bad tensor_surfaces hr", ["0.1+*r"]),
-    ("bad tensor_surfaces file", ["no_such_grid.npz"]),
-    ("bad export_metric folder", ["no_such_folder"]),
-])
+@pytest.mark.parametrize(
+    "label, words",
+    [
+        ("bad hessian_of", ["__import__"]),
+        ("bad trace non-SPD", ["view_tt", "metric", "positive-definite"]),
+        ("bad tensor_surfaces hr", ["0.1+*r"]),
+        ("bad tensor_surfaces file", ["no_such_grid.npz"]),
+        ("bad export_metric folder", ["no_such_folder"]),
+    ],
+)
 def test_bad_input_to_other_operators_is_a_report_naming_it(blender_run, label, words):
     rec = blender_run[0][label]
     assert rec["result"] == ["RAISED"] and not rec["changed"] and not rec["new"], rec

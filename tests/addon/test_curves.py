@@ -2,15 +2,17 @@
 
 import bpy
 import numpy as np
-from mathutils import Matrix
-
 from conftest import curve_positions, engine_module, make_active
+from mathutils import Matrix
 
 
 def _pseudomesh(addon):
     pm_mod = engine_module("pseudomesh")
-    lines = [np.array([[0, 0], [1, 0], [2, 0.5]]), np.array([[0, 1], [1, 1.2]]),       # major
-             np.array([[0.5, 0], [0.5, 1], [0.6, 2], [0.7, 3]])]                        # minor
+    lines = [
+        np.array([[0, 0], [1, 0], [2, 0.5]]),
+        np.array([[0, 1], [1, 1.2]]),  # major
+        np.array([[0.5, 0], [0.5, 1], [0.6, 2], [0.7, 3]]),
+    ]  # minor
     points = np.concatenate(lines)
     offsets = np.concatenate([[0], np.cumsum([len(x) for x in lines])])
     family = np.array([0, 0, 1])
@@ -23,10 +25,18 @@ def _pseudomesh(addon):
         "isotropic_regions_points": np.array([[3, 3], [4, 3], [4, 4], [3, 4], [3, 3]], float),
         "isotropic_regions_offsets": np.array([0, 5]),
     }
-    return pm_mod.PseudoMesh(points, offsets, family, bbox=(0, 0, 4, 4),
-                             stop_reason=np.array([[0, 2], [1, 3], [0, 0]]), line_origin=np.array([1, 0, 0]),
-                             anisotropy=np.linspace(0, 1, n), sizes=np.column_stack([np.full(n, 0.1), np.full(n, 0.3)]),
-                             arclength=np.arange(n, dtype=float), extras=extras)
+    return pm_mod.PseudoMesh(
+        points,
+        offsets,
+        family,
+        bbox=(0, 0, 4, 4),
+        stop_reason=np.array([[0, 2], [1, 3], [0, 0]]),
+        line_origin=np.array([1, 0, 0]),
+        anisotropy=np.linspace(0, 1, n),
+        sizes=np.column_stack([np.full(n, 0.1), np.full(n, 0.3)]),
+        arclength=np.arange(n, dtype=float),
+        extras=extras,
+    )
 
 
 def _source(scene, name="src", z=0.5):
@@ -55,13 +65,17 @@ def test_curves_hold_exactly_the_pseudomesh_points(addon, scene):
         assert list(np.diff(offsets)) == sizes
         data = obj.data
         if hasattr(data, "set_types"):
-            assert {d.value for d in data.attributes["curve_type"].data} == {1}      # POLY
-        else:       # Blender 4.2: Catmull-Rom (type 0) at resolution 1, the same polyline
+            assert {d.value for d in data.attributes["curve_type"].data} == {1}  # POLY
+        else:  # Blender 4.2: Catmull-Rom (type 0) at resolution 1, the same polyline
             assert "curve_type" not in data.attributes
             assert {d.value for d in data.attributes["resolution"].data} == {1}
         mask = np.repeat(pm.family == family, np.diff(pm.offsets))
-        for name, values in (("anisotropy", pm.anisotropy[mask]), ("arclength", pm.arclength[mask]),
-                             ("h1", pm.sizes[mask, 0]), ("h2", pm.sizes[mask, 1])):
+        for name, values in (
+            ("anisotropy", pm.anisotropy[mask]),
+            ("arclength", pm.arclength[mask]),
+            ("h1", pm.sizes[mask, 0]),
+            ("h2", pm.sizes[mask, 1]),
+        ):
             got = np.array([d.value for d in data.attributes[name].data])
             np.testing.assert_allclose(got, values, rtol=1e-6, err_msg=name)
         lines = np.flatnonzero(pm.family == family)
@@ -86,7 +100,7 @@ def test_topology_objects(addon, scene):
     mesh = ev.to_mesh()
     sizes = sorted(len(p.vertices) for p in mesh.polygons)
     ev.to_mesh_clear()
-    assert sizes == [3, 3, 20]              # two trisector triangles, one wedge disc
+    assert sizes == [3, 3, 20]  # two trisector triangles, one wedge disc
     dcurves = out["degenerate curves"]
     pos, offsets = curve_positions(dcurves)
     np.testing.assert_allclose(pos[:, :2], pm.extras["degenerate_curves_points"], atol=1e-6)
@@ -135,7 +149,7 @@ def test_writing_a_million_points_is_fast_enough_to_be_usable(addon, scene):
     out = addon.addon.curves.write_pseudomesh(scene, src, pm)
     assert len(out["major"].data.points) + len(out["minor"].data.points) == n_lines * per
     pos, _ = curve_positions(out["minor"])
-    np.testing.assert_allclose(pos[:per, :2], points[per:2 * per], atol=1e-6)
+    np.testing.assert_allclose(pos[:per, :2], points[per : 2 * per], atol=1e-6)
 
 
 def test_lines_thin_where_the_metric_refines(addon, scene):

@@ -2,7 +2,6 @@
 
 import bpy
 import numpy as np
-
 from conftest import make_active
 
 
@@ -14,12 +13,15 @@ def _evaluated_loops(obj, resolution):
     if obj.type == "MESH":
         mesh = ev.to_mesh()
     elif hasattr(ev, "evaluated_geometry"):  # a Curves object: read its evaluated geometry set
-        geometry = ev.evaluated_geometry()     # keep it alive while its mesh is read
+        geometry = ev.evaluated_geometry()  # keep it alive while its mesh is read
         mesh = geometry.mesh
         holder = None
-    else:                                   # Blender 4.2: the mesh component is an instance
-        inst = next(i.object for i in dg.object_instances
-                    if i.is_instance and i.parent is not None and i.parent.original == obj and i.object.type == "MESH")
+    else:  # Blender 4.2: the mesh component is an instance
+        inst = next(
+            i.object
+            for i in dg.object_instances
+            if i.is_instance and i.parent is not None and i.parent.original == obj and i.object.type == "MESH"
+        )
         holder = inst
         mesh = inst.to_mesh()
     co = np.empty(len(mesh.vertices) * 3, np.float32)
@@ -38,7 +40,7 @@ def _random_metric_points(scene, n, seed=1):
     h1 = 0.05 + rng.random(n) * 0.2
     h2 = h1 * (1 + 4 * rng.random(n))
     c, s = np.cos(phi), np.sin(phi)
-    l1, l2 = h1 ** -2, h2 ** -2
+    l1, l2 = h1**-2, h2**-2
     tens = np.column_stack([l1 * c * c + l2 * s * s, (l1 - l2) * c * s, l1 * s * s + l2 * c * c])
     mesh = bpy.data.meshes.new("points")
     mesh.vertices.add(n)
@@ -60,7 +62,7 @@ def test_one_ellipse_per_point_with_the_eigen_axes(addon, scene):
     settings.glyph_scale = 1.5
     assert bpy.ops.metric_pseudomesh.add_glyphs() == {"FINISHED"}
     target = bpy.data.objects["points glyphs"]
-    assert target.type == "CURVES" and target.parent == obj     # Cycles renders curves there
+    assert target.type == "CURVES" and target.parent == obj  # Cycles renders curves there
     assert target.matrix_parent_inverse == target.matrix_parent_inverse.Identity(4)
     mod = target.modifiers["Metric Glyphs"]
     assert mod.node_group.name == "Metric Glyphs"
@@ -86,7 +88,7 @@ def test_density_and_live_attribute_updates(addon, scene):
     glyphs = addon.addon.glyphs
     glyphs.set_inputs(target.modifiers["Metric Glyphs"], As_Mesh=True)
     loops, _ = _evaluated_loops(target, 8)
-    assert len(loops) == 8                         # indices 0, 4, ..., 28
+    assert len(loops) == 8  # indices 0, 4, ..., 28
     np.testing.assert_allclose(loops.mean(axis=1)[:, :2], xy[::4], atol=1e-5)
     # change the metric attribute: the glyphs follow (isotropic size 0.5 → radius 0.25)
     iso = np.tile([4.0, 0.0, 4.0], len(xy)).astype(np.float32)
@@ -100,7 +102,7 @@ def test_density_and_live_attribute_updates(addon, scene):
 def test_non_spd_points_get_no_glyph(addon, scene):
     obj, xy, *_ = _random_metric_points(scene, 10)
     vals = np.tile([1.0, 0.0, 1.0], 10).astype(np.float32)
-    vals[3 * 2: 3 * 2 + 3] = (1.0, 2.0, 1.0)        # indefinite
+    vals[3 * 2 : 3 * 2 + 3] = (1.0, 2.0, 1.0)  # indefinite
     obj.data.attributes["metric"].data.foreach_set("vector", vals)
     mod = addon.addon.glyphs.add_glyphs(obj, resolution=6, as_mesh=True)
     assert mod.name == "Metric Glyphs"

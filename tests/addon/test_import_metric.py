@@ -3,8 +3,7 @@
 import bpy
 import numpy as np
 import pytest
-
-from conftest import engine_module, make_active
+from conftest import engine_module
 
 
 def _vectors(mesh, name):

@@ -12,13 +12,11 @@ import tomllib
 import zipfile
 from pathlib import Path
 
-import pytest
-
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT / "scripts"))
 import build_extension  # noqa: E402
 
-CHILD = r'''
+CHILD = r"""
 import json, os, sys
 zip_path, user_dir = sys.argv[1], sys.argv[2]
 os.environ["BLENDER_USER_RESOURCES"] = user_dir
@@ -40,7 +38,7 @@ out["numba_cache"] = numba.config.CACHE_DIR
 out["engine_module"] = sys.modules[pkg + ".engine.placement"].__file__
 print("RESULT " + json.dumps(out), flush=True)
 os._exit(0)     # bpy 4.2 crashes in static destructors at exit (see conftest.py)
-'''
+"""
 
 
 def test_zip_content(linux_zip):
@@ -49,7 +47,7 @@ def test_zip_content(linux_zip):
         names = z.namelist()
     assert "blender_manifest.toml" in names and "__init__.py" in names
     assert "addon/operators/trace.py" in names and "engine/placement.py" in names
-    wheels = sorted(n[len("wheels/"):] for n in names if n.endswith(".whl"))
+    wheels = sorted(n[len("wheels/") :] for n in names if n.endswith(".whl"))
     binary = sorted(w for w in wheels if not w.endswith("-none-any.whl"))
     pure = sorted(w for w in wheels if w.endswith("-none-any.whl"))
     # every compiled wheel for cp311 on linux-x64, every pure one, nothing else
@@ -57,24 +55,30 @@ def test_zip_content(linux_zip):
     assert sorted((build_extension.parse_wheel(w)[0], build_extension.parse_wheel(w)[2]) for w in binary) == expected
     assert all("linux" in build_extension.parse_wheel(w)[3] for w in binary)
     assert sorted(build_extension.parse_wheel(w)[0] for w in pure) == sorted(
-        build_extension.normalise(d) for d in build_extension.PURE)
+        build_extension.normalise(d) for d in build_extension.PURE
+    )
     assert not any("numpy" in n or "scipy" in n for n in names)
     assert not any(n.startswith(("tests/", "scripts/", ".venv/", ".git/")) or "__pycache__" in n for n in names)
 
 
 def test_install_enable_and_trace(linux_zip, tmp_path):
     env = dict(os.environ)
-    env.pop("NUMBA_CACHE_DIR", None)        # the installed add-on uses its own user directory
-    proc = subprocess.run([sys.executable, "-c", CHILD, str(linux_zip), str(tmp_path / "user")],
-                          capture_output=True, text=True, env=env, timeout=900)
+    env.pop("NUMBA_CACHE_DIR", None)  # the installed add-on uses its own user directory
+    proc = subprocess.run(
+        [sys.executable, "-c", CHILD, str(linux_zip), str(tmp_path / "user")],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=900,
+    )
     lines = [l for l in proc.stdout.splitlines() if l.startswith("RESULT ")]
     assert proc.returncode == 0 and lines, proc.stdout[-3000:] + proc.stderr[-3000:]
-    out = json.loads(lines[-1][len("RESULT "):])
+    out = json.loads(lines[-1][len("RESULT ") :])
     assert out["install"] == ["FINISHED"] and out["enabled"] and out["operator"]
     assert out["trace"] == ["FINISHED"]
     assert {"eq13", "eq13 major", "eq13 minor"} <= set(out["objects"])
     assert out["points"] == out["last_points"] > 100
-    cache = Path(out["numba_cache"])           # <user>/.../numba_cache/engine-<hash of the sources>
+    cache = Path(out["numba_cache"])  # <user>/.../numba_cache/engine-<hash of the sources>
     assert str(tmp_path / "user") in str(cache) and cache.parent.name == "numba_cache"
     assert cache.name.startswith("engine-")
     assert str(tmp_path / "user") in out["engine_module"]
@@ -89,14 +93,15 @@ def test_every_platform_zip_passes_blenders_validator(tmp_path):
     assert len(zips) == len(build_extension.PLATFORMS) * len(build_extension.PYTHONS)
     tool, tags = build_extension.bpy_tools()
     for z in zips:
-        proc = subprocess.run([sys.executable, str(tool), "validate", f"--valid-tags={tags}", str(z)],
-                              capture_output=True, text=True)
+        proc = subprocess.run(
+            [sys.executable, str(tool), "validate", f"--valid-tags={tags}", str(z)], capture_output=True, text=True
+        )
         assert proc.returncode == 0, proc.stdout + proc.stderr
         platform_part, py_part = z.stem.split("-")[-2:]
         platform = platform_part.replace("_", "-")
         py = f"{py_part[2]}.{py_part[3:]}"
         with zipfile.ZipFile(z) as archive:
-            wheels = [n[len("wheels/"):] for n in archive.namelist() if n.endswith(".whl")]
+            wheels = [n[len("wheels/") :] for n in archive.namelist() if n.endswith(".whl")]
             manifest = tomllib.loads(archive.read("blender_manifest.toml").decode())
         assert {build_extension.wheel_platform(w) for w in wheels} == {platform, "any"}, z.name
         assert {build_extension.parse_wheel(w)[2] for w in wheels} == {"py3", build_extension.python_tag(py)}

@@ -2,14 +2,27 @@
 
 import bpy
 
-OPERATORS = ["METRIC_PSEUDOMESH_OT_trace", "METRIC_PSEUDOMESH_OT_clear",
-             "METRIC_PSEUDOMESH_OT_add_analytic_metric", "METRIC_PSEUDOMESH_OT_import_metric",
-             "METRIC_PSEUDOMESH_OT_export_metric", "METRIC_PSEUDOMESH_OT_smooth_metric",
-             "METRIC_PSEUDOMESH_OT_hessian_metric", "METRIC_PSEUDOMESH_OT_add_glyphs",
-             "METRIC_PSEUDOMESH_OT_report", "METRIC_PSEUDOMESH_OT_tensor_surfaces",
-             "METRIC_PSEUDOMESH_OT_frame_for_render", "METRIC_PSEUDOMESH_OT_clear_numba_cache"]
-PANELS = ["METRIC_PSEUDOMESH_PT_main", "METRIC_PSEUDOMESH_PT_metric", "METRIC_PSEUDOMESH_PT_engine",
-          "METRIC_PSEUDOMESH_PT_glyphs", "METRIC_PSEUDOMESH_PT_stats"]
+OPERATORS = [
+    "METRIC_PSEUDOMESH_OT_trace",
+    "METRIC_PSEUDOMESH_OT_clear",
+    "METRIC_PSEUDOMESH_OT_add_analytic_metric",
+    "METRIC_PSEUDOMESH_OT_import_metric",
+    "METRIC_PSEUDOMESH_OT_export_metric",
+    "METRIC_PSEUDOMESH_OT_smooth_metric",
+    "METRIC_PSEUDOMESH_OT_hessian_metric",
+    "METRIC_PSEUDOMESH_OT_add_glyphs",
+    "METRIC_PSEUDOMESH_OT_report",
+    "METRIC_PSEUDOMESH_OT_tensor_surfaces",
+    "METRIC_PSEUDOMESH_OT_frame_for_render",
+    "METRIC_PSEUDOMESH_OT_clear_numba_cache",
+]
+PANELS = [
+    "METRIC_PSEUDOMESH_PT_main",
+    "METRIC_PSEUDOMESH_PT_metric",
+    "METRIC_PSEUDOMESH_PT_engine",
+    "METRIC_PSEUDOMESH_PT_glyphs",
+    "METRIC_PSEUDOMESH_PT_stats",
+]
 
 
 def _registered():
@@ -19,11 +32,11 @@ def _registered():
 def test_register_unregister_register_again(addon):
     assert all(_registered().values()), _registered()
     assert hasattr(bpy.types.Scene, "metric_pseudomesh")
-    addon.register()                      # second register: harmless
+    addon.register()  # second register: harmless
     addon.unregister()
     assert not any(_registered().values()), _registered()
     assert not hasattr(bpy.types.Scene, "metric_pseudomesh")
-    addon.unregister()                    # second unregister: harmless
+    addon.unregister()  # second unregister: harmless
     addon.register()
     assert all(_registered().values()), _registered()
     assert bpy.context.scene.metric_pseudomesh.metric_attribute == "metric"
@@ -46,8 +59,7 @@ def test_clear_and_frame_for_render(addon, eq13_grid):
     scene = bpy.context.scene
     scene.metric_pseudomesh.compute_quality = False
     curves = addon.addon.curves
-    pm = addon.addon.numba_setup.engine("pseudomesh").PseudoMesh(
-        [[0, 0], [1, 1]], [0, 2], [0], bbox=(0, 0, 7, 9))
+    pm = addon.addon.numba_setup.engine("pseudomesh").PseudoMesh([[0, 0], [1, 1]], [0, 2], [0], bbox=(0, 0, 7, 9))
     curves.write_pseudomesh(scene, eq13_grid, pm)
     assert "eq13 pseudo-mesh" in bpy.data.collections
     assert bpy.ops.metric_pseudomesh.clear() == {"FINISHED"}
@@ -103,9 +115,14 @@ def test_panels_draw_known_properties_and_operators(addon, eq13_grid):
         for fn in (panel.draw_source, panel.draw_metric_ops, panel.draw_engine, panel.draw_glyphs, panel.draw_stats):
             fn(RecordingLayout(log), bpy.context)
         ops = {name for what, name in log if what == "operator"}
-        assert {"metric_pseudomesh.trace", "metric_pseudomesh.add_glyphs", "metric_pseudomesh.import_metric",
-                "metric_pseudomesh.add_analytic_metric", "metric_pseudomesh.smooth_metric",
-                "metric_pseudomesh.export_metric"} <= ops
+        assert {
+            "metric_pseudomesh.trace",
+            "metric_pseudomesh.add_glyphs",
+            "metric_pseudomesh.import_metric",
+            "metric_pseudomesh.add_analytic_metric",
+            "metric_pseudomesh.smooth_metric",
+            "metric_pseudomesh.export_metric",
+        } <= ops
         props = {name for what, name in log if what == "prop"}
         assert {"theta_p", "d_p", "d_s", "seed", "min_anisotropy", "size_scale", "smooth_iterations"} <= props
         assert ("metric_attribute" in props) == (kind == "METRIC")

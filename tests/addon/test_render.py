@@ -5,9 +5,8 @@ Workbench and EEVEE abort the process without EGL, so only Cycles is rendered in
 
 import bpy
 import numpy as np
-from PIL import Image
-
 from conftest import curve_positions
+from PIL import Image
 
 
 def test_cycles_render_shows_the_lines(addon, eq13_grid, tmp_path):
@@ -25,7 +24,7 @@ def test_cycles_render_shows_the_lines(addon, eq13_grid, tmp_path):
     img = np.asarray(Image.open(tmp_path / "render.png").convert("RGB")).astype(float) / 255
     h, w, _ = img.shape
     assert (w, h) == (scene.render.resolution_x, scene.render.resolution_y)
-    is_line = img.min(axis=2) < 0.8                    # the world is white, lines are coloured
+    is_line = img.min(axis=2) < 0.8  # the world is white, lines are coloured
     on_line = []
     for label in ("major", "minor"):
         pos, _ = curve_positions(bpy.data.objects[f"eq13 {label}"])

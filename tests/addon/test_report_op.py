@@ -3,7 +3,6 @@
 import bpy
 import numpy as np
 import pytest
-
 from conftest import scene_state
 
 
@@ -24,7 +23,7 @@ def test_report_png_of_the_last_trace(addon, traced, tmp_path):
     w, h = image.size
     pixels = np.empty(w * h * 4, np.float32)
     image.pixels.foreach_get(pixels)
-    assert w > 500 and h > 300 and pixels.reshape(-1, 4)[:, :3].std() > 0.05     # not blank
+    assert w > 500 and h > 300 and pixels.reshape(-1, 4)[:, :3].std() > 0.05  # not blank
     assert pm.n_lines == bpy.context.scene.metric_pseudomesh.last_lines
 
 

@@ -7,7 +7,6 @@ import json
 import bpy
 import numpy as np
 import pytest
-
 from conftest import engine_module, scene_state
 
 RES = 24
@@ -28,7 +27,9 @@ def _engine_result(center, cut, axis="x", signs=(1, 1, 1)):
     fields3d, surfaces = engine_module("fields3d"), engine_module("surfaces")
     field = fields3d.SphericalField(center=center)
     result = surfaces.tensor_surfaces(field, resolution=RES)
-    return [surfaces.cut_away(f.verts, f.faces, f.surface_id, cut, np.asarray(center), axis, signs) for f in result.families]
+    return [
+        surfaces.cut_away(f.verts, f.faces, f.surface_id, cut, np.asarray(center), axis, signs) for f in result.families
+    ]
 
 
 def test_registered(addon):
@@ -64,8 +65,9 @@ def test_one_object_per_family_with_material_and_engine_geometry(addon, scene):
 def test_half_space_cut_and_rerun_replaces(addon, scene):
     assert bpy.ops.metric_pseudomesh.tensor_surfaces(resolution=RES, cut="NONE") == {"FINISHED"}
     full = {o.name: len(o.data.polygons) for o in bpy.data.collections["Tensor Surfaces"].objects}
-    res = bpy.ops.metric_pseudomesh.tensor_surfaces(resolution=RES, cut="HALF", cut_axis="Z",
-                                                    cut_negative=(False, False, True))
+    res = bpy.ops.metric_pseudomesh.tensor_surfaces(
+        resolution=RES, cut="HALF", cut_axis="Z", cut_negative=(False, False, True)
+    )
     assert res == {"FINISHED"}
     objs = list(bpy.data.collections["Tensor Surfaces"].objects)
     assert sorted(o.name for o in objs) == sorted(full)  # replaced, not duplicated
@@ -95,14 +97,17 @@ def test_grid_file_source(addon, scene, tmp_path):
     assert rs.std() < 0.02 * rs.mean()  # the radial family's largest surface is a sphere
 
 
-@pytest.mark.parametrize("kwargs, match", [
-    (dict(hr="0.1+q"), "unknown name 'q'"),
-    (dict(hr="0.1-r"), "must be a positive size"),
-    (dict(source="FILE", filepath="/nonexistent/grid.npz"), "no such file"),
-    (dict(source="FILE", filepath=""), "choose a 3-D grid file"),
-    (dict(families=(False, False, False)), "at least one family"),
-    (dict(box_min=(1, 1, 1), box_max=(0, 0, 0)), "bbox"),
-])
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        (dict(hr="0.1+q"), "unknown name 'q'"),
+        (dict(hr="0.1-r"), "must be a positive size"),
+        (dict(source="FILE", filepath="/nonexistent/grid.npz"), "no such file"),
+        (dict(source="FILE", filepath=""), "choose a 3-D grid file"),
+        (dict(families=(False, False, False)), "at least one family"),
+        (dict(box_min=(1, 1, 1), box_max=(0, 0, 0)), "bbox"),
+    ],
+)
 def test_bad_input_is_reported_and_changes_nothing(addon, scene, kwargs, match):
     bpy.ops.metric_pseudomesh.tensor_surfaces(resolution=RES, families=(True, False, False))
     before = scene_state()

@@ -3,16 +3,16 @@
 import bpy
 import numpy as np
 import pytest
-from mathutils import Matrix
-
 from conftest import curve_positions, engine_module
+from mathutils import Matrix
 
 
 def _engine_reference(addon, obj, settings):
     """What the engine gives for the mesh's metric with the panel's parameters."""
     mm = addon.addon.attributes.read_metric(obj, settings.metric_attribute)
-    field = engine_module("fields").P1Field(mm.vertices, mm.triangles, mm.tensors,
-                                            interpolation=settings.interpolation, size_scale=settings.size_scale)
+    field = engine_module("fields").P1Field(
+        mm.vertices, mm.triangles, mm.tensors, interpolation=settings.interpolation, size_scale=settings.size_scale
+    )
     params = addon.addon.tracing.trace_params(settings)
     return engine_module("placement").trace(field, **params)
 
@@ -63,7 +63,9 @@ def test_trace_by_name_follows_the_transform_and_keeps_the_source(addon, eq13_gr
     assert major.parent == eq13_grid
     np.testing.assert_allclose(np.array(major.matrix_world), np.array(eq13_grid.matrix_world), atol=1e-6)
     assert sorted(a.name for a in eq13_grid.data.attributes) == attrs
-    np.testing.assert_array_equal(np.array([d.vector[:] for d in eq13_grid.data.attributes["metric"].data]), metric_before)
+    np.testing.assert_array_equal(
+        np.array([d.vector[:] for d in eq13_grid.data.attributes["metric"].data]), metric_before
+    )
 
 
 def test_paper_preset_and_custom_distances_reach_the_engine(addon, eq13_grid):
@@ -116,17 +118,18 @@ def test_background_trace_runs_in_a_thread_and_finishes_in_the_main_thread(addon
     run = tracing.BackgroundTrace(tracing.TraceJob(bpy.context, eq13_grid, settings)).start()
     assert run.wait(timeout=600) and run.error is None
     assert run.fraction == 1.0 and "Esc to cancel" in run.status_text()
-    assert "eq13 pseudo-mesh" not in bpy.data.collections        # nothing written from the thread
+    assert "eq13 pseudo-mesh" not in bpy.data.collections  # nothing written from the thread
     run.job.finish(bpy.context, settings)
-    assert settings.last_points == len(bpy.data.objects["eq13 major"].data.points) + \
-        len(bpy.data.objects["eq13 minor"].data.points)
+    assert settings.last_points == len(bpy.data.objects["eq13 major"].data.points) + len(
+        bpy.data.objects["eq13 minor"].data.points
+    )
 
 
 def test_background_trace_cancel(addon, eq13_grid):
     settings = bpy.context.scene.metric_pseudomesh
     tracing = addon.addon.tracing
     run = tracing.BackgroundTrace(tracing.TraceJob(bpy.context, eq13_grid, settings))
-    run.cancel()                      # Esc before the first progress report
+    run.cancel()  # Esc before the first progress report
     run.start()
     assert run.wait(timeout=600)
     assert isinstance(run.error, engine_module("errors").Cancelled)

@@ -13,8 +13,7 @@ change nothing in the scene (files, the cache folder) and push no undo step.
 import bpy
 import numpy as np
 import pytest
-
-from conftest import make_active, scene_state
+from conftest import scene_state
 
 
 def _state():
@@ -43,7 +42,7 @@ def _run_and_undo(op, **kwargs):
     """Run ``op``, check it changed the scene, undo once and check the scene is as before."""
     _undo_point()
     before = _state()
-    assert op("EXEC_DEFAULT", True, **kwargs) == {"FINISHED"}     # undo push, as a click does
+    assert op("EXEC_DEFAULT", True, **kwargs) == {"FINISHED"}  # undo push, as a click does
     after = _state()
     assert after != before, "the operator should change the scene"
     assert bpy.ops.ed.undo() == {"FINISHED"}
@@ -149,8 +148,13 @@ def test_undo_add_glyphs_in_place_is_clean():
     import sys
     from pathlib import Path
 
-    proc = subprocess.run([sys.executable, "-c", IN_PLACE_CHILD, str(Path(__file__).parent)],
-                          capture_output=True, text=True, timeout=120, env=dict(os.environ))
+    proc = subprocess.run(
+        [sys.executable, "-c", IN_PLACE_CHILD, str(Path(__file__).parent)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        env=dict(os.environ),
+    )
     report = f"exit {proc.returncode}\n{proc.stdout[-2000:]}\n{proc.stderr[-2000:]}"
     assert proc.returncode == 0, report
     lines = proc.stdout.splitlines()

@@ -3,9 +3,8 @@
 import threading
 
 import bpy
-from numba.core import event
-
 from conftest import engine_module
+from numba.core import event
 
 
 class _Compiles(event.Listener):
@@ -32,7 +31,7 @@ def test_trace_after_warm_up_compiles_nothing(addon, scene):
     """What a user gets: enable (warm-up in a thread), then the default eq13 grid and Trace."""
     warmup = addon.addon.warmup
     warmup.start()
-    assert warmup.start() is False                      # once per session
+    assert warmup.start() is False  # once per session
     warmup.wait()
     assert warmup.ready() and warmup.status()[2] is None and warmup.status_text() == ""
     assert bpy.ops.metric_pseudomesh.add_analytic_metric(metric="eq13") == {"FINISHED"}
@@ -50,8 +49,9 @@ def test_a_trace_started_while_compiling_waits_with_progress(addon, scene, monke
     """A trace job run during the warm-up waits for it and reports the compile's progress."""
     warmup = addon.addon.warmup
     gate = threading.Event()
-    job = dict(warmup._job, thread=threading.Thread(target=gate.wait), fraction=0.4, message="trace",
-               ready=threading.Event())
+    job = dict(
+        warmup._job, thread=threading.Thread(target=gate.wait), fraction=0.4, message="trace", ready=threading.Event()
+    )
     monkeypatch.setattr(warmup, "_job", job)
     job["thread"].start()
     assert warmup.running() and warmup.status_text() == "Compiling engine… 40%"
@@ -60,7 +60,7 @@ def test_a_trace_started_while_compiling_waits_with_progress(addon, scene, monke
     s.size_scale = 3.0
     tracing = addon.addon.tracing
     run = tracing.BackgroundTrace(tracing.TraceJob(bpy.context, bpy.context.active_object, s)).start()
-    assert not run.wait(timeout=0.5)                    # held by the "compile"
+    assert not run.wait(timeout=0.5)  # held by the "compile"
     assert "compiling the engine" in run.message and run.fraction == 0.4
     job["ready"].set()
     gate.set()
