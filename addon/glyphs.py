@@ -76,24 +76,30 @@ def build_group(name=GROUP_NAME):
     L(attr.outputs["Attribute"], sep.inputs["Vector"])
     m11, m12, m22 = sep.outputs["X"], sep.outputs["Y"], sep.outputs["Z"]
     tsum = _math(n, "ADD")
-    L(m11, tsum.inputs[0]); L(m22, tsum.inputs[1])
+    L(m11, tsum.inputs[0])
+    L(m22, tsum.inputs[1])
     t = _math(n, "MULTIPLY", b=0.5)
     L(tsum.outputs[0], t.inputs[0])
     adiff = _math(n, "SUBTRACT")
-    L(m11, adiff.inputs[0]); L(m22, adiff.inputs[1])
+    L(m11, adiff.inputs[0])
+    L(m22, adiff.inputs[1])
     a = _math(n, "MULTIPLY", b=0.5)
     L(adiff.outputs[0], a.inputs[0])
     ab = n.new("ShaderNodeCombineXYZ")
-    L(a.outputs[0], ab.inputs["X"]); L(m12, ab.inputs["Y"])
+    L(a.outputs[0], ab.inputs["X"])
+    L(m12, ab.inputs["Y"])
     r = n.new("ShaderNodeVectorMath")
     r.operation = "LENGTH"
     L(ab.outputs["Vector"], r.inputs[0])
     lam1 = _math(n, "ADD")
-    L(t.outputs[0], lam1.inputs[0]); L(r.outputs["Value"], lam1.inputs[1])
+    L(t.outputs[0], lam1.inputs[0])
+    L(r.outputs["Value"], lam1.inputs[1])
     lam2 = _math(n, "SUBTRACT")
-    L(t.outputs[0], lam2.inputs[0]); L(r.outputs["Value"], lam2.inputs[1])
-    atan = _math(n, "ARCTAN2")          # atan2(A, B) = atan2(b, a)
-    L(m12, atan.inputs[0]); L(a.outputs[0], atan.inputs[1])
+    L(t.outputs[0], lam2.inputs[0])
+    L(r.outputs["Value"], lam2.inputs[1])
+    atan = _math(n, "ARCTAN2")  # atan2(A, B) = atan2(b, a)
+    L(m12, atan.inputs[0])
+    L(a.outputs[0], atan.inputs[1])
     phi = _math(n, "MULTIPLY", b=0.5)
     L(atan.outputs[0], phi.inputs[0])
 
@@ -105,11 +111,13 @@ def build_group(name=GROUP_NAME):
         h = _math(n, "INVERSE_SQRT")
         L(lam.outputs[0], h.inputs[0])
         s = _math(n, "MULTIPLY")
-        L(h.outputs[0], s.inputs[0]); L(half_scale.outputs[0], s.inputs[1])
+        L(h.outputs[0], s.inputs[0])
+        L(half_scale.outputs[0], s.inputs[1])
         axes.append(s)
     scale = n.new("ShaderNodeCombineXYZ")
     scale.inputs["Z"].default_value = 1.0
-    L(axes[0].outputs[0], scale.inputs["X"]); L(axes[1].outputs[0], scale.inputs["Y"])
+    L(axes[0].outputs[0], scale.inputs["X"])
+    L(axes[1].outputs[0], scale.inputs["Y"])
     rot = n.new("FunctionNodeAxisAngleToRotation")
     rot.inputs["Axis"].default_value = (0.0, 0.0, 1.0)
     L(phi.outputs[0], rot.inputs["Angle"])
@@ -117,13 +125,15 @@ def build_group(name=GROUP_NAME):
     # selection: every Density-th point, SPD tensors only (λ2 > 0)
     index = n.new("GeometryNodeInputIndex")
     mod = _math(n, "FLOORED_MODULO")
-    L(index.outputs["Index"], mod.inputs[0]); L(gin.outputs["Density"], mod.inputs[1])
+    L(index.outputs["Index"], mod.inputs[0])
+    L(gin.outputs["Density"], mod.inputs[1])
     nth = _math(n, "LESS_THAN", b=0.5)
     L(mod.outputs[0], nth.inputs[0])
     spd = _math(n, "GREATER_THAN", b=0.0)
     L(lam2.outputs[0], spd.inputs[0])
     both = _math(n, "MULTIPLY")
-    L(nth.outputs[0], both.inputs[0]); L(spd.outputs[0], both.inputs[1])
+    L(nth.outputs[0], both.inputs[0])
+    L(spd.outputs[0], both.inputs[1])
     sel = _math(n, "GREATER_THAN", b=0.5)
     L(both.outputs[0], sel.inputs[0])
 
@@ -181,8 +191,11 @@ def _layout(ng):
 
 def input_identifiers(ng):
     """{input name: socket identifier} of a node group (set modifier inputs by identifier)."""
-    return {item.name: item.identifier for item in ng.interface.items_tree
-            if getattr(item, "item_type", "SOCKET") == "SOCKET" and item.in_out == "INPUT"}
+    return {
+        item.name: item.identifier
+        for item in ng.interface.items_tree
+        if getattr(item, "item_type", "SOCKET") == "SOCKET" and item.in_out == "INPUT"
+    }
 
 
 def set_inputs(mod, **values):
@@ -191,11 +204,20 @@ def set_inputs(mod, **values):
     for key, value in values.items():
         name = key.replace("_", " ")
         mod[ids[name]] = value
-    mod.id_data.update_tag()     # ID-property writes do not tag the depsgraph by themselves
+    mod.id_data.update_tag()  # ID-property writes do not tag the depsgraph by themselves
 
 
-def add_glyphs(obj, attribute="metric", scale=1.0, resolution=32, density=1, line_width=0.01,
-               material=None, as_mesh=False, source=None):
+def add_glyphs(
+    obj,
+    attribute="metric",
+    scale=1.0,
+    resolution=32,
+    density=1,
+    line_width=0.01,
+    material=None,
+    as_mesh=False,
+    source=None,
+):
     """Add (or update) the "Metric Glyphs" modifier on ``obj``; returns the modifier.
 
     ``source``: the object whose vertices carry the metric, when ``obj`` is not that object.
@@ -204,8 +226,15 @@ def add_glyphs(obj, attribute="metric", scale=1.0, resolution=32, density=1, lin
     if mod is None or mod.type != "NODES":
         mod = obj.modifiers.new(MODIFIER_NAME, "NODES")
     mod.node_group = build_group()
-    set_inputs(mod, Attribute=attribute, Scale=float(scale), Resolution=int(resolution),
-               Density=int(density), Line_Width=float(line_width), As_Mesh=bool(as_mesh))
+    set_inputs(
+        mod,
+        Attribute=attribute,
+        Scale=float(scale),
+        Resolution=int(resolution),
+        Density=int(density),
+        Line_Width=float(line_width),
+        As_Mesh=bool(as_mesh),
+    )
     if material is not None:
         set_inputs(mod, Material=material)
     if source is not None:
