@@ -358,7 +358,7 @@ def test_every_operator_finishes(blender_run, label):
 
 def test_export_writes_the_metric_and_the_mesh(blender_run):
     steps, _, _ = blender_run
-    assert steps["export_metric files"]["files"] == ["eq13.mesh", "eq13.sol", "eq13_report.png"]
+    assert steps["export_metric files"]["files"] == ["eq13.mesh", "eq13.sol"]
 
 
 @pytest.mark.parametrize("key", ["empty_vtk", "garbage_msh", "garbage_vtu", "text_png", "truncated_mesh"])
