@@ -1,7 +1,7 @@
 """Golden outputs: refactorings and speed-ups must not change what the engine computes.
 
 Each case runs the command line as a user does and hashes every array of the ``.npz`` it writes
-(the ``meta`` JSON minus its timings too). The hashes live in ``tests/golden/outputs.json``.
+(the ``meta`` JSON minus its timings and input folders too). The hashes live in ``tests/golden/outputs.json``.
 A change that alters output on purpose updates them in the same commit, saying why:
 
     .venv/bin/python tests/test_golden.py --update
@@ -54,11 +54,19 @@ def _is_timing(name):
 
 
 def _meta_without_timings(text):
+    """The meta JSON without timings, and with absolute paths cut to their file name.
+
+    The shared data sits in another folder on CI than on a developer's machine (a fresh clone
+    is checked out elsewhere), so an input file's folder is not part of what the engine computes.
+    """
+
     def strip(obj):
         if isinstance(obj, dict):
             return {k: strip(v) for k, v in obj.items() if not _is_timing(k)}
         if isinstance(obj, list):
             return [strip(v) for v in obj]
+        if isinstance(obj, str) and os.path.isabs(obj):
+            return Path(obj).name
         return obj
 
     return json.dumps(strip(json.loads(text)), sort_keys=True)
