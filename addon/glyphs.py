@@ -14,6 +14,8 @@ curves: what ``to_mesh()`` and tests read; curves are what Cycles renders with a
 Points whose tensor is not positive-definite get no glyph.
 """
 
+import math
+
 import bpy
 
 GROUP_NAME = "Metric Glyphs"
@@ -137,15 +139,31 @@ def build_group(name=GROUP_NAME):
     sel = _math(n, "GREATER_THAN", b=0.5)
     L(both.outputs[0], sel.inputs[0])
 
-    # ellipses
+    # ellipses. As Mesh: a closed edge loop of Resolution points (a cyclic circle). As curves: an
+    # open arc of Resolution + 1 points over the full turn, whose last point is its first: Cycles
+    # and EEVEE draw curves as hair strands, which ignore "cyclic", so a cyclic circle would render
+    # with a gap between its last and first points (at 0°, "3 o'clock").
     circle = n.new("GeometryNodeCurvePrimitiveCircle")
     circle.mode = "RADIUS"
     circle.inputs["Radius"].default_value = 1.0
     L(gin.outputs["Resolution"], circle.inputs["Resolution"])
+    arc = n.new("GeometryNodeCurveArc")
+    arc.mode = "RADIUS"
+    arc.inputs["Radius"].default_value = 1.0
+    arc.inputs["Start Angle"].default_value = 0.0
+    arc.inputs["Sweep Angle"].default_value = 2.0 * math.pi
+    closing = _math(n, "ADD", b=1.0)
+    L(gin.outputs["Resolution"], closing.inputs[0])
+    L(closing.outputs[0], arc.inputs["Resolution"])
+    shape = n.new("GeometryNodeSwitch")
+    shape.input_type = "GEOMETRY"
+    L(gin.outputs["As Mesh"], shape.inputs["Switch"])
+    L(arc.outputs["Curve"], shape.inputs["False"])
+    L(circle.outputs["Curve"], shape.inputs["True"])
     inst = n.new("GeometryNodeInstanceOnPoints")
     L(points.outputs["Geometry"], inst.inputs["Points"])
     L(sel.outputs[0], inst.inputs["Selection"])
-    L(circle.outputs["Curve"], inst.inputs["Instance"])
+    L(shape.outputs["Output"], inst.inputs["Instance"])
     L(rot.outputs["Rotation"], inst.inputs["Rotation"])
     L(scale.outputs["Vector"], inst.inputs["Scale"])
     realize = n.new("GeometryNodeRealizeInstances")

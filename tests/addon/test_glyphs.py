@@ -117,3 +117,36 @@ def test_glyph_group_is_reused(addon, scene):
     g.add_glyphs(obj)
     assert len([ng for ng in bpy.data.node_groups if ng.name.startswith("Metric Glyphs")]) == 1
     assert len([m for m in obj.modifiers if m.type == "NODES"]) == 1
+
+
+def _evaluated_curves(obj):
+    """(point positions (P, 3), points per curve (C,), cyclic (C,)) of a Curves object's glyphs."""
+    ev = obj.evaluated_get(bpy.context.evaluated_depsgraph_get())
+    curves = ev.data
+    co = np.empty(len(curves.points) * 3, np.float32)
+    curves.points.foreach_get("position", co)
+    sizes = np.empty(len(curves.curves), np.int32)
+    curves.curves.foreach_get("points_length", sizes)
+    cyclic = curves.attributes.get("cyclic")
+    flags = np.zeros(len(sizes), bool)
+    if cyclic is not None:
+        cyclic.data.foreach_get("value", flags)
+    return co.reshape(-1, 3).astype(np.float64), sizes, flags
+
+
+def test_rendered_glyph_curves_close_on_themselves(addon, scene):
+    # Cycles and EEVEE draw curves as hair strands, which ignore "cyclic": a ring must end where
+    # it starts, or it renders with a gap at 0° (3 o'clock)
+    obj, xy, phi, h1, h2 = _random_metric_points(scene, 12)
+    scene.metric_pseudomesh.glyph_resolution = 16
+    assert bpy.ops.metric_pseudomesh.add_glyphs() == {"FINISHED"}
+    target = bpy.data.objects["points glyphs"]
+    co, sizes, cyclic = _evaluated_curves(target)
+    assert len(sizes) == 12 and (sizes == 17).all() and not cyclic.any()
+    rings = co.reshape(12, 17, 3)
+    np.testing.assert_allclose(rings[:, 0], rings[:, -1], atol=1e-5)
+    # and the ring goes once around its centre, every step less than a quarter turn
+    d = rings[:, :, :2] - xy[:, None, :]
+    ang = np.unwrap(np.arctan2(d[..., 1], d[..., 0]), axis=1)
+    assert (np.abs(np.diff(ang, axis=1)) < np.pi / 2).all()
+    np.testing.assert_allclose(np.abs(ang[:, -1] - ang[:, 0]), 2 * np.pi, atol=1e-4)
