@@ -23,8 +23,9 @@ $(STAMP): requirements.txt
 	$(PY) -m pip install -q --upgrade pip
 	grep -v "^bpy==" requirements.txt > $(VENV)/requirements.txt
 	$(PY) -m pip install -q -r $(VENV)/requirements.txt "bpy==$(BPY)"
-	# MMG for the figures (mmgpy declares numpy>=2, but works with the numpy 1.26 bpy pins)
-	$(PY) -m pip install -q --no-deps "mmgpy==0.17.1"
+	# MMG and Gmsh for the figures (mmgpy declares numpy>=2, but works with the numpy 1.26 bpy
+	# pins; gmsh has no dependencies, --no-deps keeps it that way)
+	$(PY) -m pip install -q --no-deps "mmgpy==0.17.1" "gmsh==4.15.2"
 	@touch $(STAMP)
 
 venv: $(STAMP)
@@ -57,7 +58,7 @@ clean:
 	rm -rf out dist .numba_cache .pytest_cache .venv-bpy*
 
 # The paper's Figs. 5-13 at default resolution (PNG, .blend, .json in out/figures; PNGs and the
-# contact sheet copied to docs/figures). The venv has mmgpy for the MMG panels (see above).
+# contact sheet copied to docs/figures). The venv has mmgpy and gmsh for the adapted-mesh panels (see above).
 .PHONY: figures
 figures: $(STAMP)
 	$(PY) scripts/render_figures.py --figure all --out out/figures
