@@ -159,6 +159,7 @@ def render_figure(number, opts, out, save_blend=True, colors=PALETTE_COLORS):
         "bytes": size,
         "options": opts,
         "mmg": cases.mmg_available(),
+        "gmsh": cases.gmsh_available(),
         "panels": [
             {
                 "label": p.label,
@@ -253,7 +254,8 @@ def main(argv=None):
     print(
         f"rendering figure(s) {', '.join(map(str, args.figures))} to {out} "
         f"({args.opts['resolution']} px, {args.opts['samples']} samples, size scale {args.opts['size_scale']:g}; "
-        f"MMG {'available' if cases.mmg_available() else 'NOT available'})",
+        f"MMG {'available' if cases.mmg_available() else 'NOT available'}, "
+        f"Gmsh {'available' if cases.gmsh_available() else 'NOT available'})",
         flush=True,
     )
     summaries = [

@@ -44,13 +44,13 @@ sys.path.insert(0, str(ROOT / "scripts"))
 FIGURES = (5, 6, 7, 8, 9, 10, 11, 12, 13)
 IMAGES = tuple(f"fig{n}" for n in FIGURES) + ("hero",)
 PANELS = {
-    "fig5": 3,
-    "fig6": 3,
+    "fig5": 4,
+    "fig6": 4,
     "fig7": 2,
     "fig8": 3,
     "fig9": 2,
     "fig10": 3,
-    "fig11": 4,
+    "fig11": 6,
     "fig12": 2,
     "fig13": 1,
     "hero": 3,
@@ -286,11 +286,23 @@ def test_rerender_is_identical(rendered, tmp_path):
         )
 
 
-def test_without_mmg_a_clear_panel(tmp_path):
-    stdout, _ = _run(tmp_path, "5", METRIC_PSEUDOMESH_NO_MMG="1")
-    assert "MMG NOT available" in stdout
+def test_without_mmg_and_gmsh_clear_panels(tmp_path):
+    stdout, _ = _run(tmp_path, "5", METRIC_PSEUDOMESH_NO_MMG="1", METRIC_PSEUDOMESH_NO_GMSH="1")
+    assert "MMG NOT available" in stdout and "Gmsh NOT available" in stdout
     s = _summary(tmp_path, "fig5")
-    assert [p["kind"] for p in s["panels"]] == ["lines", "missing", "lines"] and s["mmg"] is False
+    assert [p["kind"] for p in s["panels"]] == ["lines", "missing", "missing", "lines"]
+    assert s["mmg"] is False and s["gmsh"] is False and "counts" not in s
+
+
+def test_adapted_mesh_panels_report_unit_edges(rendered):
+    """Figs. 5, 6 and 11: the MMG and Gmsh meshes exist, Gmsh's are all quadrilaterals, and the
+    median metric length of their edges is about one (the --quick metric: sizes × 3)."""
+    out, _ = rendered
+    for name in ("fig5", "fig6", "fig11"):
+        c = _summary(out, name)["counts"]
+        assert c["mmg_triangles"] > 100 and c["gmsh_quads"] > 100 and c["gmsh_triangles"] == 0, (name, c)
+        for key in ("mmg_edge_median", "gmsh_edge_median"):
+            assert 0.7 <= c[key] <= 1.4, (name, key, c[key])
 
 
 def test_stdout_reports_each_figure(rendered):
@@ -366,6 +378,75 @@ def test_drop_specks_keeps_long_lines_and_drops_tiny_loops():
     kept, koff = drop_specks(pts, off, 0.5)
     assert len(koff) < len(off) and np.allclose(kept[:, 0], 0.0, atol=1e-6)  # only the line x = 0
     assert np.isclose(np.hypot(*(kept[1::2] - kept[0::2]).T).sum(), 2.0)
+
+
+def _rotating_metric(xy):
+    """A small analytic metric: sizes h1 = 0.1, h2 = 0.4 (Euclidean), the h1 direction turning
+    with x (θ = 0.6 x): rows (m11, m12, m22)."""
+    t = 0.6 * xy[:, 0]
+    c, s = np.cos(t), np.sin(t)
+    l1, l2 = 1.0 / 0.1**2, 1.0 / 0.4**2
+    return np.stack([l1 * c * c + l2 * s * s, (l1 - l2) * c * s, l1 * s * s + l2 * c * c], axis=1)
+
+
+def _edge_check(mesh, bbox):
+    """Median metric length of a mesh's edges and their share in [1/√2, √2]."""
+    from figures.meshers import element_edges, metric_edge_lengths
+
+    v = mesh[0]
+    e = element_edges(*mesh[1:])
+    length = metric_edge_lengths(v[e[:, 0]], v[e[:, 1]], _rotating_metric, bbox)
+    return float(np.median(length)), float(np.mean((length > 0.5**0.5) & (length < 2**0.5)))
+
+
+def test_gmsh_adapter_makes_unit_quadrilaterals():
+    """meshers.gmsh_quads on a small anisotropic metric: all quadrilaterals, edges about one metric
+    unit (a metric read as sizes, transposed, ignored or isotropic fails this), stretched along h2,
+    and the same mesh twice (Gmsh in a child process with address randomisation off)."""
+    from figures.cases import grid_points
+    from figures.meshers import gmsh_available, gmsh_quads
+
+    assert gmsh_available(), "gmsh is not installed (pip install gmsh==4.15.2; make venv does)"
+    bbox = (0.0, 0.0, 4.0, 2.0)
+    xy, tris, _ = grid_points(bbox, 0.025)
+    mesh = gmsh_quads(bbox, xy, tris, _rotating_metric(xy))
+    v, quads, leftover = mesh
+    assert len(leftover) == 0 and len(quads) > 100
+    assert v[:, 0].min() >= -1e-9 and v[:, 0].max() <= 4 + 1e-9 and v[:, 1].min() >= -1e-9
+    area = 0.5 * np.abs(
+        np.cross(v[quads[:, 1]] - v[quads[:, 0]], v[quads[:, 2]] - v[quads[:, 0]])
+        + np.cross(v[quads[:, 2]] - v[quads[:, 0]], v[quads[:, 3]] - v[quads[:, 0]])
+    )
+    assert np.isclose(area.sum(), 8.0, rtol=1e-6)  # the quads tile the rectangle
+    # about 8 / (0.1 × 0.4) = 200 unit cells
+    assert 120 <= len(quads) <= 320, len(quads)
+    median, in_band = _edge_check(mesh, bbox)
+    assert 0.7 <= median <= 1.4 and in_band > 0.6, (median, in_band)
+    # stretched along h2: the mean of each quad's two pairs of opposite sides, the longer one
+    # across the h1 direction (an isotropic mesh has aspect ≈ 1, the metric 4)
+    p = v[quads]
+    s1, s2 = 0.5 * (p[:, 1] - p[:, 0] + p[:, 2] - p[:, 3]), 0.5 * (p[:, 3] - p[:, 0] + p[:, 2] - p[:, 1])
+    l1, l2 = np.hypot(*s1.T), np.hypot(*s2.T)
+    long_side = np.where((l1 > l2)[:, None], s1, s2)
+    theta = 0.6 * p[:, :, 0].mean(axis=1)
+    cos_h1 = np.abs(long_side[:, 0] * np.cos(theta) + long_side[:, 1] * np.sin(theta)) / np.hypot(*long_side.T)
+    aspect = np.maximum(l1, l2) / np.minimum(l1, l2)
+    assert np.median(aspect) > 1.5 and np.median(cos_h1) < 0.35, (np.median(aspect), np.median(cos_h1))
+    again = gmsh_quads(bbox, xy, tris, _rotating_metric(xy))
+    if sys.platform.startswith("linux"):
+        assert np.array_equal(again[0], v) and np.array_equal(again[1], quads)
+
+
+def test_mmg_adapter_makes_unit_triangles():
+    from figures.cases import grid_points
+    from figures.meshers import mmg_available, mmg_triangles
+
+    assert mmg_available()
+    bbox = (0.0, 0.0, 4.0, 2.0)
+    xy, tris, _ = grid_points(bbox, 0.025)
+    mesh = mmg_triangles(xy, tris, _rotating_metric(xy))
+    median, in_band = _edge_check(mesh, bbox)
+    assert 0.7 <= median <= 1.4 and in_band > 0.6, (median, in_band)
 
 
 def test_iso_mach_has_no_lines_inside_the_aerofoil():

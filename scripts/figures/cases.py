@@ -1,11 +1,13 @@
-"""The data behind the panels: metrics, pseudo-meshes, MMG-adapted meshes and iso-lines.
+"""The data behind the panels: metrics, pseudo-meshes, adapted meshes (MMG, Gmsh) and iso-lines.
 
 Everything goes through the engine of the loaded add-on (``set_engine``), so the figures use
 exactly the code users run in Blender. Metric choices for the real cases are the defaults of
 engine.sources, as in scripts/bench_sources.py (MMG: Hessian of the Mach number norm(f1)/f4;
 SU2: Hessian of the derived Mach number; the portrait: Hessian of its grey levels; smoothing
 by Eq. 14 with ω = 0.1). Pseudo-meshes are traced by ``engine.placement.trace`` with its default
-parameters and seed 0. Results are kept for the run (Figs. 8, 9 and 12 share traces).
+parameters and seed 0. Adapted meshes come from scripts/figures/meshers.py (MMG triangles,
+Gmsh quadrilaterals), each adapted to the metric its figure's pseudo-mesh draws. Results are
+kept for the run (Figs. 8, 9 and 12 share traces).
 
 ``size_scale`` > 1 (``--quick``) multiplies every target size: the same metric structure with
 fewer lines, for small test renders.
@@ -20,6 +22,8 @@ import numpy as np
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 sys.path.insert(0, os.path.join(ROOT, "scripts"))
 from shared_data import shared_data_dir  # noqa: E402
+
+from . import meshers  # noqa: E402
 
 DATA = str(shared_data_dir())
 
@@ -132,46 +136,90 @@ def grid_points(bbox, spacing):
 
 def mmg_available():
     """True if mmgpy imports (and METRIC_PSEUDOMESH_NO_MMG is not set: tests of the fallback)."""
-    if os.environ.get("METRIC_PSEUDOMESH_NO_MMG"):
-        return False
-    try:
-        import mmgpy  # noqa: F401
-    except ImportError:
-        return False
-    return True
+    return meshers.mmg_available()
+
+
+def gmsh_available():
+    """True if gmsh is installed (and METRIC_PSEUDOMESH_NO_GMSH is not set: tests of the fallback)."""
+    return meshers.gmsh_available()
 
 
 def mmg_adapt(key, vertices, triangles, tensors):
-    """MMG2D (PyPI ``mmgpy``) adaptation of the mesh to the metric rows (m11, m12, m22) at its
-    vertices; no gradation (``hgrad=-1``) so that the mesh shows the metric as given.
-
-    Returns (vertices (N, 2), triangles (T, 3)), or None when mmgpy is not installed.
-    """
+    """MMG2D adaptation of the mesh to the metric rows (m11, m12, m22) at its vertices, no
+    gradation (meshers.mmg_triangles), once per ``key``. (vertices, triangles) or None without mmgpy."""
     if not mmg_available():
         return None
+    return _timed(
+        ("mmg",) + tuple(key),
+        f"MMG {' '.join(str(k) for k in key)}",
+        lambda: meshers.mmg_triangles(vertices, triangles, tensors),
+    )
 
-    def run():
-        import mmgpy
 
-        mesh = mmgpy.MmgMesh2D(np.ascontiguousarray(vertices, np.float64), np.ascontiguousarray(triangles, np.int32))
-        mesh.set_field("tensor", np.ascontiguousarray(tensors, np.float64))
-        mesh.remesh(verbose=-1, hgrad=-1)
-        return np.asarray(mesh.get_vertices(), np.float64)[:, :2], np.asarray(mesh.get_triangles(), np.int64)
+def gmsh_adapt(key, bbox, vertices, triangles, tensors):
+    """Gmsh quadrilateral mesh of the rectangle ``bbox`` adapted to the metric rows at the
+    vertices of the background mesh (meshers.gmsh_quads), once per ``key``.
+    (vertices, quads, triangles) or None without gmsh."""
+    if not gmsh_available():
+        return None
+    return _timed(
+        ("gmsh",) + tuple(key),
+        f"Gmsh {' '.join(str(k) for k in key)}",
+        lambda: meshers.gmsh_quads(bbox, vertices, triangles, tensors),
+    )
 
-    return _timed(("mmg",) + tuple(key), f"MMG {' '.join(str(k) for k in key)}", run)
+
+def _analytic_background(name, eps, size_scale):
+    field = analytic_field(name, eps, size_scale)
+    xy, tris, _ = grid_points(field.bbox, 0.05 * size_scale)
+    return field, xy, tris, field.metric(xy)
 
 
 def analytic_mmg(name, eps, size_scale=1.0):
     """MMG mesh of an analytic metric, from a grid 1/4 of its smallest size apart."""
-    field = analytic_field(name, eps, size_scale)
-    xy, tris, _ = grid_points(field.bbox, 0.05 * size_scale)
-    return mmg_adapt((name, eps, size_scale), xy, tris, field.metric(xy))
+    _, xy, tris, tensors = _analytic_background(name, eps, size_scale)
+    return mmg_adapt((name, eps, size_scale), xy, tris, tensors)
+
+
+def analytic_gmsh(name, eps, size_scale=1.0):
+    """Gmsh quadrilateral mesh of an analytic metric over its domain, the same background grid as MMG's."""
+    field, xy, tris, tensors = _analytic_background(name, eps, size_scale)
+    return gmsh_adapt((name, eps, size_scale), field.bbox, xy, tris, tensors)
 
 
 def real_mmg(case, size_scale=1.0):
     """MMG mesh of a real case's unsmoothed metric, adapted from the case's own mesh."""
     ms = source(case, 0)
     return mmg_adapt((case, size_scale), ms.vertices, ms.triangles, ms.metric / size_scale**2)
+
+
+def image_background(case, size_scale=1.0):
+    """An image case's unsmoothed metric with sizes × ``size_scale`` (the field its first
+    pseudo-mesh draws) on a grid ``size_scale`` pixels apart over the image (at least 1; the
+    smallest sizes are about 2 × ``size_scale`` pixels; the pixel grid itself, 1.8 million
+    triangles, is too much for the meshers): (field, vertices, triangles, tensors)."""
+    field = real_field(case, 0, size_scale)
+    xy, tris, _ = grid_points(field.bbox, max(1.0, float(size_scale)))
+    return field, xy, tris, field.metric(xy)
+
+
+def image_mmg(case, size_scale=1.0):
+    """MMG mesh of an image case's unsmoothed metric (image_background)."""
+    _, xy, tris, tensors = image_background(case, size_scale)
+    return mmg_adapt((case, "image", size_scale), xy, tris, tensors)
+
+
+def image_gmsh(case, size_scale=1.0):
+    """Gmsh quadrilateral mesh of an image case's unsmoothed metric over the image (image_background)."""
+    field, xy, tris, tensors = image_background(case, size_scale)
+    return gmsh_adapt((case, "image", size_scale), field.bbox, xy, tris, tensors)
+
+
+def metric_edge_median(mesh, field):
+    """Median metric length (in ``field``) of the edges of a mesh the adapters return, or None."""
+    if mesh is None:
+        return None
+    return float(np.median(meshers.mesh_edge_lengths(mesh, field.metric, field.bbox)))
 
 
 # ------------------------------------------------------------------------------ solutions

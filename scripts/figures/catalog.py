@@ -10,7 +10,8 @@ domain [0, 7] × [0, 9], chord units for the aerofoils, pixels for the portrait)
 import numpy as np
 
 from . import cases
-from .geometry import clip_polylines, clip_segments, mesh_edges
+from .geometry import clip_polylines, clip_segments
+from .meshers import GMSH_MISSING, MMG_MISSING, element_edges
 from .scene import COLORS, Figure
 
 LINE_PX = 1.5  # pseudo-mesh, mesh and iso-line width (pixels at the figure's resolution)
@@ -21,7 +22,7 @@ WINDOWS = {  # data windows of the real cases (Euclidean, file units)
     "laminar_le": (-0.04, -0.06, 0.10, 0.06),  # leading edge
     "laminar_bl": (0.40, 0.045, 0.60, 0.115),  # boundary layer on the upper surface at mid-chord
 }
-MMG_MISSING = "MMG not available (pip install --no-deps mmgpy==0.17.1 rich)"
+MISSING = {"MMG": MMG_MISSING, "Gmsh": GMSH_MISSING}  # the note of a mesh panel whose mesher is not installed
 
 
 # ------------------------------------------------------------------------------ drawing helpers
@@ -44,14 +45,15 @@ def draw_pseudomesh(panel, pm, width_px=LINE_PX, colors=("major", "minor"), laye
     return drawn
 
 
-def draw_mesh(panel, mesh, width_px=LINE_PX):
-    """Edges of a triangle mesh (vertices, triangles) clipped to the window; or the MMG note."""
+def draw_mesh(panel, mesh, width_px=LINE_PX, mesher="MMG"):
+    """Edges of a mesh (vertices, elements...: triangles (T, 3), quads (Q, 4)) clipped to the
+    window; or, when ``mesh`` is None, the note that ``mesher`` is not installed."""
     if mesh is None:
         panel.kind = "missing"
-        panel.note(MMG_MISSING)
+        panel.note(MISSING[mesher])
         return 0
-    verts, tris = mesh
-    e = mesh_edges(tris)
+    verts = mesh[0]
+    e = element_edges(*mesh[1:])
     a, b, _ = clip_segments(verts[e[:, 0]], verts[e[:, 1]], panel.window)
     if len(a):
         panel.segments(f"{panel.label} edges", a, b, COLORS["ink"], width_px)
@@ -140,32 +142,57 @@ def glyph_panel(panel, name, eps, opts):
 
 
 # ------------------------------------------------------------------------------ Figs. 5 and 6
-def _analytic_triptych(number, name, eps, glyph_label, opts):
+def mesh_counts(fig, field, tri_mesh, quad_mesh):
+    """What the adapted-mesh panels hold, in the figure's JSON (``counts``): element counts and
+    the median metric length (in ``field``, the metric they are adapted to) of their edges."""
+    counts = {}
+    if tri_mesh is not None:
+        counts.update(
+            mmg_triangles=len(tri_mesh[1]), mmg_edge_median=round(cases.metric_edge_median(tri_mesh, field), 3)
+        )
+    if quad_mesh is not None:
+        counts.update(
+            gmsh_quads=len(quad_mesh[1]),
+            gmsh_triangles=len(quad_mesh[2]),
+            gmsh_edge_median=round(cases.metric_edge_median(quad_mesh, field), 3),
+        )
+    fig.counts = counts
+    for what, value in counts.items():
+        print(f"  {fig.name} {what}: {value}", flush=True)
+
+
+def _analytic_quartet(number, name, eps, glyph_label, opts):
+    """Glyphs | MMG triangles | Gmsh quadrilaterals | pseudo-mesh (the paper's order)."""
     ss = opts["size_scale"]
     fig = new_figure(number, opts)
     labels = (
         f"ellipse glyphs ({glyph_label})",
-        f"MMG adapted mesh ({glyph_label})",
+        f"MMG triangles ({glyph_label})",
+        f"Gmsh quadrilaterals ({glyph_label})",
         f"pseudo-mesh ({'eq12, ε = %g' % eps if name == 'eq12' else 'eq13'})",
     )
-    pg, pmmg, ppm = (fig.add_panel(lab, ANALYTIC_WINDOW) for lab in labels)
+    pg, pmmg, pquad, ppm = (fig.add_panel(lab, ANALYTIC_WINDOW) for lab in labels)
     fig.layout()
     mesh_metric = "eq11" if name == "eq12" else name  # the paper's icons and meshes use ε = 0
     glyph_panel(pg, mesh_metric, 0.0, opts)
-    draw_mesh(pmmg, cases.analytic_mmg(mesh_metric, 0.0, ss))
+    tri_mesh = cases.analytic_mmg(mesh_metric, 0.0, ss)
+    quad_mesh = cases.analytic_gmsh(mesh_metric, 0.0, ss)
+    draw_mesh(pmmg, tri_mesh)
+    draw_mesh(pquad, quad_mesh, mesher="Gmsh")
+    mesh_counts(fig, cases.analytic_field(mesh_metric, 0.0, ss), tri_mesh, quad_mesh)
     draw_pseudomesh(ppm, cases.analytic_pseudomesh(name, eps, ss))
     fig.finish()
     return fig
 
 
 def fig5(opts):
-    """Eq. 12 (ε = 0.01): glyphs | MMG mesh | pseudo-mesh (glyphs and mesh for ε = 0, as the paper)."""
-    return _analytic_triptych(5, "eq12", 0.01, "eq11, ε = 0", opts)
+    """Eq. 12 (ε = 0.01): glyphs | MMG mesh | Gmsh quad mesh | pseudo-mesh (glyphs and meshes for ε = 0, as the paper)."""
+    return _analytic_quartet(5, "eq12", 0.01, "eq11, ε = 0", opts)
 
 
 def fig6(opts):
-    """Eq. 13: glyphs | MMG mesh | pseudo-mesh."""
-    return _analytic_triptych(6, "eq13", 0.0, "eq13", opts)
+    """Eq. 13: glyphs | MMG mesh | Gmsh quad mesh | pseudo-mesh."""
+    return _analytic_quartet(6, "eq13", 0.0, "eq13", opts)
 
 
 def fig7(opts):
@@ -236,7 +263,11 @@ RIEMANN_SIZE_SCALE = 2.0
 
 
 def fig11(opts):
-    """Riemann portrait: photo | pseudo-mesh without smoothing | after 10 | after 100 iterations.
+    """Riemann portrait: photo | MMG triangles | Gmsh quadrilaterals (first row), pseudo-mesh
+    without smoothing | after 10 | after 100 iterations (second row), as the paper.
+
+    Both meshes are adapted to the metric the first pseudo-mesh draws (unsmoothed, sizes × 2),
+    sampled on a grid of 2 pixels (6 with ``--quick``; cases.image_background).
 
     The unsmoothed metric has about 115 000 degenerate points (the paper counts 140 000) and half
     a million separatrix seeds. All three pseudo-meshes here are seeded by the saturation probes
@@ -253,12 +284,19 @@ def fig11(opts):
     ms = cases.source("riemann", 0)
     ny, nx = ms.grid_shape
     w = (-0.5, -0.5, nx - 0.5, ny - 0.5)
-    fig = new_figure(11, opts)
-    photo = fig.add_panel("photo (pseudo-meshes: probe seeds, sizes × 2)", w, kind="image")
-    labels = ("pseudo-mesh, no smoothing", "10 iterations (ω = 0.1)", "100 iterations (ω = 0.1)")
+    fig = new_figure(11, opts, columns=3)
+    photo = fig.add_panel("photo (all panels: sizes × 2)", w, kind="image")
+    pmmg = fig.add_panel("MMG triangles (no smoothing)", w)
+    pquad = fig.add_panel("Gmsh quadrilaterals (no smoothing)", w)
+    labels = ("pseudo-mesh, no smoothing (probe seeds)", "10 iterations (ω = 0.1)", "100 iterations (ω = 0.1)")
     panels = [fig.add_panel(lab, w) for lab in labels]
     fig.layout()
     photo.image(cases.data_path("riemann"), (nx, ny), origin=(-0.5, -0.5))
+    tri_mesh = cases.image_mmg("riemann", ss)
+    quad_mesh = cases.image_gmsh("riemann", ss)
+    draw_mesh(pmmg, tri_mesh)
+    draw_mesh(pquad, quad_mesh, mesher="Gmsh")
+    mesh_counts(fig, cases.real_field("riemann", 0, ss), tri_mesh, quad_mesh)
     for p, it in zip(panels, (0, 10, 100)):
         draw_pseudomesh(p, cases.real_pseudomesh("riemann", it, ss, separatrices=False))
     fig.finish()
