@@ -15,6 +15,14 @@ unknown per node (the plane needs no connection). Constraints, with s(α) = smoo
 - the domain boundary (walls, holes): u0 = mean of e^{4iβ} over the node's boundary edges
   (β = the edge's direction), w = κ L_ii (1 − s(α)).
 
+κ = 1 (KAPPA): a fully anisotropic node is tied to its eigenvector as strongly as to its
+neighbours. A stronger tie makes the field follow the eigenvector angle of nearly isotropic
+nodes too, where that angle is noise (a photo's or a recovered Hessian's): with κ = 1000 a
+smoothed-noise direction at α = 0.0008 froze into 1,238 singularities on 32 × 32 metric units,
+with κ = 1 there are 4; on the MMG and SU2 metrics the share of spacing samples in the unit band
+inside isotropic regions rises from 61 % / 77 % to 68 % / 84 %. Where α ≥ α₁ the tie hardly
+matters: M' = M there, and in the blend zone M's own anisotropy outweighs the fill's ε.
+
 So (L + W) u = W u0, one sparse SPD solve: Jacobi-preconditioned conjugate gradients in numba
 (no scipy: the engine runs in Blender's Python). θ = arg(u)/4.
 
@@ -42,7 +50,7 @@ from .eigen import anisotropy as tensor_anisotropy
 FILL_EPS = 0.02  # ε: anisotropy the filled metric has where the metric is isotropic
 FILL_ALPHA1 = 0.05  # α₁: the fill fades out over anisotropy 0 → α₁ (M' = M above)
 FILL_MIN_SHARE = 0.01  # fill only metrics isotropic on at least this share of the domain area
-KAPPA = 1000.0  # constraint weight, in units of the Laplacian's diagonal
+KAPPA = 1.0  # constraint weight, in units of the Laplacian's diagonal (see the docstring: noise)
 ANALYTIC_NODES = 128  # sampling grid of analytic fields: nodes along the longer side
 RELAX_STEPS = 4  # unit-magnitude relaxation steps after the linear solve
 RELAX_WEIGHT = 0.05  # their weight, in units of the Laplacian's diagonal
@@ -546,7 +554,14 @@ def fill_for_trace(field, p, topo_extras=None):
     slivers of 0.13 %): otherwise the field comes back unchanged (no cost, the
     same output as "blank"). extras: ``cross_singularities`` (S, 2) and
     ``cross_singularity_valence`` int8 (S,) (3: index +1/4, 5: index −1/4), the singularities
-    in the fill zone (a corner with anisotropy < α₁)."""
+    in the fill zone (a corner with anisotropy < α₁), and ``cross_singularity_partner`` int64 (S,):
+    the valence-5 (valence-3) singularity a valence-3 (valence-5) one cancels with, −1 if none.
+
+    Seeding follows the degenerate points' rule (:func:`engine.topology.cancel_pairs`): a +1/4 and
+    a −1/4 singularity closer than ``cancel_distance`` metric units make a pair of index 0, which
+    one metric unit away (where the lines are) is a regular cross field, so neither seeds
+    separatrices. In a noisy metric (a photo's Hessian: ~1,700 singularities, most in such pairs)
+    this is the difference between a few hundred separatrices and thousands of short ones."""
     tau = float(p.get("min_anisotropy", 1e-3))
     share = None
     if topo_extras and "isotropic_area_share" in topo_extras:
@@ -562,15 +577,25 @@ def fill_for_trace(field, p, topo_extras=None):
     pts, val, tri = cross.singularities()
     keep = cross.alpha[cross.triangles[tri]].min(axis=1) < FILL_ALPHA1 if len(tri) else np.zeros(0, bool)
     pts, val = pts[keep], val[keep]
-    seeds = singularity_seeds(filled, pts, val) if p.get("separatrices", True) else None
+    from .topology import cancel_pairs
+
+    partner = cancel_pairs(field, pts, (val == 5).astype(np.int64), float(p.get("cancel_distance", 1.0)))
+    free = partner < 0
+    seeds = singularity_seeds(filled, pts[free], val[free]) if p.get("separatrices", True) else None
     n3, n5 = int((val == 3).sum()), int((val == 5).sum())
     msg = (
         f"isotropic regions (anisotropy < {tau:g}) cover {100 * share:.1f}% of the domain: filled with "
         f"lines along a cross field ({len(cross.u)} nodes, {cross.iterations} CG iterations, "
         f"{n3} valence-3 and {n5} valence-5 singularities, {cross.seam_edges()} seam edges)"
     )
+    if not free.all():
+        msg += (
+            f"; {int((~free).sum())} singularities cancel in pairs closer than "
+            f"{float(p.get('cancel_distance', 1.0)):g} metric units and seed no separatrix"
+        )
     extras = {
         "cross_singularities": np.ascontiguousarray(pts, np.float64),
         "cross_singularity_valence": val.astype(np.int8),
+        "cross_singularity_partner": partner,
     }
     return filled, extras, [msg], seeds

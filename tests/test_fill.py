@@ -165,3 +165,61 @@ def test_filled_metric_keeps_the_size():
     assert np.allclose(m[:, 0] + m[:, 2], mf[:, 0] + mf[:, 2])
     far = np.hypot(xy[:, 0] - 5, xy[:, 1] - 5) > 3.6
     assert np.array_equal(m[far], mf[far])
+
+
+def _noisy_isotropic(alpha=0.0008, n=81, side=8.0, h=0.25, seed=3):
+    """Isotropic to within α < τ everywhere, with a smoothed-noise eigenvector direction: the
+    angle of a recovered Hessian's nearly isotropic regions, which carries no information."""
+    rng = np.random.default_rng(seed)
+    x = np.linspace(0.0, side, n)
+
+    def smooth(a):
+        for _ in range(4):
+            a = 0.25 * (np.roll(a, 1, 0) + np.roll(a, -1, 0) + np.roll(a, 1, 1) + np.roll(a, -1, 1))
+        return a
+
+    cx, cy = smooth(rng.normal(size=(n, n))), smooth(rng.normal(size=(n, n)))
+    nrm = np.hypot(cx, cy) + 1e-12
+    t = 1.0 / h**2
+    tens = np.stack([t + alpha * t * cx / nrm, alpha * t * cy / nrm, t - alpha * t * cx / nrm], axis=-1)
+    return GridField(tens, origin=(0.0, 0.0), spacing=(x[1], x[1]), name="noisy")
+
+
+def test_noise_in_nearly_isotropic_directions_makes_no_singularities():
+    # the cross field is the smoothest one: the noise of a direction at α ≪ α₁ must not freeze
+    # into singularities (a constraint weight κ = 1000 gave 1,238 here)
+    field = _noisy_isotropic()
+    cf = cross_field(field)
+    assert len(cf.singularities()[0]) <= 4
+    pm = trace(field)
+    st = pseudomesh_stats(pm, field)
+    assert st["coverage"]["major"] >= 0.99 and st["coverage"]["minor"] >= 0.99
+
+
+def _pinned(r=0.6, n=81, side=10.0, h=0.5, phi=math.pi / 4):
+    """Isotropic square (walls at 0°) with an anisotropic disc at the centre whose major
+    eigenvector is at 45°: the cross turns by a quarter period there, which makes one valence-3
+    and one valence-5 singularity on either side of the disc."""
+    x = np.linspace(0.0, side, n)
+    gx, gy = np.meshgrid(x, x)
+    alpha = np.where(np.hypot(gx - side / 2, gy - side / 2) < r, 0.5, 0.0)
+    t = 1.0 / h**2
+    c, s = math.cos(2 * phi), math.sin(2 * phi)
+    tens = np.stack([t + alpha * t * c, alpha * t * s, t - alpha * t * c], axis=-1)
+    return GridField(tens, origin=(0.0, 0.0), spacing=(x[1], x[1]), name="pinned")
+
+
+def test_close_singularity_pairs_cancel_and_seed_nothing():
+    field = _pinned()
+    apart = trace(field, cancel_distance=0.0)
+    val = apart.extras["cross_singularity_valence"]
+    assert sorted(val.tolist()) == [3, 5]
+    assert (apart.extras["cross_singularity_partner"] == -1).all()
+    assert (apart.line_origin == 1).sum() == 8  # 3 + 5 separatrices
+    # the pair is about 6.5 metric units apart: a cancel distance of 8 pairs them
+    pm = trace(field, cancel_distance=8.0)
+    partner = pm.extras["cross_singularity_partner"]
+    assert partner.tolist() == [1, 0]
+    assert (pm.line_origin == 1).sum() == 0
+    assert any("cancel in pairs" in m for m in pm.messages)
+    assert pm.n_lines > 50  # the area is still filled, by the saturation
