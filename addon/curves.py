@@ -14,6 +14,10 @@ run replaces (only objects this module created are removed; the source is never 
 - ``<source> degenerate points``: one vertex per degenerate point with an INT
   ``degenerate_kind`` (0 wedge, 1 trisector); a Geometry-Nodes modifier instances a disc on
   wedges and a triangle on trisectors.
+- ``<source> cross-field singularities`` (isotropic fill): one vertex per singularity of the
+  cross field with an INT ``valence`` (3: index +1/4, 5: index −1/4) and a BOOLEAN ``cancelled``
+  (paired with an opposite one closer than the cancel distance: it seeds no separatrix); markers
+  a diamond on valence 3, a pentagon on valence 5.
 - ``<source> degenerate curves``: hair curves; ``<source> isotropic regions``: a mesh of polygons.
 
 All objects are parented to the source (identity parent inverse), so they follow its transform.
@@ -30,6 +34,7 @@ FAMILY_COLORS = {
     1: ((0.70, 0.05, 0.05), (1.00, 0.55, 0.25)),
 }
 MARKER_GROUP = "Metric Degenerate Markers"
+SINGULARITY_GROUP = "Metric Singularity Markers"
 
 
 # ------------------------------------------------------------------------------ collection
@@ -153,7 +158,7 @@ def _set_attr(data, name, domain, data_type, values):
     if attr is None:
         attr = data.attributes.new(name, data_type, domain)
     key = "vector" if data_type == "FLOAT_VECTOR" else "value"
-    kind = np.float32 if data_type.startswith("FLOAT") else np.int32
+    kind = np.float32 if data_type.startswith("FLOAT") else bool if data_type == "BOOLEAN" else np.int32
     attr.data.foreach_set(key, np.ascontiguousarray(values, dtype=kind).reshape(-1))
 
 
@@ -239,64 +244,64 @@ def family_curves(pm, family, name, z=0.0, line_width=None, thin_by_size=True):
 
 
 # ------------------------------------------------------------------------------ topology
-def _marker_group():
-    """Geometry-Nodes group: a disc on wedges (kind 0), a triangle on trisectors (kind 1)."""
-    ng = bpy.data.node_groups.get(MARKER_GROUP)
+# (attribute value, polygon vertices, material name, colour) per marker kind
+DEGENERATE_MARKERS = (
+    (0, 20, "Metric wedge", (0.1, 0.6, 0.1)),  # wedge: a disc
+    (1, 3, "Metric trisector", (0.85, 0.1, 0.6)),  # trisector: a triangle
+)
+SINGULARITY_MARKERS = (
+    (3, 4, "Metric valence-3 singularity", (1.0, 0.55, 0.0)),  # index +1/4: a diamond
+    (5, 5, "Metric valence-5 singularity", (0.0, 0.65, 0.85)),  # index −1/4: a pentagon
+)
+
+
+def _marker_group(name=MARKER_GROUP, attribute="degenerate_kind", markers=DEGENERATE_MARKERS):
+    """Geometry-Nodes group instancing one flat polygon per point, chosen by the INT point
+    ``attribute``: for each (value, vertices, material, colour) of ``markers``, a ``vertices``-gon
+    of radius Size on the points whose attribute equals ``value``."""
+    ng = bpy.data.node_groups.get(name)
     if ng is not None:
         return ng
-    ng = bpy.data.node_groups.new(MARKER_GROUP, "GeometryNodeTree")
+    ng = bpy.data.node_groups.new(name, "GeometryNodeTree")
     ng.interface.new_socket(name="Geometry", in_out="INPUT", socket_type="NodeSocketGeometry")
     size = ng.interface.new_socket(name="Size", in_out="INPUT", socket_type="NodeSocketFloat")
     size.default_value = 0.05
     size.min_value = 0.0
     ng.interface.new_socket(name="Geometry", in_out="OUTPUT", socket_type="NodeSocketGeometry")
     n = ng.nodes
+    L = ng.links.new
     gin = n.new("NodeGroupInput")
     gout = n.new("NodeGroupOutput")
     kind = n.new("GeometryNodeInputNamedAttribute")
     kind.data_type = "INT"
-    kind.inputs["Name"].default_value = "degenerate_kind"
-    is_tri = n.new("FunctionNodeCompare")
-    is_tri.data_type = "INT"
-    is_tri.operation = "EQUAL"
-    is_tri.inputs["B"].default_value = 1
-    is_wedge = n.new("FunctionNodeCompare")
-    is_wedge.data_type = "INT"
-    is_wedge.operation = "EQUAL"
-    is_wedge.inputs["B"].default_value = 0
-    tri = n.new("GeometryNodeMeshCircle")
-    tri.fill_type = "NGON"
-    tri.inputs["Vertices"].default_value = 3
-    disc = n.new("GeometryNodeMeshCircle")
-    disc.fill_type = "NGON"
-    disc.inputs["Vertices"].default_value = 20
-    mat_tri = n.new("GeometryNodeSetMaterial")
-    mat_tri.inputs["Material"].default_value = flat_material("Metric trisector", (0.85, 0.1, 0.6))
-    mat_wedge = n.new("GeometryNodeSetMaterial")
-    mat_wedge.inputs["Material"].default_value = flat_material("Metric wedge", (0.1, 0.6, 0.1))
-    inst_tri = n.new("GeometryNodeInstanceOnPoints")
-    inst_wedge = n.new("GeometryNodeInstanceOnPoints")
+    kind.inputs["Name"].default_value = attribute
     join = n.new("GeometryNodeJoinGeometry")
-    realize = n.new("GeometryNodeRealizeInstances")
-    L = ng.links.new
-    L(kind.outputs["Attribute"], is_tri.inputs["A"])
-    L(kind.outputs["Attribute"], is_wedge.inputs["A"])
-    L(gin.outputs["Size"], tri.inputs["Radius"])
-    L(gin.outputs["Size"], disc.inputs["Radius"])
-    L(tri.outputs["Mesh"], mat_tri.inputs["Geometry"])
-    L(disc.outputs["Mesh"], mat_wedge.inputs["Geometry"])
-    for inst, sel, shape in ((inst_tri, is_tri, mat_tri), (inst_wedge, is_wedge, mat_wedge)):
+    for value, vertices, material, colour in markers:
+        is_kind = n.new("FunctionNodeCompare")
+        is_kind.data_type = "INT"
+        is_kind.operation = "EQUAL"
+        is_kind.inputs["B"].default_value = value
+        L(kind.outputs["Attribute"], is_kind.inputs["A"])
+        shape = n.new("GeometryNodeMeshCircle")
+        shape.fill_type = "NGON"
+        shape.inputs["Vertices"].default_value = vertices
+        L(gin.outputs["Size"], shape.inputs["Radius"])
+        mat = n.new("GeometryNodeSetMaterial")
+        mat.inputs["Material"].default_value = flat_material(material, colour)
+        L(shape.outputs["Mesh"], mat.inputs["Geometry"])
+        inst = n.new("GeometryNodeInstanceOnPoints")
         L(gin.outputs["Geometry"], inst.inputs["Points"])
-        L(sel.outputs["Result"], inst.inputs["Selection"])
-        L(shape.outputs["Geometry"], inst.inputs["Instance"])
+        L(is_kind.outputs["Result"], inst.inputs["Selection"])
+        L(mat.outputs["Geometry"], inst.inputs["Instance"])
         L(inst.outputs["Instances"], join.inputs["Geometry"])
+    realize = n.new("GeometryNodeRealizeInstances")
     L(join.outputs["Geometry"], realize.inputs["Geometry"])
     L(realize.outputs["Geometry"], gout.inputs["Geometry"])
     return ng
 
 
-def degenerate_points_mesh(name, points, kinds, z=0.0):
-    """A vertex-only mesh with one vertex per degenerate point and INT ``degenerate_kind``."""
+def marker_points_mesh(name, points, attribute, values, z=0.0):
+    """A vertex-only mesh with one vertex per point and the INT point ``attribute`` = values."""
     mesh = bpy.data.meshes.new(name)
     pts = np.asarray(points, np.float64).reshape(-1, 2)
     mesh.vertices.add(len(pts))
@@ -304,9 +309,14 @@ def degenerate_points_mesh(name, points, kinds, z=0.0):
     co[:, :2] = pts
     co[:, 2] = z
     mesh.vertices.foreach_set("co", co.reshape(-1))
-    _set_attr(mesh, "degenerate_kind", "POINT", "INT", np.asarray(kinds).reshape(-1))
+    _set_attr(mesh, attribute, "POINT", "INT", np.asarray(values).reshape(-1))
     mesh.update()
     return mesh
+
+
+def degenerate_points_mesh(name, points, kinds, z=0.0):
+    """A vertex-only mesh with one vertex per degenerate point and INT ``degenerate_kind``."""
+    return marker_points_mesh(name, points, "degenerate_kind", kinds, z)
 
 
 def polygons_mesh(name, points, offsets, z=0.0):
@@ -340,6 +350,15 @@ def polygons_mesh(name, points, offsets, z=0.0):
     return mesh
 
 
+def _add_marker_modifier(obj, group, size):
+    mod = obj.modifiers.new("Markers", "NODES")
+    mod.node_group = group
+    for item in group.interface.items_tree:
+        if getattr(item, "in_out", None) == "INPUT" and item.name == "Size":
+            mod[item.identifier] = float(size)
+    return mod
+
+
 # ------------------------------------------------------------------------------ one call
 def write_pseudomesh(scene, source, pm, z=0.0, line_width=None, marker_size=None, thin_by_size=True):
     """Replace the source's pseudo-mesh collection by the curves and topology of ``pm``.
@@ -363,12 +382,19 @@ def write_pseudomesh(scene, source, pm, z=0.0, line_width=None, marker_size=None
         name = f"{source.name} degenerate points"
         kinds = ex.get("degenerate_kind", np.zeros(len(ex["degenerate_points"]), np.int8))
         obj = _new_object(name, degenerate_points_mesh(name, ex["degenerate_points"], kinds, z), coll, source)
-        mod = obj.modifiers.new("Markers", "NODES")
-        mod.node_group = _marker_group()
-        for item in mod.node_group.interface.items_tree:
-            if getattr(item, "in_out", None) == "INPUT" and item.name == "Size":
-                mod[item.identifier] = float(size)
+        _add_marker_modifier(obj, _marker_group(), size)
         out["degenerate points"] = obj
+    if "cross_singularities" in ex and len(ex["cross_singularities"]):
+        name = f"{source.name} cross-field singularities"
+        pts = ex["cross_singularities"]
+        valence = ex.get("cross_singularity_valence", np.full(len(pts), 3, np.int8))
+        mesh = marker_points_mesh(name, pts, "valence", valence, z)
+        partner = np.asarray(ex.get("cross_singularity_partner", np.full(len(pts), -1)))
+        _set_attr(mesh, "cancelled", "POINT", "BOOLEAN", partner >= 0)
+        obj = _new_object(name, mesh, coll, source)
+        group = _marker_group(SINGULARITY_GROUP, "valence", SINGULARITY_MARKERS)
+        _add_marker_modifier(obj, group, 0.7 * size)
+        out["cross-field singularities"] = obj
     if "degenerate_curves_points" in ex and len(ex["degenerate_curves_points"]):
         name = f"{source.name} degenerate curves"
         data = new_curves(

@@ -157,3 +157,30 @@ def test_lines_thin_where_the_metric_refines(addon, scene):
     r = curves.line_radius(0.1, np.array([1.0, 0.2, 0.01, np.nan]))
     np.testing.assert_allclose(r, [0.05, 0.03, 0.0015, 0.05])
     np.testing.assert_allclose(curves.line_radius(0.1, np.array([0.01]), thin_by_size=False), [0.05])
+
+
+def test_cross_field_singularities_are_drawn(addon, scene):
+    # a filled isotropic region: its cross-field singularities get a marker each, by valence
+    pm_mod = engine_module("pseudomesh")
+    pm = pm_mod.PseudoMesh(
+        np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0], [1.0, 1.0]]),
+        np.array([0, 2, 4]),
+        np.array([0, 1], np.int8),
+        bbox=(0, 0, 1, 1),
+        extras={
+            "cross_singularities": np.array([[0.2, 0.2], [0.5, 0.5], [0.8, 0.3]]),
+            "cross_singularity_valence": np.array([3, 5, 3], np.int8),
+            "cross_singularity_partner": np.array([1, 0, -1]),
+        },
+    )
+    src = _source(scene, z=0.0)
+    out = addon.addon.curves.write_pseudomesh(scene, src, pm, marker_size=0.1)
+    obj = out["cross-field singularities"]
+    assert obj.parent == src and obj.users_collection[0] == out["collection"]
+    assert [d.value for d in obj.data.attributes["valence"].data] == [3, 5, 3]
+    assert [d.value for d in obj.data.attributes["cancelled"].data] == [True, True, False]
+    ev = obj.evaluated_get(bpy.context.evaluated_depsgraph_get())
+    mesh = ev.to_mesh()
+    sizes = sorted(len(p.vertices) for p in mesh.polygons)
+    ev.to_mesh_clear()
+    assert sizes == [4, 4, 5]  # two diamonds (valence 3), one pentagon (valence 5)
