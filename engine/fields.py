@@ -546,38 +546,71 @@ class AnalyticField(MetricField):
         return d
 
 
+@njit
+def _edge_neighbours(tris, n_vertices, neigh):
+    """Fill ``neigh`` (T, 3) = the triangle across the edge opposite corner k (−1: boundary).
+
+    Half-edges are bucketed by their lower vertex (a counting sort, O(T)); within a bucket
+    (a vertex's few edges) the two half-edges of an edge are matched by their upper vertex.
+    Returns (lo, hi) of the smallest edge shared by more than two triangles, or (−1, −1).
+    """
+    T = tris.shape[0]
+    ptr = np.zeros(n_vertices + 1, np.int64)
+    for t in range(T):
+        for k in range(3):
+            a, b = tris[t, (k + 1) % 3], tris[t, (k + 2) % 3]
+            ptr[min(a, b) + 1] += 1
+    for v in range(n_vertices):
+        ptr[v + 1] += ptr[v]
+    fill = ptr[:-1].copy()
+    upper = np.empty(3 * T, np.int64)
+    half = np.empty(3 * T, np.int64)  # 3·t + k
+    for t in range(T):
+        for k in range(3):
+            a, b = tris[t, (k + 1) % 3], tris[t, (k + 2) % 3]
+            lo = min(a, b)
+            j = fill[lo]
+            fill[lo] += 1
+            upper[j] = max(a, b)
+            half[j] = 3 * t + k
+    bad_lo, bad_hi = -1, -1
+    for v in range(n_vertices):
+        for i in range(ptr[v], ptr[v + 1]):
+            if half[i] < 0:
+                continue
+            count = 1
+            for j in range(i + 1, ptr[v + 1]):
+                if upper[j] == upper[i] and half[j] >= 0:
+                    count += 1
+                    if count == 2:
+                        ti, ki, tj, kj = half[i] // 3, half[i] % 3, half[j] // 3, half[j] % 3
+                        neigh[ti, ki] = tj
+                        neigh[tj, kj] = ti
+                        half[j] = -1
+            if count > 2 and (bad_lo < 0 or upper[i] < bad_hi):
+                bad_lo, bad_hi = v, upper[i]
+        if bad_lo >= 0:
+            break  # buckets come in increasing lower vertex: this one holds the smallest edge
+    return bad_lo, bad_hi
+
+
 def triangle_neighbours(tris, index_base=0):
     """(T, 3) array: the triangle across the edge opposite corner k, -1 on the boundary.
 
     Also raises :class:`MetricError` for non-manifold edges (shared by more than 2 triangles),
-    naming the edge's vertices counted from ``index_base``.
+    naming the (smallest such) edge's vertices counted from ``index_base``.
     """
+    tris = np.ascontiguousarray(tris, dtype=np.int64).reshape(-1, 3)
     T = len(tris)
-    if T == 0:
-        return np.zeros((0, 3), np.int64)
-    # edge opposite corner k joins corners (k+1)%3 and (k+2)%3
-    a = np.concatenate([tris[:, 1], tris[:, 2], tris[:, 0]])
-    b = np.concatenate([tris[:, 2], tris[:, 0], tris[:, 1]])
-    lo = np.minimum(a, b)
-    hi = np.maximum(a, b)
-    owner = np.concatenate([np.arange(T)] * 3)
-    corner = np.repeat(np.arange(3), T)
-    key = lo.astype(np.int64) * (int(max(hi.max(), 0)) + 1) + hi
-    order = np.argsort(key, kind="stable")
-    ks = key[order]
     neigh = np.full((T, 3), -1, np.int64)
-    same = ks[1:] == ks[:-1]
-    if len(same) > 1 and np.any(same[1:] & same[:-1]):
-        i = int(np.flatnonzero(same[1:] & same[:-1])[0])
-        e = order[i]
+    if T == 0:
+        return neigh
+    lo, hi = _edge_neighbours(tris, int(tris.max()) + 1, neigh)
+    if lo >= 0:
         raise MetricError(
-            f"edge between vertices {lo[e] + index_base} and {hi[e] + index_base} is shared by more than "
+            f"edge between vertices {lo + index_base} and {hi + index_base} is shared by more than "
             "two triangles (non-manifold mesh)"
         )
-    i = np.flatnonzero(same)
-    e1, e2 = order[i], order[i + 1]
-    neigh[owner[e1], corner[e1]] = owner[e2]
-    neigh[owner[e2], corner[e2]] = owner[e1]
     return neigh
 
 
