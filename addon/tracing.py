@@ -14,6 +14,8 @@ parented to the source so they follow its transform.
 
 import time
 
+import numpy as np
+
 from . import attributes, curves, warmup
 from .jobs import BackgroundJob
 from .numba_setup import engine, engine_optional
@@ -156,14 +158,26 @@ class TraceJob:
         t0 = time.perf_counter()
         tensors, self.notes = self._compute()
         fields = engine("fields")
-        self.field = fields.P1Field(
-            self.xy,
-            self.tris,
-            tensors,
-            interpolation=self.interpolation,
-            size_scale=self.size_scale,
-            name=self.source_name,
-        )
+        grid = fields.regular_grid_of(self.xy, self.tris)
+        if grid is not None:  # an image or grid mesh: traced as the command line traces its file
+            shape, origin, spacing = grid
+            self.field = fields.GridField(
+                np.asarray(tensors).reshape(*shape, 3),
+                origin=origin,
+                spacing=spacing,
+                interpolation=self.interpolation,
+                size_scale=self.size_scale,
+                name=self.source_name,
+            )
+        else:
+            self.field = fields.P1Field(
+                self.xy,
+                self.tris,
+                tensors,
+                interpolation=self.interpolation,
+                size_scale=self.size_scale,
+                name=self.source_name,
+            )
         placement = engine("placement")
         self.pm = placement.trace(self.field, progress=progress, cancel=cancel, **self.params)
         self.engine_time = time.perf_counter() - t0

@@ -614,6 +614,45 @@ def triangle_neighbours(tris, index_base=0):
     return neigh
 
 
+def regular_grid_of(vertices, triangles, rtol=1e-5):
+    """((ny, nx), origin, spacing) if the P1 mesh is a node lattice, else None.
+
+    A lattice: the vertices, in order, are origin + (i·dx, j·dy) for j < ny, i < nx (row-major,
+    x fastest; ``dx``, ``dy`` > 0; to within ``rtol`` of the extent, which float32 coordinates
+    keep), and there are 2·(nx − 1)·(ny − 1) triangles, each inside one lattice cell (the cells
+    split in two). Such a mesh (an image or a grid imported into Blender) is then traced as a
+    :class:`GridField` over the same nodes, as the command line traces the file: the same
+    output, and a cross field solved on a subsampled grid (GRID_MAX_NODES).
+    """
+    v = np.asarray(vertices, np.float64).reshape(-1, 2)
+    t = np.asarray(triangles).reshape(-1, 3)
+    n = len(v)
+    if n < 4:
+        return None
+    y0 = v[0, 1]
+    ext = max(float(np.ptp(v[:, 0])), float(np.ptp(v[:, 1])), 1e-300)
+    tol = rtol * ext
+    row = np.flatnonzero(np.abs(v[:, 1] - y0) > tol)
+    nx = int(row[0]) if len(row) else n
+    if nx < 2 or n % nx or n // nx < 2:
+        return None
+    ny = n // nx
+    if len(t) != 2 * (nx - 1) * (ny - 1):
+        return None
+    x0 = v[0, 0]
+    dx = (v[nx - 1, 0] - x0) / (nx - 1)
+    dy = (v[(ny - 1) * nx, 1] - y0) / (ny - 1)
+    if not (dx > 0 and dy > 0):
+        return None
+    j, i = np.divmod(np.arange(n), nx)
+    if np.abs(v[:, 0] - (x0 + i * dx)).max() > tol or np.abs(v[:, 1] - (y0 + j * dy)).max() > tol:
+        return None
+    ti, tj = t % nx, t // nx  # every triangle's corners within one cell
+    if (np.ptp(ti, axis=1) > 1).any() or (np.ptp(tj, axis=1) > 1).any():
+        return None
+    return (ny, nx), (float(x0), float(y0)), (float(dx), float(dy))
+
+
 class P1Field(MetricField):
     """Metric given at the vertices of a triangle mesh, interpolated linearly inside triangles.
 

@@ -157,11 +157,9 @@ for key in ("msh", "pos_triangles", "pos_points", "vtu", "vtk"):
     import_metric("import " + key, inputs[key])
     trace("trace " + key, name, 1.0)
 import_metric("import portrait", inputs["portrait"])
-# the portrait's noisy Hessian has ~1,700 cross-field singularities when filled: minutes of
-# separatrix seeding (a known cost of the isotropic fill); here the paper's blank regions
-s.isotropic = "blank"
+# filled (the default): the image mesh is a lattice, traced as the grid field the command line
+# makes of the file (its cross field on a subsampled grid, close singularity pairs cancelled)
 trace("trace portrait", "Georg_Friedrich_Bernhard_Riemann", 6.0)
-s.isotropic = "fill"
 step("tensor_surfaces", bpy.ops.metric_pseudomesh.tensor_surfaces, resolution=12)
 
 # bad input: an error report naming the problem, the scene unchanged

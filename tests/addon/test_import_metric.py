@@ -157,5 +157,7 @@ def test_trace_with_smoothing_changes_the_metric_not_the_mesh(addon, eq13_grid):
     job = addon.addon.tracing.TraceJob(bpy.context, eq13_grid, s)
     job.run()
     raw = addon.addon.attributes.read_metric(eq13_grid).tensors
-    assert not np.allclose(job.field.tensors, raw)
+    # the eq13 grid mesh is a lattice: traced as a grid field over its nodes
+    assert type(job.field).__name__ == "GridField"
+    assert not np.allclose(job.field.tensors.reshape(-1, 3), raw)
     assert any("smoothing" in n for n in job.notes)

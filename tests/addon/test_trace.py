@@ -10,9 +10,12 @@ from mathutils import Matrix
 def _engine_reference(addon, obj, settings):
     """What the engine gives for the mesh's metric with the panel's parameters."""
     mm = addon.addon.attributes.read_metric(obj, settings.metric_attribute)
-    field = engine_module("fields").P1Field(
-        mm.vertices, mm.triangles, mm.tensors, interpolation=settings.interpolation, size_scale=settings.size_scale
-    )
+    fields = engine_module("fields")
+    kw = dict(interpolation=settings.interpolation, size_scale=settings.size_scale)
+    grid = fields.regular_grid_of(mm.vertices, mm.triangles)
+    assert grid is not None  # the eq13 grid mesh is a lattice: traced as a grid field, as its file would be
+    shape, origin, spacing = grid
+    field = fields.GridField(mm.tensors.reshape(*shape, 3), origin=origin, spacing=spacing, **kw)
     params = addon.addon.tracing.trace_params(settings)
     return engine_module("placement").trace(field, **params)
 
