@@ -711,50 +711,6 @@ def load_grid3d(path, interpolation=None, size_scale=1.0):
 SOURCES_3D = {"spherical": "spherical metric about --center: h_r = --hr(r), h_θ = r·--h-theta°, h_φ = r sinθ·--h-phi°"}
 
 
-def add_source3d_arguments(parser):
-    """SOURCE positional and the options of the 3-D sources."""
-    parser.add_argument("source", metavar="SOURCE", help="'spherical' or a 3-D grid file (.npz, see engine.fields3d)")
-    parser.add_argument(
-        "--center",
-        type=float,
-        nargs=3,
-        default=(0.0, 0.0, 0.0),
-        metavar=("X", "Y", "Z"),
-        help="centre of the spherical metric (default 0 0 0)",
-    )
-    parser.add_argument(
-        "--hr",
-        default="0.08+0.06*r",
-        metavar="EXPR",
-        help="radial size h_r(r) as an expression of r, Euclidean (default 0.08+0.06*r)",
-    )
-    parser.add_argument(
-        "--h-theta",
-        type=float,
-        default=15.0,
-        metavar="DEG",
-        help="polar angular size in degrees: h_theta = r*DEG (default 15)",
-    )
-    parser.add_argument(
-        "--h-phi",
-        type=float,
-        default=24.0,
-        metavar="DEG",
-        help="azimuthal angular size in degrees: h_phi = r*sin(theta)*DEG (default 24)",
-    )
-    parser.add_argument(
-        "--bbox",
-        type=float,
-        nargs=6,
-        default=DEFAULT_BOX,
-        metavar="V",
-        help="domain box of the spherical metric: xmin ymin zmin xmax ymax zmax (default -1 -1 -1 1 1 1)",
-    )
-    parser.add_argument(
-        "--size-scale", type=float, default=1.0, metavar="S", help="multiply every target size by S (M/S^2)"
-    )
-
-
 def load_field3d(
     source, center=(0.0, 0.0, 0.0), hr="0.08+0.06*r", h_theta=15.0, h_phi=24.0, bbox=DEFAULT_BOX, size_scale=1.0
 ):
@@ -764,16 +720,3 @@ def load_field3d(
     if os.path.exists(source):
         return load_grid3d(source, size_scale=size_scale)
     raise SourceError(f"unknown 3-D source {source!r}: not 'spherical' nor an existing grid file")
-
-
-def field3d_from_args(args):
-    """The field described by parsed arguments (see :func:`add_source3d_arguments`)."""
-    return load_field3d(
-        args.source,
-        center=args.center,
-        hr=args.hr,
-        h_theta=args.h_theta,
-        h_phi=args.h_phi,
-        bbox=args.bbox,
-        size_scale=args.size_scale,
-    )

@@ -57,7 +57,6 @@ pseudo-mesh was traced with (its ``meta``), so the field measured against is the
 import json
 import math
 import os
-import sys
 import time
 import zipfile
 
@@ -939,7 +938,7 @@ def _union_bbox(*boxes_and_points):
 
 
 # ==============================================================================================
-# CLI
+# reading a pseudo-mesh file
 # ==============================================================================================
 def load_pseudomesh(path):
     """:meth:`PseudoMesh.load_npz` with every failure turned into an :class:`EngineError`."""
@@ -956,66 +955,3 @@ def load_pseudomesh(path):
         raise
     except (ValueError, KeyError, TypeError, zipfile.BadZipFile, json.JSONDecodeError) as exc:
         raise EngineError(f"{path}: malformed pseudo-mesh .npz ({exc})") from None
-
-
-def add_stats_arguments(parser):
-    from .sources import add_source_arguments
-
-    parser.add_argument("pseudomesh", metavar="OUT.npz", help="a pseudo-mesh written by `trace`")
-    add_source_arguments(parser)
-    # not given: the values the pseudo-mesh was traced with (its meta), else the sources' defaults
-    parser.set_defaults(size_scale=None, eps=None)
-    for action in parser._actions:
-        if action.dest in ("size_scale", "eps") and action.help:
-            action.help = action.help.split(" (default")[0] + " (default: as traced, from OUT.npz)"
-    parser.add_argument(
-        "--probes", type=int, default=DEFAULT_PROBES, help=f"about how many coverage probes (default {DEFAULT_PROBES})"
-    )
-    parser.add_argument("--seed", type=int, default=0, help="seed of the coverage probes (default 0)")
-    parser.add_argument(
-        "--sample-step",
-        type=float,
-        default=DEFAULT_SAMPLE_STEP,
-        metavar="X",
-        help=f"metric units between spacing samples (default {DEFAULT_SAMPLE_STEP})",
-    )
-    parser.add_argument(
-        "--cutoff",
-        type=float,
-        default=DEFAULT_CUTOFF,
-        metavar="X",
-        help=f"ignore spacing sides with no line within X metric units (default {DEFAULT_CUTOFF})",
-    )
-    parser.add_argument(
-        "--isotropic",
-        type=float,
-        default=None,
-        metavar="TAU",
-        help="anisotropy below which a probe counts as isotropic (default: the pseudo-mesh's min_anisotropy)",
-    )
-    parser.add_argument("--indent", type=int, default=2, help="JSON indentation (default 2)")
-
-
-def cmd_stats(args):
-    from .sources import field_from_args
-
-    pm = load_pseudomesh(args.pseudomesh)
-    recorded = pm.source if pm.source.get("name") in (None, args.source, os.path.basename(args.source)) else {}
-    if args.size_scale is None:
-        args.size_scale = float(recorded.get("size_scale", 1.0))
-    if args.eps is None:
-        args.eps = float(recorded.get("eps", 0.01))
-    field = field_from_args(args)
-    stats = pseudomesh_stats(
-        pm,
-        field,
-        probes=args.probes,
-        seed=args.seed,
-        sample_step=args.sample_step,
-        cutoff=args.cutoff,
-        isotropic_threshold=args.isotropic,
-    )
-    stats["pseudomesh"] = {"path": os.fspath(args.pseudomesh), "source": pm.source, "params": pm.params}
-    json.dump(stats, sys.stdout, indent=args.indent if args.indent > 0 else None, allow_nan=False)
-    sys.stdout.write("\n")
-    return 0

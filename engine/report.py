@@ -36,7 +36,7 @@ import numpy as np
 from .crossings import BIN_CELLS, MIN_BIN_AREA, _in_cells, _metric_area, crossings, density_cells  # noqa: F401
 from .errors import EngineError, ParameterError
 from .pseudomesh import STOP_REASONS, write_atomic
-from .quality import DEFAULT_PROBES, UNIT_BAND, load_pseudomesh, pseudomesh_stats
+from .quality import DEFAULT_PROBES, UNIT_BAND, pseudomesh_stats
 
 FAMILY_COLOURS = ("#0d38b3", "#c72410")  # major, minor: the figures' palette (scripts/figures/scene.py)
 CURVE_COLOUR = "#8c8c8c"  # degenerate curves
@@ -552,67 +552,16 @@ def build_report(pm, field, path, probes=DEFAULT_PROBES, seed=0, **stats_options
     if ext not in FORMATS:
         raise ParameterError(f"{path}: a report is {' or '.join(FORMATS)}, not {ext or '(no extension)'!r}")
     png, nums, panels, _ = render(pm, field, probes=probes, seed=seed, **stats_options)
-    _write(path, png, nums, panels, pm)
+    write_report(path, png, nums, panels, pm)
     return {"path": path, "numbers": nums, "panels": panels}
 
 
-def _write(path, png, nums, panels, pm):
+def write_report(path, png, nums, panels, pm):
+    """Write a rendered report (:func:`render`'s outputs) to ``path``: the PNG, or the HTML page
+    embedding it (by the suffix), atomically."""
     if path.lower().endswith(".html"):
         title = f"Pseudo-mesh report: {(pm.source or {}).get('name', '?')}"
         data = html_page(png, nums, panels, title).encode("utf-8")
     else:
         data = png
     write_atomic(path, lambda f: f.write(data))
-
-
-# ==============================================================================================
-# CLI
-# ==============================================================================================
-def add_report_arguments(parser):
-    from .quality import add_stats_arguments
-
-    add_stats_arguments(parser)
-    parser.add_argument(
-        "-o",
-        "--output",
-        action="append",
-        required=True,
-        metavar="REPORT",
-        help="report.png or report.html (repeat for both)",
-    )
-
-
-def cmd_report(args):
-    import sys
-
-    from .io import check_not_inputs
-    from .sources import field_from_args, source_inputs
-
-    for out in args.output:
-        ext = os.path.splitext(out)[1].lower()
-        if ext not in FORMATS:
-            raise ParameterError(f"{out}: a report is {' or '.join(FORMATS)}, not {ext or '(no extension)'!r}")
-        d = os.path.dirname(os.path.abspath(out))
-        if not os.path.isdir(d):
-            raise EngineError(f"{out}: cannot write output: directory {d} does not exist")
-    check_not_inputs(args.output, [args.pseudomesh] + source_inputs(args))
-    pm = load_pseudomesh(args.pseudomesh)
-    recorded = pm.source if pm.source.get("name") in (None, args.source, os.path.basename(args.source)) else {}
-    if args.size_scale is None:
-        args.size_scale = float(recorded.get("size_scale", 1.0))
-    if args.eps is None:
-        args.eps = float(recorded.get("eps", 0.01))
-    field = field_from_args(args)
-    png, nums, panels, _ = render(
-        pm,
-        field,
-        probes=args.probes,
-        seed=args.seed,
-        sample_step=args.sample_step,
-        cutoff=args.cutoff,
-        isotropic_threshold=args.isotropic,
-    )
-    for out in args.output:
-        _write(out, png, nums, panels, pm)
-        print(f"{out}: report of {pm.n_lines} lines ({len(panels)} panels)", file=sys.stderr)
-    return 0

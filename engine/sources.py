@@ -2,10 +2,8 @@
 
 Contract used by the CLI, the add-on and the figures:
 
-- :func:`add_source_arguments(parser)` adds ``SOURCE`` and every option that shapes the metric
-  (what to read, Eq. 5, operations, interpolation) to an argparse parser;
-- :func:`field_from_args(args)` returns a :class:`engine.fields.MetricField`;
-- :func:`load_field(source, **options)` does the same from Python;
+- :func:`load_field(source, **options)` returns a :class:`engine.fields.MetricField` (the command
+  line's options for it: :mod:`engine.cli.source_options`, ``--help`` documents the defaults);
 - :func:`load_source(source, **options)` is the lower layer: a :class:`MetricSource` with the
   mesh, every solution field (the add-on imports them as point attributes) and the metric
   tensors (or None when the file holds no obvious metric and none was asked for).
@@ -41,7 +39,6 @@ tensors, ``--fix-spd`` repairing non-SPD ones) → ``--intersect`` → ``--smoot
 ``--max-anisotropy``) → field (``--interpolation``, ``--size-scale``).
 """
 
-import json
 import math
 import os
 
@@ -51,10 +48,10 @@ from . import operations as ops
 from .errors import MetricError, ParameterError, SourceError
 from .expressions import _shown as shown_expression
 from .expressions import evaluate, names_in
-from .fields import ANALYTIC, INTERPOLATIONS, AnalyticField, GridField, P1Field, spd_violations
-from .hessian import GRID_METHODS, MESH_METHODS, hessian_grid, recover_hessian
-from .io import SourceData, check_not_inputs, input_files, metric_rows, read_source
-from .placement import LIMITS, limit_value
+from .fields import ANALYTIC, AnalyticField, GridField, P1Field, spd_violations
+from .hessian import hessian_grid, recover_hessian
+from .io import SourceData, metric_rows, read_source
+from .placement import limit_value
 
 # Defaults of Eq. 5 (see the module docstring); chosen so the real cases in ../shared/data give
 # pseudo-meshes of a few thousand cells (MMG, SU2) and a few tens of thousands (the portrait).
@@ -89,142 +86,6 @@ OPTION_DEFAULTS = dict(
     max_smooth_work=None,
     max_filter_work=None,
 )
-
-
-# ----------------------------------------------------------------------------------------------
-# argparse
-# ----------------------------------------------------------------------------------------------
-def add_source_arguments(parser):
-    """SOURCE positional and every metric-shaping option (see the module docstring)."""
-    parser.add_argument(
-        "source",
-        metavar="SOURCE",
-        help="a built-in metric (see `list`) or a file: .mesh(+.sol) .meshb(+.solb) .su2(+restart) .msh .pos .vtu .vtk .png .jpg",
-    )
-    parser.add_argument("--eps", type=float, default=0.01, help="anisotropy of eq12 (default 0.01)")
-    parser.add_argument(
-        "--size-scale",
-        type=float,
-        default=1.0,
-        metavar="S",
-        help="multiply every target size by S (M/S^2): grows or shrinks the work",
-    )
-    g = parser.add_argument_group("what to read")
-    g.add_argument(
-        "--sol",
-        metavar="FILE",
-        help="solution file: .sol/.solb for a .mesh/.meshb (default: same stem), "
-        "CSV/tab restart for a .su2 (default: solution_flow/restart_flow .csv/.dat beside it)",
-    )
-    g.add_argument("--metric-field", metavar="K", help="use tensor field K as the metric (Medit: f0, f1, ...)")
-    g.add_argument(
-        "--hessian-of",
-        metavar="EXPR",
-        help="metric from the Hessian of a field or expression, e.g. mach, Density, 'norm(f1)/f4'",
-    )
-    g.add_argument(
-        "--hessian-method",
-        choices=MESH_METHODS,
-        default="lsq",
-        help="meshes: quadratic least squares over vertex patches (lsq, default) or double L2 projection (l2)",
-    )
-    g.add_argument(
-        "--image-hessian",
-        choices=GRID_METHODS,
-        default="gaussian",
-        help="images: Gaussian derivatives (default) or finite differences",
-    )
-    g.add_argument(
-        "--image-sigma",
-        type=float,
-        default=IMAGE_SIGMA,
-        metavar="PX",
-        help=f"images: Gaussian derivative scale in pixels (default {IMAGE_SIGMA:g})",
-    )
-    g = parser.add_argument_group("Hessian metric, paper Eq. 5 (L = largest side of the domain)")
-    g.add_argument("--C", type=float, help="scale C of Eq. 5 (default 2/(9 eps))")
-    g.add_argument(
-        "--error",
-        type=float,
-        metavar="EPS",
-        help=f"target interpolation error eps, C = 2/(9 eps) (default {MESH_ERROR_REL:g} x solution range "
-        f"for meshes, {IMAGE_ERROR_REL:g} x range for images)",
-    )
-    g.add_argument(
-        "--hmin",
-        type=float,
-        help=f"smallest size (default {MESH_HMIN_REL:g} L; images {IMAGE_HMIN:g} px); with --metric-field: clamp sizes",
-    )
-    g.add_argument(
-        "--hmax", type=float, help=f"largest size (default {HMAX_REL:g} L); with --metric-field: clamp sizes"
-    )
-    g.add_argument(
-        "--complexity",
-        type=float,
-        metavar="N",
-        help="instead of C: L^p-normalise to complexity N = integral of sqrt(det M) (about N vertices)",
-    )
-    g.add_argument("--norm-order", type=float, default=1.0, metavar="P", help="p of the L^p normalisation (default 1)")
-    g = parser.add_argument_group("metric operations")
-    g.add_argument(
-        "--smooth", type=int, default=0, metavar="N", help="Laplacian smoothing iterations, paper Eq. 14 (default 0)"
-    )
-    g.add_argument(
-        "--relax", type=float, default=0.1, metavar="W", help="relaxation factor of the smoothing (default 0.1)"
-    )
-    g.add_argument(
-        "--hgrad",
-        type=float,
-        nargs="?",
-        const=1.3,
-        default=None,
-        metavar="H",
-        help="MMG-style gradation, sizes grow by at most H per unit (bare --hgrad: 1.3; default: none)",
-    )
-    g.add_argument(
-        "--intersect", metavar="SOURCE2", help="intersect with the metric of another source (its own default choice)"
-    )
-    g.add_argument("--max-anisotropy", type=float, metavar="A", help="clamp the size ratio h2/h1 to at most A")
-    g.add_argument(
-        "--fix-spd", action="store_true", help="clamp the eigenvalues of non-SPD file tensors instead of failing"
-    )
-    g.add_argument(
-        "--interpolation",
-        choices=list(INTERPOLATIONS),
-        default="linear",
-        help="inside triangles/cells: term by term (linear, the paper's) or log-Euclidean (log)",
-    )
-    g = parser.add_argument_group("limits on the work (refused before it starts; raise them for bigger runs)")
-    g.add_argument(
-        "--max-pixels", type=float, metavar="N", help=f"largest image, in pixels (default {LIMITS['max_pixels']:.3g})"
-    )
-    g.add_argument(
-        "--max-smooth-work",
-        type=float,
-        metavar="N",
-        help=f"largest --smooth iterations x vertices (default {LIMITS['max_smooth_work']:.3g})",
-    )
-    g.add_argument(
-        "--max-filter-work",
-        type=float,
-        metavar="N",
-        help=f"largest image pixels x Gaussian taps 2*ceil(4 sigma)+1 (default {LIMITS['max_filter_work']:.3g})",
-    )
-
-
-def options_from_args(args):
-    """The keyword options of :func:`load_source` found on an argparse namespace."""
-    return {k: getattr(args, k, v) for k, v in OPTION_DEFAULTS.items()}
-
-
-def field_from_args(args):
-    """The field described by parsed CLI arguments (see :func:`add_source_arguments`)."""
-    return load_field(
-        args.source,
-        eps=getattr(args, "eps", 0.01),
-        size_scale=getattr(args, "size_scale", 1.0),
-        **options_from_args(args),
-    )
 
 
 # ----------------------------------------------------------------------------------------------
@@ -641,27 +502,8 @@ def load_field(source, eps=0.01, size_scale=1.0, **options):
 
 
 # ----------------------------------------------------------------------------------------------
-# commands: list, info, convert
+# what a file holds (`info`), writing a metric (`convert`)
 # ----------------------------------------------------------------------------------------------
-def add_list_arguments(parser):
-    pass
-
-
-def cmd_list(args):
-    for name, (_, text) in ANALYTIC.items():
-        print(f"{name}\t{text}")
-    return 0
-
-
-def add_info_arguments(parser):
-    parser.add_argument("source", metavar="FILE", help="a metric/solution file")
-    parser.add_argument("--sol", metavar="FILE", help="solution file (default: as for trace)")
-    parser.add_argument("--json", action="store_true", help="print JSON instead of a table")
-    parser.add_argument(
-        "--max-pixels", type=float, metavar="N", help=f"largest image, in pixels (default {LIMITS['max_pixels']:.3g})"
-    )
-
-
 def field_summary(name, kind, arr, vertices):
     """JSON-ready summary of one field: kind, components, ranges, NaN count (tensors: sizes, SPD)."""
     a = np.asarray(arr, dtype=np.float64)
@@ -698,52 +540,7 @@ def source_info(path, sol=None, max_pixels=None):
     return info
 
 
-def _fmt_list(xs):
-    return "(" + ", ".join(f"{x:.6g}" for x in xs) + ")" if len(xs) > 1 else f"{xs[0]:.6g}"
-
-
-def cmd_info(args):
-    info = source_info(args.source, getattr(args, "sol", None), getattr(args, "max_pixels", None))
-    if args.json:
-        print(json.dumps(info, indent=1))
-        return 0
-    print(f"{info['path']}  [{info['format']}]")
-    if "solution" in info:
-        print(f"solution: {info['solution']}")
-    counts = f"{info['vertices']} vertices"
-    if "grid_shape" in info:
-        ny, nx = info["grid_shape"]
-        counts += f" ({nx} x {ny} pixel grid)"
-    else:
-        counts += f", {info['triangles']} triangles"
-    print(counts)
-    print("bbox: x %.6g .. %.6g, y %.6g .. %.6g" % (info["bbox"][0], info["bbox"][2], info["bbox"][1], info["bbox"][3]))
-    for n in info.get("notes", []):
-        print(f"note: {n}")
-    print("fields:" if info["fields"] else "fields: (none)")
-    for f in info["fields"]:
-        line = f"  {f['name']:<28} {f['kind']:<7} {f['components']}"
-        if "min" in f:
-            line += f"  min {_fmt_list(f['min'])}  max {_fmt_list(f['max'])}"
-        if f["nan"]:
-            line += f"  NaN: {f['nan']}"
-        if "sizes" in f:
-            line += f"  sizes {f['sizes'][0]:.4g} .. {f['sizes'][1]:.4g}"
-        if f.get("not_spd"):
-            line += f"  not SPD: {f['not_spd']}"
-        print(line)
-    print(f"default metric: {info['default_metric'] or 'none (choose --metric-field or --hessian-of)'}")
-    return 0
-
-
-def add_convert_arguments(parser):
-    add_source_arguments(parser)
-    parser.add_argument(
-        "output",
-        metavar="OUT",
-        help="OUT.mesh (writes OUT.mesh and OUT.sol with the metric), OUT.sol (the metric only), their "
-        "binary forms OUT.meshb (+ OUT.solb) and OUT.solb, or OUT.vtu",
-    )
+METRIC_FORMATS = (".mesh", ".meshb", ".sol", ".solb", ".vtu")  # what write_metric writes
 
 
 def write_metric(ms, output, size_scale=1.0):
@@ -782,28 +579,3 @@ def output_files(output):
     if ext in (".mesh", ".meshb"):
         return [output, os.path.splitext(output)[0] + (".solb" if ext == ".meshb" else ".sol")]
     return [output]
-
-
-def source_inputs(args):
-    """Every file a command's source options read (SOURCE, its companion, --sol, --intersect)."""
-    files = []
-    if args.source not in ANALYTIC:
-        files += input_files(args.source, getattr(args, "sol", None))
-    other = getattr(args, "intersect", None)
-    if other and other not in ANALYTIC:
-        files += input_files(other)
-    return files
-
-
-def cmd_convert(args):
-    if args.source in ANALYTIC:
-        raise SourceError(f"{args.source} is a built-in analytic metric; convert reads files")
-    check_not_inputs(output_files(args.output), source_inputs(args))
-    o = options_from_args(args)
-    sol = o.pop("sol")
-    ms = load_source(args.source, sol=sol, **o)
-    written = write_metric(ms, args.output, getattr(args, "size_scale", 1.0))
-    for n in ms.notes:
-        print(f"note: {n}")
-    print("wrote " + ", ".join(written))
-    return 0

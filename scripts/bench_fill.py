@@ -27,8 +27,8 @@ BAND = (2**-0.5, 2**0.5)
 
 
 def sources():
+    from engine.cli.source_options import add_source_arguments, field_from_args
     from engine.fields import AnalyticField
-    from engine.sources import add_source_arguments, field_from_args
 
     data = shared_data_dir()
 

@@ -1,4 +1,4 @@
-"""engine.progress (issue 13, item 6): a live bar on a terminal, a few plain lines in a log."""
+"""engine.cli.progress (issue 13, item 6): a live bar on a terminal, a few plain lines in a log."""
 
 import fcntl
 import io
@@ -11,7 +11,7 @@ import sys
 import termios
 from pathlib import Path
 
-from engine.progress import ProgressBar, plain_message
+from engine.cli.progress import ProgressBar, plain_message
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -56,7 +56,7 @@ def test_short_runs_print_nothing():
 _CHILD = """
 import sys, time
 sys.path.insert(0, {root!r})
-from engine.progress import ProgressBar
+from engine.cli.progress import ProgressBar
 bar = ProgressBar("trace", delay=0.1, interval=0.5)
 t0 = time.monotonic()
 k = 0

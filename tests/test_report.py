@@ -175,7 +175,7 @@ def test_bad_inputs_exit_2_and_write_nothing(small_npz, tmp_path, case):
         os.symlink(npz, out)
         args[3], expect = out, "is the input file"
     elif case == "bad_extension":
-        args[3], expect = tmp_path / "r.pdf", "a report is .png or .html"
+        args[3], expect = tmp_path / "r.pdf", "unknown output format '.pdf'; use .png or .html"
     elif case == "no_directory":
         args[3], expect = tmp_path / "nodir" / "r.png", "does not exist"
     listing = sorted(os.listdir(tmp_path))

@@ -1,0 +1,96 @@
+"""Command line: ``python -m engine {list,trace,stats,info,convert,topology,surfaces,report} ...``.
+
+One module per command (``engine/cli/<command>.py``), each with ``HELP`` (one line),
+``add_arguments(parser)`` and ``run(args) -> int``; :mod:`engine.cli.outputs` is the one check of
+output paths (format, folder, not an input), :mod:`engine.cli.source_options` the options that
+describe a metric source, :mod:`engine.cli.progress` the progress bar. The engine's modules keep
+the library functions; only argument parsing and printing live here.
+
+Every command module is imported here, statically: a broken one fails loudly. A command imports
+the engine modules it runs (numba kernels, matplotlib) inside its functions, so that ``trace``
+does not pay for importing ``surfaces`` or ``report``.
+
+Every :class:`engine.errors.EngineError` becomes ``error: <message>`` on stderr and exit code 2,
+with no output file left behind; Ctrl-C exits with 130 and "interrupted".
+"""
+
+import argparse
+import sys
+
+from ..errors import EngineError
+from . import convert, info, list_metrics, report, stats, surfaces, topology, trace
+
+# command name -> its module (HELP, add_arguments, run); the order of `python -m engine --help`
+COMMANDS = {
+    "list": list_metrics,
+    "trace": trace,
+    "stats": stats,
+    "info": info,
+    "convert": convert,
+    "topology": topology,
+    "surfaces": surfaces,
+    "report": report,
+}
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):
+        self.print_usage(sys.stderr)
+        self.exit(2, f"error: {message}\n")
+
+
+def build_parser(only=None):
+    """The argparse parser of every command.
+
+    ``only``: just that command's options are added (the others are listed by name and help): a
+    command imports what it needs, not every command's kernels.
+    """
+    parser = _Parser(
+        prog="python -m engine", description="Metric Pseudo-Mesh engine: see metric tensors as pseudo-meshes."
+    )
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    sub.required = True
+    for name, module in COMMANDS.items():
+        p = sub.add_parser(name, help=module.HELP, description=module.HELP)
+        if only is None or name == only:
+            module.add_arguments(p)
+            p.set_defaults(_run=module.run)
+    return parser
+
+
+def interrupted():
+    """Ctrl-C: one line on stderr, exit code 130 (128 + SIGINT), no traceback. A second Ctrl-C
+    while this runs is ignored."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        sys.stderr.write("interrupted\n")
+        sys.stderr.flush()
+    except (OSError, ValueError):
+        pass
+    return 130
+
+
+def main(argv=None):
+    """Entry point; returns the process exit code (0 ok, 2 bad input, 130 interrupted).
+
+    Ctrl-C anywhere (importing the engine, reading, tracing, writing) is a clean "interrupted":
+    outputs are written atomically, so nothing half-written is left behind.
+    """
+    try:
+        words = sys.argv[1:] if argv is None else list(argv)
+        # the command is the first word (the top-level parser has no options but -h)
+        only = words[0] if words and words[0] in COMMANDS else None
+        parser = build_parser(only)
+        args = parser.parse_args(argv)
+        return int(args._run(args) or 0)
+    except EngineError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        return interrupted()
+
+
+if __name__ == "__main__":
+    sys.exit(main())
