@@ -2,12 +2,19 @@
 
 Stored on ``scene.metric_pseudomesh``. Lengths: θ_p in degrees; d_p, d_s in metric units; the
 line width in the source's local (Euclidean) units, 0 = automatic (1/500 of the domain).
+
+The engine's parameters (θ_p, d_p, d_s, seed, anisotropy threshold, the presets, the isotropic
+modes) take their default, bounds and description from :mod:`engine.params`, so the panel
+cannot offer what the engine refuses (tests/addon/test_props_params.py).
 """
 
 import bpy
 from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, PointerProperty, StringProperty
 
+from ..engine.params import ISOTROPIC_MODES, PRESET_HELP, PRESETS, TRACE_PARAMS
 from .attributes import attribute_names
+
+INT_MAX = 2**31 - 1  # Blender's IntProperty is 32-bit
 
 
 def _source_mesh(settings, context):
@@ -27,6 +34,35 @@ def _search_scalars(settings, context, edit_text):
 
 def _is_mesh(_settings, obj):
     return obj.type == "MESH"
+
+
+def _sentence(text):
+    return text[:1].upper() + text[1:]
+
+
+def engine_param(name, label, **ui):
+    """A property for the engine parameter ``name``: default, bounds (an open bound moved inside,
+    :meth:`engine.params.Param.ui_min`) and description from :data:`engine.params.TRACE_PARAMS`;
+    ``ui``: what only the panel has (soft bounds, precision)."""
+    spec = TRACE_PARAMS[name]
+    kwargs = dict(name=label, default=spec.default, description=_sentence(spec.help))
+    lo, hi = spec.ui_min(), spec.ui_max()
+    if spec.kind == "int":
+        lo = None if lo is None else max(int(lo), -INT_MAX)
+        hi = None if hi is None else min(int(hi), INT_MAX)
+    if lo is not None:
+        kwargs["min"] = lo
+    if hi is not None:
+        kwargs["max"] = hi
+    kwargs.update(ui)
+    return (IntProperty if spec.kind == "int" else FloatProperty)(**kwargs)
+
+
+PRESET_LABELS = {"default": "Unit Spacing", "paper": "Paper"}
+ISOTROPIC_LABELS = {
+    "fill": ("Fill", "Lines follow a cross field where the metric is isotropic (spacing stays the metric's)"),
+    "blank": ("Blank", "Lines stop where the metric is isotropic, as in the paper"),
+}
 
 
 def _string(name, default, description, search=None):
@@ -114,41 +150,22 @@ class MetricPseudoMeshSettings(bpy.types.PropertyGroup):
     # ---- engine
     preset: EnumProperty(
         name="Preset",
-        items=[
-            ("default", "Unit Spacing", "Lines one metric unit apart"),
-            ("paper", "Paper", "d_p = 1/√2, d_s = √2 as in the paper (lines about √2 apart)"),
-        ],
+        items=[(key, PRESET_LABELS.get(key, key), _sentence(PRESET_HELP[key])) for key in PRESETS],
         default="default",
     )
     override_distances: BoolProperty(
         name="Custom Distances", default=False, description="Use the d_p and d_s below instead of the preset's"
     )
-    theta_p: FloatProperty(
-        name="θ_p", default=20.0, min=0.0, max=90.0, description="Proximity cone half-angle around the normal (degrees)"
-    )
-    d_p: FloatProperty(
-        name="d_p", default=0.75, min=1e-3, soft_max=2.0, description="Proximity stop distance (metric units)"
-    )
-    d_s: FloatProperty(
-        name="d_s", default=1.0, min=1e-3, soft_max=3.0, description="Seed distance from a line (metric units)"
-    )
-    seed: IntProperty(
-        name="Seed", default=0, min=0, description="Random seed: the same seed gives the same pseudo-mesh"
-    )
-    min_anisotropy: FloatProperty(
-        name="Anisotropy Threshold",
-        default=1e-3,
-        min=0.0,
-        max=0.99,
-        precision=4,
-        description="Lines stop where (λ1-λ2)/(λ1+λ2) falls below this",
-    )
+    theta_p: engine_param("theta_p", "θ_p")
+    d_p: engine_param("d_p", "d_p", soft_max=2.0)
+    d_s: engine_param("d_s", "d_s", soft_max=3.0)
+    seed: engine_param("seed", "Seed")
+    min_anisotropy: engine_param("min_anisotropy", "Anisotropy Threshold", precision=4)
     isotropic: EnumProperty(
         name="Isotropic Regions",
         items=[
             ("preset", "Preset's", "Fill with Unit Spacing, blank with Paper"),
-            ("fill", "Fill", "Lines follow a cross field where the metric is isotropic (spacing stays the metric's)"),
-            ("blank", "Blank", "Lines stop where the metric is isotropic, as in the paper"),
+            *[(mode, *ISOTROPIC_LABELS[mode]) for mode in ISOTROPIC_MODES],
         ],
         default="preset",
     )

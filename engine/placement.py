@@ -49,64 +49,10 @@ from .integrate import (
     mnorm,
     side_distances,
 )
+from .params import DEFAULTS, LIMITS
+from .params import resolve as resolve_params
 from .pseudomesh import STOP_ANISOTROPY, STOP_PROXIMITY, PseudoMesh
 from .spatial import grow_tree, new_tree
-
-DEFAULTS = dict(
-    seed=0,
-    theta_p=20.0,  # degrees, proximity cone half-angle about the normal
-    d_p=0.75,  # metric: a line stops closer than this to a same-family line
-    d_s=1.0,  # metric: seed distance
-    d_accept=0.8,  # metric: seeds closer than this to a same-family line are discarded
-    midgap=True,  # move seeds to the middle of gaps narrower than 2 units
-    min_anisotropy=1e-3,  # r/t below which a line stops (isotropic)
-    max_step=0.25,  # metric length of the largest integration step
-    rk_tol=1e-3,  # RK error tolerance relative to the local size along the line
-    max_length=1e4,  # metric length of a half-line
-    max_points=20000,  # points of a half-line
-    turn_angle=30.0,  # degrees: the tangent may not turn more within one step
-    parallel_angle=45.0,  # degrees: same-family segments at a larger angle are not neighbours
-    self_exclusion=2.0,  # metric arc: own-line points nearer along the line are not neighbours
-    seed_stride=1.0,  # metric arc between seed candidates along a line
-    min_line_length=0.5,  # metric: shorter lines are dropped
-    probe_spacing=0.7,  # metric spacing of the saturation probes
-    max_probe_rounds=12,
-    proximity_tolerance=1.0,  # metric arc a line may stay too close before it stops (paper: 0)
-    separatrices=True,  # seed from degenerate points (engine.topology) when available
-    cancel_distance=1.0,  # metric: wedge/trisector pairs closer than this are not seeded (paper: 0)
-    isotropic="fill",  # isotropic regions: "fill" (cross-field lines, engine.crossfield) or "blank"
-)
-ISOTROPIC_MODES = ("fill", "blank")
-
-PRESETS = {
-    "default": {},
-    # the paper's values: seeds at √2, proximity at 1/√2 (lines about √2 apart), no mid-gap
-    "paper": dict(
-        d_p=1.0 / math.sqrt(2.0),
-        d_s=math.sqrt(2.0),
-        d_accept=1.0 / math.sqrt(2.0),
-        midgap=False,
-        min_line_length=0.0,
-        proximity_tolerance=0.0,
-        cancel_distance=0.0,
-        isotropic="blank",
-    ),
-}
-
-# Bounds on a run's work, decided before the work starts (issue 17); one place for all of them.
-# The defaults keep a run to about a minute and under 2 GB on a 2-core laptop (measured on this
-# project's VM: tracing 0.2 s per 1000 cells on smooth metrics, up to 1.7 s on the noisy
-# Riemann portrait; smoothing 60 million vertex-iterations per second; the image Hessian's six
-# Gaussian filter passes 0.2-0.7 billion taps per second each; an image costs about 200 bytes
-# per pixel before tracing). Each is raised on the command line by the option named in its
-# refusal.
-LIMITS = dict(
-    max_cells=50_000,  # --max-cells: ∫√det M over the domain (≈ unit cells), × max(1, 0.25 / max_step)
-    max_pixels=4_000_000,  # --max-pixels: pixels of an image source, checked from its header
-    max_smooth_work=2_000_000_000,  # --max-smooth-work: --smooth iterations × vertices (pixels)
-    max_filter_work=3_000_000_000,  # --max-filter-work: pixels × Gaussian taps (2⌈4σ⌉ + 1) per pass
-)
-SEED_MAX = 2**63 - 1  # seeds are 0 .. 2^63 - 1 (one int64 kernel specialisation)
 
 DIST_CAP = 1.5  # metric: distances beyond this are "far" for seed priorities
 
@@ -671,72 +617,6 @@ def push_seeds(heap, xy, fam, keys):
 # ----------------------------------------------------------------------------------------------
 # Python orchestration
 # ----------------------------------------------------------------------------------------------
-def resolve_params(preset="default", **params):
-    """Defaults, then the preset, then explicit parameters; validated. Returns a dict."""
-    if preset not in PRESETS:
-        raise ParameterError(f"unknown preset {preset!r}; presets are: {', '.join(PRESETS)}")
-    out = dict(DEFAULTS)
-    out.update(PRESETS[preset])
-    unknown = set(params) - set(DEFAULTS)
-    if unknown:
-        raise ParameterError(f"unknown trace parameter(s): {', '.join(sorted(unknown))}")
-    out.update({k: v for k, v in params.items() if v is not None})
-    out["preset"] = preset
-    _validate(out)
-    return out
-
-
-def _validate(p):
-    def num(name):
-        v = p[name]
-        try:
-            v = float(v)
-        except (TypeError, ValueError):
-            raise ParameterError(f"{name} must be a number, got {p[name]!r}") from None
-        if not math.isfinite(v):
-            raise ParameterError(f"{name} must be finite, got {v!r}")
-        return v
-
-    if not 0.0 < num("theta_p") < 90.0:
-        raise ParameterError(f"theta_p must be in (0, 90) degrees, got {p['theta_p']!r}")
-    if not num("d_p") > 0.0:
-        raise ParameterError(f"d_p must be > 0 (metric units), got {p['d_p']!r}")
-    if not num("d_s") > num("d_p"):
-        raise ParameterError(f"d_p must be smaller than d_s (got d_p = {p['d_p']}, d_s = {p['d_s']})")
-    if not num("d_p") <= num("d_accept") <= num("d_s"):
-        raise ParameterError(f"d_accept must lie in [d_p, d_s] = [{p['d_p']}, {p['d_s']}], got {p['d_accept']!r}")
-    if not 0.0 <= num("min_anisotropy") < 1.0:
-        raise ParameterError(f"min_anisotropy must be in [0, 1), got {p['min_anisotropy']!r}")
-    if not 0.0 < num("max_step") <= 1.0:
-        raise ParameterError(f"max_step must be in (0, 1] metric units, got {p['max_step']!r}")
-    if not 0.0 < num("rk_tol") < 1.0:
-        raise ParameterError(f"rk_tol must be in (0, 1), got {p['rk_tol']!r}")
-    if not num("max_length") > 0.0:
-        raise ParameterError(f"max_length must be > 0, got {p['max_length']!r}")
-    if not (int(num("max_points")) >= 2):
-        raise ParameterError(f"max_points must be an integer >= 2, got {p['max_points']!r}")
-    if not 0.0 < num("turn_angle") < 90.0:
-        raise ParameterError(f"turn_angle must be in (0, 90) degrees, got {p['turn_angle']!r}")
-    if not 0.0 < num("parallel_angle") <= 90.0:
-        raise ParameterError(f"parallel_angle must be in (0, 90] degrees, got {p['parallel_angle']!r}")
-    if not 0.05 <= num("probe_spacing") <= 1.0:
-        raise ParameterError(f"probe_spacing must be in [0.05, 1] metric units, got {p['probe_spacing']!r}")
-    for name in ("self_exclusion", "seed_stride", "min_line_length", "proximity_tolerance", "cancel_distance"):
-        if not num(name) >= 0.0:
-            raise ParameterError(f"{name} must be >= 0, got {p[name]!r}")
-    if not num("seed_stride") > 0.0:
-        raise ParameterError(f"seed_stride must be > 0, got {p['seed_stride']!r}")
-    try:
-        p["seed"] = int(p["seed"])
-    except (TypeError, ValueError):
-        raise ParameterError(f"seed must be an integer, got {p['seed']!r}") from None
-    if not 0 <= p["seed"] <= SEED_MAX:
-        raise ParameterError(f"seed must be an integer in 0 .. 2^63 - 1 = {SEED_MAX}, got {p['seed']}")
-    p["max_probe_rounds"] = int(p["max_probe_rounds"])
-    if p["isotropic"] not in ISOTROPIC_MODES:
-        raise ParameterError(f"isotropic must be one of {', '.join(ISOTROPIC_MODES)}, got {p['isotropic']!r}")
-
-
 def _param_vector(p):
     v = np.zeros(ig.N_PRM)
     v[ig.P_TAN_THETA] = math.tan(math.radians(p["theta_p"]))

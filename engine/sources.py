@@ -82,7 +82,7 @@ OPTION_DEFAULTS = dict(
     max_anisotropy=None,
     fix_spd=False,
     interpolation="linear",
-    max_pixels=None,  # None: the defaults of engine.placement.LIMITS
+    max_pixels=None,  # None: the defaults of engine.params.LIMITS
     max_smooth_work=None,
     max_filter_work=None,
 )
@@ -368,7 +368,7 @@ def apply_operations(data, M, o, desc, notes):
 
 def check_work(data, o):
     """Refuse, before any work, smoothing and image filters that would run for too long
-    (:data:`engine.placement.LIMITS`): --smooth iterations × vertices, and the Gaussian filters'
+    (:data:`engine.params.LIMITS`): --smooth iterations × vertices, and the Gaussian filters'
     pixels × taps (an --image-sigma beyond the image's largest side means nothing either)."""
     n = data.n_vertices
     if o["smooth"]:

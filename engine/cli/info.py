@@ -2,11 +2,12 @@
 
 import json
 
+from ..params import LIMITS
+
 HELP = "list the fields a metric/solution file holds, with ranges"
 
 
 def add_arguments(parser):
-    from ..placement import LIMITS
 
     parser.add_argument("source", metavar="FILE", help="a metric/solution file")
     parser.add_argument("--sol", metavar="FILE", help="solution file (default: as for trace)")

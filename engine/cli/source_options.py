@@ -8,12 +8,13 @@ be one of them). :func:`add_source3d_arguments` and :func:`field3d_from_args` do
 3-D sources of ``surfaces`` (:mod:`engine.fields3d`).
 """
 
+from ..params import LIMITS
+
 
 def add_source_arguments(parser):
     """SOURCE positional and every metric-shaping option (see :mod:`engine.sources`)."""
     from ..fields import INTERPOLATIONS
     from ..hessian import GRID_METHODS, MESH_METHODS
-    from ..placement import LIMITS
     from ..sources import HMAX_REL, IMAGE_ERROR_REL, IMAGE_HMIN, IMAGE_SIGMA, MESH_ERROR_REL, MESH_HMIN_REL
 
     parser.add_argument(

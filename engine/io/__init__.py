@@ -271,7 +271,7 @@ def read_source(path, sol=None, max_pixels=None):
     ``sol``: the solution file (``.sol`` for ``.mesh``, restart for ``.su2``); by default the
     ``.sol`` of the same stem, or ``solution_flow``/``restart_flow`` ``.csv``/``.dat`` next to the
     SU2 mesh. ``max_pixels``: largest image accepted (checked from its header before decoding;
-    default ``engine.placement.LIMITS["max_pixels"]``). Raises :class:`SourceError` naming the
+    default ``engine.params.LIMITS["max_pixels"]``). Raises :class:`SourceError` naming the
     file (and line) on any problem.
     """
     path = os.fspath(path)
