@@ -27,8 +27,17 @@ from ._jit import njit_inline, njit_inner
 from .eigen import deviator
 from .fields import metric_at, metric_at_cold
 from .nocross import step_crosses
-from .pseudomesh import STOP_ANISOTROPY, STOP_DIRECTION, STOP_DOMAIN, STOP_LENGTH, STOP_LOOP, STOP_PROXIMITY, STOP_STEP
 from .spatial import QUERY_STACK, qt_insert, qt_query_ellipse, qt_query_ellipse_leaves
+from .stops import (
+    STOP_ANISOTROPY,
+    STOP_DIRECTION,
+    STOP_DOMAIN,
+    STOP_LENGTH,
+    STOP_LOOP,
+    STOP_PROXIMITY,
+    STOP_STEP,
+    STOP_STORE_FULL,
+)
 
 # indices into the parameter vector
 P_TAN_THETA = 0  # tan(θ_p): proximity cone half-angle about the normal, in metric space
@@ -581,7 +590,7 @@ def integrate_half(fd, family, store, start_item, x, y, dx, dy, arc_sign, line, 
         arc += dl
         q = add_item(store, nx_, ny_, line, family, arc_sign * arc, ndx, ndy, back, n11, n12, n22)
         if q < 0:
-            stop, cut = STOP_LENGTH, False  # the store is full
+            stop, cut = STOP_STORE_FULL, False  # the store is full
             break
         n_added += 1
         # a step through a same-family segment ends the line before it (issue 15 §3)

@@ -8,7 +8,7 @@ nothing behind and never a half-written file.
 - ``.vtk``: legacy VTK 4.2 POLYDATA (binary by default, ``binary=False`` for ASCII). Points are
   (x, y, 0) in the pseudo-mesh's Euclidean coordinates; one LINES cell per line, in line order.
   Cell data: ``family`` (0 major, 1 minor), ``line_origin``, ``stop_start``/``stop_end`` (stop
-  reasons of the two ends, :data:`engine.pseudomesh.STOP_REASONS`). Point data: ``anisotropy``
+  reasons of the two ends, :class:`engine.stops.StopReason`). Point data: ``anisotropy``
   ((λ1 − λ2)/(λ1 + λ2)), ``arclength`` (metric arc length from the line's start), ``h1``/``h2``
   (Euclidean target sizes); arrays that are entirely NaN (not computed) are left out.
 - ``.svg``/``.png``: the lines seen from above, y up, aspect kept, white background, major lines

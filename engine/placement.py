@@ -51,8 +51,9 @@ from .integrate import (
 )
 from .params import DEFAULTS, LIMITS
 from .params import resolve as resolve_params
-from .pseudomesh import STOP_ANISOTROPY, STOP_PROXIMITY, PseudoMesh
+from .pseudomesh import PseudoMesh
 from .spatial import grow_tree, new_tree
+from .stops import STOP_PROXIMITY, STOP_SEED_END
 
 DIST_CAP = 1.5  # metric: distances beyond this are "far" for seed priorities
 
@@ -294,7 +295,7 @@ def _trace_line(fd, prm, store, line, x, y, family, dx, dy, both, grace, buf, hi
     n1, s1, buf = integrate_half(fd, family, store, a0, x, y, dx, dy, 1.0, line, prm, grace, buf, hint)
     b0 = counts[1]
     n2 = 0
-    s2 = STOP_ANISOTROPY
+    s2 = STOP_SEED_END  # one half-line: the other end is its seed (a separatrix's degenerate point)
     if both:
         n2, s2, buf = integrate_half(fd, family, store, a0, x, y, -dx, -dy, -1.0, line, prm, grace, buf, hint)
     item_arc = store[3]
@@ -411,7 +412,7 @@ def trace_seed_lines(fd, prm, stores, lines, acc, seed_lines, start, max_lines, 
     """Trace one half-line per row (x, y, family, dx, dy) of ``seed_lines`` from row ``start``.
 
     Returns (next row, status) with status 0 done, 1 budget, 2 grow. Lines are marked as
-    separatrices (origin 1); their start end is a degenerate point (stop reason anisotropy).
+    separatrices (origin 1); their start end is a degenerate point (stop reason seed_end).
     """
     max_pts = int(prm[P_MAX_PTS])
     grace = prm[P_GRACE]
@@ -443,7 +444,7 @@ def trace_seed_lines(fd, prm, stores, lines, acc, seed_lines, start, max_lines, 
         if n1 == 0:
             _remove_items(store, a0)
             continue
-        _record_line(lines, line, family, a0, n1, s1, b0, 0, STOP_ANISOTROPY, 1)
+        _record_line(lines, line, family, a0, n1, s1, b0, 0, STOP_SEED_END, 1)
         acc[0] += length
         done += 1
     return k, 0, buf

@@ -7,7 +7,7 @@ largest eigenvalue, i.e. along the *smallest* target size h1), 1 = minor.
 Per-vertex arrays (length P): ``anisotropy`` (λ1 − λ2)/(λ1 + λ2), ``sizes`` (h1, h2) Euclidean
 target sizes (h1 ≤ h2), ``arclength`` metric arc length from the line's first point.
 Per-line arrays (length L): ``family`` int8, ``stop_reason`` int8 (L, 2) why the line's first and
-last ends stopped (see :data:`STOP_REASONS`), ``line_origin`` int8 (0 ordinary seed,
+last ends stopped (:class:`engine.stops.StopReason`), ``line_origin`` int8 (0 ordinary seed,
 1 separatrix). ``extras`` holds arrays other modules add (topology: ``degenerate_points`` ...).
 """
 
@@ -18,26 +18,7 @@ import tempfile
 import numpy as np
 
 from .errors import EngineError
-
-# Why a half-line stopped (Teem-style stop reasons). Values are stable: they go into files.
-STOP_DOMAIN = 0  # left the domain (ends on the boundary)
-STOP_ANISOTROPY = 1  # anisotropy fell below the threshold (isotropic point / region / curve)
-STOP_PROXIMITY = 2  # came closer than d_p to a same-family line (a "hanging node")
-STOP_LOOP = 3  # closed on itself
-STOP_LENGTH = 4  # reached the maximum metric length / number of points
-STOP_CANCELLED = 5  # the caller cancelled
-STOP_DIRECTION = 6  # the eigenvector turned abruptly (crossed a degenerate curve)
-STOP_STEP = 7  # the adaptive step underflowed (field too rough)
-STOP_REASONS = {
-    STOP_DOMAIN: "domain",
-    STOP_ANISOTROPY: "anisotropy",
-    STOP_PROXIMITY: "proximity",
-    STOP_LOOP: "loop",
-    STOP_LENGTH: "length",
-    STOP_CANCELLED: "cancelled",
-    STOP_DIRECTION: "direction",
-    STOP_STEP: "step",
-}
+from .stops import STOP_LENGTH, STOP_REASONS
 
 FAMILY_MAJOR, FAMILY_MINOR = 0, 1
 ORIGIN_SEED, ORIGIN_SEPARATRIX = 0, 1

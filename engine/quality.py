@@ -67,8 +67,9 @@ from .eigen import anisotropy as tensor_anisotropy
 from .eigen import family_direction
 from .errors import EngineError, ParameterError
 from .fields import metric_at
-from .pseudomesh import STOP_LOOP, PseudoMesh
+from .pseudomesh import PseudoMesh
 from .spatial import SpatialIndex, qt_query_box
+from .stops import STOP_LOOP
 
 UNIT_BAND = (1.0 / math.sqrt(2.0), math.sqrt(2.0))
 FAMILY_NAMES = ("major", "minor")

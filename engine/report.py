@@ -35,8 +35,9 @@ import numpy as np
 # the cell-density measure lives in engine.crossings (stats uses it too); re-exported here
 from .crossings import BIN_CELLS, MIN_BIN_AREA, _in_cells, _metric_area, crossings, density_cells  # noqa: F401
 from .errors import EngineError, ParameterError
-from .pseudomesh import STOP_REASONS, write_atomic
+from .pseudomesh import write_atomic
 from .quality import DEFAULT_PROBES, UNIT_BAND, pseudomesh_stats
+from .stops import STOP_REASONS
 
 FAMILY_COLOURS = ("#0d38b3", "#c72410")  # major, minor: the figures' palette (scripts/figures/scene.py)
 CURVE_COLOUR = "#8c8c8c"  # degenerate curves

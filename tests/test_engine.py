@@ -11,7 +11,8 @@ from engine.eigen import anisotropy, eigen_decompose, eigen_sym2, sizes
 from engine.errors import MetricError, ParameterError
 from engine.fields import AnalyticField, GridField, P1Field, h1_eq13, h_eq11
 from engine.placement import resolve_params, trace
-from engine.pseudomesh import STOP_REASONS, PseudoMesh
+from engine.pseudomesh import PseudoMesh
+from engine.stops import STOP_REASONS
 
 
 def grid_mesh(n, x0=0.0, y0=0.0, x1=1.0, y1=1.0):

@@ -9,7 +9,8 @@ from PIL import Image
 
 from engine.errors import EngineError
 from engine.output import FAMILY_COLOURS, supported_extensions, write_pseudomesh
-from engine.pseudomesh import STOP_DOMAIN, STOP_PROXIMITY, PseudoMesh
+from engine.pseudomesh import PseudoMesh
+from engine.stops import STOP_DOMAIN, STOP_PROXIMITY
 
 
 def small_pseudomesh():

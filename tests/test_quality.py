@@ -9,8 +9,9 @@ import pytest
 from engine.cli import main
 from engine.errors import EngineError, ParameterError
 from engine.fields import AnalyticField, GridField, P1Field, h_eq11
-from engine.pseudomesh import STOP_DOMAIN, STOP_LOOP, STOP_PROXIMITY, PseudoMesh
+from engine.pseudomesh import PseudoMesh
 from engine.quality import domain_probes, pseudomesh_stats
+from engine.stops import STOP_DOMAIN, STOP_LOOP, STOP_PROXIMITY
 
 SQRT2 = math.sqrt(2.0)
 

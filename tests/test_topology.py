@@ -431,9 +431,10 @@ def distance_to_polylines(p, pts, offsets):
 def test_eq13_lines_end_cleanly_at_the_degenerate_curves():
     """Paper §4.1 (Fig. 6): across h1(x) = h2(y) the major family swaps directions; the paper's lines
     were stopped early there by perpendicular lines of the same family (proximity). Here they run
-    up to the curve and stop on the anisotropy, and proximity stops are rare."""
+    up to the curve and stop on the anisotropy (separatrices start there: seed_end), and proximity stops are
+    rare."""
     from engine.placement import trace
-    from engine.pseudomesh import STOP_ANISOTROPY, STOP_DIRECTION, STOP_DOMAIN, STOP_PROXIMITY
+    from engine.stops import STOP_ANISOTROPY, STOP_DIRECTION, STOP_DOMAIN, STOP_PROXIMITY, STOP_SEED_END
 
     field = AnalyticField("eq13")
     pm = trace(field, seed=0)
@@ -446,7 +447,7 @@ def test_eq13_lines_end_cleanly_at_the_degenerate_curves():
     d = distance_to_polylines(ends, cp, co) / h
     near = d < 1.0
     assert near.sum() >= 0.5 * len(ends)  # the curves are where lines end
-    clean = np.isin(why, [STOP_ANISOTROPY, STOP_DIRECTION, STOP_DOMAIN])
+    clean = np.isin(why, [STOP_ANISOTROPY, STOP_DIRECTION, STOP_DOMAIN, STOP_SEED_END])
     assert clean[near].mean() >= 0.95, dict(zip(*np.unique(why[near], return_counts=True)))
     # a line that stops on the anisotropy does so at a curve, not before it
     aniso = why == STOP_ANISOTROPY
