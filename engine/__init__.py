@@ -10,7 +10,8 @@ Submodules, one idea each: fields (metric fields), eigen (deviator eigen-analysi
 spatial (the adaptive quadtree), integrate (tensor lines), placement (saturation, ``trace``),
 pseudomesh (result + npz format), quality (stats), output (writers), sources / io / hessian /
 operations (metrics from files and solutions), topology (degenerate points, curves, isotropic
-regions), surfaces (3-D tensor surfaces), cli. Attributes are imported lazily so that importing
+regions), surfaces (3-D tensor surfaces), params (every tracing default and range), stops (stop
+reasons), cli (one module per command). Attributes are imported lazily so that importing
 ``engine`` does not load numba.
 """
 
