@@ -834,7 +834,7 @@ def trace(field, progress=None, cancel=None, seed_lines=None, preset="default", 
 
     ``seed_lines``: optional (S, 5) rows (x, y, family, dx, dy): half-lines traced first from
     those points along those directions (separatrices). When None and ``separatrices`` is true,
-    engine.topology (if present) supplies them and its arrays go into ``extras``.
+    engine.topology supplies them and its arrays go into ``extras``.
     ``progress(fraction, message)`` is called between batches; ``cancel()`` returning True
     raises :class:`engine.errors.Cancelled` (also polled before the topology and the probes).
 
@@ -991,19 +991,16 @@ def trace(field, progress=None, cancel=None, seed_lines=None, preset="default", 
 
 
 def _topology_seeds(field, p):
-    """Separatrix seeds and topology arrays from engine.topology, if that module is present."""
-    try:
-        from . import topology
-    except ImportError:
-        return None, {}, []
-    fn = getattr(topology, "separatrix_seeds", None)
-    if fn is None:
-        return None, {}, []
-    seeds, topo = fn(field, min_anisotropy=p["min_anisotropy"], cancel_distance=p["cancel_distance"])
+    """Separatrix seeds, topology arrays and messages from engine.topology (imported here, not at
+    the top: ``separatrices=False`` runs do not need it; a broken module fails loudly)."""
+    from . import topology
+
+    seeds, topo = topology.separatrix_seeds(
+        field, min_anisotropy=p["min_anisotropy"], cancel_distance=p["cancel_distance"]
+    )
     msgs = []
-    msg_fn = getattr(topology, "isotropy_message", None)
-    if msg_fn is not None and p.get("isotropic") != "fill":  # fill: engine.crossfield says it
-        m = msg_fn(topo)
+    if p.get("isotropic") != "fill":  # fill: engine.crossfield says it
+        m = topology.isotropy_message(topo)
         if m:
             msgs.append(m)
     return seeds, dict(topo), msgs
