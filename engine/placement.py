@@ -49,64 +49,11 @@ from .integrate import (
     mnorm,
     side_distances,
 )
-from .pseudomesh import STOP_ANISOTROPY, STOP_PROXIMITY, PseudoMesh
+from .params import DEFAULTS, LIMITS
+from .params import resolve as resolve_params
+from .pseudomesh import PseudoMesh
 from .spatial import grow_tree, new_tree
-
-DEFAULTS = dict(
-    seed=0,
-    theta_p=20.0,  # degrees, proximity cone half-angle about the normal
-    d_p=0.75,  # metric: a line stops closer than this to a same-family line
-    d_s=1.0,  # metric: seed distance
-    d_accept=0.8,  # metric: seeds closer than this to a same-family line are discarded
-    midgap=True,  # move seeds to the middle of gaps narrower than 2 units
-    min_anisotropy=1e-3,  # r/t below which a line stops (isotropic)
-    max_step=0.25,  # metric length of the largest integration step
-    rk_tol=1e-3,  # RK error tolerance relative to the local size along the line
-    max_length=1e4,  # metric length of a half-line
-    max_points=20000,  # points of a half-line
-    turn_angle=30.0,  # degrees: the tangent may not turn more within one step
-    parallel_angle=45.0,  # degrees: same-family segments at a larger angle are not neighbours
-    self_exclusion=2.0,  # metric arc: own-line points nearer along the line are not neighbours
-    seed_stride=1.0,  # metric arc between seed candidates along a line
-    min_line_length=0.5,  # metric: shorter lines are dropped
-    probe_spacing=0.7,  # metric spacing of the saturation probes
-    max_probe_rounds=12,
-    proximity_tolerance=1.0,  # metric arc a line may stay too close before it stops (paper: 0)
-    separatrices=True,  # seed from degenerate points (engine.topology) when available
-    cancel_distance=1.0,  # metric: wedge/trisector pairs closer than this are not seeded (paper: 0)
-    isotropic="fill",  # isotropic regions: "fill" (cross-field lines, engine.crossfield) or "blank"
-)
-ISOTROPIC_MODES = ("fill", "blank")
-
-PRESETS = {
-    "default": {},
-    # the paper's values: seeds at √2, proximity at 1/√2 (lines about √2 apart), no mid-gap
-    "paper": dict(
-        d_p=1.0 / math.sqrt(2.0),
-        d_s=math.sqrt(2.0),
-        d_accept=1.0 / math.sqrt(2.0),
-        midgap=False,
-        min_line_length=0.0,
-        proximity_tolerance=0.0,
-        cancel_distance=0.0,
-        isotropic="blank",
-    ),
-}
-
-# Bounds on a run's work, decided before the work starts (issue 17); one place for all of them.
-# The defaults keep a run to about a minute and under 2 GB on a 2-core laptop (measured on this
-# project's VM: tracing 0.2 s per 1000 cells on smooth metrics, up to 1.7 s on the noisy
-# Riemann portrait; smoothing 60 million vertex-iterations per second; the image Hessian's six
-# Gaussian filter passes 0.2-0.7 billion taps per second each; an image costs about 200 bytes
-# per pixel before tracing). Each is raised on the command line by the option named in its
-# refusal.
-LIMITS = dict(
-    max_cells=50_000,  # --max-cells: ∫√det M over the domain (≈ unit cells), × max(1, 0.25 / max_step)
-    max_pixels=4_000_000,  # --max-pixels: pixels of an image source, checked from its header
-    max_smooth_work=2_000_000_000,  # --max-smooth-work: --smooth iterations × vertices (pixels)
-    max_filter_work=3_000_000_000,  # --max-filter-work: pixels × Gaussian taps (2⌈4σ⌉ + 1) per pass
-)
-SEED_MAX = 2**63 - 1  # seeds are 0 .. 2^63 - 1 (one int64 kernel specialisation)
+from .stops import STOP_PROXIMITY, STOP_SEED_END
 
 DIST_CAP = 1.5  # metric: distances beyond this are "far" for seed priorities
 
@@ -348,7 +295,7 @@ def _trace_line(fd, prm, store, line, x, y, family, dx, dy, both, grace, buf, hi
     n1, s1, buf = integrate_half(fd, family, store, a0, x, y, dx, dy, 1.0, line, prm, grace, buf, hint)
     b0 = counts[1]
     n2 = 0
-    s2 = STOP_ANISOTROPY
+    s2 = STOP_SEED_END  # one half-line: the other end is its seed (a separatrix's degenerate point)
     if both:
         n2, s2, buf = integrate_half(fd, family, store, a0, x, y, -dx, -dy, -1.0, line, prm, grace, buf, hint)
     item_arc = store[3]
@@ -465,7 +412,7 @@ def trace_seed_lines(fd, prm, stores, lines, acc, seed_lines, start, max_lines, 
     """Trace one half-line per row (x, y, family, dx, dy) of ``seed_lines`` from row ``start``.
 
     Returns (next row, status) with status 0 done, 1 budget, 2 grow. Lines are marked as
-    separatrices (origin 1); their start end is a degenerate point (stop reason anisotropy).
+    separatrices (origin 1); their start end is a degenerate point (stop reason seed_end).
     """
     max_pts = int(prm[P_MAX_PTS])
     grace = prm[P_GRACE]
@@ -497,7 +444,7 @@ def trace_seed_lines(fd, prm, stores, lines, acc, seed_lines, start, max_lines, 
         if n1 == 0:
             _remove_items(store, a0)
             continue
-        _record_line(lines, line, family, a0, n1, s1, b0, 0, STOP_ANISOTROPY, 1)
+        _record_line(lines, line, family, a0, n1, s1, b0, 0, STOP_SEED_END, 1)
         acc[0] += length
         done += 1
     return k, 0, buf
@@ -671,72 +618,6 @@ def push_seeds(heap, xy, fam, keys):
 # ----------------------------------------------------------------------------------------------
 # Python orchestration
 # ----------------------------------------------------------------------------------------------
-def resolve_params(preset="default", **params):
-    """Defaults, then the preset, then explicit parameters; validated. Returns a dict."""
-    if preset not in PRESETS:
-        raise ParameterError(f"unknown preset {preset!r}; presets are: {', '.join(PRESETS)}")
-    out = dict(DEFAULTS)
-    out.update(PRESETS[preset])
-    unknown = set(params) - set(DEFAULTS)
-    if unknown:
-        raise ParameterError(f"unknown trace parameter(s): {', '.join(sorted(unknown))}")
-    out.update({k: v for k, v in params.items() if v is not None})
-    out["preset"] = preset
-    _validate(out)
-    return out
-
-
-def _validate(p):
-    def num(name):
-        v = p[name]
-        try:
-            v = float(v)
-        except (TypeError, ValueError):
-            raise ParameterError(f"{name} must be a number, got {p[name]!r}") from None
-        if not math.isfinite(v):
-            raise ParameterError(f"{name} must be finite, got {v!r}")
-        return v
-
-    if not 0.0 < num("theta_p") < 90.0:
-        raise ParameterError(f"theta_p must be in (0, 90) degrees, got {p['theta_p']!r}")
-    if not num("d_p") > 0.0:
-        raise ParameterError(f"d_p must be > 0 (metric units), got {p['d_p']!r}")
-    if not num("d_s") > num("d_p"):
-        raise ParameterError(f"d_p must be smaller than d_s (got d_p = {p['d_p']}, d_s = {p['d_s']})")
-    if not num("d_p") <= num("d_accept") <= num("d_s"):
-        raise ParameterError(f"d_accept must lie in [d_p, d_s] = [{p['d_p']}, {p['d_s']}], got {p['d_accept']!r}")
-    if not 0.0 <= num("min_anisotropy") < 1.0:
-        raise ParameterError(f"min_anisotropy must be in [0, 1), got {p['min_anisotropy']!r}")
-    if not 0.0 < num("max_step") <= 1.0:
-        raise ParameterError(f"max_step must be in (0, 1] metric units, got {p['max_step']!r}")
-    if not 0.0 < num("rk_tol") < 1.0:
-        raise ParameterError(f"rk_tol must be in (0, 1), got {p['rk_tol']!r}")
-    if not num("max_length") > 0.0:
-        raise ParameterError(f"max_length must be > 0, got {p['max_length']!r}")
-    if not (int(num("max_points")) >= 2):
-        raise ParameterError(f"max_points must be an integer >= 2, got {p['max_points']!r}")
-    if not 0.0 < num("turn_angle") < 90.0:
-        raise ParameterError(f"turn_angle must be in (0, 90) degrees, got {p['turn_angle']!r}")
-    if not 0.0 < num("parallel_angle") <= 90.0:
-        raise ParameterError(f"parallel_angle must be in (0, 90] degrees, got {p['parallel_angle']!r}")
-    if not 0.05 <= num("probe_spacing") <= 1.0:
-        raise ParameterError(f"probe_spacing must be in [0.05, 1] metric units, got {p['probe_spacing']!r}")
-    for name in ("self_exclusion", "seed_stride", "min_line_length", "proximity_tolerance", "cancel_distance"):
-        if not num(name) >= 0.0:
-            raise ParameterError(f"{name} must be >= 0, got {p[name]!r}")
-    if not num("seed_stride") > 0.0:
-        raise ParameterError(f"seed_stride must be > 0, got {p['seed_stride']!r}")
-    try:
-        p["seed"] = int(p["seed"])
-    except (TypeError, ValueError):
-        raise ParameterError(f"seed must be an integer, got {p['seed']!r}") from None
-    if not 0 <= p["seed"] <= SEED_MAX:
-        raise ParameterError(f"seed must be an integer in 0 .. 2^63 - 1 = {SEED_MAX}, got {p['seed']}")
-    p["max_probe_rounds"] = int(p["max_probe_rounds"])
-    if p["isotropic"] not in ISOTROPIC_MODES:
-        raise ParameterError(f"isotropic must be one of {', '.join(ISOTROPIC_MODES)}, got {p['isotropic']!r}")
-
-
 def _param_vector(p):
     v = np.zeros(ig.N_PRM)
     v[ig.P_TAN_THETA] = math.tan(math.radians(p["theta_p"]))
@@ -953,7 +834,7 @@ def trace(field, progress=None, cancel=None, seed_lines=None, preset="default", 
 
     ``seed_lines``: optional (S, 5) rows (x, y, family, dx, dy): half-lines traced first from
     those points along those directions (separatrices). When None and ``separatrices`` is true,
-    engine.topology (if present) supplies them and its arrays go into ``extras``.
+    engine.topology supplies them and its arrays go into ``extras``.
     ``progress(fraction, message)`` is called between batches; ``cancel()`` returning True
     raises :class:`engine.errors.Cancelled` (also polled before the topology and the probes).
 
@@ -1110,160 +991,16 @@ def trace(field, progress=None, cancel=None, seed_lines=None, preset="default", 
 
 
 def _topology_seeds(field, p):
-    """Separatrix seeds and topology arrays from engine.topology, if that module is present."""
-    try:
-        from . import topology
-    except ImportError:
-        return None, {}, []
-    fn = getattr(topology, "separatrix_seeds", None)
-    if fn is None:
-        return None, {}, []
-    seeds, topo = fn(field, min_anisotropy=p["min_anisotropy"], cancel_distance=p["cancel_distance"])
+    """Separatrix seeds, topology arrays and messages from engine.topology (imported here, not at
+    the top: ``separatrices=False`` runs do not need it; a broken module fails loudly)."""
+    from . import topology
+
+    seeds, topo = topology.separatrix_seeds(
+        field, min_anisotropy=p["min_anisotropy"], cancel_distance=p["cancel_distance"]
+    )
     msgs = []
-    msg_fn = getattr(topology, "isotropy_message", None)
-    if msg_fn is not None and p.get("isotropic") != "fill":  # fill: engine.crossfield says it
-        m = msg_fn(topo)
+    if p.get("isotropic") != "fill":  # fill: engine.crossfield says it
+        m = topology.isotropy_message(topo)
         if m:
             msgs.append(m)
     return seeds, dict(topo), msgs
-
-
-# ----------------------------------------------------------------------------------------------
-# CLI: python -m engine trace SOURCE -o OUT
-# ----------------------------------------------------------------------------------------------
-def add_trace_arguments(parser):
-    from .sources import add_source_arguments
-
-    add_source_arguments(parser)
-    parser.add_argument(
-        "-o",
-        "--output",
-        required=True,
-        metavar="OUT",
-        help="output file: .npz (arrays), .vtk (ParaView), .svg or .png (quick look)",
-    )
-    g = parser.add_argument_group("tracing (metric units unless noted)")
-    g.add_argument(
-        "--preset",
-        choices=sorted(PRESETS),
-        default="default",
-        help="'paper': d_p=1/sqrt2, d_s=sqrt2 as in the paper (lines about sqrt2 apart)",
-    )
-    g.add_argument("--seed", type=int, default=None, help="random seed, 0 .. 2^63-1 (default 0)")
-    g.add_argument("--theta-p", type=float, default=None, metavar="DEG", help="proximity cone half-angle (default 20)")
-    g.add_argument("--dp", type=float, default=None, metavar="X", help="proximity distance d_p (default 0.75)")
-    g.add_argument("--ds", type=float, default=None, metavar="X", help="seed distance d_s (default 1)")
-    g.add_argument(
-        "--d-accept",
-        type=float,
-        default=None,
-        metavar="X",
-        help="seeds nearer than this to a same-family line are dropped (default 0.8)",
-    )
-    g.add_argument(
-        "--min-anisotropy",
-        type=float,
-        default=None,
-        metavar="TAU",
-        help="stop where (l1-l2)/(l1+l2) < TAU (default 1e-3)",
-    )
-    g.add_argument("--max-step", type=float, default=None, help="largest step, metric (default 0.25)")
-    g.add_argument("--max-length", type=float, default=None, help="largest half-line, metric (default 1e4)")
-    g.add_argument("--min-line-length", type=float, default=None, help="drop shorter lines (default 0.5)")
-    g.add_argument("--no-midgap", action="store_true", help="do not centre seeds in narrow gaps")
-    g.add_argument("--no-separatrices", action="store_true", help="do not seed from degenerate points")
-    g.add_argument(
-        "--cancel-distance",
-        type=float,
-        default=None,
-        metavar="X",
-        help="do not seed wedge/trisector pairs closer than X metric units (default 1; "
-        "0 seeds every degenerate point, as the paper)",
-    )
-    g.add_argument(
-        "--isotropic",
-        choices=ISOTROPIC_MODES,
-        default=None,
-        help="isotropic regions: 'fill' (lines follow a cross field there; the default) or 'blank' "
-        "(lines stop, as in the paper; the default of --preset paper)",
-    )
-    g.add_argument("--quiet", action="store_true", help="no progress bar")
-    parser.add_argument(
-        "--max-cells",
-        type=float,
-        default=None,
-        metavar="N",
-        help=f"refuse metrics asking for more unit cells (integral of sqrt(det M)) than N, before tracing "
-        f"(default {LIMITS['max_cells']:g}, about a minute)",
-    )
-
-
-def params_from_args(args):
-    """Tracing parameters from parsed CLI arguments (None = default)."""
-    return dict(
-        seed=args.seed,
-        theta_p=args.theta_p,
-        d_p=args.dp,
-        d_s=args.ds,
-        d_accept=args.d_accept,
-        min_anisotropy=args.min_anisotropy,
-        max_step=args.max_step,
-        max_length=args.max_length,
-        min_line_length=args.min_line_length,
-        midgap=False if args.no_midgap else None,
-        separatrices=False if args.no_separatrices else None,
-        cancel_distance=args.cancel_distance,
-        isotropic=getattr(args, "isotropic", None),
-    )
-
-
-def cmd_trace(args):
-    import sys
-
-    from .io import check_not_inputs
-    from .sources import field_from_args, source_inputs
-
-    params = params_from_args(args)
-    p = resolve_params(args.preset, **params)  # validate before reading anything heavy
-    out = args.output
-    _check_output_path(out)
-    check_not_inputs([out], source_inputs(args))
-    max_cells = limit_value("max_cells", getattr(args, "max_cells", None))
-    field = field_from_args(args)
-    from .progress import ProgressBar
-
-    bar = None if args.quiet else ProgressBar("trace")
-    t0 = time.perf_counter()
-    try:
-        pm = trace(
-            field,
-            progress=bar,
-            preset=args.preset,
-            max_cells=max_cells,
-            **{k: v for k, v in p.items() if k in DEFAULTS},
-        )
-    finally:
-        if bar is not None:
-            bar.close()
-    from .output import write_pseudomesh
-
-    write_pseudomesh(pm, out)
-    for m in pm.messages:
-        print(f"note: {m}", file=sys.stderr)
-    print(f"{out}: {pm.n_lines} lines, {pm.n_points} points in {time.perf_counter() - t0:.2f} s", file=sys.stderr)
-    return 0
-
-
-def _check_output_path(path):
-    import os
-
-    from .errors import EngineError
-
-    ext = os.path.splitext(path)[1].lower()
-    if ext not in (".npz", ".vtk", ".svg", ".png"):
-        raise EngineError(f"{path}: unknown output format {ext or '(none)'!r}; use .npz, .vtk, .svg or .png")
-    d = os.path.dirname(os.path.abspath(path))
-    if not os.path.isdir(d):
-        raise EngineError(f"{path}: cannot write output: directory {d} does not exist")
-    if not os.access(d, os.W_OK):
-        raise EngineError(f"{path}: cannot write output: directory {d} is not writable")
