@@ -1,0 +1,71 @@
+"""Test entry points into the engine's compiled kernels.
+
+The engine's inner kernels (``njit_inner``, ``njit_inline``) have no CPython wrapper: Python
+cannot call them (tests/test_jit_internal.py). These small ``njit`` functions call them from
+compiled code, one idea each, so tests/test_kernels.py can check a kernel alone, against brute
+force or a known answer, instead of only through ``trace()``.
+"""
+
+import numba
+import numpy as np
+
+from engine.integrate import rk_step
+from engine.placement import heap_pop, heap_push
+from engine.spatial import qt_query_box, qt_query_ellipse
+
+# not cached: they inline engine kernels (qt_query_box, heap_pop), and numba would check a cached
+# copy against this file only, so an engine edit would go unseen (engine._jit's reason for its
+# per-source cache folders)
+njit = numba.njit(cache=False)
+
+
+@njit
+def query_boxes(tree, boxes, cap):
+    """For each row (x0, y0, x1, y1) of ``boxes``: the ids qt_query_box finds, concatenated
+    (sorted per box), and the (B + 1,) offsets; ``cap`` is the per-box buffer size."""
+    out = np.empty(cap, np.int64)
+    ids = np.empty(0, np.int64)
+    offsets = np.zeros(boxes.shape[0] + 1, np.int64)
+    for b in range(boxes.shape[0]):
+        n = qt_query_box(tree, boxes[b, 0], boxes[b, 1], boxes[b, 2], boxes[b, 3], out)
+        if n > cap:
+            out = np.empty(n, np.int64)
+            n = qt_query_box(tree, boxes[b, 0], boxes[b, 1], boxes[b, 2], boxes[b, 3], out)
+        ids = np.concatenate((ids, np.sort(out[:n])))
+        offsets[b + 1] = offsets[b] + n
+    return ids, offsets
+
+
+@njit
+def query_ellipse(tree, px, py, m11, m12, m22, r, cap):
+    """Sorted ids qt_query_ellipse finds within metric distance r of p (constant metric)."""
+    out = np.empty(cap, np.int64)
+    n = qt_query_ellipse(tree, px, py, m11, m12, m22, r, out)
+    if n > cap:
+        out = np.empty(n, np.int64)
+        n = qt_query_ellipse(tree, px, py, m11, m12, m22, r, out)
+    return np.sort(out[:n])
+
+
+@njit
+def heap_round_trip(heap, keys, xs):
+    """Push (keys[i], x = xs[i], y = i, family i % 2) in order, then pop everything: the popped
+    (key, x, y) rows in pop order, and how many pushes the heap accepted."""
+    accepted = 0
+    for i in range(keys.shape[0]):
+        if heap_push(heap, keys[i], xs[i], float(i), i % 2):
+            accepted += 1
+    out = np.empty((accepted, 3))
+    for j in range(accepted):
+        k, x, y, f = heap_pop(heap)
+        out[j, 0], out[j, 1], out[j, 2] = k, x, y
+    return out, accepted
+
+
+@njit
+def one_rk_step(fd, family, x, y, dx, dy, h, cos_turn):
+    """One Dormand–Prince step: (status, x, y, error estimate, ex, ey)."""
+    k = np.zeros((7, 2))
+    hint = np.zeros(1, np.int64)
+    status, x5, y5, err, ex, ey, aniso, m11, m12, m22 = rk_step(fd, family, x, y, dx, dy, h, cos_turn, hint, k, False)
+    return status, x5, y5, err, ex, ey

@@ -1,0 +1,107 @@
+"""The compiled kernels alone: spatial index queries against brute force, the seed heap's order,
+one integration step against a known curve (through tests/kernel_entry.py)."""
+
+import math
+
+import numpy as np
+import pytest
+from kernel_entry import heap_round_trip, one_rk_step, query_boxes, query_ellipse
+
+from engine.fields import GridField
+from engine.placement import new_heap
+from engine.spatial import SpatialIndex
+
+
+def _clustered_points(n=4000, seed=0):
+    """Uniform points plus a tight cluster (leaves split deep there) and exact duplicates."""
+    rng = np.random.default_rng(seed)
+    a = rng.random((n // 2, 2)) * 10
+    b = 3.0 + 1e-3 * rng.random((n // 2 - 50, 2))
+    return np.concatenate([a, b, np.repeat(a[:5], 10, axis=0)])
+
+
+def test_box_queries_find_exactly_the_points_in_the_box():
+    xy = _clustered_points()
+    idx = SpatialIndex((0, 0, 10, 10), item_capacity=16)  # grows on the way
+    ids = idx.insert(xy)
+    assert np.array_equal(ids, np.arange(len(xy)))
+    rng = np.random.default_rng(1)
+    lo = rng.random((200, 2)) * 10 - 1
+    boxes = np.column_stack([lo, lo + rng.random((200, 2)) * rng.choice([0.01, 1.0, 6.0], (200, 1))])
+    boxes[0] = (3.0, 3.0, 3.001, 3.001)  # the cluster
+    boxes[1] = (xy[0, 0], xy[0, 1], xy[0, 0], xy[0, 1])  # a degenerate box on duplicated points
+    found, off = query_boxes(idx.tree, boxes, 8)  # a small buffer: the re-query path runs
+    for b, (x0, y0, x1, y1) in enumerate(boxes):
+        want = np.flatnonzero((xy[:, 0] >= x0) & (xy[:, 0] <= x1) & (xy[:, 1] >= y0) & (xy[:, 1] <= y1))
+        assert np.array_equal(found[off[b] : off[b + 1]], want), b
+    assert off[2] - off[1] == 11  # the point and its 10 copies
+
+
+@pytest.mark.parametrize("phi", [0.0, 0.4, 1.3])
+def test_ellipse_queries_find_exactly_the_points_within_the_metric_distance(phi):
+    xy = _clustered_points(seed=2)
+    idx = SpatialIndex((0, 0, 10, 10))
+    idx.insert(xy)
+    c, s = math.cos(phi), math.sin(phi)
+    l1, l2 = 1 / 0.05**2, 1 / 2.0**2  # sizes 0.05 and 2: anisotropy 40
+    m11, m12, m22 = l1 * c * c + l2 * s * s, (l1 - l2) * c * s, l1 * s * s + l2 * c * c
+    for px, py, r in ((5.0, 5.0, 1.0), (3.0, 3.0, 0.5), (0.2, 9.9, 2.5)):
+        d = xy - (px, py)
+        dist = np.sqrt(m11 * d[:, 0] ** 2 + 2 * m12 * d[:, 0] * d[:, 1] + m22 * d[:, 1] ** 2)
+        got = query_ellipse(idx.tree, px, py, m11, m12, m22, r, 4)
+        inside, border = np.flatnonzero(dist < r * (1 - 1e-12)), np.flatnonzero(np.abs(dist - r) <= 1e-12 * r)
+        assert set(inside) <= set(got) <= set(inside) | set(border)
+
+
+def test_nearest_is_the_closest_point():
+    xy = _clustered_points(seed=3)[:3000]
+    idx = SpatialIndex((0, 0, 10, 10))
+    idx.insert(xy)
+    for q in np.random.default_rng(4).random((100, 2)) * 12 - 1:
+        d = np.hypot(*(xy - q).T)
+        assert d[idx.nearest(*q)] == d.min()
+
+
+def test_heap_pops_in_key_order_ties_first_in_first_out():
+    rng = np.random.default_rng(5)
+    keys = rng.choice([0.0, 0.25, 0.5, 1.0], 500) + rng.choice([0.0, 1e-9], 500)
+    xs = rng.random(500)
+    out, n = heap_round_trip(new_heap(600), keys, xs)
+    assert n == 500
+    order = np.lexsort((np.arange(500), keys))  # by key, then by push order
+    np.testing.assert_array_equal(out[:, 0], keys[order])
+    np.testing.assert_array_equal(out[:, 2], order.astype(float))
+    np.testing.assert_array_equal(out[:, 1], xs[order])
+    # a full heap refuses pushes instead of writing past its arrays
+    out, n = heap_round_trip(new_heap(100), keys, xs)
+    assert n == 100 and (np.diff(out[:, 0]) >= 0).all()
+
+
+def _circular_field(n=201, side=4.0):
+    """Major eigenvector tangent to circles around the origin (sizes 0.1 across, 0.3 along)."""
+    x = np.linspace(-side / 2, side / 2, n)
+    gx, gy = np.meshgrid(x, x)
+    phi = np.arctan2(gy, gx) + np.pi / 2
+    c, s = np.cos(phi), np.sin(phi)
+    l1, l2 = 1 / 0.1**2, 1 / 0.3**2
+    tens = np.stack([l1 * c * c + l2 * s * s, (l1 - l2) * c * s, l1 * s * s + l2 * c * c], axis=-1)
+    return GridField(tens, origin=(x[0], x[0]), spacing=(x[1] - x[0], x[1] - x[0]), name="circles")
+
+
+def test_one_step_follows_a_circle_and_stops_where_it_must():
+    fd = _circular_field().data
+    # major family from (1, 0) heading +y: the step stays on the unit circle, arc length ~h
+    status, x, y, err, ex, ey = one_rk_step(fd, 0, 1.0, 0.0, 0.0, 1.0, 0.2, 0.5)
+    assert status == 0
+    assert abs(math.hypot(x, y) - 1.0) < 1e-3 and err < 1e-3
+    assert abs(math.atan2(y, x) - 0.2) < 2e-3
+    assert abs(ex * x + ey * y) < 1e-3 and ex * -y + ey * x > 0.99  # tangent, same sense
+    # minor family: radial, a straight line outwards
+    status, x, y, err, ex, ey = one_rk_step(fd, 1, 1.0, 0.0, 1.0, 0.0, 0.2, 0.5)
+    assert status == 0 and abs(x - 1.2) < 1e-4 and abs(y) < 1e-4
+    # a stage outside the domain: status 1, the point unchanged
+    status, x, y, *_ = one_rk_step(fd, 1, 1.9, 0.0, 1.0, 0.0, 0.5, 0.5)
+    assert (status, x, y) == (1, 1.9, 0.0)
+    # the field turns more than allowed within the step (a long step on a small circle): status 2
+    status, *_ = one_rk_step(fd, 0, 0.1, 0.0, 0.0, 1.0, 0.3, math.cos(math.radians(10)))
+    assert status == 2
