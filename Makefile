@@ -63,4 +63,4 @@ clean:
 figures: $(STAMP)
 	$(PY) scripts/render_figures.py --figure all --out out/figures
 	mkdir -p docs/figures
-	cp out/figures/fig*.png out/figures/hero.png out/figures/contact_sheet.png docs/figures/
+	cp out/figures/fig*.png out/figures/hero.png out/figures/eq11_eq12.png out/figures/contact_sheet.png docs/figures/

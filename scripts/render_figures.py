@@ -7,8 +7,9 @@ For each figure: builds its panels (engine results through the loaded add-on, se
 scripts/figures/catalog.py), saves ``figN.blend`` (restyle it in Blender), renders ``figN.png``
 with Cycles on the CPU (palette-compressed by Pillow afterwards), and writes ``figN.json``
 (panel boxes in pixels, what each panel shows, timings). ``--figure all`` also renders the
-README's hero image ``hero.png`` (eq13's pseudo-mesh, its glyphs and a legend) and writes the
-contact sheet ``contact_sheet.png``; Fig. 12's leading-edge panel is also cut out as
+README's hero image ``hero.png`` (eq13's pseudo-mesh, its glyphs and a legend) and its
+``eq11_eq12.png`` (eq11 traced directly next to eq12), and writes the contact sheet
+``contact_sheet.png`` (the paper's figures only); Fig. 12's leading-edge panel is also cut out as
 ``fig12_leading_edge.png`` (the README shows it large). ``--quick``: small images, few samples and every target size × 3
 (fewer lines, same structure): what the tests render.
 
@@ -46,7 +47,7 @@ def parse_args(args):
         "--figure",
         default="all",
         help=f"figure number ({', '.join(map(str, FIGURES))}), {', '.join(EXTRAS)} (the README's "
-        "hero image), a comma list, or 'all' (default: every figure and the hero image)",
+        "images), a comma list, or 'all' (default: every figure and the README's images)",
     )
     ap.add_argument("--out", default=str(ROOT / "out" / "figures"), help="output directory (default out/figures)")
     ap.add_argument(
@@ -196,7 +197,7 @@ def render_figure(number, opts, out, save_blend=True, colors=PALETTE_COLORS):
 
 
 def figure_stem(number):
-    """File stem of a figure: figN for the paper's, the name for the extras (hero)."""
+    """File stem of a figure: figN for the paper's, the name for the extras (hero, eq11_eq12)."""
     return f"fig{number}" if isinstance(number, int) else str(number)
 
 

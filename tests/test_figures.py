@@ -18,10 +18,11 @@ users run it without a Blender binary). Checks that fail on a broken figure:
 
 The references are made by the test tooling from a quick render::
 
-    .venv/bin/python tests/test_figures.py --update-references [DIR]
+    .venv/bin/python tests/test_figures.py --update-references [DIR] [--only fig9,eq11_eq12]
 
-(renders into DIR, default a temporary folder, then writes tests/figures_ref/*.npy). Do that
-in the same commit as a change to a figure, saying why. Also the argument handling of
+(renders into DIR, default a temporary folder, unless DIR already holds the render, then writes
+tests/figures_ref/*.npy; ``--only``: those images' references alone, the other files and their
+entries in meta.json untouched). Do that in the same commit as a change to a figure, saying why. Also the argument handling of
 ``blender -b -P script -- args``, the clipping helpers and the iso-Mach speckle filter (no
 Blender).
 """
@@ -42,18 +43,19 @@ REF_DIR = Path(__file__).parent / "figures_ref"
 sys.path.insert(0, str(ROOT / "scripts"))
 
 FIGURES = (5, 6, 7, 8, 9, 10, 11, 12, 13)
-IMAGES = tuple(f"fig{n}" for n in FIGURES) + ("hero",)
+IMAGES = tuple(f"fig{n}" for n in FIGURES) + ("hero", "eq11_eq12")
 PANELS = {
     "fig5": 4,
     "fig6": 4,
     "fig7": 2,
     "fig8": 3,
-    "fig9": 2,
+    "fig9": 3,
     "fig10": 3,
     "fig11": 6,
     "fig12": 2,
     "fig13": 1,
     "hero": 3,
+    "eq11_eq12": 2,
 }
 MAX_BYTES = 300 * 1024
 WHITE = 245  # a pixel is "ink" if any channel is below this
@@ -114,16 +116,22 @@ def reference_arrays(out, name):
     return block_ink(px), {"size_px": [px.shape[1], px.shape[0]], "panels": [p["box_px"] for p in s["panels"]]}
 
 
-def write_references(out):
+def write_references(out, names=IMAGES):
+    """Write the references of ``names`` from the render in ``out``; the other images' files and
+    meta.json entries stay as they are (meta.json keeps its order, new images at the end)."""
     REF_DIR.mkdir(exist_ok=True)
+    meta_path = REF_DIR / "meta.json"
     meta = {}
-    for name in IMAGES:
+    if meta_path.is_file():
+        with open(meta_path) as fh:
+            meta = json.load(fh)
+    for name in names:
         ink, m = reference_arrays(out, name)
         np.save(REF_DIR / f"{name}.npy", ink)
         meta[name] = m
-    with open(REF_DIR / "meta.json", "w") as fh:
+    with open(meta_path, "w") as fh:
         json.dump(meta, fh, indent=1)
-    return meta
+    return list(names)
 
 
 # ------------------------------------------------------------------------------ every figure
@@ -466,17 +474,28 @@ def test_iso_mach_has_no_lines_inside_the_aerofoil():
 
 
 def main(argv):
-    if argv[:1] != ["--update-references"]:
-        print(__doc__)
-        return 2
+    import argparse
     import tempfile
 
-    out = Path(argv[1]) if len(argv) > 1 else Path(tempfile.mkdtemp(prefix="figures-ref-"))
+    ap = argparse.ArgumentParser(prog="tests/test_figures.py", description="Re-make the figure references.")
+    ap.add_argument("--update-references", metavar="DIR", nargs="?", const="", required=True)
+    ap.add_argument("--only", help=f"comma list of images ({', '.join(IMAGES)}); default all")
+    if not argv or argv[0] != "--update-references":
+        print(__doc__)
+        return 2
+    a = ap.parse_args(argv)
+    names = IMAGES if not a.only else tuple(n.strip() for n in a.only.split(",") if n.strip())
+    bad = [n for n in names if n not in IMAGES]
+    if bad or not names:
+        ap.error(f"--only: no image {bad or a.only!r}; there are {', '.join(IMAGES)}")
+    out = Path(a.update_references) if a.update_references else Path(tempfile.mkdtemp(prefix="figures-ref-"))
     out.mkdir(parents=True, exist_ok=True)
-    if not (out / "hero.json").is_file():
-        _run(out, "all")
-    meta = write_references(out)
-    print(f"wrote {len(meta)} references to {REF_DIR} from {out}")
+    missing = [n for n in names if not (out / f"{n}.json").is_file()]
+    if missing:
+        figures = "all" if len(missing) == len(IMAGES) else ",".join(n.removeprefix("fig") for n in missing)
+        _run(out, figures)
+    written = write_references(out, names)
+    print(f"wrote {len(written)} reference(s) ({', '.join(written)}) to {REF_DIR} from {out}")
     return 0
 
 

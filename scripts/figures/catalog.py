@@ -214,6 +214,9 @@ def fig7(opts):
 
 
 # ------------------------------------------------------------------------------ Figs. 8–10
+SMOOTH_LABEL = "10 it., ω = 0.1"  # the smoothing of Figs. 8–10 (cases.RELAX)
+
+
 def iso_mach(case):
     """Iso-Mach lines of a real case in its window (cases.iso_mach_lines: fluid only, no speckle)."""
     return cases.iso_mach_lines(case, WINDOWS[case])
@@ -240,15 +243,23 @@ def fig8(opts):
 
 
 def fig9(opts):
-    """MMG supersonic NACA 0012: pseudo-mesh of the raw metric | of the smoothed one."""
+    """MMG supersonic NACA 0012: the original metric traced as the paper (isotropic regions blank) |
+    the smoothed metric, as the paper (blank too) | the original metric with its isotropic regions
+    filled (lines along the engine's cross field, the default ``isotropic="fill"``).
+
+    The paper's point: the raw Hessian metric is isotropic (clamped at h_max) upstream of the bow
+    shock, so its pseudo-mesh is blank there, and smoothing spreads enough anisotropy for lines
+    to appear. The third panel is this project's answer to the same problem."""
     ss = opts["size_scale"]
     fig = new_figure(9, opts)
     w = WINDOWS["mmg"]
-    raw = fig.add_panel("pseudo-mesh, original metric", w)
-    smooth = fig.add_panel("pseudo-mesh, smoothed metric (10 it., ω = 0.1)", w)
+    raw = fig.add_panel("original metric, isotropic regions blank (paper)", w)
+    smooth = fig.add_panel(f"smoothed metric ({SMOOTH_LABEL}), blank (paper)", w)
+    filled = fig.add_panel("original metric, isotropic regions filled (cross field)", w)
     fig.layout()
-    draw_pseudomesh(raw, cases.real_pseudomesh("mmg", 0, ss))
-    draw_pseudomesh(smooth, cases.real_pseudomesh("mmg", 10, ss))
+    draw_pseudomesh(raw, cases.real_pseudomesh("mmg", 0, ss, isotropic="blank"))
+    draw_pseudomesh(smooth, cases.real_pseudomesh("mmg", 10, ss, isotropic="blank"))
+    draw_pseudomesh(filled, cases.real_pseudomesh("mmg", 0, ss, isotropic="fill"))
     fig.finish()
     return fig
 
@@ -408,5 +419,23 @@ def hero(opts):
     return fig
 
 
+# ------------------------------------------------------------------------------ the README's eq11 | eq12
+def eq11_eq12(opts):
+    """eq11 (isotropic, h varying with y) traced directly, its isotropic domain filled along a
+    cross field | eq12 with ε = 0.01, the 1 % anisotropy the paper needed to draw it at all (its
+    Fig. 5). Both with the engine's defaults (``isotropic="fill"``: eq12 is anisotropic
+    everywhere, so the fill changes nothing there)."""
+    ss = opts["size_scale"]
+    fig = new_figure("eq11_eq12", opts)
+    p11 = fig.add_panel("eq11 (isotropic), traced directly (cross field)", ANALYTIC_WINDOW)
+    p12 = fig.add_panel("eq12, ε = 0.01 (the paper's way, Fig. 5)", ANALYTIC_WINDOW)
+    fig.layout()
+    draw_pseudomesh(p11, cases.analytic_pseudomesh("eq11", 0.0, ss))
+    draw_pseudomesh(p12, cases.analytic_pseudomesh("eq12", 0.01, ss))
+    fig.finish()
+    return fig
+
+
 FIGURES = {5: fig5, 6: fig6, 7: fig7, 8: fig8, 9: fig9, 10: fig10, 11: fig11, 12: fig12, 13: fig13}
-EXTRAS = {"hero": hero}  # not a figure of the paper: rendered with --figure all or --figure hero
+# not figures of the paper, for the README: rendered with --figure all or by name (--figure hero)
+EXTRAS = {"hero": hero, "eq11_eq12": eq11_eq12}
