@@ -13,15 +13,15 @@ SHEET_WIDTH = 1200  # pixels
 PAD = 12  # pixels
 TITLE_PX = 15
 MIN_TITLE_PX = 10
-ROWS = ((5, 6), (7, 13, 9), (8, 10), (11, 12))  # wide figures together, tall ones together
+ROWS = ((5, 6), (7, 13, 11), (8, 9), (10, 12))  # wide figures together, tall ones together
 TITLES = {
-    5: "Fig. 5 · eq12: glyphs | MMG mesh | pseudo-mesh",
-    6: "Fig. 6 · eq13: glyphs | MMG mesh | pseudo-mesh",
+    5: "Fig. 5 · eq12: glyphs | MMG | Gmsh | pseudo-mesh",
+    6: "Fig. 6 · eq13: glyphs | MMG | Gmsh | pseudo-mesh",
     7: "Fig. 7 · eq13: degenerate curves",
     8: "Fig. 8 · MMG supersonic NACA 0012",
-    9: "Fig. 9 · raw | smoothed metric",
+    9: "Fig. 9 · raw, blank | smoothed | raw, filled",
     10: "Fig. 10 · SU2 transonic NACA 0012",
-    11: "Fig. 11 · Riemann: photo | 0, 10, 100 smoothing it.",
+    11: "Fig. 11 · Riemann: photo | MMG | Gmsh; 0, 10, 100 smoothing it.",
     12: "Fig. 12 · SU2 laminar: leading edge | boundary layer",
     13: "Fig. 13 · tensor surfaces",
 }
