@@ -27,7 +27,7 @@ from ._jit import njit_inline, njit_inner
 from .eigen import deviator
 from .fields import metric_at, metric_at_cold
 from .nocross import step_crosses
-from .spatial import QUERY_STACK, qt_insert, qt_query_ellipse, qt_query_ellipse_leaves
+from .spatial import QUERY_STACK, qt_insert, qt_query_ellipse_leaves, query_ellipse_into
 from .stops import (
     STOP_ANISOTROPY,
     STOP_DIRECTION,
@@ -241,13 +241,11 @@ def segment_candidates(
     whose segments may count (helper for queries). Callers add to ``r`` the metric length of a
     segment (the largest step), so that a segment crossing their ball has an end point inside.
 
-    Returns the number of candidate items written to ``buf`` (grows ``buf`` semantics: the
-    caller re-allocates when the count exceeds its length). Filters out removed items, items
-    of the other family, non-parallel items, and own-line items within ``excl`` metric arc.
+    Returns (number of candidate items written to ``buf``, the buffer: a larger one when
+    ``buf`` was too small). Filters out removed items, items of the other family, non-parallel
+    items, and own-line items within ``excl`` metric arc.
     """
-    n = qt_query_ellipse(tree, px, py, m11, m12, m22, r, buf)
-    if n > len(buf):
-        return n
+    n, buf = query_ellipse_into(tree, px, py, m11, m12, m22, r, buf)
     k = 0
     for j in range(n):
         q = buf[j]
@@ -259,7 +257,7 @@ def segment_candidates(
             continue
         buf[k] = q
         k += 1
-    return k
+    return k, buf
 
 
 @njit_inline
@@ -288,11 +286,11 @@ def proximity_hit(
     """Is a same-family line within d_p of p, inside the ±θ_p cone about the normal?
 
     Distances are metric, with M = M(p); the cone is measured in metric space (for an isotropic
-    metric it is the paper's Euclidean cone). Returns the item id hit, or -1.
+    metric it is the paper's Euclidean cone). Returns (the item id hit or -1, the buffer).
     """
     dp = prm[P_DP]
     excl = prm[P_SELF_EXCL]
-    n = segment_candidates(
+    n, buf = segment_candidates(
         tree,
         item_back,
         item_line,
@@ -314,8 +312,6 @@ def proximity_hit(
         excl,
         buf,
     )
-    if n > len(buf):
-        return -2  # caller grows the buffer and asks again
     nx, ny = -diry, dirx
     lt = np.sqrt(max(m11 * dirx * dirx + 2.0 * m12 * dirx * diry + m22 * diry * diry, 0.0))
     ln = np.sqrt(max(m11 * nx * nx + 2.0 * m12 * nx * ny + m22 * ny * ny, 0.0))
@@ -334,8 +330,8 @@ def proximity_hit(
         wt = lt * (wx * dirx + wy * diry)
         wn = ln * (wx * nx + wy * ny)
         if abs(wt) <= tan_t * abs(wn) or d < 0.25 * dp:
-            return q
-    return -1
+            return q, buf
+    return -1, buf
 
 
 @njit_inline
@@ -363,11 +359,11 @@ def side_distances(
 ):
     """Metric distances from p to the nearest same-family line on each side of the normal.
 
-    Returns (d_plus, d_minus, d_min): along +n = (−diry, dirx), along −n, and overall, each
-    capped at ``dmax``. Only parallel-ish segments count; ``margin`` is the metric length of
-    the longest segment. d_min < 0 means "grow the buffer".
+    Returns (d_plus, d_minus, d_min, buffer): along +n = (−diry, dirx), along −n, and overall,
+    each capped at ``dmax``. Only parallel-ish segments count; ``margin`` is the metric length of
+    the longest segment.
     """
-    n = segment_candidates(
+    n, buf = segment_candidates(
         tree,
         item_back,
         item_line,
@@ -389,8 +385,6 @@ def side_distances(
         0.0,
         buf,
     )
-    if n > len(buf):
-        return 0.0, 0.0, -1.0
     nx, ny = -diry, dirx
     dplus = dmax
     dminus = dmax
@@ -408,11 +402,11 @@ def side_distances(
                 dplus = d
         elif d < dminus:
             dminus = d
-    return dplus, dminus, min(dplus, dminus)
+    return dplus, dminus, min(dplus, dminus), buf
 
 
 @njit_inline
-def any_line_within(
+def _any_line_within_once(
     tree,
     item_xy,
     item_back,
@@ -464,6 +458,62 @@ def any_line_within(
                 if pair_distance(m11, m12, m22, item_m, q, cx - px, cy - py) < dist:
                     return 1
     return 0
+
+
+@njit_inline
+def any_line_within(
+    tree,
+    item_xy,
+    item_back,
+    item_line,
+    item_fam,
+    item_arc,
+    item_dir,
+    item_m,
+    family,
+    px,
+    py,
+    dirx,
+    diry,
+    m11,
+    m12,
+    m22,
+    dist,
+    margin,
+    cos_par,
+    buf,
+):
+    """(1 if some parallel-ish same-family line is closer than ``dist`` to p else 0, the buffer).
+
+    The leaf-by-leaf search (:func:`_any_line_within_once`) cannot resume a leaf whose items
+    overflowed ``buf``, so it starts over with a buffer twice as large: the only such loop.
+    """
+    while True:
+        r = _any_line_within_once(
+            tree,
+            item_xy,
+            item_back,
+            item_line,
+            item_fam,
+            item_arc,
+            item_dir,
+            item_m,
+            family,
+            px,
+            py,
+            dirx,
+            diry,
+            m11,
+            m12,
+            m22,
+            dist,
+            margin,
+            cos_par,
+            buf,
+        )
+        if r >= 0:
+            return r, buf
+        buf = np.empty(2 * len(buf), np.int64)
 
 
 @njit_inner
@@ -594,24 +644,20 @@ def integrate_half(fd, family, store, start_item, x, y, dx, dy, arc_sign, line, 
             break
         n_added += 1
         # a step through a same-family segment ends the line before it (issue 15 §3)
-        while True:
-            crossed = step_crosses(
-                tree,
-                item_back,
-                item_line,
-                item_fam,
-                family,
-                back,
-                q,
-                n11,
-                n12,
-                n22,
-                QUERY_STRETCH * (dl + max_step),
-                buf,
-            )
-            if crossed != -2:
-                break
-            buf = np.empty(2 * len(buf), np.int64)
+        crossed, buf = step_crosses(
+            tree,
+            item_back,
+            item_line,
+            item_fam,
+            family,
+            back,
+            q,
+            n11,
+            n12,
+            n22,
+            QUERY_STRETCH * (dl + max_step),
+            buf,
+        )
         if crossed == 1:
             stop = STOP_PROXIMITY
             if trigger < 0:
@@ -628,32 +674,28 @@ def integrate_half(fd, family, store, start_item, x, y, dx, dy, arc_sign, line, 
         if arc > 4.0 and mnorm(m11, m12, m22, sx - x, sy - y) < 0.5 * max_step:
             stop, cut = STOP_LOOP, False
             break
-        while True:
-            hit = proximity_hit(
-                tree,
-                item_xy,
-                item_back,
-                item_line,
-                item_fam,
-                item_arc,
-                item_dir,
-                item_m,
-                family,
-                x,
-                y,
-                dx,
-                dy,
-                m11,
-                m12,
-                m22,
-                prm,
-                line,
-                arc_sign * arc,
-                buf,
-            )
-            if hit != -2:
-                break
-            buf = np.empty(2 * len(buf), np.int64)
+        hit, buf = proximity_hit(
+            tree,
+            item_xy,
+            item_back,
+            item_line,
+            item_fam,
+            item_arc,
+            item_dir,
+            item_m,
+            family,
+            x,
+            y,
+            dx,
+            dy,
+            m11,
+            m12,
+            m22,
+            prm,
+            line,
+            arc_sign * arc,
+            buf,
+        )
         if hit >= 0:
             if item_line[hit] == line and abs(item_arc[hit]) < 2.0:
                 stop, cut = STOP_LOOP, False

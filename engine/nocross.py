@@ -11,7 +11,7 @@ same-family segments near it.
 """
 
 from ._jit import njit_inline
-from .spatial import qt_query_ellipse
+from .spatial import query_ellipse_into
 
 
 @njit_inline
@@ -22,13 +22,11 @@ def step_crosses(tree, item_back, item_line, item_fam, family, a, b, m11, m12, m
 
     Candidates are the items within metric distance ``r`` of b (metric M = M(b), the same
     (m11, m12, m22)); callers pass r ≥ step length + the longest segment (metric units), so a
-    crossing segment has an end in the ball. Returns 1 (crosses), 0 (does not) or −2 (``buf`` is
-    too small: grow it and ask again).
+    crossing segment has an end in the ball. Returns (1 crosses or 0 does not, the buffer: a
+    larger one when ``buf`` was too small).
     """
     item_xy = tree[4]
-    n = qt_query_ellipse(tree, item_xy[b, 0], item_xy[b, 1], m11, m12, m22, r, buf)
-    if n > len(buf):
-        return -2
+    n, buf = query_ellipse_into(tree, item_xy[b, 0], item_xy[b, 1], m11, m12, m22, r, buf)
     ax, ay = item_xy[a, 0], item_xy[a, 1]
     dx, dy = item_xy[b, 0] - ax, item_xy[b, 1] - ay
     for j in range(n):
@@ -47,5 +45,5 @@ def step_crosses(tree, item_back, item_line, item_fam, family, a, b, m11, m12, m
         s = (wx * ey - wy * ex) / den
         u = (wx * dy - wy * dx) / den
         if 0.0 <= s <= 1.0 and 0.0 <= u <= 1.0:
-            return 1
-    return 0
+            return 1, buf
+    return 0, buf

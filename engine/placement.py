@@ -172,60 +172,52 @@ def _distances_at(fd, store, family, x, y, dx, dy, m11, m12, m22, near, margin, 
     each side, capped at DIST_CAP; (0, 0, 0) as soon as some line is closer than ``near`` (the
     seed is rejected: most are, and the small search settles them without the large one)."""
     tree, item_line, item_fam, item_arc, item_dir, item_back, item_m = store
-    while True:
-        r = any_line_within(
-            tree,
-            tree[4],
-            item_back,
-            item_line,
-            item_fam,
-            item_arc,
-            item_dir,
-            item_m,
-            family,
-            x,
-            y,
-            dx,
-            dy,
-            m11,
-            m12,
-            m22,
-            near,
-            margin,
-            cos_par,
-            buf,
-        )
-        if r >= 0:
-            break
-        buf = np.empty(2 * len(buf), np.int64)
+    r, buf = any_line_within(
+        tree,
+        tree[4],
+        item_back,
+        item_line,
+        item_fam,
+        item_arc,
+        item_dir,
+        item_m,
+        family,
+        x,
+        y,
+        dx,
+        dy,
+        m11,
+        m12,
+        m22,
+        near,
+        margin,
+        cos_par,
+        buf,
+    )
     if r == 1:
         return 0.0, 0.0, 0.0, buf
-    while True:
-        dp, dm, dmin = side_distances(
-            tree,
-            tree[4],
-            item_back,
-            item_line,
-            item_fam,
-            item_arc,
-            item_dir,
-            item_m,
-            family,
-            x,
-            y,
-            dx,
-            dy,
-            m11,
-            m12,
-            m22,
-            DIST_CAP,
-            margin,
-            cos_par,
-            buf,
-        )
-        if dmin >= 0.0:
-            return dp, dm, dmin, buf
-        buf = np.empty(2 * len(buf), np.int64)
+    return side_distances(
+        tree,
+        tree[4],
+        item_back,
+        item_line,
+        item_fam,
+        item_arc,
+        item_dir,
+        item_m,
+        family,
+        x,
+        y,
+        dx,
+        dy,
+        m11,
+        m12,
+        m22,
+        DIST_CAP,
+        margin,
+        cos_par,
+        buf,
+    )
 
 
 @njit_inner
@@ -577,32 +569,28 @@ def update_probes(store, probes, tensors, family, state, max_step, cos_par, min_
         if aniso < min_aniso:
             state[k] = PROBE_SKIP
             continue
-        while True:
-            r = ig.any_line_within(
-                tree,
-                tree[4],
-                item_back,
-                item_line,
-                item_fam,
-                item_arc,
-                item_dir,
-                item_m,
-                family,
-                x,
-                y,
-                dx,
-                dy,
-                m11,
-                m12,
-                m22,
-                1.0,
-                max_step,
-                cos_par,
-                buf,
-            )
-            if r >= 0:
-                break
-            buf = np.empty(2 * len(buf), np.int64)
+        r, buf = ig.any_line_within(
+            tree,
+            tree[4],
+            item_back,
+            item_line,
+            item_fam,
+            item_arc,
+            item_dir,
+            item_m,
+            family,
+            x,
+            y,
+            dx,
+            dy,
+            m11,
+            m12,
+            m22,
+            1.0,
+            max_step,
+            cos_par,
+            buf,
+        )
         if r == 1:
             state[k] = PROBE_COVERED
 

@@ -68,7 +68,7 @@ from .eigen import family_direction
 from .errors import EngineError, ParameterError
 from .fields import metric_at
 from .pseudomesh import PseudoMesh
-from .spatial import SpatialIndex, qt_query_box
+from .spatial import SpatialIndex, query_box_into
 from .stops import STOP_LOOP
 
 UNIT_BAND = (1.0 / math.sqrt(2.0), math.sqrt(2.0))
@@ -193,11 +193,7 @@ def _query_slot(tree, bbox, shift, k, x0, y0, x1, y1, buf):
     if x0 > x1 or y0 > y1:
         return 0, buf
     sx, sy = shift[k, 0], shift[k, 1]
-    n = qt_query_box(tree, x0 + sx, y0 + sy, x1 + sx, y1 + sy, buf)
-    if n > buf.shape[0]:
-        buf = np.empty(2 * n, np.int64)
-        n = qt_query_box(tree, x0 + sx, y0 + sy, x1 + sx, y1 + sy, buf)
-    return n, buf
+    return query_box_into(tree, x0 + sx, y0 + sy, x1 + sx, y1 + sy, buf)
 
 
 # ==============================================================================================

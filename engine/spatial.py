@@ -19,7 +19,8 @@ Children of a node are numbered 0 = (low x, low y), 1 = (high x, low y), 2 = (lo
 in their own arrays indexed by item id.
 
 Interface: :func:`qt_insert`, :func:`qt_query_box` (collect ids in a box), :func:`qt_query_ellipse`
-(ids within a metric distance), :func:`qt_nearest`.
+(ids within a metric distance), :func:`qt_nearest`; :func:`query_box_into` and
+:func:`query_ellipse_into` grow a too-small buffer and ask again (callers keep the returned one).
 :class:`SpatialIndex` is the Python wrapper that grows the arrays.
 """
 
@@ -30,6 +31,7 @@ from ._jit import njit, njit_inline, njit_inner
 LEAF_CAPACITY = 12
 MAX_DEPTH = 48
 ROOT_NODE = np.int64(0)  # the root node; typed, so that helpers called with it compile once
+_NO_NODE_COUNT = np.zeros(0, np.int64)  # stands in for node_count where a query reads none
 
 
 def new_tree(bbox, item_capacity=1024, node_capacity=None):
@@ -253,6 +255,27 @@ QUERY_STACK = 4 * MAX_DEPTH + 8  # nodes a traversal's stack holds (depth-first,
 
 
 @njit_inline
+def query_box_into(tree, x0, y0, x1, y1, buf):
+    """(count, buffer): :func:`qt_query_box` into ``buf``, which is replaced by one twice the
+    count when it is too small (the one grow-and-ask-again of the engine's box queries)."""
+    n = qt_query_box(tree, x0, y0, x1, y1, buf)
+    if n > buf.shape[0]:
+        buf = np.empty(2 * n, np.int64)
+        n = qt_query_box(tree, x0, y0, x1, y1, buf)
+    return n, buf
+
+
+@njit_inline
+def query_ellipse_into(tree, px, py, m11, m12, m22, r, buf):
+    """(count, buffer): :func:`qt_query_ellipse` into ``buf``, grown as :func:`query_box_into`."""
+    n = qt_query_ellipse(tree, px, py, m11, m12, m22, r, buf)
+    if n > buf.shape[0]:
+        buf = np.empty(2 * n, np.int64)
+        n = qt_query_ellipse(tree, px, py, m11, m12, m22, r, buf)
+    return n, buf
+
+
+@njit_inline
 def qt_query_ellipse_leaves(tree, stack, top, px, py, m11, m12, m22, r, out):
     """:func:`qt_query_ellipse` in pieces, for callers that may stop early (``any hit?``).
 
@@ -311,7 +334,9 @@ def nearest_in(node_box, node_child, node_head, item_xy, item_next, counts, x, y
     """:func:`qt_nearest` on the tree's arrays passed one by one (cheap to call per step)."""
     if counts[1] == 0:
         return -1
-    tree = (node_box, node_child, node_head, node_child, item_xy, item_next, counts)
+    # the query reads no leaf counts (it walks the leaves' item lists): node_count is not
+    # passed in, and an empty array stands in its slot
+    tree = (node_box, node_child, node_head, _NO_NODE_COUNT, item_xy, item_next, counts)
     node = ROOT_NODE
     while node_child[node] >= 0:
         node = node_child[node] + _child_of(node_box, node, x, y)
@@ -319,10 +344,7 @@ def nearest_in(node_box, node_child, node_head, item_xy, item_next, counts, x, y
     buf = np.empty(64, np.int64)
     root_side = node_box[0, 2]
     while True:
-        n = qt_query_box(tree, x - r, y - r, x + r, y + r, buf)
-        if n > len(buf):
-            buf = np.empty(2 * n, np.int64)
-            continue  # the same box again, with room
+        n, buf = query_box_into(tree, x - r, y - r, x + r, y + r, buf)
         best = -1
         best_d2 = np.inf
         for k in range(n):

@@ -53,7 +53,7 @@ from .eigen import anisotropy
 from .errors import ParameterError
 from .fields import INTERP_LOG, GridField, P1Field
 from .pseudomesh import ENGINE_VERSION, write_atomic
-from .spatial import SpatialIndex, qt_query_box
+from .spatial import SpatialIndex, query_box_into
 
 DEFAULT_MIN_ANISOTROPY = 1e-3  # τ: isotropic where (λ1 − λ2)/(λ1 + λ2) < τ
 DEFAULT_UNSTABLE_TOL = 1e-3  # |normalised δ| below this flags a degenerate point unstable
@@ -1452,10 +1452,7 @@ def _nearest_in_box(tree, xy, h, k, r, buf):
     """(Euclidean distance / h[k] to the nearest other point within the box of half-side r about
     point k, or inf; the buffer, grown if it was too small)."""
     x, y = xy[k, 0], xy[k, 1]
-    n = qt_query_box(tree, x - r, y - r, x + r, y + r, buf)
-    if n > len(buf):
-        buf = np.empty(2 * n, np.int64)
-        n = qt_query_box(tree, x - r, y - r, x + r, y + r, buf)
+    n, buf = query_box_into(tree, x - r, y - r, x + r, y + r, buf)
     best = np.inf
     for q in range(n):
         j = buf[q]
@@ -1536,10 +1533,7 @@ def _opposite_pairs(tree, xy, h, kind, lo, hi, partner):
             continue
         r = hi * h[i]
         x, y = xy[i, 0], xy[i, 1]
-        cnt = qt_query_box(tree, x - r, y - r, x + r, y + r, buf)
-        if cnt > len(buf):
-            buf = np.empty(2 * cnt, np.int64)
-            cnt = qt_query_box(tree, x - r, y - r, x + r, y + r, buf)
+        cnt, buf = query_box_into(tree, x - r, y - r, x + r, y + r, buf)
         for q in range(cnt):
             j = buf[q]
             if kind[j] == kind[i] or partner[j] >= 0 or h[j] > h[i] or (h[j] == h[i] and j <= i):
