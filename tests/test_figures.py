@@ -61,6 +61,12 @@ MAX_BYTES = 300 * 1024
 WHITE = 245  # a pixel is "ink" if any channel is below this
 REF_BLOCK = 4  # pixels per reference block side
 REF_TOLERANCE = 0.35  # block-ink L1 difference / reference ink, per panel
+# Panels whose lines are not a function of the inputs alone: Gmsh's BAMG orders vertices by
+# memory address, so the checkout's path (through the child process's memory layout) changes
+# the quads. They are compared by mesh density (block ink summed over DENSITY_BLOCK² blocks:
+# where the mesh is fine and where coarse), which the path does not change.
+LAYOUT_DEPENDENT_PANELS = ("Gmsh",)
+DENSITY_BLOCK = 4
 
 
 def _run(out, figure, **env_extra):
@@ -162,18 +168,51 @@ def test_figure_matches_its_reference(rendered, name):
     assert m["size_px"] == meta["size_px"], f"{name}: image size {m['size_px']}, reference {meta['size_px']}"
     assert m["panels"] == meta["panels"], f"{name}: panel boxes moved"
     got = got.astype(np.float64)
+    labels = [p["label"] for p in _summary(out, name)["panels"]]
+    exact = np.ones(ref.shape, bool)  # blocks compared line for line
     for k, (c0, r0, c1, r1) in enumerate(meta["panels"]):
         sl = (slice(r0 // REF_BLOCK, r1 // REF_BLOCK), slice(c0 // REF_BLOCK, c1 // REF_BLOCK))
         a, b = ref[sl], got[sl]
         total = a.sum()
         assert total > 0, f"{name} panel {k}: the reference panel is blank"
+        if labels[k].startswith(LAYOUT_DEPENDENT_PANELS):
+            exact[sl] = False
+            a, b = density_map(a), density_map(b)
         diff = np.abs(a - b).sum() / total
         assert diff <= REF_TOLERANCE, (
             f"{name} panel {k}: differs from its reference by {diff:.2f} of its ink "
             f"(ink {b.sum() / total:.2f} × the reference's)"
         )
-    whole = np.abs(ref - got).sum() / ref.sum()
+    whole = np.abs(ref - got)[exact].sum() / ref[exact].sum()
     assert whole <= REF_TOLERANCE, f"{name}: differs from its reference by {whole:.2f} of its ink"
+
+
+def density_map(ink, block=DENSITY_BLOCK):
+    """Block ink summed over block × block cells (edges kept): where a mesh is fine or coarse."""
+    h, w = ink.shape
+    H, W = -(-h // block), -(-w // block)
+    padded = np.zeros((H * block, W * block))
+    padded[:h, :w] = ink
+    return padded.reshape(H, block, W, block).sum(axis=(1, 3))
+
+
+def test_a_changed_mesh_density_fails_the_layout_dependent_check():
+    """Gmsh panels are compared by mesh density: a blank panel, half the lines and a uniformly
+    refined mesh are caught; the same density drawn by other lines is not. (Measured between two
+    checkouts: 0.17-0.18 for the Gmsh panels of Figs. 6 and 11. That the quads follow the metric's
+    directions and sizes is checked on the mesher itself: test_gmsh_adapter_makes_unit_quadrilaterals and
+    the figures' edge-length medians.)"""
+    ref = np.load(REF_DIR / "fig6.npy").astype(np.float64)
+    with open(REF_DIR / "meta.json") as fh:
+        c0, r0, c1, r1 = (v // REF_BLOCK for v in json.load(fh)["fig6"]["panels"][2])  # Gmsh quads
+    a = ref[r0:r1, c0:c1]
+    da, total = density_map(a), a.sum()
+    half = a.copy()
+    half[:, ::2] = 0
+    for broken in (np.zeros_like(a), half, 2.0 * a):
+        assert np.abs(da - density_map(broken)).sum() / total > REF_TOLERANCE
+    jitter = np.roll(a, 1, axis=1)  # the same mesh moved by one block: other lines, same density
+    assert np.abs(da - density_map(jitter)).sum() / total <= REF_TOLERANCE
 
 
 def test_a_broken_figure_fails_the_reference_check():
