@@ -74,36 +74,6 @@ def new_figure(number, opts, columns=None):
     )
 
 
-def close_glyph_rings(obj):
-    """Close the glyph ellipses of ``obj``'s Metric Glyphs modifier (in this scene only).
-
-    The add-on's group instances a cyclic Curve Circle; Cycles renders curves as open strands,
-    so the closing segment (from the last point to the first, at 3 o'clock) is missing: a gap in
-    every ring. Here the circle becomes a Curve Arc swept through the full 2π, whose last point
-    is the first: a closed ring as an open strand. (The add-on's own fix is the same swap in
-    addon/glyphs.py build_group.)"""
-    import math
-
-    for mod in obj.modifiers:
-        ng = getattr(mod, "node_group", None)
-        if mod.type != "NODES" or ng is None:
-            continue
-        for node in [n for n in ng.nodes if n.bl_idname == "GeometryNodeCurvePrimitiveCircle"]:
-            arc = ng.nodes.new("GeometryNodeCurveArc")
-            arc.mode = "RADIUS"
-            arc.inputs["Radius"].default_value = 1.0
-            arc.inputs["Start Angle"].default_value = 0.0
-            arc.inputs["Sweep Angle"].default_value = 2.0 * math.pi
-            arc.location = node.location
-            for link in list(ng.links):
-                if link.to_node == node and link.to_socket.name == "Resolution":
-                    ng.links.new(link.from_socket, arc.inputs["Resolution"])
-                if link.from_node == node:
-                    ng.links.new(arc.outputs["Curve"], link.to_socket)
-            ng.nodes.remove(node)
-    obj.update_tag()
-
-
 GLYPH_SPACING = 0.5  # Euclidean distance between glyph centres (analytic domain units)
 
 
@@ -133,7 +103,6 @@ def glyph_panel(panel, name, eps, opts):
     s.glyph_line_width = panel.width_local(LINE_PX)
     cases.run_operator(bpy.ops.metric_pseudomesh.add_glyphs)
     glyph_obj = bpy.data.objects[f"{grid.name} glyphs"]  # parented to the grid by the operator
-    close_glyph_rings(glyph_obj)
     grid.hide_render = True
     panel.adopt(grid, layer=0)
     for coll in list(glyph_obj.users_collection):
