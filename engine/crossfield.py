@@ -46,6 +46,7 @@ import numpy as np
 
 from ._jit import njit
 from .eigen import anisotropy as tensor_anisotropy
+from .node_heap import heap_pop, heap_push
 
 FILL_EPS = 0.02  # ε: anisotropy the filled metric has where the metric is isotropic
 FILL_ALPHA1 = 0.05  # α₁: the fill fades out over anisotropy 0 → α₁ (M' = M above)
@@ -229,56 +230,26 @@ def cg_solve(indptr, indices, data, w, rhs, x, tol, max_iter):
 def _choose_signs(adj_ptr, adj, alpha, fixed, c):
     """Flip rows of c (N, 2) = (cos 2θ, sin 2θ) so that neighbours agree: nodes with
     ``fixed`` keep their sign; the others are reached in decreasing α from an assigned
-    neighbour and take the sign closest to it (a binary max-heap on α)."""
+    neighbour and take the sign closest to it (engine.node_heap: a max-heap on α, +2 on
+    fixed nodes). A component without anisotropic nodes starts from its most anisotropic one."""
     n = len(alpha)
     done = np.zeros(n, np.bool_)
-    heap_k = np.empty(len(adj) + n + 1)
-    heap_v = np.empty(len(adj) + n + 1, np.int64)
-    heap_p = np.empty(len(adj) + n + 1, np.int64)
-    size = 0
+    hq = np.empty(len(adj) + n + 1)
+    hn = np.empty(len(adj) + n + 1, np.int64)
+    hp = np.empty(len(adj) + n + 1, np.int64)
     order_start = np.argsort(-alpha)
     for s in range(n):
         root = order_start[s]
         if done[root]:
             continue
-        if not fixed[root]:
-            # a component without anisotropic nodes: start from its most anisotropic node
-            pass
         done[root] = True
-        # push the neighbours of the root
         size = 0
         for k in range(adj_ptr[root], adj_ptr[root + 1]):
             j = adj[k]
             if not done[j]:
-                heap_k[size], heap_v[size], heap_p[size] = alpha[j] + (2.0 if fixed[j] else 0.0), j, root
-                size += 1
-                q = size - 1
-                while q > 0:
-                    par = (q - 1) // 2
-                    if heap_k[par] >= heap_k[q]:
-                        break
-                    heap_k[par], heap_k[q] = heap_k[q], heap_k[par]
-                    heap_v[par], heap_v[q] = heap_v[q], heap_v[par]
-                    heap_p[par], heap_p[q] = heap_p[q], heap_p[par]
-                    q = par
+                size = heap_push(hq, hn, hp, size, alpha[j] + (2.0 if fixed[j] else 0.0), j, root)
         while size > 0:
-            v, par_node = heap_v[0], heap_p[0]
-            size -= 1
-            heap_k[0], heap_v[0], heap_p[0] = heap_k[size], heap_v[size], heap_p[size]
-            q = 0
-            while True:
-                l = 2 * q + 1
-                if l >= size:
-                    break
-                m = l
-                if l + 1 < size and heap_k[l + 1] > heap_k[l]:
-                    m = l + 1
-                if heap_k[q] >= heap_k[m]:
-                    break
-                heap_k[m], heap_k[q] = heap_k[q], heap_k[m]
-                heap_v[m], heap_v[q] = heap_v[q], heap_v[m]
-                heap_p[m], heap_p[q] = heap_p[q], heap_p[m]
-                q = m
+            v, par_node, size = heap_pop(hq, hn, hp, size)
             if done[v]:
                 continue
             done[v] = True
@@ -287,20 +258,8 @@ def _choose_signs(adj_ptr, adj, alpha, fixed, c):
                 c[v, 1] = -c[v, 1]
             for k in range(adj_ptr[v], adj_ptr[v + 1]):
                 j = adj[k]
-                if not done[j]:
-                    if size >= len(heap_k):
-                        continue
-                    heap_k[size], heap_v[size], heap_p[size] = alpha[j] + (2.0 if fixed[j] else 0.0), j, v
-                    size += 1
-                    q = size - 1
-                    while q > 0:
-                        par = (q - 1) // 2
-                        if heap_k[par] >= heap_k[q]:
-                            break
-                        heap_k[par], heap_k[q] = heap_k[q], heap_k[par]
-                        heap_v[par], heap_v[q] = heap_v[q], heap_v[par]
-                        heap_p[par], heap_p[q] = heap_p[q], heap_p[par]
-                        q = par
+                if not done[j] and size < len(hq):
+                    size = heap_push(hq, hn, hp, size, alpha[j] + (2.0 if fixed[j] else 0.0), j, v)
 
 
 # ----------------------------------------------------------------------------------------------

@@ -79,7 +79,7 @@ from .integrability import (
     _summary,  # noqa: F401
     integrability,
 )
-from .orientation import _best_perm, _coherence, _heap_pop, _heap_push, _match_families, match_families  # noqa: F401
+from .orientation import _best_perm, _coherence, _match_families, match_families  # noqa: F401
 from .phase import (  # noqa: F401
     _coarsen,
     _connections,

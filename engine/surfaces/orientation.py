@@ -5,6 +5,7 @@ Part of :mod:`engine.surfaces` (see its docstring for the conventions and the pr
 import numpy as np
 
 from .._jit import njit, njit_inner
+from ..node_heap import heap_pop, heap_push
 from .common import _PERMS
 
 
@@ -32,45 +33,6 @@ def _best_perm(frame, vec, j, perms):
             best = p
             best_q = q
     return best, best_q
-
-
-@njit_inner
-def _heap_push(hq, hn, hp, size, q, node, parent):
-    i = size
-    hq[i] = q
-    hn[i] = node
-    hp[i] = parent
-    while i > 0:
-        up = (i - 1) // 2
-        if hq[up] >= hq[i]:
-            break
-        hq[up], hq[i] = hq[i], hq[up]
-        hn[up], hn[i] = hn[i], hn[up]
-        hp[up], hp[i] = hp[i], hp[up]
-        i = up
-    return size + 1
-
-
-@njit_inner
-def _heap_pop(hq, hn, hp, size):
-    node, parent = hn[0], hp[0]
-    size -= 1
-    hq[0], hn[0], hp[0] = hq[size], hn[size], hp[size]
-    i = 0
-    while True:
-        left = 2 * i + 1
-        if left >= size:
-            break
-        c = left
-        if left + 1 < size and hq[left + 1] > hq[left]:
-            c = left + 1
-        if hq[i] >= hq[c]:
-            break
-        hq[c], hq[i] = hq[i], hq[c]
-        hn[c], hn[i] = hn[i], hn[c]
-        hp[c], hp[i] = hp[i], hp[c]
-        i = c
-    return node, parent, size
 
 
 @njit
@@ -157,11 +119,11 @@ def _match_families(vec, valid, nx, ny, nz, seeds, perms, coh):
                     continue
                 p, q = _best_perm(frames[cur], vec, nb, perms)
                 q = min(q, coh[cur], coh[nb])
-                size = _heap_push(hq, hn, hp, size, q, nb, cur)
+                size = heap_push(hq, hn, hp, size, q, nb, cur)
             # next node: the most reliable pending edge
             cur = -1
             while size > 0:
-                node, parent, size = _heap_pop(hq, hn, hp, size)
+                node, parent, size = heap_pop(hq, hn, hp, size)
                 if not done[node]:
                     p, q = _best_perm(frames[parent], vec, node, perms)
                     for k in range(3):
