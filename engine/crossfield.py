@@ -46,6 +46,8 @@ import numpy as np
 
 from ._jit import njit
 from .eigen import anisotropy as tensor_anisotropy
+from .eigen import major_angle
+from .io import grid_triangles
 from .node_heap import heap_pop, heap_push
 
 FILL_EPS = 0.02  # ε: anisotropy the filled metric has where the metric is isotropic
@@ -61,17 +63,9 @@ GRID_MAX_NODES = 40000  # grid fields with more nodes are solved on a subsampled
 # ----------------------------------------------------------------------------------------------
 # support
 # ----------------------------------------------------------------------------------------------
-def grid_triangles(nx, ny):
-    """(2(nx−1)(ny−1), 3) counter-clockwise triangles of a node grid, node k = j·nx + i."""
-    i, j = np.meshgrid(np.arange(nx - 1), np.arange(ny - 1))
-    k = (j * nx + i).ravel()
-    a, b, c, d = k, k + 1, k + nx, k + nx + 1
-    return np.concatenate([np.stack([a, b, d], 1), np.stack([a, d, c], 1)]).astype(np.int64)
-
-
 def _grid_support(x0, y0, dx, dy, nx, ny):
     gx, gy = np.meshgrid(x0 + dx * np.arange(nx), y0 + dy * np.arange(ny))
-    return np.column_stack([gx.ravel(), gy.ravel()]), grid_triangles(nx, ny)
+    return np.column_stack([gx.ravel(), gy.ravel()]), grid_triangles(ny, nx)
 
 
 def support_of(field):
@@ -319,9 +313,7 @@ class CrossField:
         tens = np.asarray(tensors, np.float64)
         alpha = np.nan_to_num(tensor_anisotropy(tens), nan=0.0)
         self.alpha = alpha
-        a = 0.5 * (tens[:, 0] - tens[:, 2])
-        b = tens[:, 1]
-        phi = 0.5 * np.arctan2(b, a)
+        phi = major_angle(tens)
         s = np.clip(alpha / alpha1, 0.0, 1.0)
         s = s * s * (3.0 - 2.0 * s)
         indptr, indices, data = cotan_laplacian(self.vertices, self.triangles)
@@ -443,14 +435,14 @@ def filled_field(field, cross=None, eps=FILL_EPS, alpha1=FILL_ALPHA1):
 
     if cross is None:
         cross = cross_field(field, alpha1)
-    ip = field.data[0].copy()
-    fp = field.data[1].copy()
+    ip = field.data.iparams.copy()
+    fp = field.data.fparams.copy()
     fp[6], fp[7] = eps, alpha1
     if isinstance(field, P1Field):
-        base = field.data[4]
+        base = field.data.tens
         line = cross.line
     elif isinstance(field, GridField):
-        base = field.data[4]
+        base = field.data.tens
         line = cross.line
         if len(line) != len(base):
             line = _upsample(cross.line, cross.grid, field)
@@ -463,7 +455,7 @@ def filled_field(field, cross=None, eps=FILL_EPS, alpha1=FILL_ALPHA1):
     tens = np.ascontiguousarray(np.column_stack([base, line]))
     new = object.__new__(type(field))
     new.__dict__.update(field.__dict__)
-    new.data = (ip, fp) + tuple(field.data[2:4]) + (tens,) + tuple(field.data[5:])
+    new.data = field.data._replace(iparams=ip, fparams=fp, tens=tens)
     new.source_field = field
     new.cross = cross
     return new
@@ -490,7 +482,7 @@ def singularity_seeds(filled, points, valence, samples=96):
         ring = np.column_stack([x + rho * cp, y + rho * sp])
         mm = filled.metric(ring)
         ok = np.isfinite(mm).all(axis=1)
-        th = 0.5 * np.arctan2(mm[:, 1], 0.5 * (mm[:, 0] - mm[:, 2]))
+        th = major_angle(mm)
         f = np.sin(4 * (th - psi))
         g = np.cos(4 * (th - psi))
         nxt = np.roll(np.arange(samples), -1)

@@ -71,7 +71,7 @@ def filled_at(fd, x, y, hint, m11, m12, m22):
 
     For P1 fields ``hint[0]`` must be the triangle holding (x, y) (engine.fields.locate just
     set it)."""
-    ip, fp, tens = fd[0], fd[1], fd[4]
+    ip, fp, tens = fd.iparams, fd.fparams, fd.tens
     eps, a1 = fp[6], fp[7]
     t = 0.5 * (m11 + m22)
     a = 0.5 * (m11 - m22)
@@ -82,7 +82,7 @@ def filled_at(fd, x, y, hint, m11, m12, m22):
     s = r / (a1 * t)
     g = 1.0 - s * s * (3.0 - 2.0 * s)
     if ip[0] == KIND_P1:
-        cx, cy = _cross_p1(fd[2], fd[3], tens, hint[0], x, y)
+        cx, cy = _cross_p1(fd.verts, fd.tris, tens, hint[0], x, y)
     else:
         cx, cy = _cross_grid(ip, fp, tens, x, y)
     # |c| < 1 where the corners' line fields disagree: at a seam (c against −c) and around a

@@ -5,7 +5,11 @@ r = √(a² + b²). Eigenvalues λ1 = t + r ≥ λ2 = t − r (units 1/length²)
 h_i = λ_i^(-1/2) (Euclidean). The *major* eigenvector e1 = (cos φ, sin φ), φ = ½ atan2(b, a),
 belongs to λ1, so it points along the *smallest* size h1; the minor one is e2 = (−sin φ, cos φ).
 Anisotropy r/t = (λ1 − λ2)/(λ1 + λ2) ∈ [0, 1); the paper's normalised speed (Eq. 10) is its
-square. Family 0 = major (tangent e1), 1 = minor (tangent e2).
+square (r/t is what the engine tests). Family 0 = major (tangent e1), 1 = minor (tangent e2).
+
+The one home of this maths: kernels call :func:`deviator`, :func:`eigen_sym2`,
+:func:`family_direction`, :func:`metric_norm`; Python code the vectorised :func:`major_angle`,
+:func:`eigen_decompose`, :func:`anisotropy`, :func:`sizes`.
 """
 
 import numpy as np
@@ -42,27 +46,26 @@ def family_direction(m11, m12, m22, family):
 
 
 @njit_inner
-def normalized_speed(m11, m12, m22):
-    """The paper's Eq. 10: ((λ1 − λ2)/(λ1 + λ2))²."""
-    t, a, b, r = deviator(m11, m12, m22)
-    return (r / t) ** 2 if t > 0 else 0.0
-
-
-@njit_inner
 def metric_norm(m11, m12, m22, dx, dy):
     """Metric length √(dᵀ M d) of the Euclidean vector d = (dx, dy)."""
     q = m11 * dx * dx + 2.0 * m12 * dx * dy + m22 * dy * dy
     return np.sqrt(q) if q > 0 else 0.0
 
 
+def major_angle(tensors):
+    """φ = ½ atan2(b, a) (radians, in (−π/2, π/2]) of rows (m11, m12, m22): the major
+    eigenvector is (cos φ, sin φ). Rows need not be positive-definite."""
+    t = np.asarray(tensors, dtype=np.float64).reshape(-1, 3)
+    return 0.5 * np.arctan2(t[:, 1], 0.5 * (t[:, 0] - t[:, 2]))
+
+
 def eigen_decompose(tensors):
-    """Vectorised version for arrays: returns (lam1, lam2, e1 (n, 2)) for rows (m11, m12, m22)."""
+    """Vectorised version for arrays: returns (lam1, lam2, e1 (n, 2)) for rows (m11, m12, m22)
+    (λ1 ≥ λ2; rows need not be positive-definite)."""
     t = np.asarray(tensors, dtype=np.float64).reshape(-1, 3)
     tr = 0.5 * (t[:, 0] + t[:, 2])
-    a = 0.5 * (t[:, 0] - t[:, 2])
-    b = t[:, 1]
-    r = np.hypot(a, b)
-    phi = 0.5 * np.arctan2(b, a)
+    r = np.hypot(0.5 * (t[:, 0] - t[:, 2]), t[:, 1])
+    phi = major_angle(t)
     return tr + r, tr - r, np.stack([np.cos(phi), np.sin(phi)], axis=1)
 
 

@@ -7,7 +7,7 @@ a vector d has metric length √(dᵀ M d)), and its bounding box.
 Tensors are stored as rows (m11, m12, m22). Target sizes are h_i = λ_i^(-1/2) (Euclidean).
 ``size_scale`` s multiplies every target size by s, i.e. the field returns M / s².
 
-Kernels see a field as one *field-data tuple* (:attr:`MetricField.data`), laid out as::
+Kernels see a field as one :class:`FieldData` namedtuple (:attr:`MetricField.data`)::
 
     (iparams int64 (4,)    [kind, interpolation, nx, ny],
      fparams float64 (8,)  [1/s², eps, x0, y0, dx, dy, 0, 0] (grid); P1: [1/s², 0, bounding box
@@ -20,6 +20,8 @@ Kernels see a field as one *field-data tuple* (:attr:`MetricField.data`), laid o
      then the arrays of the vertices' spatial tree (engine.spatial), flattened:
      node_box, node_child, node_head, item_xy, item_next, counts)
 
+Kernels read it by name (``fd.tens``, ``fd.iparams[0]``).
+
 (Flat on purpose: passing a nested tuple of arrays into a non-inlined numba function costs
 hundreds of nanoseconds per call, which is per integration stage here.)
 
@@ -31,6 +33,7 @@ small next to the point location; inlining all of it cost seconds of compilation
 """
 
 import json
+from collections import namedtuple
 
 import numpy as np
 
@@ -38,6 +41,10 @@ from ._jit import njit, njit_inline, njit_inner
 from .crossfield_kernel import filled_at
 from .errors import MetricError, ParameterError
 from .spatial import SpatialIndex, nearest_in, new_tree
+
+FieldData = namedtuple(
+    "FieldData", "iparams fparams verts tris tens neigh vtri node_box node_child node_head item_xy item_next counts"
+)
 
 KIND_EQ11, KIND_EQ12, KIND_EQ13, KIND_P1, KIND_GRID = 0, 1, 2, 10, 11
 INTERP_LINEAR, INTERP_LOG = 0, 1
@@ -180,7 +187,21 @@ def locate(fd, x, y, hint):
     that fails) from a triangle of a vertex in the point's leaf of the vertex quadtree, then
     from a triangle of the nearest vertex; updates ``hint[0]`` on success.
     """
-    return locate_in(fd[2], fd[3], fd[5], fd[6], fd[7], fd[8], fd[9], fd[10], fd[11], fd[12], x, y, hint)
+    return locate_in(
+        fd.verts,
+        fd.tris,
+        fd.neigh,
+        fd.vtri,
+        fd.node_box,
+        fd.node_child,
+        fd.node_head,
+        fd.item_xy,
+        fd.item_next,
+        fd.counts,
+        x,
+        y,
+        hint,
+    )
 
 
 @njit_inner
@@ -240,7 +261,7 @@ def locate_in(verts, tris, neigh, vtri, node_box, node_child, node_head, vitem_x
 @njit_inline
 def _grid_eval(fd, x, y):
     """Bilinear interpolation on a node grid; returns (inside, t11, t12, t22)."""
-    ip, fp, tens = fd[0], fd[1], fd[4]
+    ip, fp, tens = fd.iparams, fd.fparams, fd.tens
     nx, ny = ip[2], ip[3]
     x0, y0, dx, dy = fp[2], fp[3], fp[4], fp[5]
     u = (x - x0) / dx
@@ -271,12 +292,12 @@ def metric_at(fd, x, y, hint):
 
     Inlined where it is called per integration stage; only the dispatch on the kind is
     inlined, the analytic formulas and the interpolation are compiled once each."""
-    kind = fd[0][0]
+    kind = fd.iparams[0]
     if kind <= KIND_EQ13:
-        ok, m11, m12, m22 = analytic_at(kind, fd[1][0], fd[1][1], x, y)
+        ok, m11, m12, m22 = analytic_at(kind, fd.fparams[0], fd.fparams[1], x, y)
     else:
         ok, m11, m12, m22 = interpolated_at(fd, x, y, hint)
-    if ok and fd[4].shape[1] > 3:  # a filled field (engine.crossfield): M' below α₁
+    if ok and fd.tens.shape[1] > 3:  # a filled field (engine.crossfield): M' below α₁
         return filled_at(fd, x, y, hint, m11, m12, m22)
     return ok, m11, m12, m22
 
@@ -302,14 +323,14 @@ def analytic_at(kind, scale, eps, x, y):
 def interpolated_at(fd, x, y, hint):
     """(inside, m11, m12, m22) of a P1 or grid field (linear, or log-Euclidean: exp of the
     interpolated log-tensors), scaled by 1/size_scale²."""
-    ip, fp = fd[0], fd[1]
+    ip, fp = fd.iparams, fd.fparams
     if ip[0] == KIND_P1:
         if fp[6] > 0.0 and not (x >= fp[2] and y >= fp[3] and x <= fp[4] and y <= fp[5]):
             return False, 0.0, 0.0, 0.0
         t, w0, w1, w2 = locate(fd, x, y, hint)
         if t < 0:
             return False, 0.0, 0.0, 0.0
-        tris, tens = fd[3], fd[4]
+        tris, tens = fd.tris, fd.tens
         a, b, c = tris[t, 0], tris[t, 1], tris[t, 2]
         t11 = w0 * tens[a, 0] + w1 * tens[b, 0] + w2 * tens[c, 0]
         t12 = w0 * tens[a, 1] + w1 * tens[b, 1] + w2 * tens[c, 1]
@@ -434,14 +455,27 @@ _EMPTY_I3 = np.zeros((0, 3), np.int64)
 _EMPTY_I1 = np.zeros(0, np.int64)
 
 
-def _empty_tree():
-    return _flat_tree(new_tree((0.0, 0.0, 1.0, 1.0), item_capacity=1, node_capacity=1))
-
-
-def _flat_tree(tree):
-    """The tree arrays that point location needs, in field-data order."""
-    node_box, node_child, node_head, node_count, item_xy, item_next, counts = tree
-    return (node_box, node_child, node_head, item_xy, item_next, counts)
+def _field_data(
+    iparams, fparams, verts=_EMPTY_F2, tris=_EMPTY_I3, tens=_EMPTY_F3, neigh=_EMPTY_I3, vtri=_EMPTY_I1, tree=None
+):
+    """A :class:`FieldData`; ``tree`` is the vertices' quadtree (P1), an empty one otherwise."""
+    if tree is None:
+        tree = new_tree((0.0, 0.0, 1.0, 1.0), item_capacity=1, node_capacity=1)
+    return FieldData(
+        iparams,
+        fparams,
+        verts,
+        tris,
+        tens,
+        neigh,
+        vtri,
+        tree.node_box,
+        tree.node_child,
+        tree.node_head,
+        tree.item_xy,
+        tree.item_next,
+        tree.counts,
+    )
 
 
 # ----------------------------------------------------------------------------------------------
@@ -452,7 +486,7 @@ class MetricField:
 
     Attributes
     ----------
-    data : tuple        field-data tuple for numba kernels (see module docstring)
+    data : FieldData    the arrays numba kernels read (see module docstring)
     bbox : ndarray (4,) xmin, ymin, xmax, ymax (Euclidean)
     name : str          what the field is (built-in name or file)
     size_scale : float  target sizes are multiplied by this (M / s²)
@@ -484,9 +518,9 @@ class MetricField:
         s = _check_size_scale(size_scale)
         new = object.__new__(type(self))
         new.__dict__.update(self.__dict__)
-        fparams = self.data[1].copy()
+        fparams = self.data.fparams.copy()
         fparams[0] = 1.0 / (s * s)
-        new.data = (self.data[0], fparams) + tuple(self.data[2:])
+        new.data = self.data._replace(fparams=fparams)
         new.size_scale = s
         return new
 
@@ -537,7 +571,7 @@ class AnalyticField(MetricField):
         fp = np.zeros(8)
         fp[0] = 1.0 / (s * s)
         fp[1] = eps
-        self.data = (ip, fp, _EMPTY_F2, _EMPTY_I3, _EMPTY_F3, _EMPTY_I3, _EMPTY_I1) + _empty_tree()
+        self.data = _field_data(ip, fp)
 
     def describe(self):
         d = super().describe()
@@ -756,7 +790,7 @@ class P1Field(MetricField):
         # stages and the boundary bisection at line ends ask about many)
         pad = 1e-9 * max(float(self.bbox[2] - self.bbox[0]), float(self.bbox[3] - self.bbox[1]), 1e-300)
         fp[2:7] = (self.bbox[0] - pad, self.bbox[1] - pad, self.bbox[2] + pad, self.bbox[3] + pad, 1.0)
-        self.data = (ip, fp, verts, tris, np.ascontiguousarray(stored), neigh, vtri) + _flat_tree(index.tree)
+        self.data = _field_data(ip, fp, verts, tris, np.ascontiguousarray(stored), neigh, vtri, index.tree)
 
     def describe(self):
         d = super().describe()
@@ -773,7 +807,7 @@ class P1Field(MetricField):
             )
             d = sqrt_det(self.tensors)
             mean = (d[t[:, 0]] + d[t[:, 1]] + d[t[:, 2]]) / 3.0
-            return float((area * mean).sum() * self.data[1][0])
+            return float((area * mean).sum() * self.data.fparams[0])
 
 
 class GridField(MetricField):
@@ -818,7 +852,7 @@ class GridField(MetricField):
         fp = np.zeros(8)
         fp[0] = 1.0 / (s * s)
         fp[2:6] = (x0, y0, dx, dy)
-        self.data = (ip, fp, _EMPTY_F2, _EMPTY_I3, stored, _EMPTY_I3, _EMPTY_I1) + _empty_tree()
+        self.data = _field_data(ip, fp, tens=stored)
 
     def describe(self):
         d = super().describe()
@@ -839,7 +873,9 @@ class GridField(MetricField):
         wx[[0, -1]] = 0.5
         with np.errstate(all="ignore"):
             d = sqrt_det(self.tensors.reshape(-1, 3)).reshape(ny, nx)
-            return float((wy[:, None] * wx[None, :] * d).sum() * self.spacing[0] * self.spacing[1] * self.data[1][0])
+            return float(
+                (wy[:, None] * wx[None, :] * d).sum() * self.spacing[0] * self.spacing[1] * self.data.fparams[0]
+            )
 
 
 def field_meta_json(field):

@@ -27,7 +27,7 @@ import numpy as np
 
 from ._jit import njit
 from .errors import MetricError, ParameterError, SourceError
-from .pseudomesh import write_atomic
+from .io.npz import load_npz, save_npz
 
 TENSOR_COMPONENTS = ("m11", "m12", "m13", "m22", "m23", "m33")
 GRID_FORMAT = "metric-pseudomesh-grid3d"
@@ -655,32 +655,24 @@ def save_grid3d(path, field):
     if not isinstance(field, GridField3D):
         raise ParameterError(f"{path}: only grid fields can be saved as grid files, got {type(field).__name__}")
     tens = np.asarray(field.tensors) / field.size_scale**2
-
-    def write(f):
-        np.savez_compressed(
-            f,
-            format=np.array(GRID_FORMAT),
-            version=np.array(GRID_VERSION),
-            tensors=tens,
-            origin=field.origin,
-            spacing=field.spacing,
-            interpolation=np.array(field.interpolation),
-            name=np.array(field.name),
-        )
-
-    write_atomic(path, write)
+    save_npz(
+        path,
+        {
+            "format": np.array(GRID_FORMAT),
+            "version": np.array(GRID_VERSION),
+            "tensors": tens,
+            "origin": field.origin,
+            "spacing": field.spacing,
+            "interpolation": np.array(field.interpolation),
+            "name": np.array(field.name),
+        },
+    )
 
 
 def load_grid3d(path, interpolation=None, size_scale=1.0):
     """Read a grid file written by :func:`save_grid3d` (or by hand with the documented arrays)."""
     path = os.fspath(path)
-    if not os.path.isfile(path):
-        raise SourceError(f"{path}: no such file")
-    try:
-        with np.load(path, allow_pickle=False) as z:
-            arrays = {k: z[k] for k in z.files}
-    except Exception as exc:  # zipfile / format errors of every kind
-        raise SourceError(f"{path}: not a readable .npz file ({exc})") from None
+    arrays = load_npz(path, "3-D grid", error=SourceError)
     fmt = str(arrays.get("format", GRID_FORMAT))
     if fmt != GRID_FORMAT:
         raise SourceError(f"{path}: format is {fmt!r}, expected {GRID_FORMAT!r}")

@@ -31,6 +31,7 @@ Hessian of the solution seen at scale σ. ``fd``: second-order central finite di
 import numpy as np
 
 from ._jit import njit, njit_inner
+from .eigen import deviator
 from .errors import ParameterError, SourceError
 from .filters import correlate1d
 from .operations import boundary_vertices, edge_csr, mesh_edges
@@ -121,9 +122,7 @@ def _fit(i, patch, count, verts, values, out):
         sxy += dx * dy
         syy += dy * dy
     # principal axes of the patch: Q = [[c, -s], [s, c]], extents s1 >= s2
-    t = 0.5 * (sxx + syy)
-    a = 0.5 * (sxx - syy)
-    r = np.sqrt(a * a + sxy * sxy)
+    t, a, _, r = deviator(sxx, sxy, syy)
     phi = 0.5 * np.arctan2(sxy, a)
     c, s = np.cos(phi), np.sin(phi)
     e1 = np.sqrt((t + r) / count)

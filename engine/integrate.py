@@ -9,22 +9,30 @@ where r/t falls below ``min_anisotropy``. The step is capped so that a step is a
 ``max_step`` metric units, and the error is measured relative to the local target size along the
 line, so a step never skips over a line one unit away.
 
-Lines live in the *item store* shared with placement (engine.placement): every accepted point
-is inserted at once into the one quadtree (engine.spatial) with per-item arrays::
+Lines live in the *item store* (:class:`ItemStore`, one per family, shared with
+engine.placement): every accepted point is inserted at once into the store's quadtree
+(``tree``, engine.spatial) and described by per-item arrays::
 
     item_line  int64 (I,)    line id, -1 for a removed item
     item_fam   int64 (I,)    family of the line
     item_arc   float64 (I,)  metric arc length along the line (negative on the second half)
     item_dir   float64 (I,2) unit tangent at the item (Euclidean)
     item_back  int64 (I,)    previous item along the line towards the seed (-1 at the seed)
+    item_m     float64 (I,3) the metric (m11, m12, m22) at the item
+
+The store's queries (:func:`proximity_hit`, :func:`side_distances`, :func:`any_line_within`)
+take the store, the family and the query point: p = (px, py), the unit tangent there
+(dirx, diry) and the metric there (m11, m12, m22).
 
 Parameter vector ``prm`` (float64), by index — see :data:`PRM_NAMES`.
 """
 
+from collections import namedtuple
+
 import numpy as np
 
 from ._jit import njit_inline, njit_inner
-from .eigen import deviator
+from .eigen import deviator, metric_norm
 from .fields import metric_at, metric_at_cold
 from .nocross import step_crosses
 from .spatial import QUERY_STACK, qt_insert, qt_query_ellipse_leaves, query_ellipse_into
@@ -38,6 +46,8 @@ from .stops import (
     STOP_STEP,
     STOP_STORE_FULL,
 )
+
+ItemStore = namedtuple("ItemStore", "tree item_line item_fam item_arc item_dir item_back item_m")
 
 # indices into the parameter vector
 P_TAN_THETA = 0  # tan(θ_p): proximity cone half-angle about the normal, in metric space
@@ -134,13 +144,6 @@ def aligned_direction(fd, family, x, y, rx, ry, hint):
 
 
 @njit_inner
-def mnorm(m11, m12, m22, dx, dy):
-    """Metric length √(dᵀ M d) of the Euclidean vector (dx, dy)."""
-    q = m11 * dx * dx + 2.0 * m12 * dx * dy + m22 * dy * dy
-    return np.sqrt(q) if q > 0.0 else 0.0
-
-
-@njit_inner
 def rk_step(fd, family, x, y, dx, dy, h, cos_turn, hint, k, fsal):
     """One Dormand–Prince step of Euclidean length h from (x, y) along the field near (dx, dy).
 
@@ -211,32 +214,11 @@ def pair_distance(m11, m12, m22, item_m, q, wx, wy):
     rule on the straight path, ½(|w|_M(p) + |w|_M(q)). With M(p) alone, distances toward finer
     sizes would be underestimated where the metric grades quickly (seeds wrongly rejected,
     lines wrongly stopped), and toward coarser sizes overestimated."""
-    return 0.5 * (mnorm(m11, m12, m22, wx, wy) + mnorm(item_m[q, 0], item_m[q, 1], item_m[q, 2], wx, wy))
+    return 0.5 * (metric_norm(m11, m12, m22, wx, wy) + metric_norm(item_m[q, 0], item_m[q, 1], item_m[q, 2], wx, wy))
 
 
 @njit_inner
-def segment_candidates(
-    tree,
-    item_back,
-    item_line,
-    item_fam,
-    item_arc,
-    item_dir,
-    family,
-    px,
-    py,
-    dirx,
-    diry,
-    m11,
-    m12,
-    m22,
-    r,
-    cos_par,
-    line,
-    arc,
-    excl,
-    buf,
-):
+def segment_candidates(store, family, px, py, dirx, diry, m11, m12, m22, r, cos_par, line, arc, excl, buf):
     """Collect ids of same-family items within metric distance ``r`` of p (metric M = M(p))
     whose segments may count (helper for queries). Callers add to ``r`` the metric length of a
     segment (the largest step), so that a segment crossing their ball has an end point inside.
@@ -245,7 +227,8 @@ def segment_candidates(
     ``buf`` was too small). Filters out removed items, items of the other family, non-parallel
     items, and own-line items within ``excl`` metric arc.
     """
-    n, buf = query_ellipse_into(tree, px, py, m11, m12, m22, r, buf)
+    item_line, item_fam, item_arc, item_dir = store.item_line, store.item_fam, store.item_arc, store.item_dir
+    n, buf = query_ellipse_into(store.tree, px, py, m11, m12, m22, r, buf)
     k = 0
     for j in range(n):
         q = buf[j]
@@ -261,28 +244,7 @@ def segment_candidates(
 
 
 @njit_inline
-def proximity_hit(
-    tree,
-    item_xy,
-    item_back,
-    item_line,
-    item_fam,
-    item_arc,
-    item_dir,
-    item_m,
-    family,
-    px,
-    py,
-    dirx,
-    diry,
-    m11,
-    m12,
-    m22,
-    prm,
-    line,
-    arc,
-    buf,
-):
+def proximity_hit(store, family, px, py, dirx, diry, m11, m12, m22, prm, line, arc, buf):
     """Is a same-family line within d_p of p, inside the ±θ_p cone about the normal?
 
     Distances are metric, with M = M(p); the cone is measured in metric space (for an isotropic
@@ -291,12 +253,7 @@ def proximity_hit(
     dp = prm[P_DP]
     excl = prm[P_SELF_EXCL]
     n, buf = segment_candidates(
-        tree,
-        item_back,
-        item_line,
-        item_fam,
-        item_arc,
-        item_dir,
+        store,
         family,
         px,
         py,
@@ -311,6 +268,13 @@ def proximity_hit(
         arc,
         excl,
         buf,
+    )
+    item_xy, item_back, item_line, item_arc, item_m = (
+        store.tree.item_xy,
+        store.item_back,
+        store.item_line,
+        store.item_arc,
+        store.item_m,
     )
     nx, ny = -diry, dirx
     lt = np.sqrt(max(m11 * dirx * dirx + 2.0 * m12 * dirx * diry + m22 * diry * diry, 0.0))
@@ -335,28 +299,7 @@ def proximity_hit(
 
 
 @njit_inline
-def side_distances(
-    tree,
-    item_xy,
-    item_back,
-    item_line,
-    item_fam,
-    item_arc,
-    item_dir,
-    item_m,
-    family,
-    px,
-    py,
-    dirx,
-    diry,
-    m11,
-    m12,
-    m22,
-    dmax,
-    margin,
-    cos_par,
-    buf,
-):
+def side_distances(store, family, px, py, dirx, diry, m11, m12, m22, dmax, margin, cos_par, buf):
     """Metric distances from p to the nearest same-family line on each side of the normal.
 
     Returns (d_plus, d_minus, d_min, buffer): along +n = (−diry, dirx), along −n, and overall,
@@ -364,27 +307,9 @@ def side_distances(
     the longest segment.
     """
     n, buf = segment_candidates(
-        tree,
-        item_back,
-        item_line,
-        item_fam,
-        item_arc,
-        item_dir,
-        family,
-        px,
-        py,
-        dirx,
-        diry,
-        m11,
-        m12,
-        m22,
-        QUERY_STRETCH * dmax + margin,
-        cos_par,
-        NO_LINE,
-        0.0,
-        0.0,
-        buf,
+        store, family, px, py, dirx, diry, m11, m12, m22, QUERY_STRETCH * dmax + margin, cos_par, NO_LINE, 0.0, 0.0, buf
     )
+    item_xy, item_back, item_line, item_m = store.tree.item_xy, store.item_back, store.item_line, store.item_m
     nx, ny = -diry, dirx
     dplus = dmax
     dminus = dmax
@@ -406,28 +331,7 @@ def side_distances(
 
 
 @njit_inline
-def _any_line_within_once(
-    tree,
-    item_xy,
-    item_back,
-    item_line,
-    item_fam,
-    item_arc,
-    item_dir,
-    item_m,
-    family,
-    px,
-    py,
-    dirx,
-    diry,
-    m11,
-    m12,
-    m22,
-    dist,
-    margin,
-    cos_par,
-    buf,
-):
+def _any_line_within_once(store, family, px, py, dirx, diry, m11, m12, m22, dist, margin, cos_par, buf):
     """Is some parallel-ish same-family line closer than ``dist`` (metric, M = M(p)) to p?
 
     ``margin``: the metric length of the longest segment. Returns 1 (yes), 0 (no) or -1 (grow
@@ -435,6 +339,8 @@ def _any_line_within_once(
     first (:func:`engine.spatial.qt_query_ellipse_leaves`), so a covered point costs a few items
     instead of the whole ball (most seed candidates and probes are covered).
     """
+    tree, item_line, item_fam, item_arc, item_dir, item_back, item_m = store
+    item_xy = tree.item_xy
     stack = np.empty(QUERY_STACK, np.int64)
     stack[0] = 0
     top = 1
@@ -461,56 +367,14 @@ def _any_line_within_once(
 
 
 @njit_inline
-def any_line_within(
-    tree,
-    item_xy,
-    item_back,
-    item_line,
-    item_fam,
-    item_arc,
-    item_dir,
-    item_m,
-    family,
-    px,
-    py,
-    dirx,
-    diry,
-    m11,
-    m12,
-    m22,
-    dist,
-    margin,
-    cos_par,
-    buf,
-):
+def any_line_within(store, family, px, py, dirx, diry, m11, m12, m22, dist, margin, cos_par, buf):
     """(1 if some parallel-ish same-family line is closer than ``dist`` to p else 0, the buffer).
 
     The leaf-by-leaf search (:func:`_any_line_within_once`) cannot resume a leaf whose items
     overflowed ``buf``, so it starts over with a buffer twice as large: the only such loop.
     """
     while True:
-        r = _any_line_within_once(
-            tree,
-            item_xy,
-            item_back,
-            item_line,
-            item_fam,
-            item_arc,
-            item_dir,
-            item_m,
-            family,
-            px,
-            py,
-            dirx,
-            diry,
-            m11,
-            m12,
-            m22,
-            dist,
-            margin,
-            cos_par,
-            buf,
-        )
+        r = _any_line_within_once(store, family, px, py, dirx, diry, m11, m12, m22, dist, margin, cos_par, buf)
         if r >= 0:
             return r, buf
         buf = np.empty(2 * len(buf), np.int64)
@@ -553,7 +417,7 @@ def add_item(store, x, y, line, family, arc, dx, dy, back, m11, m12, m22):
 @njit_inner
 def _truncate(store, keep_last, n_added, first_new):
     """Remove the items added after ``keep_last`` (they stay in the tree, marked removed)."""
-    item_line = store[1]
+    item_line = store.item_line
     for q in range(keep_last + 1, first_new + n_added):
         item_line[q] = -1
     return keep_last + 1 - first_new
@@ -571,10 +435,8 @@ def integrate_half(fd, family, store, start_item, x, y, dx, dy, arc_sign, line, 
     first came too close (paper §5: lines stop only if they stay close), otherwise it continues.
     Returns (number of points added, stop reason, buffer) — the buffer may have been grown.
     """
-    tree, item_line, item_fam, item_arc, item_dir, item_back, item_m = store
-    item_xy = tree[4]
-    counts = tree[6]
-    first_new = counts[1]
+    item_line, item_arc = store.item_line, store.item_arc
+    first_new = store.tree.counts[1]
     min_aniso = prm[P_MIN_ANISO]
     max_step = prm[P_MAX_STEP]
     tol = prm[P_TOL]
@@ -586,7 +448,7 @@ def integrate_half(fd, family, store, start_item, x, y, dx, dy, arc_sign, line, 
     ok, m11, m12, m22 = metric_at_cold(fd, x, y, hint)
     if not ok:
         return 0, STOP_DOMAIN, buf
-    size_t = 1.0 / max(mnorm(m11, m12, m22, dx, dy), 1e-300)  # Euclidean size along the line
+    size_t = 1.0 / max(metric_norm(m11, m12, m22, dx, dy), 1e-300)  # Euclidean size along the line
     h = 0.25 * max_step * size_t
     arc = 0.0
     back = start_item
@@ -601,7 +463,7 @@ def integrate_half(fd, family, store, start_item, x, y, dx, dy, arc_sign, line, 
         if n_added >= max_pts or arc >= max_len:
             stop = STOP_LENGTH
             break
-        size_t = 1.0 / max(mnorm(m11, m12, m22, dx, dy), 1e-300)
+        size_t = 1.0 / max(metric_norm(m11, m12, m22, dx, dy), 1e-300)
         h = min(h, max_step * size_t)
         h_min = 1e-6 * size_t
         status, nx_, ny_, err, ndx, ndy, aniso, n11, n12, n22 = rk_step(
@@ -636,7 +498,7 @@ def integrate_half(fd, family, store, start_item, x, y, dx, dy, arc_sign, line, 
             continue
         # accept (rk_step evaluated the direction and metric at the new point: FSAL)
         sx_, sy_ = nx_ - x, ny_ - y
-        dl = 0.5 * (mnorm(m11, m12, m22, sx_, sy_) + mnorm(n11, n12, n22, sx_, sy_))
+        dl = 0.5 * (metric_norm(m11, m12, m22, sx_, sy_) + metric_norm(n11, n12, n22, sx_, sy_))
         arc += dl
         q = add_item(store, nx_, ny_, line, family, arc_sign * arc, ndx, ndy, back, n11, n12, n22)
         if q < 0:
@@ -644,20 +506,7 @@ def integrate_half(fd, family, store, start_item, x, y, dx, dy, arc_sign, line, 
             break
         n_added += 1
         # a step through a same-family segment ends the line before it (issue 15 §3)
-        crossed, buf = step_crosses(
-            tree,
-            item_back,
-            item_line,
-            item_fam,
-            family,
-            back,
-            q,
-            n11,
-            n12,
-            n22,
-            QUERY_STRETCH * (dl + max_step),
-            buf,
-        )
+        crossed, buf = step_crosses(store, family, back, q, n11, n12, n22, QUERY_STRETCH * (dl + max_step), buf)
         if crossed == 1:
             stop = STOP_PROXIMITY
             if trigger < 0:
@@ -671,31 +520,10 @@ def integrate_half(fd, family, store, start_item, x, y, dx, dy, arc_sign, line, 
             stop = STOP_ANISOTROPY
             break
         # closing a loop: back near the seed after a long way round
-        if arc > 4.0 and mnorm(m11, m12, m22, sx - x, sy - y) < 0.5 * max_step:
+        if arc > 4.0 and metric_norm(m11, m12, m22, sx - x, sy - y) < 0.5 * max_step:
             stop, cut = STOP_LOOP, False
             break
-        hit, buf = proximity_hit(
-            tree,
-            item_xy,
-            item_back,
-            item_line,
-            item_fam,
-            item_arc,
-            item_dir,
-            item_m,
-            family,
-            x,
-            y,
-            dx,
-            dy,
-            m11,
-            m12,
-            m22,
-            prm,
-            line,
-            arc_sign * arc,
-            buf,
-        )
+        hit, buf = proximity_hit(store, family, x, y, dx, dy, m11, m12, m22, prm, line, arc_sign * arc, buf)
         if hit >= 0:
             if item_line[hit] == line and abs(item_arc[hit]) < 2.0:
                 stop, cut = STOP_LOOP, False

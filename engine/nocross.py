@@ -15,18 +15,18 @@ from .spatial import query_ellipse_into
 
 
 @njit_inline
-def step_crosses(tree, item_back, item_line, item_fam, family, a, b, m11, m12, m22, r, buf):
+def step_crosses(store, family, a, b, m11, m12, m22, r, buf):
     """Does the step from item ``a`` to item ``b`` (just added) cross a stored segment of the
     same family? Segments are (item_back[q] → q) of live items; those sharing an end with the
-    step (a or b) are its neighbours and are skipped.
+    step (a or b) are its neighbours and are skipped (``store``: an engine.integrate.ItemStore).
 
     Candidates are the items within metric distance ``r`` of b (metric M = M(b), the same
     (m11, m12, m22)); callers pass r ≥ step length + the longest segment (metric units), so a
     crossing segment has an end in the ball. Returns (1 crosses or 0 does not, the buffer: a
     larger one when ``buf`` was too small).
     """
-    item_xy = tree[4]
-    n, buf = query_ellipse_into(tree, item_xy[b, 0], item_xy[b, 1], m11, m12, m22, r, buf)
+    item_xy, item_back, item_line, item_fam = store.tree.item_xy, store.item_back, store.item_line, store.item_fam
+    n, buf = query_ellipse_into(store.tree, item_xy[b, 0], item_xy[b, 1], m11, m12, m22, r, buf)
     ax, ay = item_xy[a, 0], item_xy[a, 1]
     dx, dy = item_xy[b, 0] - ax, item_xy[b, 1] - ay
     for j in range(n):

@@ -16,6 +16,7 @@ new arrays and never modifies its inputs.
 import numpy as np
 
 from ._jit import njit, njit_inner
+from .eigen import eigen_decompose
 from .errors import MetricError, ParameterError
 
 C_PER_ERROR_2D = 2.0 / 9.0  # C = (2/9)/ε in 2-D: d²/(2(d+1)²)
@@ -93,12 +94,8 @@ def vertex_areas(vertices, triangles):
 # ----------------------------------------------------------------------------------------------
 def _eig(t):
     """(λ1, λ2, c, s) of symmetric rows (may be indefinite): λ1 ≥ λ2, e1 = (c, s)."""
-    tr = 0.5 * (t[:, 0] + t[:, 2])
-    a = 0.5 * (t[:, 0] - t[:, 2])
-    b = t[:, 1]
-    r = np.hypot(a, b)
-    phi = 0.5 * np.arctan2(b, a)
-    return tr + r, tr - r, np.cos(phi), np.sin(phi)
+    l1, l2, e1 = eigen_decompose(t)
+    return l1, l2, e1[:, 0], e1[:, 1]
 
 
 def _compose(l1, l2, c, s):

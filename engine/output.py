@@ -1,7 +1,7 @@
 """Writing a pseudo-mesh: ``.npz`` (the native format), ``.vtk`` (ParaView), ``.svg``/``.png`` (quick looks).
 
 :func:`write_pseudomesh(pm, path)` chooses the format by the file extension (case-insensitive).
-Every file is written atomically (:func:`engine.pseudomesh.write_atomic`): a failed write leaves
+Every file is written atomically (:func:`engine.io.atomic.write_atomic`): a failed write leaves
 nothing behind and never a half-written file.
 
 - ``.npz``: :meth:`PseudoMesh.save_npz` (schema in :mod:`engine.pseudomesh`).
@@ -22,7 +22,7 @@ import os
 import numpy as np
 
 from .errors import EngineError
-from .pseudomesh import write_atomic
+from .io.atomic import write_atomic
 
 FAMILY_COLOURS = ("#1f3d99", "#c0501a")  # major (family 0), minor (family 1)
 BACKGROUND = "#ffffff"

@@ -22,12 +22,13 @@ grows arrays, reports progress and checks for cancellation between batches of li
 
 import math
 import time
+from collections import namedtuple
 
 import numpy as np
 
 from . import integrate as ig
 from ._jit import njit, njit_inline, njit_inner
-from .eigen import deviator
+from .eigen import deviator, metric_norm
 from .errors import Cancelled, ParameterError
 from .fields import metric_at_cold
 from .integrate import (
@@ -42,11 +43,11 @@ from .integrate import (
     P_MIN_ANISO,
     P_MIN_LEN,
     P_SEED_STRIDE,
+    ItemStore,
     add_item,
     any_line_within,
     eigvec_aligned,
     integrate_half,
-    mnorm,
     side_distances,
 )
 from .params import DEFAULTS, LIMITS
@@ -61,6 +62,17 @@ DIST_CAP = 1.5  # metric: distances beyond this are "far" for seed priorities
 # ----------------------------------------------------------------------------------------------
 # seed heap (binary min-heap on (key, order)), flat arrays
 # ----------------------------------------------------------------------------------------------
+SeedHeap = namedtuple("SeedHeap", "key order x y family count")
+SeedHeap.__doc__ = """The seed heap: per slot the priority ``key`` (|distance − 1|, metric), the push
+``order`` (ties pop first-pushed first), the seed (``x``, ``y``) and its ``family``; ``count`` =
+[seeds in the heap, seeds ever pushed]."""
+
+LineTable = namedtuple("LineTable", "family first n_first second n_second stops origin count")
+LineTable.__doc__ = """The traced lines, one row each: ``family``; the seed item ``first`` and the
+``n_first`` items of the first half after it; the first item ``second`` of the second half and its
+``n_second`` items; ``stops`` (L, 2) the stop reasons (engine.stops) at the polyline's start (the
+second half's end) and at its end; ``origin`` (0 seed, 1 separatrix); ``count`` = [lines]."""
+
 HEAP_TOP = np.int64(0)  # typed: a literal 0 argument compiles one more copy of each helper
 
 
@@ -130,7 +142,7 @@ def heap_pop(heap):
 
 
 def new_heap(capacity):
-    return (
+    return SeedHeap(
         np.zeros(capacity),
         np.zeros(capacity, np.int64),
         np.zeros(capacity),
@@ -141,15 +153,14 @@ def new_heap(capacity):
 
 
 def grow_heap(heap, free):
-    key = heap[0]
-    n = int(heap[5][0])
-    if len(key) - n >= free:
+    """``heap`` itself, or a copy with larger arrays if fewer than ``free`` slots remain."""
+    n = int(heap.count[0])
+    if len(heap.key) - n >= free:
         return heap
-    cap = max(2 * len(key), n + 2 * free)
-    out = new_heap(cap)
-    for a, b in zip(out[:5], heap[:5]):
+    out = new_heap(max(2 * len(heap.key), n + 2 * free))
+    for a, b in zip(out[:-1], heap[:-1]):
         a[:n] = b[:n]
-    out[5][:] = heap[5]
+    out.count[:] = heap.count
     return out
 
 
@@ -171,53 +182,10 @@ def _distances_at(fd, store, family, x, y, dx, dy, m11, m12, m22, near, margin, 
     """Metric distances (d+, d−, d_min) from a seed candidate to its family's nearest lines on
     each side, capped at DIST_CAP; (0, 0, 0) as soon as some line is closer than ``near`` (the
     seed is rejected: most are, and the small search settles them without the large one)."""
-    tree, item_line, item_fam, item_arc, item_dir, item_back, item_m = store
-    r, buf = any_line_within(
-        tree,
-        tree[4],
-        item_back,
-        item_line,
-        item_fam,
-        item_arc,
-        item_dir,
-        item_m,
-        family,
-        x,
-        y,
-        dx,
-        dy,
-        m11,
-        m12,
-        m22,
-        near,
-        margin,
-        cos_par,
-        buf,
-    )
+    r, buf = any_line_within(store, family, x, y, dx, dy, m11, m12, m22, near, margin, cos_par, buf)
     if r == 1:
         return 0.0, 0.0, 0.0, buf
-    return side_distances(
-        tree,
-        tree[4],
-        item_back,
-        item_line,
-        item_fam,
-        item_arc,
-        item_dir,
-        item_m,
-        family,
-        x,
-        y,
-        dx,
-        dy,
-        m11,
-        m12,
-        m22,
-        DIST_CAP,
-        margin,
-        cos_par,
-        buf,
-    )
+    return side_distances(store, family, x, y, dx, dy, m11, m12, m22, DIST_CAP, margin, cos_par, buf)
 
 
 @njit_inner
@@ -230,7 +198,7 @@ def _march_normal(fd, x, y, nx, ny, dist, hint):
         ok, m11, m12, m22 = metric_at_cold(fd, x, y, hint)
         if not ok or k == steps:
             return ok, x, y, m11, m12, m22
-        ln = mnorm(m11, m12, m22, nx, ny)
+        ln = metric_norm(m11, m12, m22, nx, ny)
         if ln <= 0.0:
             return False, x, y, m11, m12, m22
         x += (dist / steps) * nx / ln
@@ -241,8 +209,7 @@ def _march_normal(fd, x, y, nx, ny, dist, hint):
 @njit_inner
 def _add_line_seeds(fd, prm, store, heap, first, last, family, buf, hint):
     """Seed candidates at d_s on both sides of items first..last-1 of a new line."""
-    tree, item_line, item_fam, item_arc, item_dir, item_back, item_m = store
-    item_xy = tree[4]
+    item_xy, item_line, item_arc, item_dir = store.tree.item_xy, store.item_line, store.item_arc, store.item_dir
     stride = prm[P_SEED_STRIDE]
     ds = prm[P_DS]
     d_accept = prm[P_D_ACCEPT]
@@ -281,7 +248,7 @@ def _trace_line(fd, prm, store, line, x, y, family, dx, dy, both, grace, buf, hi
 
     Returns (seed item, n first half, stop first, n second half, stop second, metric length, buf).
     """
-    counts = store[0][6]
+    counts = store.tree.counts
     ok, m11, m12, m22 = metric_at_cold(fd, x, y, hint)
     a0 = add_item(store, x, y, line, family, 0.0, dx, dy, NO_ITEM, m11, m12, m22)
     n1, s1, buf = integrate_half(fd, family, store, a0, x, y, dx, dy, 1.0, line, prm, grace, buf, hint)
@@ -290,7 +257,7 @@ def _trace_line(fd, prm, store, line, x, y, family, dx, dy, both, grace, buf, hi
     s2 = STOP_SEED_END  # one half-line: the other end is its seed (a separatrix's degenerate point)
     if both:
         n2, s2, buf = integrate_half(fd, family, store, a0, x, y, -dx, -dy, -1.0, line, prm, grace, buf, hint)
-    item_arc = store[3]
+    item_arc = store.item_arc
     length = 0.0
     if n1 > 0:
         length += item_arc[a0 + n1]
@@ -316,16 +283,16 @@ def _record_line(lines, line, family, a0, n1, s1, b0, n2, s2, origin):
 @njit_inner
 def _has_room(store, max_pts):
     """Room for one more line (two half-lines of at most max_pts points) in a store."""
-    tree = store[0]
-    counts = tree[6]
-    return len(tree[4]) - counts[1] >= 2 * max_pts + 4 and len(tree[0]) - counts[0] >= 2 * max_pts
+    tree = store.tree
+    counts = tree.counts
+    return len(tree.item_xy) - counts[1] >= 2 * max_pts + 4 and len(tree.node_box) - counts[0] >= 2 * max_pts
 
 
 @njit_inner
 def _remove_items(store, a0):
     """Mark every item from ``a0`` to the last one inserted as removed."""
-    item_line = store[1]
-    for q in range(a0, store[0][6][1]):
+    item_line = store.item_line
+    for q in range(a0, store.tree.counts[1]):
         item_line[q] = -1
 
 
@@ -343,17 +310,17 @@ def saturate(fd, prm, stores, heap, lines, acc, max_lines, buf, hint):
     min_len = prm[P_MIN_LEN]
     midgap = prm[P_MIDGAP] > 0.0
     done = 0
-    hkey = heap[0]
-    hcnt = heap[5]
+    hkey = heap.key
+    hcnt = heap.count
     while hcnt[0] > 0:
         if done >= max_lines:
             return 1, buf
-        line = lines[-1][0]
+        line = lines.count[0]
         if (
             not _has_room(stores[0], max_pts)
             or not _has_room(stores[1], max_pts)
             or len(hkey) - hcnt[0] < 4 * max_pts + 8
-            or line >= len(lines[0])
+            or line >= len(lines.family)
         ):
             return 2, buf
         key, x, y, family = heap_pop(heap)
@@ -371,7 +338,7 @@ def saturate(fd, prm, stores, heap, lines, acc, max_lines, buf, hint):
             # a gap narrower than two units on one side: trace in the middle of the gap
             shift = 0.5 * (dp - dm)
             nx, ny = -dy, dx
-            ln = mnorm(m11, m12, m22, nx, ny)
+            ln = metric_norm(m11, m12, m22, nx, ny)
             x += shift * nx / ln
             y += shift * ny / ln
             ok, dx, dy, aniso, m11, m12, m22 = _seed_direction(fd, family, x, y, hint)
@@ -413,8 +380,8 @@ def trace_seed_lines(fd, prm, stores, lines, acc, seed_lines, start, max_lines, 
     while k < seed_lines.shape[0]:
         if done >= max_lines:
             return k, 1, buf
-        line = lines[-1][0]
-        if not _has_room(stores[0], max_pts) or not _has_room(stores[1], max_pts) or line >= len(lines[0]):
+        line = lines.count[0]
+        if not _has_room(stores[0], max_pts) or not _has_room(stores[1], max_pts) or line >= len(lines.family):
             return k, 2, buf
         x, y = seed_lines[k, 0], seed_lines[k, 1]
         family = int(seed_lines[k, 2])
@@ -555,7 +522,6 @@ def update_probes(store, probes, tensors, family, state, max_step, cos_par, min_
     outside (a NaN tensor); the others stay UNKNOWN (= far from every line: they become seeds).
     Coverage only grows, so covered probes are never looked at again. ``tensors`` (n, 3) is
     the metric at the probes, evaluated once per trace (a probe round locates no point)."""
-    tree, item_line, item_fam, item_arc, item_dir, item_back, item_m = store
     buf = np.empty(256, np.int64)
     for k in range(probes.shape[0]):
         if state[k] != PROBE_UNKNOWN:
@@ -569,28 +535,7 @@ def update_probes(store, probes, tensors, family, state, max_step, cos_par, min_
         if aniso < min_aniso:
             state[k] = PROBE_SKIP
             continue
-        r, buf = ig.any_line_within(
-            tree,
-            tree[4],
-            item_back,
-            item_line,
-            item_fam,
-            item_arc,
-            item_dir,
-            item_m,
-            family,
-            x,
-            y,
-            dx,
-            dy,
-            m11,
-            m12,
-            m22,
-            1.0,
-            max_step,
-            cos_par,
-            buf,
-        )
+        r, buf = ig.any_line_within(store, family, x, y, dx, dy, m11, m12, m22, 1.0, max_step, cos_par, buf)
         if r == 1:
             state[k] = PROBE_COVERED
 
@@ -645,11 +590,11 @@ class _Saturation:
 
     @staticmethod
     def _new_store(bbox, cap):
-        """Item store of one family: (tree, item_line, item_fam, item_arc, item_dir, item_back,
-        item_m): per line point its line, family, signed metric arc, unit tangent, previous point
-        of its line and the metric (m11, m12, m22) there."""
+        """Item store of one family (engine.integrate.ItemStore): per line point its line,
+        family, signed metric arc, unit tangent, previous point of its line and the metric
+        (m11, m12, m22) there."""
         tree = new_tree(bbox, item_capacity=cap, node_capacity=cap)
-        return (
+        return ItemStore(
             tree,
             np.full(cap, -1, np.int64),
             np.zeros(cap, np.int64),
@@ -661,9 +606,8 @@ class _Saturation:
 
     @staticmethod
     def _new_lines(cap):
-        """Line table: family, seed item, n first half, first item of second half, n second
-        half, stop reasons (start end, last end), origin, [count]."""
-        return (
+        """An empty :class:`LineTable` of ``cap`` rows."""
+        return LineTable(
             np.zeros(cap, np.int64),
             np.zeros(cap, np.int64),
             np.zeros(cap, np.int64),
@@ -677,9 +621,9 @@ class _Saturation:
     def _grow_store(self, store):
         max_pts = int(self.prm[P_MAX_PTS])
         tree, *items = store
-        n_items = int(tree[6][1])
+        n_items = int(tree.counts[1])
         tree = grow_tree(tree, 2 * max_pts + 4, 2 * max_pts)
-        cap = len(tree[4])
+        cap = len(tree.item_xy)
         if cap != len(items[0]):
             grown = []
             for a, fill in zip(items, (-1, 0, 0.0, 0.0, -1, 0.0)):
@@ -687,23 +631,23 @@ class _Saturation:
                 b[:n_items] = a[:n_items]
                 grown.append(b)
             items = grown
-        return (tree, *items)
+        return ItemStore(tree, *items)
 
     def grow(self):
         max_pts = int(self.prm[P_MAX_PTS])
         self.stores = tuple(self._grow_store(s) for s in self.stores)
         self.heap = grow_heap(self.heap, 4 * max_pts + 8)
         n_lines = self.n_lines
-        if n_lines >= len(self.lines[0]) - 1:
-            new = self._new_lines(2 * len(self.lines[0]))
+        if n_lines >= len(self.lines.family) - 1:
+            new = self._new_lines(2 * len(self.lines.family))
             for a, b in zip(new[:-1], self.lines[:-1]):
                 a[:n_lines] = b[:n_lines]
-            new[-1][:] = self.lines[-1]
+            new.count[:] = self.lines.count
             self.lines = new
 
     @property
     def n_lines(self):
-        return int(self.lines[-1][0])
+        return int(self.lines.count[0])
 
     def run_seed_lines(self, seed_lines, tick):
         start = 0
@@ -755,8 +699,8 @@ class _Saturation:
         arc = np.empty(len(order))
         for f in (0, 1):
             sel = fam_of_point == f
-            points[sel] = self.stores[f][0][4][order[sel]]
-            arc[sel] = self.stores[f][3][order[sel]]
+            points[sel] = self.stores[f].tree.item_xy[order[sel]]
+            arc[sel] = self.stores[f].item_arc[order[sel]]
         line_of_point = np.repeat(np.arange(L), sizes)
         if L:
             arc -= arc[offsets[:-1]][line_of_point]

@@ -12,12 +12,11 @@ last ends stopped (:class:`engine.stops.StopReason`), ``line_origin`` int8 (0 or
 """
 
 import json
-import os
-import tempfile
 
 import numpy as np
 
 from .errors import EngineError
+from .io.npz import json_entry, load_npz, save_npz
 from .stops import STOP_LENGTH, STOP_REASONS
 
 FAMILY_MAJOR, FAMILY_MINOR = 0, 1
@@ -141,83 +140,41 @@ class PseudoMesh:
 
     # ------------------------------------------------------------------ files
     def save_npz(self, path):
-        """Write the npz atomically (a temporary file renamed into place)."""
-        write_atomic(path, lambda f: np.savez_compressed(f, **self.arrays()))
+        """Write the npz (engine.io.npz) atomically."""
+        save_npz(path, self.arrays())
 
     @classmethod
     def load_npz(cls, path):
-        """Read a pseudo-mesh written by :meth:`save_npz`."""
-        try:
-            z = np.load(path, allow_pickle=False)
-        except (OSError, ValueError) as exc:
-            raise EngineError(f"{path}: cannot read pseudo-mesh npz ({exc})") from None
-        with z:
-            names = set(z.files)
-            for key in ("points", "offsets", "family", "bbox"):
-                if key not in names:
-                    raise EngineError(f"{path}: not a pseudo-mesh file (array {key!r} is missing)")
-            meta = json.loads(str(z["meta"])) if "meta" in names else {}
-            known = {
-                "points",
-                "offsets",
-                "family",
-                "bbox",
-                "stop_reason",
-                "line_origin",
-                "anisotropy",
-                "sizes",
-                "arclength",
-                "meta",
-            }
-            extras = {k: z[k] for k in names - known}
-            get = lambda k: z[k] if k in names else None
-            return cls(
-                z["points"],
-                z["offsets"],
-                z["family"],
-                z["bbox"],
-                stop_reason=get("stop_reason"),
-                line_origin=get("line_origin"),
-                anisotropy=get("anisotropy"),
-                sizes=get("sizes"),
-                arclength=get("arclength"),
-                params=meta.get("params"),
-                timings=meta.get("timings"),
-                source=meta.get("source"),
-                extras=extras,
-                messages=meta.get("messages"),
-            )
-
-
-def _umask():
-    """The process's file-creation mask (read without changing it for long)."""
-    mask = os.umask(0o022)
-    os.umask(mask)
-    return mask
-
-
-def write_atomic(path, write):
-    """Call ``write(fileobj)`` on a temporary file next to ``path``, then rename it into place.
-
-    Nothing is left behind if ``write`` raises; the error names the path if it is unwritable.
-    """
-    path = os.fspath(path)
-    directory = os.path.dirname(os.path.abspath(path))
-    if not os.path.isdir(directory):
-        raise EngineError(f"{path}: cannot write output: directory {directory} does not exist")
-    try:
-        fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=os.path.splitext(path)[1], dir=directory)
-    except OSError as exc:
-        raise EngineError(f"{path}: cannot write output ({exc.strerror})") from None
-    try:
-        with os.fdopen(fd, "wb") as f:
-            write(f)
-        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600; a new file gets the usual mode
-        os.replace(tmp, path)
-    except OSError as exc:
-        os.unlink(tmp) if os.path.exists(tmp) else None
-        raise EngineError(f"{path}: cannot write output ({exc.strerror or exc})") from None
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+        """Read a pseudo-mesh written by :meth:`save_npz` (errors name the file and the problem)."""
+        z = load_npz(path, "pseudo-mesh", required=("points", "offsets", "family", "bbox"))
+        names = set(z)
+        meta = json_entry(z, "meta", path, default={})
+        known = {
+            "points",
+            "offsets",
+            "family",
+            "bbox",
+            "stop_reason",
+            "line_origin",
+            "anisotropy",
+            "sizes",
+            "arclength",
+            "meta",
+        }
+        extras = {k: z[k] for k in sorted(names - known)}
+        return cls(
+            z["points"],
+            z["offsets"],
+            z["family"],
+            z["bbox"],
+            stop_reason=z.get("stop_reason"),
+            line_origin=z.get("line_origin"),
+            anisotropy=z.get("anisotropy"),
+            sizes=z.get("sizes"),
+            arclength=z.get("arclength"),
+            params=meta.get("params"),
+            timings=meta.get("timings"),
+            source=meta.get("source"),
+            extras=extras,
+            messages=meta.get("messages"),
+        )

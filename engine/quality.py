@@ -59,6 +59,7 @@ import math
 import os
 import time
 import zipfile
+from collections import namedtuple
 
 import numpy as np
 
@@ -116,6 +117,18 @@ def _segment_measures(fd, points, seg_start, seg_family, out_len, out_angle, out
             dot = abs(dx * cx + dy * cy)
             cross = abs(dx * cy - dy * cx)
             out_angle[j] = np.degrees(np.arctan2(cross, dot))
+
+
+#: What a :class:`SegmentIndex` hands to kernels: its quadtree (``tree``, segment midpoints,
+#: each slot's copy shifted by ``shift[slot]``), ``seg_of_item`` (item → segment), per slot the
+#: largest half-length ``radius`` and the ``family``, and the unshifted ``bbox``.
+SegmentSlots = namedtuple("SegmentSlots", "tree seg_of_item radius family shift bbox")
+
+#: The segments the spacing rays meet, per segment (S,): ``start`` (the segment is points[start],
+#: points[start + 1]), ``line``, ``family``, ``cum`` (metric arc of its start within its line),
+#: ``length`` (metric, 0 where unknown); per line (L,): ``line_length`` (metric) and
+#: ``line_loop`` (bool: the line closes on itself).
+RaySegments = namedtuple("RaySegments", "points start line family cum length line_length line_loop")
 
 
 class SegmentIndex:
@@ -179,8 +192,8 @@ class SegmentIndex:
         self.tree = index.tree
 
     def arrays(self):
-        """The tuple kernels take: (tree, seg_of_item, radius, family, shift, bbox)."""
-        return (self.tree, self.seg_of_item, self.radius, self.family, self.shift, self.bbox)
+        """The :class:`SegmentSlots` kernels take."""
+        return SegmentSlots(self.tree, self.seg_of_item, self.radius, self.family, self.shift, self.bbox)
 
 
 @njit_inner
@@ -263,33 +276,16 @@ def _quad(m11, m12, m22, dx, dy):
 
 
 @njit_inner
-def _first_hit(
-    ix,
-    fam,
-    points,
-    seg_start,
-    seg_line,
-    seg_cum,
-    seg_len,
-    line_len,
-    line_loop,
-    own_line,
-    own_arc,
-    own_gap,
-    px,
-    py,
-    nx,
-    ny,
-    s0,
-    s1,
-    buf,
-):
+def _first_hit(ix, segs, fam, own_line, own_arc, own_gap, px, py, nx, ny, s0, s1, buf):
     """Smallest ray parameter s in [s0, s1] where p + s·n crosses a same-family segment (or inf).
 
-    ``ix`` = (tree, seg_of_item, radius, family, shift, bbox) of a :class:`SegmentIndex`.
+    ``ix``: a :class:`SegmentIndex`'s :class:`SegmentSlots`; ``segs``: :class:`RaySegments`.
+    Own-line segments closer than ``own_gap`` (metric arc) to ``own_arc`` do not count.
     Returns (s, buf) — ``buf`` may have been enlarged.
     """
     tree, seg_of_item, slot_radius, slot_family, shift, bbox = ix
+    points, seg_start, seg_line, seg_cum, seg_len = segs.points, segs.start, segs.line, segs.cum, segs.length
+    line_len, line_loop = segs.line_length, segs.line_loop
     best = np.inf
     xa, xb = px + s0 * nx, px + s1 * nx
     ya, yb = py + s0 * ny, py + s1 * ny
@@ -324,30 +320,7 @@ def _first_hit(
 
 
 @njit_inner
-def _cast_ray(
-    fd,
-    hint,
-    ix,
-    fam,
-    points,
-    seg_start,
-    seg_line,
-    seg_cum,
-    seg_len,
-    line_len,
-    line_loop,
-    own_line,
-    own_arc,
-    own_gap,
-    px,
-    py,
-    nx,
-    ny,
-    cutoff,
-    ts,
-    ls,
-    buf,
-):
+def _cast_ray(fd, hint, ix, segs, fam, own_line, own_arc, own_gap, px, py, nx, ny, cutoff, ts, ls, buf):
     """Metric length of the ray p + s·n (s ≥ 0) up to the first same-family line, or NaN.
 
     The ray is marched in steps of about RAY_STEP metric units (Euclidean step RAY_STEP/√(nᵀMn),
@@ -417,27 +390,7 @@ def _cast_ray(
         # to it (lines lying on the boundary count)
         s_end = s + 2.0 * remaining + 1e-12 * s if exited else s
         if s_end > s_chunk:
-            hit, buf = _first_hit(
-                ix,
-                fam,
-                points,
-                seg_start,
-                seg_line,
-                seg_cum,
-                seg_len,
-                line_len,
-                line_loop,
-                own_line,
-                own_arc,
-                own_gap,
-                px,
-                py,
-                nx,
-                ny,
-                s_chunk,
-                s_end,
-                buf,
-            )
+            hit, buf = _first_hit(ix, segs, fam, own_line, own_arc, own_gap, px, py, nx, ny, s_chunk, s_end, buf)
             if s < hit < np.inf:
                 d = ell + (hit - s) * g
                 return (d if d <= cutoff else np.nan), buf
@@ -454,25 +407,7 @@ def _cast_ray(
 
 
 @njit
-def _spacing_kernel(
-    fd,
-    ix,
-    points,
-    seg_start,
-    seg_line,
-    seg_family,
-    seg_cum,
-    seg_len,
-    line_len,
-    line_loop,
-    sample_xy,
-    sample_tan,
-    sample_seg,
-    sample_arc,
-    cutoff,
-    own_gap,
-    out,
-):
+def _spacing_kernel(fd, ix, segs, sample_xy, sample_tan, sample_seg, sample_arc, cutoff, own_gap, out):
     """out[i, 0 / 1]: metric spacing on the left / right of sample i (NaN: no line there)."""
     hint = np.zeros(1, np.int64)
     ts = np.empty(RAY_MAX_STEPS)
@@ -480,8 +415,8 @@ def _spacing_kernel(
     buf = np.empty(256, np.int64)
     for i in range(sample_xy.shape[0]):
         j = sample_seg[i]
-        fam = seg_family[j]
-        line = seg_line[j]
+        fam = segs.family[j]
+        line = segs.line[j]
         for side in range(2):
             sign = 1.0 if side == 0 else -1.0
             nx = -sign * sample_tan[i, 1]
@@ -490,14 +425,8 @@ def _spacing_kernel(
                 fd,
                 hint,
                 ix,
+                segs,
                 fam,
-                points,
-                seg_start,
-                seg_line,
-                seg_cum,
-                seg_len,
-                line_len,
-                line_loop,
                 line,
                 sample_arc[i],
                 own_gap,
@@ -687,6 +616,20 @@ class _Segments:
         self.cum = csum - csum[self.first[self.line]] if n else csum
         self.line_length = np.bincount(self.line, weights=length0, minlength=L)
         self.length_for_sampling = length0
+        self.points = np.ascontiguousarray(pm.points, np.float64)
+
+    def for_rays(self, line_loop):
+        """The :class:`RaySegments` the spacing kernel reads (``line_loop``: per line, a loop)."""
+        return RaySegments(
+            self.points,
+            self.start,
+            self.line,
+            self.family,
+            self.cum,
+            self.length_for_sampling,
+            self.line_length,
+            line_loop,
+        )
 
 
 def _check_inputs(pm, field):
@@ -787,14 +730,7 @@ def pseudomesh_stats(
         _spacing_kernel(
             field.data,
             index.arrays(),
-            pm.points,
-            segs.start,
-            segs.line,
-            segs.family,
-            segs.cum,
-            segs.length_for_sampling,
-            segs.line_length,
-            line_loop,
+            segs.for_rays(line_loop),
             sxy,
             stan,
             sseg,
@@ -940,12 +876,6 @@ def _union_bbox(*boxes_and_points):
 def load_pseudomesh(path):
     """:meth:`PseudoMesh.load_npz` with every failure turned into an :class:`EngineError`."""
     path = os.fspath(path)
-    if not os.path.exists(path):
-        raise EngineError(f"{path}: no such pseudo-mesh file")
-    if os.path.isdir(path):
-        raise EngineError(f"{path}: is a directory, not a pseudo-mesh .npz file")
-    if not zipfile.is_zipfile(path):
-        raise EngineError(f"{path}: not a pseudo-mesh .npz file (not a zip archive)")
     try:
         return PseudoMesh.load_npz(path)
     except EngineError:

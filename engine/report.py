@@ -35,7 +35,7 @@ import numpy as np
 # the cell-density measure lives in engine.crossings (stats uses it too); re-exported here
 from .crossings import BIN_CELLS, MIN_BIN_AREA, _in_cells, _metric_area, crossings, density_cells  # noqa: F401
 from .errors import EngineError, ParameterError
-from .pseudomesh import write_atomic
+from .io.atomic import write_atomic
 from .quality import DEFAULT_PROBES, UNIT_BAND, pseudomesh_stats
 from .stops import STOP_REASONS
 

@@ -546,7 +546,7 @@ METRIC_FORMATS = (".mesh", ".meshb", ".sol", ".solb", ".vtu")  # what write_metr
 def write_metric(ms, output, size_scale=1.0):
     """Write a :class:`MetricSource`'s metric (M / size_scale²) to .mesh+.sol, .sol or .vtu."""
     from .io import medit, vtk
-    from .pseudomesh import write_atomic
+    from .io.atomic import write_atomic
 
     if ms.metric is None:
         raise SourceError(_choose_message(ms.data))

@@ -4,7 +4,7 @@ Leaves split when they hold more than ``LEAF_CAPACITY`` items, so the tree follo
 density of points; it stays fast when target sizes vary by 10³ or more across the domain (a
 single uniform bucket grid does not). All coordinates are Euclidean.
 
-The tree is a tuple of arrays (numba-friendly)::
+The tree is a :class:`Quadtree`, a namedtuple of arrays (numba-friendly)::
 
     (node_box   float64 (Nc, 3)  x0, y0, side of each square node,
      node_child int64   (Nc,)    index of the first of 4 children, -1 for a leaf,
@@ -24,9 +24,13 @@ Interface: :func:`qt_insert`, :func:`qt_query_box` (collect ids in a box), :func
 :class:`SpatialIndex` is the Python wrapper that grows the arrays.
 """
 
+from collections import namedtuple
+
 import numpy as np
 
 from ._jit import njit, njit_inline, njit_inner
+
+Quadtree = namedtuple("Quadtree", "node_box node_child node_head node_count item_xy item_next counts")
 
 LEAF_CAPACITY = 12
 MAX_DEPTH = 48
@@ -52,7 +56,7 @@ def new_tree(bbox, item_capacity=1024, node_capacity=None):
     item_xy = np.zeros((item_capacity, 2))
     item_next = np.full(item_capacity, -1, np.int64)
     counts = np.array([1, 0], np.int64)
-    return (node_box, node_child, node_head, node_count, item_xy, item_next, counts)
+    return Quadtree(node_box, node_child, node_head, node_count, item_xy, item_next, counts)
 
 
 def grow_tree(tree, min_free_items, min_free_nodes):
@@ -76,7 +80,7 @@ def grow_tree(tree, min_free_items, min_free_nodes):
     ixy[:item_cap] = item_xy
     inx = np.full(new_items, -1, np.int64)
     inx[:item_cap] = item_next
-    return (nb, nc, nh, nn, ixy, inx, counts)
+    return Quadtree(nb, nc, nh, nn, ixy, inx, counts)
 
 
 @njit_inner
@@ -336,7 +340,7 @@ def nearest_in(node_box, node_child, node_head, item_xy, item_next, counts, x, y
         return -1
     # the query reads no leaf counts (it walks the leaves' item lists): node_count is not
     # passed in, and an empty array stands in its slot
-    tree = (node_box, node_child, node_head, _NO_NODE_COUNT, item_xy, item_next, counts)
+    tree = Quadtree(node_box, node_child, node_head, _NO_NODE_COUNT, item_xy, item_next, counts)
     node = ROOT_NODE
     while node_child[node] >= 0:
         node = node_child[node] + _child_of(node_box, node, x, y)
@@ -392,7 +396,7 @@ class SpatialIndex:
         self.tree = new_tree(bbox, item_capacity)
 
     def __len__(self):
-        return int(self.tree[6][1])
+        return int(self.tree.counts[1])
 
     def reserve(self, free_items, free_nodes=None):
         """Make sure ``free_items`` more items (and matching nodes) fit without growing."""

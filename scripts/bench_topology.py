@@ -37,6 +37,7 @@ import numpy as np  # noqa: E402
 
 from engine import topology as T  # noqa: E402
 from engine.fields import AnalyticField, P1Field  # noqa: E402
+from engine.io import grid_triangles  # noqa: E402
 from engine.sources import load_field  # noqa: E402
 
 sys.path.insert(0, os.path.join(ROOT, "scripts"))
@@ -59,7 +60,7 @@ def p1_million():
     tens = g.tensors[:cy, :cx].reshape(-1, 3)
     X, Y = np.meshgrid(np.arange(cx, dtype=float), np.arange(cy, dtype=float))
     verts = np.stack([X.ravel(), Y.ravel()], axis=1)
-    return P1Field(verts, T.grid_triangles(cx, cy), tens, name="riemann-p1-crop")
+    return P1Field(verts, grid_triangles(cy, cx), tens, name="riemann-p1-crop")
 
 
 CASES = {

@@ -1,4 +1,7 @@
-"""Shared test fixtures. The real data lives in ../shared/data beside the project root."""
+"""Shared test fixtures. The real data lives in ../shared/data beside the project root.
+
+Plain helper functions (the engine's command line in a subprocess, a triangulated grid) are in
+``helpers.py`` beside this file: ``from helpers import run_engine, grid_mesh``."""
 
 import pytest
 

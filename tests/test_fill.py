@@ -115,7 +115,7 @@ def _rotated_square(angle=math.pi / 6, side=8.0, n=41, h=0.5):
     p = np.column_stack([gx.ravel(), gy.ravel()])
     c, s = math.cos(angle), math.sin(angle)
     p = p @ np.array([[c, s], [-s, c]])
-    from engine.crossfield import grid_triangles
+    from engine.io import grid_triangles
 
     tens = np.tile([1 / h**2, 0.0, 1 / h**2], (len(p), 1))
     return P1Field(p, grid_triangles(n, n), tens, name="rotated-square")

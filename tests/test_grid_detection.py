@@ -3,13 +3,13 @@ that it is traced as the grid field the command line makes of the same file."""
 
 import numpy as np
 
-from engine.crossfield import grid_triangles
 from engine.fields import regular_grid_of
+from engine.io import grid_triangles
 
 
 def _lattice(nx=7, ny=5, x0=-2.0, y0=3.0, dx=0.5, dy=0.25):
     gx, gy = np.meshgrid(x0 + dx * np.arange(nx), y0 + dy * np.arange(ny))
-    return np.column_stack([gx.ravel(), gy.ravel()]), grid_triangles(nx, ny)
+    return np.column_stack([gx.ravel(), gy.ravel()]), grid_triangles(ny, nx)
 
 
 def test_a_lattice_is_recognised_with_its_origin_and_spacing():
@@ -21,7 +21,7 @@ def test_a_lattice_is_recognised_with_its_origin_and_spacing():
     # float32 coordinates (as Blender stores them) of a 903 × 986 image still make a lattice
     gx, gy = np.meshgrid(np.arange(903.0), np.arange(986.0))
     big = np.column_stack([gx.ravel(), gy.ravel()]).astype(np.float32)
-    assert regular_grid_of(big, grid_triangles(903, 986))[0] == (986, 903)
+    assert regular_grid_of(big, grid_triangles(986, 903))[0] == (986, 903)
 
 
 def test_anything_else_is_not_a_lattice():

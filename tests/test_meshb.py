@@ -1,12 +1,11 @@
 """Binary Medit (.meshb/.solb, libMeshb format) and the fast ASCII Medit path (issue 13, item 3)."""
 
 import os
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import run_engine
 
 from engine.errors import SourceError
 from engine.io import medit, meshb, read_source
@@ -164,8 +163,6 @@ def test_bad_binary_files(tmp_path):
 
 
 def test_cli_convert_writes_meshb_and_solb_and_traces_them(tmp_path):
-    env = dict(os.environ, PYTHONPATH=str(ROOT))
-    env.setdefault("NUMBA_CACHE_DIR", str(ROOT / ".numba_cache"))
     xs = np.linspace(0.0, 1.0, 12)
     v = np.array([(x, y) for y in xs for x in xs])
     from engine.io import grid_triangles
@@ -175,11 +172,7 @@ def test_cli_convert_writes_meshb_and_solb_and_traces_them(tmp_path):
     medit.write_sol(tmp_path / "g.sol", [("m", "tensor", m)])
 
     def cli(*args):
-        r = subprocess.run(
-            [sys.executable, "-m", "engine", *map(str, args)], cwd=tmp_path, env=env, capture_output=True, text=True
-        )
-        assert r.returncode == 0, r.stderr
-        return r
+        return run_engine(*args, cwd=tmp_path, check=True)
 
     cli("convert", "g.mesh", "b.meshb")
     assert (tmp_path / "b.meshb").is_file() and (tmp_path / "b.solb").is_file()

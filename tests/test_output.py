@@ -246,7 +246,7 @@ def test_written_files_get_the_usual_permissions(tmp_path):
     import os
     import stat
 
-    from engine.pseudomesh import write_atomic
+    from engine.io.atomic import write_atomic
 
     old = os.umask(0o022)
     try:

@@ -5,12 +5,11 @@ nothing written."""
 import json
 import os
 import re
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import run_engine
 
 import engine
 from engine import report
@@ -35,16 +34,7 @@ def built(eq13, tmp_path_factory):
 
 
 def _cli(*args):
-    env = dict(os.environ)
-    env.setdefault("NUMBA_CACHE_DIR", str(ROOT / ".numba_cache"))
-    return subprocess.run(
-        [sys.executable, "-m", "engine", "report", *map(str, args)],
-        cwd=ROOT,
-        env=env,
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
+    return run_engine("report", *args, timeout=300)
 
 
 def test_numbers_are_stats_numbers(eq13, built):
@@ -126,15 +116,7 @@ def test_html_holds_panels_and_numbers(built):
 
 def test_cli_writes_both(tmp_path):
     npz = tmp_path / "eq13.npz"
-    env = dict(os.environ, NUMBA_CACHE_DIR=os.environ.get("NUMBA_CACHE_DIR", str(ROOT / ".numba_cache")))
-    subprocess.run(
-        [sys.executable, "-m", "engine", "trace", "eq13", "--size-scale", "2", "-o", str(npz)],
-        cwd=ROOT,
-        env=env,
-        check=True,
-        capture_output=True,
-        timeout=300,
-    )
+    run_engine("trace", "eq13", "--size-scale", "2", "-o", npz, timeout=300, check=True)
     proc = _cli(npz, "eq13", "-o", tmp_path / "r.png", "-o", tmp_path / "r.html")
     assert proc.returncode == 0, proc.stderr
     assert (tmp_path / "r.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

@@ -346,7 +346,7 @@ def test_grid_file_errors_name_the_problem(tmp_path):
     with pytest.raises(SourceError, match=r"shape \(nz, ny, nx, 6\)"):
         load_grid3d(path)
     (tmp_path / "junk.npz").write_text("not a zip")
-    with pytest.raises(SourceError, match="not a readable .npz"):
+    with pytest.raises(SourceError, match=r"junk\.npz: not a 3-D grid \.npz file \(not a zip archive\)"):
         load_grid3d(tmp_path / "junk.npz")
 
 

@@ -1,15 +1,15 @@
 """Metric topology (issue 4): degenerate points, separatrices, degenerate curves, isotropic regions."""
 
 import json
-import subprocess
-import sys
 
+import helpers
 import numpy as np
 import pytest
 
 from engine import topology as T
 from engine.errors import ParameterError
 from engine.fields import AnalyticField, GridField, MetricField, P1Field, h1_eq13, h2_eq13
+from engine.io import grid_triangles
 
 ROOT = __import__("pathlib").Path(__file__).resolve().parents[1]
 
@@ -55,14 +55,7 @@ def rotated_linear(x, y, p0, alpha, ax, ay, bx, by, t=10.0):
 
 
 def grid_mesh(x0, x1, y0, y1, nx, ny, jitter=0.0, seed=1):
-    X, Y = np.meshgrid(np.linspace(x0, x1, nx), np.linspace(y0, y1, ny))
-    V = np.stack([X.ravel(), Y.ravel()], axis=1)
-    if jitter:
-        rng = np.random.default_rng(seed)
-        hx, hy = (x1 - x0) / (nx - 1), (y1 - y0) / (ny - 1)
-        interior = (V[:, 0] > x0) & (V[:, 0] < x1) & (V[:, 1] > y0) & (V[:, 1] < y1)
-        V[interior] += rng.uniform(-jitter, jitter, (interior.sum(), 2)) * [hx, hy]
-    return V, T.grid_triangles(nx, ny)
+    return helpers.grid_mesh(nx, ny, (x0, y0, x1, y1), jitter, seed)
 
 
 P0 = np.array([0.3141592653589, -0.2718281828459])  # off every vertex of the meshes below
@@ -568,7 +561,7 @@ def test_structured_grid_neighbours_match_the_generic_ones():
     from engine.fields import triangle_neighbours
 
     for nx, ny in [(2, 2), (3, 2), (5, 4), (7, 9)]:
-        assert np.array_equal(T.grid_neighbours(nx, ny), triangle_neighbours(T.grid_triangles(nx, ny)))
+        assert np.array_equal(T.grid_neighbours(nx, ny), triangle_neighbours(grid_triangles(ny, nx)))
 
 
 def test_bad_parameters_raise_parameter_errors():
@@ -595,10 +588,7 @@ def test_inputs_are_not_modified():
 # command line
 # ----------------------------------------------------------------------------------------------
 def run_cli(*args, tmp_path):
-    env = dict(__import__("os").environ, PYTHONPATH=str(ROOT))
-    return subprocess.run(
-        [sys.executable, "-m", "engine", *args], cwd=tmp_path, env=env, capture_output=True, text=True, timeout=600
-    )
+    return helpers.run_engine(*args, cwd=tmp_path)
 
 
 def test_cli_topology_writes_the_npz_arrays(tmp_path):

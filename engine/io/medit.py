@@ -19,9 +19,9 @@ import re
 import numpy as np
 
 from ..errors import SourceError
-from ..pseudomesh import write_atomic
 from . import meshb
 from ._text import Fallback, Tokens, is_keyword, parse_ints, parse_numbers, read_bytes
+from .atomic import write_atomic
 
 # entries per record (after the count) for the element keywords, as a function of dimension
 _WIDTH = {

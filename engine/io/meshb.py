@@ -22,7 +22,7 @@ Every problem is a :class:`SourceError` naming the file, the keyword and the byt
 import numpy as np
 
 from ..errors import SourceError
-from ..pseudomesh import write_atomic
+from .atomic import write_atomic
 
 KW_DIMENSION, KW_VERTICES, KW_EDGES, KW_TRIANGLES, KW_QUADS, KW_END, KW_SOL = 3, 4, 5, 6, 7, 54, 62
 # keyword codes of libMeshb that matter for messages and for knowing which keywords carry a count

@@ -40,7 +40,6 @@ How far from integrable (per family, in :attr:`FamilySurfaces.stats`):
   than ``max_edge_advance`` metric units or across an orientation break: raise ``resolution``).
 """
 
-import json
 import os
 import threading
 import time
@@ -48,9 +47,9 @@ from concurrent.futures import FIRST_COMPLETED, ThreadPoolExecutor, wait
 
 import numpy as np
 
-from ..errors import Cancelled, ParameterError
+from ..errors import Cancelled, EngineError, ParameterError
 from ..fields3d import eigen3, grid_nodes
-from ..pseudomesh import write_atomic
+from ..io.npz import json_entry, load_npz, save_npz
 
 # the whole package's names, as when it was one module (engine.topology.X)
 from .common import (
@@ -153,26 +152,28 @@ class SurfaceSet:
             arrays[f"verts_{f.family}"] = np.asarray(f.verts, np.float64)
             arrays[f"faces_{f.family}"] = np.asarray(f.faces, np.int64)
             arrays[f"surface_id_{f.family}"] = np.asarray(f.surface_id, np.int32)
-        arrays["params"] = np.array(json.dumps(self.params))
-        arrays["source"] = np.array(json.dumps(self.source))
-        arrays["stats"] = np.array(json.dumps({str(f.family): f.stats for f in self.families}))
-        arrays["timings"] = np.array(json.dumps(self.timings))
-        write_atomic(path, lambda fobj: np.savez_compressed(fobj, **arrays))
+        arrays["params"] = self.params
+        arrays["source"] = self.source
+        arrays["stats"] = {str(f.family): f.stats for f in self.families}
+        arrays["timings"] = self.timings
+        save_npz(path, arrays)
 
 
 def load_surfaces_npz(path):
     """Read a file written by :meth:`SurfaceSet.save_npz` back into a :class:`SurfaceSet`."""
-    with np.load(path, allow_pickle=False) as z:
-        fams = []
-        stats = json.loads(str(z["stats"]))
-        for k in z["families"]:
-            k = int(k)
-            fams.append(
-                FamilySurfaces(k, z[f"verts_{k}"], z[f"faces_{k}"], z[f"surface_id_{k}"], stats.get(str(k), {}))
-            )
-        return SurfaceSet(
-            fams, z["bbox"], json.loads(str(z["params"])), json.loads(str(z["source"])), json.loads(str(z["timings"]))
-        )
+    z = load_npz(path, "tensor-surfaces", required=("families", "bbox", "params", "source", "stats", "timings"))
+    fams = []
+    stats = json_entry(z, "stats", path)
+    for k in z["families"]:
+        k = int(k)
+        need = [f"verts_{k}", f"faces_{k}", f"surface_id_{k}"]
+        missing = [n for n in need if n not in z]
+        if missing:
+            raise EngineError(f"{path}: not a tensor-surfaces file (array {missing[0]!r} is missing)")
+        fams.append(FamilySurfaces(k, *(z[n] for n in need), stats.get(str(k), {})))
+    return SurfaceSet(
+        fams, z["bbox"], json_entry(z, "params", path), json_entry(z, "source", path), json_entry(z, "timings", path)
+    )
 
 
 def analysis_shape(bbox, resolution):

@@ -43,14 +43,14 @@ Products (the ``.npz`` arrays of issue 4 §3, see :func:`compute_topology`):
   ``isotropic_area_share`` float64 () the region's share of the domain area.
 """
 
-import json
 import time
 
 import numpy as np
 
 from .._jit import njit, njit_inner
 from ..errors import ParameterError
-from ..pseudomesh import ENGINE_VERSION, write_atomic
+from ..io.npz import save_npz
+from ..pseudomesh import ENGINE_VERSION
 from ..spatial import SpatialIndex, query_box_into
 from .background import (  # noqa: F401
     Background,
@@ -60,7 +60,6 @@ from .background import (  # noqa: F401
     background_for,
     graded_background,
     grid_neighbours,
-    grid_triangles,
 )
 
 # the whole package's names, as when it was one module (engine.topology.X)
@@ -455,6 +454,6 @@ def save_topology(path, topo, field, params):
     }
     arrays = topology_arrays(topo)
     arrays["bbox"] = np.asarray(field.bbox, np.float64)
-    arrays["meta"] = np.array(json.dumps(meta))
-    write_atomic(path, lambda f: np.savez_compressed(f, **arrays))
+    arrays["meta"] = meta
+    save_npz(path, arrays)
     return meta

@@ -7,6 +7,7 @@ import numpy as np
 from .._jit import njit
 from ..errors import ParameterError
 from ..fields import INTERP_LOG, GridField, P1Field
+from ..io import grid_triangles
 from .common import DEFAULT_CELLS_PER_SIZE, MAX_BACKGROUND_CELLS_PER_AXIS
 
 
@@ -73,18 +74,9 @@ def _anisotropy_rows(m):
         return np.where(t > 0, r / t, 0.0)
 
 
-def grid_triangles(nx, ny):
-    """Counter-clockwise triangles (2 per cell) of an nx × ny node grid numbered k = j·nx + i."""
-    i, j = np.meshgrid(np.arange(nx - 1), np.arange(ny - 1))
-    k00 = (j * nx + i).ravel()
-    k10, k01, k11 = k00 + 1, k00 + nx, k00 + nx + 1
-    lower = np.stack([k00, k10, k11], axis=1)
-    upper = np.stack([k00, k11, k01], axis=1)
-    return np.ascontiguousarray(np.concatenate([lower, upper]).astype(np.int64))
-
-
 def grid_neighbours(nx, ny):
-    """Neighbours (T, 3) of :func:`grid_triangles` (opposite each corner; -1 on the boundary).
+    """Neighbours (T, 3) of :func:`engine.io.grid_triangles` ``(ny, nx)`` (opposite each corner;
+    -1 on the boundary).
 
     Cell c = j·(nx−1) + i has its lower triangle L = c (k00, k10, k11) and its upper triangle
     U = C + c (k00, k11, k01), C the number of cells.
@@ -162,7 +154,7 @@ def graded_background(field, cells_per_size=DEFAULT_CELLS_PER_SIZE, min_cells=64
     XX, YY = np.meshgrid(xs, ys)
     nodes = np.stack([XX.ravel(), YY.ravel()], axis=1)
     tens = field.metric(nodes)
-    tris = grid_triangles(len(xs), len(ys))
+    tris = grid_triangles(len(ys), len(xs))
     neigh = grid_neighbours(len(xs), len(ys))
     ok = np.isfinite(tens).all(axis=1)
     keep = ok[tris].all(axis=1)
@@ -189,8 +181,8 @@ def background_for(field, cells_per_size=DEFAULT_CELLS_PER_SIZE):
     """The natural background of a field: its mesh (P1), its grid (grid) or a graded grid."""
     if isinstance(field, P1Field):
         fd = field.data
-        stored = fd[4]
-        log = fd[0][1] == INTERP_LOG
+        stored = fd.tens
+        log = fd.iparams[1] == INTERP_LOG
         used = np.zeros(len(field.vertices), bool)
         used[field.triangles.ravel()] = True
         tens = np.where(used[:, None], field.tensors, np.array([1.0, 0.0, 1.0]))
@@ -202,7 +194,7 @@ def background_for(field, cells_per_size=DEFAULT_CELLS_PER_SIZE):
             linear_deviator=True,
             anisotropy=_anisotropy_rows(tens),
             kind="p1",
-            neighbours=fd[5],
+            neighbours=fd.neigh,
         )
     if isinstance(field, GridField):
         ny, nx = field.shape
@@ -210,11 +202,11 @@ def background_for(field, cells_per_size=DEFAULT_CELLS_PER_SIZE):
         dx, dy = field.spacing
         X, Y = np.meshgrid(x0 + dx * np.arange(nx), y0 + dy * np.arange(ny))
         nodes = np.stack([X.ravel(), Y.ravel()], axis=1)
-        log = field.data[0][1] == INTERP_LOG
+        log = field.data.iparams[1] == INTERP_LOG
         bg = Background(
             nodes,
-            grid_triangles(nx, ny),
-            field.data[4],
+            grid_triangles(ny, nx),
+            field.data.tens,
             log=log,
             linear_deviator=False,
             anisotropy=_anisotropy_rows(field.tensors.reshape(-1, 3)),

@@ -102,7 +102,7 @@ def test_grid_file_source(addon, scene, tmp_path):
     [
         (dict(hr="0.1+q"), "unknown name 'q'"),
         (dict(hr="0.1-r"), "must be a positive size"),
-        (dict(source="FILE", filepath="/nonexistent/grid.npz"), "no such file"),
+        (dict(source="FILE", filepath="/nonexistent/grid.npz"), "grid.npz: no such 3-D grid file"),
         (dict(source="FILE", filepath=""), "choose a 3-D grid file"),
         (dict(families=(False, False, False)), "at least one family"),
         (dict(box_min=(1, 1, 1), box_max=(0, 0, 0)), "bbox"),
