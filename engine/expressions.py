@@ -1,4 +1,5 @@
-"""Small arithmetic expressions over named fields, for ``--hessian-of`` (parsed, never eval'd).
+"""Small arithmetic expressions over named fields, for ``--hessian-of`` and ``--domain`` (parsed,
+never eval'd).
 
 Grammar (a whitelist of Python's ``ast``): numbers, field names, ``+ - * / **``, unary ``-``/``+``,
 components ``f1[0]``, and the functions ``norm`` (Euclidean norm of a vector field's components),
@@ -46,7 +47,7 @@ FUNCTIONS = {
 }
 
 
-def evaluate(expression, fields):
+def evaluate(expression, fields, option="--hessian-of"):
     """Value of ``expression`` over ``fields`` (dict name -> array (N,) or (N, k)).
 
     Returns a float64 array. A name that is exactly a field is that field. Raises
@@ -56,18 +57,18 @@ def evaluate(expression, fields):
     text = str(expression).strip()
     if text in fields:
         return np.asarray(fields[text], dtype=np.float64)
-    tree = parse(text)
+    tree = parse(text, option)
     with np.errstate(all="ignore"):
-        return np.asarray(_eval(tree.body, fields, text), dtype=np.float64)
+        return np.asarray(_eval(tree.body, fields, text, option), dtype=np.float64)
 
 
 def _shown(text):
     return repr(text) if len(text) <= 60 else repr(text[:40] + "...") + f" ({len(text)} characters)"
 
 
-def parse(text):
+def parse(text, option="--hessian-of"):
     """The ``ast`` of an expression, within the limits of the module docstring."""
-    where = f"--hessian-of {_shown(text)}"
+    where = f"{option} {_shown(text)}"
     if len(text) > MAX_LENGTH:
         raise SourceError(f"{where}: the expression is longer than {MAX_LENGTH} characters")
     try:
@@ -109,41 +110,39 @@ def _available(fields):
     return ", ".join(fields) if fields else "(none)"
 
 
-def _eval(node, fields, text):
+def _eval(node, fields, text, option):
     if isinstance(node, ast.Constant) and isinstance(node.value, (int, float)) and not isinstance(node.value, bool):
         return float(node.value)
     if isinstance(node, ast.Name):
         if node.id not in fields:
             raise SourceError(
-                f"--hessian-of {_shown(text)}: unknown field {node.id!r}; available fields: {_available(fields)}"
+                f"{option} {_shown(text)}: unknown field {node.id!r}; available fields: {_available(fields)}"
             )
         return np.asarray(fields[node.id], dtype=np.float64)
     if isinstance(node, ast.BinOp) and type(node.op) in _BINARY:
-        return _BINARY[type(node.op)](_eval(node.left, fields, text), _eval(node.right, fields, text))
+        return _BINARY[type(node.op)](_eval(node.left, fields, text, option), _eval(node.right, fields, text, option))
     if isinstance(node, ast.UnaryOp) and isinstance(node.op, (ast.USub, ast.UAdd)):
-        v = _eval(node.operand, fields, text)
+        v = _eval(node.operand, fields, text, option)
         return -v if isinstance(node.op, ast.USub) else v
     if isinstance(node, ast.Subscript):
-        base = _eval(node.value, fields, text)
+        base = _eval(node.value, fields, text, option)
         idx = node.slice
         if not (isinstance(idx, ast.Constant) and isinstance(idx.value, int)):
-            raise SourceError(f"--hessian-of {_shown(text)}: a component index must be an integer, as in f1[0]")
+            raise SourceError(f"{option} {_shown(text)}: a component index must be an integer, as in f1[0]")
         if np.ndim(base) != 2 or not (0 <= idx.value < np.shape(base)[1]):
             raise SourceError(
-                f"--hessian-of {_shown(text)}: component [{idx.value}] does not exist (the field has {np.shape(base)[1] if np.ndim(base) == 2 else 1})"
+                f"{option} {_shown(text)}: component [{idx.value}] does not exist (the field has {np.shape(base)[1] if np.ndim(base) == 2 else 1})"
             )
         return base[:, idx.value]
     if isinstance(node, ast.Call) and isinstance(node.func, ast.Name) and not node.keywords:
         name = node.func.id
         if name not in FUNCTIONS:
-            raise SourceError(
-                f"--hessian-of {_shown(text)}: unknown function {name!r}; allowed: {', '.join(FUNCTIONS)}"
-            )
+            raise SourceError(f"{option} {_shown(text)}: unknown function {name!r}; allowed: {', '.join(FUNCTIONS)}")
         fn, arity = FUNCTIONS[name]
         if len(node.args) != arity:
-            raise SourceError(f"--hessian-of {_shown(text)}: {name} takes {arity} argument(s)")
-        return fn(*[_eval(a, fields, text) for a in node.args])
+            raise SourceError(f"{option} {_shown(text)}: {name} takes {arity} argument(s)")
+        return fn(*[_eval(a, fields, text, option) for a in node.args])
     raise SourceError(
-        f"--hessian-of {_shown(text)}: {type(node).__name__} is not allowed; use numbers, field names, "
+        f"{option} {_shown(text)}: {type(node).__name__} is not allowed; use numbers, field names, "
         f"+ - * / **, f[i] and {', '.join(FUNCTIONS)}"
     )

@@ -82,6 +82,7 @@ OPTION_DEFAULTS = dict(
     max_anisotropy=None,
     fix_spd=False,
     interpolation="linear",
+    domain=None,  # expression: keep the triangles where it is > 0 (restrict_domain)
     max_pixels=None,  # None: the defaults of engine.params.LIMITS
     max_smooth_work=None,
     max_filter_work=None,
@@ -412,6 +413,52 @@ def check_work(data, o):
             )
 
 
+def restrict_domain(data, expression):
+    """The part of ``data`` (a :class:`SourceData`) where ``expression`` > 0: the triangles whose
+    corners' mean value of it is positive, the vertices they use (renumbered; messages still
+    name them as the file does) and the fields there. ``data`` itself when ``expression`` is
+    empty. For a mesh that covers a solid body too, e.g. the MMG supersonic case, whose field f6
+    (the signed wall distance) is negative inside the aerofoil: ``--domain f6``."""
+    if expression is None or not str(expression).strip():
+        return data
+    text = str(expression).strip()
+    where = f"{data.path}: --domain {shown_expression(text)}"
+    try:
+        u = evaluate(text, data.fields, option="--domain")
+    except SourceError as exc:
+        raise SourceError(f"{data.path}: {exc}") from None
+    if np.ndim(u) != 1 or len(u) != data.n_vertices:
+        raise SourceError(f"{where}: the expression must be one number per vertex (a scalar field)")
+    tris = np.asarray(data.triangles, np.int64)
+    bad = ~np.isfinite(u)
+    bad_tri = bad[tris].any(axis=1)
+    if bad_tri.any():
+        corners = tris[np.flatnonzero(bad_tri)[0]]
+        i = int(corners[bad[corners]][0])
+        raise SourceError(f"{where}: the value is NaN or infinite at {data.vertex_name(i)}")
+    keep = u[tris].mean(axis=1) > 0.0
+    if not keep.any():
+        raise SourceError(f"{where}: the expression is > 0 on no triangle (the domain would be empty)")
+    used = np.zeros(data.n_vertices, bool)
+    used[tris[keep].ravel()] = True
+    new_of_old = np.cumsum(used) - 1
+    ids = np.flatnonzero(used)
+    out = SourceData(
+        data.path,
+        data.format,
+        np.ascontiguousarray(np.asarray(data.vertices)[used]),
+        np.ascontiguousarray(new_of_old[tris[keep]]),
+        {k: np.ascontiguousarray(np.asarray(v)[used]) for k, v in data.fields.items()},
+        dict(data.kinds),
+        notes=data.notes
+        + [f"domain: where {text} > 0, {int(keep.sum()):,} of {len(tris):,} triangles ({len(ids):,} vertices)"],
+        sol_path=data.sol_path,
+        index_base=data.index_base,
+    )
+    out.vertex_ids = ids if data.vertex_ids is None else np.asarray(data.vertex_ids)[ids]
+    return out
+
+
 def build_metric(data, **options):
     """(metric rows (N, 3) or None, description, notes) for a :class:`SourceData`.
 
@@ -466,12 +513,16 @@ def load_source(source, sol=None, **options):
     ``image_hessian`` ("gaussian"|"fd"), ``image_sigma`` (px), ``C``, ``error``, ``hmin``,
     ``hmax`` (Euclidean sizes), ``complexity``, ``norm_order``, ``smooth`` (iterations),
     ``relax``, ``hgrad``, ``intersect`` (another source), ``max_anisotropy``, ``fix_spd``,
-    ``interpolation`` (only recorded here).
+    ``interpolation`` (only recorded here), ``domain`` (an expression: only the part of the file
+    where it is > 0 is kept, :func:`restrict_domain`, before anything else).
     """
     data = (
         source if isinstance(source, SourceData) else read_source(source, sol=sol, max_pixels=options.get("max_pixels"))
     )
+    data = restrict_domain(data, options.get("domain"))
     M, desc, notes = build_metric(data, **options)
+    if options.get("domain"):
+        desc["domain"] = str(options["domain"]).strip()
     return MetricSource(data, M, desc, notes)
 
 

@@ -103,6 +103,13 @@ class METRIC_PSEUDOMESH_OT_import_metric(bpy.types.Operator, ImportHelper):
         "becomes the `metric` attribute; empty with no metric field: the "
         "engine's default choice (SU2: mach, images: grey)",
     )
+    domain: StringProperty(
+        name="Domain",
+        default="",
+        description="Keep only the triangles where this field or expression is > 0 (mean of their "
+        "corners), e.g. a signed wall distance to drop a solid body the mesh also covers "
+        "(MMG supersonic: f6); empty: the whole file",
+    )
     solution_name: StringProperty(
         name="Solution Attribute",
         default="solution",
@@ -113,7 +120,7 @@ class METRIC_PSEUDOMESH_OT_import_metric(bpy.types.Operator, ImportHelper):
     def execute(self, context):
         io = engine("io")
         sources = engine("sources")
-        data = io.read_source(self.filepath)
+        data = sources.restrict_domain(io.read_source(self.filepath), self.domain)
         options = dict(metric_field=self.metric_field or None, hessian_of=self.hessian_of or None)
         metric, desc, notes = sources.build_metric(data, **options)
         solution = None

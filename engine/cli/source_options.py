@@ -39,6 +39,12 @@ def add_source_arguments(parser):
     )
     g.add_argument("--metric-field", metavar="K", help="use tensor field K as the metric (Medit: f0, f1, ...)")
     g.add_argument(
+        "--domain",
+        metavar="EXPR",
+        help="keep only the triangles where EXPR > 0 (mean of their corners), e.g. a signed wall distance "
+        "to drop a solid body the mesh also covers (MMG supersonic: f6)",
+    )
+    g.add_argument(
         "--hessian-of",
         metavar="EXPR",
         help="metric from the Hessian of a field or expression, e.g. mach, Density, 'norm(f1)/f4'",

@@ -44,6 +44,8 @@ class SourceData:
     notes : list of str        what was derived or converted (quads split, Mach derived, ...)
     index_base : int           the number the file gives its first vertex (Medit 1; SU2, VTK 0),
                                so that messages count as the file does
+    vertex_ids : (N,) | None   the file's 0-based number of each vertex when only part of the
+                               file is kept (engine.sources.restrict_domain); None: vertex k is k
     """
 
     def __init__(
@@ -59,6 +61,7 @@ class SourceData:
         self.kinds = kinds
         self.grid_shape = grid_shape
         self.notes = list(notes or [])
+        self.vertex_ids = None
 
     @property
     def triangles(self):
@@ -75,7 +78,8 @@ class SourceData:
         if self.grid_shape is not None:
             nx = self.grid_shape[1]
             return f"pixel (x, y) = ({int(i) % nx}, {int(i) // nx})"
-        return f"vertex {int(i) + self.index_base}"
+        k = int(i) if self.vertex_ids is None else int(self.vertex_ids[int(i)])
+        return f"vertex {k + self.index_base}"
 
     def field(self, name):
         """The array of field ``name``; the error lists the available fields."""

@@ -53,10 +53,10 @@ def active(name):
         obj.select_set(True)
     return obj is not None
 
-def import_metric(label, path, hessian_of="", metric_field=""):
+def import_metric(label, path, hessian_of="", metric_field="", domain=""):
     # operators remember their last properties: pass every option
     return step(label, bpy.ops.metric_pseudomesh.import_metric, filepath=path, hessian_of=hessian_of,
-                metric_field=metric_field)
+                metric_field=metric_field, domain=domain)
 
 def step(label, op, **kw):
     before = scene_state()
@@ -144,6 +144,9 @@ step("clear", bpy.ops.metric_pseudomesh.clear)
 import_metric("import exported", out_sol.replace(".sol", ".mesh"))
 
 # every shared data set and format
+import_metric("import MMG fluid", inputs["mmg"], hessian_of="norm(f1)/f4", domain="f6")
+for o in [o for o in bpy.data.objects if o.name.startswith("naca-multiSols")]:
+    bpy.data.objects.remove(o)
 import_metric("import MMG", inputs["mmg"], hessian_of="norm(f1)/f4")
 trace("trace MMG", "naca-multiSols", 2.0)
 active("naca-multiSols")
@@ -274,6 +277,7 @@ OPERATOR_STEPS = [
     "frame_for_render",
     "clear",
     "import exported",
+    "import MMG fluid",
     "import MMG",
     "trace MMG",
     "hessian_metric MMG",

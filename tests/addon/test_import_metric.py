@@ -35,6 +35,29 @@ def test_import_mmg_supersonic_with_mach_expression(addon, scene, data_dir):
     np.testing.assert_allclose(_vectors(mesh, "metric"), expected.metric, rtol=1e-6)
 
 
+def test_import_mmg_fluid_only_with_a_domain_expression(addon, scene, data_dir):
+    """Domain = f6 (the signed wall distance): the aerofoil's inside is not imported, so it is
+    not traced; a bad expression is a report naming it, with the scene unchanged."""
+    path = data_dir / "mmg_naca_supersonic" / "naca-multiSols.mesh"
+    res = bpy.ops.metric_pseudomesh.import_metric(filepath=str(path), hessian_of="norm(f1)/f4", domain="f6")
+    assert res == {"FINISHED"}
+    obj = bpy.context.active_object
+    expected = engine_module("sources").load_source(str(path), hessian_of="norm(f1)/f4", domain="f6")
+    assert len(obj.data.vertices) == len(expected.vertices) < 15102
+    assert len(obj.data.polygons) == len(expected.data.triangles) < 30100
+    np.testing.assert_allclose(_vectors(obj.data, "metric"), expected.metric, rtol=1e-6)
+    co = np.array([v.co[:2] for v in obj.data.vertices])
+    # no vertex strictly inside the profile (chord [0, 1], NACA 0012 half-thickness)
+    x, y = co[:, 0], co[:, 1]
+    xc = np.clip(x, 0.0, 1.0)
+    yt = 0.6 * (0.2969 * np.sqrt(xc) - 0.1260 * xc - 0.3516 * xc**2 + 0.2843 * xc**3 - 0.1015 * xc**4)
+    assert not ((x > 0.002) & (x < 0.998) & (np.abs(y) < yt - 0.002)).any()
+    before = sorted(o.name for o in bpy.data.objects), sorted(m.name for m in bpy.data.meshes)
+    with pytest.raises(RuntimeError, match=r"--domain 'f99': unknown field 'f99'"):
+        bpy.ops.metric_pseudomesh.import_metric(filepath=str(path), hessian_of="norm(f1)/f4", domain="f99")
+    assert (sorted(o.name for o in bpy.data.objects), sorted(m.name for m in bpy.data.meshes)) == before
+
+
 def test_import_mmg_without_choice_warns_and_keeps_fields(addon, scene, data_dir):
     path = data_dir / "mmg_naca_supersonic" / "naca-multiSols.mesh"
     assert bpy.ops.metric_pseudomesh.import_metric(filepath=str(path)) == {"FINISHED"}
