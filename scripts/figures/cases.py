@@ -2,7 +2,8 @@
 
 Everything goes through the engine of the loaded add-on (``set_engine``), so the figures use
 exactly the code users run in Blender. Metric choices for the real cases are the defaults of
-engine.sources, as in scripts/bench_sources.py (MMG: Hessian of the Mach number norm(f1)/f4;
+engine.sources, as in scripts/bench_sources.py (MMG: Hessian of the Mach number norm(f1)/f4 on
+the fluid only, ``--domain f6``: the file also meshes the aerofoil's inside;
 SU2: Hessian of the derived Mach number; the portrait: Hessian of its grey levels; smoothing
 by Eq. 14 with ω = 0.1). Pseudo-meshes are traced by ``engine.placement.trace`` with its default
 parameters and seed 0. Adapted meshes come from scripts/figures/meshers.py (MMG triangles,
@@ -30,8 +31,8 @@ DATA = str(shared_data_dir())
 REAL_CASES = {  # name: (path below DATA, engine.sources options, short description)
     "mmg": (
         "mmg_naca_supersonic/naca-multiSols.mesh",
-        dict(hessian_of="norm(f1)/f4"),
-        "MMG supersonic NACA 0012, Hessian of Mach = |f1|/f4",
+        dict(hessian_of="norm(f1)/f4", domain="f6"),
+        "MMG supersonic NACA 0012, Hessian of Mach = |f1|/f4, fluid only (--domain f6)",
     ),
     "su2": ("su2_naca0012_transonic/mesh_NACA0012_inv.su2", dict(), "SU2 transonic NACA 0012 (M 0.8), Hessian of Mach"),
     "laminar": (
