@@ -6,7 +6,8 @@ seconds). :func:`warm_up` makes those first calls on tiny problems, stage by sta
 host (the Blender add-on, in a background thread) can have it done before the user asks:
 
 1. ``import``: numba and the engine's kernel modules;
-2. ``trace``: a P1 field (what the add-on traces: a mesh with a metric attribute) with both
+2. ``trace``: a P1 field (what the add-on traces: a mesh with a metric attribute) and a grid
+   field (what it traces when the mesh is a node lattice: an image, the analytic grid) with both
    interpolations, saturation, degenerate points, an isotropic one (the cross-field fill) and
    the quality measures (spacing, coverage);
 3. ``analytic``: the same on an analytic field (the command line's built-in metrics);
@@ -47,12 +48,23 @@ def _stage_trace():
     from . import fields, placement, quality
 
     v, t = _grid()
+    ny, nx = 8, 6
     for metric, interpolation in (("eq13", "linear"), ("eq13", "log"), ("eq11", "linear")):
         tensors = fields.AnalyticField(metric).metric(v)  # eq11: isotropic, filled (cross field)
-        field = fields.P1Field(v, t, tensors, interpolation=interpolation, size_scale=3.0, name="warm-up")
-        pm = placement.trace(field)
-        if pm.n_lines:
-            quality.pseudomesh_stats(pm, field)
+        p1 = fields.P1Field(v, t, tensors, interpolation=interpolation, size_scale=3.0, name="warm-up")
+        # a node lattice (an image, the Add Analytic Metric grid) is traced as a grid field
+        grid = fields.GridField(
+            tensors.reshape(ny, nx, 3),
+            origin=(v[0, 0], v[0, 1]),
+            spacing=(v[1, 0] - v[0, 0], v[nx, 1] - v[0, 1]),
+            interpolation=interpolation,
+            size_scale=3.0,
+            name="warm-up",
+        )
+        for field in (p1, grid):
+            pm = placement.trace(field)
+            if pm.n_lines:
+                quality.pseudomesh_stats(pm, field)
 
 
 def _stage_analytic():

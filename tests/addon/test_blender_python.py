@@ -99,10 +99,29 @@ emit(label="warm-up", seconds=round(time.perf_counter() - t0, 2), error=repr(war
      monotone=fractions == sorted(fractions), samples=len(fractions))
 bpy.ops.metric_pseudomesh.add_analytic_metric(metric="eq13")
 s.size_scale = 1.0
+from numba.core import event   # kernels the first Trace compiles (or loads from the cache)
+compiled = []
+class _Compiles(event.Listener):
+    def on_start(self, ev):
+        pass
+    def on_end(self, ev):
+        compiled.append(getattr(getattr(ev.data.get("dispatcher"), "py_func", None), "__qualname__", "?"))
+listener = _Compiles()
+event.register("numba:compile", listener)
+from numba.core import caching   # a cache hit fires no compile event: count those too
+_load = caching.Cache.load_overload
+def _counted_load(self, sig, target_context):
+    cres = _load(self, sig, target_context)
+    if cres is not None:
+        compiled.append("cache: " + self._name)
+    return cres
+caching.Cache.load_overload = _counted_load
 t0 = time.perf_counter()
 first = sorted(bpy.ops.metric_pseudomesh.trace())
+event.unregister("numba:compile", listener)
+caching.Cache.load_overload = _load
 emit(label="first trace", result=first, seconds=round(time.perf_counter() - t0, 2), points=s.last_points,
-     engine_seconds=round(s.last_time, 2))
+     engine_seconds=round(s.last_time, 2), compiled=compiled)
 for o in list(bpy.data.objects):
     bpy.data.objects.remove(o)
 for c in list(bpy.data.collections):
@@ -326,13 +345,15 @@ def test_the_environment_is_blenders(blender_run):
 
 def test_background_compile_then_a_quick_first_trace(blender_run):
     """Enable -> warm-up in a thread (progress rising to 100 %) -> the first Trace of eq13 at
-    its defaults (7 × 9 units, 71 × 91 vertices) compiles nothing: a few seconds at most here
-    (target 2 s on the reference machine, measured by scripts/bench_addon.py)."""
+    its defaults (7 × 9 units, 71 × 91 vertices) compiles nothing and loads no kernel the
+    warm-up did not (the grid-field topology kernels once did: 2.3 s): a few seconds at most
+    here (target 2 s on the reference machine, measured by scripts/bench_blender_python.py)."""
     steps, proc, _ = blender_run
     warm = steps["warm-up"]
     assert warm["error"] == "None" and warm["monotone"] and warm["samples"] > 0, warm
     first = steps["first trace"]
     assert first["result"] == ["FINISHED"] and first["points"] > 1000, first
+    assert first["compiled"] == [], first
     assert first["seconds"] < 10, first
 
 
