@@ -48,7 +48,7 @@ from ._jit import njit
 from .eigen import anisotropy as tensor_anisotropy
 from .eigen import major_angle
 from .io import grid_triangles
-from .node_heap import heap_pop, heap_push
+from .node_heap import TIES_ANY, heap_pop, heap_push
 
 FILL_EPS = 0.02  # ε: anisotropy the filled metric has where the metric is isotropic
 FILL_ALPHA1 = 0.05  # α₁: the fill fades out over anisotropy 0 → α₁ (M' = M above)
@@ -241,9 +241,9 @@ def _choose_signs(adj_ptr, adj, alpha, fixed, c):
         for k in range(adj_ptr[root], adj_ptr[root + 1]):
             j = adj[k]
             if not done[j]:
-                size = heap_push(hq, hn, hp, size, alpha[j] + (2.0 if fixed[j] else 0.0), j, root)
+                size = heap_push(hq, hn, hp, size, alpha[j] + (2.0 if fixed[j] else 0.0), j, root, TIES_ANY)
         while size > 0:
-            v, par_node, size = heap_pop(hq, hn, hp, size)
+            v, par_node, size = heap_pop(hq, hn, hp, size, TIES_ANY)
             if done[v]:
                 continue
             done[v] = True
@@ -253,7 +253,7 @@ def _choose_signs(adj_ptr, adj, alpha, fixed, c):
             for k in range(adj_ptr[v], adj_ptr[v + 1]):
                 j = adj[k]
                 if not done[j] and size < len(hq):
-                    size = heap_push(hq, hn, hp, size, alpha[j] + (2.0 if fixed[j] else 0.0), j, v)
+                    size = heap_push(hq, hn, hp, size, alpha[j] + (2.0 if fixed[j] else 0.0), j, v, TIES_ANY)
 
 
 # ----------------------------------------------------------------------------------------------

@@ -27,6 +27,7 @@ from collections import namedtuple
 import numpy as np
 
 from . import integrate as ig
+from . import node_heap
 from ._jit import njit, njit_inline, njit_inner
 from .eigen import deviator, metric_norm
 from .errors import Cancelled, ParameterError
@@ -50,6 +51,7 @@ from .integrate import (
     integrate_half,
     side_distances,
 )
+from .node_heap import TIES_BY_NODE
 from .params import DEFAULTS, LIMITS
 from .params import resolve as resolve_params
 from .pseudomesh import PseudoMesh
@@ -62,10 +64,12 @@ DIST_CAP = 1.5  # metric: distances beyond this are "far" for seed priorities
 # ----------------------------------------------------------------------------------------------
 # seed heap (binary min-heap on (key, order)), flat arrays
 # ----------------------------------------------------------------------------------------------
-SeedHeap = namedtuple("SeedHeap", "key order x y family count")
-SeedHeap.__doc__ = """The seed heap: per slot the priority ``key`` (|distance − 1|, metric), the push
-``order`` (ties pop first-pushed first), the seed (``x``, ``y``) and its ``family``; ``count`` =
-[seeds in the heap, seeds ever pushed]."""
+SeedHeap = namedtuple("SeedHeap", "priority node parent x y family count")
+SeedHeap.__doc__ = """The seed heap: engine.node_heap's heap (``priority``, ``node``, ``parent``) of
+seeds by priority −|d − 1| (d: the metric distance to the family's nearest line), ties
+first-pushed first (``node`` is the seed's push number; ``parent`` is unused); the seeds
+themselves by push number: ``x``, ``y``, ``family``; ``count`` = [seeds in the heap, seeds ever
+pushed]."""
 
 LineTable = namedtuple("LineTable", "family first n_first second n_second stops origin count")
 LineTable.__doc__ = """The traced lines, one row each: ``family``; the seed item ``first`` and the
@@ -73,93 +77,66 @@ LineTable.__doc__ = """The traced lines, one row each: ``family``; the seed item
 ``n_second`` items; ``stops`` (L, 2) the stop reasons (engine.stops) at the polyline's start (the
 second half's end) and at its end; ``origin`` (0 seed, 1 separatrix); ``count`` = [lines]."""
 
-HEAP_TOP = np.int64(0)  # typed: a literal 0 argument compiles one more copy of each helper
+NO_PARENT = np.int64(-1)  # typed: a literal argument compiles one more copy of the heap helpers
 
 
 @njit_inner
-def _heap_less(key, order, i, j):
-    return key[i] < key[j] or (key[i] == key[j] and order[i] < order[j])
-
-
-@njit_inner
-def _heap_swap(heap, i, j):
-    key, order, hx, hy, hf, cnt = heap
-    key[i], key[j] = key[j], key[i]
-    order[i], order[j] = order[j], order[i]
-    hx[i], hx[j] = hx[j], hx[i]
-    hy[i], hy[j] = hy[j], hy[i]
-    hf[i], hf[j] = hf[j], hf[i]
-
-
-@njit_inner
-def heap_push(heap, k, x, y, fam):
-    """Push a seed; returns False if the heap arrays are full."""
-    key, order, hx, hy, hf, cnt = heap
-    n = cnt[0]
-    if n >= len(key):
+def heap_push(heap, key, x, y, fam):
+    """Push a seed of priority key = |d − 1| (smallest first); False if the heap is full."""
+    n, m = heap.count[0], heap.count[1]
+    if n >= len(heap.priority) or m >= len(heap.x):
         return False
-    key[n] = k
-    order[n] = cnt[1]
-    hx[n] = x
-    hy[n] = y
-    hf[n] = fam
-    cnt[0] = n + 1
-    cnt[1] += 1
-    i = n
-    while i > 0:
-        p = (i - 1) >> 1
-        if _heap_less(key, order, i, p):
-            _heap_swap(heap, i, p)
-            i = p
-        else:
-            break
+    heap.x[m] = x
+    heap.y[m] = y
+    heap.family[m] = fam
+    heap.count[0] = node_heap.heap_push(heap.priority, heap.node, heap.parent, n, -key, m, NO_PARENT, TIES_BY_NODE)
+    heap.count[1] = m + 1
     return True
+
+
+@njit_inline
+def heap_top_key(heap):
+    """The key |d − 1| of the next seed to pop. The heap must not be empty."""
+    return -heap.priority[0]
 
 
 @njit_inline
 def heap_pop(heap):
     """Pop the best seed: (key, x, y, family). The heap must not be empty."""
-    key, order, hx, hy, hf, cnt = heap
-    k, x, y, f = key[0], hx[0], hy[0], hf[0]
-    n = cnt[0] - 1
-    cnt[0] = n
-    if n > 0:
-        _heap_swap(heap, HEAP_TOP, n)
-        i = HEAP_TOP
-        while True:
-            l = 2 * i + 1
-            if l >= n:
-                break
-            c = l
-            if l + 1 < n and _heap_less(key, order, l + 1, l):
-                c = l + 1
-            if _heap_less(key, order, c, i):
-                _heap_swap(heap, c, i)
-                i = c
-            else:
-                break
-    return k, x, y, f
+    key = heap_top_key(heap)
+    m, _, size = node_heap.heap_pop(heap.priority, heap.node, heap.parent, heap.count[0], TIES_BY_NODE)
+    heap.count[0] = size
+    return key, heap.x[m], heap.y[m], heap.family[m]
 
 
-def new_heap(capacity):
+def new_heap(capacity, pushes=None):
+    """An empty :class:`SeedHeap` for ``capacity`` seeds at a time and ``pushes`` (default
+    ``capacity``) pushes in all."""
+    pushes = capacity if pushes is None else pushes
     return SeedHeap(
         np.zeros(capacity),
         np.zeros(capacity, np.int64),
-        np.zeros(capacity),
-        np.zeros(capacity),
         np.zeros(capacity, np.int64),
+        np.zeros(pushes),
+        np.zeros(pushes),
+        np.zeros(pushes, np.int64),
         np.zeros(2, np.int64),
     )
 
 
 def grow_heap(heap, free):
-    """``heap`` itself, or a copy with larger arrays if fewer than ``free`` slots remain."""
-    n = int(heap.count[0])
-    if len(heap.key) - n >= free:
+    """``heap`` itself, or a copy with larger arrays if fewer than ``free`` slots remain for
+    seeds in the heap or for pushes."""
+    n, m = int(heap.count[0]), int(heap.count[1])
+    if len(heap.priority) - n >= free and len(heap.x) - m >= free:
         return heap
-    out = new_heap(max(2 * len(heap.key), n + 2 * free))
-    for a, b in zip(out[:-1], heap[:-1]):
+    cap = len(heap.priority) if len(heap.priority) - n >= free else max(2 * len(heap.priority), n + 2 * free)
+    pushes = len(heap.x) if len(heap.x) - m >= free else max(2 * len(heap.x), m + 2 * free)
+    out = new_heap(cap, pushes)
+    for a, b in zip(out[:3], heap[:3]):
         a[:n] = b[:n]
+    for a, b in zip(out[3:6], heap[3:6]):
+        a[:m] = b[:m]
     out.count[:] = heap.count
     return out
 
@@ -310,7 +287,6 @@ def saturate(fd, prm, stores, heap, lines, acc, max_lines, buf, hint):
     min_len = prm[P_MIN_LEN]
     midgap = prm[P_MIDGAP] > 0.0
     done = 0
-    hkey = heap.key
     hcnt = heap.count
     while hcnt[0] > 0:
         if done >= max_lines:
@@ -319,7 +295,8 @@ def saturate(fd, prm, stores, heap, lines, acc, max_lines, buf, hint):
         if (
             not _has_room(stores[0], max_pts)
             or not _has_room(stores[1], max_pts)
-            or len(hkey) - hcnt[0] < 4 * max_pts + 8
+            or len(heap.priority) - hcnt[0] < 4 * max_pts + 8
+            or len(heap.x) - hcnt[1] < 4 * max_pts + 8
             or line >= len(lines.family)
         ):
             return 2, buf
@@ -350,7 +327,7 @@ def saturate(fd, prm, stores, heap, lines, acc, max_lines, buf, hint):
             if dmin < d_accept:
                 continue
         newkey = abs(min(dmin, DIST_CAP) - 1.0)
-        if newkey > key + 1e-12 and hcnt[0] > 0 and newkey > hkey[0]:
+        if newkey > key + 1e-12 and hcnt[0] > 0 and newkey > heap_top_key(heap):
             heap_push(heap, newkey, x, y, family)
             continue
         a0, n1, s1, b0, n2, s2, length, buf = _trace_line(

@@ -5,7 +5,7 @@ Part of :mod:`engine.surfaces` (see its docstring for the conventions and the pr
 import numpy as np
 
 from .._jit import njit, njit_inner
-from ..node_heap import heap_pop, heap_push
+from ..node_heap import TIES_ANY, heap_pop, heap_push
 from .common import _PERMS
 
 
@@ -119,11 +119,11 @@ def _match_families(vec, valid, nx, ny, nz, seeds, perms, coh):
                     continue
                 p, q = _best_perm(frames[cur], vec, nb, perms)
                 q = min(q, coh[cur], coh[nb])
-                size = heap_push(hq, hn, hp, size, q, nb, cur)
+                size = heap_push(hq, hn, hp, size, q, nb, cur, TIES_ANY)
             # next node: the most reliable pending edge
             cur = -1
             while size > 0:
-                node, parent, size = heap_pop(hq, hn, hp, size)
+                node, parent, size = heap_pop(hq, hn, hp, size, TIES_ANY)
                 if not done[node]:
                     p, q = _best_perm(frames[parent], vec, node, perms)
                     for k in range(3):
