@@ -56,9 +56,19 @@ from .params import DEFAULTS, LIMITS
 from .params import resolve as resolve_params
 from .pseudomesh import PseudoMesh
 from .spatial import grow_tree, new_tree
-from .stops import STOP_PROXIMITY, STOP_SEED_END
+from .stops import (
+    N_REJECT,
+    REJECT_ISOTROPIC,
+    REJECT_OUTSIDE,
+    REJECT_TOO_CLOSE,
+    REJECT_TOO_SHORT,
+    SEED_REJECTIONS,
+    STOP_PROXIMITY,
+    STOP_SEED_END,
+)
 
 DIST_CAP = 1.5  # metric: distances beyond this are "far" for seed priorities
+ACC_REJECTED = 2  # acc[ACC_REJECTED + reason]: seeds rejected for reason (engine.stops.SeedRejection)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -277,7 +287,7 @@ def _remove_items(store, a0):
 def saturate(fd, prm, stores, heap, lines, acc, max_lines, buf, hint):
     """Algorithm 1 until the heap is empty (returns 0), ``max_lines`` were traced (1), or the
     store/heap/lines arrays need to grow (2). ``stores`` = (major store, minor store);
-    ``acc`` = [metric length traced, seeds popped]."""
+    ``acc`` = [metric length traced, seeds popped, then seeds rejected per engine.stops.SeedRejection]."""
     max_pts = int(prm[P_MAX_PTS])
     cos_par = prm[P_COS_PAR]
     max_step = prm[P_MAX_STEP]
@@ -305,11 +315,13 @@ def saturate(fd, prm, stores, heap, lines, acc, max_lines, buf, hint):
         acc[1] += 1.0
         ok, dx, dy, aniso, m11, m12, m22 = _seed_direction(fd, family, x, y, hint)
         if not ok or aniso < min_aniso:
+            acc[ACC_REJECTED + (REJECT_OUTSIDE if not ok else REJECT_ISOTROPIC)] += 1.0
             continue
         dp, dm, dmin, buf = _distances_at(
             fd, store, family, x, y, dx, dy, m11, m12, m22, d_accept, max_step, cos_par, buf
         )
         if dmin < d_accept:
+            acc[ACC_REJECTED + REJECT_TOO_CLOSE] += 1.0
             continue
         if midgap and min(dp, dm) < ds and max(dp, dm) < DIST_CAP and dp + dm < 2.0 * ds:
             # a gap narrower than two units on one side: trace in the middle of the gap
@@ -320,11 +332,13 @@ def saturate(fd, prm, stores, heap, lines, acc, max_lines, buf, hint):
             y += shift * ny / ln
             ok, dx, dy, aniso, m11, m12, m22 = _seed_direction(fd, family, x, y, hint)
             if not ok or aniso < min_aniso:
+                acc[ACC_REJECTED + (REJECT_OUTSIDE if not ok else REJECT_ISOTROPIC)] += 1.0
                 continue
             dp, dm, dmin, buf = _distances_at(
                 fd, store, family, x, y, dx, dy, m11, m12, m22, d_accept, max_step, cos_par, buf
             )
             if dmin < d_accept:
+                acc[ACC_REJECTED + REJECT_TOO_CLOSE] += 1.0
                 continue
         newkey = abs(min(dmin, DIST_CAP) - 1.0)
         if newkey > key + 1e-12 and hcnt[0] > 0 and newkey > heap_top_key(heap):
@@ -335,6 +349,7 @@ def saturate(fd, prm, stores, heap, lines, acc, max_lines, buf, hint):
         )
         if length < min_len or n1 + n2 == 0:
             _remove_items(store, a0)
+            acc[ACC_REJECTED + REJECT_TOO_SHORT] += 1.0
             continue
         _record_line(lines, line, family, a0, n1, s1, b0, n2, s2, 0)
         acc[0] += length
@@ -364,21 +379,25 @@ def trace_seed_lines(fd, prm, stores, lines, acc, seed_lines, start, max_lines, 
         family = int(seed_lines[k, 2])
         if family != 0 and family != 1:
             k += 1
+            acc[ACC_REJECTED + REJECT_OUTSIDE] += 1.0
             continue
         store = stores[family]
         dx, dy = seed_lines[k, 3], seed_lines[k, 4]
         nrm = np.sqrt(dx * dx + dy * dy)
         k += 1
         if nrm == 0.0:
+            acc[ACC_REJECTED + REJECT_OUTSIDE] += 1.0
             continue
         ok, m11, m12, m22 = metric_at_cold(fd, x, y, hint)
         if not ok:
+            acc[ACC_REJECTED + REJECT_OUTSIDE] += 1.0
             continue
         a0, n1, s1, b0, n2, s2, length, buf = _trace_line(
             fd, prm, store, line, x, y, family, dx / nrm, dy / nrm, False, grace, buf, hint
         )
         if n1 == 0:
             _remove_items(store, a0)
+            acc[ACC_REJECTED + REJECT_TOO_SHORT] += 1.0
             continue
         _record_line(lines, line, family, a0, n1, s1, b0, 0, STOP_SEED_END, 1)
         acc[0] += length
@@ -561,7 +580,7 @@ class _Saturation:
         self.stores = tuple(self._new_store(field.bbox, cap) for _ in range(2))
         self.heap = new_heap(8 * max_pts + 4096)
         self.lines = self._new_lines(1024)
-        self.acc = np.zeros(2)
+        self.acc = np.zeros(ACC_REJECTED + N_REJECT)
         self.buf = np.empty(512, np.int64)
         self.hint = np.zeros(1, np.int64)
 
@@ -837,6 +856,8 @@ def trace(field, progress=None, cancel=None, seed_lines=None, preset="default", 
     isotropic_share = float(np.mean(state[0] == PROBE_SKIP)) if len(probes) else 1.0
     timings["saturation"] = time.perf_counter() - t0
     timings["probe_rounds"] = rounds
+    timings["seeds_popped"] = int(sat.acc[1])
+    timings["seeds_rejected"] = {name: int(sat.acc[ACC_REJECTED + k]) for k, name in SEED_REJECTIONS.items()}
 
     t0 = time.perf_counter()
     points, offsets, family, stops, origin, arc = sat.to_pseudomesh()

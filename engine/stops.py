@@ -25,8 +25,24 @@ code  name            the end
                       ``length``)
 ====  ==============  ===========================================================================
 
-Rejected seeds (too near a line, isotropic) are not recorded, so they have no code. numba
-kernels use the plain ``int`` constants below (``STOP_DOMAIN`` ...), frozen as globals.
+A seed that makes no line has a :class:`SeedRejection` instead; a pseudo-mesh counts them by
+reason in ``timings["seeds_rejected"]`` ({name: count}), next to ``timings["seeds_popped"]``.
+Counted are the seeds popped from the heap and the separatrix starts, once each, when they are
+dropped (a popped seed whose priority got worse goes back into the heap and is not dropped
+yet); candidates filtered before they enter the heap (isotropic, outside, already covered) are
+not seeds and are not counted, which is why ``isotropic`` is rare:
+
+====  ==============  ===========================================================================
+code  name            the seed
+====  ==============  ===========================================================================
+0     ``outside``     lies outside the domain (also: a separatrix seed with no direction)
+1     ``isotropic``   the anisotropy there is below ``min_anisotropy`` (no direction to follow)
+2     ``too_close``   a same-family line is nearer than ``d_accept`` (the common case)
+3     ``too_short``   its line came out shorter than ``min_line_length`` and was removed
+====  ==============  ===========================================================================
+
+numba kernels use the plain ``int`` constants below (``STOP_DOMAIN``, ``REJECT_OUTSIDE`` ...),
+frozen as globals.
 """
 
 from enum import IntEnum
@@ -58,3 +74,18 @@ STOP_STORE_FULL = int(StopReason.STORE_FULL)
 
 # code -> name, as counted by PseudoMesh.stop_counts and shown by the report
 STOP_REASONS = {int(reason): reason.name.lower() for reason in StopReason}
+
+
+class SeedRejection(IntEnum):
+    OUTSIDE = 0
+    ISOTROPIC = 1
+    TOO_CLOSE = 2
+    TOO_SHORT = 3
+
+
+REJECT_OUTSIDE = int(SeedRejection.OUTSIDE)
+REJECT_ISOTROPIC = int(SeedRejection.ISOTROPIC)
+REJECT_TOO_CLOSE = int(SeedRejection.TOO_CLOSE)
+REJECT_TOO_SHORT = int(SeedRejection.TOO_SHORT)
+N_REJECT = len(SeedRejection)
+SEED_REJECTIONS = {int(reason): reason.name.lower() for reason in SeedRejection}

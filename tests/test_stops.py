@@ -49,3 +49,21 @@ def test_a_separatrix_starts_with_a_seed_end_and_nothing_else_does():
     assert not (pm.stop_reason[sep, 1] == StopReason.SEED_END).any()
     assert set(np.unique(pm.stop_reason)) <= set(STOP_REASONS)
     assert pm.stop_counts()["seed_end"] == int((start == StopReason.SEED_END).sum())
+
+
+def test_rejected_seeds_are_counted_by_reason():
+    """Seeds that make no line have a SeedRejection; trace counts them per reason."""
+    from engine.fields import AnalyticField
+    from engine.stops import SEED_REJECTIONS, SeedRejection
+
+    assert sorted(SEED_REJECTIONS) == [int(r) for r in SeedRejection] == [0, 1, 2, 3]
+    pm = trace(AnalyticField("eq13"), seed=0)
+    rejected = pm.timings["seeds_rejected"]
+    assert set(rejected) == {"outside", "isotropic", "too_close", "too_short"}
+    # most candidates lie within d_accept of a line: the common rejection
+    assert rejected["too_close"] > pm.n_lines and rejected["isotropic"] == 0
+    # each rejection ends a popped seed (or a separatrix start) that made no line
+    assert sum(rejected.values()) + pm.n_lines <= pm.timings["seeds_popped"] + (pm.line_origin == 1).sum()
+    assert sum(rejected.values()) > 0.5 * pm.timings["seeds_popped"]
+    # the counts go into the file's meta (under timings)
+    assert pm.meta()["timings"]["seeds_rejected"] == rejected
