@@ -106,7 +106,7 @@ TRACE_PARAMS = {
         ),
         _P(
             "d_p",
-            0.75,
+            0.7,
             "proximity distance: a line stops nearer than this to a line of its family, metric units",
             lo=0.0,
             lo_open=True,
@@ -127,8 +127,10 @@ TRACE_PARAMS = {
         ),
         _P(
             "d_accept",
-            0.8,
-            "seeds nearer than this to a same-family line are dropped, metric units, in [d_p, d_s]",
+            0.72,
+            "seeds nearer than this to a same-family line are dropped, metric units, in [d_p, d_s] "
+            "(with midgap every gap wider than 2 d_accept gets a line; moved into [d_p, d_s] when only "
+            "those are given)",
             lo=0.0,
             lo_open=True,
             ui_step=1e-3,
@@ -338,6 +340,17 @@ def validate(p):
         raise ParameterError(f"isotropic must be one of {', '.join(ISOTROPIC_MODES)}, got {p['isotropic']!r}")
 
 
+def _follow_distances(p):
+    """A d_accept nobody chose follows d_p and d_s: moved into [d_p, d_s] (the default 0.72 lies
+    there only for the default d_p and d_s; the panel and ``--dp``/``--ds`` set those two alone)."""
+    try:
+        lo, hi, v = float(p["d_p"]), float(p["d_s"]), float(p["d_accept"])
+    except (TypeError, ValueError):
+        return  # validate() names the bad value
+    if lo < hi:
+        p["d_accept"] = min(max(v, lo), hi)
+
+
 def resolve(preset="default", **params):
     """Defaults, then the preset, then explicit parameters (None: not given); validated. Returns a
     dict with every parameter and ``preset``."""
@@ -351,6 +364,8 @@ def resolve(preset="default", **params):
     if unknown:
         raise ParameterError(f"unknown trace parameter(s): {', '.join(sorted(unknown))}")
     out.update({k: v for k, v in params.items() if v is not None})
+    if params.get("d_accept") is None and "d_accept" not in PRESETS[preset]:
+        _follow_distances(out)
     out["preset"] = preset
     validate(out)
     return out

@@ -14,7 +14,9 @@ Algorithm, per family (0 major, 1 minor), all distances metric:
    they are farther than one unit from their family's lines; repeat 2–3 until none is.
 
 With ``midgap`` (the default, not the paper's), a seed that falls in a gap narrower than two
-units is moved to the middle of the gap, so spacing stays inside [d_p, 2·d_accept].
+units is moved to the middle of the gap and traced if it is then at least ``d_accept`` from both
+sides: every gap wider than 2·d_accept gets a line, so spacing stays inside [d_p, 2·d_accept]
+(with the defaults 0.7 and 0.72: about [1/√2, √2]).
 
 Everything heavy is in numba kernels (engine.integrate, and below); Python only orchestrates,
 grows arrays, reports progress and checks for cancellation between batches of lines.
@@ -194,12 +196,44 @@ def _march_normal(fd, x, y, nx, ny, dist, hint):
 
 
 @njit_inner
+def _near_radius(prm):
+    """Metric radius within which a line rejects a seed outright: d_accept, or with ``midgap``
+    2·d_accept − d_s (a seed d_s from one line and that near the other sits in a gap narrower
+    than 2·d_accept: too narrow even once centred)."""
+    d_accept = prm[P_D_ACCEPT]
+    if prm[P_MIDGAP] > 0.0:
+        return max(min(d_accept, 2.0 * d_accept - prm[P_DS]), 0.0)
+    return d_accept
+
+
+@njit_inner
+def _in_gap(prm, dp, dm):
+    """With ``midgap``: is a seed whose nearest lines are dp and dm away (one per side) in a gap
+    narrower than 2·d_s, which it should be moved to the middle of?"""
+    ds = prm[P_DS]
+    return prm[P_MIDGAP] > 0.0 and min(dp, dm) < ds and max(dp, dm) < DIST_CAP and dp + dm < 2.0 * ds
+
+
+@njit_inner
+def _seed_key(prm, dp, dm, dmin):
+    """Heap key |d − 1| of a seed (smaller first), or −1 if the seed can never be traced: d is
+    the distance to the nearest line, or the half-gap for a seed that will be centred, which
+    must then be ≥ d_accept."""
+    d_accept = prm[P_D_ACCEPT]
+    if _in_gap(prm, dp, dm):
+        half = 0.5 * (dp + dm)
+        return abs(half - 1.0) if half >= d_accept else -1.0
+    return abs(min(dmin, DIST_CAP) - 1.0) if dmin >= d_accept else -1.0
+
+
+@njit_inner
 def _add_line_seeds(fd, prm, store, heap, first, last, family, buf, hint):
-    """Seed candidates at d_s on both sides of items first..last-1 of a new line."""
+    """Seed candidates at d_s on both sides of items first..last-1 of a new line (those that
+    :func:`_seed_key` does not rule out)."""
     item_xy, item_line, item_arc, item_dir = store.tree.item_xy, store.item_line, store.item_arc, store.item_dir
     stride = prm[P_SEED_STRIDE]
     ds = prm[P_DS]
-    d_accept = prm[P_D_ACCEPT]
+    near = _near_radius(prm)
     cos_par = prm[P_COS_PAR]
     max_step = prm[P_MAX_STEP]
     min_aniso = prm[P_MIN_ANISO]
@@ -220,13 +254,56 @@ def _add_line_seeds(fd, prm, store, heap, first, last, family, buf, hint):
             if aniso < min_aniso:
                 continue
             dp, dm, dmin, buf = _distances_at(
-                fd, store, family, sx, sy, dx, dy, m11, m12, m22, d_accept, max_step, cos_par, buf
+                fd, store, family, sx, sy, dx, dy, m11, m12, m22, near, max_step, cos_par, buf
             )
-            if dmin < d_accept:
+            if dmin < near:
                 continue
-            if not heap_push(heap, abs(dmin - 1.0), sx, sy, family):
+            key = _seed_key(prm, dp, dm, dmin)
+            if key < 0.0:
+                continue
+            if not heap_push(heap, key, sx, sy, family):
                 return buf
     return buf
+
+
+@njit_inner
+def _settle_seed(fd, prm, store, family, x, y, buf, hint):
+    """Where a popped seed at (x, y) is traced from, if anywhere.
+
+    Returns (rejection, x, y, dx, dy, dmin, buf): ``rejection`` an engine.stops.SeedRejection
+    code, or −1 when the seed is traced from (x, y) along (dx, dy) with its nearest same-family
+    line ``dmin`` metric units away (≥ d_accept). With ``midgap``, a seed in a gap narrower than
+    2·d_s moves to the middle of the gap first, so every gap of at least 2·d_accept gets a line.
+    """
+    d_accept = prm[P_D_ACCEPT]
+    cos_par = prm[P_COS_PAR]
+    max_step = prm[P_MAX_STEP]
+    min_aniso = prm[P_MIN_ANISO]
+    near = _near_radius(prm)
+    ok, dx, dy, aniso, m11, m12, m22 = _seed_direction(fd, family, x, y, hint)
+    if not ok:
+        return REJECT_OUTSIDE, x, y, dx, dy, 0.0, buf
+    if aniso < min_aniso:
+        return REJECT_ISOTROPIC, x, y, dx, dy, 0.0, buf
+    dp, dm, dmin, buf = _distances_at(fd, store, family, x, y, dx, dy, m11, m12, m22, near, max_step, cos_par, buf)
+    if dmin < near:
+        return REJECT_TOO_CLOSE, x, y, dx, dy, dmin, buf
+    if not _in_gap(prm, dp, dm):
+        return (REJECT_TOO_CLOSE if dmin < d_accept else -1), x, y, dx, dy, dmin, buf
+    if dp + dm < 2.0 * d_accept:
+        return REJECT_TOO_CLOSE, x, y, dx, dy, dmin, buf
+    shift = 0.5 * (dp - dm)
+    nx, ny = -dy, dx
+    ln = metric_norm(m11, m12, m22, nx, ny)
+    x += shift * nx / ln
+    y += shift * ny / ln
+    ok, dx, dy, aniso, m11, m12, m22 = _seed_direction(fd, family, x, y, hint)
+    if not ok:
+        return REJECT_OUTSIDE, x, y, dx, dy, 0.0, buf
+    if aniso < min_aniso:
+        return REJECT_ISOTROPIC, x, y, dx, dy, 0.0, buf
+    dp, dm, dmin, buf = _distances_at(fd, store, family, x, y, dx, dy, m11, m12, m22, d_accept, max_step, cos_par, buf)
+    return (REJECT_TOO_CLOSE if dmin < d_accept else -1), x, y, dx, dy, dmin, buf
 
 
 @njit_inner
@@ -289,13 +366,7 @@ def saturate(fd, prm, stores, heap, lines, acc, max_lines, buf, hint):
     store/heap/lines arrays need to grow (2). ``stores`` = (major store, minor store);
     ``acc`` = [metric length traced, seeds popped, then seeds rejected per engine.stops.SeedRejection]."""
     max_pts = int(prm[P_MAX_PTS])
-    cos_par = prm[P_COS_PAR]
-    max_step = prm[P_MAX_STEP]
-    d_accept = prm[P_D_ACCEPT]
-    ds = prm[P_DS]
-    min_aniso = prm[P_MIN_ANISO]
     min_len = prm[P_MIN_LEN]
-    midgap = prm[P_MIDGAP] > 0.0
     done = 0
     hcnt = heap.count
     while hcnt[0] > 0:
@@ -313,33 +384,10 @@ def saturate(fd, prm, stores, heap, lines, acc, max_lines, buf, hint):
         key, x, y, family = heap_pop(heap)
         store = stores[family]
         acc[1] += 1.0
-        ok, dx, dy, aniso, m11, m12, m22 = _seed_direction(fd, family, x, y, hint)
-        if not ok or aniso < min_aniso:
-            acc[ACC_REJECTED + (REJECT_OUTSIDE if not ok else REJECT_ISOTROPIC)] += 1.0
+        rejection, x, y, dx, dy, dmin, buf = _settle_seed(fd, prm, store, family, x, y, buf, hint)
+        if rejection >= 0:
+            acc[ACC_REJECTED + rejection] += 1.0
             continue
-        dp, dm, dmin, buf = _distances_at(
-            fd, store, family, x, y, dx, dy, m11, m12, m22, d_accept, max_step, cos_par, buf
-        )
-        if dmin < d_accept:
-            acc[ACC_REJECTED + REJECT_TOO_CLOSE] += 1.0
-            continue
-        if midgap and min(dp, dm) < ds and max(dp, dm) < DIST_CAP and dp + dm < 2.0 * ds:
-            # a gap narrower than two units on one side: trace in the middle of the gap
-            shift = 0.5 * (dp - dm)
-            nx, ny = -dy, dx
-            ln = metric_norm(m11, m12, m22, nx, ny)
-            x += shift * nx / ln
-            y += shift * ny / ln
-            ok, dx, dy, aniso, m11, m12, m22 = _seed_direction(fd, family, x, y, hint)
-            if not ok or aniso < min_aniso:
-                acc[ACC_REJECTED + (REJECT_OUTSIDE if not ok else REJECT_ISOTROPIC)] += 1.0
-                continue
-            dp, dm, dmin, buf = _distances_at(
-                fd, store, family, x, y, dx, dy, m11, m12, m22, d_accept, max_step, cos_par, buf
-            )
-            if dmin < d_accept:
-                acc[ACC_REJECTED + REJECT_TOO_CLOSE] += 1.0
-                continue
         newkey = abs(min(dmin, DIST_CAP) - 1.0)
         if newkey > key + 1e-12 and hcnt[0] > 0 and newkey > heap_top_key(heap):
             heap_push(heap, newkey, x, y, family)

@@ -42,7 +42,7 @@ def sources():
         "eq12": lambda: AnalyticField("eq12"),
         "eq13": lambda: AnalyticField("eq13"),
         "mmg": lambda: cli_field(
-            [str(data / "mmg_naca_supersonic" / "naca-multiSols.mesh"), "--hessian-of", "norm(f1)/f4"]
+            [str(data / "mmg_naca_supersonic" / "naca-multiSols.mesh"), "--hessian-of", "norm(f1)/f4", "--domain", "f6"]
         ),
         "su2": lambda: cli_field(
             [str(data / "su2_naca0012_transonic" / "mesh_NACA0012_inv.su2"), "--hessian-of", "mach"]

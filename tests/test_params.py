@@ -58,6 +58,17 @@ def test_cross_checks():
         resolve(d_accept=0.5)
     resolve(d_accept=DEFAULTS["d_p"])
     resolve(d_accept=DEFAULTS["d_s"])
+    with pytest.raises(ParameterError, match="d_accept must lie in"):
+        resolve(d_p=0.9, d_accept=0.8)  # a d_accept the caller chose is checked, never moved
+
+
+def test_d_accept_follows_distances():
+    """Only d_p / d_s given (the panel, --dp / --ds): the default d_accept moves into [d_p, d_s]."""
+    assert resolve()["d_accept"] == DEFAULTS["d_accept"]
+    assert resolve(d_p=0.9)["d_accept"] == 0.9
+    assert resolve(d_p=0.3, d_s=0.5)["d_accept"] == 0.5
+    assert resolve(d_p=0.6, d_s=1.3)["d_accept"] == DEFAULTS["d_accept"]
+    assert resolve(preset="paper", d_p=0.6, d_s=1.3)["d_accept"] == pytest.approx(2**-0.5)
 
 
 def test_theta_p_zero_is_refused_and_the_panel_cannot_offer_it():
