@@ -268,14 +268,15 @@ def _boundary_edges(tris):
     return e[cnt[inv] == 1]
 
 
-def _adjacency(tris, n):
-    e = np.concatenate([tris[:, [0, 1]], tris[:, [1, 2]], tris[:, [2, 0]]])
-    e = np.concatenate([e, e[:, ::-1]])
-    key = np.unique(e[:, 0].astype(np.int64) * n + e[:, 1])
-    src, dst = key // n, key % n
+def _adjacency(indptr, indices):
+    """(ptr, adj) CSR of the mesh's vertex neighbours: the Laplacian's pattern without its
+    diagonal (every mesh edge is an off-diagonal entry, whatever its cotangent weight)."""
+    n = len(indptr) - 1
+    row = np.repeat(np.arange(n), np.diff(indptr))
+    off = indices != row
     ptr = np.zeros(n + 1, np.int64)
-    np.add.at(ptr, src + 1, 1)
-    return np.cumsum(ptr), dst.astype(np.int64)
+    np.cumsum(np.bincount(row[off], minlength=n), out=ptr[1:])
+    return ptr, np.ascontiguousarray(indices[off], np.int64)
 
 
 class CrossField:
@@ -325,7 +326,7 @@ class CrossField:
             [0.0, 1.0]
         )
         # boundary: tangent crosses averaged per node
-        be = _boundary_edges(self.triangles)
+        be = self.boundary_edges = _boundary_edges(self.triangles)
         bu = np.zeros((n, 2))
         if len(be):
             d = self.vertices[be[:, 1]] - self.vertices[be[:, 0]]
@@ -362,7 +363,7 @@ class CrossField:
         fixed = alpha >= 0.5 * alpha1
         agree = c[:, 0] * np.cos(2 * phi) + c[:, 1] * np.sin(2 * phi)
         c[fixed & (agree < 0)] *= -1.0
-        ptr, adj = _adjacency(self.triangles, n)
+        ptr, adj = _adjacency(indptr, indices)
         _choose_signs(ptr, adj, alpha, fixed, c)
         self.line = c
         self.seconds = time.perf_counter() - t0
@@ -378,27 +379,32 @@ class CrossField:
             wind += (d + np.pi) % (2 * np.pi) - np.pi
         k = np.rint(wind / (2 * np.pi)).astype(int)
         sel = np.flatnonzero(k != 0)
-        pts = np.empty((len(sel), 2))
-        for n_, tri in enumerate(sel):
-            i0, i1, i2 = t[tri]
-            u0, u1, u2 = self.u[i0], self.u[i1], self.u[i2]
-            A = np.array([[u1[0] - u0[0], u2[0] - u0[0]], [u1[1] - u0[1], u2[1] - u0[1]]])
-            try:
-                l1, l2 = np.linalg.solve(A, -u0)
-            except np.linalg.LinAlgError:
-                l1 = l2 = 1.0 / 3.0
-            if not (l1 >= -1e-9 and l2 >= -1e-9 and l1 + l2 <= 1 + 1e-9):
-                l1 = l2 = 1.0 / 3.0
-            v = self.vertices
-            pts[n_] = v[i0] + l1 * (v[i1] - v[i0]) + l2 * (v[i2] - v[i0])
+        i0, i1, i2 = t[sel, 0], t[sel, 1], t[sel, 2]
+        u0 = self.u[i0]
+        a, b = self.u[i1] - u0, self.u[i2] - u0  # u(l1, l2) = u0 + l1 a + l2 b = 0
+        det = a[:, 0] * b[:, 1] - b[:, 0] * a[:, 1]
+        safe = np.where(det != 0.0, det, 1.0)
+        l1 = (-u0[:, 0] * b[:, 1] + b[:, 0] * u0[:, 1]) / safe
+        l2 = (-a[:, 0] * u0[:, 1] + u0[:, 0] * a[:, 1]) / safe
+        inside = (det != 0.0) & (l1 >= -1e-9) & (l2 >= -1e-9) & (l1 + l2 <= 1 + 1e-9)
+        l1 = np.where(inside, l1, 1.0 / 3.0)[:, None]
+        l2 = np.where(inside, l2, 1.0 / 3.0)[:, None]
+        v = self.vertices
+        pts = v[i0] + l1 * (v[i1] - v[i0]) + l2 * (v[i2] - v[i0])
         valence = np.where(k[sel] > 0, 3, 5).astype(np.int8)
         return pts, valence, sel
 
     def seam_edges(self):
-        """Number of support edges across which the line field flips sign (c_i·c_j < 0)."""
-        e = np.concatenate([self.triangles[:, [0, 1]], self.triangles[:, [1, 2]], self.triangles[:, [2, 0]]])
-        e = np.unique(np.sort(e, axis=1), axis=0)
-        return int(((self.line[e[:, 0]] * self.line[e[:, 1]]).sum(1) < 0).sum())
+        """Number of support edges across which the line field flips sign (c_i·c_j < 0): the
+        flipped triangle sides, where an interior edge is the side of two triangles and a
+        boundary edge of one."""
+        c, t, b = self.line, self.triangles, self.boundary_edges
+
+        def flips(i, j):
+            return int(((c[i] * c[j]).sum(1) < 0).sum())
+
+        sides = sum(flips(t[:, k], t[:, (k + 1) % 3]) for k in range(3))
+        return (sides + flips(b[:, 0], b[:, 1])) // 2
 
 
 def cross_field(field, alpha1=FILL_ALPHA1):
@@ -472,28 +478,28 @@ def singularity_seeds(filled, points, valence, samples=96):
     3 at valence 3, 5 at valence 5) start one outward half-line each, of the family whose
     direction of M' that is."""
     rows = []
+    points = np.asarray(points, np.float64).reshape(-1, 2)
     psi = np.linspace(0.0, 2 * np.pi, samples, endpoint=False)
     cp, sp = np.cos(psi), np.sin(psi)
-    for (x, y), _v in zip(points, valence):
-        m = filled.source_field.metric(np.array([[x, y]]))[0]
-        if not np.isfinite(m).all():
-            continue
-        rho = 0.5 / math.sqrt(0.5 * (m[0] + m[2]))
-        ring = np.column_stack([x + rho * cp, y + rho * sp])
-        mm = filled.metric(ring)
-        ok = np.isfinite(mm).all(axis=1)
-        th = major_angle(mm)
+    m = filled.source_field.metric(points) if len(points) else np.zeros((0, 3))
+    good = np.isfinite(m).all(axis=1)
+    points, m = points[good], m[good]
+    rho = 0.5 / np.sqrt(0.5 * (m[:, 0] + m[:, 2]))
+    rings = np.stack([points[:, :1] + rho[:, None] * cp, points[:, 1:] + rho[:, None] * sp], axis=-1)
+    mm = filled.metric(rings.reshape(-1, 2)).reshape(len(points), samples, 3) if len(points) else None
+    nxt = np.roll(np.arange(samples), -1)
+    for (x, y), r, ring_m in zip(points, rho, mm if mm is not None else ()):
+        ok = np.isfinite(ring_m).all(axis=1)
+        th = major_angle(ring_m)
         f = np.sin(4 * (th - psi))
         g = np.cos(4 * (th - psi))
-        nxt = np.roll(np.arange(samples), -1)
         cross = ok & ok[nxt] & (np.sign(f) != np.sign(f[nxt])) & (g > 0) & (g[nxt] > 0)
         for k in np.flatnonzero(cross):
             w = f[k] / (f[k] - f[nxt[k]])
             ang = psi[k] + w * (2 * np.pi / samples)
             d = np.array([math.cos(ang), math.sin(ang)])
             fam = 0 if abs(math.cos(th[k] - psi[k])) >= abs(math.sin(th[k] - psi[k])) else 1
-            px, py = x + rho * d[0], y + rho * d[1]
-            rows.append((px, py, fam, d[0], d[1]))
+            rows.append((x + r * d[0], y + r * d[1], fam, d[0], d[1]))
     return np.array(rows, np.float64).reshape(-1, 5)
 
 

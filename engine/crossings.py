@@ -114,12 +114,16 @@ def _segment_crossing(ax, ay, dx, dy, bx, by, ex, ey):
 
 
 @njit
-def _family_crossings_kernel(ix, segs, tol):
+def _family_crossings_kernel(ix, slot_of_seg, slot_box, segs, tol):
     """Every crossing of two same-family segments (see the module docstring).
 
     ``ix`` = (tree, seg_of_item, radius, family, shift, bbox) of an
-    :class:`engine.quality.SegmentIndex` over ``segs``; ``tol`` in parameter units.
-    Returns (xy (n, 2), seg_a (n,), seg_b (n,)) with seg_a < seg_b.
+    :class:`engine.quality.SegmentIndex` over ``segs``, ``slot_of_seg`` and ``slot_box`` its
+    per-segment slot and per-slot midpoint boxes; ``tol`` in parameter units. Each segment
+    queries only the slots of its own length class and longer (a pair is found from its
+    shorter segment; within one class, from its lower-numbered one) and skips the slots whose
+    midpoints lie outside its grown box. Returns (xy (n, 2), seg_a (n,), seg_b (n,)) with
+    seg_a < seg_b, sorted by (seg_a, seg_b); xy is computed on seg_a.
     """
     tree, seg_of_item, slot_radius, slot_family, shift, bbox = ix
     points = segs.points
@@ -128,25 +132,33 @@ def _family_crossings_kernel(ix, segs, tol):
     pair = np.empty((64, 2), np.int64)
     n_out = 0
     for j in range(segs.start.shape[0]):
+        sj = slot_of_seg[j]
+        if sj < 0:
+            continue  # zero length: crosses nothing
         k = segs.start[j]
-        ax, ay = points[k, 0], points[k, 1]
-        dx, dy = points[k + 1, 0] - ax, points[k + 1, 1] - ay
-        x0, x1 = min(ax, ax + dx), max(ax, ax + dx)
-        y0, y1 = min(ay, ay + dy), max(ay, ay + dy)
+        px, py = points[k, 0], points[k, 1]
+        qx, qy = points[k + 1, 0], points[k + 1, 1]
+        x0, x1 = min(px, qx), max(px, qx)
+        y0, y1 = min(py, qy), max(py, qy)
         for t in range(slot_radius.shape[0]):
-            if slot_family[t] != segs.family[j]:
-                continue
             r = slot_radius[t]
+            if slot_family[t] != segs.family[j] or r < slot_radius[sj]:
+                continue
+            if x0 - r > slot_box[t, 2] or x1 + r < slot_box[t, 0] or y0 - r > slot_box[t, 3] or y1 + r < slot_box[t, 1]:
+                continue
             n, buf = _query_slot(tree, bbox, shift, t, x0 - r, y0 - r, x1 + r, y1 + r, buf)
             for q in range(n):
                 m = seg_of_item[buf[q]]
-                if m <= j or _neighbours(segs, j, m):
+                if m == j or (t == sj and m < j) or _neighbours(segs, j, m):
                     continue
-                km = segs.start[m]
-                bx, by = points[km, 0], points[km, 1]
-                ex, ey = points[km + 1, 0] - bx, points[km + 1, 1] - by
+                a, b = min(j, m), max(j, m)
+                ka, kb = segs.start[a], segs.start[b]
+                ax, ay = points[ka, 0], points[ka, 1]
+                dx, dy = points[ka + 1, 0] - ax, points[ka + 1, 1] - ay
+                bx, by = points[kb, 0], points[kb, 1]
+                ex, ey = points[kb + 1, 0] - bx, points[kb + 1, 1] - by
                 kind, s, u = _segment_crossing(ax, ay, dx, dy, bx, by, ex, ey)
-                if kind == 0 or _at_line_end(segs, j, s, tol) or _at_line_end(segs, m, u, tol):
+                if kind == 0 or _at_line_end(segs, a, s, tol) or _at_line_end(segs, b, u, tol):
                     continue
                 if n_out == out.shape[0]:
                     grown = np.empty((2 * n_out, 2))
@@ -157,10 +169,11 @@ def _family_crossings_kernel(ix, segs, tol):
                     pair = gp
                 out[n_out, 0] = ax + s * dx
                 out[n_out, 1] = ay + s * dy
-                pair[n_out, 0] = j
-                pair[n_out, 1] = m
+                pair[n_out, 0] = a
+                pair[n_out, 1] = b
                 n_out += 1
-    return out[:n_out].copy(), pair[:n_out, 0].copy(), pair[:n_out, 1].copy()
+    order = np.argsort(pair[:n_out, 0] * segs.start.shape[0] + pair[:n_out, 1])
+    return out[order].copy(), pair[order, 0].copy(), pair[order, 1].copy()
 
 
 def family_crossings(pm, segs=None, index=None, tol=TOUCH_TOL):
@@ -175,7 +188,7 @@ def family_crossings(pm, segs=None, index=None, tol=TOUCH_TOL):
         return FamilyCrossings(np.zeros((0, 2)), z, z, np.zeros(0, np.bool_))
     if index is None:
         index = SegmentIndex(segs.points, segs.start, segs.family, _union_bbox(pm.bbox, pm.bbox, segs.points))
-    xy, a, b = _family_crossings_kernel(index.arrays(), segs, float(tol))
+    xy, a, b = _family_crossings_kernel(index.arrays(), index.slot_of_seg, index.slot_box, segs, float(tol))
     return FamilyCrossings(xy, a, b, segs.line[a] == segs.line[b])
 
 

@@ -28,6 +28,49 @@ def test_two_crossing_lines_of_one_family():
     assert np.allclose(fc.xy, [[0.5, 0.5]])  # at a vertex of the first line: counted once
 
 
+def test_random_multiscale_lines_match_brute_force():
+    """Random walks whose steps range over four orders of magnitude (the index's length classes
+    and the per-class query pruning): the same crossings as a test of every segment pair."""
+    from engine.crossings import line_segments
+
+    rng = np.random.default_rng(7)
+    lines, fams = [], []
+    for i in range(60):
+        step = 10.0 ** rng.uniform(-4, 0) * 0.05
+        p0 = rng.uniform(0.2, 0.8, 2)
+        ang = np.cumsum(rng.normal(0, 0.6, 30)) + rng.uniform(0, 2 * np.pi)
+        pts = p0 + np.cumsum(step * np.column_stack([np.cos(ang), np.sin(ang)]), axis=0)
+        lines.append(np.vstack([p0, pts]))
+        fams.append(i % 2)
+    pm = make_pm(lines, fams, box=(-1.0, -1.0, 2.0, 2.0))
+    segs = line_segments(pm)
+    fc = family_crossings(pm)
+    got = set(zip(fc.seg_a.tolist(), fc.seg_b.tolist()))
+    want = set()
+    P = segs.points
+    for a in range(len(segs.start)):
+        for b in range(a + 1, len(segs.start)):
+            if segs.family[a] != segs.family[b]:
+                continue
+            if segs.line[a] == segs.line[b] and abs(segs.rank[a] - segs.rank[b]) <= 1:
+                continue
+            ka, kb = segs.start[a], segs.start[b]
+            d, e, w = P[ka + 1] - P[ka], P[kb + 1] - P[kb], P[kb] - P[ka]
+            den = d[0] * e[1] - d[1] * e[0]
+            if den == 0.0:
+                continue  # random walks: no collinear pairs
+            s_, u_ = (w[0] * e[1] - w[1] * e[0]) / den, (w[0] * d[1] - w[1] * d[0]) / den
+            if not (0.0 <= s_ < 1.0 and 0.0 <= u_ < 1.0):
+                continue
+            n_a, n_b = segs.n_seg[segs.line[a]] - 1, segs.n_seg[segs.line[b]] - 1
+            at_end = (segs.rank[a] == 0 and s_ <= 1e-6) or (segs.rank[a] == n_a and s_ >= 1 - 1e-6)
+            at_end |= (segs.rank[b] == 0 and u_ <= 1e-6) or (segs.rank[b] == n_b and u_ >= 1 - 1e-6)
+            if not at_end:
+                want.add((a, b))
+    assert len(want) > 20 and got == want
+    assert list(zip(fc.seg_a, fc.seg_b)) == sorted(got)
+
+
 def test_lines_of_different_families_may_cross():
     pm = make_pm([[(0.1, 0.1), (0.9, 0.9)], [(0.1, 0.9), (0.9, 0.1)]], [0, 1])
     assert count(pm) == (0, 0)

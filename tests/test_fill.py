@@ -150,6 +150,23 @@ def test_isotropic_disc_has_four_valence3_singularities():
     assert st["coverage"]["major"] >= 0.97 and st["coverage"]["minor"] >= 0.97
 
 
+def test_seams_and_singularities_match_the_direct_count():
+    """CrossField.seam_edges (triangle sides, no edge list) and singularities (closed-form zero)
+    against the direct count over the unique edges and a per-triangle linear solve."""
+    pts, tris = _disc_mesh(rings=12)
+    tens = np.tile([4.0, 0.0, 4.0], (len(pts), 1))
+    cf = CrossField(pts, tris, tens)
+    e = np.unique(np.sort(np.concatenate([tris[:, [0, 1]], tris[:, [1, 2]], tris[:, [2, 0]]]), axis=1), axis=0)
+    direct = int(((cf.line[e[:, 0]] * cf.line[e[:, 1]]).sum(1) < 0).sum())
+    assert direct > 0 and cf.seam_edges() == direct
+    sp, _, sel = cf.singularities()
+    for p, tri in zip(sp, sel):
+        u0, u1, u2 = cf.u[tris[tri]]
+        l1, l2 = np.linalg.solve(np.column_stack([u1 - u0, u2 - u0]), -u0)
+        v0, v1, v2 = pts[tris[tri]]
+        assert np.allclose(p, v0 + l1 * (v1 - v0) + l2 * (v2 - v0), atol=1e-12)
+
+
 def test_no_isotropic_region_no_change():
     field = AnalyticField("eq13")
     a = trace(field)
