@@ -218,7 +218,12 @@ def fig9(opts):
 
     The paper's point: the raw Hessian metric is isotropic (clamped at h_max) upstream of the bow
     shock, so its pseudo-mesh is blank there, and smoothing spreads enough anisotropy for lines
-    to appear. The third panel is this project's answer to the same problem."""
+    to appear. The third panel is this project's answer to the same problem.
+
+    On this data (M ≈ 1.5 at 0°) the smoothed panel stays nearly empty upwind: the region is
+    isotropic at h_max = 1.98 chords (0.14 unit cells in x ∈ [−0.9, −0.35], |y| < 0.5), and 10
+    iterations carry anisotropy ≥ 1e-3 only three mesh edges (≈ 0.12 chords) upwind of the
+    shock; 100 iterations reach all of it (measurements: docs/figures/README.md)."""
     ss = opts["size_scale"]
     fig = new_figure(9, opts)
     w = WINDOWS["mmg"]
