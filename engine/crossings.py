@@ -24,6 +24,7 @@ import numpy as np
 
 from ._jit import njit, njit_inner
 from .quality import SegmentIndex, _query_slot, _union_bbox
+from .spatial import SpatialIndex, leaves_meeting, node_extents
 
 TOUCH_TOL = 1e-6  # parameter units along a segment: closer to a line's end = a touch
 
@@ -113,83 +114,119 @@ def _segment_crossing(ax, ay, dx, dy, bx, by, ex, ey):
     return 0, s, u
 
 
-@njit
-def _family_crossings_kernel(ix, slot_of_seg, slot_box, segs, tol):
-    """Every crossing of two same-family segments (see the module docstring).
+#: One family's segments in a quadtree of their midpoints (:mod:`engine.spatial`): ``tree``,
+#: ``ext`` (per node, the union of its segments' bounding boxes, :func:`engine.spatial.node_extents`)
+#: and ``seg_of_item`` (item id → segment number). Zero-length segments are left out.
+FamilySegments = namedtuple("FamilySegments", "tree ext seg_of_item")
 
-    ``ix`` = (tree, seg_of_item, radius, family, shift, bbox) of an
-    :class:`engine.quality.SegmentIndex` over ``segs``, ``slot_of_seg`` and ``slot_box`` its
-    per-segment slot and per-slot midpoint boxes; ``tol`` in parameter units. Each segment
-    queries only the slots of its own length class and longer (a pair is found from its
-    shorter segment; within one class, from its lower-numbered one) and skips the slots whose
-    midpoints lie outside its grown box. Returns (xy (n, 2), seg_a (n,), seg_b (n,)) with
-    seg_a < seg_b, sorted by (seg_a, seg_b); xy is computed on seg_a.
-    """
-    tree, seg_of_item, slot_radius, slot_family, shift, bbox = ix
+
+def _segment_boxes(segs):
+    """Bounding box (x0, y0, x1, y1) of every segment, Euclidean; (inf, inf, −inf, −inf) for a
+    zero-length one (it crosses nothing)."""
+    a = segs.points[segs.start]
+    b = segs.points[segs.start + 1]
+    box = np.empty((len(segs.start), 4))
+    np.minimum(a, b, out=box[:, :2])
+    np.maximum(a, b, out=box[:, 2:])
+    box[~(a != b).any(axis=1)] = (np.inf, np.inf, -np.inf, -np.inf)
+    return box
+
+
+def _family_segments(segs, box, family):
+    """:class:`FamilySegments` of one family (0 major, 1 minor)."""
+    sel = np.flatnonzero((segs.family == family) & (box[:, 0] <= box[:, 2]))
+    mid = 0.5 * (box[sel, :2] + box[sel, 2:])
+    lo = segs.points.min(axis=0) if len(segs.points) else np.zeros(2)
+    hi = segs.points.max(axis=0) if len(segs.points) else np.ones(2)
+    index = SpatialIndex((lo[0], lo[1], hi[0], hi[1]), item_capacity=len(sel) + 1)
+    ids = index.insert(mid)  # item ids 0, 1, ... in the order of ``sel``
+    return FamilySegments(
+        index.tree, node_extents(index.tree, np.ascontiguousarray(box[sel][np.argsort(ids)])), sel[np.argsort(ids)]
+    )
+
+
+@njit_inner
+def _pair_crossing(segs, a, b, tol):
+    """Whether segments a < b of one family cross (see the module docstring): (found, x, y),
+    the point computed on a."""
     points = segs.points
-    buf = np.empty(256, np.int64)
+    if _neighbours(segs, a, b):
+        return False, 0.0, 0.0
+    ka, kb = segs.start[a], segs.start[b]
+    ax, ay = points[ka, 0], points[ka, 1]
+    dx, dy = points[ka + 1, 0] - ax, points[ka + 1, 1] - ay
+    bx, by = points[kb, 0], points[kb, 1]
+    ex, ey = points[kb + 1, 0] - bx, points[kb + 1, 1] - by
+    kind, s, u = _segment_crossing(ax, ay, dx, dy, bx, by, ex, ey)
+    if kind == 0 or _at_line_end(segs, a, s, tol) or _at_line_end(segs, b, u, tol):
+        return False, 0.0, 0.0
+    return True, ax + s * dx, ay + s * dy
+
+
+@njit
+def _family_crossings_kernel(fs, box, segs, tol):
+    """Every crossing of two segments of one family (:class:`FamilySegments` ``fs``; ``box``
+    from :func:`_segment_boxes`; ``tol`` in parameter units). Leaf by leaf: the leaves whose
+    extent meets the leaf's are found once, then each of the leaf's segments is tested against
+    their segments whose boxes meet its own (a pair once, from its lower-numbered segment).
+    Returns (xy (n, 2), seg_a (n,), seg_b (n,)), seg_a < seg_b, unsorted."""
+    tree, ext, seg_of_item = fs
+    node_child, node_head, item_next = tree.node_child, tree.node_head, tree.item_next
     out = np.empty((64, 2))
     pair = np.empty((64, 2), np.int64)
     n_out = 0
-    for j in range(segs.start.shape[0]):
-        sj = slot_of_seg[j]
-        if sj < 0:
-            continue  # zero length: crosses nothing
-        k = segs.start[j]
-        px, py = points[k, 0], points[k, 1]
-        qx, qy = points[k + 1, 0], points[k + 1, 1]
-        x0, x1 = min(px, qx), max(px, qx)
-        y0, y1 = min(py, qy), max(py, qy)
-        for t in range(slot_radius.shape[0]):
-            r = slot_radius[t]
-            if slot_family[t] != segs.family[j] or r < slot_radius[sj]:
-                continue
-            if x0 - r > slot_box[t, 2] or x1 + r < slot_box[t, 0] or y0 - r > slot_box[t, 3] or y1 + r < slot_box[t, 1]:
-                continue
-            n, buf = _query_slot(tree, bbox, shift, t, x0 - r, y0 - r, x1 + r, y1 + r, buf)
-            for q in range(n):
-                m = seg_of_item[buf[q]]
-                if m == j or (t == sj and m < j) or _neighbours(segs, j, m):
+    leaves = np.empty(64, np.int64)
+    for leaf in range(tree.counts[0]):
+        if node_child[leaf] >= 0 or node_head[leaf] < 0:
+            continue
+        nl, leaves = leaves_meeting(tree, ext, ext[leaf, 0], ext[leaf, 1], ext[leaf, 2], ext[leaf, 3], leaves)
+        it_j = node_head[leaf]
+        while it_j >= 0:
+            j = seg_of_item[it_j]
+            it_j = item_next[it_j]
+            x0, y0, x1, y1 = box[j, 0], box[j, 1], box[j, 2], box[j, 3]
+            for k in range(nl):
+                node = leaves[k]
+                if ext[node, 0] > x1 or ext[node, 1] > y1 or ext[node, 2] < x0 or ext[node, 3] < y0:
                     continue
-                a, b = min(j, m), max(j, m)
-                ka, kb = segs.start[a], segs.start[b]
-                ax, ay = points[ka, 0], points[ka, 1]
-                dx, dy = points[ka + 1, 0] - ax, points[ka + 1, 1] - ay
-                bx, by = points[kb, 0], points[kb, 1]
-                ex, ey = points[kb + 1, 0] - bx, points[kb + 1, 1] - by
-                kind, s, u = _segment_crossing(ax, ay, dx, dy, bx, by, ex, ey)
-                if kind == 0 or _at_line_end(segs, a, s, tol) or _at_line_end(segs, b, u, tol):
-                    continue
-                if n_out == out.shape[0]:
-                    grown = np.empty((2 * n_out, 2))
-                    grown[:n_out] = out[:n_out]
-                    out = grown
-                    gp = np.empty((2 * n_out, 2), np.int64)
-                    gp[:n_out] = pair[:n_out]
-                    pair = gp
-                out[n_out, 0] = ax + s * dx
-                out[n_out, 1] = ay + s * dy
-                pair[n_out, 0] = a
-                pair[n_out, 1] = b
-                n_out += 1
-    order = np.argsort(pair[:n_out, 0] * segs.start.shape[0] + pair[:n_out, 1])
-    return out[order].copy(), pair[order, 0].copy(), pair[order, 1].copy()
+                it = node_head[node]
+                while it >= 0:
+                    m = seg_of_item[it]
+                    it = item_next[it]
+                    if m <= j or box[m, 0] > x1 or box[m, 1] > y1 or box[m, 2] < x0 or box[m, 3] < y0:
+                        continue
+                    found, cx, cy = _pair_crossing(segs, j, m, tol)
+                    if not found:
+                        continue
+                    if n_out == out.shape[0]:
+                        grown = np.empty((2 * n_out, 2))
+                        grown[:n_out] = out[:n_out]
+                        out = grown
+                        gp = np.empty((2 * n_out, 2), np.int64)
+                        gp[:n_out] = pair[:n_out]
+                        pair = gp
+                    out[n_out, 0], out[n_out, 1] = cx, cy
+                    pair[n_out, 0], pair[n_out, 1] = j, m
+                    n_out += 1
+    return out[:n_out].copy(), pair[:n_out, 0].copy(), pair[:n_out, 1].copy()
 
 
-def family_crossings(pm, segs=None, index=None, tol=TOUCH_TOL):
+def family_crossings(pm, segs=None, tol=TOUCH_TOL):
     """Crossings of a line with itself or with another line of its family: a
-    :class:`FamilyCrossings` (Euclidean points; segment numbers as in :func:`line_segments`).
-    ``segs`` / ``index`` (a :class:`~engine.quality.SegmentIndex` over the same segments) are
-    built when not given."""
+    :class:`FamilyCrossings` (Euclidean points; segment numbers as in :func:`line_segments`),
+    sorted by (seg_a, seg_b). ``segs`` is built when not given."""
     if segs is None:
         segs = line_segments(pm)
     if len(segs.start) == 0:
         z = np.zeros(0, np.int64)
         return FamilyCrossings(np.zeros((0, 2)), z, z, np.zeros(0, np.bool_))
-    if index is None:
-        index = SegmentIndex(segs.points, segs.start, segs.family, _union_bbox(pm.bbox, pm.bbox, segs.points))
-    xy, a, b = _family_crossings_kernel(index.arrays(), index.slot_of_seg, index.slot_box, segs, float(tol))
-    return FamilyCrossings(xy, a, b, segs.line[a] == segs.line[b])
+    box = _segment_boxes(segs)
+    found = [_family_crossings_kernel(_family_segments(segs, box, f), box, segs, float(tol)) for f in (0, 1)]
+    xy = np.concatenate([f[0] for f in found])
+    a = np.concatenate([f[1] for f in found])
+    b = np.concatenate([f[2] for f in found])
+    order = np.lexsort((b, a))
+    return FamilyCrossings(xy[order], a[order], b[order], segs.line[a[order]] == segs.line[b[order]])
 
 
 def family_crossings_summary(pm, fc, segs):
@@ -275,7 +312,8 @@ def _crossings_kernel(ix, points, seg_start, seg_family):
 
 def crossings(pm, segs=None, index=None):
     """Points (n, 2), Euclidean, where a major line crosses a minor line of ``pm`` (the
-    pseudo-mesh's cells' corners). ``segs`` / ``index`` as in :func:`family_crossings`."""
+    pseudo-mesh's cells' corners). ``segs`` (:func:`line_segments`) and ``index`` (a
+    :class:`~engine.quality.SegmentIndex` over the same segments) are built when not given."""
     if segs is None:
         segs = line_segments(pm)
     if len(segs.start) == 0:

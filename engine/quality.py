@@ -144,9 +144,7 @@ class SegmentIndex:
     offset, on a grid of copies of the bounding box two box sizes apart, so one tree holds all
     slots and a query of one slot (its box clipped to the bounding box, then shifted) never sees
     another slot's items. Arrays: ``tree``; ``seg_of_item`` (segment number of each item);
-    per slot ``radius``, ``family``, ``shift`` (n_slots, 2); ``bbox`` (4,). Also ``slot_of_seg``
-    (S,): each segment's slot (−1: zero length, not indexed) and ``slot_box`` (n_slots, 4): the
-    bounding box of each slot's midpoints.
+    per slot ``radius``, ``family``, ``shift`` (n_slots, 2); ``bbox`` (4,).
     """
 
     def __init__(self, points, seg_start, seg_family, bbox):
@@ -188,13 +186,9 @@ class SegmentIndex:
             item_capacity=n_items + 1,
         )
         self.seg_of_item = np.empty(n_items, np.int64)
-        self.slot_of_seg = np.full(len(seg_start), -1, np.int64)  # −1: zero length, not indexed
-        self.slot_box = np.zeros((len(slots), 4))  # bounding box of each slot's midpoints
         for k, (_, _, sel) in enumerate(slots):
             ids = index.insert(mid[sel] + shift[k])
             self.seg_of_item[ids] = sel
-            self.slot_of_seg[sel] = k
-            self.slot_box[k] = (*mid[sel].min(axis=0), *mid[sel].max(axis=0))
         self.tree = index.tree
 
     def arrays(self):
@@ -806,7 +800,7 @@ def pseudomesh_stats(
     from .crossings import crossings as major_minor_crossings
 
     lsegs = line_segments(pm)
-    fc = family_crossings(pm, lsegs, index)
+    fc = family_crossings(pm, lsegs)
     crossings = family_crossings_summary(pm, fc, lsegs)
     timings["crossings"] = time.perf_counter() - t0
 

@@ -19,7 +19,8 @@ Children of a node are numbered 0 = (low x, low y), 1 = (high x, low y), 2 = (lo
 in their own arrays indexed by item id.
 
 Interface: :func:`qt_insert`, :func:`qt_query_box` (collect ids in a box), :func:`qt_query_ellipse`
-(ids within a metric distance), :func:`qt_nearest`; :func:`query_box_into` and
+(ids within a metric distance), :func:`qt_nearest`; :func:`node_extents` and
+:func:`leaves_meeting` for items with an extent (segments indexed by their midpoints); :func:`query_box_into` and
 :func:`query_ellipse_into` grow a too-small buffer and ask again (callers keep the returned one).
 :class:`SpatialIndex` is the Python wrapper that grows the arrays.
 """
@@ -372,6 +373,66 @@ def qt_nearest(tree, x, y):
     """Id of the item nearest to (x, y) in Euclidean distance, or -1 if the tree is empty."""
     node_box, node_child, node_head, node_count, item_xy, item_next, counts = tree
     return nearest_in(node_box, node_child, node_head, item_xy, item_next, counts, x, y)
+
+
+@njit
+def node_extents(tree, item_box):
+    """The union of the items' boxes below each node: (nodes used, 4) rows (x0, y0, x1, y1);
+    (inf, inf, −inf, −inf) for an empty node. ``item_box`` (I, 4) by item id.
+
+    With it a tree of points (e.g. segment midpoints) answers which *extended* items (segments,
+    by their bounding boxes) may meet a box: :func:`leaves_meeting`. Children are allocated
+    after their parent (a larger node index), so one pass from the last node to the root
+    fills every node from its children."""
+    node_box, node_child, node_head, node_count, item_xy, item_next, counts = tree
+    ext = np.empty((counts[0], 4))
+    for node in range(counts[0] - 1, -1, -1):
+        x0 = y0 = np.inf
+        x1 = y1 = -np.inf
+        c = node_child[node]
+        if c >= 0:
+            for q in range(4):
+                x0, y0 = min(x0, ext[c + q, 0]), min(y0, ext[c + q, 1])
+                x1, y1 = max(x1, ext[c + q, 2]), max(y1, ext[c + q, 3])
+        else:
+            it = node_head[node]
+            while it >= 0:
+                x0, y0 = min(x0, item_box[it, 0]), min(y0, item_box[it, 1])
+                x1, y1 = max(x1, item_box[it, 2]), max(y1, item_box[it, 3])
+                it = item_next[it]
+        ext[node, 0], ext[node, 1], ext[node, 2], ext[node, 3] = x0, y0, x1, y1
+    return ext
+
+
+@njit_inner
+def leaves_meeting(tree, ext, x0, y0, x1, y1, out):
+    """Leaves whose extent (:func:`node_extents`) meets the closed box [x0, x1] × [y0, y1]:
+    (count, out), ``out`` grown when too small (callers keep the returned one)."""
+    node_child = tree.node_child
+    n = 0
+    if tree.counts[1] == 0:
+        return 0, out
+    stack = np.empty(QUERY_STACK, np.int64)
+    stack[0] = 0
+    top = 1
+    while top > 0:
+        top -= 1
+        node = stack[top]
+        if ext[node, 0] > x1 or ext[node, 1] > y1 or ext[node, 2] < x0 or ext[node, 3] < y0:
+            continue
+        c = node_child[node]
+        if c >= 0:
+            for q in range(4):
+                stack[top] = c + q
+                top += 1
+            continue
+        if n == out.shape[0]:
+            grown = np.empty(2 * n, np.int64)
+            grown[:n] = out
+            out = grown
+        out[n] = node
+        n += 1
+    return n, out
 
 
 @njit

@@ -4,7 +4,7 @@ Part of :mod:`engine.topology` (see its docstring for the conventions and the pr
 
 import numpy as np
 
-from .._jit import njit
+from .._jit import njit, njit_inner
 from .background import background_for
 
 
@@ -345,31 +345,13 @@ def _join_crossings(field, pts, offsets):
     adj = np.zeros(n)
     adj[1:] = seg
     adj[:-1] = np.maximum(adj[:-1], seg)
-    reach = 1.5 * adj
-    cell = max(float(reach.max()), 1e-300)
-    key = np.floor(pts / cell).astype(np.int64)
-    buckets = {}
-    for i, k in enumerate(map(tuple, key)):
-        buckets.setdefault(k, []).append(i)
-    best = {}
-    for (kx, ky), members in buckets.items():
-        near = np.array([j for dx in (-1, 0, 1) for dy in (-1, 0, 1) for j in buckets.get((kx + dx, ky + dy), ())])
-        for i in members:
-            d = np.hypot(*(pts[near] - pts[i]).T)
-            ok = (
-                (near > i)
-                & (d > 0)
-                & (d < np.minimum(reach[i], reach[near]))
-                & ~((line[near] == line[i]) & (np.abs(near - i) <= 3))
-            )
-            for j, dj in zip(near[ok], d[ok]):
-                best[(i, int(j))] = float(dj)
+    best = _close_pairs(pts, line, 1.5 * adj)
     if not best:
         return pts
     out = pts.copy()
     moved = set()
     joined = []
-    for (i, j), dij in sorted(best.items(), key=lambda kv: kv[1]):
+    for i, j, dij in best:
         if i in moved or j in moved:
             continue
         mid = 0.5 * (pts[i] + pts[j])
@@ -387,6 +369,70 @@ def _join_crossings(field, pts, offsets):
                 )
             joined.append((p, dij))
     return out
+
+
+def _close_pairs(pts, line, reach):
+    """Candidate pairs of :func:`_join_crossings`: vertices i < j with 0 < |p_i − p_j| <
+    min(reach_i, reach_j), not within 3 vertices of each other on one chain. A list of
+    (i, j, distance), nearest first; ties in the order of a scan of square cells of side
+    max(reach) (cells by first vertex, then i, then the 3 × 3 neighbour cells, then j)."""
+    cell = max(float(reach.max()), 1e-300)
+    key2 = np.floor(pts / cell).astype(np.int64)
+    k0 = key2.min(axis=0) - 1
+    width = int(key2[:, 1].max() - k0[1] + 2)
+    keys = (key2[:, 0] - k0[0]) * width + (key2[:, 1] - k0[1])
+    order = np.argsort(keys, kind="stable")
+    cells, start = np.unique(keys[order], return_index=True)
+    start = np.append(start, len(pts)).astype(np.int64)
+    pi, pj, po, pd = _close_pairs_kernel(pts, line, reach, keys, order, cells, start, width)
+    _, first = np.unique(keys, return_index=True)  # each cell's first vertex
+    rank = np.empty(len(cells), np.int64)
+    rank[np.argsort(first)] = np.arange(len(cells))
+    scan = rank[np.searchsorted(cells, keys)]  # the cell's place in the scan, per vertex
+    srt = np.lexsort((pj, po, pi, scan[pi], pd))
+    return [(int(pi[k]), int(pj[k]), float(pd[k])) for k in srt]
+
+
+@njit
+def _close_pairs_kernel(pts, line, reach, keys, order, cells, start, width):
+    """(i, j, neighbour-cell number 0..8, distance) of the pairs :func:`_close_pairs` keeps;
+    vertices sorted by cell in ``order``, cell keys ``cells`` (sorted) starting at ``start``."""
+    cap = 64
+    pi = np.empty(cap, np.int64)
+    pj = np.empty(cap, np.int64)
+    po = np.empty(cap, np.int64)
+    pd = np.empty(cap)
+    m = 0
+    for i in range(pts.shape[0]):
+        o = -1
+        for dx in (-1, 0, 1):
+            for dy in (-1, 0, 1):
+                o += 1
+                nk = keys[i] + dx * width + dy
+                c = np.searchsorted(cells, nk)
+                if c == cells.shape[0] or cells[c] != nk:
+                    continue
+                for q in range(start[c], start[c + 1]):
+                    j = order[q]
+                    if j <= i or (line[j] == line[i] and j - i <= 3):
+                        continue
+                    d = np.hypot(pts[j, 0] - pts[i, 0], pts[j, 1] - pts[i, 1])
+                    if not (d > 0.0 and d < min(reach[i], reach[j])):
+                        continue
+                    if m == cap:
+                        cap *= 2
+                        pi, pj, po, pd = _grown(pi, m, cap), _grown(pj, m, cap), _grown(po, m, cap), _grown(pd, m, cap)
+                    pi[m], pj[m], po[m], pd[m] = i, j, o, d
+                    m += 1
+    return pi[:m], pj[:m], po[:m], pd[:m]
+
+
+@njit_inner
+def _grown(a, n, cap):
+    """``a[:n]`` in a new array of length ``cap``."""
+    b = np.empty(cap, a.dtype)
+    b[:n] = a[:n]
+    return b
 
 
 def _arm_lines(pts, lo, hi, i, dij):
