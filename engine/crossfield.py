@@ -123,13 +123,12 @@ def cotan_laplacian(verts, tris):
     key = rows.astype(np.int64) * n + cols
     order = np.argsort(key, kind="stable")
     key, vals = key[order], vals[order]
-    uniq, start = np.unique(key, return_index=True)
+    start = np.flatnonzero(np.r_[True, key[1:] != key[:-1]]) if len(key) else np.zeros(0, np.int64)
+    uniq = key[start]
     data = np.add.reduceat(vals, start) if len(vals) else vals
-    r = uniq // n
-    indices = (uniq % n).astype(np.int64)
     indptr = np.zeros(n + 1, np.int64)
-    np.add.at(indptr, r + 1, 1)
-    return np.cumsum(indptr), indices, data
+    np.cumsum(np.bincount(uniq // n, minlength=n), out=indptr[1:])
+    return indptr, (uniq % n).astype(np.int64), data
 
 
 @njit
@@ -142,7 +141,10 @@ def _csr_diag(indptr, indices, data, out):
 
 @njit
 def _matvec(indptr, indices, data, w, x, out):
-    """out = (L + diag w) x for x of shape (N, 2) (real and imaginary parts)."""
+    """out = (L + diag w) x for x of shape (N, 2) (real and imaginary parts); returns the
+    column dot products (x·out)₀, (x·out)₁ (summed in node order)."""
+    d0 = 0.0
+    d1 = 0.0
     for i in range(len(indptr) - 1):
         s0 = w[i] * x[i, 0]
         s1 = w[i] * x[i, 1]
@@ -152,6 +154,9 @@ def _matvec(indptr, indices, data, w, x, out):
             s1 += data[k] * x[j, 1]
         out[i, 0] = s0
         out[i, 1] = s1
+        d0 += x[i, 0] * s0
+        d1 += x[i, 1] * s1
+    return d0, d1
 
 
 @njit
@@ -183,31 +188,25 @@ def cg_solve(indptr, indices, data, w, rhs, x, tol, max_iter):
     res = 1.0
     it = 0
     for it in range(1, max_iter + 1):  # noqa: B007  (the count is returned)
-        _matvec(indptr, indices, data, w, p, ap)
-        pap0 = 0.0
-        pap1 = 0.0
-        for i in range(n):
-            pap0 += p[i, 0] * ap[i, 0]
-            pap1 += p[i, 1] * ap[i, 1]
+        pap0, pap1 = _matvec(indptr, indices, data, w, p, ap)
         a0 = rz[0] / pap0 if pap0 > 0 else 0.0
         a1 = rz[1] / pap1 if pap1 > 0 else 0.0
         rr = 0.0
-        for i in range(n):
+        nz0 = 0.0
+        nz1 = 0.0
+        for i in range(n):  # one pass: x, r, and the preconditioned z for the next direction
             x[i, 0] += a0 * p[i, 0]
             x[i, 1] += a1 * p[i, 1]
             r[i, 0] -= a0 * ap[i, 0]
             r[i, 1] -= a1 * ap[i, 1]
             rr += r[i, 0] ** 2 + r[i, 1] ** 2
-        res = np.sqrt(rr) / bnorm
-        if res < tol:
-            break
-        nz0 = 0.0
-        nz1 = 0.0
-        for i in range(n):
             z[i, 0] = r[i, 0] / diag[i]
             z[i, 1] = r[i, 1] / diag[i]
             nz0 += r[i, 0] * z[i, 0]
             nz1 += r[i, 1] * z[i, 1]
+        res = np.sqrt(rr) / bnorm
+        if res < tol:
+            break
         b0 = nz0 / rz[0] if rz[0] > 0 else 0.0
         b1 = nz1 / rz[1] if rz[1] > 0 else 0.0
         rz[0], rz[1] = nz0, nz1
