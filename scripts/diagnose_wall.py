@@ -13,7 +13,14 @@ of the origin):
 
 and writes a zoomed PNG of the window (the wall, the CFD mesh faint, the two families).
 
+With ``--profile X``: along the wall normal at the upper-surface wall vertex nearest x = X,
+each wall-parallel line the normal crosses (distance from the wall, the gap to the previous one
+in Euclidean and metric units), the metric's size along the normal there, 1/√(nᵀMn), and the
+CFD mesh's layer spacing there (its vertices near the normal): whether the pseudo-mesh's
+spacing follows the metric, and whether the metric follows the mesh the flow was solved on.
+
     python scripts/diagnose_wall.py [--case su2] [--smooth 10] [--window x0,y0,x1,y1] [--out PNG]
+        [--profile X] [--hmin H]
 """
 
 import argparse
@@ -92,20 +99,35 @@ def main():
     ap.add_argument("--smooth", type=int, default=10)
     ap.add_argument("--window", default=",".join(str(v) for v in DEFAULT_WINDOW))
     ap.add_argument("--near", type=float, default=0.05, help="Euclidean distance of a line end 'at the wall'")
-    ap.add_argument("--out", default=os.path.join(ROOT, "docs", "figures", "diagnose_wall_su2.png"))
+    ap.add_argument("--hmin", type=float, default=None, help="the source's h_min instead of its default")
+    ap.add_argument("--profile", type=float, default=None, help="x of a wall-normal profile (upper surface)")
+    ap.add_argument("--out", default=None, help="PNG (default docs/figures/diagnose_wall_<case>.png)")
     args = ap.parse_args()
+    if args.out is None:
+        args.out = os.path.join(ROOT, "docs", "figures", f"diagnose_wall_{args.case}.png")
     from engine.stops import StopReason
 
     cases.set_engine(lambda name: importlib.import_module("engine." + name))
-    ms = cases.source(args.case, args.smooth)
-    field = ms.to_field()
+    if args.hmin is None:
+        ms = cases.source(args.case, args.smooth)
+        field = ms.to_field()
+        pm = cases.real_pseudomesh(args.case, args.smooth)
+    else:  # the case's source options with another h_min
+        from engine.placement import trace
+        from engine.sources import load_source
+
+        opts = dict(cases.REAL_CASES[args.case][1], hmin=args.hmin)
+        if args.smooth:
+            opts.update(smooth=args.smooth, relax=cases.RELAX)
+        ms = load_source(cases.data_path(args.case), **opts)
+        field = ms.to_field()
+        pm = trace(field, seed=cases.SEED)
     v = np.asarray(ms.vertices, np.float64)
     tri = np.asarray(ms.triangles, np.int64)
     edges = wall_edges(v, tri)
     ids, tangent = wall_tangents(v, edges)
     m_wall = field.metric(v[ids])
     h1, h2 = sizes(m_wall)
-    pm = cases.real_pseudomesh(args.case, args.smooth)
     seg_a, seg_b, fam = [], [], []
     for i in range(pm.n_lines):
         p = pm.points[pm.offsets[i] : pm.offsets[i + 1]]
@@ -138,8 +160,64 @@ def main():
             StopReason(int(r)).name.lower(): int((reasons[at_wall] == r).sum()) for r in np.unique(reasons[at_wall])
         },
     }
+    if args.profile is not None:
+        report["profile"] = normal_profile(field, v, ids, tangent, pm, seg_a, seg_b, args.profile)
     print(json.dumps(report, indent=1))
     draw(args, v, tri, edges, pm)
+
+
+def normal_profile(field, v, ids, tangent, pm, seg_a, seg_b, x, length=0.1):
+    """Rows (distance, gap, metric gap, metric normal size, mesh layer spacing) at the crossings
+    of the wall normal at x (upper surface) with wall-parallel lines: see the module docstring."""
+    upper = np.flatnonzero(v[ids, 1] > 0)
+    k = upper[np.argmin(np.abs(v[ids[upper], 0] - x))]
+    p, t = v[ids[k]], tangent[k]
+    n = np.array([-t[1], t[0]])
+    if not np.isfinite(field.metric((p + 1e-3 * n)[None])).all():
+        n = -n  # into the fluid
+    d = seg_b - seg_a
+    dn = d / np.maximum(np.hypot(*d.T), 1e-300)[:, None]
+    par = np.abs(dn @ t) >= np.cos(np.radians(PARALLEL_DEG))
+    # crossings of the segment [p, p + length n] with each wall-parallel segment
+    a, dd = seg_a[par], d[par]
+    den = n[0] * dd[:, 1] - n[1] * dd[:, 0]
+    w = a - p
+    with np.errstate(divide="ignore", invalid="ignore"):
+        s = (w[:, 0] * dd[:, 1] - w[:, 1] * dd[:, 0]) / den
+        u = (w[:, 0] * n[1] - w[:, 1] * n[0]) / den
+    hit = np.isfinite(s) & (s >= 0) & (s <= length) & (u >= 0) & (u <= 1)
+    dist = np.sort(s[hit])
+    # the CFD mesh's vertices near the normal, by distance from the wall
+    q = v - p
+    along, across = q @ n, np.abs(q @ t)
+    near = (along > -1e-12) & (along <= length) & (across < 2e-3 + 0.05 * along)
+    layers = np.unique(np.round(along[near], 7))
+    rows = []
+    prev = 0.0
+    for s_ in dist:
+        mid = p + 0.5 * (prev + s_) * n
+        m = field.metric(mid[None])[0]
+        mn = float(np.sqrt(m[0] * n[0] ** 2 + 2 * m[1] * n[0] * n[1] + m[2] * n[1] ** 2))
+        at = p + s_ * n
+        mm = field.metric(at[None])[0]
+        h_n = 1.0 / float(np.sqrt(mm[0] * n[0] ** 2 + 2 * mm[1] * n[0] * n[1] + mm[2] * n[1] ** 2))
+        j = np.searchsorted(layers, s_)
+        spacing = float(layers[j] - layers[j - 1]) if 0 < j < len(layers) else float("nan")
+        rows.append(
+            {
+                "distance": round(float(s_), 5),
+                "gap": round(float(s_ - prev), 5),
+                "metric_gap": round((s_ - prev) * mn, 3),
+                "metric_normal_size": round(h_n, 5),
+                "mesh_layer_spacing": round(spacing, 6),
+            }
+        )
+        prev = s_
+    return {
+        "wall_point": [round(float(c), 4) for c in p],
+        "first_mesh_layers": [round(float(c), 6) for c in layers[:6]],
+        "crossings": rows,
+    }
 
 
 def draw(args, v, tri, edges, pm):
@@ -161,7 +239,8 @@ def draw(args, v, tri, edges, pm):
     ax.set_xlim(x0, x1)
     ax.set_ylim(y0, y1)
     ax.set_aspect("equal")
-    ax.set_title(f"{args.case}, {args.smooth} smoothing iterations: CFD mesh (grey), pseudo-mesh", fontsize=9)
+    hmin = "" if args.hmin is None else f", h_min {args.hmin:g}"
+    ax.set_title(f"{args.case}, {args.smooth} smoothing iterations{hmin}: CFD mesh (grey), pseudo-mesh", fontsize=9)
     fig.tight_layout()
     os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
     fig.savefig(args.out)
