@@ -33,6 +33,7 @@ small next to the point location; inlining all of it cost seconds of compilation
 """
 
 import json
+import math
 from collections import namedtuple
 
 import numpy as np
@@ -380,17 +381,25 @@ def spd_violations(tensors):
     diag(1e300, 1e300) and diag(1e-300, 1e-300) are SPD (the products would overflow or
     underflow otherwise); for other tensors the test is bit for bit the unscaled one.
     """
-    t = np.asarray(tensors, dtype=np.float64).reshape(-1, 3)
-    with np.errstate(invalid="ignore", over="ignore", under="ignore", divide="ignore"):
-        finite = np.isfinite(t).all(axis=1)
-        big = np.where(finite, np.abs(t).max(axis=1), 1.0)
-        _, e = np.frexp(np.where(big > 0, big, 1.0))
-        s = np.ldexp(1.0, e)[:, None]
-        u = np.where(finite[:, None], t / s, 1.0)
-        m11, m12, m22 = u[:, 0], u[:, 1], u[:, 2]
-        det = m11 * m22 - m12 * m12
-        bad = ~finite | ~(m11 > 0) | ~(m22 > 0) | ~(det > 1e-13 * m11 * m22)
+    t = np.ascontiguousarray(tensors, dtype=np.float64).reshape(-1, 3)
+    bad = np.empty(len(t), np.bool_)
+    _spd_violations_kernel(t, bad)
     return bad
+
+
+@njit
+def _spd_violations_kernel(t, bad):
+    """:func:`spd_violations` row by row (one pass, no temporaries: 1M rows in milliseconds)."""
+    for i in range(t.shape[0]):
+        a, b, c = t[i, 0], t[i, 1], t[i, 2]
+        if not (np.isfinite(a) and np.isfinite(b) and np.isfinite(c)):
+            bad[i] = True
+            continue
+        big = max(abs(a), abs(b), abs(c))
+        s = math.ldexp(1.0, math.frexp(big if big > 0 else 1.0)[1])
+        m11, m12, m22 = a / s, b / s, c / s
+        det = m11 * m22 - m12 * m12
+        bad[i] = not (m11 > 0) or not (m22 > 0) or not (det > 1e-13 * m11 * m22)
 
 
 def sqrt_det(tensors):
@@ -740,17 +749,15 @@ class P1Field(MetricField):
         )
         s = _check_size_scale(size_scale)
         # orientation: counter-clockwise; drop zero-area triangles
-        p0, p1, p2 = verts[tris[:, 0]], verts[tris[:, 1]], verts[tris[:, 2]]
-        with np.errstate(over="ignore", invalid="ignore"):
-            area2 = (p1[:, 0] - p0[:, 0]) * (p2[:, 1] - p0[:, 1]) - (p2[:, 0] - p0[:, 0]) * (p1[:, 1] - p0[:, 1])
+        area2 = np.empty(len(tris))
+        _signed_areas(verts, tris, area2)
         if not np.isfinite(area2).all():
             k = int(np.flatnonzero(~np.isfinite(area2))[0])
             raise MetricError(
                 f"{name}: triangle {k + base} is too large for floating point (its area overflows; "
                 f"coordinates up to {np.abs(verts[tris[k]]).max():.3g})"
             )
-        flip = area2 < 0
-        tris[flip] = tris[flip][:, [0, 2, 1]]
+        _orient_ccw(tris, area2)
         keep = area2 != 0
         self.dropped_triangles = int((~keep).sum())
         if not keep.any():
@@ -758,26 +765,25 @@ class P1Field(MetricField):
                 f"{name}: all {len(tris)} triangles have zero area (their vertices are collinear "
                 "or coincide); the mesh covers no domain"
             )
-        tris = np.ascontiguousarray(tris[keep])
+        tris = tris if self.dropped_triangles == 0 else np.ascontiguousarray(tris[keep])
         self.name = name
         self.size_scale = s
         self.interpolation = interpolation
         self.vertices = verts
         self.triangles = tris
         self.tensors = tens
-        self.bbox = np.array([verts[used, 0].min(), verts[used, 1].min(), verts[used, 0].max(), verts[used, 1].max()])
+        vu = verts if used.all() else verts[used]
+        self.bbox = np.array([vu[:, 0].min(), vu[:, 1].min(), vu[:, 0].max(), vu[:, 1].max()])
         try:
             neigh = triangle_neighbours(tris, base)
         except MetricError as exc:
             raise MetricError(f"{name}: {exc}") from None
         vtri = np.full(len(verts), -1, np.int64)
-        vtri[tris[:, 0]] = np.arange(len(tris))
-        vtri[tris[:, 1]] = np.arange(len(tris))
-        vtri[tris[:, 2]] = np.arange(len(tris))
+        _vertex_triangles(tris, vtri)
         # unused vertices sit on a used one in the locator (item ids must equal vertex numbers)
         vtri[~used] = vtri[tris[0, 0]]
         index = SpatialIndex(self.bbox, item_capacity=len(verts) + 1)
-        index.insert(np.where(used[:, None], verts, verts[tris[0, 0]]))
+        index.insert(verts if used.all() else np.where(used[:, None], verts, verts[tris[0, 0]]))
         stored = tens
         if interpolation == "log":
             stored = np.empty_like(tens)
@@ -799,15 +805,43 @@ class P1Field(MetricField):
 
     def unit_cells(self, samples=None):
         """∫ √det M over the triangles: area × mean √det M of the corners, per triangle."""
-        v, t = self.vertices, self.triangles
-        p0, p1, p2 = v[t[:, 0]], v[t[:, 1]], v[t[:, 2]]
-        with np.errstate(all="ignore"):
-            area = 0.5 * np.abs(
-                (p1[:, 0] - p0[:, 0]) * (p2[:, 1] - p0[:, 1]) - (p2[:, 0] - p0[:, 0]) * (p1[:, 1] - p0[:, 1])
-            )
-            d = sqrt_det(self.tensors)
-            mean = (d[t[:, 0]] + d[t[:, 1]] + d[t[:, 2]]) / 3.0
-            return float((area * mean).sum() * self.data.fparams[0])
+        per = np.empty(len(self.triangles))
+        _triangle_cells(self.vertices, self.triangles, sqrt_det(self.tensors), per)
+        return float(per.sum() * self.data.fparams[0])
+
+
+@njit
+def _signed_areas(v, t, out):
+    """Twice the signed area of each triangle (positive: counter-clockwise), Euclidean."""
+    for k in range(t.shape[0]):
+        i0, i1, i2 = t[k, 0], t[k, 1], t[k, 2]
+        out[k] = (v[i1, 0] - v[i0, 0]) * (v[i2, 1] - v[i0, 1]) - (v[i2, 0] - v[i0, 0]) * (v[i1, 1] - v[i0, 1])
+
+
+@njit
+def _orient_ccw(t, area2):
+    """Swap the last two corners of the clockwise triangles (area2 < 0), in place."""
+    for k in range(t.shape[0]):
+        if area2[k] < 0:
+            t[k, 1], t[k, 2] = t[k, 2], t[k, 1]
+
+
+@njit
+def _vertex_triangles(t, vtri):
+    """``vtri[v]`` = a triangle incident to vertex v: the last one found by corner 0, then 1, then
+    2 (each corner in triangle order), as assigning ``vtri[t[:, c]] = arange(T)`` per corner."""
+    for c in range(3):
+        for k in range(t.shape[0]):
+            vtri[t[k, c]] = k
+
+
+@njit
+def _triangle_cells(v, t, d, out):
+    """Per triangle: area × the mean of √det M (``d``) at its corners (NaN propagates)."""
+    for k in range(t.shape[0]):
+        i0, i1, i2 = t[k, 0], t[k, 1], t[k, 2]
+        area = 0.5 * abs((v[i1, 0] - v[i0, 0]) * (v[i2, 1] - v[i0, 1]) - (v[i2, 0] - v[i0, 0]) * (v[i1, 1] - v[i0, 1]))
+        out[k] = area * ((d[i0] + d[i1] + d[i2]) / 3.0)
 
 
 class GridField(MetricField):
