@@ -1,3 +1,4 @@
+import os
 import sys
 
 try:
@@ -8,4 +9,15 @@ except KeyboardInterrupt:  # Ctrl-C while the engine (numba, numpy) is still imp
     from .cli import interrupted
 
     code = interrupted()
+if code == 130:
+    # Ctrl-C, handled ("interrupted" is on stderr, nothing was left behind). A KeyboardInterrupt
+    # that ends a string exec() (numba builds functions that way while it imports) sets CPython's
+    # "unhandled KeyboardInterrupt" flag even though it was caught, and under `python -m` a normal
+    # exit then kills the process by SIGINT (status -2, not 130): leave without that exit path.
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):
+            pass
+    os._exit(130)
 sys.exit(code)

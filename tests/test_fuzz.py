@@ -519,6 +519,32 @@ def test_the_limits_are_options(tmp_path):
 # ----------------------------------------------------------------------------------------------
 # row 8: Ctrl-C
 # ----------------------------------------------------------------------------------------------
+def test_ctrl_c_ending_a_string_exec_exits_130(tmp_path):
+    """A KeyboardInterrupt that ends a string exec() (numba builds functions that way while it
+    imports) leaves CPython's "unhandled KeyboardInterrupt" flag set though the CLI catches it;
+    under ``python -m`` a normal exit then dies by SIGINT (-2). The race the timed Ctrl-C test
+    met once in CI (a SIGINT inside numba's import), made deterministic: a sitecustomize makes
+    the trace command raise it from a string exec."""
+    hook = tmp_path / "hook"
+    hook.mkdir()
+    (hook / "sitecustomize.py").write_text(
+        "import engine.cli.trace as t\n\n\ndef run(args):\n    exec('raise KeyboardInterrupt')\n\n\nt.run = run\n"
+    )
+    env = _env()
+    env["PYTHONPATH"] = os.pathsep.join([str(hook), str(ROOT)])
+    p = subprocess.run(
+        [sys.executable, "-m", "engine", "trace", "eq13", "-o", str(tmp_path / "x.npz")],
+        cwd=tmp_path,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert p.returncode == 130, (p.returncode, p.stderr)
+    assert p.stderr.rstrip().endswith("interrupted") and "Traceback" not in p.stderr, p.stderr
+    assert not (tmp_path / "x.npz").exists()
+
+
 @pytest.mark.parametrize("delay", [0.3, 0.8, 1.5])
 def test_ctrl_c_is_a_clean_interrupted_exit_130(tmp_path, delay):
     """SIGINT while numba imports (first second) or while tracing: no traceback, nothing written."""
