@@ -782,7 +782,10 @@ class P1Field(MetricField):
         _vertex_triangles(tris, vtri)
         # unused vertices sit on a used one in the locator (item ids must equal vertex numbers)
         vtri[~used] = vtri[tris[0, 0]]
-        index = SpatialIndex(self.bbox, item_capacity=len(verts) + 1)
+        # from 64 vertices on, the node capacity insert() would grow to (2N + 1), allocated once
+        # instead of grown and copied (the same tree)
+        n_nodes = 2 * len(verts) + 1 if len(verts) >= 64 else None
+        index = SpatialIndex(self.bbox, item_capacity=len(verts) + 1, node_capacity=n_nodes)
         index.insert(verts if used.all() else np.where(used[:, None], verts, verts[tris[0, 0]]))
         stored = tens
         if interpolation == "log":

@@ -453,8 +453,8 @@ class SpatialIndex:
     >>> idx.query_box(0, 0, 0.5, 0.5)  # ids of items in the box
     """
 
-    def __init__(self, bbox, item_capacity=1024):
-        self.tree = new_tree(bbox, item_capacity)
+    def __init__(self, bbox, item_capacity=1024, node_capacity=None):
+        self.tree = new_tree(bbox, item_capacity, node_capacity)
 
     def __len__(self):
         return int(self.tree.counts[1])

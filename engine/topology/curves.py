@@ -137,28 +137,42 @@ def _crossings(bg, tris_mask, values):
     first edge is where the CCW boundary walk enters the negative part and the second where it
     leaves it).
     """
-    tri = bg.triangles[tris_mask]
-    ids = np.flatnonzero(tris_mask)
-    neg = values[tri] < 0
-    cnt = neg.sum(axis=1)
-    mixed = (cnt == 1) | (cnt == 2)
-    tri, ids, neg = tri[mixed], ids[mixed], neg[mixed]
-    # edge e goes from corner e to corner e+1 (CCW); it is crossed when the signs differ
-    enter = np.zeros((len(tri), 3), bool)  # positive -> negative along the CCW walk
-    leave = np.zeros((len(tri), 3), bool)
-    for e in range(3):
-        n0, n1 = neg[:, e], neg[:, (e + 1) % 3]
-        enter[:, e] = ~n0 & n1
-        leave[:, e] = n0 & ~n1
-    e_in = np.argmax(enter, axis=1)
-    e_out = np.argmax(leave, axis=1)
-    r = np.arange(len(tri))
+    tri = np.ascontiguousarray(bg.triangles, np.int64)
+    ids = np.empty(len(tri), np.int64)
     pairs = np.empty((len(tri), 2, 2), np.int64)
-    pairs[:, 0, 0] = tri[r, e_in]
-    pairs[:, 0, 1] = tri[r, (e_in + 1) % 3]
-    pairs[:, 1, 0] = tri[r, e_out]
-    pairs[:, 1, 1] = tri[r, (e_out + 1) % 3]
-    return ids, pairs
+    m = _crossings_kernel(tri, np.ascontiguousarray(tris_mask, np.bool_), np.ascontiguousarray(values), ids, pairs)
+    return ids[:m].copy(), pairs[:m].copy()
+
+
+@njit
+def _crossings_kernel(tri, mask, values, ids, pairs):
+    """:func:`_crossings` triangle by triangle: edge e goes from corner e to corner e + 1 (CCW);
+    the entering edge is the first with a positive start and a negative end, the leaving edge
+    the first with a negative start and a positive end. Returns the number of triangles."""
+    m = 0
+    for t in range(tri.shape[0]):
+        if not mask[t]:
+            continue
+        n0, n1, n2 = values[tri[t, 0]] < 0, values[tri[t, 1]] < 0, values[tri[t, 2]] < 0
+        cnt = int(n0) + int(n1) + int(n2)
+        if cnt != 1 and cnt != 2:
+            continue
+        neg = (n0, n1, n2)
+        e_in = -1
+        e_out = -1
+        for e in range(3):
+            a, b = neg[e], neg[(e + 1) % 3]
+            if e_in < 0 and not a and b:
+                e_in = e
+            if e_out < 0 and a and not b:
+                e_out = e
+        ids[m] = t
+        pairs[m, 0, 0] = tri[t, e_in]
+        pairs[m, 0, 1] = tri[t, (e_in + 1) % 3]
+        pairs[m, 1, 0] = tri[t, e_out]
+        pairs[m, 1, 1] = tri[t, (e_out + 1) % 3]
+        m += 1
+    return m
 
 
 def _unique_edges(pairs_flat, n_nodes):
