@@ -139,10 +139,8 @@ def _family_segments(segs, box, family):
     lo = segs.points.min(axis=0) if len(segs.points) else np.zeros(2)
     hi = segs.points.max(axis=0) if len(segs.points) else np.ones(2)
     index = SpatialIndex((lo[0], lo[1], hi[0], hi[1]), item_capacity=len(sel) + 1)
-    ids = index.insert(mid)  # item ids 0, 1, ... in the order of ``sel``
-    return FamilySegments(
-        index.tree, node_extents(index.tree, np.ascontiguousarray(box[sel][np.argsort(ids)])), sel[np.argsort(ids)]
-    )
+    index.insert(mid)  # item ids 0, 1, ... in the order of ``sel``
+    return FamilySegments(index.tree, node_extents(index.tree, np.ascontiguousarray(box[sel])), sel)
 
 
 @njit_inner

@@ -267,6 +267,18 @@ def _add_line_seeds(fd, prm, store, heap, first, last, family, buf, hint):
 
 
 @njit_inner
+def _checked_direction(fd, prm, family, x, y, hint):
+    """(rejection, dx, dy, m11, m12, m22) of a seed at (x, y): REJECT_OUTSIDE or
+    REJECT_ISOTROPIC, or −1 with the family's direction and the metric there."""
+    ok, dx, dy, aniso, m11, m12, m22 = _seed_direction(fd, family, x, y, hint)
+    if not ok:
+        return REJECT_OUTSIDE, dx, dy, m11, m12, m22
+    if aniso < prm[P_MIN_ANISO]:
+        return REJECT_ISOTROPIC, dx, dy, m11, m12, m22
+    return -1, dx, dy, m11, m12, m22
+
+
+@njit_inner
 def _settle_seed(fd, prm, store, family, x, y, buf, hint):
     """Where a popped seed at (x, y) is traced from, if anywhere.
 
@@ -278,13 +290,10 @@ def _settle_seed(fd, prm, store, family, x, y, buf, hint):
     d_accept = prm[P_D_ACCEPT]
     cos_par = prm[P_COS_PAR]
     max_step = prm[P_MAX_STEP]
-    min_aniso = prm[P_MIN_ANISO]
     near = _near_radius(prm)
-    ok, dx, dy, aniso, m11, m12, m22 = _seed_direction(fd, family, x, y, hint)
-    if not ok:
-        return REJECT_OUTSIDE, x, y, dx, dy, 0.0, buf
-    if aniso < min_aniso:
-        return REJECT_ISOTROPIC, x, y, dx, dy, 0.0, buf
+    rejection, dx, dy, m11, m12, m22 = _checked_direction(fd, prm, family, x, y, hint)
+    if rejection >= 0:
+        return rejection, x, y, dx, dy, 0.0, buf
     dp, dm, dmin, buf = _distances_at(fd, store, family, x, y, dx, dy, m11, m12, m22, near, max_step, cos_par, buf)
     if dmin < near:
         return REJECT_TOO_CLOSE, x, y, dx, dy, dmin, buf
@@ -297,11 +306,9 @@ def _settle_seed(fd, prm, store, family, x, y, buf, hint):
     ln = metric_norm(m11, m12, m22, nx, ny)
     x += shift * nx / ln
     y += shift * ny / ln
-    ok, dx, dy, aniso, m11, m12, m22 = _seed_direction(fd, family, x, y, hint)
-    if not ok:
-        return REJECT_OUTSIDE, x, y, dx, dy, 0.0, buf
-    if aniso < min_aniso:
-        return REJECT_ISOTROPIC, x, y, dx, dy, 0.0, buf
+    rejection, dx, dy, m11, m12, m22 = _checked_direction(fd, prm, family, x, y, hint)
+    if rejection >= 0:
+        return rejection, x, y, dx, dy, 0.0, buf
     dp, dm, dmin, buf = _distances_at(fd, store, family, x, y, dx, dy, m11, m12, m22, d_accept, max_step, cos_par, buf)
     return (REJECT_TOO_CLOSE if dmin < d_accept else -1), x, y, dx, dy, dmin, buf
 

@@ -153,6 +153,46 @@ def test_parse_numbers_in_threads_equals_one_pass(monkeypatch):
     np.testing.assert_array_equal(_text.parse_numbers(ints, np.int64), np.array(ints.split(), np.int64))
 
 
+def test_parse_floats_is_exactly_python_float():
+    """The numba float reader gives float(word) bit for bit: random doubles in every common
+    format, random digit strings (up to 25 digits, exponents past the double range), exact
+    halfway points between doubles (round to even), and words only Python reads (nan, inf,
+    subnormals, 1_000)."""
+    import random
+
+    from engine.io._numbers import floats
+
+    rng = random.Random(7)
+    words = []
+    for _ in range(20000):
+        x = np.frombuffer(rng.getrandbits(64).to_bytes(8, "little"), np.float64)[0]
+        words += [repr(float(x)), "%.17g" % x, "%.15g" % x, "%.6e" % x]
+        y = rng.uniform(-10, 10) * 10.0 ** rng.randint(-30, 30)
+        words += [repr(y), "%.16g" % y, "%.3f" % y, "%.2E" % y]
+    for _ in range(20000):
+        digits = "".join(rng.choice("0123456789") for _ in range(rng.randint(1, 25)))
+        cut = rng.randint(0, len(digits))
+        w = digits[:cut] + "." + digits[cut:] if rng.random() < 0.8 else digits
+        if rng.random() < 0.7:
+            w += rng.choice("eE") + str(rng.randint(-345, 345))
+        words.append(rng.choice(["", "+", "-"]) + w)
+    for _ in range(20000):  # (2m + 1)·2^(e−1): exactly between two doubles
+        m = rng.getrandbits(52) | (1 << 52)
+        e = rng.randint(-4, 11)
+        w = str((2 * m + 1) << (e - 1)) if e >= 1 else f"{(2 * m + 1) * 5 ** (1 - e)}e-{1 - e}"
+        if len(w.split("e")[0]) <= 19:
+            words.append(w)
+    words += ["0", "-0", "-0.0", ".5", "5.", "+1", "1E+2", "5e-324", "2.2250738585072011e-308"]
+    words += ["1.7976931348623157e308", "1.7976931348623159e308", "1e400", "-1e400", "1e-400"]
+    words += ["9007199254740993", "123456789012345678901234567890", "nan", "-inf", "1_000"]
+    got = floats(" \n\t".join(words).encode())
+    want = np.array([float(w) for w in words])
+    wrong = np.flatnonzero(got.view(np.uint64) != want.view(np.uint64))
+    assert not len(wrong), [(words[i], got[i], want[i]) for i in wrong[:5]]
+    for bad in (b"1 2 x", b"1 . 2", b"1e", b"1.0D+00", b"--1", b"1e5x", b"1,5"):
+        assert floats(bad) is None, bad
+
+
 def test_parse_ints():
     from engine.io._text import Fallback, parse_ints
 

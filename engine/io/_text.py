@@ -115,18 +115,18 @@ _CHUNK = 8 << 20  # bytes of text per thread, at least
 
 
 def _parse_one(data, dtype):
-    if not data.strip():
-        return np.zeros(0, dtype)
-    try:
-        return np.fromstring(data, dtype=dtype, sep=" ")
-    except (DeprecationWarning, ValueError):
-        raise Fallback() from None
+    from ._numbers import floats, ints
+
+    out = floats(data) if dtype is np.float64 else ints(data)
+    if out is None:
+        raise Fallback()
+    return out
 
 
 def parse_ints(data, count):
     """The ``count`` integers of ``data`` (bytes) as int64, by a numba kernel; :class:`Fallback`
     if the text holds anything else, or another number of integers."""
-    from ._ints import ints
+    from ._numbers import ints
 
     out = ints(data, count)
     if out is None:
@@ -135,34 +135,32 @@ def parse_ints(data, count):
 
 
 def parse_numbers(data, dtype=np.float64):
-    """Every whitespace-separated number of ``data`` (bytes) as a 1-D array, parsed by numpy
-    (large texts in a few pieces cut at whitespace, on threads: numpy's parser lets go of the GIL).
+    """Every whitespace-separated number of ``data`` (bytes) as a 1-D float64 or int64 array,
+    each as Python's ``float`` / ``int`` reads it (engine.io._numbers: numba kernels; large
+    texts in a few pieces cut at line ends, on threads, since the kernels let go of the GIL).
 
-    Raises :class:`Fallback` when anything in ``data`` is not a number of that type (numpy then
-    stops early and warns) - the caller finds out what and where the slow way.
+    Raises :class:`Fallback` when anything in ``data`` is not a number of that type - the caller
+    finds out what and where the slow way.
     """
     import os
-    import warnings
 
-    with warnings.catch_warnings():
-        warnings.simplefilter("error", DeprecationWarning)
-        pieces = min(os.cpu_count() or 1, 4, len(data) // _CHUNK)
-        if pieces < 2:
-            return _parse_one(data, dtype)
-        cuts = [0]
-        for k in range(1, pieces):
-            at = data.find(b"\n", k * len(data) // pieces)
-            if at < 0 or at <= cuts[-1]:
-                break
-            cuts.append(at)
-        cuts.append(len(data))
-        if len(cuts) < 3:
-            return _parse_one(data, dtype)
-        from concurrent.futures import ThreadPoolExecutor
+    if dtype not in (np.float64, np.int64):
+        raise TypeError(f"parse_numbers: float64 or int64, not {dtype}")
+    pieces = min(os.cpu_count() or 1, 4, len(data) // _CHUNK)
+    if pieces < 2:
+        return _parse_one(data, dtype)
+    cuts = [0]
+    for k in range(1, pieces):
+        at = data.find(b"\n", k * len(data) // pieces)
+        if at < 0 or at <= cuts[-1]:
+            break
+        cuts.append(at)
+    cuts.append(len(data))
+    if len(cuts) < 3:
+        return _parse_one(data, dtype)
+    from concurrent.futures import ThreadPoolExecutor
 
-        def work(k):  # the "error" filter above is process-wide: it holds in the threads too
-            return _parse_one(data[cuts[k] : cuts[k + 1]], dtype)
-
-        with ThreadPoolExecutor(len(cuts) - 1) as pool:
-            parts = list(pool.map(work, range(len(cuts) - 1)))
-        return np.concatenate(parts)
+    _parse_one(b"0", dtype)  # load (or compile) the kernel once, before the threads need it
+    with ThreadPoolExecutor(len(cuts) - 1) as pool:
+        parts = list(pool.map(lambda k: _parse_one(data[cuts[k] : cuts[k + 1]], dtype), range(len(cuts) - 1)))
+    return np.concatenate(parts)
