@@ -17,6 +17,15 @@ user directory.
 
 None has a C-callable (cfunc) wrapper: the engine never passes a kernel as a function value.
 
+**Borrowed arrays.** Every array that crosses a compiled call is reference-counted by an atomic
+add at the callee's entry and another at its exit (numba's NRT), and the tracer's inner calls
+pass namedtuples of a dozen arrays (the field, the item stores): on a P1 field those atomics took
+a third of the trace time. :func:`borrowed` gives a view of an array without its NRT meminfo,
+which numba does not count; the tracer's entry kernels (``placement.saturate``,
+``trace_seed_lines``, ``metric_probes``, ``fields._metric_many``) borrow what they were given
+and pass the views down (``fields.borrowed_field``, ``integrate.borrowed_store``,
+``spatial.borrowed_tree``).
+
 **One cache folder per engine source.** numba checks a cached kernel against its own source
 file only, but the engine inlines functions across modules (``fields.metric_at`` into the
 integrator's kernels): after an edit of ``fields.py`` (or an upgrade of the extension) the
@@ -31,6 +40,8 @@ import hashlib
 import os
 
 import numba
+import numba.core.cgutils
+import numba.extending
 
 
 def source_stamp(root=None):
@@ -62,3 +73,25 @@ _OPTIONS = dict(cache=True, nogil=True, error_model="numpy", no_cfunc_wrapper=Tr
 njit = numba.njit(**_OPTIONS)
 njit_inner = numba.njit(no_cpython_wrapper=True, **_OPTIONS)
 njit_inline = numba.njit(inline="always", **_OPTIONS)
+
+
+@numba.extending.intrinsic
+def borrowed(typingctx, arr):
+    """The same array (same type, data, shape and strides) without its NRT meminfo: numba
+    does not reference-count it (see the module docstring). A kernel may borrow the arrays it
+    was *given* (the caller holds them for the whole call) and pass the views down; it must
+    never return or store one (boxing it for Python crashes the interpreter), nor borrow an
+    array it may replace (a buffer it grows)."""
+    if not isinstance(arr, numba.types.Array):
+        return None
+
+    def codegen(context, builder, signature, args):
+        src = context.make_array(arr)(context, builder, value=args[0])
+        dst = context.make_array(arr)(context, builder)
+        for name in ("nitems", "itemsize", "data", "shape", "strides"):
+            setattr(dst, name, getattr(src, name))
+        dst.meminfo = numba.core.cgutils.get_null_value(dst.meminfo.type)
+        dst.parent = numba.core.cgutils.get_null_value(dst.parent.type)
+        return dst._getvalue()
+
+    return arr(arr), codegen

@@ -31,11 +31,11 @@ from collections import namedtuple
 
 import numpy as np
 
-from ._jit import njit_inline, njit_inner
+from ._jit import borrowed, njit_inline, njit_inner
 from .eigen import deviator, metric_norm
 from .fields import metric_at, metric_at_cold
 from .nocross import step_crosses
-from .spatial import QUERY_STACK, qt_insert, qt_query_ellipse_leaves, query_ellipse_into
+from .spatial import QUERY_STACK, borrowed_tree, qt_insert, qt_query_ellipse_leaves, query_ellipse_into
 from .stops import (
     STOP_ANISOTROPY,
     STOP_DIRECTION,
@@ -112,6 +112,20 @@ _DP_E = np.array(
         -1.0 / 40,
     ]
 )
+
+
+@njit_inline
+def borrowed_store(store):
+    """The store with every array borrowed (engine._jit.borrowed: not reference-counted)."""
+    return ItemStore(
+        borrowed_tree(store.tree),
+        borrowed(store.item_line),
+        borrowed(store.item_fam),
+        borrowed(store.item_arc),
+        borrowed(store.item_dir),
+        borrowed(store.item_back),
+        borrowed(store.item_m),
+    )
 
 
 @njit_inner
@@ -209,12 +223,13 @@ QUERY_STRETCH = 1.5  # metric balls are searched this much wider: M(p) may overe
 
 
 @njit_inner
-def pair_distance(m11, m12, m22, item_m, q, wx, wy):
+def pair_distance(m11, m12, m22, q11, q12, q22, wx, wy):
     """Metric length of the Euclidean vector w from p to a point near item q: the trapezoid
-    rule on the straight path, ½(|w|_M(p) + |w|_M(q)). With M(p) alone, distances toward finer
+    rule on the straight path, ½(|w|_M(p) + |w|_M(q)), M(q) = (q11, q12, q22) (scalars, not the
+    item array: an array argument costs two atomic reference-count updates per call). With M(p) alone, distances toward finer
     sizes would be underestimated where the metric grades quickly (seeds wrongly rejected,
     lines wrongly stopped), and toward coarser sizes overestimated."""
-    return 0.5 * (metric_norm(m11, m12, m22, wx, wy) + metric_norm(item_m[q, 0], item_m[q, 1], item_m[q, 2], wx, wy))
+    return 0.5 * (metric_norm(m11, m12, m22, wx, wy) + metric_norm(q11, q12, q22, wx, wy))
 
 
 @njit_inner
@@ -288,7 +303,7 @@ def proximity_hit(store, family, px, py, dirx, diry, m11, m12, m22, prm, line, a
         if bq >= 0 and item_line[bq] >= 0 and not (item_line[bq] == line and abs(item_arc[bq] - arc) < excl):
             cx, cy = closest_on_segment(m11, m12, m22, px, py, item_xy[bq, 0], item_xy[bq, 1], qx, qy)
         wx, wy = cx - px, cy - py
-        d = pair_distance(m11, m12, m22, item_m, q, wx, wy)
+        d = pair_distance(m11, m12, m22, item_m[q, 0], item_m[q, 1], item_m[q, 2], wx, wy)
         if d >= dp:
             continue
         wt = lt * (wx * dirx + wy * diry)
@@ -321,7 +336,7 @@ def side_distances(store, family, px, py, dirx, diry, m11, m12, m22, dmax, margi
         if bq >= 0 and item_line[bq] >= 0:
             cx, cy = closest_on_segment(m11, m12, m22, px, py, item_xy[bq, 0], item_xy[bq, 1], qx, qy)
         wx, wy = cx - px, cy - py
-        d = pair_distance(m11, m12, m22, item_m, q, wx, wy)
+        d = pair_distance(m11, m12, m22, item_m[q, 0], item_m[q, 1], item_m[q, 2], wx, wy)
         if wx * nx + wy * ny >= 0.0:
             if d < dplus:
                 dplus = d
@@ -356,12 +371,12 @@ def _any_line_within_once(store, family, px, py, dirx, diry, m11, m12, m22, dist
             if abs(item_dir[q, 0] * dirx + item_dir[q, 1] * diry) < cos_par:
                 continue
             qx, qy = item_xy[q, 0], item_xy[q, 1]
-            if pair_distance(m11, m12, m22, item_m, q, qx - px, qy - py) < dist:
+            if pair_distance(m11, m12, m22, item_m[q, 0], item_m[q, 1], item_m[q, 2], qx - px, qy - py) < dist:
                 return 1
             bq = item_back[q]
             if bq >= 0 and item_line[bq] >= 0:
                 cx, cy = closest_on_segment(m11, m12, m22, px, py, item_xy[bq, 0], item_xy[bq, 1], qx, qy)
-                if pair_distance(m11, m12, m22, item_m, q, cx - px, cy - py) < dist:
+                if pair_distance(m11, m12, m22, item_m[q, 0], item_m[q, 1], item_m[q, 2], cx - px, cy - py) < dist:
                     return 1
     return 0
 

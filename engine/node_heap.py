@@ -15,21 +15,21 @@ seed's push number (ties pop first-pushed first), parent unused.
 
 import numpy as np
 
-from ._jit import njit_inner
+from ._jit import njit_inline, njit_inner
 
 # typed, so that every caller shares one compiled copy (a bare True/False literal would not)
 TIES_BY_NODE = np.bool_(True)
 TIES_ANY = np.bool_(False)
 
 
-@njit_inner
+@njit_inline
 def _before(hq, hn, i, j, ties_by_node):
     """Does item i pop before item j (a larger priority; or, ``ties_by_node``, equal and a
     smaller node)?"""
     return hq[i] > hq[j] or (ties_by_node and hq[i] == hq[j] and hn[i] < hn[j])
 
 
-@njit_inner
+@njit_inline
 def _swap(hq, hn, hp, i, j):
     hq[i], hq[j] = hq[j], hq[i]
     hn[i], hn[j] = hn[j], hn[i]

@@ -30,10 +30,10 @@ import numpy as np
 
 from . import integrate as ig
 from . import node_heap
-from ._jit import njit, njit_inline, njit_inner
+from ._jit import borrowed, njit, njit_inline, njit_inner
 from .eigen import deviator, metric_norm
 from .errors import Cancelled, ParameterError
-from .fields import metric_at_cold
+from .fields import borrowed_field, metric_at_cold
 from .integrate import (
     NO_ITEM,
     P_COS_PAR,
@@ -49,6 +49,7 @@ from .integrate import (
     ItemStore,
     add_item,
     any_line_within,
+    borrowed_store,
     eigvec_aligned,
     integrate_half,
     side_distances,
@@ -88,6 +89,43 @@ LineTable.__doc__ = """The traced lines, one row each: ``family``; the seed item
 ``n_first`` items of the first half after it; the first item ``second`` of the second half and its
 ``n_second`` items; ``stops`` (L, 2) the stop reasons (engine.stops) at the polyline's start (the
 second half's end) and at its end; ``origin`` (0 seed, 1 separatrix); ``count`` = [lines]."""
+
+
+@njit_inline
+def _borrowed_stores(stores):
+    """(major, minor) item stores with every array borrowed (engine._jit.borrowed)."""
+    return borrowed_store(stores[0]), borrowed_store(stores[1])
+
+
+@njit_inline
+def _borrowed_heap(heap):
+    """The seed heap with every array borrowed (engine._jit.borrowed: the kernels never grow
+    it; they return 2 and Python grows it)."""
+    return SeedHeap(
+        borrowed(heap.priority),
+        borrowed(heap.node),
+        borrowed(heap.parent),
+        borrowed(heap.x),
+        borrowed(heap.y),
+        borrowed(heap.family),
+        borrowed(heap.count),
+    )
+
+
+@njit_inline
+def _borrowed_lines(lines):
+    """The line table with every array borrowed (grown by Python only, as the heap)."""
+    return LineTable(
+        borrowed(lines.family),
+        borrowed(lines.first),
+        borrowed(lines.n_first),
+        borrowed(lines.second),
+        borrowed(lines.n_second),
+        borrowed(lines.stops),
+        borrowed(lines.origin),
+        borrowed(lines.count),
+    )
+
 
 NO_PARENT = np.int64(-1)  # typed: a literal argument compiles one more copy of the heap helpers
 
@@ -371,7 +409,25 @@ def _remove_items(store, a0):
 def saturate(fd, prm, stores, heap, lines, acc, max_lines, buf, hint):
     """Algorithm 1 until the heap is empty (returns 0), ``max_lines`` were traced (1), or the
     store/heap/lines arrays need to grow (2). ``stores`` = (major store, minor store);
-    ``acc`` = [metric length traced, seeds popped, then seeds rejected per engine.stops.SeedRejection]."""
+    ``acc`` = [metric length traced, seeds popped, then seeds rejected per engine.stops.SeedRejection].
+    Returns (status, buffer): ``buf`` or the larger one it was replaced by."""
+    status, grown = _saturate(
+        borrowed_field(fd),
+        borrowed(prm),
+        _borrowed_stores(stores),
+        _borrowed_heap(heap),
+        _borrowed_lines(lines),
+        borrowed(acc),
+        max_lines,
+        borrowed(buf),
+        borrowed(hint),
+    )
+    return status, (grown if len(grown) > len(buf) else buf)  # never a borrowed array to Python
+
+
+@njit_inner
+def _saturate(fd, prm, stores, heap, lines, acc, max_lines, buf, hint):
+    """:func:`saturate` on borrowed arrays (engine._jit.borrowed)."""
     max_pts = int(prm[P_MAX_PTS])
     min_len = prm[P_MIN_LEN]
     done = 0
@@ -417,9 +473,27 @@ def saturate(fd, prm, stores, heap, lines, acc, max_lines, buf, hint):
 def trace_seed_lines(fd, prm, stores, lines, acc, seed_lines, start, max_lines, buf, hint):
     """Trace one half-line per row (x, y, family, dx, dy) of ``seed_lines`` from row ``start``.
 
-    Returns (next row, status) with status 0 done, 1 budget, 2 grow. Lines are marked as
+    Returns (next row, status, buffer) with status 0 done, 1 budget, 2 grow. Lines are marked as
     separatrices (origin 1); their start end is a degenerate point (stop reason seed_end).
     """
+    k, status, grown = _trace_seed_lines(
+        borrowed_field(fd),
+        borrowed(prm),
+        _borrowed_stores(stores),
+        _borrowed_lines(lines),
+        borrowed(acc),
+        seed_lines,
+        start,
+        max_lines,
+        borrowed(buf),
+        borrowed(hint),
+    )
+    return k, status, (grown if len(grown) > len(buf) else buf)  # never a borrowed array to Python
+
+
+@njit_inner
+def _trace_seed_lines(fd, prm, stores, lines, acc, seed_lines, start, max_lines, buf, hint):
+    """:func:`trace_seed_lines` on borrowed arrays (engine._jit.borrowed)."""
     max_pts = int(prm[P_MAX_PTS])
     grace = prm[P_GRACE]
     done = 0
@@ -503,6 +577,7 @@ def metric_probes(fd, bbox, spacing, seed):
     density. Deterministic for ``seed``. Returns (n, 6) rows (x, y, metric area the probe
     stands for, m11, m12, m22 the metric there) of inside points.
     """
+    fd = borrowed_field(fd)  # see engine._jit.borrowed
     state = np.array([(seed * 0x9E3779B97F4A7C15 + 0x2545F4914F6CDD1D) & 0x7FFFFFFFFFFFFFFF], np.uint64)
     hint = np.zeros(1, np.int64)
     x0, y0 = bbox[0], bbox[1]
@@ -573,6 +648,7 @@ def update_probes(store, probes, tensors, family, state, max_step, cos_par, min_
     outside (a NaN tensor); the others stay UNKNOWN (= far from every line: they become seeds).
     Coverage only grows, so covered probes are never looked at again. ``tensors`` (n, 3) is
     the metric at the probes, evaluated once per trace (a probe round locates no point)."""
+    store = borrowed_store(store)  # see engine._jit.borrowed
     buf = np.empty(256, np.int64)
     for k in range(probes.shape[0]):
         if state[k] != PROBE_UNKNOWN:

@@ -29,7 +29,7 @@ from collections import namedtuple
 
 import numpy as np
 
-from ._jit import njit, njit_inline, njit_inner
+from ._jit import borrowed, njit, njit_inline, njit_inner
 
 Quadtree = namedtuple("Quadtree", "node_box node_child node_head node_count item_xy item_next counts")
 
@@ -84,7 +84,21 @@ def grow_tree(tree, min_free_items, min_free_nodes):
     return Quadtree(nb, nc, nh, nn, ixy, inx, counts)
 
 
-@njit_inner
+@njit_inline
+def borrowed_tree(tree):
+    """The tree with every array borrowed (engine._jit.borrowed: not reference-counted)."""
+    return Quadtree(
+        borrowed(tree.node_box),
+        borrowed(tree.node_child),
+        borrowed(tree.node_head),
+        borrowed(tree.node_count),
+        borrowed(tree.item_xy),
+        borrowed(tree.item_next),
+        borrowed(tree.counts),
+    )
+
+
+@njit_inline
 def _child_of(node_box, node, x, y):
     """Index (0..3) of the child quadrant of ``node`` that contains (x, y)."""
     half = 0.5 * node_box[node, 2]

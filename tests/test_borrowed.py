@@ -1,0 +1,67 @@
+"""engine._jit.borrowed: arrays the kernels pass down without reference counting.
+
+A borrowed array is a view without NRT meminfo: the kernels that borrow must never hand one
+back to Python (it would not keep its memory alive). These tests check that the view reads and
+writes the original, and that ``saturate`` / ``trace_seed_lines`` return either the buffer
+they were given or a properly owned larger one, whether or not the kernel grew it (a borrowed
+one would not even get that far: boxing it for Python crashes the interpreter, checked by
+making ``saturate`` return its borrowed buffer)."""
+
+import numpy as np
+
+from engine import placement
+from engine._jit import borrowed, njit
+from engine.fields import AnalyticField
+
+
+@njit
+def _write_through(a):
+    b = borrowed(a)
+    b[0, 1] = 7.0
+    return b.sum(), b.shape[0], b.shape[1]
+
+
+def test_borrowed_view_reads_and_writes_the_original():
+    a = np.arange(6.0).reshape(3, 2)
+    total, rows, cols = _write_through(a)
+    assert a[0, 1] == 7.0
+    assert (rows, cols) == (3, 2)
+    assert total == a.sum()
+
+
+def _spy(monkeypatch, name, buf_arg, buf_ret):
+    """Wrap placement.<name>: the first call gets a 1-slot buffer (the kernel must grow it);
+    records (buffer passed, buffer returned) of every call."""
+    calls = []
+    original = getattr(placement, name)
+
+    def spy(*args):
+        args = list(args)
+        if not calls:
+            args[buf_arg] = np.empty(1, np.int64)
+        out = original(*args)
+        calls.append((args[buf_arg], out[buf_ret]))
+        return out
+
+    monkeypatch.setattr(placement, name, spy)
+    return calls
+
+
+def test_kernels_never_return_a_borrowed_buffer(monkeypatch):
+    field = AnalyticField("eq13")
+    rows = np.array([[3.5, 4.5, 0, 1.0, 0.0], [3.5, 4.5, 1, 0.0, 1.0], [1.0, 2.0, 0, -1.0, 0.0]])
+    want = placement.trace(field, seed=0, seed_lines=rows)
+    heap_calls = _spy(monkeypatch, "saturate", 7, 1)
+    seed_calls = _spy(monkeypatch, "trace_seed_lines", 8, 2)
+    got = placement.trace(field, seed=0, seed_lines=rows)
+    assert heap_calls and seed_calls
+    grown = 0
+    for passed, returned in heap_calls + seed_calls:
+        if returned is passed:
+            continue
+        grown += 1
+        # a buffer the kernel allocated: owned by its numba MemInfo (a borrowed view has no base)
+        assert returned.base is not None and len(returned) > len(passed)
+    assert grown >= 2  # the 1-slot buffers of the first calls were replaced
+    assert got.n_lines == want.n_lines
+    np.testing.assert_array_equal(got.points, want.points)
