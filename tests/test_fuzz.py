@@ -545,6 +545,32 @@ def test_ctrl_c_ending_a_string_exec_exits_130(tmp_path):
     assert not (tmp_path / "x.npz").exists()
 
 
+def test_ctrl_c_inside_a_constructor_prints_no_destructor_traceback(tmp_path):
+    """The timed Ctrl-C test met this in a run (delay 0.8 s): the interrupt landed while
+    llvmlite built an ObjectRef, whose __del__ then failed when the traceback was freed, and
+    Python printed "Exception ignored in ... Traceback" after "interrupted". Made deterministic:
+    a sitecustomize makes the trace command interrupt itself holding such an object."""
+    hook = tmp_path / "hook"
+    hook.mkdir()
+    (hook / "sitecustomize.py").write_text(
+        "import engine.cli.trace as t\n\n\n"
+        "class HalfBuilt:\n    def __del__(self):\n        self.missing_attribute\n\n\n"
+        "def run(args):\n    obj = HalfBuilt()\n    raise KeyboardInterrupt\n\n\nt.run = run\n"
+    )
+    env = _env()
+    env["PYTHONPATH"] = os.pathsep.join([str(hook), str(ROOT)])
+    p = subprocess.run(
+        [sys.executable, "-m", "engine", "trace", "eq13", "-o", str(tmp_path / "x.npz")],
+        cwd=tmp_path,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert p.returncode == 130, (p.returncode, p.stderr)
+    assert p.stderr.rstrip().endswith("interrupted") and "Traceback" not in p.stderr, p.stderr
+
+
 @pytest.mark.parametrize("delay", [0.3, 0.8, 1.5])
 def test_ctrl_c_is_a_clean_interrupted_exit_130(tmp_path, delay):
     """SIGINT while numba imports (first second) or while tracing: no traceback, nothing written."""

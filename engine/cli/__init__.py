@@ -58,12 +58,21 @@ def build_parser(only=None):
     return parser
 
 
+def _ignore_unraisable(unraisable):
+    """sys.unraisablehook after Ctrl-C: destructor errors of interrupted objects are dropped."""
+
+
 def interrupted():
     """Ctrl-C: one line on stderr, exit code 130 (128 + SIGINT), no traceback. A second Ctrl-C
     while this runs is ignored."""
     import signal
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    # The interrupt may have landed inside a constructor (llvmlite's ObjectRef while numba loads
+    # a cached kernel): when the traceback is freed, the half-built object's __del__ fails and
+    # Python would print "Exception ignored in ... Traceback" after our one line. Nothing the
+    # user can act on; the process is ending.
+    sys.unraisablehook = _ignore_unraisable
     try:
         sys.stderr.write("interrupted\n")
         sys.stderr.flush()
