@@ -10,7 +10,10 @@ per-pair ratios (this checkout / the base), the number to hold against a target.
 
 Cases: eq11, eq12, eq13, their ``_paper`` variants (``--preset paper``), ``eq12_s0.25`` (size
 scale 0.25), and the real metrics ``mmg`` (MMG supersonic, Hessian of |f1|/f4, whole mesh) and
-``su2`` (SU2 transonic, Hessian of Mach), default parameters, seed 0.
+``su2`` (SU2 transonic, Hessian of Mach), and ``peer`` (issue 13's VTK problem as a P1 metric on
+a 201 × 201 grid, d_sep 0.02), default parameters, seed 0. With both ``peer`` and ``eq13`` it
+also prints the P1 cost per point against the analytic one (issue 13, item 2: ≤ 1.5 ×), for
+both checkouts.
 
     python scripts/bench_paired.py [--base ../wt-base] [--cases su2,eq13] [--pairs 12]
 
@@ -49,7 +52,12 @@ loaded = {}
 def case(name):
     if name not in loaded:
         kw = {"seed": 0}
-        if name in real:
+        if name == "peer":  # issue 13's VTK problem as a P1 metric, d_sep 0.02
+            sys.path.insert(0, os.path.join(os.getcwd(), "scripts"))
+            import bench_peer_vtk
+
+            field = bench_peer_vtk.p1_field(0.02)
+        elif name in real:
             p = argparse.ArgumentParser()
             add_source_arguments(p)
             field = field_from_args(p.parse_args(real[name]))
@@ -121,6 +129,7 @@ def main():
     data = str(shared_data_dir())
     print(f"machine: {os.cpu_count()} cores, load {os.getloadavg()[0]:.2f}; this checkout {ROOT}, base {base}")
     this, other = Worker(ROOT, data), Worker(base, data)
+    per_point = {}  # case -> (this, base) median µs per point
     try:
         for name in args.cases.split(","):
             this.time(name)  # the first call of a case also loads and warms it up
@@ -136,11 +145,18 @@ def main():
                     else:
                         theirs = (lines, points)
             ratio = statistics.median(a / b for a, b in zip(t_this, t_base))
+            per_point[name] = (1e6 * statistics.median(t_this) / mine[1], 1e6 * statistics.median(t_base) / theirs[1])
             print(
                 f"{name:12s} this {statistics.median(t_this):.3f} s ({mine[0]} lines, {mine[1]} points), "
                 f"base {statistics.median(t_base):.3f} s ({theirs[0]} lines, {theirs[1]} points); "
                 f"median paired ratio {ratio:.3f} (n = {args.pairs})",
                 flush=True,
+            )
+        if "peer" in per_point and "eq13" in per_point:  # issue 13 item 2: P1 ≤ 1.5 × analytic
+            (p1, p1_base), (an, an_base) = per_point["peer"], per_point["eq13"]
+            print(
+                f"P1 cost per point (peer) against analytic (eq13): this {p1:.1f} / {an:.1f} µs = {p1 / an:.2f} x, "
+                f"base {p1_base:.1f} / {an_base:.1f} µs = {p1_base / an_base:.2f} x (target <= 1.5 x)"
             )
     finally:
         this.close()
