@@ -97,6 +97,28 @@ def grid_neighbours(nx, ny):
     return np.concatenate([low, up])
 
 
+@njit
+def _graded_nodes(lo, hi, sizes_at, coords, cells_per_size, max_step, max_nodes):
+    """The marching of :func:`_graded_axis`: nodes from ``lo`` until ``hi`` is reached (or
+    ``max_nodes`` + 1 of them), each step the smaller probe size around x / cells_per_size."""
+    span = hi - lo
+    out = np.empty(max_nodes + 2)
+    out[0] = lo
+    n = 1
+    x = lo
+    while x < hi:
+        k = min(max(np.searchsorted(coords, x) - 1, 0), len(coords) - 2)
+        h = min(sizes_at[k], sizes_at[k + 1])
+        step = min(max_step, h / cells_per_size) if np.isfinite(h) and h > 0 else max_step
+        step = max(step, span * 1e-6)
+        x = x + step
+        out[n] = min(x, hi)
+        n += 1
+        if n > max_nodes:
+            break
+    return out[:n].copy()
+
+
 def _graded_axis(lo, hi, sizes_at, coords, cells_per_size, min_cells):
     """Nodes on [lo, hi] spaced by (local size along the axis) / cells_per_size.
 
@@ -104,19 +126,15 @@ def _graded_axis(lo, hi, sizes_at, coords, cells_per_size, min_cells):
     the step at x uses the smaller of the sizes of the two probes around x (conservative).
     """
     span = hi - lo
-    max_step = span / min_cells
-    xs = [lo]
-    x = lo
-    while x < hi:
-        k = int(np.clip(np.searchsorted(coords, x) - 1, 0, len(coords) - 2))
-        h = min(sizes_at[k], sizes_at[k + 1])
-        step = min(max_step, h / cells_per_size) if np.isfinite(h) and h > 0 else max_step
-        step = max(step, span * 1e-6)
-        x = x + step
-        xs.append(min(x, hi))
-        if len(xs) > 10 * MAX_BACKGROUND_CELLS_PER_AXIS:
-            break
-    xs = np.array(xs)
+    xs = _graded_nodes(
+        float(lo),
+        float(hi),
+        np.ascontiguousarray(sizes_at, np.float64),
+        np.ascontiguousarray(coords, np.float64),
+        float(cells_per_size),
+        span / min_cells,
+        10 * MAX_BACKGROUND_CELLS_PER_AXIS,
+    )
     if len(xs) > 1 and xs[-1] - xs[-2] < 0.25 * (xs[-2] - xs[max(len(xs) - 3, 0)]):
         xs = np.delete(xs, len(xs) - 2)  # avoid a sliver cell at the end
     return xs
