@@ -519,17 +519,12 @@ def test_the_limits_are_options(tmp_path):
 # ----------------------------------------------------------------------------------------------
 # row 8: Ctrl-C
 # ----------------------------------------------------------------------------------------------
-def test_ctrl_c_ending_a_string_exec_exits_130(tmp_path):
-    """A KeyboardInterrupt that ends a string exec() (numba builds functions that way while it
-    imports) leaves CPython's "unhandled KeyboardInterrupt" flag set though the CLI catches it;
-    under ``python -m`` a normal exit then dies by SIGINT (-2). The race the timed Ctrl-C test
-    met once in CI (a SIGINT inside numba's import), made deterministic: a sitecustomize makes
-    the trace command raise it from a string exec."""
+def _trace_with_sitecustomize(tmp_path, source):
+    """``python -m engine trace eq13 -o x.npz`` in ``tmp_path`` with ``source`` as its
+    sitecustomize (loaded before the engine runs): the completed process."""
     hook = tmp_path / "hook"
     hook.mkdir()
-    (hook / "sitecustomize.py").write_text(
-        "import engine.cli.trace as t\n\n\ndef run(args):\n    exec('raise KeyboardInterrupt')\n\n\nt.run = run\n"
-    )
+    (hook / "sitecustomize.py").write_text(source)
     env = _env()
     env["PYTHONPATH"] = os.pathsep.join([str(hook), str(ROOT)])
     p = subprocess.run(
@@ -539,6 +534,19 @@ def test_ctrl_c_ending_a_string_exec_exits_130(tmp_path):
         capture_output=True,
         text=True,
         timeout=120,
+    )
+    return p
+
+
+def test_ctrl_c_ending_a_string_exec_exits_130(tmp_path):
+    """A KeyboardInterrupt that ends a string exec() (numba builds functions that way while it
+    imports) leaves CPython's "unhandled KeyboardInterrupt" flag set though the CLI catches it;
+    under ``python -m`` a normal exit then dies by SIGINT (-2). The race the timed Ctrl-C test
+    met once in CI (a SIGINT inside numba's import), made deterministic: a sitecustomize makes
+    the trace command raise it from a string exec."""
+    p = _trace_with_sitecustomize(
+        tmp_path,
+        "import engine.cli.trace as t\n\n\ndef run(args):\n    exec('raise KeyboardInterrupt')\n\n\nt.run = run\n",
     )
     assert p.returncode == 130, (p.returncode, p.stderr)
     assert p.stderr.rstrip().endswith("interrupted") and "Traceback" not in p.stderr, p.stderr
@@ -550,22 +558,11 @@ def test_ctrl_c_inside_a_constructor_prints_no_destructor_traceback(tmp_path):
     llvmlite built an ObjectRef, whose __del__ then failed when the traceback was freed, and
     Python printed "Exception ignored in ... Traceback" after "interrupted". Made deterministic:
     a sitecustomize makes the trace command interrupt itself holding such an object."""
-    hook = tmp_path / "hook"
-    hook.mkdir()
-    (hook / "sitecustomize.py").write_text(
+    p = _trace_with_sitecustomize(
+        tmp_path,
         "import engine.cli.trace as t\n\n\n"
         "class HalfBuilt:\n    def __del__(self):\n        self.missing_attribute\n\n\n"
-        "def run(args):\n    obj = HalfBuilt()\n    raise KeyboardInterrupt\n\n\nt.run = run\n"
-    )
-    env = _env()
-    env["PYTHONPATH"] = os.pathsep.join([str(hook), str(ROOT)])
-    p = subprocess.run(
-        [sys.executable, "-m", "engine", "trace", "eq13", "-o", str(tmp_path / "x.npz")],
-        cwd=tmp_path,
-        env=env,
-        capture_output=True,
-        text=True,
-        timeout=120,
+        "def run(args):\n    obj = HalfBuilt()\n    raise KeyboardInterrupt\n\n\nt.run = run\n",
     )
     assert p.returncode == 130, (p.returncode, p.stderr)
     assert p.stderr.rstrip().endswith("interrupted") and "Traceback" not in p.stderr, p.stderr
