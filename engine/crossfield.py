@@ -102,33 +102,62 @@ def support_of(field):
 # Laplacian, CSR, conjugate gradients
 # ----------------------------------------------------------------------------------------------
 def cotan_laplacian(verts, tris):
-    """CSR (indptr, indices, data) of the P1 stiffness matrix L (∫∇φ_i·∇φ_j, dimensionless)."""
+    """CSR (indptr, indices, data) of the P1 stiffness matrix L (∫∇φ_i·∇φ_j, dimensionless).
+
+    Each triangle adds ½ cot(angle at corner o) to the entries of the edge (i, j) opposite o:
+    −w at (i, j) and (j, i), +w at (i, i) and (j, j). The contributions to one entry are summed
+    in a fixed order (corner k = 0, 1, 2; then those four entries; then triangle order)."""
+    verts = np.ascontiguousarray(verts, np.float64)
+    tris = np.ascontiguousarray(tris, np.int64)
     n = len(verts)
-    p = verts[tris]  # (T, 3, 2)
-    rows, cols, vals = [], [], []
-    for k in range(3):
-        i, j, o = tris[:, (k + 1) % 3], tris[:, (k + 2) % 3], tris[:, k]
-        u = p[:, (k + 1) % 3] - p[:, k]
-        v = p[:, (k + 2) % 3] - p[:, k]
-        cross = np.abs(u[:, 0] * v[:, 1] - u[:, 1] * v[:, 0])
-        cot = (u * v).sum(1) / np.maximum(cross, 1e-300)
-        w = 0.5 * cot  # edge (i, j) opposite corner o
-        rows += [i, j, i, j]
-        cols += [j, i, i, j]
-        vals += [-w, -w, w, w]
-        del o
-    rows = np.concatenate(rows)
-    cols = np.concatenate(cols)
-    vals = np.concatenate(vals)
-    key = rows.astype(np.int64) * n + cols
-    order = np.argsort(key, kind="stable")
-    key, vals = key[order], vals[order]
-    start = np.flatnonzero(np.r_[True, key[1:] != key[:-1]]) if len(key) else np.zeros(0, np.int64)
-    uniq = key[start]
+    rows, cols, vals = _sorted_cotan_terms(verts, tris, n)
+    start = np.flatnonzero(np.r_[True, (rows[1:] != rows[:-1]) | (cols[1:] != cols[:-1])]) if len(rows) else rows
     data = np.add.reduceat(vals, start) if len(vals) else vals
     indptr = np.zeros(n + 1, np.int64)
-    np.cumsum(np.bincount(uniq // n, minlength=n), out=indptr[1:])
-    return indptr, (uniq % n).astype(np.int64), data
+    np.cumsum(np.bincount(rows[start], minlength=n), out=indptr[1:])
+    return indptr, np.ascontiguousarray(cols[start]), data
+
+
+@njit
+def _sorted_cotan_terms(verts, tris, n):
+    """(rows, cols, vals) of the 12 Laplacian terms per triangle, sorted by (row, col) and, for
+    equal entries, kept in the order of :func:`cotan_laplacian`: an LSD radix sort, the terms
+    written straight into their column's bucket in that order, then stably moved by row.
+    A vertex is the row (and the column) of 4 terms per triangle it belongs to."""
+    nt = len(tris)
+    m = 12 * nt
+    ptr = np.zeros(n + 1, np.int64)
+    for t in range(nt):
+        for k in range(3):
+            ptr[tris[t, k] + 1] += 4
+    for i in range(n):
+        ptr[i + 1] += ptr[i]
+    fill = ptr[:-1].copy()
+    r1 = np.empty(m, np.int64)
+    c1 = np.empty(m, np.int64)
+    v1 = np.empty(m)
+    for k in range(3):
+        for block in range(4):
+            for t in range(nt):
+                o, i, j = tris[t, k], tris[t, (k + 1) % 3], tris[t, (k + 2) % 3]
+                u0, u1 = verts[i, 0] - verts[o, 0], verts[i, 1] - verts[o, 1]
+                v0, v1_ = verts[j, 0] - verts[o, 0], verts[j, 1] - verts[o, 1]
+                w = 0.5 * ((u0 * v0 + u1 * v1_) / max(abs(u0 * v1_ - u1 * v0), 1e-300))
+                row, col, val = (
+                    (i, j, -w) if block == 0 else (j, i, -w) if block == 1 else (i, i, w) if block == 2 else (j, j, w)
+                )
+                q = fill[col]
+                fill[col] += 1
+                r1[q], c1[q], v1[q] = row, col, val
+    fill[:] = ptr[:-1]
+    rows = np.empty(m, np.int64)
+    cols = np.empty(m, np.int64)
+    vals = np.empty(m)
+    for q in range(m):
+        p = fill[r1[q]]
+        fill[r1[q]] += 1
+        rows[p], cols[p], vals[p] = r1[q], c1[q], v1[q]
+    return rows, cols, vals
 
 
 @njit
@@ -214,6 +243,35 @@ def cg_solve(indptr, indices, data, w, rhs, x, tol, max_iter):
             p[i, 0] = z[i, 0] + b0 * p[i, 0]
             p[i, 1] = z[i, 1] + b1 * p[i, 1]
     return it, res
+
+
+@njit
+def _start_from_nearest_constraint(adj_ptr, adj, constrained, x):
+    """CG's starting point: each unconstrained node (``constrained`` False) takes the value x
+    of the constrained node nearest to it in edges (breadth-first from all constrained nodes
+    at once; ties go to the first reached). A field that is its boundary's value everywhere (an
+    isotropic metric on a rectangle: θ = 0) then starts solved, instead of 0 inside, which CG
+    had to fill in from the boundary, about one ring of nodes per iteration."""
+    n = len(constrained)
+    queue = np.empty(n, np.int64)
+    seen = constrained.copy()
+    head = 0
+    tail = 0
+    for i in range(n):
+        if constrained[i]:
+            queue[tail] = i
+            tail += 1
+    while head < tail:
+        i = queue[head]
+        head += 1
+        for k in range(adj_ptr[i], adj_ptr[i + 1]):
+            j = adj[k]
+            if not seen[j]:
+                seen[j] = True
+                x[j, 0] = x[i, 0]
+                x[j, 1] = x[i, 1]
+                queue[tail] = j
+                tail += 1
 
 
 # ----------------------------------------------------------------------------------------------
@@ -343,6 +401,8 @@ class CrossField:
             rhs[0] = (w[0], 0.0)
         x = np.where(w[:, None] > 0, rhs / np.maximum(w, 1e-300)[:, None], 0.0)
         x = np.ascontiguousarray(x)
+        ptr, adj = _adjacency(indptr, indices)
+        _start_from_nearest_constraint(ptr, adj, w > 0, x)
         self.iterations, self.residual = cg_solve(
             indptr, indices, data, np.ascontiguousarray(w), np.ascontiguousarray(rhs), x, tol, max_iter
         )
@@ -362,7 +422,6 @@ class CrossField:
         fixed = alpha >= 0.5 * alpha1
         agree = c[:, 0] * np.cos(2 * phi) + c[:, 1] * np.sin(2 * phi)
         c[fixed & (agree < 0)] *= -1.0
-        ptr, adj = _adjacency(indptr, indices)
         _choose_signs(ptr, adj, alpha, fixed, c)
         self.line = c
         self.seconds = time.perf_counter() - t0

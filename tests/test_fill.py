@@ -213,15 +213,19 @@ def test_noise_in_nearly_isotropic_directions_makes_no_singularities():
     assert st["coverage"]["major"] >= 0.99 and st["coverage"]["minor"] >= 0.99
 
 
-def _pinned(r=0.6, n=81, side=10.0, h=0.5, phi=math.pi / 4):
+def _pinned(r=0.6, n=81, side=10.0, h=0.5, phi=math.pi / 4, twist=0.05):
     """Isotropic square (walls at 0°) with an anisotropic disc at the centre whose major
-    eigenvector is at 45°: the cross turns by a quarter period there, which makes one valence-3
-    and one valence-5 singularity on either side of the disc."""
+    eigenvector is at φ − twist on its left half and φ + twist on its right half: the cross
+    turns by a quarter period there, one way on the left (u = e^{4iθ} through +i) and the other
+    way on the right (through −i), which forces one valence-3 and one valence-5 singularity,
+    above and below the disc. (With no twist the way it turns is a tie that rounding breaks:
+    the count then depends on the solver's start.)"""
     x = np.linspace(0.0, side, n)
     gx, gy = np.meshgrid(x, x)
     alpha = np.where(np.hypot(gx - side / 2, gy - side / 2) < r, 0.5, 0.0)
+    ang = phi + twist * np.where(gx < side / 2, -1.0, 1.0)
     t = 1.0 / h**2
-    c, s = math.cos(2 * phi), math.sin(2 * phi)
+    c, s = np.cos(2 * ang), np.sin(2 * ang)
     tens = np.stack([t + alpha * t * c, alpha * t * s, t - alpha * t * c], axis=-1)
     return GridField(tens, origin=(0.0, 0.0), spacing=(x[1], x[1]), name="pinned")
 
@@ -233,10 +237,42 @@ def test_close_singularity_pairs_cancel_and_seed_nothing():
     assert sorted(val.tolist()) == [3, 5]
     assert (apart.extras["cross_singularity_partner"] == -1).all()
     assert (apart.line_origin == 1).sum() == 8  # 3 + 5 separatrices
-    # the pair is about 6.5 metric units apart: a cancel distance of 8 pairs them
+    # the pair is about 6 metric units apart (above and below the disc): a cancel distance of 8 pairs them
     pm = trace(field, cancel_distance=8.0)
     partner = pm.extras["cross_singularity_partner"]
     assert partner.tolist() == [1, 0]
     assert (pm.line_origin == 1).sum() == 0
     assert any("cancel in pairs" in m for m in pm.messages)
     assert pm.n_lines > 50  # the area is still filled, by the saturation
+
+
+def test_laplacian_is_the_p1_stiffness_matrix():
+    """cotan_laplacian against ∫∇φ_i·∇φ_j assembled densely from the P1 gradients."""
+    rng = np.random.default_rng(3)
+    pts = rng.random((300, 2)) * [3.0, 1.0]
+    tris = delaunay(pts)
+    from engine.crossfield import cotan_laplacian
+
+    indptr, indices, data = cotan_laplacian(pts, tris)
+    got = np.zeros((len(pts), len(pts)))
+    for i in range(len(pts)):
+        got[i, indices[indptr[i] : indptr[i + 1]]] = data[indptr[i] : indptr[i + 1]]
+    want = np.zeros_like(got)
+    for t in tris:
+        p = pts[t]
+        area2 = (p[1, 0] - p[0, 0]) * (p[2, 1] - p[0, 1]) - (p[2, 0] - p[0, 0]) * (p[1, 1] - p[0, 1])
+        # ∇φ_k = rot90(p_{k+2} − p_{k+1}) / (2 area)
+        g = np.array([[p[(k + 1) % 3, 1] - p[(k + 2) % 3, 1], p[(k + 2) % 3, 0] - p[(k + 1) % 3, 0]] for k in range(3)])
+        want[np.ix_(t, t)] += (g @ g.T) / (2.0 * abs(area2))
+    assert np.all(np.diff(indices[indptr[0] : indptr[1]]) > 0)  # columns sorted, no duplicates
+    assert np.allclose(got, want, atol=1e-9)
+
+
+def test_isotropic_rectangle_starts_solved():
+    """An isotropic metric on a rectangle: the cross field is the walls' (θ = 0) everywhere, and
+    CG starts from it (each unconstrained node takes its nearest constrained node's value), so
+    every solve (the linear one and the relaxation steps) takes one iteration; from 0 inside
+    the first solve took 212."""
+    cf = cross_field(AnalyticField("eq11"))
+    assert np.abs(cf.theta).max() < 1e-9
+    assert cf.iterations <= 5
