@@ -23,7 +23,7 @@ metric's: lines do not kink where the isotropic region ends.
 
 import numpy as np
 
-from ._jit import njit_inner
+from ._jit import njit_inline, njit_inner
 
 KIND_P1 = 10  # engine.fields.KIND_P1 (not imported: engine.fields imports this module)
 
@@ -65,12 +65,13 @@ def _cross_grid(ip, fp, tens, x, y):
     return cx, cy
 
 
-@njit_inner
+@njit_inline
 def filled_at(fd, x, y, hint, m11, m12, m22):
     """(True, m'11, m'12, m'22): the filled metric M' at (x, y) from the true M there.
 
     For P1 fields ``hint[0]`` must be the triangle holding (x, y) (engine.fields.locate just
-    set it)."""
+    set it). Inlined into engine.fields.metric_at: it only calls the line field's
+    interpolation, which takes the few arrays it reads, not the field-data tuple."""
     ip, fp, tens = fd.iparams, fd.fparams, fd.tens
     eps, a1 = fp[6], fp[7]
     t = 0.5 * (m11 + m22)

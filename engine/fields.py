@@ -27,9 +27,14 @@ hundreds of nanoseconds per call, which is per integration stage here.)
 
 The kernel entry point is :func:`metric_at` ``(fd, x, y, hint) -> (inside, m11, m12, m22)``;
 ``hint`` is a one-element int64 array holding the last triangle found (walk start). It is
-inlined into its callers, but only its dispatch on the kind: analytic fields then call the
-scalar :func:`analytic_at`, P1 and grid fields :func:`interpolated_at` (one call per stage,
-small next to the point location; inlining all of it cost seconds of compilation per site).
+inlined into its callers with the filled metric's blend (engine.crossfield_kernel.filled_at),
+but only its dispatch on the kind: analytic fields then call the scalar :func:`analytic_at`,
+P1 and grid fields :func:`interpolated_at` (one call per stage, small next to the point
+location; inlining all of it cost seconds of compilation per site, and inlining
+interpolated_at alone made the P1 peer trace 17 % slower, paired, though a loop of
+evaluations ran 0.3 µs a point faster). A call that takes the whole field-data tuple costs
+about 0.3 µs (13 arrays passed): the blend, inlined, calls only the line field's interpolation,
+with the few arrays it reads.
 """
 
 import json

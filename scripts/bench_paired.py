@@ -145,7 +145,9 @@ def main():
                     else:
                         theirs = (lines, points)
             ratio = statistics.median(a / b for a, b in zip(t_this, t_base))
-            per_point[name] = (1e6 * statistics.median(t_this) / mine[1], 1e6 * statistics.median(t_base) / theirs[1])
+            per_point[name] = tuple(  # µs per point (None with no points: eq11 blank at the base)
+                1e6 * statistics.median(t) / n if n else None for t, n in ((t_this, mine[1]), (t_base, theirs[1]))
+            )
             print(
                 f"{name:12s} this {statistics.median(t_this):.3f} s ({mine[0]} lines, {mine[1]} points), "
                 f"base {statistics.median(t_base):.3f} s ({theirs[0]} lines, {theirs[1]} points); "
