@@ -47,7 +47,7 @@ CLI_ARGS = {
     "eq13 paper": ["eq13", "--preset", "paper"],
     "eq12 s=0.25": ["eq12", "--size-scale", "0.25"],
 }
-LINES_CASE = dict(source="riemann", size_scale=0.6)
+LINES_CASE = dict(source="riemann", size_scale=0.55)  # 20.7k lines (0.6: 18.5k since the fill)
 TARGETS = (
     "targets: eq12/eq13 <= 0.5 s warm; eq12 s=0.25 <= 20x eq12; CLI warm <= 3 s, cold <= 30 s; "
     "spacing median in [0.85, 1.2], >= 80% in [1/sqrt2, sqrt2], coverage >= 99%, alignment p95 <= 1 deg"
@@ -133,7 +133,7 @@ def run_lines_case(spec):
     def progress(fraction, message):
         m = re.search(r"(\d+) lines", message)
         if m and not message.startswith("done"):
-            log.append((time.perf_counter() - t0, int(m.group(1))))
+            log.append((time.perf_counter() - t0, int(m.group(1)), float(fraction)))
 
     pm = trace(field, progress=progress, max_cells=float("inf"))
     total = time.perf_counter() - t0
@@ -141,9 +141,10 @@ def run_lines_case(spec):
 
 
 def line_costs(log, n_lines):
-    """Seconds per line over the first and the last 10 % of the lines (from the progress log)."""
-    t = [x for x, _ in log]
-    n = [k for _, k in log]
+    """Seconds per line over the first and the last 10 % of the lines (from the progress log:
+    rows (seconds, lines, fraction))."""
+    t = [row[0] for row in log]
+    n = [row[1] for row in log]
 
     def at(k):  # time at which k lines were traced (linear between ticks)
         for i in range(1, len(n)):
@@ -156,6 +157,25 @@ def line_costs(log, n_lines):
     first = (at(lo) - t[0]) / max(lo, 1)
     last = (at(n[-1]) - at(hi)) / max(n[-1] - hi, 1)
     return first, last
+
+
+def length_costs(log):
+    """Seconds per unit of traced metric length over the first and the last 10 % of it (the
+    progress fraction is the metric length traced over the expected total, 2 × ∫√det M):
+    the same check per unit of work, whatever the lines' lengths (separatrices, traced first,
+    are half-lines cut short by their neighbours; the saturation's lines are whole lines)."""
+    t = [row[0] for row in log]
+    f = [row[2] for row in log]
+
+    def at(x):  # time at which the fraction x was reached (linear between ticks)
+        for i in range(1, len(f)):
+            if f[i] >= x:
+                w = (x - f[i - 1]) / max(f[i] - f[i - 1], 1e-300)
+                return t[i - 1] + w * (t[i] - t[i - 1])
+        return t[-1]
+
+    lo, hi = f[0] + 0.1 * (f[-1] - f[0]), f[0] + 0.9 * (f[-1] - f[0])
+    return (at(lo) - t[0]) / (lo - f[0]), (t[-1] - at(hi)) / (f[-1] - hi)
 
 
 def cli_case(name, cache_dir, out):
@@ -307,10 +327,22 @@ def main():
     if lines is not None and "skipped" not in lines:
         first, last = line_costs(lines["log"], lines["lines"])
         verdict = "ok" if last <= 2.0 * first else "FAIL"
+        lfirst, llast = length_costs(lines["log"])
+        # the saturation alone (after the separatrices, which the fill makes numerous on a photo)
+        tm = lines["timings"]
+        t_sat = sum(tm.get(k, 0.0) for k in ("topology", "cross_field", "probes", "separatrices"))
+        sat_log = [row for row in lines["log"] if row[0] >= t_sat]
+        sat_ratio = None
+        if len(sat_log) > 10:
+            n0 = sat_log[0][1]
+            sfirst, slast = line_costs([(t, k - n0, f) for t, k, f in sat_log], sat_log[-1][1] - n0)
+            sat_ratio = slast / sfirst
         print(
             f"lines: Riemann portrait x{LINES_CASE['size_scale']}: {lines['lines']} lines, {lines['points']} points "
             f"in {lines['total']:.1f} s; per line: first 10 % {first * 1e3:.2f} ms, last 10 % {last * 1e3:.2f} ms "
-            f"({last / first:.2f}x; target <= 2x: {verdict}); longest wait between progress updates "
+            f"({last / first:.2f}x; target <= 2x: {verdict}); per unit of metric length, first / last 10 %: "
+            f"{llast / lfirst:.2f}x; the saturation's lines alone (after the separatrices), per line: "
+            f"{'n/a' if sat_ratio is None else f'{sat_ratio:.2f}x'}; longest wait between progress updates "
             f"{max(b[0] - a[0] for a, b in zip(lines['log'], lines['log'][1:])):.2f} s"
         )
     elif lines is not None:
