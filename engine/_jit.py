@@ -68,6 +68,42 @@ def _cache_folder():
 STAMP = source_stamp()
 _cache_folder()
 
+NUMBA_LAZY_LOAD_VERSION = "0.68.1"  # the numba whose Cache.load_overload lazy_cache_loads replaces
+
+
+def lazy_cache_loads():
+    """Load cached kernels without first loading numba's whole compiler (once per process).
+
+    numba's ``Cache.load_overload`` starts with ``target_context.refresh()``: it imports and
+    installs every typing and lowering registry (numpy's array functions, linalg, random, typed
+    containers, ...), about 0.3–0.7 s, before the first cached kernel of a process can load,
+    though loading machine code from the cache types and lowers nothing. Replaced by the only
+    part a loaded kernel needs, the NRT runtime (``rtsys.initialize``, which refresh does
+    first); a real compilation still refreshes the context itself (``compile_extra``), so a
+    kernel compiled later sees every registry. Applied only to the numba version it was read
+    from (:data:`NUMBA_LAZY_LOAD_VERSION`, the one the project pins); returns whether it is on.
+    ``tests/test_jit_lazy_load.py`` checks that a warm-cache trace loads no registry and that a
+    kernel compiled after it still works."""
+    from numba.core import caching
+    from numba.core.runtime import rtsys
+
+    if getattr(caching.Cache.load_overload, "engine_lazy", False):
+        return True
+    if numba.__version__ != NUMBA_LAZY_LOAD_VERSION or not hasattr(caching.Cache, "_load_overload"):
+        return False
+
+    def load_overload(self, sig, target_context):
+        rtsys.initialize(target_context)
+        with self._guard_against_spurious_io_errors():
+            return self._load_overload(sig, target_context)
+
+    load_overload.engine_lazy = True
+    caching.Cache.load_overload = load_overload
+    return True
+
+
+lazy_cache_loads()
+
 _OPTIONS = dict(cache=True, nogil=True, error_model="numpy", no_cfunc_wrapper=True)
 
 njit = numba.njit(**_OPTIONS)
