@@ -149,9 +149,11 @@ def sym_log(m11, m12, m22):
     return mean + s * a, s * m12, mean - s * a
 
 
-@njit_inner
+@njit_inline
 def _bary(verts, tris, t, x, y):
-    """Barycentric coordinates of (x, y) in counter-clockwise triangle t."""
+    """Barycentric coordinates of (x, y) in counter-clockwise triangle t (inlined into the
+    walk: a call per walk step, passing two arrays, cost about 0.1 µs of a 0.8 µs P1
+    evaluation)."""
     i0, i1, i2 = tris[t, 0], tris[t, 1], tris[t, 2]
     x0, y0 = verts[i0, 0], verts[i0, 1]
     x1, y1 = verts[i1, 0], verts[i1, 1]
