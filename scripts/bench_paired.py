@@ -6,7 +6,9 @@ runs are not comparable. Here two long-lived worker processes, one per checkout 
 own numba cache, ``<checkout>/.numba_cache``), load the same case once, trace it once to warm
 up, then trace it alternately (A B, B A, A B, ...) ``--pairs`` times; each reports the CPU
 seconds of its ``trace(field)`` call. Printed per case: both medians, and the median of the
-per-pair ratios (this checkout / the base), the number to hold against a target.
+per-pair ratios (this checkout / the base), the number to hold against a target. The cases
+are interleaved within each round of pairs (every case once per round), so that the drift
+moves all of them alike and the per-point ratio between two cases is comparable too.
 
 Cases: eq11, eq12, eq13, their ``_paper`` variants (``--preset paper``), ``eq12_s0.25`` (size
 scale 0.25), and the real metrics ``mmg`` (MMG supersonic, Hessian of |f1|/f4, whole mesh) and
@@ -131,26 +133,32 @@ def main():
     this, other = Worker(ROOT, data), Worker(base, data)
     per_point = {}  # case -> (this, base) median µs per point
     try:
-        for name in args.cases.split(","):
-            this.time(name)  # the first call of a case also loads and warms it up
+        names = args.cases.split(",")
+        for name in names:  # the first call of a case also loads and warms it up
+            this.time(name)
             other.time(name)
-            t_this, t_base = [], []
-            for k in range(args.pairs):
+        # the cases are interleaved within each pair round, so that the VM's drift moves every
+        # case alike and the per-point ratio between two cases (peer / eq13) is paired too
+        t_this = {name: [] for name in names}
+        t_base = {name: [] for name in names}
+        counts = {}
+        for k in range(args.pairs):
+            for name in names:
                 order = (this, other) if k % 2 == 0 else (other, this)
                 for w in order:
                     t, lines, points = w.time(name)
-                    (t_this if w is this else t_base).append(t)
-                    if w is this:
-                        mine = (lines, points)
-                    else:
-                        theirs = (lines, points)
-            ratio = statistics.median(a / b for a, b in zip(t_this, t_base))
+                    (t_this if w is this else t_base)[name].append(t)
+                    counts[(name, w is this)] = (lines, points)
+        for name in names:
+            mine, theirs = counts[(name, True)], counts[(name, False)]
+            ratio = statistics.median(a / b for a, b in zip(t_this[name], t_base[name]))
             per_point[name] = tuple(  # µs per point (None with no points: eq11 blank at the base)
-                1e6 * statistics.median(t) / n if n else None for t, n in ((t_this, mine[1]), (t_base, theirs[1]))
+                1e6 * statistics.median(t) / n if n else None
+                for t, n in ((t_this[name], mine[1]), (t_base[name], theirs[1]))
             )
             print(
-                f"{name:12s} this {statistics.median(t_this):.3f} s ({mine[0]} lines, {mine[1]} points), "
-                f"base {statistics.median(t_base):.3f} s ({theirs[0]} lines, {theirs[1]} points); "
+                f"{name:12s} this {statistics.median(t_this[name]):.3f} s ({mine[0]} lines, {mine[1]} points), "
+                f"base {statistics.median(t_base[name]):.3f} s ({theirs[0]} lines, {theirs[1]} points); "
                 f"median paired ratio {ratio:.3f} (n = {args.pairs})",
                 flush=True,
             )
