@@ -118,6 +118,13 @@ def cotan_laplacian(verts, tris):
     return indptr, np.ascontiguousarray(cols[start]), data
 
 
+# the four terms of an edge (i, j) = (corner k + 1, corner k + 2): row and column offsets from
+# corner k, and the sign of ½ cot(angle at k)
+TERM_ROW = (1, 2, 1, 2)
+TERM_COL = (2, 1, 1, 2)
+TERM_SIGN = (-1.0, -1.0, 1.0, 1.0)
+
+
 @njit
 def _sorted_cotan_terms(verts, tris, n):
     """(rows, cols, vals) of the 12 Laplacian terms per triangle, sorted by (row, col) and, for
@@ -136,19 +143,22 @@ def _sorted_cotan_terms(verts, tris, n):
     r1 = np.empty(m, np.int64)
     c1 = np.empty(m, np.int64)
     v1 = np.empty(m)
+    w = np.empty(nt)
     for k in range(3):
-        for block in range(4):
+        for t in range(nt):  # ½ cot of the angle at corner k, for the edge opposite it
+            o, i, j = tris[t, k], tris[t, (k + 1) % 3], tris[t, (k + 2) % 3]
+            u0, u1 = verts[i, 0] - verts[o, 0], verts[i, 1] - verts[o, 1]
+            v0, v1_ = verts[j, 0] - verts[o, 0], verts[j, 1] - verts[o, 1]
+            w[t] = 0.5 * ((u0 * v0 + u1 * v1_) / max(abs(u0 * v1_ - u1 * v0), 1e-300))
+        for block in range(4):  # (i, j, −w), (j, i, −w), (i, i, w), (j, j, w), in this order
+            a = (k + TERM_ROW[block]) % 3  # corners k + 1 = i, k + 2 = j
+            b = (k + TERM_COL[block]) % 3
+            sign = TERM_SIGN[block]
             for t in range(nt):
-                o, i, j = tris[t, k], tris[t, (k + 1) % 3], tris[t, (k + 2) % 3]
-                u0, u1 = verts[i, 0] - verts[o, 0], verts[i, 1] - verts[o, 1]
-                v0, v1_ = verts[j, 0] - verts[o, 0], verts[j, 1] - verts[o, 1]
-                w = 0.5 * ((u0 * v0 + u1 * v1_) / max(abs(u0 * v1_ - u1 * v0), 1e-300))
-                row, col, val = (
-                    (i, j, -w) if block == 0 else (j, i, -w) if block == 1 else (i, i, w) if block == 2 else (j, j, w)
-                )
+                row, col = tris[t, a], tris[t, b]
                 q = fill[col]
                 fill[col] += 1
-                r1[q], c1[q], v1[q] = row, col, val
+                r1[q], c1[q], v1[q] = row, col, sign * w[t]
     fill[:] = ptr[:-1]
     rows = np.empty(m, np.int64)
     cols = np.empty(m, np.int64)
