@@ -23,8 +23,8 @@ pass namedtuples of a dozen arrays (the field, the item stores): on a P1 field t
 a third of the trace time. :func:`borrowed` gives a view of an array without its NRT meminfo,
 which numba does not count; the tracer's entry kernels (``placement.saturate``,
 ``trace_seed_lines``, ``metric_probes``, ``fields._metric_many``) borrow what they were given
-and pass the views down (``fields.borrowed_field``, ``integrate.borrowed_store``,
-``spatial.borrowed_tree``).
+and pass the views down (``borrowed(fd)`` borrows every array of a namedtuple, nested ones
+included).
 
 **One cache folder per engine source.** numba checks a cached kernel against its own source
 file only, but the engine inlines functions across modules (``fields.metric_at`` into the
@@ -111,23 +111,44 @@ njit_inner = numba.njit(no_cpython_wrapper=True, **_OPTIONS)
 njit_inline = numba.njit(inline="always", **_OPTIONS)
 
 
-@numba.extending.intrinsic
-def borrowed(typingctx, arr):
-    """The same array (same type, data, shape and strides) without its NRT meminfo: numba
-    does not reference-count it (see the module docstring). A kernel may borrow the arrays it
-    was *given* (the caller holds them for the whole call) and pass the views down; it must
-    never return or store one (boxing it for Python crashes the interpreter), nor borrow an
-    array it may replace (a buffer it grows)."""
-    if not isinstance(arr, numba.types.Array):
-        return None
-
-    def codegen(context, builder, signature, args):
-        src = context.make_array(arr)(context, builder, value=args[0])
-        dst = context.make_array(arr)(context, builder)
+def _borrow_value(context, builder, ty, value):
+    """``value`` of numba type ``ty`` with every array in it (itself, or the fields of a
+    (named) tuple, nested) stripped of its NRT meminfo and parent; other members unchanged."""
+    if isinstance(ty, numba.types.Array):
+        src = context.make_array(ty)(context, builder, value=value)
+        dst = context.make_array(ty)(context, builder)
         for name in ("nitems", "itemsize", "data", "shape", "strides"):
             setattr(dst, name, getattr(src, name))
         dst.meminfo = numba.core.cgutils.get_null_value(dst.meminfo.type)
         dst.parent = numba.core.cgutils.get_null_value(dst.parent.type)
         return dst._getvalue()
+    if isinstance(ty, numba.types.BaseTuple):
+        for i, member in enumerate(ty.types):
+            if _holds_arrays(member):
+                part = _borrow_value(context, builder, member, builder.extract_value(value, i))
+                value = builder.insert_value(value, part, i)
+    return value
 
-    return arr(arr), codegen
+
+def _holds_arrays(ty):
+    if isinstance(ty, numba.types.Array):
+        return True
+    return isinstance(ty, numba.types.BaseTuple) and any(_holds_arrays(t) for t in ty.types)
+
+
+@numba.extending.intrinsic
+def borrowed(typingctx, value):
+    """The same array (same type, data, shape and strides) without its NRT meminfo: numba
+    does not reference-count it (see the module docstring). Given a (named) tuple, the same
+    tuple with every array in it borrowed, nested tuples included (the field data, an item
+    store and its quadtree, the seed heap). A kernel may borrow the arrays it was *given* (the
+    caller holds them for the whole call) and pass the views down; it must never return or
+    store one (boxing it for Python crashes the interpreter), nor borrow an array it may
+    replace (a buffer it grows)."""
+    if not _holds_arrays(value):
+        return None
+
+    def codegen(context, builder, signature, args):
+        return _borrow_value(context, builder, value, args[0])
+
+    return value(value), codegen

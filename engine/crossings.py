@@ -22,7 +22,7 @@ from collections import namedtuple
 
 import numpy as np
 
-from ._jit import njit, njit_inner
+from ._jit import borrowed, njit, njit_inner
 from .quality import SegmentIndex, _query_slot, _union_bbox
 from .spatial import SpatialIndex, leaves_meeting, node_extents
 
@@ -167,7 +167,12 @@ def _family_crossings_kernel(fs, box, segs, tol):
     from :func:`_segment_boxes`; ``tol`` in parameter units). Leaf by leaf: the leaves whose
     extent meets the leaf's are found once, then each of the leaf's segments is tested against
     their segments whose boxes meet its own (a pair once, from its lower-numbered segment).
-    Returns (xy (n, 2), seg_a (n,), seg_b (n,)), seg_a < seg_b, unsorted."""
+    Returns (xy (n, 2), seg_a (n,), seg_b (n,)), seg_a < seg_b, unsorted.
+
+    Its arguments are borrowed (engine._jit.borrowed): the per-leaf and per-pair calls pass
+    the tree and the segments, namedtuples of arrays, whose references would otherwise be
+    counted at every call."""
+    fs, box, segs = borrowed(fs), borrowed(box), borrowed(segs)
     tree, ext, seg_of_item = fs
     node_child, node_head, item_next = tree.node_child, tree.node_head, tree.item_next
     out = np.empty((64, 2))

@@ -68,26 +68,6 @@ ANALYTIC_BBOX = (0.0, 0.0, 7.0, 9.0)
 # analytic size functions (paper §4.1), Euclidean sizes
 # ----------------------------------------------------------------------------------------------
 @njit_inline
-def borrowed_field(fd):
-    """The field data with every array borrowed (engine._jit.borrowed: not reference-counted)."""
-    return FieldData(
-        borrowed(fd.iparams),
-        borrowed(fd.fparams),
-        borrowed(fd.verts),
-        borrowed(fd.tris),
-        borrowed(fd.tens),
-        borrowed(fd.neigh),
-        borrowed(fd.vtri),
-        borrowed(fd.node_box),
-        borrowed(fd.node_child),
-        borrowed(fd.node_head),
-        borrowed(fd.item_xy),
-        borrowed(fd.item_next),
-        borrowed(fd.counts),
-    )
-
-
-@njit_inline
 def h_eq11(y):
     """Target size h(y) of Eq. 11 on y in [0, 9]."""
     if y <= 2.0:
@@ -382,7 +362,7 @@ def metric_at_cold(fd, x, y, hint):
 
 @njit
 def _metric_many(fd, xy, out, inside):
-    fd = borrowed_field(fd)  # see engine._jit.borrowed
+    fd = borrowed(fd)  # see engine._jit.borrowed
     hint = np.zeros(1, np.int64)
     for k in range(xy.shape[0]):
         ok, m11, m12, m22 = metric_at_cold(fd, xy[k, 0], xy[k, 1], hint)

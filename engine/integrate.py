@@ -31,11 +31,11 @@ from collections import namedtuple
 
 import numpy as np
 
-from ._jit import borrowed, njit_inline, njit_inner
+from ._jit import njit_inline, njit_inner
 from .eigen import deviator, metric_norm
 from .fields import metric_at, metric_at_cold
 from .nocross import step_crosses
-from .spatial import QUERY_STACK, borrowed_tree, qt_insert, qt_query_ellipse_leaves, query_ellipse_into
+from .spatial import QUERY_STACK, qt_insert, qt_query_ellipse_leaves, query_ellipse_into
 from .stops import (
     STOP_ANISOTROPY,
     STOP_DIRECTION,
@@ -112,20 +112,6 @@ _DP_E = np.array(
         -1.0 / 40,
     ]
 )
-
-
-@njit_inline
-def borrowed_store(store):
-    """The store with every array borrowed (engine._jit.borrowed: not reference-counted)."""
-    return ItemStore(
-        borrowed_tree(store.tree),
-        borrowed(store.item_line),
-        borrowed(store.item_fam),
-        borrowed(store.item_arc),
-        borrowed(store.item_dir),
-        borrowed(store.item_back),
-        borrowed(store.item_m),
-    )
 
 
 @njit_inner

@@ -33,7 +33,7 @@ from . import node_heap
 from ._jit import borrowed, njit, njit_inline, njit_inner
 from .eigen import deviator, metric_norm
 from .errors import Cancelled, ParameterError
-from .fields import borrowed_field, metric_at_cold
+from .fields import metric_at_cold
 from .integrate import (
     NO_ITEM,
     P_COS_PAR,
@@ -49,7 +49,6 @@ from .integrate import (
     ItemStore,
     add_item,
     any_line_within,
-    borrowed_store,
     eigvec_aligned,
     integrate_half,
     side_distances,
@@ -89,42 +88,6 @@ LineTable.__doc__ = """The traced lines, one row each: ``family``; the seed item
 ``n_first`` items of the first half after it; the first item ``second`` of the second half and its
 ``n_second`` items; ``stops`` (L, 2) the stop reasons (engine.stops) at the polyline's start (the
 second half's end) and at its end; ``origin`` (0 seed, 1 separatrix); ``count`` = [lines]."""
-
-
-@njit_inline
-def _borrowed_stores(stores):
-    """(major, minor) item stores with every array borrowed (engine._jit.borrowed)."""
-    return borrowed_store(stores[0]), borrowed_store(stores[1])
-
-
-@njit_inline
-def _borrowed_heap(heap):
-    """The seed heap with every array borrowed (engine._jit.borrowed: the kernels never grow
-    it; they return 2 and Python grows it)."""
-    return SeedHeap(
-        borrowed(heap.priority),
-        borrowed(heap.node),
-        borrowed(heap.parent),
-        borrowed(heap.x),
-        borrowed(heap.y),
-        borrowed(heap.family),
-        borrowed(heap.count),
-    )
-
-
-@njit_inline
-def _borrowed_lines(lines):
-    """The line table with every array borrowed (grown by Python only, as the heap)."""
-    return LineTable(
-        borrowed(lines.family),
-        borrowed(lines.first),
-        borrowed(lines.n_first),
-        borrowed(lines.second),
-        borrowed(lines.n_second),
-        borrowed(lines.stops),
-        borrowed(lines.origin),
-        borrowed(lines.count),
-    )
 
 
 NO_PARENT = np.int64(-1)  # typed: a literal argument compiles one more copy of the heap helpers
@@ -412,11 +375,11 @@ def saturate(fd, prm, stores, heap, lines, acc, max_lines, buf, hint):
     ``acc`` = [metric length traced, seeds popped, then seeds rejected per engine.stops.SeedRejection].
     Returns (status, buffer): ``buf`` or the larger one it was replaced by."""
     status, grown = _saturate(
-        borrowed_field(fd),
+        borrowed(fd),
         borrowed(prm),
-        _borrowed_stores(stores),
-        _borrowed_heap(heap),
-        _borrowed_lines(lines),
+        borrowed(stores),
+        borrowed(heap),
+        borrowed(lines),
         borrowed(acc),
         max_lines,
         borrowed(buf),
@@ -477,10 +440,10 @@ def trace_seed_lines(fd, prm, stores, lines, acc, seed_lines, start, max_lines, 
     separatrices (origin 1); their start end is a degenerate point (stop reason seed_end).
     """
     k, status, grown = _trace_seed_lines(
-        borrowed_field(fd),
+        borrowed(fd),
         borrowed(prm),
-        _borrowed_stores(stores),
-        _borrowed_lines(lines),
+        borrowed(stores),
+        borrowed(lines),
         borrowed(acc),
         seed_lines,
         start,
@@ -577,7 +540,7 @@ def metric_probes(fd, bbox, spacing, seed):
     density. Deterministic for ``seed``. Returns (n, 6) rows (x, y, metric area the probe
     stands for, m11, m12, m22 the metric there) of inside points.
     """
-    fd = borrowed_field(fd)  # see engine._jit.borrowed
+    fd = borrowed(fd)  # see engine._jit.borrowed
     state = np.array([(seed * 0x9E3779B97F4A7C15 + 0x2545F4914F6CDD1D) & 0x7FFFFFFFFFFFFFFF], np.uint64)
     hint = np.zeros(1, np.int64)
     x0, y0 = bbox[0], bbox[1]
@@ -648,7 +611,7 @@ def update_probes(store, probes, tensors, family, state, max_step, cos_par, min_
     outside (a NaN tensor); the others stay UNKNOWN (= far from every line: they become seeds).
     Coverage only grows, so covered probes are never looked at again. ``tensors`` (n, 3) is
     the metric at the probes, evaluated once per trace (a probe round locates no point)."""
-    store = borrowed_store(store)  # see engine._jit.borrowed
+    store = borrowed(store)  # see engine._jit.borrowed
     buf = np.empty(256, np.int64)
     for k in range(probes.shape[0]):
         if state[k] != PROBE_UNKNOWN:

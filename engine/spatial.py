@@ -85,20 +85,6 @@ def grow_tree(tree, min_free_items, min_free_nodes):
 
 
 @njit_inline
-def borrowed_tree(tree):
-    """The tree with every array borrowed (engine._jit.borrowed: not reference-counted)."""
-    return Quadtree(
-        borrowed(tree.node_box),
-        borrowed(tree.node_child),
-        borrowed(tree.node_head),
-        borrowed(tree.node_count),
-        borrowed(tree.item_xy),
-        borrowed(tree.item_next),
-        borrowed(tree.counts),
-    )
-
-
-@njit_inline
 def _child_of(node_box, node, x, y):
     """Index (0..3) of the child quadrant of ``node`` that contains (x, y)."""
     half = 0.5 * node_box[node, 2]
@@ -451,7 +437,11 @@ def leaves_meeting(tree, ext, x0, y0, x1, y1, out):
 
 @njit
 def _insert_many(tree, xy, ids_out):
-    """Insert rows of ``xy``; returns how many were inserted before the item arrays filled."""
+    """Insert rows of ``xy``; returns how many were inserted before the item arrays filled.
+    The tree is borrowed (engine._jit.borrowed: the caller grows it, never this kernel), so
+    that the per-item call does not count its seven arrays' references (a third of the time
+    of a 1M-point batch)."""
+    tree = borrowed(tree)
     for k in range(xy.shape[0]):
         it = qt_insert(tree, xy[k, 0], xy[k, 1])
         if it < 0:

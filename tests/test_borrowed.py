@@ -7,6 +7,8 @@ they were given or a properly owned larger one, whether or not the kernel grew i
 one would not even get that far: boxing it for Python crashes the interpreter, checked by
 making ``saturate`` return its borrowed buffer)."""
 
+from collections import namedtuple
+
 import numpy as np
 
 from engine import placement
@@ -27,6 +29,27 @@ def test_borrowed_view_reads_and_writes_the_original():
     assert a[0, 1] == 7.0
     assert (rows, cols) == (3, 2)
     assert total == a.sum()
+
+
+Inner = namedtuple("Inner", "values count")
+Outer = namedtuple("Outer", "xy inner scale")
+
+
+@njit
+def _write_through_tuple(t):
+    b = borrowed(t)  # every array in it, the nested tuple's included; the float unchanged
+    b.xy[1, 0] = -1.0
+    b.inner.values[2] += 10.0
+    b.inner.count[0] += 1
+    return b.xy.sum(), b.inner.values.sum(), b.inner.count[0], b.scale, b.xy.shape[0]
+
+
+def test_borrowed_tuple_borrows_every_array_and_keeps_the_rest():
+    xy = np.arange(8.0).reshape(4, 2)
+    t = Outer(xy, Inner(np.ones(3), np.array([5], np.int64)), 2.5)
+    xy_sum, v_sum, count, scale, rows = _write_through_tuple(t)
+    assert xy[1, 0] == -1.0 and t.inner.values[2] == 11.0 and t.inner.count[0] == 6
+    assert (xy_sum, v_sum, count, scale, rows) == (xy.sum(), 13.0, 6, 2.5, 4)
 
 
 def _spy(monkeypatch, name, buf_arg, buf_ret):

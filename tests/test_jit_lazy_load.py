@@ -20,12 +20,13 @@ pm = trace(AnalyticField("eq13"))
 print("lines", pm.n_lines)
 print("registries loaded", bool(cpu_target.target_context._registries))
 import numba
-from engine.fields import metric_at_cold, borrowed_field
+from engine._jit import borrowed
+from engine.fields import metric_at_cold
 
 @numba.njit
 def first_row(fd, x, y):  # compiled now, after the cached loads: calls a loaded kernel
     hint = np.zeros(1, np.int64)
-    return metric_at_cold(borrowed_field(fd), x, y, hint)
+    return metric_at_cold(borrowed(fd), x, y, hint)
 
 f = AnalyticField("eq13")
 ok, m11, m12, m22 = first_row(f.data, 1.0, 2.0)
