@@ -326,9 +326,47 @@ def crossings(pm, segs=None, index=None):
     return _crossings_kernel(index.arrays(), segs.points, segs.start, segs.family)
 
 
-def _metric_area(field, corner, size, sub=4):
-    """∫√det M over each box (corner (n, 2), size (n, 2)), midpoint rule on sub × sub points
-    (0 outside the domain)."""
+SUB_SAMPLES = 8  # midpoint rule of a map cell's metric area on analytic and grid fields: 8 × 8
+TRIANGLE_SPLITS = 4  # a P1 triangle's metric area is spread on 4 × 4 = 16 sub-triangles
+
+
+def metric_area_samples(field, splits=TRIANGLE_SPLITS):
+    """Weighted points that carry a P1 field's metric area (``None`` for other fields): each
+    triangle cut into ``splits``² similar sub-triangles, the sub-triangle's centroid weighted by
+    its Euclidean area × the mean √det M of the triangle's corners (as
+    :meth:`~engine.fields.P1Field.unit_cells`; the weights add up to ``unit_cells()``). Summed
+    per map cell they give its metric area to within the width of a sub-triangle along its
+    border, including features (a shock, a boundary layer) far thinner than the cell, which a
+    midpoint rule on the cell misses or overweights (returns (xy (n, 2), w (n,)))."""
+    from .fields import P1Field, sqrt_det
+
+    if not isinstance(field, P1Field):
+        return None
+    v, t = field.vertices, field.triangles
+    a, b, c = v[t[:, 0]], v[t[:, 1]], v[t[:, 2]]
+    d = sqrt_det(field.tensors)
+    per = 0.5 * np.abs((b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (c[:, 0] - a[:, 0]) * (b[:, 1] - a[:, 1]))
+    per = per * (d[t[:, 0]] + d[t[:, 1]] + d[t[:, 2]]) / 3.0 * float(field.data.fparams[0])
+    n = int(splits)
+    # barycentric centroids of the n² sub-triangles: "up" (i, j) and "down" (i, j) ones
+    bary = []
+    for i in range(n):
+        for j in range(n - i):
+            bary.append(((i + 1 / 3) / n, (j + 1 / 3) / n))
+            if i + j < n - 1:
+                bary.append(((i + 2 / 3) / n, (j + 2 / 3) / n))
+    u = np.array(bary)  # (n², 2) weights of b and c
+    xy = a[:, None, :] + u[None, :, 0:1] * (b - a)[:, None, :] + u[None, :, 1:2] * (c - a)[:, None, :]
+    w = np.repeat(per / len(u), len(u))
+    return xy.reshape(-1, 2), w
+
+
+def _metric_area(field, corner, size, samples=None, sub=SUB_SAMPLES):
+    """∫√det M over each box (corner (n, 2), size (n, 2)); boxes of one quadtree (0 outside the
+    domain). From ``samples`` (:func:`metric_area_samples`) when given, else a midpoint rule on
+    ``sub`` × ``sub`` points of each box."""
+    if samples is not None:
+        return _in_cells(samples[0], corner, size, samples[1])
     u = (np.arange(sub) + 0.5) / sub
     U, V = np.meshgrid(u, u)
     uv = np.stack([U.ravel(), V.ravel()], axis=1)
@@ -340,23 +378,26 @@ def _metric_area(field, corner, size, sub=4):
     return d.mean(axis=1) * size.prod(axis=1)
 
 
-def density_cells(field, target=BIN_CELLS, base=8, max_level=6):
+def density_cells(field, target=BIN_CELLS, max_level=10):
     """Map cells for the density and coverage maps: a quadtree over the domain's bounding box,
-    ``base`` (nearly square) cells along the longer side tiling it exactly, each split in four while its metric area exceeds
-    4 × ``target`` (so the leaves hold about ``target`` unit cells where the metric is fine,
-    and are the coarsest cells where it is coarse). Returns a :class:`DensityCells`
+    whose roots are the squares of the box's shorter side tiling it along the longer one (one
+    square for a square box), each split in four while its metric area exceeds 4 × ``target``:
+    so the leaves hold about ``target`` unit cells where the metric is fine and are larger
+    where it is coarse, never a cell of a few unit cells only because a fixed grid put it
+    there. The metric area comes from sub-triangles on P1 fields (:func:`metric_area_samples`),
+    from a midpoint rule elsewhere. Returns a :class:`DensityCells`
     (corner (n, 2), size (n, 2), metric area (n,))."""
     x0, y0, x1, y1 = (float(v) for v in field.bbox)
     w, h = max(x1 - x0, 1e-300), max(y1 - y0, 1e-300)
-    step = max(w, h) / base
-    nx, ny = max(1, int(round(w / step))), max(1, int(round(h / step)))
+    nx, ny = (max(1, int(round(w / h))), 1) if w >= h else (1, max(1, int(round(h / w))))
     sx, sy = w / nx, h / ny  # nearly square cells that tile the box exactly
     i, j = np.meshgrid(np.arange(nx), np.arange(ny))
     corner = np.stack([x0 + i.ravel() * sx, y0 + j.ravel() * sy], axis=1).astype(np.float64)
     size = np.tile([sx, sy], (len(corner), 1)).astype(np.float64)
+    samples = metric_area_samples(field)
     leaves = []
     for level in range(max_level + 1):
-        area = _metric_area(field, corner, size)
+        area = _metric_area(field, corner, size, samples)
         split = (area > 4.0 * target) & (level < max_level)
         leaves.append((corner[~split], size[~split], area[~split]))
         if not split.any():
@@ -388,9 +429,13 @@ def _in_cells(xy, corner, size, weights=None):
         for di in range(k):
             for dj in range(k):
                 owner[cj[sel] + dj, ci[sel] + di] = sel
-    pi = np.clip(((xy[:, 0] - x0) / fx).astype(np.int64), 0, nx - 1)
-    pj = np.clip(((xy[:, 1] - y0) / fy).astype(np.int64), 0, ny - 1)
-    o = owner[pj, pi]
+    fi, fj = (xy[:, 0] - x0) / fx, (xy[:, 1] - y0) / fy
+    # beyond the cells' extent (a level's cells need not tile the box): no cell; on its far
+    # edge (the bounding box's maximum, to rounding): the last row or column
+    inside = (fi >= -1e-9) & (fi <= nx + 1e-9) & (fj >= -1e-9) & (fj <= ny + 1e-9)
+    pi = np.clip(np.floor(np.where(inside, fi, 0.0)).astype(np.int64), 0, nx - 1)
+    pj = np.clip(np.floor(np.where(inside, fj, 0.0)).astype(np.int64), 0, ny - 1)
+    o = np.where(inside, owner[pj, pi], -1)
     ok = o >= 0
     return np.bincount(o[ok], weights=w[ok], minlength=len(corner))
 

@@ -44,8 +44,8 @@ crossings
 cell_density
     Crossings of a major and a minor line (the pseudo-mesh's cell corners) per unit metric area
     ∫√det M: 1.0 for a perfect unit pseudo-mesh. ``global`` over the domain; over the coarse
-    cells of :func:`engine.crossings.density_cells` (about 16 unit cells each; those under 2
-    are not measured) the metric-area-weighted p10 / median / p90 and ``share_within_tol``, the
+    cells of :func:`engine.crossings.density_cells` (about 16 unit cells each where the metric
+    is fine, larger where it is coarse; those under 2 are not measured) the metric-area-weighted p10 / median / p90 and ``share_within_tol``, the
     share of the measured metric area whose density is within ±30 % of 1. With ``details`` the
     map itself: ``arrays["density_cells"]`` (corner, size, area) and ``arrays["cell_density"]``.
 

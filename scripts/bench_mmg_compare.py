@@ -2,13 +2,17 @@
 
 For each real case (default source options, as in ``stats``): trace the pseudo-mesh
 (``engine.placement.trace``, default parameters) and adapt the source mesh to the *same* metric
-with MMG2D (PyPI ``mmgpy``, no gradation: ``hgrad=-1``). Both are measured on the same coarse
-cells (:func:`engine.crossings.density_cells`, about 16 unit cells each):
+with MMG2D (PyPI ``mmgpy``, no gradation: ``hgrad=-1``). Both are measured on the same map
+cells (:func:`engine.crossings.density_cells`: about 16 unit cells each where the metric is
+fine, larger where it is coarse; metric areas summed on sub-triangles of the source mesh):
 
 - pseudo-mesh cell density = crossings of a major and a minor line per unit metric area ∫√det M
   (1.0 for a perfect unit pseudo-mesh);
-- MMG density = vertices × √3/2 per unit metric area (a unit equilateral triangle has area √3/4
-  and a mesh has about two triangles per vertex: 1.0 for a perfect unit mesh).
+- MMG density = triangles × √3/4 per unit metric area (a unit equilateral triangle has metric
+  area √3/4: 1.0 for a perfect unit mesh), each triangle in the cell of its centroid. The
+  issue's first definition, vertices × √3/2 (a mesh has about two triangles per vertex),
+  counts a boundary vertex, which has about half an interior vertex's triangles, as a whole
+  one: along the far field and the wall it put MMG's density 1.5-2 × above its triangles'.
 
 Reported per case: both global densities, the share of metric area where the two agree within
 ±30 % (|d_pm − d_mmg| ≤ 0.3·d_mmg, cells with at least 2 unit cells of metric area), and the
@@ -21,7 +25,10 @@ everywhere on cells of a few unit cells (a cell's count moves by the lines its b
 these columns say how far below them the pseudo-mesh against MMG is, i.e. how much of the gap
 is the measure and how much a real difference.
 
-Usage: python scripts/bench_mmg_compare.py [--cases mmg,su2,laminar] [--tol 0.3] [--smooth N]
+``--maps DIR`` writes, per case, DIR/density_<case>.png: the pseudo-mesh's density, MMG's and
+their ratio on the map cells (log scale), each cell labelled with its metric area.
+
+Usage: python scripts/bench_mmg_compare.py [--cases mmg,su2,laminar] [--tol 0.3] [--maps DIR]
 """
 
 import argparse
@@ -48,23 +55,32 @@ CASES = {
     "su2": (os.path.join(DATA, "su2_naca0012_transonic", "mesh_NACA0012_inv.su2"), dict(hessian_of="mach")),
     "laminar": (os.path.join(DATA, "su2_naca0012_laminar", "mesh_NACA0012_lam_hybrid_v1.su2"), dict()),
 }
-MMG_CELL_AREA = np.sqrt(3.0) / 2.0  # metric area per vertex of a unit equilateral mesh
+MMG_TRIANGLE_AREA = np.sqrt(3.0) / 4.0  # metric area of a unit equilateral triangle
 
 
-def mmg_vertices(ms, passes=1):
-    """Vertices (N, 2) of MMG2D's adaptation of the source mesh to its metric (hgrad −1);
-    ``passes`` = 2 adapts MMG's result once more (a second mesh of the same metric: MMG
-    carries the metric over to its own mesh)."""
+def mmg_mesh(ms, passes=1):
+    """(vertices (N, 2), triangles (T, 3)) of MMG2D's adaptation of the source mesh to its
+    metric (hgrad −1); ``passes`` = 2 adapts MMG's result once more (a second mesh of the same
+    metric: MMG carries the metric over to its own mesh). MMG's Hausdorff bound (hausd 0.01)
+    refines the curved far field a little beyond the metric; without it (hausd 100) MMG's
+    global density moves by 0.2-2.6 % and the agreement below by -3 to +5 points."""
     import mmgpy
 
     mesh = mmgpy.MmgMesh2D(np.ascontiguousarray(ms.vertices, np.float64), np.ascontiguousarray(ms.triangles, np.int32))
     mesh.set_field("tensor", np.ascontiguousarray(ms.metric, np.float64))
     for _ in range(passes):
         mesh.remesh(verbose=-1, hgrad=-1)
-    return np.asarray(mesh.get_vertices(), np.float64)[:, :2]
+    return np.asarray(mesh.get_vertices(), np.float64)[:, :2], np.asarray(mesh.get_triangles(), np.int64)
 
 
-def run_case(path, options, tol):
+def mesh_density(mesh, cells, unit_cells):
+    """MMG's :class:`~engine.crossings.DensityMap`: triangles × √3/4 per unit metric area, each
+    triangle counted in the cell of its centroid."""
+    verts, tris = mesh
+    return points_density(verts[tris].mean(axis=1), MMG_TRIANGLE_AREA, cells, unit_cells)
+
+
+def run_case(path, options, tol, maps=None, name="case"):
     from engine.placement import trace
 
     t0 = time.perf_counter()
@@ -73,17 +89,21 @@ def run_case(path, options, tol):
     pm = trace(field)
     t_trace = time.perf_counter() - t0
     cells = density_cells(field)
+    unit_cells = float(field.unit_cells())
     pmd = cell_density(pm, field, cells)
     t0 = time.perf_counter()
-    verts = mmg_vertices(ms)
+    mesh = mmg_mesh(ms)
     t_mmg = time.perf_counter() - t0
-    mmd = points_density(verts, MMG_CELL_AREA, cells, field.unit_cells())
+    mmd = mesh_density(mesh, cells, unit_cells)
     pm_again = cell_density(trace(field, seed=1), field, cells)
-    mmg_again = points_density(mmg_vertices(ms, passes=2), MMG_CELL_AREA, cells, field.unit_cells())
+    mmg_again = mesh_density(mmg_mesh(ms, passes=2), cells, unit_cells)
+    if maps:
+        write_map(os.path.join(maps, f"density_{name}.png"), name, pmd, mmd)
     return {
         "lines": pm.n_lines,
-        "mmg_vertices": len(verts),
-        "unit_cells": float(field.unit_cells()),
+        "mmg_vertices": len(mesh[0]),
+        "cells": int(np.isfinite(pmd.density).sum()),
+        "unit_cells": unit_cells,
         "pm": pmd.density_global,
         "mmg": mmd.density_global,
         "agree": density_agreement(pmd, mmd, tol),
@@ -96,10 +116,44 @@ def run_case(path, options, tol):
     }
 
 
+def write_map(path, name, pmd, mmd):
+    """Three panels on the map cells, log2 scale: the pseudo-mesh's density, MMG's, their
+    ratio; each cell labelled with its metric area (unit cells)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.collections import PatchCollection
+    from matplotlib.patches import Rectangle
+
+    corner, size, area = pmd.cells
+    fig, axes = plt.subplots(1, 3, figsize=(18, 6))
+    panels = [(pmd.density, "pseudo-mesh", "RdBu_r"), (mmd.density, "MMG", "RdBu_r")]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        panels.append((pmd.density / mmd.density, "pseudo-mesh / MMG", "PuOr_r"))
+        for ax, (value, title, cmap) in zip(axes, panels):
+            boxes = PatchCollection(
+                [Rectangle(c, s[0], s[1]) for c, s in zip(corner, size)], cmap=cmap, edgecolor="k", linewidth=0.3
+            )
+            boxes.set_array(np.log2(value))
+            boxes.set_clim(-1.5, 1.5)
+            ax.add_collection(boxes)
+            for c, s, a in zip(corner, size, area):
+                ax.text(c[0] + s[0] / 2, c[1] + s[1] / 2, f"{a:.0f}", fontsize=5, ha="center", va="center")
+            ax.autoscale()
+            ax.set_aspect("equal")
+            ax.set_title(f"{name}: log2 {title}" + (" density" if "/" not in title else ""))
+            fig.colorbar(boxes, ax=ax, fraction=0.046, pad=0.03)
+    os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
+    fig.savefig(path, dpi=80)
+    plt.close(fig)
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--cases", default=",".join(CASES), help="comma-separated subset of: " + ", ".join(CASES))
     ap.add_argument("--tol", type=float, default=0.3, help="relative agreement tolerance (default 0.3)")
+    ap.add_argument("--maps", metavar="DIR", help="write density maps (PNG) per case into DIR")
     args = ap.parse_args(argv)
     names = [c for c in args.cases.split(",") if c]
     for c in names:
@@ -107,14 +161,14 @@ def main(argv=None):
             ap.error(f"unknown case {c!r}")
     pct = f"±{100 * args.tol:.0f}%"
     print(
-        f"{'case':8s} {'∫√detM':>8s} {'lines':>6s} {'MMG vx':>7s} {'pm dens':>8s} {'MMG dens':>8s} "
+        f"{'case':8s} {'∫√detM':>8s} {'cells':>5s} {'lines':>6s} {'MMG vx':>7s} {'pm dens':>8s} {'MMG dens':>8s} "
         f"{'agree ' + pct:>10s} {'pm/pm':>7s} {'MMG/MMG':>8s} {'pm~1 ' + pct:>10s} {'MMG~1 ' + pct:>10s} "
         f"{'trace s':>8s} {'MMG s':>6s}"
     )
     for name in names:
-        r = run_case(*CASES[name], args.tol)
+        r = run_case(*CASES[name], args.tol, maps=args.maps, name=name)
         print(
-            f"{name:8s} {r['unit_cells']:8.0f} {r['lines']:6d} {r['mmg_vertices']:7d} {r['pm']:8.3f} "
+            f"{name:8s} {r['unit_cells']:8.0f} {r['cells']:5d} {r['lines']:6d} {r['mmg_vertices']:7d} {r['pm']:8.3f} "
             f"{r['mmg']:8.3f} {100 * r['agree']:9.1f}% {100 * r['pm_pm']:6.1f}% {100 * r['mmg_mmg']:7.1f}% "
             f"{100 * r['pm_unit']:9.1f}% {100 * r['mmg_unit']:9.1f}% "
             f"{r['t_trace']:8.1f} {r['t_mmg']:6.1f}",

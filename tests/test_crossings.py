@@ -157,3 +157,73 @@ def test_cell_density_of_a_perfect_unit_grid_is_one():
     assert math.isclose(st["cell_density"]["global"], 1.0, rel_tol=1e-9)
     assert st["cell_density"]["share_within_tol"] == 1.0
     assert st["crossings"]["same_family"] == 0
+
+
+def _band_mesh(n=40, band=(0.5, 0.51), dense=1e4):
+    """P1 field on [0, 1]² (an n × n lattice cut in triangles, plus a column of vertices on
+    the edges of a thin band) whose √det M is ``dense`` inside the band x ∈ ``band`` and 1
+    elsewhere: a feature far thinner than any map cell."""
+    from engine.fields import P1Field
+
+    xs = np.unique(np.concatenate([np.linspace(0, 1, n + 1), band]))
+    X, Y = np.meshgrid(xs, np.linspace(0, 1, n + 1))
+    v = np.stack([X.ravel(), Y.ravel()], axis=1)
+    nx = len(xs)
+    tris = []
+    for j in range(n):
+        for i in range(nx - 1):
+            a, b, c, d = j * nx + i, j * nx + i + 1, (j + 1) * nx + i + 1, (j + 1) * nx + i
+            tris += [(a, b, c), (a, c, d)]
+    inside = (v[:, 0] >= band[0] - 1e-12) & (v[:, 0] <= band[1] + 1e-12)
+    s = np.where(inside, dense, 1.0)
+    tens = np.stack([s, np.zeros(len(v)), s], axis=1)  # √det M = s
+    return P1Field(v, np.array(tris), tens, name="band")
+
+
+def test_metric_area_samples_carry_a_p1_fields_metric_area():
+    from engine.crossings import metric_area_samples
+
+    field = _band_mesh()
+    xy, w = metric_area_samples(field)
+    assert len(xy) == 16 * len(field.triangles)
+    assert math.isclose(w.sum(), field.unit_cells(), rel_tol=1e-12)
+    # every sample inside its triangle's bounding box, i.e. inside the domain
+    assert (xy >= 0).all() and (xy <= 1).all()
+    assert metric_area_samples(GridField(np.tile([1.0, 0.0, 1.0], (2, 2, 1)), (0, 0), (1, 1))) is None
+
+
+def test_density_cells_keep_a_thin_feature_s_metric_area():
+    """The cells that hold the band get its metric area (against a 1000 × 1000 midpoint rule on
+    them); the former 4 × 4 midpoint rule per cell missed the band or counted it 6 × over."""
+    from engine.crossings import density_cells
+
+    field = _band_mesh()
+    cells = density_cells(field)
+    assert math.isclose(cells.area.sum(), field.unit_cells(), rel_tol=1e-9)
+    hit = np.flatnonzero((cells.corner[:, 0] < 0.505) & (cells.corner[:, 0] + cells.size[:, 0] > 0.505))
+    assert len(hit)
+    u = (np.arange(1000) + 0.5) / 1000
+    for k in hit:
+        X, Y = np.meshgrid(cells.corner[k, 0] + u * cells.size[k, 0], cells.corner[k, 1] + u * cells.size[k, 1])
+        t = field.metric(np.stack([X.ravel(), Y.ravel()], axis=1))
+        exact = np.sqrt(t[:, 0] * t[:, 2] - t[:, 1] ** 2).mean() * cells.size[k].prod()
+        assert math.isclose(cells.area[k], exact, rel_tol=0.02), (k, cells.area[k], exact)
+
+
+def test_density_cells_are_coarse_where_the_metric_is():
+    """A metric of 4 unit cells in all gets one map cell, not a fixed 8 × 8 grid of 1/16 unit cell
+    each (the cells' counts would be noise)."""
+    from engine.crossings import density_cells
+
+    field = GridField(np.tile([4.0, 0.0, 4.0], (2, 2, 1)), origin=(0, 0), spacing=(1, 1), name="coarse")
+    cells = density_cells(field)
+    assert len(cells.area) == 1 and math.isclose(cells.area[0], 4.0, rel_tol=1e-9)
+
+
+def test_in_cells_counts_no_point_beyond_the_cells():
+    from engine.crossings import _in_cells
+
+    corner = np.array([[0.0, 0.0], [1.0, 0.0]])
+    size = np.ones((2, 2))
+    pts = np.array([[0.5, 0.5], [1.5, 0.5], [2.0, 0.5], [2.5, 0.5], [-0.5, 0.5], [0.5, 1.5]])
+    assert _in_cells(pts, corner, size).tolist() == [1.0, 2.0]  # (2, 0.5): the far edge
