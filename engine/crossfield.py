@@ -28,9 +28,12 @@ So (L + W) u = W u0, one sparse SPD solve: Jacobi-preconditioned conjugate gradi
 
 The tracer needs a *line* field (mod π) per family, so each node gets c = e^{2iθ} with a sign:
 where α ≥ α₁/2 the sign that agrees with the eigenvector (c·e^{−2iφ} > 0), elsewhere the sign of
-the neighbour it is reached from, nodes being visited in decreasing α (Prim order from the
-anisotropic regions). Where two fronts meet with opposite signs there is a *seam* (it must exist
-around a singularity: the cross's ±1/4 index is not a line field's). c goes into the filled
+the neighbour it is reached from, along a maximum spanning tree of the edges' agreement |c_i·c_j|
+grown from the anisotropic nodes (Prim). Where two branches meet with opposite signs there is a
+*seam* (it must exist around a singularity: the cross's ±1/4 index is not a line field's); the
+tree puts it on the edges whose directions disagree most, next to the singularities. (Grown in
+decreasing α instead, the seams fell where fronts met in the order of α's noise: long curves
+across SU2's isotropic far field, where 139 line ends stopped; 21 stop there now.) c goes into the filled
 field (engine.crossfield_kernel: M' = M + ε t g(α) C). Across a seam c interpolates through 0,
 M' is isotropic there and lines stop (STOP_ANISOTROPY), as they do at the singularities.
 
@@ -44,7 +47,7 @@ import time
 
 import numpy as np
 
-from ._jit import njit
+from ._jit import njit, njit_inner
 from .eigen import anisotropy as tensor_anisotropy
 from .eigen import major_angle
 from .io import grid_triangles
@@ -285,14 +288,22 @@ def _start_from_nearest_constraint(adj_ptr, adj, constrained, x):
 
 
 # ----------------------------------------------------------------------------------------------
-# line-field signs (Prim order by anisotropy)
+# line-field signs (Prim's maximum spanning tree of the directions' agreement)
 # ----------------------------------------------------------------------------------------------
+@njit_inner
+def _sign_key(c, fixed, j, v):
+    """Priority of reaching node j from v: fixed nodes first, then the edges whose two line
+    directions agree best (|c_j · c_v|, a maximum spanning tree)."""
+    return abs(c[j, 0] * c[v, 0] + c[j, 1] * c[v, 1]) + (2.0 if fixed[j] else 0.0)
+
+
 @njit
 def _choose_signs(adj_ptr, adj, alpha, fixed, c):
     """Flip rows of c (N, 2) = (cos 2θ, sin 2θ) so that neighbours agree: nodes with
-    ``fixed`` keep their sign; the others are reached in decreasing α from an assigned
-    neighbour and take the sign closest to it (engine.node_heap: a max-heap on α, +2 on
-    fixed nodes). A component without anisotropic nodes starts from its most anisotropic one."""
+    ``fixed`` keep their sign; the others are reached from an assigned neighbour, best agreeing
+    edge first, and take the sign closest to it (engine.node_heap: a max-heap on
+    :func:`_sign_key`). A component without anisotropic nodes starts from its most anisotropic
+    node (``alpha``)."""
     n = len(alpha)
     done = np.zeros(n, np.bool_)
     hq = np.empty(len(adj) + n + 1)
@@ -308,7 +319,7 @@ def _choose_signs(adj_ptr, adj, alpha, fixed, c):
         for k in range(adj_ptr[root], adj_ptr[root + 1]):
             j = adj[k]
             if not done[j]:
-                size = heap_push(hq, hn, hp, size, alpha[j] + (2.0 if fixed[j] else 0.0), j, root, TIES_ANY)
+                size = heap_push(hq, hn, hp, size, _sign_key(c, fixed, j, root), j, root, TIES_ANY)
         while size > 0:
             v, par_node, size = heap_pop(hq, hn, hp, size, TIES_ANY)
             if done[v]:
@@ -320,7 +331,7 @@ def _choose_signs(adj_ptr, adj, alpha, fixed, c):
             for k in range(adj_ptr[v], adj_ptr[v + 1]):
                 j = adj[k]
                 if not done[j] and size < len(hq):
-                    size = heap_push(hq, hn, hp, size, alpha[j] + (2.0 if fixed[j] else 0.0), j, v, TIES_ANY)
+                    size = heap_push(hq, hn, hp, size, _sign_key(c, fixed, j, v), j, v, TIES_ANY)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -538,13 +549,29 @@ def filled_field(field, cross=None, eps=FILL_EPS, alpha1=FILL_ALPHA1):
 # ----------------------------------------------------------------------------------------------
 # tracing
 # ----------------------------------------------------------------------------------------------
+def _cross_at(cross, xy):
+    """u = e^{4iθ} of the cross field, interpolated linearly on its support's triangles at ``xy``
+    (n, 2): (n, 2) rows (Re u, Im u), NaN outside. Read through a P1 field on the support whose
+    tensor I + ½ [[Re u, Im u], [Im u, −Re u]] (positive-definite: |u| is scaled under 1) is
+    linear in u, so its interpolation is u's."""
+    from .fields import P1Field
+
+    u = cross.u / max(1.0, 1.01 * float(np.hypot(cross.u[:, 0], cross.u[:, 1]).max(initial=0.0)))
+    tens = np.column_stack([1.0 + 0.5 * u[:, 0], 0.5 * u[:, 1], 1.0 - 0.5 * u[:, 0]])
+    m = P1Field(cross.vertices, cross.triangles, tens, name="cross field").metric(xy)
+    return np.column_stack([m[:, 0] - m[:, 2], 2.0 * m[:, 1]])
+
+
 def singularity_seeds(filled, points, valence, samples=96):
     """Separatrix seeds (S, 5) rows (x, y, family, dx, dy) at the cross-field singularities.
 
     Around each singular point p, on a circle of radius ρ = h/2 (h = 1/√t, the metric's size),
-    the directions ψ where the cross of M' is radial (sin 4(θ − ψ) = 0, cos 4(θ − ψ) > 0;
-    3 at valence 3, 5 at valence 5) start one outward half-line each, of the family whose
-    direction of M' that is."""
+    the directions ψ where the cross is radial (sin 4(θ − ψ) = 0, cos 4(θ − ψ) > 0; 3 at
+    valence 3, 5 at valence 5) start one outward half-line each, of the family whose direction
+    of M' that is. The cross is read from u = e^{4iθ} (:func:`_cross_at`), not from M''s
+    direction: a seam that crosses the ring makes M' isotropic there and its direction sweep a
+    quarter turn, which added a radial direction that is none (a fourth at a valence-3 point
+    whose seam runs next to it); u has no seam."""
     rows = []
     points = np.asarray(points, np.float64).reshape(-1, 2)
     psi = np.linspace(0.0, 2 * np.pi, samples, endpoint=False)
@@ -552,21 +579,24 @@ def singularity_seeds(filled, points, valence, samples=96):
     m = filled.source_field.metric(points) if len(points) else np.zeros((0, 3))
     good = np.isfinite(m).all(axis=1)
     points, m = points[good], m[good]
+    if not len(points):
+        return np.zeros((0, 5))
     rho = 0.5 / np.sqrt(0.5 * (m[:, 0] + m[:, 2]))
-    rings = np.stack([points[:, :1] + rho[:, None] * cp, points[:, 1:] + rho[:, None] * sp], axis=-1)
-    mm = filled.metric(rings.reshape(-1, 2)).reshape(len(points), samples, 3) if len(points) else None
+    rings = np.stack([points[:, :1] + rho[:, None] * cp, points[:, 1:] + rho[:, None] * sp], axis=-1).reshape(-1, 2)
+    mm = filled.metric(rings).reshape(len(points), samples, 3)
+    uu = _cross_at(filled.cross, rings).reshape(len(points), samples, 2)
     nxt = np.roll(np.arange(samples), -1)
-    for (x, y), r, ring_m in zip(points, rho, mm if mm is not None else ()):
-        ok = np.isfinite(ring_m).all(axis=1)
+    for (x, y), r, ring_m, ring_u in zip(points, rho, mm, uu):
+        ok = np.isfinite(ring_m).all(axis=1) & np.isfinite(ring_u).all(axis=1)
         th = major_angle(ring_m)
-        f = np.sin(4 * (th - psi))
-        g = np.cos(4 * (th - psi))
+        four = np.arctan2(ring_u[:, 1], ring_u[:, 0]) - 4 * psi  # 4(θ − ψ)
+        f, g = np.sin(four), np.cos(four)
         cross = ok & ok[nxt] & (np.sign(f) != np.sign(f[nxt])) & (g > 0) & (g[nxt] > 0)
         for k in np.flatnonzero(cross):
             w = f[k] / (f[k] - f[nxt[k]])
             ang = psi[k] + w * (2 * np.pi / samples)
             d = np.array([math.cos(ang), math.sin(ang)])
-            fam = 0 if abs(math.cos(th[k] - psi[k])) >= abs(math.sin(th[k] - psi[k])) else 1
+            fam = 0 if abs(math.cos(th[k] - ang)) >= abs(math.sin(th[k] - ang)) else 1
             rows.append((x + r * d[0], y + r * d[1], fam, d[0], d[1]))
     return np.array(rows, np.float64).reshape(-1, 5)
 
