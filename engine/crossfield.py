@@ -551,15 +551,14 @@ def filled_field(field, cross=None, eps=FILL_EPS, alpha1=FILL_ALPHA1):
 # ----------------------------------------------------------------------------------------------
 def _cross_at(cross, xy):
     """u = e^{4iθ} of the cross field, interpolated linearly on its support's triangles at ``xy``
-    (n, 2): (n, 2) rows (Re u, Im u), NaN outside. Read through a P1 field on the support whose
-    tensor I + ½ [[Re u, Im u], [Im u, −Re u]] (positive-definite: |u| is scaled under 1) is
-    linear in u, so its interpolation is u's."""
+    (n, 2): (n, 2) rows (Re u, Im u), NaN outside (:meth:`engine.fields.P1Field.interpolate` on
+    the support)."""
     from .fields import P1Field
 
-    u = cross.u / max(1.0, 1.01 * float(np.hypot(cross.u[:, 0], cross.u[:, 1]).max(initial=0.0)))
-    tens = np.column_stack([1.0 + 0.5 * u[:, 0], 0.5 * u[:, 1], 1.0 - 0.5 * u[:, 0]])
-    m = P1Field(cross.vertices, cross.triangles, tens, name="cross field").metric(xy)
-    return np.column_stack([m[:, 0] - m[:, 2], 2.0 * m[:, 1]])
+    support = P1Field(
+        cross.vertices, cross.triangles, np.tile([1.0, 0.0, 1.0], (len(cross.vertices), 1)), name="cross field"
+    )
+    return np.column_stack([support.interpolate(cross.u[:, 0], xy), support.interpolate(cross.u[:, 1], xy)])
 
 
 def singularity_seeds(filled, points, valence, samples=96):

@@ -373,6 +373,17 @@ def _metric_many(fd, xy, out, inside):
 
 
 @njit
+def _locate_many(fd, xy, tri, w):
+    """Triangle holding each point of ``xy`` (-1 outside) and its barycentrics (P1 fields)."""
+    fd = borrowed(fd)  # see engine._jit.borrowed
+    hint = np.zeros(1, np.int64)
+    for k in range(xy.shape[0]):
+        t, w0, w1, w2 = locate(fd, xy[k, 0], xy[k, 1], hint)
+        tri[k] = t
+        w[k, 0], w[k, 1], w[k, 2] = w0, w1, w2
+
+
+@njit
 def _log_rows(tens, out):
     for k in range(tens.shape[0]):
         out[k, 0], out[k, 1], out[k, 2] = sym_log(tens[k, 0], tens[k, 1], tens[k, 2])
@@ -813,6 +824,27 @@ class P1Field(MetricField):
         d = super().describe()
         d.update(vertices=len(self.vertices), triangles=len(self.triangles), interpolation=self.interpolation)
         return d
+
+    def locate(self, xy):
+        """(triangle (n,) int64, barycentrics (n, 3)) of points ``xy`` (n, 2), Euclidean: the
+        triangle that holds each (-1 and zeros outside the domain), by the same point location
+        as the metric's; so a quantity at the vertices q (N,) interpolates as
+        ``(w * q[tris[tri]]).sum(1)``."""
+        xy = np.ascontiguousarray(xy, dtype=np.float64).reshape(-1, 2)
+        tri = np.empty(len(xy), np.int64)
+        w = np.empty((len(xy), 3))
+        _locate_many(self.data, xy, tri, w)
+        w[tri < 0] = 0.0
+        return tri, w
+
+    def interpolate(self, values, xy):
+        """A quantity given at the vertices, ``values`` (N,), linearly interpolated at ``xy``
+        (n, 2): (n,), NaN outside the domain."""
+        tri, w = self.locate(xy)
+        q = np.asarray(values, np.float64)
+        out = (w * q[self.triangles[np.maximum(tri, 0)]]).sum(axis=1)
+        out[tri < 0] = np.nan
+        return out
 
     def unit_cells(self, samples=None):
         """∫ √det M over the triangles: area × mean √det M of the corners, per triangle."""

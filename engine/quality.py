@@ -67,10 +67,11 @@ from ._jit import njit, njit_inner
 from .eigen import anisotropy as tensor_anisotropy
 from .eigen import family_direction
 from .errors import EngineError, ParameterError
-from .fields import metric_at
+from .fields import P1Field, metric_at
 from .pseudomesh import PseudoMesh
 from .spatial import SpatialIndex, query_box_into
 from .stops import STOP_LOOP
+from .walls import WALL_BAND, wall_distance, wall_distance_at
 
 UNIT_BAND = (1.0 / math.sqrt(2.0), math.sqrt(2.0))
 FAMILY_NAMES = ("major", "minor")
@@ -677,9 +678,11 @@ def pseudomesh_stats(
         spacing:       median, p10, p90, share_unit_band, n (values), samples,
                        sides_without_line, per_family {major, minor: same keys},
                        isotropic / anisotropic {same keys, samples} (anisotropy < τ at the
-                       sample or not), + settings
-        coverage:      major, minor (weighted shares), probes, isotropic / anisotropic
-                       {probes, major, minor}, isotropic_threshold, radius
+                       sample or not), near_wall {same keys, samples, wall_band} (P1 fields
+                       with a hole: within WALL_BAND metric units of it, engine.walls),
+                       + settings
+        coverage:      major, minor (weighted shares), probes, isotropic / anisotropic /
+                       near_wall {probes, major, minor}, isotropic_threshold, radius
         alignment:     p50, p95, max (degrees), segments, excluded, per_family
         fragmentation: median_line_length, mean_line_length, total_length (metric), source
         timings:       seconds per measure
@@ -760,6 +763,13 @@ def pseudomesh_stats(
         v = spacing_lr[sel]
         spacing[key] = _distribution(v[np.isfinite(v)], UNIT_BAND)
         spacing[key]["samples"] = int(sel.sum())
+    # within WALL_BAND metric units of a wall (a hole's boundary: an aerofoil), P1 fields only
+    wall_dist = wall_distance(field) if isinstance(field, P1Field) else None
+    if wall_dist is not None:
+        near = wall_distance_at(field, sxy, wall_dist) <= WALL_BAND
+        v = spacing_lr[near]
+        spacing["near_wall"] = _distribution(v[np.isfinite(v)], UNIT_BAND)
+        spacing["near_wall"].update(samples=int(near.sum()), wall_band=WALL_BAND)
     timings["spacing"] = time.perf_counter() - t0
 
     # ------------------------------------------------------------------ coverage
@@ -777,12 +787,17 @@ def pseudomesh_stats(
         "isotropic_threshold": tau,
         "seed": int(seed),
     }
-    for key, sel in (("isotropic", iso), ("anisotropic", ~iso)):
+    sel_wall = ()
+    if wall_dist is not None:
+        sel_wall = (("near_wall", wall_distance_at(field, pxy, wall_dist) <= WALL_BAND),)
+    for key, sel in (("isotropic", iso), ("anisotropic", ~iso)) + sel_wall:
         coverage[key] = {
             "probes": int(sel.sum()),
             "major": _weighted_share(covered[sel, 0], pw[sel]),
             "minor": _weighted_share(covered[sel, 1], pw[sel]),
         }
+    if wall_dist is not None:
+        coverage["near_wall"]["wall_band"] = WALL_BAND
     timings["coverage"] = time.perf_counter() - t0
 
     # ------------------------------------------------------------------ alignment
