@@ -52,6 +52,7 @@ from .eigen import anisotropy as tensor_anisotropy
 from .eigen import major_angle
 from .io import grid_triangles
 from .node_heap import TIES_ANY, heap_pop, heap_push
+from .walls import boundary_edges
 
 FILL_EPS = 0.02  # ε: anisotropy the filled metric has where the metric is isotropic
 FILL_ALPHA1 = 0.05  # α₁: the fill fades out over anisotropy 0 → α₁ (M' = M above)
@@ -337,15 +338,6 @@ def _choose_signs(adj_ptr, adj, alpha, fixed, c):
 # ----------------------------------------------------------------------------------------------
 # the cross field
 # ----------------------------------------------------------------------------------------------
-def _boundary_edges(tris):
-    """(B, 2) edges used by one triangle only, oriented as in their triangle."""
-    e = np.concatenate([tris[:, [0, 1]], tris[:, [1, 2]], tris[:, [2, 0]]])
-    lo, hi = np.minimum(e[:, 0], e[:, 1]), np.maximum(e[:, 0], e[:, 1])
-    key = lo.astype(np.int64) * (int(tris.max()) + 1) + hi
-    _, inv, cnt = np.unique(key, return_inverse=True, return_counts=True)
-    return e[cnt[inv] == 1]
-
-
 def _adjacency(indptr, indices):
     """(ptr, adj) CSR of the mesh's vertex neighbours: the Laplacian's pattern without its
     diagonal (every mesh edge is an off-diagonal entry, whatever its cotangent weight)."""
@@ -404,7 +396,7 @@ class CrossField:
             [0.0, 1.0]
         )
         # boundary: tangent crosses averaged per node
-        be = self.boundary_edges = _boundary_edges(self.triangles)
+        be = self.boundary_edges = boundary_edges(self.triangles)
         bu = np.zeros((n, 2))
         if len(be):
             d = self.vertices[be[:, 1]] - self.vertices[be[:, 0]]

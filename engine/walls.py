@@ -21,16 +21,21 @@ from .node_heap import TIES_ANY, heap_pop, heap_push
 WALL_BAND = 10.0  # metric units: the boundary-layer band the wall measures look at
 
 
-def boundary_loops(triangles):
-    """Boundary loops of a counter-clockwise triangulation: a list of vertex arrays, each in
-    the order of its edges (as in their triangles). A vertex where two loops touch is followed
-    along the first of its outgoing boundary edges."""
-    t = np.asarray(triangles, np.int64).reshape(-1, 3)
+def boundary_edges(tris):
+    """(B, 2) edges used by one triangle only, oriented as in their triangle."""
+    t = np.asarray(tris, np.int64).reshape(-1, 3)
     e = np.concatenate([t[:, [0, 1]], t[:, [1, 2]], t[:, [2, 0]]])
     lo, hi = np.minimum(e[:, 0], e[:, 1]), np.maximum(e[:, 0], e[:, 1])
     key = lo * (int(t.max(initial=0)) + 1) + hi
     _, inv, cnt = np.unique(key, return_inverse=True, return_counts=True)
-    b = e[cnt[inv] == 1]
+    return e[cnt[inv] == 1]
+
+
+def boundary_loops(triangles):
+    """Boundary loops of a counter-clockwise triangulation: a list of vertex arrays, each in
+    the order of its edges (as in their triangles). A vertex where two loops touch is followed
+    along the first of its outgoing boundary edges."""
+    b = boundary_edges(triangles)
     nxt = {}
     for a, c in b.tolist():
         nxt.setdefault(a, []).append(c)
