@@ -338,15 +338,15 @@ def metric_area_samples(field, splits=TRIANGLE_SPLITS):
     per map cell they give its metric area to within the width of a sub-triangle along its
     border, including features (a shock, a boundary layer) far thinner than the cell, which a
     midpoint rule on the cell misses or overweights (returns (xy (n, 2), w (n,)))."""
-    from .fields import P1Field, sqrt_det
+    from .fields import P1Field, _triangle_cells, sqrt_det
 
     if not isinstance(field, P1Field):
         return None
     v, t = field.vertices, field.triangles
     a, b, c = v[t[:, 0]], v[t[:, 1]], v[t[:, 2]]
-    d = sqrt_det(field.tensors)
-    per = 0.5 * np.abs((b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (c[:, 0] - a[:, 0]) * (b[:, 1] - a[:, 1]))
-    per = per * (d[t[:, 0]] + d[t[:, 1]] + d[t[:, 2]]) / 3.0 * float(field.data.fparams[0])
+    per = np.empty(len(t))
+    _triangle_cells(v, t, sqrt_det(field.tensors), per)  # as unit_cells()
+    per *= float(field.data.fparams[0])
     n = int(splits)
     # barycentric centroids of the n² sub-triangles: "up" (i, j) and "down" (i, j) ones
     bary = []
