@@ -67,7 +67,8 @@ P_SEED_STRIDE = 13  # metric arc between seed candidates along a line
 P_MIN_LEN = 14  # lines shorter than this (metric) are discarded
 P_MIDGAP = 15  # 1: move seeds to the middle of gaps narrower than 2 units; 0: paper
 P_PROX_TOL = 16  # metric arc a line may stay too close before it stops (0: the paper's rule)
-N_PRM = 17
+P_PROX_FLOOR = 17  # a line nearer than this (metric) to a same-family line stops at once
+N_PRM = 18
 PRM_NAMES = (
     "tan_theta_p",
     "d_p",
@@ -86,6 +87,7 @@ PRM_NAMES = (
     "min_line_length",
     "midgap",
     "proximity_tolerance",
+    "proximity_floor",
 )
 
 # Dormand–Prince 5(4) tableau: stage nodes use rows of _DP_A; the 7th stage is the 5th-order
@@ -249,9 +251,13 @@ def proximity_hit(store, family, px, py, dirx, diry, m11, m12, m22, prm, line, a
     """Is a same-family line within d_p of p, inside the ±θ_p cone about the normal?
 
     Distances are metric, with M = M(p); the cone is measured in metric space (for an isotropic
-    metric it is the paper's Euclidean cone). Returns (the item id hit or -1, the buffer).
+    metric it is the paper's Euclidean cone). Returns (the first item id hit or -1, whether some
+    hit is nearer than ``proximity_floor``: then the line stops at once, its proximity tolerance
+    notwithstanding, the buffer).
     """
     dp = prm[P_DP]
+    floor = min(prm[P_PROX_FLOOR], dp)
+    tolerant = prm[P_PROX_TOL] > 0.0 and floor > 0.0  # look on for a hit nearer than the floor
     excl = prm[P_SELF_EXCL]
     n, buf = segment_candidates(
         store,
@@ -281,6 +287,7 @@ def proximity_hit(store, family, px, py, dirx, diry, m11, m12, m22, prm, line, a
     lt = np.sqrt(max(m11 * dirx * dirx + 2.0 * m12 * dirx * diry + m22 * diry * diry, 0.0))
     ln = np.sqrt(max(m11 * nx * nx + 2.0 * m12 * nx * ny + m22 * ny * ny, 0.0))
     tan_t = prm[P_TAN_THETA]
+    first = -1
     for j in range(n):
         q = buf[j]
         qx, qy = item_xy[q, 0], item_xy[q, 1]
@@ -295,8 +302,11 @@ def proximity_hit(store, family, px, py, dirx, diry, m11, m12, m22, prm, line, a
         wt = lt * (wx * dirx + wy * diry)
         wn = ln * (wx * nx + wy * ny)
         if abs(wt) <= tan_t * abs(wn) or d < 0.25 * dp:
-            return q, buf
-    return -1, buf
+            if first < 0:
+                first = q
+            if d < floor or not tolerant:
+                return first, d < floor, buf
+    return first, False, buf
 
 
 @njit_inline
@@ -432,8 +442,9 @@ def integrate_half(fd, family, store, start_item, x, y, dx, dy, arc_sign, line, 
     count). ``arc_sign`` is +1 for the first half (arc grows) and −1 for the second. ``grace`` > 0
     (metric arc) disables the anisotropy stop near a degenerate point (separatrices start where
     r/t = 0). Proximity: with ``proximity_tolerance`` L > 0 a line that comes within d_p of a
-    same-family line goes on; if it is still too close L units later it is cut back to where it
-    first came too close (paper §5: lines stop only if they stay close), otherwise it continues.
+    same-family line goes on; if it is still too close L units later, or comes nearer than
+    ``proximity_floor``, it is cut back to where it first came too close (paper §5: lines stop
+    only if they stay close), otherwise it continues.
     Returns (number of points added, stop reason, buffer) — the buffer may have been grown.
     """
     item_line, item_arc = store.item_line, store.item_arc
@@ -524,7 +535,7 @@ def integrate_half(fd, family, store, start_item, x, y, dx, dy, arc_sign, line, 
         if arc > 4.0 and metric_norm(m11, m12, m22, sx - x, sy - y) < 0.5 * max_step:
             stop, cut = STOP_LOOP, False
             break
-        hit, buf = proximity_hit(store, family, x, y, dx, dy, m11, m12, m22, prm, line, arc_sign * arc, buf)
+        hit, hard, buf = proximity_hit(store, family, x, y, dx, dy, m11, m12, m22, prm, line, arc_sign * arc, buf)
         if hit >= 0:
             if item_line[hit] == line and abs(item_arc[hit]) < 2.0:
                 stop, cut = STOP_LOOP, False
@@ -532,8 +543,8 @@ def integrate_half(fd, family, store, start_item, x, y, dx, dy, arc_sign, line, 
             if trigger < 0:
                 trigger = q
                 trigger_arc = arc
-            if arc - trigger_arc >= prox_tol:
-                break  # stayed too close for prox_tol units: cut back below
+            if hard or arc - trigger_arc >= prox_tol:
+                break  # nearer than the floor, or too close for prox_tol units: cut back below
         else:
             trigger = -1
         if enorm > 0.0:

@@ -221,6 +221,15 @@ TRACE_PARAMS = {
             lo=0.0,
         ),
         _P(
+            "proximity_floor",
+            0.5,
+            "a line nearer than this to a line of its family stops at once, whatever the proximity "
+            "tolerance, metric units (d_p or more: no tolerance)",
+            lo=0.0,
+            unit="(metric units)",
+            ui_step=1e-3,
+        ),
+        _P(
             "separatrices",
             True,
             "seed from the degenerate points (engine.topology)",

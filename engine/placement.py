@@ -660,6 +660,7 @@ def _param_vector(p):
     v[P_MIN_LEN] = p["min_line_length"]
     v[P_MIDGAP] = 1.0 if p["midgap"] else 0.0
     v[ig.P_PROX_TOL] = p["proximity_tolerance"]
+    v[ig.P_PROX_FLOOR] = p["proximity_floor"]
     return v
 
 

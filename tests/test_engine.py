@@ -166,6 +166,30 @@ def test_eq12_major_lines_horizontal_minor_vertical():
     assert set(pm.stop_counts()) <= set(STOP_REASONS.values())
 
 
+def test_proximity_floor_stops_converging_lines_at_once():
+    """Lines of a family converge toward y = 0 (direction (1, y/4) normalised): with a long
+    proximity tolerance they run on side by side, closer than d_p; ``proximity_floor`` cuts
+    every one that comes nearer than the floor back to where it came too close."""
+    from engine.quality import pseudomesh_stats
+
+    n = 81
+    xs, ys = np.meshgrid(np.linspace(0.0, 16.0, n), np.linspace(-8.0, 8.0, n))
+    verts = np.c_[xs.ravel(), ys.ravel()]
+    tris = grid_mesh(n)[1]
+    th = np.arctan(0.25 * verts[:, 1])
+    c, s = np.cos(th), np.sin(th)
+    l1, l2 = 0.7**-2, 1.0
+    field = P1Field(verts, tris, np.c_[l1 * c * c + l2 * s * s, (l1 - l2) * c * s, l1 * s * s + l2 * c * c])
+
+    def smallest_spacing(**params):
+        pm = trace(field, proximity_tolerance=4.0, **params)
+        sp = pseudomesh_stats(pm, field, details=True)["arrays"]["spacing"]
+        return np.nanmin(sp)
+
+    assert smallest_spacing(proximity_floor=0.0) < 0.45  # the tolerance lets lines come this close
+    assert smallest_spacing(proximity_floor=0.5) > 0.5 - 0.025  # the stats' rays, not the tracer's distance
+
+
 def test_same_seed_same_output_other_seed_different():
     f = AnalyticField("eq13", size_scale=2.0)
     a = trace(f, seed=3, separatrices=False)
