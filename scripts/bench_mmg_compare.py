@@ -14,6 +14,13 @@ fine, larger where it is coarse; metric areas summed on sub-triangles of the sou
   counts a boundary vertex, which has about half an interior vertex's triangles, as a whole
   one: along the far field and the wall it put MMG's density 1.5-2 × above its triangles'.
 
+The metric's own unit-ness, on the band ``stats`` uses (issue 15 §5: a band target the
+pseudo-mesh misses may be the metric's fault): the share of MMG's edges whose metric length is
+in [1/√2, √2] (MMG's own quality histogram; Simpson's rule on MMG's interpolated metric), over
+the domain and within 10 metric units of the wall (edge midpoints, engine.walls), next to the
+pseudo-mesh's spacing band (``stats``) on the same two regions. ``--smooth N`` smooths the
+metric first (Eq. 14, ω = 0.1), as the smoothed targets are measured.
+
 Reported per case: both global densities, the share of metric area where the two agree within
 ±30 % (|d_pm − d_mmg| ≤ 0.3·d_mmg, cells with at least 2 unit cells of metric area), and the
 share where each is within ±30 % of 1.0 (its own unit-ness).
@@ -28,7 +35,7 @@ is the measure and how much a real difference.
 ``--maps DIR`` writes, per case, DIR/density_<case>.png: the pseudo-mesh's density, MMG's and
 their ratio on the map cells (log scale), each cell labelled with its metric area.
 
-Usage: python scripts/bench_mmg_compare.py [--cases mmg,su2,laminar] [--tol 0.3] [--maps DIR]
+Usage: python scripts/bench_mmg_compare.py [--cases mmg,su2,laminar] [--tol 0.3] [--smooth N] [--maps DIR]
 """
 
 import argparse
@@ -51,37 +58,78 @@ from shared_data import shared_data_dir  # noqa: E402
 
 DATA = str(shared_data_dir())
 CASES = {
-    "mmg": (os.path.join(DATA, "mmg_naca_supersonic", "naca-multiSols.mesh"), dict(hessian_of="norm(f1)/f4")),
+    "mmg": (
+        os.path.join(DATA, "mmg_naca_supersonic", "naca-multiSols.mesh"),
+        dict(hessian_of="norm(f1)/f4", domain="f6"),  # the fluid only, as the figures (the file meshes the inside too)
+    ),
     "su2": (os.path.join(DATA, "su2_naca0012_transonic", "mesh_NACA0012_inv.su2"), dict(hessian_of="mach")),
     "laminar": (os.path.join(DATA, "su2_naca0012_laminar", "mesh_NACA0012_lam_hybrid_v1.su2"), dict()),
 }
 MMG_TRIANGLE_AREA = np.sqrt(3.0) / 4.0  # metric area of a unit equilateral triangle
+RELAX = 0.1  # Eq. 14's ω for --smooth, as scripts/figures/cases.py
 
 
 def mmg_mesh(ms, passes=1):
-    """(vertices (N, 2), triangles (T, 3)) of MMG2D's adaptation of the source mesh to its
-    metric (hgrad −1); ``passes`` = 2 adapts MMG's result once more (a second mesh of the same
-    metric: MMG carries the metric over to its own mesh). MMG's Hausdorff bound (hausd 0.01)
-    refines the curved far field a little beyond the metric; without it (hausd 100) MMG's
-    global density moves by 0.2-2.6 % and the agreement below by -3 to +5 points."""
+    """(vertices (N, 2), triangles (T, 3), metric rows (N, 3)) of MMG2D's adaptation of the
+    source mesh to its metric (hgrad −1; the metric is MMG's, interpolated onto its vertices);
+    ``passes`` = 2 adapts MMG's result once more (a second mesh of the same metric: MMG carries
+    the metric over to its own mesh). MMG's Hausdorff bound (hausd 0.01) refines the curved far
+    field a little beyond the metric; without it (hausd 100) MMG's global density moves by
+    0.2-2.6 % and the agreement below by -3 to +5 points."""
     import mmgpy
 
     mesh = mmgpy.MmgMesh2D(np.ascontiguousarray(ms.vertices, np.float64), np.ascontiguousarray(ms.triangles, np.int32))
     mesh.set_field("tensor", np.ascontiguousarray(ms.metric, np.float64))
     for _ in range(passes):
         mesh.remesh(verbose=-1, hgrad=-1)
-    return np.asarray(mesh.get_vertices(), np.float64)[:, :2], np.asarray(mesh.get_triangles(), np.int64)
+    return (
+        np.asarray(mesh.get_vertices(), np.float64)[:, :2],
+        np.asarray(mesh.get_triangles(), np.int64),
+        np.asarray(mesh.get_field("tensor"), np.float64),
+    )
+
+
+def edge_lengths(mesh):
+    """(edges (E, 2), metric lengths (E,)) of a mesh's unique edges: Simpson's rule on the
+    metric interpolated linearly along the edge (the ends' and the midpoint's tensors)."""
+    verts, tris, metric = mesh
+    e = np.sort(np.concatenate([tris[:, [0, 1]], tris[:, [1, 2]], tris[:, [2, 0]]]), axis=1)
+    e = np.unique(e, axis=0)
+    d = verts[e[:, 1]] - verts[e[:, 0]]
+
+    def norm(m):
+        return np.sqrt(np.maximum(m[:, 0] * d[:, 0] ** 2 + 2 * m[:, 1] * d[:, 0] * d[:, 1] + m[:, 2] * d[:, 1] ** 2, 0))
+
+    ma, mb = metric[e[:, 0]], metric[e[:, 1]]
+    return e, (norm(ma) + 4.0 * norm(0.5 * (ma + mb)) + norm(mb)) / 6.0
+
+
+def edge_bands(mesh, field):
+    """Share of MMG's edges with metric length in the unit band: (all, within WALL_BAND of the
+    wall or NaN without a wall)."""
+    from engine.quality import UNIT_BAND
+    from engine.walls import WALL_BAND, wall_distance, wall_distance_at
+
+    e, length = edge_lengths(mesh)
+    inb = (length >= UNIT_BAND[0]) & (length <= UNIT_BAND[1])
+    dist = wall_distance(field)
+    if dist is None:
+        return float(inb.mean()), float("nan")
+    mid = 0.5 * (mesh[0][e[:, 0]] + mesh[0][e[:, 1]])
+    near = wall_distance_at(field, mid, dist) <= WALL_BAND
+    return float(inb.mean()), (float(inb[near].mean()) if near.any() else float("nan"))
 
 
 def mesh_density(mesh, cells, unit_cells):
     """MMG's :class:`~engine.crossings.DensityMap`: triangles × √3/4 per unit metric area, each
     triangle counted in the cell of its centroid."""
-    verts, tris = mesh
+    verts, tris = mesh[:2]
     return points_density(verts[tris].mean(axis=1), MMG_TRIANGLE_AREA, cells, unit_cells)
 
 
 def run_case(path, options, tol, maps=None, name="case"):
     from engine.placement import trace
+    from engine.quality import pseudomesh_stats
 
     t0 = time.perf_counter()
     ms = load_source(read_source(path), **options)
@@ -97,6 +145,8 @@ def run_case(path, options, tol, maps=None, name="case"):
     mmd = mesh_density(mesh, cells, unit_cells)
     pm_again = cell_density(trace(field, seed=1), field, cells)
     mmg_again = mesh_density(mmg_mesh(ms, passes=2), cells, unit_cells)
+    spacing = pseudomesh_stats(pm, field)["spacing"]
+    mmg_band, mmg_band_wall = edge_bands(mesh, field)
     if maps:
         write_map(os.path.join(maps, f"density_{name}.png"), name, pmd, mmd)
     return {
@@ -111,6 +161,10 @@ def run_case(path, options, tol, maps=None, name="case"):
         "mmg_unit": density_agreement(mmd, None, tol),
         "pm_pm": density_agreement(pm_again, pmd, tol),
         "mmg_mmg": density_agreement(mmg_again, mmd, tol),
+        "pm_band": spacing["share_unit_band"],
+        "pm_band_wall": spacing.get("near_wall", {}).get("share_unit_band", float("nan")),
+        "mmg_band": mmg_band,
+        "mmg_band_wall": mmg_band_wall,
         "t_trace": t_trace,
         "t_mmg": t_mmg,
     }
@@ -153,6 +207,7 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--cases", default=",".join(CASES), help="comma-separated subset of: " + ", ".join(CASES))
     ap.add_argument("--tol", type=float, default=0.3, help="relative agreement tolerance (default 0.3)")
+    ap.add_argument("--smooth", type=int, default=0, help="smooth the metric first: N iterations of Eq. 14, ω = 0.1")
     ap.add_argument("--maps", metavar="DIR", help="write density maps (PNG) per case into DIR")
     args = ap.parse_args(argv)
     names = [c for c in args.cases.split(",") if c]
@@ -163,15 +218,19 @@ def main(argv=None):
     print(
         f"{'case':8s} {'∫√detM':>8s} {'cells':>5s} {'lines':>6s} {'MMG vx':>7s} {'pm dens':>8s} {'MMG dens':>8s} "
         f"{'agree ' + pct:>10s} {'pm/pm':>7s} {'MMG/MMG':>8s} {'pm~1 ' + pct:>10s} {'MMG~1 ' + pct:>10s} "
-        f"{'trace s':>8s} {'MMG s':>6s}"
+        f"{'pm band':>8s} {'MMG band':>8s} {'pm wall':>8s} {'MMG wall':>8s} {'trace s':>8s} {'MMG s':>6s}"
     )
     for name in names:
-        r = run_case(*CASES[name], args.tol, maps=args.maps, name=name)
+        path, options = CASES[name]
+        if args.smooth:
+            options = dict(options, smooth=args.smooth, relax=RELAX)
+        r = run_case(path, options, args.tol, maps=args.maps, name=name)
         print(
             f"{name:8s} {r['unit_cells']:8.0f} {r['cells']:5d} {r['lines']:6d} {r['mmg_vertices']:7d} {r['pm']:8.3f} "
             f"{r['mmg']:8.3f} {100 * r['agree']:9.1f}% {100 * r['pm_pm']:6.1f}% {100 * r['mmg_mmg']:7.1f}% "
             f"{100 * r['pm_unit']:9.1f}% {100 * r['mmg_unit']:9.1f}% "
-            f"{r['t_trace']:8.1f} {r['t_mmg']:6.1f}",
+            f"{100 * r['pm_band']:7.1f}% {100 * r['mmg_band']:7.1f}% {100 * r['pm_band_wall']:7.1f}% "
+            f"{100 * r['mmg_band_wall']:7.1f}% {r['t_trace']:8.1f} {r['t_mmg']:6.1f}",
             flush=True,
         )
     return 0
