@@ -219,6 +219,10 @@ TRACE_PARAMS = {
             1.0,
             "metric arc a line may stay too close before it stops (paper: 0)",
             lo=0.0,
+            unit="(metric units)",
+            ui_step=1e-3,
+            cli="--proximity-tolerance",
+            metavar="X",
         ),
         _P(
             "proximity_floor",
@@ -228,6 +232,8 @@ TRACE_PARAMS = {
             lo=0.0,
             unit="(metric units)",
             ui_step=1e-3,
+            cli="--proximity-floor",
+            metavar="X",
         ),
         _P(
             "separatrices",

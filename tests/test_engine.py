@@ -190,6 +190,18 @@ def test_proximity_floor_stops_converging_lines_at_once():
     assert smallest_spacing(proximity_floor=0.5) > 0.5 - 0.025  # the stats' rays, not the tracer's distance
 
 
+def test_cli_sets_the_proximity_tolerance_and_floor(tmp_path):
+    from engine.cli import main
+
+    out = tmp_path / "out.npz"
+    assert (
+        main(["trace", "eq13", "-o", str(out), "--quiet", "--proximity-tolerance", "2", "--proximity-floor", "0.3"])
+        == 0
+    )
+    params = PseudoMesh.load_npz(str(out)).params
+    assert params["proximity_tolerance"] == 2.0 and params["proximity_floor"] == 0.3
+
+
 def test_same_seed_same_output_other_seed_different():
     f = AnalyticField("eq13", size_scale=2.0)
     a = trace(f, seed=3, separatrices=False)
