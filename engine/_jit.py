@@ -152,3 +152,21 @@ def borrowed(typingctx, value):
         return _borrow_value(context, builder, value, args[0])
 
     return value(value), codegen
+
+
+@njit_inline
+def searchsorted_left(a, x):
+    """``np.searchsorted(a, x)`` (side 'left') for a sorted 1-D array: the first i with
+    a[i] ≥ x, len(a) if none. Kernels use this, not numba's ``np.searchsorted``: a cached kernel
+    that calls numba's rebuilds its environment in ``numba.np.arraymath``, whose import checks
+    for a BLAS by importing ``scipy.linalg`` where SciPy is installed (0.18 s of a fresh
+    process's first trace here; SciPy came with mmgpy)."""
+    lo = 0
+    hi = a.shape[0]
+    while lo < hi:
+        mid = (lo + hi) >> 1
+        if a[mid] < x:
+            lo = mid + 1
+        else:
+            hi = mid
+    return lo

@@ -105,3 +105,17 @@ def test_one_step_follows_a_circle_and_stops_where_it_must():
     # the field turns more than allowed within the step (a long step on a small circle): status 2
     status, *_ = one_rk_step(fd, 0, 0.1, 0.0, 0.0, 1.0, 0.3, math.cos(math.radians(10)))
     assert status == 2
+
+
+def test_searchsorted_left_is_numpys():
+    """engine._jit.searchsorted_left (the kernels' binary search) against np.searchsorted, on
+    sorted floats with repeats and on int64 keys, for values inside, between and outside."""
+    from engine._jit import searchsorted_left
+
+    rng = np.random.default_rng(3)
+    floats = np.sort(np.round(rng.random(200) * 50, 1))
+    ints = np.sort(rng.integers(-100, 100, 300)).astype(np.int64)
+    for a, values in ((floats, np.r_[floats[::7], -1.0, 99.0, rng.random(50) * 60]), (ints, np.arange(-120, 121))):
+        for x in values:
+            assert searchsorted_left(a, a.dtype.type(x)) == np.searchsorted(a, x)
+    assert searchsorted_left(np.zeros(0), 1.0) == 0

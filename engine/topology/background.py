@@ -4,7 +4,7 @@ Part of :mod:`engine.topology` (see its docstring for the conventions and the pr
 
 import numpy as np
 
-from .._jit import njit
+from .._jit import njit, searchsorted_left
 from ..errors import ParameterError
 from ..fields import INTERP_LOG, GridField, P1Field
 from ..io import grid_triangles
@@ -107,7 +107,7 @@ def _graded_nodes(lo, hi, sizes_at, coords, cells_per_size, max_step, max_nodes)
     n = 1
     x = lo
     while x < hi:
-        k = min(max(np.searchsorted(coords, x) - 1, 0), len(coords) - 2)
+        k = min(max(searchsorted_left(coords, x) - 1, 0), len(coords) - 2)
         h = min(sizes_at[k], sizes_at[k + 1])
         step = min(max_step, h / cells_per_size) if np.isfinite(h) and h > 0 else max_step
         step = max(step, span * 1e-6)

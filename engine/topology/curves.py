@@ -4,7 +4,7 @@ Part of :mod:`engine.topology` (see its docstring for the conventions and the pr
 
 import numpy as np
 
-from .._jit import njit, njit_inner
+from .._jit import njit, njit_inner, searchsorted_left
 from .background import background_for
 
 
@@ -423,7 +423,7 @@ def _close_pairs_kernel(pts, line, reach, keys, order, cells, start, width):
             for dy in (-1, 0, 1):
                 o += 1
                 nk = keys[i] + dx * width + dy
-                c = np.searchsorted(cells, nk)
+                c = searchsorted_left(cells, nk)
                 if c == cells.shape[0] or cells[c] != nk:
                     continue
                 for q in range(start[c], start[c + 1]):
