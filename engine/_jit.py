@@ -42,6 +42,7 @@ import os
 import numba
 import numba.core.cgutils
 import numba.extending
+import numpy as np
 
 
 def source_stamp(root=None):
@@ -170,3 +171,18 @@ def searchsorted_left(a, x):
         else:
             hi = mid
     return lo
+
+
+@njit_inline
+def grown(a, n, cap):
+    """A new C-contiguous array of ``cap`` rows (``a``'s dtype and row shape) holding the first
+    ``n`` rows of ``a`` (C-contiguous): the kernels' buffer growth. A loop, not
+    ``b[:n] = a[:n]``: numba compiles a slice assignment's shape-mismatch error, whose message
+    formats the shapes (str, join: about 3 s per array rank of a first, compiling run)."""
+    b = np.empty((cap,) + a.shape[1:], a.dtype)
+    row = a.size // a.shape[0] if a.shape[0] > 0 else 1
+    src = a.reshape(a.size)
+    dst = b.reshape(b.size)
+    for k in range(n * row):
+        dst[k] = src[k]
+    return b

@@ -163,7 +163,8 @@ def _sorted_cotan_terms(verts, tris, n):
                 q = fill[col]
                 fill[col] += 1
                 r1[q], c1[q], v1[q] = row, col, sign * w[t]
-    fill[:] = ptr[:-1]
+    for i in range(len(fill)):  # a loop: a slice assignment compiles a formatted error (engine._jit.grown)
+        fill[i] = ptr[i]
     rows = np.empty(m, np.int64)
     cols = np.empty(m, np.int64)
     vals = np.empty(m)

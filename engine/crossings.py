@@ -22,7 +22,7 @@ from collections import namedtuple
 
 import numpy as np
 
-from ._jit import borrowed, njit, njit_inner
+from ._jit import borrowed, grown, njit, njit_inner
 from .quality import SegmentIndex, _query_slot, _union_bbox
 from .spatial import SpatialIndex, leaves_meeting, node_extents
 
@@ -202,12 +202,8 @@ def _family_crossings_kernel(fs, box, segs, tol):
                     if not found:
                         continue
                     if n_out == out.shape[0]:
-                        grown = np.empty((2 * n_out, 2))
-                        grown[:n_out] = out[:n_out]
-                        out = grown
-                        gp = np.empty((2 * n_out, 2), np.int64)
-                        gp[:n_out] = pair[:n_out]
-                        pair = gp
+                        out = grown(out, n_out, 2 * n_out)
+                        pair = grown(pair, n_out, 2 * n_out)
                     out[n_out, 0], out[n_out, 1] = cx, cy
                     pair[n_out, 0], pair[n_out, 1] = j, m
                     n_out += 1
@@ -304,9 +300,7 @@ def _crossings_kernel(ix, points, seg_start, seg_family):
                 u = (wx * dy - wy * dx) / den
                 if 0.0 <= s < 1.0 and 0.0 <= u < 1.0:
                     if n_out == out.shape[0]:
-                        grown = np.empty((2 * n_out, 2))
-                        grown[:n_out] = out[:n_out]
-                        out = grown
+                        out = grown(out, n_out, 2 * n_out)
                     out[n_out, 0] = ax + s * dx
                     out[n_out, 1] = ay + s * dy
                     n_out += 1

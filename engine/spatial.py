@@ -29,7 +29,7 @@ from collections import namedtuple
 
 import numpy as np
 
-from ._jit import borrowed, njit, njit_inline, njit_inner
+from ._jit import borrowed, grown, njit, njit_inline, njit_inner
 
 Quadtree = namedtuple("Quadtree", "node_box node_child node_head node_count item_xy item_next counts")
 
@@ -427,9 +427,7 @@ def leaves_meeting(tree, ext, x0, y0, x1, y1, out):
                 top += 1
             continue
         if n == out.shape[0]:
-            grown = np.empty(2 * n, np.int64)
-            grown[:n] = out
-            out = grown
+            out = grown(out, n, 2 * n)
         out[n] = node
         n += 1
     return n, out

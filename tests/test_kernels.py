@@ -119,3 +119,16 @@ def test_searchsorted_left_is_numpys():
         for x in values:
             assert searchsorted_left(a, a.dtype.type(x)) == np.searchsorted(a, x)
     assert searchsorted_left(np.zeros(0), 1.0) == 0
+
+
+def test_grown_keeps_the_first_rows_in_a_larger_array():
+    """engine._jit.grown (the kernels' buffer growth) on 1-D and 2-D arrays of both dtypes."""
+    from engine._jit import grown
+
+    a = np.arange(12, dtype=np.int64)
+    b = grown(a, 7, 20)
+    assert b.shape == (20,) and b.dtype == np.int64 and np.array_equal(b[:7], a[:7])
+    c = np.arange(10.0).reshape(5, 2)
+    d = grown(c, 3, 8)
+    assert d.shape == (8, 2) and d.dtype == np.float64 and np.array_equal(d[:3], c[:3])
+    assert grown(np.zeros((0, 2)), 0, 4).shape == (4, 2)

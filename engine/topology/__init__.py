@@ -47,7 +47,7 @@ import time
 
 import numpy as np
 
-from .._jit import njit, njit_inner
+from .._jit import grown, njit, njit_inner
 from ..errors import ParameterError
 from ..io.npz import save_npz
 from ..pseudomesh import ENGINE_VERSION
@@ -216,13 +216,7 @@ def _opposite_pairs(tree, xy, h, kind, lo, hi, partner):
                 continue
             if m >= cap:
                 cap *= 2
-                pi2 = np.empty(cap, np.int64)
-                pj2 = np.empty(cap, np.int64)
-                pd2 = np.empty(cap)
-                pi2[:m] = pi[:m]
-                pj2[:m] = pj[:m]
-                pd2[:m] = pd[:m]
-                pi, pj, pd = pi2, pj2, pd2
+                pi, pj, pd = grown(pi, m, cap), grown(pj, m, cap), grown(pd, m, cap)
             pi[m] = min(i, j)
             pj[m] = max(i, j)
             pd[m] = d

@@ -4,7 +4,7 @@ Part of :mod:`engine.topology` (see its docstring for the conventions and the pr
 
 import numpy as np
 
-from .._jit import njit, njit_inner, searchsorted_left
+from .._jit import grown, njit, searchsorted_left
 from .background import background_for
 
 
@@ -435,18 +435,10 @@ def _close_pairs_kernel(pts, line, reach, keys, order, cells, start, width):
                         continue
                     if m == cap:
                         cap *= 2
-                        pi, pj, po, pd = _grown(pi, m, cap), _grown(pj, m, cap), _grown(po, m, cap), _grown(pd, m, cap)
+                        pi, pj, po, pd = grown(pi, m, cap), grown(pj, m, cap), grown(po, m, cap), grown(pd, m, cap)
                     pi[m], pj[m], po[m], pd[m] = i, j, o, d
                     m += 1
     return pi[:m], pj[:m], po[:m], pd[:m]
-
-
-@njit_inner
-def _grown(a, n, cap):
-    """``a[:n]`` in a new array of length ``cap``."""
-    b = np.empty(cap, a.dtype)
-    b[:n] = a[:n]
-    return b
 
 
 def _arm_lines(pts, lo, hi, i, dij):
