@@ -19,7 +19,7 @@ pseudo-mesh misses may be the metric's fault): the share of MMG's edges whose me
 in [1/√2, √2] (MMG's own quality histogram; Simpson's rule on MMG's interpolated metric), over
 the domain and within 10 metric units of the wall (edge midpoints, engine.walls), next to the
 pseudo-mesh's spacing band (``stats``) on the same two regions. ``--smooth N`` smooths the
-metric first (Eq. 14, ω = 0.1), as the smoothed targets are measured.
+metric first (Eq. 14 with engine.sources' default ω = 0.1), as the smoothed targets are measured.
 
 Reported per case: both global densities, the share of metric area where the two agree within
 ±30 % (|d_pm − d_mmg| ≤ 0.3·d_mmg, cells with at least 2 unit cells of metric area), and the
@@ -66,7 +66,6 @@ CASES = {
     "laminar": (os.path.join(DATA, "su2_naca0012_laminar", "mesh_NACA0012_lam_hybrid_v1.su2"), dict()),
 }
 MMG_TRIANGLE_AREA = np.sqrt(3.0) / 4.0  # metric area of a unit equilateral triangle
-RELAX = 0.1  # Eq. 14's ω for --smooth, as scripts/figures/cases.py
 
 
 def mmg_mesh(ms, passes=1):
@@ -92,9 +91,10 @@ def mmg_mesh(ms, passes=1):
 def edge_lengths(mesh):
     """(edges (E, 2), metric lengths (E,)) of a mesh's unique edges: Simpson's rule on the
     metric interpolated linearly along the edge (the ends' and the midpoint's tensors)."""
+    from figures.meshers import element_edges
+
     verts, tris, metric = mesh
-    e = np.sort(np.concatenate([tris[:, [0, 1]], tris[:, [1, 2]], tris[:, [2, 0]]]), axis=1)
-    e = np.unique(e, axis=0)
+    e = element_edges(tris)
     d = verts[e[:, 1]] - verts[e[:, 0]]
 
     def norm(m):
@@ -207,7 +207,7 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--cases", default=",".join(CASES), help="comma-separated subset of: " + ", ".join(CASES))
     ap.add_argument("--tol", type=float, default=0.3, help="relative agreement tolerance (default 0.3)")
-    ap.add_argument("--smooth", type=int, default=0, help="smooth the metric first: N iterations of Eq. 14, ω = 0.1")
+    ap.add_argument("--smooth", type=int, default=0, help="smooth the metric first: N iterations of Eq. 14 (default ω)")
     ap.add_argument("--maps", metavar="DIR", help="write density maps (PNG) per case into DIR")
     args = ap.parse_args(argv)
     names = [c for c in args.cases.split(",") if c]
@@ -223,7 +223,7 @@ def main(argv=None):
     for name in names:
         path, options = CASES[name]
         if args.smooth:
-            options = dict(options, smooth=args.smooth, relax=RELAX)
+            options = dict(options, smooth=args.smooth)  # ω: engine.sources' default, 0.1
         r = run_case(path, options, args.tol, maps=args.maps, name=name)
         print(
             f"{name:8s} {r['unit_cells']:8.0f} {r['cells']:5d} {r['lines']:6d} {r['mmg_vertices']:7d} {r['pm']:8.3f} "
