@@ -100,7 +100,56 @@ def lazy_cache_loads():
 
     load_overload.engine_lazy = True
     caching.Cache.load_overload = load_overload
+    _lazy_symbol_tables()
     return True
+
+
+def _lazy_symbol_tables():
+    """Cached kernels load without walking their symbols one by one.
+
+    numba caches a kernel as its machine code plus its LLVM bitcode "for linking" (a later
+    compilation that calls the kernel inlines it from there). Loading parses that bitcode, then
+    walks its every function and global through llvmlite, one FFI call per symbol, to record
+    the names the JIT engine defines (a lookup of a missing name must return 0, not abort in
+    LLVM): 0.17 s of a fresh process's 16 cached loads. Here the defined names are stored with
+    the cached kernel when it is saved (computed from the same module, when compiling dwarfs
+    the cost) and loading adds them to the engine's set. The bitcode is still parsed at load:
+    deferring that to the first link (another 0.12 s) changed the SU2 Hessian metric by one
+    ulp at a quarter of its vertices, hence its golden lines, for a reason not found (the same
+    kernels and inputs; glibc's MALLOC_PERTURB_ changed nothing). A cache entry saved without
+    the names (two-part data) loads as numba loads it."""
+    from llvmlite import binding as llvm
+    from numba.core.codegen import CPUCodeLibrary
+
+    original_unserialize = CPUCodeLibrary._unserialize.__func__
+
+    def serialize_using_object_code(self):
+        self._ensure_finalized()
+        linking = self._get_module_for_linking()
+        data = (self._get_compiled_object(), linking.as_bitcode(), _defined_names(linking))
+        return (self.name, "object", data)
+
+    def unserialize(cls, codegen, state):
+        name, kind, data = state
+        if kind != "object" or len(data) != 3:
+            return original_unserialize(cls, codegen, state)
+        object_code, shared_bitcode, names = data
+        self = codegen.create_library(name)
+        self.enable_object_caching()
+        self._set_compiled_object(object_code)
+        self._shared_module = llvm.parse_bitcode(shared_bitcode)
+        self._finalize_final_module()
+        self._codegen._engine._defined_symbols.update(names)
+        return self
+
+    CPUCodeLibrary.serialize_using_object_code = serialize_using_object_code
+    CPUCodeLibrary._unserialize = classmethod(unserialize)
+
+
+def _defined_names(mod):
+    """The functions and globals the llvmlite module ``mod`` defines (declarations left out), as
+    numba's ``JitEngine._load_defined_symbols`` collects them."""
+    return tuple(gv.name for gsets in (mod.functions, mod.global_variables) for gv in gsets if not gv.is_declaration)
 
 
 lazy_cache_loads()
