@@ -113,11 +113,10 @@ def _lazy_symbol_tables():
     the names the JIT engine defines (a lookup of a missing name must return 0, not abort in
     LLVM): 0.17 s of a fresh process's 16 cached loads. Here the defined names are stored with
     the cached kernel when it is saved (computed from the same module, when compiling dwarfs
-    the cost) and loading adds them to the engine's set. The bitcode is still parsed at load:
-    deferring that to the first link (another 0.12 s) changed the SU2 Hessian metric by one
-    ulp at a quarter of its vertices, hence its golden lines, for a reason not found (the same
-    kernels and inputs; glibc's MALLOC_PERTURB_ changed nothing). A cache entry saved without
-    the names (two-part data) loads as numba loads it."""
+    the cost) and loading adds them to the engine's set. The bitcode is still parsed at load
+    (deferring it to the first link would save 0.12 s more; README, "Fresh process", says why
+    it is not done). A cache entry saved without the names (two-part data) loads as numba
+    loads it."""
     from llvmlite import binding as llvm
     from numba.core.codegen import CPUCodeLibrary
 
