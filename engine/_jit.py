@@ -100,11 +100,11 @@ def lazy_cache_loads():
 
     load_overload.engine_lazy = True
     caching.Cache.load_overload = load_overload
-    _lazy_symbol_tables()
+    _cached_symbol_names()
     return True
 
 
-def _lazy_symbol_tables():
+def _cached_symbol_names():
     """Cached kernels load without walking their symbols one by one.
 
     numba caches a kernel as its machine code plus its LLVM bitcode "for linking" (a later
