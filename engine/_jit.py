@@ -11,6 +11,13 @@ user directory.
   arrays that wrapper is a large part of the function), which cuts the first, compiling run
   by about a tenth. **Calling one from Python crashes the interpreter**;
   ``tests/test_jit_internal.py`` checks that no Python code refers to one.
+- ``njit_borrowing``: ``njit_inner`` functions that only use the arrays they are given
+  (read and write their elements) and neither create nor return one; they may call functions
+  that do. Compiled without numba's reference counting (NRT): each array argument costs no
+  incref/decref pair at entry and exit, even a borrowed one's (a call with a tuple of eight
+  borrowed arrays: 80 ns with NRT, 8 ns without, on this project's VM). A function that
+  allocates fails to compile under it ("NRT required but not enabled"); one that returned an
+  argument would hand its caller a reference it never took, so none may.
 - ``njit_inline``: the tiny functions called per integration stage (field evaluation,
   eigenvectors): inlined at numba's IR level, so that the field-data tuple of arrays is not
   re-passed (and reference-counted) on every call.
@@ -153,10 +160,13 @@ def _defined_names(mod):
 
 lazy_cache_loads()
 
-_OPTIONS = dict(cache=True, nogil=True, error_model="numpy", no_cfunc_wrapper=True)
+# NRT is on explicitly (numba's default): a kernel first compiled as the callee of an
+# njit_borrowing function would otherwise inherit that caller's "no NRT" and fail to allocate.
+_OPTIONS = dict(cache=True, nogil=True, error_model="numpy", no_cfunc_wrapper=True, _nrt=True)
 
 njit = numba.njit(**_OPTIONS)
 njit_inner = numba.njit(no_cpython_wrapper=True, **_OPTIONS)
+njit_borrowing = numba.njit(no_cpython_wrapper=True, **dict(_OPTIONS, _nrt=False))
 njit_inline = numba.njit(inline="always", **_OPTIONS)
 
 

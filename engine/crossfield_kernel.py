@@ -23,12 +23,12 @@ metric's: lines do not kink where the isotropic region ends.
 
 import numpy as np
 
-from ._jit import njit_inline, njit_inner
+from ._jit import njit_borrowing, njit_inline
 
 KIND_P1 = 10  # engine.fields.KIND_P1 (not imported: engine.fields imports this module)
 
 
-@njit_inner
+@njit_borrowing
 def _cross_p1(verts, tris, tens, t, x, y):
     """Line field c interpolated linearly in triangle t at (x, y)."""
     i0, i1, i2 = tris[t, 0], tris[t, 1], tris[t, 2]
@@ -44,7 +44,7 @@ def _cross_p1(verts, tris, tens, t, x, y):
     return cx, cy
 
 
-@njit_inner
+@njit_borrowing
 def _cross_grid(ip, fp, tens, x, y):
     """Line field c, bilinear on the node grid (nx, ny, x0, y0, dx, dy); clamped to the grid."""
     nx, ny = ip[2], ip[3]

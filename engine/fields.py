@@ -43,7 +43,7 @@ from collections import namedtuple
 
 import numpy as np
 
-from ._jit import borrowed, njit, njit_inline, njit_inner
+from ._jit import borrowed, njit, njit_borrowing, njit_inline, njit_inner
 from .crossfield_kernel import filled_at
 from .errors import MetricError, ParameterError
 from .spatial import SpatialIndex, nearest_in, new_tree
@@ -144,7 +144,7 @@ def _bary(verts, tris, t, x, y):
     return 1.0 - w1 - w2, w1, w2
 
 
-@njit_inner
+@njit_borrowing
 def _walk(verts, tris, neigh, start, x, y, max_steps):
     """Visibility walk from triangle ``start`` towards (x, y).
 
@@ -212,7 +212,7 @@ def locate(fd, x, y, hint):
     )
 
 
-@njit_inner
+@njit_borrowing
 def _leaf_vertex(node_box, node_child, node_head, x, y):
     """A vertex in the quadtree leaf holding (x, y) (-1 if that leaf is empty): one descent, no
     search; a walk from there is a few triangles long."""
@@ -228,7 +228,7 @@ def _leaf_vertex(node_box, node_child, node_head, x, y):
     return node_head[node]
 
 
-@njit_inner
+@njit_borrowing
 def locate_in(verts, tris, neigh, vtri, node_box, node_child, node_head, vitem_xy, vitem_next, vcounts, x, y, hint):
     """:func:`locate` on arrays passed one by one.
 
@@ -327,7 +327,7 @@ def analytic_at(kind, scale, eps, x, y):
     return True, m, 0.0, m / (e * e)
 
 
-@njit_inner
+@njit_borrowing
 def interpolated_at(fd, x, y, hint):
     """(inside, m11, m12, m22) of a P1 or grid field (linear, or log-Euclidean: exp of the
     interpolated log-tensors), scaled by 1/size_scale²."""
@@ -353,7 +353,7 @@ def interpolated_at(fd, x, y, hint):
     return True, scale * t11, scale * t12, scale * t22
 
 
-@njit_inner
+@njit_borrowing
 def metric_at_cold(fd, x, y, hint):
     """:func:`metric_at` as an ordinary (not inlined) function, for paths that are not per
     integration stage: one compiled copy instead of one per call site."""

@@ -31,7 +31,7 @@ from collections import namedtuple
 
 import numpy as np
 
-from ._jit import njit_inline, njit_inner
+from ._jit import njit_borrowing, njit_inline, njit_inner
 from .eigen import deviator, metric_norm
 from .fields import metric_at, metric_at_cold
 from .nocross import step_crosses
@@ -145,7 +145,7 @@ def aligned_direction(fd, family, x, y, rx, ry, hint):
     return True, dx, dy, aniso, m11, m12, m22
 
 
-@njit_inner
+@njit_borrowing
 def rk_step(fd, family, x, y, dx, dy, h, cos_turn, hint, k, fsal):
     """One Dormand–Prince step of Euclidean length h from (x, y) along the field near (dx, dy).
 
@@ -391,7 +391,7 @@ def any_line_within(store, family, px, py, dirx, diry, m11, m12, m22, dist, marg
         buf = np.empty(2 * len(buf), np.int64)
 
 
-@njit_inner
+@njit_borrowing
 def _boundary_point(fd, x, y, dx, dy, h, hint):
     """Last inside point on the segment (x, y) + s·(dx, dy), s ∈ [0, h], by bisection."""
     lo, hi = 0.0, h
@@ -405,7 +405,7 @@ def _boundary_point(fd, x, y, dx, dy, h, hint):
     return x + lo * dx, y + lo * dy, lo
 
 
-@njit_inner
+@njit_borrowing
 def add_item(store, x, y, line, family, arc, dx, dy, back, m11, m12, m22):
     """Insert one accepted line point (with the metric there) into the quadtree and the item
     arrays; returns its id."""
@@ -425,7 +425,7 @@ def add_item(store, x, y, line, family, arc, dx, dy, back, m11, m12, m22):
     return q
 
 
-@njit_inner
+@njit_borrowing
 def _truncate(store, keep_last, n_added, first_new):
     """Remove the items added after ``keep_last`` (they stay in the tree, marked removed)."""
     item_line = store.item_line

@@ -15,7 +15,7 @@ seed's push number (ties pop first-pushed first), parent unused.
 
 import numpy as np
 
-from ._jit import njit_inline, njit_inner
+from ._jit import njit_borrowing, njit_inline
 
 # typed, so that every caller shares one compiled copy (a bare True/False literal would not)
 TIES_BY_NODE = np.bool_(True)
@@ -36,7 +36,7 @@ def _swap(hq, hn, hp, i, j):
     hp[i], hp[j] = hp[j], hp[i]
 
 
-@njit_inner
+@njit_borrowing
 def heap_push(hq, hn, hp, size, q, node, parent, ties_by_node):
     """Insert (q, node, parent) into the heap of ``size`` items (room is the caller's);
     returns the new size."""
@@ -53,7 +53,7 @@ def heap_push(hq, hn, hp, size, q, node, parent, ties_by_node):
     return size + 1
 
 
-@njit_inner
+@njit_borrowing
 def heap_pop(hq, hn, hp, size, ties_by_node):
     """Remove the first item (largest priority): (node, parent, new size). ``size`` must be > 0."""
     node, parent = hn[0], hp[0]

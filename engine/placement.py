@@ -30,7 +30,7 @@ import numpy as np
 
 from . import integrate as ig
 from . import node_heap
-from ._jit import borrowed, njit, njit_inline, njit_inner
+from ._jit import borrowed, njit, njit_borrowing, njit_inline, njit_inner
 from .eigen import deviator, metric_norm
 from .errors import Cancelled, ParameterError
 from .fields import metric_at_cold
@@ -93,7 +93,7 @@ second half's end) and at its end; ``origin`` (0 seed, 1 separatrix); ``count`` 
 NO_PARENT = np.int64(-1)  # typed: a literal argument compiles one more copy of the heap helpers
 
 
-@njit_inner
+@njit_borrowing
 def heap_push(heap, key, x, y, fam):
     """Push a seed of priority key = |d − 1| (smallest first); False if the heap is full."""
     n, m = heap.count[0], heap.count[1]
@@ -157,7 +157,7 @@ def grow_heap(heap, free):
 # ----------------------------------------------------------------------------------------------
 # kernels
 # ----------------------------------------------------------------------------------------------
-@njit_inner
+@njit_borrowing
 def _seed_direction(fd, family, x, y, hint):
     """Unit eigenvector of ``family`` at a seed (either orientation): (inside, dx, dy, r/t, m)."""
     ok, m11, m12, m22 = metric_at_cold(fd, x, y, hint)
@@ -178,7 +178,7 @@ def _distances_at(fd, store, family, x, y, dx, dy, m11, m12, m22, near, margin, 
     return side_distances(store, family, x, y, dx, dy, m11, m12, m22, DIST_CAP, margin, cos_par, buf)
 
 
-@njit_inner
+@njit_borrowing
 def _march_normal(fd, x, y, nx, ny, dist, hint):
     """Move from (x, y) along the fixed Euclidean direction (nx, ny) by ``dist`` metric units
     (4 sub-steps, each scaled by the metric where it starts); returns (inside, x, y, m11, m12,
@@ -267,7 +267,7 @@ def _add_line_seeds(fd, prm, store, heap, first, last, family, buf, hint):
     return buf
 
 
-@njit_inner
+@njit_borrowing
 def _checked_direction(fd, prm, family, x, y, hint):
     """(rejection, dx, dy, m11, m12, m22) of a seed at (x, y): REJECT_OUTSIDE or
     REJECT_ISOTROPIC, or −1 with the family's direction and the metric there."""
@@ -338,7 +338,7 @@ def _trace_line(fd, prm, store, line, x, y, family, dx, dy, both, grace, buf, hi
     return a0, n1, s1, b0, n2, s2, length, buf
 
 
-@njit_inner
+@njit_borrowing
 def _record_line(lines, line, family, a0, n1, s1, b0, n2, s2, origin):
     fam, first, n_first, second, n_second, stops, orig, cnt = lines
     fam[line] = family
@@ -352,7 +352,7 @@ def _record_line(lines, line, family, a0, n1, s1, b0, n2, s2, origin):
     cnt[0] = line + 1
 
 
-@njit_inner
+@njit_borrowing
 def _has_room(store, max_pts):
     """Room for one more line (two half-lines of at most max_pts points) in a store."""
     tree = store.tree
@@ -360,7 +360,7 @@ def _has_room(store, max_pts):
     return len(tree.item_xy) - counts[1] >= 2 * max_pts + 4 and len(tree.node_box) - counts[0] >= 2 * max_pts
 
 
-@njit_inner
+@njit_borrowing
 def _remove_items(store, a0):
     """Mark every item from ``a0`` to the last one inserted as removed."""
     item_line = store.item_line
@@ -497,7 +497,7 @@ def _trace_seed_lines(fd, prm, stores, lines, acc, seed_lines, start, max_lines,
     return k, 0, buf
 
 
-@njit_inner
+@njit_borrowing
 def _uniform(state):
     """xorshift64* step: a uniform number in [0, 1) (deterministic, no global random state)."""
     x = state[0]

@@ -29,7 +29,7 @@ from collections import namedtuple
 
 import numpy as np
 
-from ._jit import borrowed, grown, njit, njit_inline, njit_inner
+from ._jit import borrowed, grown, njit, njit_borrowing, njit_inline, njit_inner
 
 Quadtree = namedtuple("Quadtree", "node_box node_child node_head node_count item_xy item_next counts")
 
@@ -96,7 +96,7 @@ def _child_of(node_box, node, x, y):
     return q
 
 
-@njit_inner
+@njit_borrowing
 def _split(tree, node):
     """Split a full leaf into 4 children (if node slots remain); returns True if split."""
     node_box, node_child, node_head, node_count, item_xy, item_next, counts = tree

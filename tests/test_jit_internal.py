@@ -1,4 +1,4 @@
-"""``njit_inner`` functions have no CPython wrapper: a call from Python would crash the
+"""``njit_inner`` and ``njit_borrowing`` functions have no CPython wrapper: a call from Python would crash the
 interpreter. Check statically that no Python-level code in the project refers to one (only
 numba-compiled function bodies may), and that the decorators are what engine._jit says."""
 
@@ -6,7 +6,8 @@ import ast
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-JIT_DECORATORS = {"njit", "njit_inner", "njit_inline"}
+INNER_DECORATORS = {"njit_inner", "njit_borrowing"}
+JIT_DECORATORS = {"njit", "njit_inline"} | INNER_DECORATORS
 
 
 def _decorators(fn):
@@ -27,11 +28,11 @@ def _project_files():
 
 
 def _inner_functions():
-    """name -> module file of every ``@njit_inner`` function of the engine."""
+    """name -> module file of every ``@njit_inner`` / ``@njit_borrowing`` function of the engine."""
     found = {}
     for path in sorted((ROOT / "engine").rglob("*.py")):
         for node in ast.parse(path.read_text()).body:
-            if isinstance(node, ast.FunctionDef) and "njit_inner" in _decorators(node):
+            if isinstance(node, ast.FunctionDef) and _decorators(node) & INNER_DECORATORS:
                 found[node.name] = path.name
     return found
 
