@@ -937,8 +937,11 @@ def trace(field, progress=None, cancel=None, seed_lines=None, preset="default", 
                 sat.stores[fam], probes, probe_tensors, fam, state[fam], p["max_step"], cos_par, p["min_anisotropy"]
             )
             far = state[fam] == PROBE_UNKNOWN
-            if sat.n_lines == 0:
-                # start from one probe per family (the seed's permutation chooses it)
+            if rnd == 0:
+                # start from one probe per family (the seed's permutation chooses it): pushed
+                # all at once, the probes that the lines grown from it cover would each be
+                # popped and rejected (31k of the peer problem's 35k pops after its 16
+                # separatrices, which seed no neighbours)
                 far &= np.cumsum(far) <= 1
             idx = np.flatnonzero(far)
             if len(idx):
