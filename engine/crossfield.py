@@ -47,7 +47,7 @@ import time
 
 import numpy as np
 
-from ._jit import njit, njit_inner
+from ._jit import njit, njit_borrowing
 from .eigen import anisotropy as tensor_anisotropy
 from .eigen import major_angle
 from .io import grid_triangles
@@ -292,7 +292,7 @@ def _start_from_nearest_constraint(adj_ptr, adj, constrained, x):
 # ----------------------------------------------------------------------------------------------
 # line-field signs (Prim's maximum spanning tree of the directions' agreement)
 # ----------------------------------------------------------------------------------------------
-@njit_inner
+@njit_borrowing
 def _sign_key(c, fixed, j, v):
     """Priority of reaching node j from v: fixed nodes first, then the edges whose two line
     directions agree best (|c_j · c_v|, a maximum spanning tree)."""

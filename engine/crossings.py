@@ -22,7 +22,7 @@ from collections import namedtuple
 
 import numpy as np
 
-from ._jit import borrowed, grown, njit, njit_inner
+from ._jit import borrowed, grown, njit, njit_borrowing, njit_inner
 from .quality import SegmentIndex, _query_slot, _union_bbox
 from .spatial import SpatialIndex, leaves_meeting, node_extents
 
@@ -61,7 +61,7 @@ def line_segments(pm, closed_tol=1e-12):
     return LineSegments(np.ascontiguousarray(pm.points, np.float64), start, line, family, rank, n_seg, closed)
 
 
-@njit_inner
+@njit_borrowing
 def _neighbours(segs, j, m):
     """True when segments j and m are consecutive on the same line (or the two ends of a loop)."""
     if segs.line[j] != segs.line[m]:
@@ -74,7 +74,7 @@ def _neighbours(segs, j, m):
     return segs.closed[i] and ((rj == 0 and rm == last) or (rm == 0 and rj == last))
 
 
-@njit_inner
+@njit_borrowing
 def _at_line_end(segs, j, s, tol):
     """True when parameter s on segment j is within tol of its line's first or last point
     (a loop has no ends)."""
@@ -143,7 +143,7 @@ def _family_segments(segs, box, family):
     return FamilySegments(index.tree, node_extents(index.tree, np.ascontiguousarray(box[sel])), sel)
 
 
-@njit_inner
+@njit_borrowing
 def _pair_crossing(segs, a, b, tol):
     """Whether segments a < b of one family cross (see the module docstring): (found, x, y),
     the point computed on a."""

@@ -30,7 +30,7 @@ Hessian of the solution seen at scale σ. ``fd``: second-order central finite di
 
 import numpy as np
 
-from ._jit import njit, njit_inner
+from ._jit import njit, njit_borrowing, njit_inner
 from .eigen import deviator
 from .errors import ParameterError, SourceError
 from .filters import correlate1d
@@ -74,7 +74,7 @@ def _solve5(A, b):
     return True
 
 
-@njit_inner
+@njit_borrowing
 def _gather_rings(i, rings, indptr, nbrs, mark, stamp, patch):
     """Vertices within ``rings`` edges of i (excluding i) into patch; returns their count."""
     mark[i] = stamp

@@ -35,7 +35,7 @@ from ._jit import njit_borrowing, njit_inline, njit_inner
 from .eigen import deviator, metric_norm
 from .fields import metric_at, metric_at_cold
 from .nocross import step_crosses
-from .spatial import QUERY_STACK, qt_insert, qt_query_ellipse_leaves, query_ellipse_into
+from .spatial import qt_insert, qt_query_ellipse, qt_query_ellipse_leaves
 from .stops import (
     STOP_ANISOTROPY,
     STOP_DIRECTION,
@@ -220,7 +220,7 @@ def pair_distance(m11, m12, m22, q11, q12, q22, wx, wy):
     return 0.5 * (metric_norm(m11, m12, m22, wx, wy) + metric_norm(q11, q12, q22, wx, wy))
 
 
-@njit_inner
+@njit_inline
 def segment_candidates(store, family, px, py, dirx, diry, m11, m12, m22, r, cos_par, line, arc, excl, buf):
     """Collect ids of same-family items within metric distance ``r`` of p (metric M = M(p))
     whose segments may count (helper for queries). Callers add to ``r`` the metric length of a
@@ -230,8 +230,21 @@ def segment_candidates(store, family, px, py, dirx, diry, m11, m12, m22, r, cos_
     ``buf`` was too small). Filters out removed items, items of the other family, non-parallel
     items, and own-line items within ``excl`` metric arc.
     """
+    k = _segment_candidates_once(store, family, px, py, dirx, diry, m11, m12, m22, r, cos_par, line, arc, excl, buf)
+    if k < 0:
+        buf = np.empty(-2 * k, np.int64)
+        k = _segment_candidates_once(store, family, px, py, dirx, diry, m11, m12, m22, r, cos_par, line, arc, excl, buf)
+    return k, buf
+
+
+@njit_borrowing
+def _segment_candidates_once(store, family, px, py, dirx, diry, m11, m12, m22, r, cos_par, line, arc, excl, buf):
+    """:func:`segment_candidates` into ``buf`` as it is: the number of candidates, or −(the
+    number of items in the ball) when ``buf`` cannot hold them (nothing is filtered then)."""
     item_line, item_fam, item_arc, item_dir = store.item_line, store.item_fam, store.item_arc, store.item_dir
-    n, buf = query_ellipse_into(store.tree, px, py, m11, m12, m22, r, buf)
+    n = qt_query_ellipse(store.tree, px, py, m11, m12, m22, r, buf)
+    if n > len(buf):
+        return -n
     k = 0
     for j in range(n):
         q = buf[j]
@@ -243,7 +256,7 @@ def segment_candidates(store, family, px, py, dirx, diry, m11, m12, m22, r, cos_
             continue
         buf[k] = q
         k += 1
-    return k, buf
+    return k
 
 
 @njit_inline
@@ -341,7 +354,7 @@ def side_distances(store, family, px, py, dirx, diry, m11, m12, m22, dmax, margi
     return dplus, dminus, min(dplus, dminus), buf
 
 
-@njit_inline
+@njit_borrowing
 def _any_line_within_once(store, family, px, py, dirx, diry, m11, m12, m22, dist, margin, cos_par, buf):
     """Is some parallel-ish same-family line closer than ``dist`` (metric, M = M(p)) to p?
 
@@ -352,12 +365,10 @@ def _any_line_within_once(store, family, px, py, dirx, diry, m11, m12, m22, dist
     """
     tree, item_line, item_fam, item_arc, item_dir, item_back, item_m = store
     item_xy = tree.item_xy
-    stack = np.empty(QUERY_STACK, np.int64)
-    stack[0] = 0
-    top = 1
+    top = -1
     r = QUERY_STRETCH * dist + margin
-    while top > 0:
-        n, top = qt_query_ellipse_leaves(tree, stack, top, px, py, m11, m12, m22, r, buf)
+    while top != 0:
+        n, top = qt_query_ellipse_leaves(tree, top, px, py, m11, m12, m22, r, buf)
         if n > len(buf):
             return -1
         for j in range(n):

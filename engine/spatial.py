@@ -12,7 +12,14 @@ The tree is a :class:`Quadtree`, a namedtuple of arrays (numba-friendly)::
      node_count int64   (Nc,)    number of items in a leaf,
      item_xy    float64 (Ic, 2)  item positions,
      item_next  int64   (Ic,)    next item in the same leaf, -1 at the end,
-     counts     int64   (2,)     [nodes used, items used])
+     counts     int64   (2,)     [nodes used, items used],
+     stack      int64   (QUERY_STACK,)  scratch of the depth-first traversals)
+
+The queries traverse with the tree's own ``stack`` instead of allocating one per call (an
+allocation, and the reference counting that comes with it, cost more than a short query): so
+one tree answers one query at a time, and a tree is never queried from two threads at once
+(each trace owns its trees; a field's vertex index, which threads share, is searched through
+:func:`nearest_in`, which allocates its own).
 
 Children of a node are numbered 0 = (low x, low y), 1 = (high x, low y), 2 = (low x, high y),
 3 = (high x, high y). Item ids are insertion order (0, 1, 2, ...), so callers keep per-item data
@@ -31,10 +38,11 @@ import numpy as np
 
 from ._jit import borrowed, grown, njit, njit_borrowing, njit_inline, njit_inner
 
-Quadtree = namedtuple("Quadtree", "node_box node_child node_head node_count item_xy item_next counts")
+Quadtree = namedtuple("Quadtree", "node_box node_child node_head node_count item_xy item_next counts stack")
 
 LEAF_CAPACITY = 12
 MAX_DEPTH = 48
+QUERY_STACK = 4 * MAX_DEPTH + 8  # nodes a traversal's stack holds (depth-first, 4 children per level)
 ROOT_NODE = np.int64(0)  # the root node; typed, so that helpers called with it compile once
 _NO_NODE_COUNT = np.zeros(0, np.int64)  # stands in for node_count where a query reads none
 
@@ -57,12 +65,13 @@ def new_tree(bbox, item_capacity=1024, node_capacity=None):
     item_xy = np.zeros((item_capacity, 2))
     item_next = np.full(item_capacity, -1, np.int64)
     counts = np.array([1, 0], np.int64)
-    return Quadtree(node_box, node_child, node_head, node_count, item_xy, item_next, counts)
+    stack = np.empty(QUERY_STACK, np.int64)
+    return Quadtree(node_box, node_child, node_head, node_count, item_xy, item_next, counts, stack)
 
 
 def grow_tree(tree, min_free_items, min_free_nodes):
     """Return ``tree`` itself, or a copy with larger arrays if fewer free slots remain."""
-    node_box, node_child, node_head, node_count, item_xy, item_next, counts = tree
+    node_box, node_child, node_head, node_count, item_xy, item_next, counts, stack = tree
     n_nodes, n_items = int(counts[0]), int(counts[1])
     item_cap, node_cap = len(item_xy), len(node_box)
     if item_cap - n_items >= min_free_items and node_cap - n_nodes >= min_free_nodes:
@@ -81,7 +90,7 @@ def grow_tree(tree, min_free_items, min_free_nodes):
     ixy[:item_cap] = item_xy
     inx = np.full(new_items, -1, np.int64)
     inx[:item_cap] = item_next
-    return Quadtree(nb, nc, nh, nn, ixy, inx, counts)
+    return Quadtree(nb, nc, nh, nn, ixy, inx, counts, stack)
 
 
 @njit_inline
@@ -99,7 +108,7 @@ def _child_of(node_box, node, x, y):
 @njit_borrowing
 def _split(tree, node):
     """Split a full leaf into 4 children (if node slots remain); returns True if split."""
-    node_box, node_child, node_head, node_count, item_xy, item_next, counts = tree
+    node_box, node_child, node_head, node_count, item_xy, item_next, counts, stack = tree
     first = counts[0]
     if first + 4 > len(node_box):
         return False
@@ -130,7 +139,7 @@ def _split(tree, node):
 @njit_inline
 def qt_insert(tree, x, y):
     """Insert point (x, y); returns its item id, or -1 if the item arrays are full."""
-    node_box, node_child, node_head, node_count, item_xy, item_next, counts = tree
+    node_box, node_child, node_head, node_count, item_xy, item_next, counts, stack = tree
     item = counts[1]
     if item >= len(item_xy):
         return -1
@@ -217,11 +226,10 @@ def _collect(tree, x0, y0, x1, y1, in_ball, px, py, m11, m12, m22, r2, out):
     """The one quadtree traversal of the queries: ids of the items in [x0, x1] × [y0, y1] and,
     if ``in_ball``, within squared metric distance ``r2`` of p (metric M; nodes the ball misses
     are skipped). Writes at most ``len(out)`` ids; returns how many there are."""
-    node_box, node_child, node_head, node_count, item_xy, item_next, counts = tree
+    node_box, node_child, node_head, node_count, item_xy, item_next, counts, stack = tree
     n = 0
     if counts[1] == 0:
         return 0
-    stack = np.empty(4 * MAX_DEPTH + 8, np.int64)
     stack[0] = 0
     top = 1
     cap = len(out)
@@ -256,9 +264,6 @@ def _collect(tree, x0, y0, x1, y1, in_ball, px, py, m11, m12, m22, r2, out):
     return n
 
 
-QUERY_STACK = 4 * MAX_DEPTH + 8  # nodes a traversal's stack holds (depth-first, 4 children per level)
-
-
 @njit_inline
 def query_box_into(tree, x0, y0, x1, y1, buf):
     """(count, buffer): :func:`qt_query_box` into ``buf``, which is replaced by one twice the
@@ -281,23 +286,26 @@ def query_ellipse_into(tree, px, py, m11, m12, m22, r, buf):
 
 
 @njit_inline
-def qt_query_ellipse_leaves(tree, stack, top, px, py, m11, m12, m22, r, out):
+def qt_query_ellipse_leaves(tree, top, px, py, m11, m12, m22, r, out):
     """:func:`qt_query_ellipse` in pieces, for callers that may stop early (``any hit?``).
 
-    Start with ``stack[0] = 0`` (the root) and ``top = 1``; each call goes on with the
-    depth-first traversal until it has written the items of at least one leaf met by the
+    Start with ``top = -1``; each call goes on with the depth-first traversal (on the tree's
+    ``stack``: no other query of the tree may run between the pieces) until it has written the items of at least one leaf met by the
     metric ball of radius ``r`` about p (only items inside the ball), or the traversal is over.
     Children are visited nearest first (the one holding p), so early hits come early. Returns
     (number of items written, new top); ``top == 0`` after the last piece. Items beyond
     ``len(out)`` are counted but not written, as in :func:`qt_query_box`.
     """
-    node_box, node_child, node_head, node_count, item_xy, item_next, counts = tree
+    node_box, node_child, node_head, node_count, item_xy, item_next, counts, stack = tree
     n = 0
     if counts[1] == 0:
         return 0, 0
     det = m11 * m22 - m12 * m12
     if not (det > 0.0):
         return 0, 0
+    if top < 0:
+        stack[0] = 0  # the root
+        top = 1
     r2 = r * r
     hx = r * np.sqrt(m22 / det)
     hy = r * np.sqrt(m11 / det)
@@ -341,7 +349,9 @@ def nearest_in(node_box, node_child, node_head, item_xy, item_next, counts, x, y
         return -1
     # the query reads no leaf counts (it walks the leaves' item lists): node_count is not
     # passed in, and an empty array stands in its slot
-    tree = Quadtree(node_box, node_child, node_head, _NO_NODE_COUNT, item_xy, item_next, counts)
+    tree = Quadtree(
+        node_box, node_child, node_head, _NO_NODE_COUNT, item_xy, item_next, counts, np.empty(QUERY_STACK, np.int64)
+    )
     node = ROOT_NODE
     while node_child[node] >= 0:
         node = node_child[node] + _child_of(node_box, node, x, y)
@@ -371,7 +381,7 @@ def nearest_in(node_box, node_child, node_head, item_xy, item_next, counts, x, y
 @njit
 def qt_nearest(tree, x, y):
     """Id of the item nearest to (x, y) in Euclidean distance, or -1 if the tree is empty."""
-    node_box, node_child, node_head, node_count, item_xy, item_next, counts = tree
+    node_box, node_child, node_head, node_count, item_xy, item_next, counts, stack = tree
     return nearest_in(node_box, node_child, node_head, item_xy, item_next, counts, x, y)
 
 
@@ -384,7 +394,7 @@ def node_extents(tree, item_box):
     by their bounding boxes) may meet a box: :func:`leaves_meeting`. Children are allocated
     after their parent (a larger node index), so one pass from the last node to the root
     fills every node from its children."""
-    node_box, node_child, node_head, node_count, item_xy, item_next, counts = tree
+    node_box, node_child, node_head, node_count, item_xy, item_next, counts, stack = tree
     ext = np.empty((counts[0], 4))
     for node in range(counts[0] - 1, -1, -1):
         x0 = y0 = np.inf
@@ -408,11 +418,10 @@ def node_extents(tree, item_box):
 def leaves_meeting(tree, ext, x0, y0, x1, y1, out):
     """Leaves whose extent (:func:`node_extents`) meets the closed box [x0, x1] × [y0, y1]:
     (count, out), ``out`` grown when too small (callers keep the returned one)."""
-    node_child = tree.node_child
+    node_child, stack = tree.node_child, tree.stack
     n = 0
     if tree.counts[1] == 0:
         return 0, out
-    stack = np.empty(QUERY_STACK, np.int64)
     stack[0] = 0
     top = 1
     while top > 0:

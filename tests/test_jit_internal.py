@@ -60,7 +60,7 @@ def _python_references(tree, names):
 def test_inner_functions_exist():
     inner = _inner_functions()
     # the per-stage and per-seed kernels of the tracing are inner: the point of the decorator
-    for name in ("rk_step", "integrate_half", "segment_candidates", "_trace_line", "_distances_at"):
+    for name in ("rk_step", "integrate_half", "_segment_candidates_once", "_trace_line", "_distances_at"):
         assert name in inner
 
 

@@ -4,7 +4,7 @@ Part of :mod:`engine.topology` (see its docstring for the conventions and the pr
 
 import numpy as np
 
-from .._jit import njit, njit_inner
+from .._jit import njit, njit_borrowing, njit_inner
 from .common import DEFAULT_UNSTABLE_TOL, TRISECTOR, WEDGE
 
 
@@ -50,7 +50,7 @@ def _polish_poly(c3, c2, c1, c0, u):
     return u
 
 
-@njit_inner
+@njit_borrowing
 def _real_cubic_roots(c3, c2, c1, c0, out):
     """Real roots of c3 u³ + c2 u² + c1 u + c0 (degree drops when leading terms vanish relative
     to the largest coefficient: the lost roots are then near infinity). Returns their number."""
