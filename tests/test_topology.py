@@ -564,6 +564,19 @@ def test_structured_grid_neighbours_match_the_generic_ones():
         assert np.array_equal(T.grid_neighbours(nx, ny), triangle_neighbours(grid_triangles(ny, nx)))
 
 
+def test_the_graded_background_does_not_refine_with_the_size_scale():
+    """M/s² has the eigenvectors and degenerate points of M: the background that finds them is
+    the same at every size scale (at 0.25 it had 16 times the nodes), its tensors the scaled ones."""
+    base = T.graded_background(AnalyticField("eq13"))
+    for s in (0.25, 3.0):
+        bg = T.graded_background(AnalyticField("eq13", size_scale=s))
+        assert np.allclose(bg.nodes, base.nodes, rtol=1e-12, atol=0) and np.array_equal(bg.triangles, base.triangles)
+        assert np.allclose(bg.tensors * s * s, base.tensors)
+    curves = T.compute_topology(AnalyticField("eq13"))["degenerate_curves_points"]
+    scaled = T.compute_topology(AnalyticField("eq13", size_scale=0.25))["degenerate_curves_points"]
+    assert len(curves) > 100 and scaled.shape == curves.shape and np.allclose(scaled, curves)
+
+
 def test_bad_parameters_raise_parameter_errors():
     field = AnalyticField("eq12")
     with pytest.raises(ParameterError, match="min_anisotropy"):

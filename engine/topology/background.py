@@ -147,6 +147,11 @@ def graded_background(field, cells_per_size=DEFAULT_CELLS_PER_SIZE, min_cells=64
     each probe column; the y spacing follows 1/√m22 the same way. ``cells_per_size`` cells per
     size, at least ``min_cells`` cells per axis, at most MAX_BACKGROUND_CELLS_PER_AXIS (the
     density is lowered to fit). Nodes outside the domain are dropped with their triangles.
+
+    The sizes are those of the field at size scale 1: M/s² has the eigenvectors, degenerate
+    points and curves of M, so the grid that finds them does not refine with the scale (at
+    ``--size-scale 0.25`` it had 16 times the nodes, 1.25M for eq12, and the topology took half
+    of the trace and 1 GB).
     """
     if not (cells_per_size > 0):
         raise ParameterError(f"cells per size must be positive, got {cells_per_size!r}")
@@ -155,9 +160,10 @@ def graded_background(field, cells_per_size=DEFAULT_CELLS_PER_SIZE, min_cells=64
     py = np.linspace(y0, y1, probes)
     X, Y = np.meshgrid(px, py)
     m = field.metric(np.stack([X.ravel(), Y.ravel()], axis=1)).reshape(probes, probes, 3)
+    scale = float(getattr(field, "size_scale", 1.0))
     with np.errstate(invalid="ignore", divide="ignore"):
-        hx = 1.0 / np.sqrt(m[..., 0])
-        hy = 1.0 / np.sqrt(m[..., 2])
+        hx = 1.0 / (scale * np.sqrt(m[..., 0]))  # sizes at scale 1 (M is scaled by 1/s²)
+        hy = 1.0 / (scale * np.sqrt(m[..., 2]))
     hx[~np.isfinite(hx)] = np.inf
     hy[~np.isfinite(hy)] = np.inf
     col = hx.min(axis=0)  # over y, per x probe
