@@ -13,6 +13,8 @@ overflowing results, ``nan``, ``inf``, ``1.0D+00``...) are handed back to Python
 the result is always bit for bit what ``float(word)`` gives, or an error if ``float`` refuses.
 """
 
+import functools
+
 import numpy as np
 
 from .._jit import njit, njit_inline
@@ -24,9 +26,11 @@ Q_MIN = -342
 Q_MAX = 308
 
 
-def _powers_of_five():
+@functools.cache
+def powers_of_five():
     """(hi, lo) uint64 arrays: the top 128 bits of 5^q (q ≥ 0, truncated) or of 2^b / 5^−q
-    (q < 0, rounded up), normalised so that bit 127 is set."""
+    (q < 0, rounded up), normalised so that bit 127 is set. Computed on first use (46 ms of
+    big-integer arithmetic that a process reading no text file should not pay at import)."""
     hi = np.empty(Q_MAX - Q_MIN + 1, np.uint64)
     lo = np.empty_like(hi)
     top = 1 << 128
@@ -47,7 +51,6 @@ def _powers_of_five():
     return hi, lo
 
 
-POW5_HI, POW5_LO = _powers_of_five()
 EXACT_TENS = np.array([10.0**k for k in range(23)])  # 1e0 … 1e22, all exact doubles
 
 _U0 = np.uint64(0)
@@ -271,10 +274,11 @@ def floats(data):
     buf = np.frombuffer(data, np.uint8)
     out = np.empty(count_words(buf), np.float64)
     slow = np.empty((min(len(out), 1 << 12), 3), np.int64)
-    n_slow = parse_floats(buf, out, POW5_HI, POW5_LO, EXACT_TENS, slow)
+    pow_hi, pow_lo = powers_of_five()
+    n_slow = parse_floats(buf, out, pow_hi, pow_lo, EXACT_TENS, slow)
     if n_slow > len(slow):  # many odd words: room for all of them, second pass
         slow = np.empty((n_slow, 3), np.int64)
-        n_slow = parse_floats(buf, out, POW5_HI, POW5_LO, EXACT_TENS, slow)
+        n_slow = parse_floats(buf, out, pow_hi, pow_lo, EXACT_TENS, slow)
     if n_slow < 0:
         return None
     for k, s, e in slow[:n_slow].tolist():
