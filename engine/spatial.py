@@ -290,8 +290,9 @@ def qt_query_ellipse_leaves(tree, top, px, py, m11, m12, m22, r, out):
     """:func:`qt_query_ellipse` in pieces, for callers that may stop early (``any hit?``).
 
     Start with ``top = -1``; each call goes on with the depth-first traversal (on the tree's
-    ``stack``: no other query of the tree may run between the pieces) until it has written the items of at least one leaf met by the
-    metric ball of radius ``r`` about p (only items inside the ball), or the traversal is over.
+    ``stack``: no other query of the tree may run between the pieces) until it has written the
+    items of at least one leaf met by the metric ball of radius ``r`` about p (only items inside
+    the ball), or the traversal is over.
     Children are visited nearest first (the one holding p), so early hits come early. Returns
     (number of items written, new top); ``top == 0`` after the last piece. Items beyond
     ``len(out)`` are counted but not written, as in :func:`qt_query_box`.
