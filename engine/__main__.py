@@ -9,6 +9,12 @@ except KeyboardInterrupt:  # Ctrl-C while the engine (numba, numpy) is still imp
     from .cli import interrupted
 
     code = interrupted()
+except Exception as exc:  # the same, wrapped by the code it landed in (engine.cli.caused_by_interrupt)
+    from .cli import caused_by_interrupt, interrupted
+
+    if not caused_by_interrupt(exc):
+        raise
+    code = interrupted()
 if code == 130:
     # Ctrl-C, handled ("interrupted" is on stderr, nothing was left behind). A KeyboardInterrupt
     # that ends a string exec() (numba builds functions that way while it imports) sets CPython's

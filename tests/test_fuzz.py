@@ -568,6 +568,38 @@ def test_ctrl_c_inside_a_constructor_prints_no_destructor_traceback(tmp_path):
     assert p.stderr.rstrip().endswith("interrupted") and "Traceback" not in p.stderr, p.stderr
 
 
+@pytest.mark.parametrize(
+    "raising",
+    [
+        # CPython, a Ctrl-C inside a class body's __set_name__ (numpy importing platform)
+        'raise RuntimeError("Error calling __set_name__") from KeyboardInterrupt()',
+        # an extension module whose initialisation was interrupted (numba's _helperlib)
+        "try:\n        raise KeyboardInterrupt\n    except KeyboardInterrupt:\n"
+        '        raise ImportError("numpy._core.multiarray failed to import")',
+        # numba, a Ctrl-C while a kernel's wrapper boxed its result (saturate, in CI)
+        'raise SystemError("returned a result with an exception set") from KeyboardInterrupt()',
+    ],
+    ids=["runtime-error", "import-error", "system-error"],
+)
+def test_ctrl_c_wrapped_by_the_code_it_landed_in_exits_130(tmp_path, raising):
+    """The timed Ctrl-C test met all three in one CI run (delays 0.3, 0.8, 1.5 s): the
+    interrupt arrived as another exception whose cause or context is the KeyboardInterrupt,
+    and the CLI printed its traceback and exited 1. Made deterministic here."""
+    p = _trace_with_sitecustomize(
+        tmp_path,
+        f"import engine.cli.trace as t\n\n\ndef run(args):\n    {raising}\n\n\nt.run = run\n",
+    )
+    assert p.returncode == 130, (p.returncode, p.stderr)
+    assert p.stderr.rstrip().endswith("interrupted") and "Traceback" not in p.stderr, p.stderr
+
+
+def test_a_real_error_with_no_interrupt_behind_it_still_fails_loudly(tmp_path):
+    p = _trace_with_sitecustomize(
+        tmp_path, "import engine.cli.trace as t\n\n\ndef run(args):\n    raise SystemError('boom')\n\n\nt.run = run\n"
+    )
+    assert p.returncode == 1 and "SystemError: boom" in p.stderr, (p.returncode, p.stderr)
+
+
 @pytest.mark.parametrize("delay", [0.3, 0.8, 1.5])
 def test_ctrl_c_is_a_clean_interrupted_exit_130(tmp_path, delay):
     """SIGINT while numba imports (first second) or while tracing: no traceback, nothing written."""

@@ -81,6 +81,22 @@ def interrupted():
     return 130
 
 
+def caused_by_interrupt(exc):
+    """Whether a Ctrl-C is behind ``exc``: a KeyboardInterrupt somewhere in its chain of causes
+    and contexts. Code the interrupt lands in may wrap it: CPython turns it into a RuntimeError
+    inside a class body's ``__set_name__`` (numpy importing ``platform``), into an ImportError
+    while an extension module initialises (numba's ``_helperlib``), and numba into a
+    SystemError when it lands while a kernel's wrapper boxes the arrays it returns (the
+    wrapper calls back into Python for numpy's ndarray type)."""
+    seen = set()
+    while exc is not None and id(exc) not in seen:
+        if isinstance(exc, KeyboardInterrupt):
+            return True
+        seen.add(id(exc))
+        exc = exc.__cause__ or exc.__context__
+    return False
+
+
 def main(argv=None):
     """Entry point; returns the process exit code (0 ok, 2 bad input, 130 interrupted).
 
@@ -99,6 +115,10 @@ def main(argv=None):
         return 2
     except KeyboardInterrupt:
         return interrupted()
+    except Exception as exc:
+        if caused_by_interrupt(exc):
+            return interrupted()
+        raise
 
 
 if __name__ == "__main__":
