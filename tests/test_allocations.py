@@ -5,18 +5,18 @@ new array (about 150 ns against a 4 ns query step on this project's VM); the tra
 of the quadtree queries used to be allocated per query (142 000 allocations in a 308-line trace
 of the peer problem). Counted with numba's NRT statistics on a warm trace, analytic and P1."""
 
+import helpers
 import numpy as np
 import pytest
 from numba.core.runtime import _nrt_python, rtsys
 
 from engine.fields import AnalyticField, P1Field
-from engine.io import grid_triangles, grid_vertices
 from engine.placement import trace
 
 
 def _p1_eq13(n=61):
-    verts = grid_vertices(n, n, (0.0, 0.0), (7.0 / (n - 1), 9.0 / (n - 1)))
-    return P1Field(verts, grid_triangles(n, n), AnalyticField("eq13").metric(verts), name="eq13 as P1")
+    verts, tris = helpers.grid_mesh(n, n, (0.0, 0.0, 7.0, 9.0))
+    return P1Field(verts, tris, AnalyticField("eq13").metric(verts), name="eq13 as P1")
 
 
 @pytest.mark.parametrize("make", [lambda: AnalyticField("eq13", size_scale=1.5), _p1_eq13], ids=["analytic", "p1"])
