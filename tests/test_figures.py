@@ -48,9 +48,9 @@ PANELS = {
     "fig5": 4,
     "fig6": 4,
     "fig7": 2,
-    "fig8": 3,
+    "fig8": 7,
     "fig9": 3,
-    "fig10": 3,
+    "fig10": 7,
     "fig11": 6,
     "fig12": 2,
     "fig13": 1,
@@ -250,6 +250,69 @@ def test_pseudomesh_panels_show_both_families(rendered):
     assert checked >= 9
 
 
+def test_dense_bands_are_not_solid_ink(rendered):
+    """Issue 15 item 4: where a pseudo-mesh's lines are denser than the pixels can show (the
+    bow shock, the wake), each line is thinned to a share of its spacing, so a dense band is a
+    tint with its structure, not solid colour. Measured on the overview pseudo-mesh panels of
+    Figs. 8–10: REF_BLOCK² blocks at least 70 % covered by the minor colour's ink. Drawn at the
+    constant width of before (2026-12-17) Fig. 9's three panels had 5.4–6.9 % such blocks; thinned,
+    0.7–0.8 % (the wall's outline and line crossings)."""
+    from figures.scene import COLORS
+
+    out, _ = rendered
+    red = np.array(COLORS["minor"])
+    solid = 0.7 * (255 - 255 * float(red @ [0.299, 0.587, 0.114]))
+    for name, panels in (("fig8", (1,)), ("fig9", (0, 1, 2)), ("fig10", (1,))):
+        ink = block_ink(_pixels(out / f"{name}.png"))
+        for k in panels:
+            p = _summary(out, name)["panels"][k]
+            c0, r0, c1, r1 = (v // REF_BLOCK for v in p["box_px"])
+            share = float((ink[r0 + 1 : r1 - 1, c0 + 1 : c1 - 1] > solid).mean())  # inside the frame
+            assert share <= 0.02, f"{name} {p['label']!r}: {share:.1%} of its blocks are solid ink"
+
+
+def test_flow_figures_zoom_in_and_outline_the_wall(rendered):
+    """Figs. 8 and 10: a second row of zoomed windows, each as pseudo-mesh | MMG mesh (the same
+    window, side by side), inside the first row's window; the wall drawn in ink in every panel
+    of Figs. 8–10 (ink pixels along the NACA 0012 outline, y = ±0.6 (0.2969 √x − ...))."""
+    from figures.catalog import WINDOWS, ZOOMS
+    from figures.scene import COLORS
+
+    out, _ = rendered
+    for name, case in (("fig8", "mmg"), ("fig10", "su2")):
+        panels = _summary(out, name)["panels"]
+        zoomed = panels[3:]
+        assert len(zoomed) == 2 * len(ZOOMS[case])
+        x0, y0, x1, y1 = WINDOWS[case]
+        for a, b in zip(zoomed[0::2], zoomed[1::2]):
+            assert a["window"] == b["window"] and "pseudo-mesh" in a["label"] and "MMG" in b["label"]
+            zx0, zy0, zx1, zy1 = a["window"]
+            assert x0 <= zx0 < zx1 <= x1 and y0 <= zy0 < zy1 <= y1
+            assert zx1 - zx0 < 0.2 * (x1 - x0)
+    ink_rgb = np.round(255 * np.array(COLORS["ink"]))
+    x = np.concatenate([[0.005, 0.02, 0.04, 0.06], np.linspace(0.1, 0.95, 18)])
+    yt = 0.6 * (0.2969 * np.sqrt(x) - 0.1260 * x - 0.3516 * x**2 + 0.2843 * x**3 - 0.1015 * x**4)
+    for name in ("fig8", "fig9", "fig10"):
+        px = _pixels(out / f"{name}.png").astype(int)
+        dark = np.abs(px - ink_rgb).max(axis=2) < 60
+        for p in _summary(out, name)["panels"]:
+            if p["families"] != ["major", "minor"]:  # meshes and iso-lines are ink themselves
+                continue
+            wx0, wy0, wx1, wy1 = p["window"]
+            c0, r0, c1, r1 = p["box_px"]
+            seen = missed = 0
+            for xv, yv in zip(np.concatenate([x, x]), np.concatenate([yt, -yt])):
+                if not (wx0 < xv < wx1 and wy0 < yv < wy1):
+                    continue
+                col = int(c0 + (xv - wx0) / (wx1 - wx0) * (c1 - c0))
+                row = int(r1 - (yv - wy0) / (wy1 - wy0) * (r1 - r0))
+                seen += 1
+                missed += not dark[row - 2 : row + 3, col - 2 : col + 3].any()
+            assert seen >= 4 and missed <= max(1, seen // 8), (
+                f"{name} {p['label']!r}: no wall at {missed} of {seen} outline points"
+            )
+
+
 def test_hero_has_its_legend(rendered):
     from figures.catalog import LEGEND
     from figures.scene import COLORS
@@ -377,6 +440,33 @@ def test_bad_figure_number_is_a_clear_error():
         timeout=120,
     )
     assert proc.returncode == 2 and "no figure [4]" in proc.stderr
+
+
+def test_line_widths_follow_the_spacing():
+    from figures.catalog import DENSE_COVERAGE, LINE_PX, MIN_LINE_PX, spacing_widths
+
+    class Panel:  # 0.01 data units per pixel
+        def width_local(self, px):
+            return 0.01 * px
+
+    w = spacing_widths(Panel(), [1.0, 0.02, 0.001, np.nan, 0.0, -1.0])
+    assert np.allclose(w, [LINE_PX, DENSE_COVERAGE * 2.0, MIN_LINE_PX, LINE_PX, LINE_PX, LINE_PX])
+    assert DENSE_COVERAGE * 2.0 < LINE_PX
+
+
+def test_element_widths_and_the_spacing_of_mesh_edges():
+    from figures.meshers import edges_and_spacing, element_edges, element_widths
+
+    v = np.array([[0.0, 0.0], [4.0, 0.0], [4.0, 1.0], [0.0, 1.0], [8.0, 0.0], [8.0, 1.0]])
+    tris = np.array([[0, 1, 2], [0, 2, 3]])
+    quads = np.array([[1, 4, 5, 2]])
+    tri_w = 4.0 / np.sqrt(17.0)  # a 4 × 1 right triangle's altitude onto its hypotenuse
+    assert np.allclose(element_widths(v, tris, quads), [tri_w, tri_w, 1.0])
+    e, spacing = edges_and_spacing(v, tris, quads)
+    assert np.array_equal(e, element_edges(tris, quads))
+    expect = {(0, 1): tri_w, (0, 2): tri_w, (0, 3): tri_w, (1, 2): tri_w, (2, 3): tri_w, (1, 4): 1.0}
+    expect.update({(4, 5): 1.0, (2, 5): 1.0})
+    assert {tuple(k): round(float(w), 9) for k, w in zip(e, spacing)} == {k: round(w, 9) for k, w in expect.items()}
 
 
 def test_clip_polylines_cuts_on_the_border():

@@ -344,10 +344,20 @@ def iso_mach_lines(case, window):
 
 
 def wall_lines(case, radius=5.0):
-    """The solid wall of an aerofoil case: boundary edges of its mesh within ``radius`` (Euclidean)
-    of the origin, as two-point polylines (points, offsets)."""
+    """The solid wall of an aerofoil case as two-point polylines (points, offsets).
+
+    A case traced on part of its mesh (``domain``, e.g. the MMG case's signed wall distance f6)
+    has its wall where that field is 0: its iso-line over the whole file's triangles (the
+    domain's own boundary is a staircase of edges, and the triangles it keeps do not all
+    straddle the wall). Otherwise the wall is the mesh's
+    boundary edges within ``radius`` (Euclidean) of the origin (the far field is further)."""
     from .geometry import segments_as_polylines
 
+    domain = REAL_CASES[case][1].get("domain")
+    if domain:
+        data = _timed(("file", case), f"read {case}", lambda: eng("io").read_source(data_path(case)))
+        values = eng("expressions").evaluate(domain, data.fields, option="--domain")
+        return iso_lines(data.vertices, np.asarray(data.triangles, np.int64), np.asarray(values, np.float64), [0.0])
     ms = source(case, 0)
     t = np.asarray(ms.triangles, np.int64)
     e = np.sort(np.concatenate([t[:, [0, 1]], t[:, [1, 2]], t[:, [2, 0]]]), axis=1)

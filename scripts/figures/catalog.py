@@ -11,23 +11,50 @@ import numpy as np
 
 from . import cases
 from .geometry import clip_polylines, clip_segments
-from .meshers import GMSH_MISSING, MMG_MISSING, element_edges
+from .meshers import GMSH_MISSING, MMG_MISSING, edges_and_spacing
 from .scene import COLORS, Figure
 
 LINE_PX = 1.5  # pseudo-mesh, mesh and iso-line width (pixels at the figure's resolution)
+# Where a pseudo-mesh's (or a mesh's) lines are closer than LINE_PX / DENSE_COVERAGE pixels, each
+# is drawn DENSE_COVERAGE times their spacing wide (never under MIN_LINE_PX): a dense band shows
+# its lines as a tint of their colour, not a solid band of ink.
+DENSE_COVERAGE = 0.4
+MIN_LINE_PX = 0.3
 ANALYTIC_WINDOW = (0.0, 0.0, 7.0, 9.0)
 WINDOWS = {  # data windows of the real cases (Euclidean, file units)
     "mmg": (-0.9, -1.3, 2.1, 1.3),  # bow shock ahead of the nose, shocks off the trailing edge
+    "mmg_nose": (-0.26, -0.2, 0.08, 0.2),  # zoom: the bow shock's apex and the leading edge
+    "mmg_wake": (0.8, -0.2, 1.14, 0.2),  # zoom: the trailing edge, its shocks and the wake
     "su2": (-0.6, -0.9, 1.8, 0.9),  # the upper-surface shock near x = 0.62
+    "su2_nose": (-0.12, -0.15, 0.18, 0.15),  # zoom: the leading edge
+    "su2_shock": (0.45, 0.03, 0.75, 0.33),  # zoom: the upper-surface shock and its foot
     "laminar_le": (-0.04, -0.06, 0.10, 0.06),  # leading edge
     "laminar_bl": (0.40, 0.045, 0.60, 0.115),  # boundary layer on the upper surface at mid-chord
+}
+ZOOMS = {  # the zoomed windows of a flow triptych's second row: (window key, what it shows)
+    "mmg": (("mmg_nose", "bow shock and leading edge"), ("mmg_wake", "trailing edge and wake")),
+    "su2": (("su2_nose", "leading edge"), ("su2_shock", "shock on the upper surface")),
 }
 MISSING = {"MMG": MMG_MISSING, "Gmsh": GMSH_MISSING}  # the note of a mesh panel whose mesher is not installed
 
 
 # ------------------------------------------------------------------------------ drawing helpers
-def draw_pseudomesh(panel, pm, width_px=LINE_PX, colors=("major", "minor"), layer=1):
-    """Both families of ``pm`` clipped to the panel's window, in the two family colours."""
+def spacing_widths(panel, spacing):
+    """Line widths (pixels) for lines ``spacing`` apart (Euclidean data units, per point or
+    segment): LINE_PX where they are far apart on the panel, DENSE_COVERAGE × their spacing in
+    pixels where they are closer, never under MIN_LINE_PX (a spacing that is not finite and
+    positive: LINE_PX)."""
+    px = np.asarray(spacing, np.float64) / panel.width_local(1.0)
+    ok = np.isfinite(px) & (px > 0)
+    return np.where(ok, np.clip(DENSE_COVERAGE * np.where(ok, px, 0.0), MIN_LINE_PX, LINE_PX), LINE_PX)
+
+
+def draw_pseudomesh(panel, pm, width_px=LINE_PX, colors=("major", "minor"), layer=1, thin=True):
+    """Both families of ``pm`` clipped to the panel's window, in the two family colours.
+
+    ``thin``: each point's width follows the spacing of its family's lines there
+    (:func:`spacing_widths`, ``width_px`` at most): a line of the major family (family 0, along
+    the smaller size h1) has its neighbours h2 away, a minor one h1 (``pm.sizes``)."""
     counts = np.diff(pm.offsets)
     drawn = 0
     for family, colour in enumerate(colors):
@@ -37,27 +64,42 @@ def draw_pseudomesh(panel, pm, width_px=LINE_PX, colors=("major", "minor"), laye
         starts, stops = pm.offsets[sel], pm.offsets[sel + 1]
         idx = np.concatenate([np.arange(a, b) for a, b in zip(starts, stops)])
         off = np.concatenate([[0], np.cumsum(counts[sel])])
-        pts, off, _, _ = clip_polylines(pm.points[idx], off, panel.window)
+        pts, off, _, src = clip_polylines(pm.points[idx], off, panel.window)
         if len(off) > 1:
-            panel.lines(f"{panel.label} family {family}", pts, off, COLORS[colour], width_px, layer + family)
+            width = width_px
+            if thin:
+                width = np.minimum(spacing_widths(panel, pm.sizes[idx[src], 1 - family]), width_px)
+            panel.lines(f"{panel.label} family {family}", pts, off, COLORS[colour], width, layer + family)
             drawn += len(off) - 1
     panel.families = tuple(colors)
     return drawn
 
 
-def draw_mesh(panel, mesh, width_px=LINE_PX, mesher="MMG"):
+def draw_mesh(panel, mesh, width_px=LINE_PX, mesher="MMG", thin=True):
     """Edges of a mesh (vertices, elements...: triangles (T, 3), quads (Q, 4)) clipped to the
-    window; or, when ``mesh`` is None, the note that ``mesher`` is not installed."""
+    window; or, when ``mesh`` is None, the note that ``mesher`` is not installed.
+
+    ``thin``: each edge as wide as :func:`spacing_widths` gives for the narrowest width of its
+    elements (meshers.edges_and_spacing), ``width_px`` at most, so that a dense mesh and a dense
+    pseudo-mesh look alike."""
     if mesh is None:
         panel.kind = "missing"
         panel.note(MISSING[mesher])
         return 0
     verts = mesh[0]
-    e = element_edges(*mesh[1:])
-    a, b, _ = clip_segments(verts[e[:, 0]], verts[e[:, 1]], panel.window)
+    e, spacing = edges_and_spacing(verts, *mesh[1:])
+    a, b, kept = clip_segments(verts[e[:, 0]], verts[e[:, 1]], panel.window)
     if len(a):
-        panel.segments(f"{panel.label} edges", a, b, COLORS["ink"], width_px)
+        width = np.repeat(np.minimum(spacing_widths(panel, spacing[kept]), width_px), 2) if thin else width_px
+        panel.segments(f"{panel.label} edges", a, b, COLORS["ink"], width)
     return len(a)
+
+
+def draw_window(panel, window, colour="frame", width_px=LINE_PX):
+    """The outline of ``window`` (data units) in ``panel``: where a zoomed panel looks."""
+    x0, y0, x1, y1 = window
+    pts = np.array([[x0, y0], [x1, y0], [x1, y1], [x0, y1], [x0, y0]])
+    return draw_polylines(panel, (pts, np.array([0, 5])), colour, width_px, layer=6)
 
 
 def draw_polylines(panel, pts_off, colour="ink", width_px=LINE_PX, layer=1):
@@ -192,16 +234,37 @@ def iso_mach(case):
 
 
 def _flow_triptych(number, case, title, opts):
+    """First row: iso-Mach lines | pseudo-mesh of the smoothed metric | MMG's mesh of the raw one,
+    over the case's window (the zoomed windows outlined on the pseudo-mesh); second row: each
+    zoom of ZOOMS[case] as pseudo-mesh | MMG mesh, side by side. Every panel draws the wall."""
     ss = opts["size_scale"]
-    fig = new_figure(number, opts)
+    fig = new_figure(number, opts, columns=(3, 2 * len(ZOOMS[case])))
     w = WINDOWS[case]
     piso = fig.add_panel(f"iso-Mach lines ({title})", w)
     ppm = fig.add_panel("pseudo-mesh, smoothed metric (10 it., ω = 0.1)", w)
     pmmg = fig.add_panel("MMG adapted mesh (unsmoothed metric)", w)
+    zooms = []
+    for key, what in ZOOMS[case]:
+        zooms.append(
+            (
+                key,
+                fig.add_panel(f"{what}: pseudo-mesh", WINDOWS[key]),
+                fig.add_panel(f"{what}: MMG mesh", WINDOWS[key]),
+            )
+        )
     fig.layout()
+    pm = cases.real_pseudomesh(case, 10, ss)
+    mesh = cases.real_mmg(case, ss)
     draw_polylines(piso, iso_mach(case))
-    draw_pseudomesh(ppm, cases.real_pseudomesh(case, 10, ss))
-    draw_mesh(pmmg, cases.real_mmg(case, ss))
+    draw_pseudomesh(ppm, pm)
+    draw_mesh(pmmg, mesh)
+    for key, zpm, zmmg in zooms:
+        draw_window(ppm, WINDOWS[key])
+        draw_pseudomesh(zpm, pm)
+        draw_mesh(zmmg, mesh)
+    wall = cases.wall_lines(case)
+    for p in fig.panels:
+        draw_polylines(p, wall, "ink", LINE_PX, layer=5)
     fig.finish()
     return fig
 
@@ -234,6 +297,9 @@ def fig9(opts):
     draw_pseudomesh(raw, cases.real_pseudomesh("mmg", 0, ss, isotropic="blank"))
     draw_pseudomesh(smooth, cases.real_pseudomesh("mmg", 10, ss, isotropic="blank"))
     draw_pseudomesh(filled, cases.real_pseudomesh("mmg", 0, ss, isotropic="fill"))
+    wall = cases.wall_lines("mmg")
+    for p in fig.panels:
+        draw_polylines(p, wall, "ink", LINE_PX, layer=5)
     fig.finish()
     return fig
 

@@ -201,20 +201,61 @@ def _gmsh_mesh(bbox, vertices, triangles, tensors, options):
 
 
 # ------------------------------------------------------------------------------ checks
-def element_edges(*element_arrays):
-    """Unique undirected edges (E, 2) of element arrays (K, k) (triangles, quads; k may differ)."""
-    parts = []
+def _edge_instances(element_arrays):
+    """Every element's edges, (n, 2) sorted vertex pairs, and the index of the element each
+    comes from (numbered across the arrays, in order)."""
+    parts, owners, first = [], [], 0
     for el in element_arrays:
         el = np.asarray(el, np.int64)
         if el.size == 0:
             continue
         k = el.shape[1]
         parts += [el[:, [i, (i + 1) % k]] for i in range(k)]
+        owners += [first + np.arange(len(el))] * k
+        first += len(el)
     if not parts:
-        return np.zeros((0, 2), np.int64)
+        return np.zeros((0, 2), np.int64), np.zeros(0, np.int64)
     e = np.concatenate(parts)
     e.sort(axis=1)
-    return np.unique(e, axis=0)
+    return e, np.concatenate(owners)
+
+
+def element_edges(*element_arrays):
+    """Unique undirected edges (E, 2) of element arrays (K, k) (triangles, quads; k may differ)."""
+    e, _ = _edge_instances(element_arrays)
+    return np.unique(e, axis=0) if len(e) else e
+
+
+def element_widths(vertices, *element_arrays):
+    """Each element's width across its longest edge, area / longest edge (Euclidean, the units of
+    ``vertices`` (N, 2)): the altitude of a triangle is twice that, a rectangle's short side is
+    exactly that; a polygon's area by the shoelace formula (k-gons, k may differ by array)."""
+    v = np.asarray(vertices, np.float64)[:, :2]
+    out = []
+    for el in element_arrays:
+        el = np.asarray(el, np.int64)
+        if el.size == 0:
+            continue
+        p = v[el]  # (K, k, 2)
+        q = np.roll(p, -1, axis=1)
+        area = 0.5 * np.abs((p[..., 0] * q[..., 1] - q[..., 0] * p[..., 1]).sum(axis=1))
+        longest = np.hypot(*(q - p).transpose(2, 0, 1)).max(axis=1)
+        scale = 2.0 if el.shape[1] == 3 else 1.0
+        out.append(scale * area / np.maximum(longest, 1e-300))
+    return np.concatenate(out) if out else np.zeros(0)
+
+
+def edges_and_spacing(vertices, *element_arrays):
+    """Unique edges (E, 2), as :func:`element_edges`, and for each the smallest
+    :func:`element_widths` of the elements it bounds: how far apart the mesh's lines are there
+    (Euclidean), what a figure thins its lines by."""
+    e, owner = _edge_instances(element_arrays)
+    if not len(e):
+        return e, np.zeros(0)
+    edges, inverse = np.unique(e, axis=0, return_inverse=True)
+    spacing = np.full(len(edges), np.inf)
+    np.minimum.at(spacing, inverse.reshape(-1), element_widths(vertices, *element_arrays)[owner])
+    return edges, spacing
 
 
 def metric_edge_lengths(a, b, metric, bbox=None, samples=9):

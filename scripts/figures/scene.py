@@ -24,7 +24,8 @@ PANEL_HEIGHT = 1.0  # world units
 GAP = 0.05  # world units between panels
 LABEL_BAND = 0.10  # world units under each panel for its label
 LABEL_SIZE = 0.045  # world units (text height)
-MARGIN = 0.03  # world units around the figure
+# world units around the figure (at 480 px, 4 px or more: the pixel filter of a frame stays off the border)
+MARGIN = 0.04
 
 COLORS = {  # display (sRGB) colours; materials get their linear values
     "major": (0.05, 0.22, 0.70),  # dark blue
@@ -199,22 +200,33 @@ class Figure:
         self.panels.append(p)
         return p
 
+    def rows(self):
+        """The panels row by row: ``columns`` an int (every row that many panels), a sequence
+        (panels per row, in order; the last count repeats) or None (one row)."""
+        counts = self.columns or len(self.panels)
+        counts = [counts] if isinstance(counts, int) else list(counts)
+        rows, k = [], 0
+        while k < len(self.panels):
+            n = counts[min(len(rows), len(counts) - 1)]
+            rows.append(self.panels[k : k + n])
+            k += n
+        return rows
+
     def layout(self):
-        """Place the panels (rows of ``columns``; each row as high as PANEL_HEIGHT + label band)."""
-        cols = self.columns or len(self.panels)
-        rows = math.ceil(len(self.panels) / cols)
+        """Place the panels (:meth:`rows`; each row as high as PANEL_HEIGHT + label band, rows
+        narrower than the widest one centred)."""
+        rows = self.rows()
         row_h = PANEL_HEIGHT + LABEL_BAND
-        width = 0.0
-        for r in range(rows):
-            row = self.panels[r * cols : (r + 1) * cols]
-            x = 0.0
-            y0 = (rows - 1 - r) * (row_h + GAP) + LABEL_BAND
+        widths = [sum(PANEL_HEIGHT * p.aspect for p in row) + GAP * (len(row) - 1) for row in rows]
+        width = max(widths)
+        for r, (row, row_w) in enumerate(zip(rows, widths)):
+            x = 0.5 * (width - row_w)
+            y0 = (len(rows) - 1 - r) * (row_h + GAP) + LABEL_BAND
             for p in row:
                 w = PANEL_HEIGHT * p.aspect
                 p.world_rect = (x, y0, x + w, y0 + PANEL_HEIGHT)
                 x += w + GAP
-            width = max(width, x - GAP)
-        height = rows * row_h + (rows - 1) * GAP
+        height = len(rows) * row_h + (len(rows) - 1) * GAP
         self.extent = (-MARGIN, -MARGIN, width + MARGIN, height + MARGIN)
         ew, eh = self.extent[2] - self.extent[0], self.extent[3] - self.extent[1]
         self.world_per_px = max(ew, eh) / self.resolution
