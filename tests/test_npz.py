@@ -78,3 +78,30 @@ def test_pseudomesh_and_surfaces_files_go_through_it(tmp_path):
     with pytest.raises(EngineError, match=r"s\.npz: not a tensor-surfaces file \(array 'faces_0' is missing\)"):
         load_surfaces_npz(tmp_path / "s.npz")
     assert os.path.exists(tmp_path / "s.npz")  # inputs untouched
+
+
+def test_members_that_deflate_poorly_are_stored_and_the_file_is_the_same_each_time(tmp_path):
+    """Random coordinates deflate to ~95 % of their size: stored; a repetitive array is deflated;
+    both read back exactly, and two writes of the same arrays are the same bytes."""
+    import zipfile
+
+    rng = np.random.default_rng(0)
+    arrays = {
+        "points": rng.random((20000, 2)),
+        "family": np.repeat(np.arange(4, dtype=np.int8), 50000),
+        "meta": {"engine": "x"},
+        "small": np.arange(10.0),
+    }
+    a, b = tmp_path / "a.npz", tmp_path / "b.npz"
+    save_npz(a, arrays)
+    save_npz(b, arrays)
+    assert a.read_bytes() == b.read_bytes()
+    with zipfile.ZipFile(a) as z:
+        kinds = {i.filename: i.compress_type for i in z.infolist()}
+    assert kinds["points.npy"] == zipfile.ZIP_STORED
+    assert kinds["family.npy"] == kinds["meta.npy"] == kinds["small.npy"] == zipfile.ZIP_DEFLATED
+    back = load_npz(a, "test")
+    assert np.array_equal(back["points"], arrays["points"]) and np.array_equal(back["family"], arrays["family"])
+    assert json.loads(str(back["meta"])) == {"engine": "x"}
+    with np.load(a) as z:  # numpy's own reader
+        assert np.array_equal(z["points"], arrays["points"])

@@ -1,6 +1,6 @@
 """The engine's ``.npz`` files in one place: what each holds, the one writer and the one reader.
 
-Every file is a compressed numpy ``.npz`` written atomically (engine.io.atomic: a temporary
+Every file is a numpy ``.npz`` (members deflated, or stored where deflating saves little) written atomically (engine.io.atomic: a temporary
 file renamed into place, so an interrupted write leaves the old file or none) and read with
 ``allow_pickle=False``. Text and nested values (``meta``, ``params``, ...) are 0-d unicode arrays
 holding JSON. Coordinates are Euclidean; lengths called *metric* are in metric units.
@@ -30,6 +30,7 @@ Formats (``[...]``: optional), by what writes them:
 import json
 import os
 import zipfile
+import zlib
 
 import numpy as np
 
@@ -48,13 +49,35 @@ def save_npz(path, arrays):
     write_atomic(path, lambda f: _write_members(f, stored))
 
 
+STORE_RATIO = 0.85  # a member whose sample deflates to more than this share of it is stored
+SAMPLE_BYTES = 1 << 16  # bytes of a member deflated to decide
+
+
 def _write_members(f, arrays):
-    """``np.savez_compressed``'s layout (one deflated ``NAME.npy`` member per array, zip64) at
-    zlib level 1 instead of 6: a 134k-point pseudo-mesh in 0.26 s instead of 0.58 s, 1 % larger."""
+    """``np.savez_compressed``'s layout (one ``NAME.npy`` member per array, zip64), deflated at
+    zlib level 1 instead of 6, except members that deflate poorly: those whose first
+    SAMPLE_BYTES deflate to more than STORE_RATIO of their size are stored as they are.
+    Coordinates and arc lengths are such members (a pseudo-mesh's points deflate to 0.95 of
+    their size, at about 16 MB/s on this project's VM: 40 % of the write). A 134k-point
+    pseudo-mesh: 0.58 s at level 6, 0.26 s at level 1, 0.1 s so, the file 5 % larger than at
+    level 1."""
     with zipfile.ZipFile(f, "w", compression=zipfile.ZIP_DEFLATED, compresslevel=1) as zf:
         for name, value in arrays.items():
-            with zf.open(name + ".npy", "w", force_zip64=True) as member:
-                np.lib.format.write_array(member, np.asanyarray(value), allow_pickle=False)
+            value = np.asanyarray(value)
+            member = name + ".npy"
+            if not _deflates(value):
+                member = zipfile.ZipInfo(member)  # dated 1980-01-01, as a member opened by name
+                member.compress_type = zipfile.ZIP_STORED
+            with zf.open(member, "w", force_zip64=True) as out:
+                np.lib.format.write_array(out, value, allow_pickle=False)
+
+
+def _deflates(value):
+    """Whether deflating ``value``'s bytes is worth it (see _write_members)."""
+    if value.dtype.hasobject or value.nbytes <= SAMPLE_BYTES:
+        return True
+    sample = np.ascontiguousarray(value).reshape(-1).view(np.uint8)[:SAMPLE_BYTES].tobytes()
+    return len(zlib.compress(sample, 1)) <= STORE_RATIO * len(sample)
 
 
 def load_npz(path, what, required=(), error=EngineError):
