@@ -534,11 +534,16 @@ def metric_probes(fd, bbox, spacing, seed):
     Adaptive subdivision of the bounding square, sampling the metric at each cell's centre and
     corners: a cell is split while its side exceeds ``spacing`` times the *largest* target size
     h2 there, or while it is larger than spacing·h1 and the metric density √det M varies by more
-    than 4× across it. A leaf cell of side s then gets k = ⌈s²·max √det M / spacing²⌉ probes
-    drawn uniformly in it (its metric area in units of spacing²): in anisotropic regions that is
-    h2/h1 times fewer probes than a square grid at the smallest size, with the same metric
-    density. Deterministic for ``seed``. Returns (n, 6) rows (x, y, metric area the probe
-    stands for, m11, m12, m22 the metric there) of inside points.
+    than 4× across it. The leaf cells, in the traversal's order (depth first: neighbours follow
+    each other), owe s²·max √det M / spacing² probes each (their metric area in units of
+    spacing²); the debt is carried from cell to cell and a cell gets as many probes as the whole
+    units it completes, drawn uniformly in it, each standing for spacing² of metric area. So the
+    density is 1/spacing² per unit of metric area wherever the cells end up (a leaf is between
+    a quarter of spacing² and spacing² in a uniform metric: one probe per leaf, as before
+    2026-12-17, was 1.3–4 × that), and in anisotropic regions h2/h1 times fewer probes than a
+    square grid at the smallest size. The first leaf inside the domain gets one whatever its
+    area. Deterministic for ``seed``. Returns (n, 6) rows (x, y, metric area the probe stands
+    for, m11, m12, m22 the metric there) of inside points.
     """
     fd = borrowed(fd)  # see engine._jit.borrowed
     state = np.array([(seed * 0x9E3779B97F4A7C15 + 0x2545F4914F6CDD1D) & 0x7FFFFFFFFFFFFFFF], np.uint64)
@@ -550,6 +555,8 @@ def metric_probes(fd, bbox, spacing, seed):
     min_side = side * 2.0**-22
     out = np.empty((1024, 6))
     n = 0
+    owed = 1.0  # probes owed by the leaves so far (the first inside leaf gets one)
+    unit = spacing * spacing
     stack = np.empty((256, 3))
     stack[0, 0], stack[0, 1], stack[0, 2] = x0, y0, side
     top = 1
@@ -588,15 +595,15 @@ def metric_probes(fd, bbox, spacing, seed):
             continue
         if h1min == np.inf:
             continue
-        area = s * s * dmax  # metric area of the cell (at its densest sample)
-        k_probes = min(max(int(np.ceil(area / (spacing * spacing))), 1), 1 << 16)
-        w = area / k_probes
+        owed += s * s * dmax / unit  # the cell's metric area (at its densest sample) in probes
+        k_probes = min(int(owed), 1 << 16)
+        owed -= k_probes
         for _ in range(k_probes):
             px = cx + s * _uniform(state)
             py = cy + s * _uniform(state)
             ok, m11, m12, m22 = metric_at_cold(fd, px, py, hint)
             if ok:
-                out = _push_point(out, n, px, py, w, m11, m12, m22)
+                out = _push_point(out, n, px, py, unit, m11, m12, m22)
                 n += 1
     return out[:n].copy()
 

@@ -35,7 +35,7 @@ is the measure and how much a real difference.
 ``--maps DIR`` writes, per case, DIR/density_<case>.png: the pseudo-mesh's density, MMG's and
 their ratio on the map cells (log scale), each cell labelled with its metric area.
 
-Usage: python scripts/bench_mmg_compare.py [--cases mmg,su2,laminar] [--tol 0.3] [--smooth N] [--maps DIR]
+Usage: python scripts/bench_mmg_compare.py [--cases mmg,su2,laminar] [--tol 0.3] [--smooth N] [--maps DIR] [--seed S]
 """
 
 import argparse
@@ -127,14 +127,14 @@ def mesh_density(mesh, cells, unit_cells):
     return points_density(verts[tris].mean(axis=1), MMG_TRIANGLE_AREA, cells, unit_cells)
 
 
-def run_case(path, options, tol, maps=None, name="case"):
+def run_case(path, options, tol, maps=None, name="case", seed=0):
     from engine.placement import trace
     from engine.quality import pseudomesh_stats
 
     t0 = time.perf_counter()
     ms = load_source(read_source(path), **options)
     field = ms.to_field()
-    pm = trace(field)
+    pm = trace(field, seed=seed)
     t_trace = time.perf_counter() - t0
     cells = density_cells(field)
     unit_cells = float(field.unit_cells())
@@ -143,7 +143,7 @@ def run_case(path, options, tol, maps=None, name="case"):
     mesh = mmg_mesh(ms)
     t_mmg = time.perf_counter() - t0
     mmd = mesh_density(mesh, cells, unit_cells)
-    pm_again = cell_density(trace(field, seed=1), field, cells)
+    pm_again = cell_density(trace(field, seed=seed + 1), field, cells)
     mmg_again = mesh_density(mmg_mesh(ms, passes=2), cells, unit_cells)
     spacing = pseudomesh_stats(pm, field)["spacing"]
     mmg_band, mmg_band_wall = edge_bands(mesh, field)
@@ -209,6 +209,9 @@ def main(argv=None):
     ap.add_argument("--tol", type=float, default=0.3, help="relative agreement tolerance (default 0.3)")
     ap.add_argument("--smooth", type=int, default=0, help="smooth the metric first: N iterations of Eq. 14 (default ω)")
     ap.add_argument("--maps", metavar="DIR", help="write density maps (PNG) per case into DIR")
+    ap.add_argument(
+        "--seed", type=int, default=0, help="the pseudo-mesh's seed (default 0; pm/pm traces it again with seed + 1)"
+    )
     args = ap.parse_args(argv)
     names = [c for c in args.cases.split(",") if c]
     for c in names:
@@ -224,7 +227,7 @@ def main(argv=None):
         path, options = CASES[name]
         if args.smooth:
             options = dict(options, smooth=args.smooth)  # ω: engine.sources' default, 0.1
-        r = run_case(path, options, args.tol, maps=args.maps, name=name)
+        r = run_case(path, options, args.tol, maps=args.maps, name=name, seed=args.seed)
         print(
             f"{name:8s} {r['unit_cells']:8.0f} {r['cells']:5d} {r['lines']:6d} {r['mmg_vertices']:7d} {r['pm']:8.3f} "
             f"{r['mmg']:8.3f} {100 * r['agree']:9.1f}% {100 * r['pm_pm']:6.1f}% {100 * r['mmg_mmg']:7.1f}% "

@@ -72,7 +72,10 @@ def test_warm_cache_trace_loads_no_registry_and_later_compiles_work():
     assert lazy_cache_loads() is (numba.__version__ == NUMBA_LAZY_LOAD_VERSION)
     _run()  # fills the cache if it was empty (then this run compiled, and loaded the registries)
     lines = _run()
-    assert lines[0] == "lines 249"
+    from engine.fields import AnalyticField
+    from engine.placement import trace
+
+    assert lines[0] == f"lines {trace(AnalyticField('eq13')).n_lines}"  # the same trace as in this process
     assert lines[1] == "registries loaded False"  # the warm-cache trace: only cached loads
     walked, _, defined = lines[2].split()[2:]
     assert int(walked) * 10 < int(defined)  # warm: the loads' (nearly empty) final modules alone
