@@ -6,8 +6,12 @@ A change that alters output on purpose updates them in the same commit, saying w
 
     .venv/bin/python tests/test_golden.py --update
 
-The comparison is exact: numba compiles for the host CPU, so the file is valid for this
-project's machines (x86-64 with the same LLVM); a case that fails lists the arrays that differ.
+The comparison is exact, so the cases run with the host CPU's extensions out of the picture
+(``pinned_environment``): numba compiles for a generic x86-64, numpy, OpenBLAS and glibc's libm
+take their baseline code paths. Without that, a machine with AVX-512 and one with only AVX2 (or
+FMA) round differently in the last place, and a tracer amplifies one ulp into other lines: the
+hashes made on one CI machine failed on the next. The file is valid for x86-64 Linux with the
+pinned numpy, numba and llvmlite; a case that fails lists the arrays that differ.
 """
 
 import hashlib
@@ -95,10 +99,36 @@ def array_hashes(path):
     return out
 
 
-def run_case(name, folder):
-    out = Path(folder) / f"{name}.npz"
+def _dispatched_cpu_features():
+    """The CPU extensions numpy picks at run time on this machine (above its compiled baseline)."""
+    from numpy.core._multiarray_umath import __cpu_dispatch__, __cpu_features__
+
+    return [f for f in __cpu_dispatch__ if __cpu_features__.get(f)]
+
+
+# x86-64 extensions glibc's libm chooses its sin/cos/exp/log variants by (glibc >= 2.33 names)
+GLIBC_MASKED_HWCAPS = ("AVX", "AVX2", "FMA", "FMA4", "AVX512F", "AVX512DQ", "AVX512VL")
+
+
+def pinned_environment():
+    """The environment in which a case's floating point depends on the code, not on the CPU.
+
+    Its own numba cache (``<cache>/generic-cpu``): kernels compiled for the host are not reused.
+    """
     env = dict(os.environ)
-    env.setdefault("NUMBA_CACHE_DIR", str(ROOT / ".numba_cache"))
+    cache = Path(env.get("NUMBA_CACHE_DIR") or ROOT / ".numba_cache")
+    env["NUMBA_CACHE_DIR"] = str(cache / "generic-cpu")
+    env["NUMBA_CPU_NAME"] = "generic"  # and, with it, no NUMBA_CPU_FEATURES
+    env.pop("NUMBA_CPU_FEATURES", None)
+    env["NPY_DISABLE_CPU_FEATURES"] = " ".join(_dispatched_cpu_features())
+    env["OPENBLAS_CORETYPE"] = "Prescott"
+    env["GLIBC_TUNABLES"] = "glibc.cpu.hwcaps=" + ",".join("-" + c for c in GLIBC_MASKED_HWCAPS)
+    return env
+
+
+def run_case(name, folder, env=None):
+    out = Path(folder) / f"{name}.npz"
+    env = pinned_environment() if env is None else env
     cmd = [sys.executable, "-m", "engine", *CASES[name], "-o", str(out)]
     if CASES[name][0] == "trace":
         cmd.append("--quiet")
@@ -123,6 +153,19 @@ def test_hashes_see_a_one_ulp_change(tmp_path):
     np.savez(a, x=x)
     np.savez(b, x=np.nextafter(x, 2.0))
     assert array_hashes(a)["x"] != array_hashes(b)["x"]
+
+
+def test_the_pinned_environment_hides_the_host_cpu():
+    probe = (
+        "from numpy.core._multiarray_umath import __cpu_dispatch__ as d, __cpu_features__ as f\n"
+        "from numba.core import config\n"
+        "print([x for x in d if f[x]], config.CPU_NAME, repr(config.CPU_FEATURES))"
+    )
+    proc = subprocess.run(
+        [sys.executable, "-c", probe], capture_output=True, text=True, env=pinned_environment(), timeout=120
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.split() == ["[]", "generic", "''"], proc.stdout
 
 
 if __name__ == "__main__" and "--update" in sys.argv:
