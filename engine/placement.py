@@ -597,7 +597,7 @@ def metric_probes(fd, bbox, spacing, seed):
             continue
         owed += s * s * dmax / unit  # the cell's metric area (at its densest sample) in probes
         k_probes = min(int(owed), 1 << 16)
-        owed -= k_probes
+        owed = min(owed - k_probes, 1.0)  # a capped leaf's excess is dropped, not spilled over
         for _ in range(k_probes):
             px = cx + s * _uniform(state)
             py = cy + s * _uniform(state)
