@@ -22,6 +22,37 @@ def engine_env(**extra):
     return env
 
 
+def _dispatched_cpu_features():
+    """The CPU extensions numpy picks at run time on this machine (above its compiled baseline)."""
+    from numpy.core._multiarray_umath import __cpu_dispatch__, __cpu_features__
+
+    return [f for f in __cpu_dispatch__ if __cpu_features__.get(f)]
+
+
+# x86-64 extensions glibc's libm chooses its sin/cos/exp/log variants by (glibc >= 2.33 names)
+GLIBC_MASKED_HWCAPS = ("AVX", "AVX2", "FMA", "FMA4", "AVX512F", "AVX512DQ", "AVX512VL")
+
+
+def pinned_environment():
+    """The environment of a subprocess whose floating point must depend on the code, not on the
+    CPU (the golden outputs, the figure references): numba compiles for a generic x86-64, numpy
+    and OpenBLAS take their baseline paths, glibc's libm its SSE2 variants. Without it a machine
+    with AVX-512 and one with AVX2 + FMA round libm's exp/log/pow differently in the last place,
+    and a tracer turns one ulp into other lines.
+
+    Its own numba cache (``<cache>/generic-cpu``): kernels compiled for the host are not reused.
+    """
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    cache = Path(env.get("NUMBA_CACHE_DIR") or ROOT / ".numba_cache")
+    env["NUMBA_CACHE_DIR"] = str(cache / "generic-cpu")
+    env["NUMBA_CPU_NAME"] = "generic"  # and, with it, no NUMBA_CPU_FEATURES
+    env.pop("NUMBA_CPU_FEATURES", None)
+    env["NPY_DISABLE_CPU_FEATURES"] = " ".join(_dispatched_cpu_features())
+    env["OPENBLAS_CORETYPE"] = "Prescott"
+    env["GLIBC_TUNABLES"] = "glibc.cpu.hwcaps=" + ",".join("-" + c for c in GLIBC_MASKED_HWCAPS)
+    return env
+
+
 def run_engine(*args, cwd=ROOT, timeout=600, check=False):
     """``python -m engine ARGS`` in a subprocess: the CompletedProcess (text output captured).
     With ``check`` a non-zero exit fails the test with the command and its stderr."""

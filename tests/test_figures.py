@@ -28,7 +28,6 @@ Blender).
 """
 
 import json
-import os
 import subprocess
 import sys
 import time
@@ -41,6 +40,8 @@ ROOT = Path(__file__).resolve().parents[1]
 SCRIPT = ROOT / "scripts" / "render_figures.py"
 REF_DIR = Path(__file__).parent / "figures_ref"
 sys.path.insert(0, str(ROOT / "scripts"))
+sys.path.insert(0, str(ROOT))  # run as a script: helpers imports the engine
+from helpers import pinned_environment  # noqa: E402
 
 FIGURES = (5, 6, 7, 8, 9, 10, 11, 12, 13)
 IMAGES = tuple(f"fig{n}" for n in FIGURES) + ("hero", "eq11_eq12")
@@ -70,8 +71,7 @@ DENSITY_BLOCK = 4
 
 
 def _run(out, figure, **env_extra):
-    env = dict(os.environ, **env_extra)
-    env.setdefault("NUMBA_CACHE_DIR", str(ROOT / ".numba_cache"))
+    env = dict(pinned_environment(), **env_extra)  # references valid on any x86-64 CPU
     t0 = time.perf_counter()
     proc = subprocess.run(
         [sys.executable, str(SCRIPT), "--figure", figure, "--quick", "--out", str(out)],

@@ -7,7 +7,7 @@ A change that alters output on purpose updates them in the same commit, saying w
     .venv/bin/python tests/test_golden.py --update
 
 The comparison is exact, so the cases run with the host CPU's extensions out of the picture
-(``pinned_environment``): numba compiles for a generic x86-64, numpy, OpenBLAS and glibc's libm
+(``helpers.pinned_environment``): numba compiles for a generic x86-64, numpy, OpenBLAS and glibc's libm
 take their baseline code paths. Without that, a machine with AVX-512 and one with only AVX2 (or
 FMA) round differently in the last place, and a tracer amplifies one ulp into other lines: the
 hashes made on one CI machine failed on the next. The file is valid for x86-64 Linux with the
@@ -26,6 +26,8 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+from helpers import pinned_environment  # noqa: E402
+
 from scripts.shared_data import shared_data_dir  # noqa: E402
 
 DATA = shared_data_dir()
@@ -97,33 +99,6 @@ def array_hashes(path):
                 blob = f"{arr.dtype.str}{arr.shape}".encode() + np.ascontiguousarray(arr).tobytes()
             out[name] = hashlib.sha256(blob).hexdigest()[:16]
     return out
-
-
-def _dispatched_cpu_features():
-    """The CPU extensions numpy picks at run time on this machine (above its compiled baseline)."""
-    from numpy.core._multiarray_umath import __cpu_dispatch__, __cpu_features__
-
-    return [f for f in __cpu_dispatch__ if __cpu_features__.get(f)]
-
-
-# x86-64 extensions glibc's libm chooses its sin/cos/exp/log variants by (glibc >= 2.33 names)
-GLIBC_MASKED_HWCAPS = ("AVX", "AVX2", "FMA", "FMA4", "AVX512F", "AVX512DQ", "AVX512VL")
-
-
-def pinned_environment():
-    """The environment in which a case's floating point depends on the code, not on the CPU.
-
-    Its own numba cache (``<cache>/generic-cpu``): kernels compiled for the host are not reused.
-    """
-    env = dict(os.environ)
-    cache = Path(env.get("NUMBA_CACHE_DIR") or ROOT / ".numba_cache")
-    env["NUMBA_CACHE_DIR"] = str(cache / "generic-cpu")
-    env["NUMBA_CPU_NAME"] = "generic"  # and, with it, no NUMBA_CPU_FEATURES
-    env.pop("NUMBA_CPU_FEATURES", None)
-    env["NPY_DISABLE_CPU_FEATURES"] = " ".join(_dispatched_cpu_features())
-    env["OPENBLAS_CORETYPE"] = "Prescott"
-    env["GLIBC_TUNABLES"] = "glibc.cpu.hwcaps=" + ",".join("-" + c for c in GLIBC_MASKED_HWCAPS)
-    return env
 
 
 def run_case(name, folder, env=None):
