@@ -32,6 +32,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from fresh_process import fresh_process_env  # scripts/ is this script's folder
+
 ROOT = Path(__file__).resolve().parents[1]
 CASES = {
     "eq12": dict(source="eq12"),
@@ -180,7 +182,7 @@ def length_costs(log):
 
 def cli_case(name, cache_dir, out):
     """``python -m engine trace`` for a benchmark case in a fresh process: (wall, engine total)."""
-    env = dict(os.environ, NUMBA_CACHE_DIR=cache_dir, PYTHONPATH=str(ROOT))
+    env = fresh_process_env(NUMBA_CACHE_DIR=cache_dir)
     t0 = time.perf_counter()
     subprocess.run(
         [sys.executable, "-m", "engine", "trace", *CLI_ARGS[name], "-o", out, "--quiet"],
@@ -198,7 +200,7 @@ def cli_case(name, cache_dir, out):
 
 
 def child(spec, runs, cache_dir):
-    env = dict(os.environ, NUMBA_CACHE_DIR=cache_dir, PYTHONPATH=str(ROOT))
+    env = fresh_process_env(NUMBA_CACHE_DIR=cache_dir)
     r = subprocess.run(
         [sys.executable, __file__, "--child", json.dumps(spec), "--runs", str(runs)],
         env=env,
@@ -210,7 +212,7 @@ def child(spec, runs, cache_dir):
 
 
 def cli_time(cache_dir, out):
-    env = dict(os.environ, NUMBA_CACHE_DIR=cache_dir, PYTHONPATH=str(ROOT))
+    env = fresh_process_env(NUMBA_CACHE_DIR=cache_dir)
     t0 = time.perf_counter()
     subprocess.run(
         [sys.executable, "-m", "engine", "trace", "eq13", "-o", out, "--quiet"],
@@ -258,7 +260,7 @@ def main():
             results[name]["cli_engine"] = statistics.median(e for _, e in runs)
         lines = None
         if not args.no_lines:
-            env = dict(os.environ, NUMBA_CACHE_DIR=warm_cache, PYTHONPATH=str(ROOT))
+            env = fresh_process_env(NUMBA_CACHE_DIR=warm_cache)
             r = subprocess.run(
                 [sys.executable, __file__, "--lines-child", json.dumps(LINES_CASE)],
                 env=env,

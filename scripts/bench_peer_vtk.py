@@ -47,6 +47,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from fresh_process import fresh_process_env  # scripts/ is this script's folder
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
@@ -184,7 +185,7 @@ def cli_run(field, dsep, tmp):
         write_mesh(mesh, field.vertices, field.triangles)
         write_sol(mesh[:-5] + ".sol", [("metric", "tensor", field.tensors)])
     out = os.path.join(tmp, f"peer{dsep}.npz")
-    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    env = fresh_process_env()
     t0 = time.perf_counter()
     subprocess.run(
         [sys.executable, "-m", "engine", "trace", mesh, "-o", out, "--quiet", "--max-cells", "1e9"],

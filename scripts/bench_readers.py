@@ -29,6 +29,7 @@ sys.path.insert(0, ROOT)
 os.environ.setdefault("NUMBA_CACHE_DIR", os.path.join(ROOT, ".numba_cache"))
 
 import numpy as np  # noqa: E402
+from fresh_process import fresh_process_env  # noqa: E402  (scripts/ is this script's folder)
 
 
 def h_profile(t, a, b):
@@ -93,7 +94,7 @@ print(json.dumps(dict(code=r.returncode, wall=wall, rss=rss, stderr=r.stderr[-20
 
 def run_trace(path, out, size_scale):
     cmd = [sys.executable, "-m", "engine", "trace", path, "-o", out, "--size-scale", str(size_scale), "--quiet"]
-    env = dict(os.environ, PYTHONPATH=ROOT)
+    env = fresh_process_env()
     r = subprocess.run([sys.executable, "-c", _CHILD, *cmd], capture_output=True, text=True, env=env, check=True)
     res = json.loads(r.stdout.strip().splitlines()[-1])
     if res["code"] != 0:
@@ -116,7 +117,7 @@ print(json.dumps(dict(read=time.perf_counter() - t0, rss=resource.getrusage(reso
 
 def run_read(path):
     """read_source alone in a fresh process: (seconds, peak RSS MB)."""
-    env = dict(os.environ, PYTHONPATH=ROOT)
+    env = fresh_process_env()
     r = subprocess.run([sys.executable, "-c", _READ, path], capture_output=True, text=True, env=env, check=True)
     return json.loads(r.stdout.strip().splitlines()[-1])
 
