@@ -593,6 +593,22 @@ def test_ctrl_c_wrapped_by_the_code_it_landed_in_exits_130(tmp_path, raising):
     assert p.stderr.rstrip().endswith("interrupted") and "Traceback" not in p.stderr, p.stderr
 
 
+def test_the_quick_exit_still_runs_atexit_handlers_and_flushes_output(tmp_path):
+    """``python -m engine`` ends with ``os._exit`` (no interpreter teardown, engine/__main__.py):
+    what a normal exit does that matters must still happen: an exit handler registered during
+    the run runs, and output still in the buffers (stdout to a pipe, no newline) arrives."""
+    flag = tmp_path / "atexit-ran"
+    p = _trace_with_sitecustomize(
+        tmp_path,
+        "import atexit, sys\nimport engine.cli.trace as t\n\n\n"
+        f"def run(args):\n    atexit.register(lambda: open({str(flag)!r}, 'w').close())\n"
+        "    sys.stdout.write('buffered, no newline')\n    return 3\n\n\nt.run = run\n",
+    )
+    assert p.returncode == 3, (p.returncode, p.stderr)
+    assert p.stdout == "buffered, no newline", p.stdout
+    assert flag.exists()
+
+
 def test_a_real_error_with_no_interrupt_behind_it_still_fails_loudly(tmp_path):
     p = _trace_with_sitecustomize(
         tmp_path, "import engine.cli.trace as t\n\n\ndef run(args):\n    raise SystemError('boom')\n\n\nt.run = run\n"
