@@ -24,6 +24,7 @@ metric's: lines do not kink where the isotropic region ends.
 import numpy as np
 
 from ._jit import njit_borrowing, njit_inline
+from .barycentric import barycentric
 
 KIND_P1 = 10  # engine.fields.KIND_P1 (not imported: engine.fields imports this module)
 
@@ -31,14 +32,8 @@ KIND_P1 = 10  # engine.fields.KIND_P1 (not imported: engine.fields imports this 
 @njit_borrowing
 def _cross_p1(verts, tris, tens, t, x, y):
     """Line field c interpolated linearly in triangle t at (x, y)."""
+    w0, w1, w2 = barycentric(verts, tris, t, x, y)
     i0, i1, i2 = tris[t, 0], tris[t, 1], tris[t, 2]
-    x0, y0 = verts[i0, 0], verts[i0, 1]
-    x1, y1 = verts[i1, 0], verts[i1, 1]
-    x2, y2 = verts[i2, 0], verts[i2, 1]
-    det = (x1 - x0) * (y2 - y0) - (x2 - x0) * (y1 - y0)
-    w1 = ((x - x0) * (y2 - y0) - (x2 - x0) * (y - y0)) / det
-    w2 = ((x1 - x0) * (y - y0) - (x - x0) * (y1 - y0)) / det
-    w0 = 1.0 - w1 - w2
     cx = w0 * tens[i0, 3] + w1 * tens[i1, 3] + w2 * tens[i2, 3]
     cy = w0 * tens[i0, 4] + w1 * tens[i1, 4] + w2 * tens[i2, 4]
     return cx, cy

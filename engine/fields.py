@@ -44,6 +44,7 @@ from collections import namedtuple
 import numpy as np
 
 from ._jit import borrowed, njit, njit_borrowing, njit_inline, njit_inner
+from .barycentric import barycentric
 from .crossfield_kernel import filled_at
 from .errors import MetricError, ParameterError
 from .spatial import SpatialIndex, nearest_in, new_tree
@@ -129,21 +130,6 @@ def sym_log(m11, m12, m22):
     return mean + s * a, s * m12, mean - s * a
 
 
-@njit_inline
-def _bary(verts, tris, t, x, y):
-    """Barycentric coordinates of (x, y) in counter-clockwise triangle t (inlined into the
-    walk: a call per walk step, passing two arrays, cost about 0.1 µs of a 0.8 µs P1
-    evaluation)."""
-    i0, i1, i2 = tris[t, 0], tris[t, 1], tris[t, 2]
-    x0, y0 = verts[i0, 0], verts[i0, 1]
-    x1, y1 = verts[i1, 0], verts[i1, 1]
-    x2, y2 = verts[i2, 0], verts[i2, 1]
-    det = (x1 - x0) * (y2 - y0) - (x2 - x0) * (y1 - y0)
-    w1 = ((x - x0) * (y2 - y0) - (x2 - x0) * (y - y0)) / det
-    w2 = ((x1 - x0) * (y - y0) - (x - x0) * (y1 - y0)) / det
-    return 1.0 - w1 - w2, w1, w2
-
-
 @njit_borrowing
 def _walk(verts, tris, neigh, start, x, y, max_steps):
     """Visibility walk from triangle ``start`` towards (x, y).
@@ -154,7 +140,7 @@ def _walk(verts, tris, neigh, start, x, y, max_steps):
     t = start
     eps = -1e-12
     for _ in range(max_steps):
-        w0, w1, w2 = _bary(verts, tris, t, x, y)
+        w0, w1, w2 = barycentric(verts, tris, t, x, y)
         if w0 >= eps and w1 >= eps and w2 >= eps:
             return t, w0, w1, w2
         k = 0
