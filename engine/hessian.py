@@ -70,7 +70,8 @@ def _solve5(A, b):
         for k in range(c + 1, n):
             s -= M[c, k] * x[k]
         x[c] = s / M[c, c]
-    b[:] = x
+    for k in range(n):  # not b[:] = x: numba compiles a slice assignment's shape-mismatch message
+        b[k] = x[k]
     return True
 
 
