@@ -108,6 +108,7 @@ def lazy_cache_loads():
     load_overload.engine_lazy = True
     caching.Cache.load_overload = load_overload
     _cached_symbol_names()
+    _cached_nrt_library()
     return True
 
 
@@ -150,6 +151,63 @@ def _cached_symbol_names():
 
     CPUCodeLibrary.serialize_using_object_code = serialize_using_object_code
     CPUCodeLibrary._unserialize = classmethod(unserialize)
+
+
+#: Whether this process took numba's NRT module from the cache (:func:`_cached_nrt_library`).
+NRT_STATE = {"from_cache": False}
+
+
+def _cached_nrt_library():
+    """numba's NRT module (the atomic reference counts, ``NRT_MemInfo_data_fast``, ...) from
+    the cache instead of compiled by LLVM in every process.
+
+    numba builds that module's IR and compiles it when the first kernel of a process loads:
+    50 ms of a fresh process's first trace (cProfile, 2026-12-17), every time. Here the
+    compiled library is kept like a kernel (its object code, its bitcode for linking and its
+    defined names: ``serialize_using_object_code`` above) in ``nrt-<key>.bin`` of the cache
+    folder, the key a hash of numba's and llvmlite's versions, the codegen's target (triple,
+    CPU, features) and the module's IR text; a missing, stale or unreadable file is compiled
+    and written again (atomically). Without a cache folder numba compiles it as before."""
+    import pickle
+
+    import llvmlite
+    from numba.core.runtime import nrtdynmod
+
+    original = nrtdynmod.compile_nrt_functions
+    if getattr(original, "engine_cached", False):
+        return
+
+    def compile_nrt_functions(ctx):
+        base = numba.config.CACHE_DIR
+        if not base:
+            return original(ctx)
+        ir_mod, library = nrtdynmod.create_nrt_module(ctx)
+        codegen = ctx.codegen()
+        key = repr((numba.__version__, llvmlite.__version__, codegen.magic_tuple(), str(ir_mod)))
+        path = os.path.join(base, f"nrt-{hashlib.sha1(key.encode()).hexdigest()[:16]}.bin")
+        try:
+            with open(path, "rb") as f:
+                state = pickle.load(f)
+            loaded = codegen.unserialize_library(state)
+            NRT_STATE["from_cache"] = True
+            return loaded
+        except Exception:  # missing, truncated, written by another numba: compile it anew
+            pass
+        library.enable_object_caching()
+        library.add_ir_module(ir_mod)
+        library.finalize()
+        try:
+            os.makedirs(base, exist_ok=True)
+            tmp = f"{path}.{os.getpid()}.tmp"
+            with open(tmp, "wb") as f:
+                pickle.dump(library.serialize_using_object_code(), f, protocol=pickle.HIGHEST_PROTOCOL)
+            os.replace(tmp, path)
+        except OSError:  # a read-only cache folder: compiled each time, as numba does
+            pass
+        return library
+
+    compile_nrt_functions.engine_cached = True
+    nrtdynmod.compile_nrt_functions = compile_nrt_functions
 
 
 def _defined_names(mod):

@@ -9,6 +9,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[1]
 
 SCRIPT = r"""
@@ -54,6 +56,7 @@ f = AnalyticField("eq13")
 ok, m11, m12, m22, again = first_row(f.data, 1.0, 2.0)
 print("compiled after", bool(ok) and again == m12 and np.allclose([m11, m12, m22], f.metric(np.array([[1.0, 2.0]]))[0]))
 print("registries loaded", bool(cpu_target.target_context._registries))
+print("nrt from cache", engine._jit.NRT_STATE["from_cache"])
 """
 
 
@@ -82,3 +85,49 @@ def test_warm_cache_trace_loads_no_registry_and_later_compiles_work():
     assert lines[3] == "names known True True"  # the cache's names: those the module defines
     assert lines[4] == "compiled after True"
     assert lines[5] == "registries loaded True"  # that compilation refreshed the context itself
+    assert lines[6] == "nrt from cache True"  # numba's NRT module: loaded, not compiled again
+
+
+NRT_SCRIPT = r"""
+import numba
+import numpy as np
+import engine._jit
+from numba.core.registry import cpu_target
+from numba.core.runtime import rtsys
+
+rtsys.initialize(cpu_target.target_context)
+
+
+@numba.njit
+def allocate(n):  # allocates and frees through the NRT module's functions
+    a = np.arange(n)
+    return a.sum()
+
+
+print(engine._jit.NRT_STATE["from_cache"], allocate(10))
+"""
+
+
+def test_nrt_module_is_cached_and_a_bad_file_is_compiled_again(tmp_path):
+    """:func:`engine._jit._cached_nrt_library`: the first process compiles numba's NRT module
+    and writes it, the next loads it, and after the file is damaged the next compiles and
+    rewrites it; kernels that allocate work in all three (a fresh, otherwise empty cache)."""
+    import numba
+
+    from engine._jit import NUMBA_LAZY_LOAD_VERSION
+
+    if numba.__version__ != NUMBA_LAZY_LOAD_VERSION:
+        pytest.skip(f"numba {numba.__version__}: the patch is for {NUMBA_LAZY_LOAD_VERSION} only")
+    env = dict(os.environ, PYTHONPATH=str(ROOT), NUMBA_CACHE_DIR=str(tmp_path))
+
+    def run():
+        out = subprocess.run([sys.executable, "-c", NRT_SCRIPT], env=env, cwd=ROOT, capture_output=True, text=True)
+        assert out.returncode == 0, out.stderr[-3000:]
+        return out.stdout.split()
+
+    assert run() == ["False", "45"]
+    (saved,) = tmp_path.glob("*/nrt-*.bin")
+    assert run() == ["True", "45"]
+    saved.write_bytes(saved.read_bytes()[:100])  # truncated
+    assert run() == ["False", "45"]
+    assert run() == ["True", "45"]
