@@ -609,6 +609,27 @@ def test_the_quick_exit_still_runs_atexit_handlers_and_flushes_output(tmp_path):
     assert flag.exists()
 
 
+def test_the_console_script_exits_as_python_m_engine_does(tmp_path):
+    """``metric-pseudomesh`` (engine.cli:console_main, pyproject.toml) ends the same quick way:
+    its output and exit code as ``python -m engine``'s, exit handlers run."""
+    code = (
+        "import atexit, sys\n"
+        "atexit.register(lambda: print('handler ran'))\n"
+        "sys.argv = ['metric-pseudomesh', 'list']\n"
+        "from engine.cli import console_main\n"
+        "console_main()\n"
+        "print('not reached')\n"
+    )
+    p = subprocess.run(
+        [sys.executable, "-c", code], cwd=tmp_path, env=_env(), capture_output=True, text=True, timeout=120
+    )
+    ref = subprocess.run(
+        [sys.executable, "-m", "engine", "list"], cwd=tmp_path, env=_env(), capture_output=True, text=True
+    )
+    assert p.returncode == ref.returncode == 0, p.stderr
+    assert p.stdout == ref.stdout + "handler ran\n"
+
+
 def test_a_real_error_with_no_interrupt_behind_it_still_fails_loudly(tmp_path):
     p = _trace_with_sitecustomize(
         tmp_path, "import engine.cli.trace as t\n\n\ndef run(args):\n    raise SystemError('boom')\n\n\nt.run = run\n"

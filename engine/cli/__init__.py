@@ -97,6 +97,33 @@ def caused_by_interrupt(exc):
     return False
 
 
+def quick_exit(code):
+    """End the process with ``code`` without the interpreter's teardown (``os._exit``), after
+    what a normal exit does that matters: the ``atexit`` handlers (temporary files, coverage)
+    and flushing stdout and stderr. Never returns; only for the process's own entry points.
+
+    Tearing down a process that has loaded numba and LLVM (clearing every module, collecting
+    the dispatchers, the JIT's destructors) took 0.2-0.35 s on this project's VMs, a fifth of a
+    CLI trace's time outside the engine; nothing in it is needed once the outputs are written
+    and closed."""
+    import atexit
+    import os
+
+    atexit._run_exitfuncs()  # CPython's own exit runs them; os._exit would not
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):  # a closed pipe (``| head``): nothing more to say
+            pass
+    os._exit(code)
+
+
+def console_main():
+    """The ``metric-pseudomesh`` console script (pyproject.toml): :func:`main`, then
+    :func:`quick_exit`, as ``python -m engine``."""
+    quick_exit(main())
+
+
 def main(argv=None):
     """Entry point; returns the process exit code (0 ok, 2 bad input, 130 interrupted).
 
