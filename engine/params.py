@@ -213,6 +213,19 @@ TRACE_PARAMS = {
             hi=1.0,
             unit="metric units",
         ),
+        _P(
+            "probe_cover",
+            1.0,
+            "a saturation probe seeds no line where a line of its family is nearer than this, metric "
+            "units (d_accept's 0.72 also probes every gap a seed could fill: on real metrics 2-3 points "
+            "more of the spacing in band, 1.05-1.09 x the cells)",
+            lo=0.0,
+            lo_open=True,
+            unit="(metric units)",
+            ui_step=1e-3,
+            cli="--probe-cover",
+            metavar="X",
+        ),
         _P("max_probe_rounds", 12, "rounds of saturation probes", "int"),
         _P(
             "proximity_tolerance",
@@ -274,6 +287,7 @@ PRESETS = {
         d_accept=1.0 / math.sqrt(2.0),
         midgap=False,
         min_line_length=0.0,
+        probe_cover=1.0,  # lines √2 apart: a gap is probed past 2 units, as the paper's seeds
         proximity_tolerance=0.0,
         cancel_distance=0.0,
         isotropic="blank",

@@ -612,9 +612,9 @@ PROBE_UNKNOWN, PROBE_COVERED, PROBE_SKIP, PROBE_PUSHED = 0, 1, 2, 3
 
 
 @njit
-def update_probes(store, probes, tensors, family, state, max_step, cos_par, min_aniso):
-    """Classify probes still PROBE_UNKNOWN: COVERED if a line of ``family`` is within one
-    metric unit, SKIP where the field is isotropic (anisotropy < min_aniso) or the probe is
+def update_probes(store, probes, tensors, family, state, max_step, cos_par, min_aniso, cover):
+    """Classify probes still PROBE_UNKNOWN: COVERED if a line of ``family`` is within ``cover``
+    metric units (``probe_cover``), SKIP where the field is isotropic (anisotropy < min_aniso) or the probe is
     outside (a NaN tensor); the others stay UNKNOWN (= far from every line: they become seeds).
     Coverage only grows, so covered probes are never looked at again. ``tensors`` (n, 3) is
     the metric at the probes, evaluated once per trace (a probe round locates no point)."""
@@ -632,7 +632,7 @@ def update_probes(store, probes, tensors, family, state, max_step, cos_par, min_
         if aniso < min_aniso:
             state[k] = PROBE_SKIP
             continue
-        r, buf = ig.any_line_within(store, family, x, y, dx, dy, m11, m12, m22, 1.0, max_step, cos_par, buf)
+        r, buf = ig.any_line_within(store, family, x, y, dx, dy, m11, m12, m22, cover, max_step, cos_par, buf)
         if r == 1:
             state[k] = PROBE_COVERED
 
@@ -941,7 +941,15 @@ def trace(field, progress=None, cancel=None, seed_lines=None, preset="default", 
         n_new = 0
         for fam in (0, 1):
             update_probes(
-                sat.stores[fam], probes, probe_tensors, fam, state[fam], p["max_step"], cos_par, p["min_anisotropy"]
+                sat.stores[fam],
+                probes,
+                probe_tensors,
+                fam,
+                state[fam],
+                p["max_step"],
+                cos_par,
+                p["min_anisotropy"],
+                p["probe_cover"],
             )
             far = state[fam] == PROBE_UNKNOWN
             if rnd == 0:

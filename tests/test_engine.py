@@ -202,6 +202,31 @@ def test_cli_sets_the_proximity_tolerance_and_floor(tmp_path):
     assert params["proximity_tolerance"] == 2.0 and params["proximity_floor"] == 0.3
 
 
+def test_a_smaller_probe_cover_probes_the_gaps_a_seed_could_fill():
+    """``probe_cover``: probes nearer than it to a line seed nothing. With the paper's lines
+    (√2 apart) and the default cover of 1 unit, gaps up to 2 units stay empty; a cover of
+    d_accept lets the probes in them seed: more lines, a smaller median spacing, full coverage."""
+    from engine.quality import pseudomesh_stats
+
+    f = AnalyticField("eq13")
+    wide = trace(f, preset="paper")
+    tight = trace(f, preset="paper", probe_cover=1.0 / math.sqrt(2.0))
+    assert tight.n_lines > 1.1 * wide.n_lines
+    s_wide, s_tight = (pseudomesh_stats(pm, f)["spacing"]["median"] for pm in (wide, tight))
+    assert s_tight < s_wide - 0.03
+    assert trace(f, preset="paper", probe_cover=1.0).n_lines == wide.n_lines  # the default: 1 unit
+    with pytest.raises(ParameterError, match="probe_cover"):
+        trace(f, probe_cover=0.0)
+
+
+def test_cli_sets_the_probe_cover(tmp_path):
+    from engine.cli import main
+
+    out = tmp_path / "out.npz"
+    assert main(["trace", "eq13", "-o", str(out), "--quiet", "--probe-cover", "0.72"]) == 0
+    assert PseudoMesh.load_npz(str(out)).params["probe_cover"] == 0.72
+
+
 def test_same_seed_same_output_other_seed_different():
     f = AnalyticField("eq13", size_scale=2.0)
     a = trace(f, seed=3, separatrices=False)
