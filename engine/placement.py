@@ -11,7 +11,7 @@ Algorithm, per family (0 major, 1 minor), all distances metric:
    sides (marched along the normal, integrating metric length);
 3. when the heap is empty, probes spread over the whole domain with a density of about
    1/probe_spacing² per unit metric area (deterministic for ``seed``) become seeds wherever
-   they are farther than one unit from their family's lines; repeat 2–3 until none is.
+   they are farther than ``probe_cover`` from their family's lines; repeat 2–3 until none is.
 
 With ``midgap`` (the default, not the paper's), a seed that falls in a gap narrower than two
 units is moved to the middle of the gap and traced if it is then at least ``d_accept`` from both

@@ -214,7 +214,7 @@ def test_a_smaller_probe_cover_probes_the_gaps_a_seed_could_fill():
     assert tight.n_lines > 1.1 * wide.n_lines
     s_wide, s_tight = (pseudomesh_stats(pm, f)["spacing"]["median"] for pm in (wide, tight))
     assert s_tight < s_wide - 0.03
-    assert trace(f, preset="paper", probe_cover=1.0).n_lines == wide.n_lines  # the default: 1 unit
+    assert trace(f, preset="paper", probe_cover=1.0).n_lines == wide.n_lines  # the paper preset sets 1
     with pytest.raises(ParameterError, match="probe_cover"):
         trace(f, probe_cover=0.0)
 
