@@ -43,7 +43,7 @@ SQRT2 = np.sqrt(2.0)
 CHUNK = 256  # gap middles per block of the brute-force distance search
 
 
-def metric_norm(m, w):
+def metric_lengths(m, w):
     """Metric lengths of the vectors w (..., 2) in the tensors m (..., 3)."""
     q = m[..., 0] * w[..., 0] ** 2 + 2.0 * m[..., 1] * w[..., 0] * w[..., 1] + m[..., 2] * w[..., 1] ** 2
     return np.sqrt(np.maximum(q, 0.0))
@@ -80,7 +80,7 @@ def gap_middles(field, sxy, stan, lr):
     for side, sign in ((0, 1.0), (1, -1.0)):
         sel = np.flatnonzero(np.isfinite(lr[:, side]) & (lr[:, side] > SQRT2))
         normal = np.stack([-sign * stan[sel, 1], sign * stan[sel, 0]], axis=1)
-        g = metric_norm(field.metric(sxy[sel]), normal)
+        g = metric_lengths(field.metric(sxy[sel]), normal)
         mid = sxy[sel] + normal * (0.5 * lr[sel, side] / np.maximum(g, 1e-300))[:, None]
         out.append((mid, lr[sel, side], sel))
     mid, gap, idx = (np.concatenate(parts) for parts in zip(*out))
@@ -96,14 +96,14 @@ def nearest_segment_distance(mid, m, a, b):
     for lo in range(0, len(mid), CHUNK):
         p, t = mid[lo : lo + CHUNK, None, :], m[lo : lo + CHUNK, None, :]
         w = p - a[None]
-        dd = metric_norm(t, d[None]) ** 2
+        dd = metric_lengths(t, d[None]) ** 2
         proj = (
             t[..., 0] * w[..., 0] * d[None, :, 0]
             + t[..., 1] * (w[..., 0] * d[None, :, 1] + w[..., 1] * d[None, :, 0])
             + t[..., 2] * w[..., 1] * d[None, :, 1]
         )
         s = np.clip(proj / np.maximum(dd, 1e-300), 0.0, 1.0)
-        best[lo : lo + CHUNK] = metric_norm(t, w - s[..., None] * d[None]).min(axis=1)
+        best[lo : lo + CHUNK] = metric_lengths(t, w - s[..., None] * d[None]).min(axis=1)
     return best
 
 
@@ -113,7 +113,7 @@ def nearest_end(mid, m, ends_xy):
     arg = np.zeros(len(mid), np.int64)
     for lo in range(0, len(mid), CHUNK):
         w = ends_xy[None] - mid[lo : lo + CHUNK, None, :]
-        dm = metric_norm(m[lo : lo + CHUNK, None, :], w)
+        dm = metric_lengths(m[lo : lo + CHUNK, None, :], w)
         arg[lo : lo + CHUNK] = dm.argmin(axis=1)
         dist[lo : lo + CHUNK] = dm.min(axis=1)
     return dist, arg
