@@ -68,7 +68,8 @@ P_MIN_LEN = 14  # lines shorter than this (metric) are discarded
 P_MIDGAP = 15  # 1: move seeds to the middle of gaps narrower than 2 units; 0: paper
 P_PROX_TOL = 16  # metric arc a line may stay too close before it stops (0: the paper's rule)
 P_PROX_FLOOR = 17  # a line nearer than this (metric) to a same-family line stops at once
-N_PRM = 18
+P_MIN_BOUNDARY_LEN = 18  # lines from the domain boundary to the domain boundary shorter than this go
+N_PRM = 19
 PRM_NAMES = (
     "tan_theta_p",
     "d_p",
@@ -88,6 +89,7 @@ PRM_NAMES = (
     "midgap",
     "proximity_tolerance",
     "proximity_floor",
+    "min_boundary_line_length",
 )
 
 # Dormand–Prince 5(4) tableau: stage nodes use rows of _DP_A; the 7th stage is the 5th-order

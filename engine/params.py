@@ -106,7 +106,7 @@ TRACE_PARAMS = {
         ),
         _P(
             "d_p",
-            0.7,
+            0.73,
             "proximity distance: a line stops nearer than this to a line of its family, metric units",
             lo=0.0,
             lo_open=True,
@@ -127,7 +127,7 @@ TRACE_PARAMS = {
         ),
         _P(
             "d_accept",
-            0.72,
+            0.75,
             "seeds nearer than this to a same-family line are dropped, metric units, in [d_p, d_s] "
             "(with midgap every gap wider than 2 d_accept gets a line; moved into [d_p, d_s] when only "
             "those are given)",
@@ -206,6 +206,17 @@ TRACE_PARAMS = {
         _P("seed_stride", 1.0, "metric arc between seed candidates along a line", lo=0.0, lo_open=True, ui_step=1e-3),
         _P("min_line_length", 0.5, "drop shorter lines, metric units", lo=0.0, cli="--min-line-length"),
         _P(
+            "min_boundary_line_length",
+            1.0,
+            "drop shorter lines that run from the domain boundary to the domain boundary (stubs in "
+            "corners, too short to cross two lines of the other family), metric units",
+            lo=0.0,
+            unit="(metric units)",
+            ui_step=1e-3,
+            cli="--min-boundary-line-length",
+            metavar="X",
+        ),
+        _P(
             "probe_spacing",
             0.7,
             "metric spacing of the saturation probes",
@@ -215,10 +226,9 @@ TRACE_PARAMS = {
         ),
         _P(
             "probe_cover",
-            1.0,
+            0.72,
             "a saturation probe seeds no line where a line of its family is nearer than this, metric "
-            "units (d_accept's 0.72 also probes every gap a seed could fill: on real metrics 2-3 points "
-            "more of the spacing in band, 1.05-1.09 x the cells)",
+            "units (below d_accept: every gap a seed could fill is probed; the paper's rule is 1)",
             lo=0.0,
             lo_open=True,
             unit="(metric units)",
@@ -287,6 +297,7 @@ PRESETS = {
         d_accept=1.0 / math.sqrt(2.0),
         midgap=False,
         min_line_length=0.0,
+        min_boundary_line_length=0.0,
         probe_cover=1.0,  # lines √2 apart: a gap is probed past 2 units, as the paper's seeds
         proximity_tolerance=0.0,
         cancel_distance=0.0,
@@ -370,7 +381,7 @@ def validate(p):
 
 
 def _follow_distances(p):
-    """A d_accept nobody chose follows d_p and d_s: moved into [d_p, d_s] (the default 0.72 lies
+    """A d_accept nobody chose follows d_p and d_s: moved into [d_p, d_s] (the default 0.75 lies
     there only for the default d_p and d_s; the panel and ``--dp``/``--ds`` set those two alone)."""
     try:
         lo, hi, v = float(p["d_p"]), float(p["d_s"]), float(p["d_accept"])

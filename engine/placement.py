@@ -16,7 +16,10 @@ Algorithm, per family (0 major, 1 minor), all distances metric:
 With ``midgap`` (the default, not the paper's), a seed that falls in a gap narrower than two
 units is moved to the middle of the gap and traced if it is then at least ``d_accept`` from both
 sides: every gap wider than 2·d_accept gets a line, so spacing stays inside [d_p, 2·d_accept]
-(with the defaults 0.7 and 0.72: about [1/√2, √2]).
+(with the defaults 0.73 and 0.75: [0.73, 1.5]; the probes, covered only within ``probe_cover``
+0.72, find the gaps the lines' own seeds missed). Lines shorter than ``min_line_length``, and
+lines with an end on the domain boundary shorter than ``min_boundary_line_length`` (stubs in
+the corners a grid line leaves), are removed as soon as they are traced.
 
 Everything heavy is in numba kernels (engine.integrate, and below); Python only orchestrates,
 grows arrays, reports progress and checks for cancellation between batches of lines.
@@ -44,6 +47,7 @@ from .integrate import (
     P_MAX_STEP,
     P_MIDGAP,
     P_MIN_ANISO,
+    P_MIN_BOUNDARY_LEN,
     P_MIN_LEN,
     P_SEED_STRIDE,
     ItemStore,
@@ -65,6 +69,7 @@ from .stops import (
     REJECT_TOO_CLOSE,
     REJECT_TOO_SHORT,
     SEED_REJECTIONS,
+    STOP_DOMAIN,
     STOP_PROXIMITY,
     STOP_SEED_END,
 )
@@ -393,6 +398,7 @@ def _saturate(fd, prm, stores, heap, lines, acc, max_lines, buf, hint):
     """:func:`saturate` on borrowed arrays (engine._jit.borrowed)."""
     max_pts = int(prm[P_MAX_PTS])
     min_len = prm[P_MIN_LEN]
+    min_boundary_len = prm[P_MIN_BOUNDARY_LEN]
     done = 0
     hcnt = heap.count
     while hcnt[0] > 0:
@@ -421,7 +427,8 @@ def _saturate(fd, prm, stores, heap, lines, acc, max_lines, buf, hint):
         a0, n1, s1, b0, n2, s2, length, buf = _trace_line(
             fd, prm, store, line, x, y, family, dx, dy, True, 0.0, buf, hint
         )
-        if length < min_len or n1 + n2 == 0:
+        corner_stub = (s1 == STOP_DOMAIN or s2 == STOP_DOMAIN) and length < min_boundary_len
+        if length < min_len or n1 + n2 == 0 or corner_stub:
             _remove_items(store, a0)
             acc[ACC_REJECTED + REJECT_TOO_SHORT] += 1.0
             continue
@@ -668,6 +675,7 @@ def _param_vector(p):
     v[P_MIDGAP] = 1.0 if p["midgap"] else 0.0
     v[ig.P_PROX_TOL] = p["proximity_tolerance"]
     v[ig.P_PROX_FLOOR] = p["proximity_floor"]
+    v[P_MIN_BOUNDARY_LEN] = p["min_boundary_line_length"]
     return v
 
 

@@ -12,7 +12,7 @@ from engine.errors import MetricError, ParameterError
 from engine.fields import AnalyticField, GridField, P1Field, h1_eq13, h_eq11
 from engine.placement import resolve_params, trace
 from engine.pseudomesh import PseudoMesh
-from engine.stops import STOP_REASONS
+from engine.stops import STOP_DOMAIN, STOP_REASONS
 
 
 def grid_mesh(n, x0=0.0, y0=0.0, x1=1.0, y1=1.0):
@@ -148,6 +148,27 @@ def test_constant_metric_gives_straight_parallel_lines_at_unit_spacing(angle):
         # unit metric spacing = the target size across the line
         assert np.median(gaps) == pytest.approx(spacing, rel=0.05)
         assert np.mean(np.abs(gaps / spacing - 1.0) < 0.05) > 0.9
+
+
+def test_short_lines_ending_on_the_domain_boundary_are_dropped():
+    """In a constant metric at 30° the corner wedges the grid lines leave are up to one unit
+    deep: probes uncovered beyond probe_cover (0.72) seed stubs there, shorter than a unit, with
+    an end on the boundary. min_boundary_line_length (1 by default) removes them; lines of a
+    unit or more that end on the boundary stay, as do short lines with no end on it."""
+    verts, tris = grid_mesh(5, 0.0, 0.0, 10.0, 10.0)
+    field = P1Field(verts, tris, np.tile(constant_metric(0.5, 1.0, 30.0), (len(verts), 1)))
+
+    def boundary_lengths(pm):
+        on_boundary = (pm.stop_reason == STOP_DOMAIN).any(axis=1)
+        return pm.line_lengths_metric()[on_boundary]
+
+    kept = trace(field, separatrices=False, min_boundary_line_length=0.0)
+    dropped = trace(field, separatrices=False)
+    assert np.sum(boundary_lengths(kept) < 1.0) >= 2  # the corner stubs exist...
+    assert boundary_lengths(dropped).min() >= 1.0  # ...and are gone by default
+    assert dropped.n_lines == kept.n_lines - np.sum(boundary_lengths(kept) < 1.0)
+    assert dropped.timings["seeds_rejected"]["too_short"] >= np.sum(boundary_lengths(kept) < 1.0)
+    assert resolve_params("paper")["min_boundary_line_length"] == 0.0
 
 
 def test_eq12_major_lines_horizontal_minor_vertical():
