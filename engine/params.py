@@ -207,9 +207,9 @@ TRACE_PARAMS = {
         _P("min_line_length", 0.5, "drop shorter lines, metric units", lo=0.0, cli="--min-line-length"),
         _P(
             "min_boundary_line_length",
-            1.0,
-            "drop shorter lines that run from the domain boundary to the domain boundary (stubs in "
-            "corners, too short to cross two lines of the other family), metric units",
+            0.0,
+            "drop shorter lines with an end on the domain boundary, metric units (1 removes the stubs "
+            "probes leave in the corner wedges of grid-like lines, but also short lines at walls)",
             lo=0.0,
             unit="(metric units)",
             ui_step=1e-3,
@@ -297,7 +297,6 @@ PRESETS = {
         d_accept=1.0 / math.sqrt(2.0),
         midgap=False,
         min_line_length=0.0,
-        min_boundary_line_length=0.0,
         probe_cover=1.0,  # lines √2 apart: a gap is probed past 2 units, as the paper's seeds
         proximity_tolerance=0.0,
         cancel_distance=0.0,

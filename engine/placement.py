@@ -18,8 +18,9 @@ units is moved to the middle of the gap and traced if it is then at least ``d_ac
 sides: every gap wider than 2·d_accept gets a line, so spacing stays inside [d_p, 2·d_accept]
 (with the defaults 0.73 and 0.75: [0.73, 1.5]; the probes, covered only within ``probe_cover``
 0.72, find the gaps the lines' own seeds missed). Lines shorter than ``min_line_length``, and
-lines with an end on the domain boundary shorter than ``min_boundary_line_length`` (stubs in
-the corners a grid line leaves), are removed as soon as they are traced.
+lines with an end on the domain boundary shorter than ``min_boundary_line_length`` (off by
+default; 1 removes the stubs in the corners a grid line leaves, and short lines at walls with
+them), are removed as soon as they are traced.
 
 Everything heavy is in numba kernels (engine.integrate, and below); Python only orchestrates,
 grows arrays, reports progress and checks for cancellation between batches of lines.

@@ -129,6 +129,10 @@ def test_non_spd_tensors_are_reported_with_count_and_first_vertex():
 # ------------------------------------------------------------------------------ lines
 @pytest.mark.parametrize("angle", [0.0, 30.0])
 def test_constant_metric_gives_straight_parallel_lines_at_unit_spacing(angle):
+    """Every line straight along its eigenvector; the lines of a unit or more on one unit grid.
+    Shorter lines may only be the stubs the probes seed in the corner wedges the grid lines
+    leave (probe_cover < 1): an end on the domain boundary, between 1/sqrt2 and 1 unit off the
+    grid line beside them (test_short_lines_ending_on_the_domain_boundary_can_be_dropped)."""
     verts, tris = grid_mesh(5, 0.0, 0.0, 10.0, 10.0)
     h_major_dir, h_minor_dir = 0.5, 1.0  # size 0.5 along `angle`, 1.0 across it
     tens = np.tile(constant_metric(h_major_dir, h_minor_dir, angle), (len(verts), 1))
@@ -138,23 +142,38 @@ def test_constant_metric_gives_straight_parallel_lines_at_unit_spacing(angle):
     mino = segment_angles(pm, 1)
     assert np.max(np.abs((maj - angle + 90) % 180 - 90)) < 1e-6
     assert np.max(np.abs((mino - angle - 90 + 90) % 180 - 90)) < 1e-6
+    length = pm.line_lengths_metric()
+    on_boundary = (pm.stop_reason == STOP_DOMAIN).any(axis=1)
+    assert on_boundary[length < 1.0].all()
     for fam, spacing in ((0, h_minor_dir), (1, h_major_dir)):
         # offsets of the lines along their normal, in Euclidean units
         phi = math.radians(angle + (0 if fam == 0 else 90))
         n = np.array([-math.sin(phi), math.cos(phi)])
-        offs = np.sort([pm.line(i)[0] @ n for i in range(pm.n_lines) if pm.family[i] == fam])
-        gaps = np.diff(offs)
+        offset = np.array([pm.line(i)[0] @ n for i in range(pm.n_lines)])
+        grid = np.sort(offset[(pm.family == fam) & (length >= 1.0)])
+        gaps = np.diff(grid)
         gaps = gaps[gaps > 1e-9]
         # unit metric spacing = the target size across the line
         assert np.median(gaps) == pytest.approx(spacing, rel=0.05)
         assert np.mean(np.abs(gaps / spacing - 1.0) < 0.05) > 0.9
+        # a stub: in band across from the lines of its family it runs alongside for half a unit
+        # or more (where it meets one end-on, it stops by proximity, as any line)
+        u = np.array([math.cos(phi), math.sin(phi)])
+        along = np.array([[(pm.line(k) @ u).min(), (pm.line(k) @ u).max()] for k in range(pm.n_lines)])
+        h_along = h_major_dir if fam == 0 else h_minor_dir
+        for i in np.flatnonzero((pm.family == fam) & (length < 1.0)):
+            overlap = (np.minimum(along[:, 1], along[i, 1]) - np.maximum(along[:, 0], along[i, 0])) / h_along
+            beside = (pm.family == fam) & (overlap >= 0.5) & (np.arange(pm.n_lines) != i)
+            gap = np.min(np.abs(offset[beside] - offset[i])) / spacing
+            assert 1.0 / math.sqrt(2.0) <= gap <= 1.0 + 1e-9, gap
 
 
-def test_short_lines_ending_on_the_domain_boundary_are_dropped():
+def test_short_lines_ending_on_the_domain_boundary_can_be_dropped():
     """In a constant metric at 30° the corner wedges the grid lines leave are up to one unit
     deep: probes uncovered beyond probe_cover (0.72) seed stubs there, shorter than a unit, with
-    an end on the boundary. min_boundary_line_length (1 by default) removes them; lines of a
-    unit or more that end on the boundary stay, as do short lines with no end on it."""
+    an end on the boundary. min_boundary_line_length 1 removes them (the default 0 keeps them:
+    at walls such lines cover the first layer); lines of a unit or more that end on the
+    boundary stay."""
     verts, tris = grid_mesh(5, 0.0, 0.0, 10.0, 10.0)
     field = P1Field(verts, tris, np.tile(constant_metric(0.5, 1.0, 30.0), (len(verts), 1)))
 
@@ -162,13 +181,14 @@ def test_short_lines_ending_on_the_domain_boundary_are_dropped():
         on_boundary = (pm.stop_reason == STOP_DOMAIN).any(axis=1)
         return pm.line_lengths_metric()[on_boundary]
 
-    kept = trace(field, separatrices=False, min_boundary_line_length=0.0)
-    dropped = trace(field, separatrices=False)
-    assert np.sum(boundary_lengths(kept) < 1.0) >= 2  # the corner stubs exist...
-    assert boundary_lengths(dropped).min() >= 1.0  # ...and are gone by default
-    assert dropped.n_lines == kept.n_lines - np.sum(boundary_lengths(kept) < 1.0)
-    assert dropped.timings["seeds_rejected"]["too_short"] >= np.sum(boundary_lengths(kept) < 1.0)
-    assert resolve_params("paper")["min_boundary_line_length"] == 0.0
+    kept = trace(field, separatrices=False)
+    dropped = trace(field, separatrices=False, min_boundary_line_length=1.0)
+    n_stubs = np.sum(boundary_lengths(kept) < 1.0)
+    assert n_stubs >= 2  # the corner stubs exist...
+    assert boundary_lengths(dropped).min() >= 1.0  # ...and are gone
+    assert dropped.n_lines == kept.n_lines - n_stubs
+    assert dropped.timings["seeds_rejected"]["too_short"] >= kept.timings["seeds_rejected"]["too_short"] + n_stubs
+    assert resolve_params("default")["min_boundary_line_length"] == 0.0
 
 
 def test_eq12_major_lines_horizontal_minor_vertical():
