@@ -68,7 +68,7 @@ P_MIN_LEN = 14  # lines shorter than this (metric) are discarded
 P_MIDGAP = 15  # 1: move seeds to the middle of gaps narrower than 2 units; 0: paper
 P_PROX_TOL = 16  # metric arc a line may stay too close before it stops (0: the paper's rule)
 P_PROX_FLOOR = 17  # a line nearer than this (metric) to a same-family line stops at once
-P_MIN_BOUNDARY_LEN = 18  # lines from the domain boundary to the domain boundary shorter than this go
+P_MIN_BOUNDARY_LEN = 18  # lines with an end on the domain boundary shorter than this (metric) are discarded
 N_PRM = 19
 PRM_NAMES = (
     "tan_theta_p",

@@ -428,8 +428,8 @@ def _saturate(fd, prm, stores, heap, lines, acc, max_lines, buf, hint):
         a0, n1, s1, b0, n2, s2, length, buf = _trace_line(
             fd, prm, store, line, x, y, family, dx, dy, True, 0.0, buf, hint
         )
-        corner_stub = (s1 == STOP_DOMAIN or s2 == STOP_DOMAIN) and length < min_boundary_len
-        if length < min_len or n1 + n2 == 0 or corner_stub:
+        short_at_boundary = (s1 == STOP_DOMAIN or s2 == STOP_DOMAIN) and length < min_boundary_len
+        if length < min_len or n1 + n2 == 0 or short_at_boundary:
             _remove_items(store, a0)
             acc[ACC_REJECTED + REJECT_TOO_SHORT] += 1.0
             continue

@@ -38,7 +38,8 @@ code  name            the seed
 0     ``outside``     lies outside the domain (also: a separatrix seed with no direction)
 1     ``isotropic``   the anisotropy there is below ``min_anisotropy`` (no direction to follow)
 2     ``too_close``   a same-family line is nearer than ``d_accept`` (the common case)
-3     ``too_short``   its line came out shorter than ``min_line_length`` and was removed
+3     ``too_short``   its line came out shorter than ``min_line_length`` (or, with an end on the
+                      domain boundary, than ``min_boundary_line_length``) and was removed
 ====  ==============  ===========================================================================
 
 numba kernels use the plain ``int`` constants below (``STOP_DOMAIN``, ``REJECT_OUTSIDE`` ...),
