@@ -55,6 +55,15 @@ def install():
     lib._set_compiled_object = _set_compiled_object
     lib._object_compiled_hook = classmethod(_object_compiled_hook)
     lib._perf_map_installed = True
+    _register_hooks(lib)
+
+
+def _register_hooks(lib):
+    """Give the JIT engine the library class's current object hooks: numba binds them once, when
+    its CPU code generator starts (which this starts, if nothing has compiled yet)."""
+    from numba.core.registry import cpu_target
+
+    cpu_target.target_context.codegen()._engine.set_object_cache(lib._object_compiled_hook, lib._object_getbuffer_hook)
 
 
 def uninstall():
@@ -69,6 +78,7 @@ def uninstall():
             else:
                 setattr(lib, name, original)
         lib._perf_map_installed = False
+        _register_hooks(lib)
     OBJECTS.clear()
 
 

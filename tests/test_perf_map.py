@@ -11,7 +11,14 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "scripts"))
 import perf_map  # noqa: E402
 
 
+@numba.njit
+def _compiled_before_install(x):
+    return x + 1
+
+
 def test_a_compiled_function_is_mapped_at_its_address(tmp_path):
+    # numba's code generator already running (as after other tests), as well as not yet
+    assert _compiled_before_install(1) == 2
     perf_map.install()
     perf_map.install()  # idempotent: one copy of each object, not two
     try:
