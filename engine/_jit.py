@@ -28,8 +28,8 @@ None has a C-callable (cfunc) wrapper: the engine never passes a kernel as a fun
 add at the callee's entry and another at its exit (numba's NRT), and the tracer's inner calls
 pass namedtuples of a dozen arrays (the field, the item stores): on a P1 field those atomics took
 a third of the trace time. :func:`borrowed` gives a view of an array without its NRT meminfo,
-which numba does not count; the tracer's entry kernels (``placement.saturate``,
-``trace_seed_lines``, ``metric_probes``, ``fields._metric_many``) borrow what they were given
+which numba does not count; the tracer's entry kernels (``placement.trace_lines``,
+``metric_probes``, ``fields._metric_many``) borrow what they were given
 and pass the views down (``borrowed(fd)`` borrows every array of a namedtuple, nested ones
 included).
 
@@ -109,6 +109,7 @@ def lazy_cache_loads():
     caching.Cache.load_overload = load_overload
     _cached_symbol_names()
     _cached_nrt_library()
+    _inner_code_on_demand()
     return True
 
 
@@ -133,11 +134,19 @@ def _cached_symbol_names():
     def serialize_using_object_code(self):
         self._ensure_finalized()
         linking = self._get_module_for_linking()
+        if getattr(self, "_engine_inner", False):  # no machine code (_inner_code_on_demand)
+            return (self.name, INNER_KIND, linking.as_bitcode())
         data = (self._get_compiled_object(), linking.as_bitcode(), _defined_names(linking))
         return (self.name, "object", data)
 
     def unserialize(cls, codegen, state):
         name, kind, data = state
+        if kind == INNER_KIND:
+            self = codegen.create_library(name)
+            self._engine_inner = True
+            self._shared_module = llvm.parse_bitcode(data)
+            self._finalized = True
+            return self
         if kind != "object" or len(data) != 3:
             return original_unserialize(cls, codegen, state)
         object_code, shared_bitcode, names = data
@@ -151,6 +160,95 @@ def _cached_symbol_names():
 
     CPUCodeLibrary.serialize_using_object_code = serialize_using_object_code
     CPUCodeLibrary._unserialize = classmethod(unserialize)
+
+
+#: The cache's library kind of an ``njit_inner``/``njit_borrowing`` function: its LLVM bitcode
+#: for linking only (:func:`_inner_code_on_demand`).
+INNER_KIND = "engine-inner-bitcode"
+
+
+def _inner_code_on_demand():
+    """No machine code for functions only compiled code calls (``njit_inner``, ``njit_borrowing``,
+    numba's own overload implementations: every function compiled without a CPython wrapper).
+
+    numba turns each function it compiles into machine code at once: it links the function's
+    callees into its module, runs LLVM's full module optimisation over the whole and generates
+    the code, then does it all again for every caller, which links the same callees (and the
+    function) once more. A caller never uses a callee's machine code, only its IR, and Python
+    cannot call a function without a wrapper, so for those the first pass was wasted: of a first,
+    compiling trace of eq13 (2026-12-24), 109 module optimisations took 5.0 s and 88 of them
+    were such functions'. Here such a library, when numba asks for its entry point, is linked
+    but neither optimised nor generated (its entry point is 0: still never to be called from
+    Python); a caller links its function-level optimised IR and optimises the whole once, as it
+    did before (the inner optimisation was redone there anyway). Cached, it is stored as that IR
+    (:data:`INNER_KIND`), so a new caller in a later process still links it from the cache.
+    Same machine code for the entry kernels (the golden outputs do not move). Applied with
+    :func:`lazy_cache_loads` (the numba version it was read from); ``tests/test_jit_inner.py``
+    checks it."""
+    from numba._dynfunc import make_function
+    from numba.core import codegen, cpu
+    from numba.core.compiler_lock import require_global_compiler_lock
+    from numba.core.environment import lookup_environment
+
+    original_executable = cpu.CPUContext.get_executable
+    if getattr(original_executable, "engine_inner", False):
+        return
+    original_finalize = codegen.CPUCodeLibrary.finalize
+    original_set_env = codegen.JITCPUCodegen.set_env
+
+    def get_executable(self, library, fndesc, env):
+        if _is_inner(library, fndesc):
+            library._engine_inner = True
+            name = fndesc.qualname.split(".")[-1]
+            return make_function(fndesc.lookup_module(), name, "called from compiled code only", 0, env, (library,))
+        cfunc = original_executable(self, library, fndesc, env)
+        # the environments of the callees linked in (numba set them in their own libraries,
+        # which now have none; a cached kernel's are set the same way when it loads)
+        own = self.get_env_name(fndesc)
+        for gv in library._final_module.global_variables:
+            if gv.name.startswith("_ZN08NumbaEnv") and gv.name != own:
+                callee_env = lookup_environment(gv.name)
+                if callee_env is not None:
+                    library.codegen.set_env(gv.name, callee_env)
+        return cfunc
+
+    def finalize(self):
+        if not getattr(self, "_engine_inner", False):
+            return original_finalize(self)
+        require_global_compiler_lock()
+        self._raise_if_finalized()
+        seen = set()
+        for library in self._linking_libraries:
+            if library not in seen:
+                seen.add(library)
+                self._reload_init.update(library._reload_init)
+                self._final_module.link_in(library._get_module_for_linking(), preserve=True)
+        self._final_module.verify()
+        self._finalize_dynamic_globals()
+        self._finalized = True
+
+    def set_env(self, env_name, env):
+        if self._engine.get_global_value_address(env_name):  # 0: in no generated code
+            original_set_env(self, env_name, env)
+
+    get_executable.engine_inner = True
+    cpu.CPUContext.get_executable = get_executable
+    codegen.CPUCodeLibrary.finalize = finalize
+    codegen.JITCPUCodegen.set_env = set_env
+
+
+def _is_inner(library, fndesc):
+    """Whether ``library`` holds a function compiled without a CPython wrapper: flagged when it
+    was compiled or loaded, or (being compiled, not finalized) has no wrapper function."""
+    if getattr(library, "_engine_inner", False):
+        return True
+    if library._finalized:
+        return False
+    try:
+        library._final_module.get_function(fndesc.llvm_cpython_wrapper_name)
+    except NameError:
+        return True
+    return False
 
 
 #: Whether this process took numba's NRT module from the cache (:func:`_cached_nrt_library`).

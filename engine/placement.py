@@ -375,28 +375,54 @@ def _remove_items(store, a0):
 
 
 @njit
-def saturate(fd, prm, stores, heap, lines, acc, max_lines, buf, hint):
-    """Algorithm 1 until the heap is empty (returns 0), ``max_lines`` were traced (1), or the
-    store/heap/lines arrays need to grow (2). ``stores`` = (major store, minor store);
-    ``acc`` = [metric length traced, seeds popped, then seeds rejected per engine.stops.SeedRejection].
-    Returns (status, buffer): ``buf`` or the larger one it was replaced by."""
-    status, grown = _saturate(
-        borrowed(fd),
-        borrowed(prm),
-        borrowed(stores),
-        borrowed(heap),
-        borrowed(lines),
-        borrowed(acc),
-        max_lines,
-        borrowed(buf),
-        borrowed(hint),
-    )
-    return status, (grown if len(grown) > len(buf) else buf)  # never a borrowed array to Python
+def trace_lines(fd, prm, stores, heap, lines, acc, seed_lines, start, max_lines, buf, hint):
+    """Trace lines until done (status 0), ``max_lines`` were traced (1), or the store/heap/lines
+    arrays need to grow (2); returns (next row of ``seed_lines``, status, buffer: ``buf`` or
+    the larger one it was replaced by).
+
+    First the half-lines of ``seed_lines`` (rows (x, y, family, dx, dy), from row ``start``:
+    the separatrices, :func:`_trace_seed_lines`), then Algorithm 1 from the seed heap until it
+    is empty (:func:`_saturate`); pass an empty (0, 5) ``seed_lines`` for the heap alone.
+    ``stores`` = (major store, minor store); ``acc`` = [metric length traced, seeds popped,
+    then seeds rejected per engine.stops.SeedRejection].
+
+    One entry kernel for both: numba optimises and generates the machine code of an entry
+    kernel's whole call tree (the integrator, the field, the proximity queries) once per entry
+    kernel, so two entries into the same tree cost a first, compiling run about 10 s more."""
+    k, status = start, 0
+    grown = buf
+    if start < seed_lines.shape[0]:
+        k, status, grown = _trace_seed_lines(
+            borrowed(fd),
+            borrowed(prm),
+            borrowed(stores),
+            borrowed(lines),
+            borrowed(acc),
+            seed_lines,
+            start,
+            max_lines,
+            borrowed(buf),
+            borrowed(hint),
+        )
+    else:
+        status, grown = _saturate(
+            borrowed(fd),
+            borrowed(prm),
+            borrowed(stores),
+            borrowed(heap),
+            borrowed(lines),
+            borrowed(acc),
+            max_lines,
+            borrowed(buf),
+            borrowed(hint),
+        )
+    return k, status, (grown if len(grown) > len(buf) else buf)  # never a borrowed array to Python
 
 
 @njit_inner
 def _saturate(fd, prm, stores, heap, lines, acc, max_lines, buf, hint):
-    """:func:`saturate` on borrowed arrays (engine._jit.borrowed)."""
+    """Algorithm 1 from the seed heap, for :func:`trace_lines` (on borrowed arrays,
+    engine._jit.borrowed); returns (status, buffer)."""
     max_pts = int(prm[P_MAX_PTS])
     min_len = prm[P_MIN_LEN]
     min_boundary_len = prm[P_MIN_BOUNDARY_LEN]
@@ -440,31 +466,11 @@ def _saturate(fd, prm, stores, heap, lines, acc, max_lines, buf, hint):
     return 0, buf
 
 
-@njit
-def trace_seed_lines(fd, prm, stores, lines, acc, seed_lines, start, max_lines, buf, hint):
-    """Trace one half-line per row (x, y, family, dx, dy) of ``seed_lines`` from row ``start``.
-
-    Returns (next row, status, buffer) with status 0 done, 1 budget, 2 grow. Lines are marked as
-    separatrices (origin 1); their start end is a degenerate point (stop reason seed_end).
-    """
-    k, status, grown = _trace_seed_lines(
-        borrowed(fd),
-        borrowed(prm),
-        borrowed(stores),
-        borrowed(lines),
-        borrowed(acc),
-        seed_lines,
-        start,
-        max_lines,
-        borrowed(buf),
-        borrowed(hint),
-    )
-    return k, status, (grown if len(grown) > len(buf) else buf)  # never a borrowed array to Python
-
-
 @njit_inner
 def _trace_seed_lines(fd, prm, stores, lines, acc, seed_lines, start, max_lines, buf, hint):
-    """:func:`trace_seed_lines` on borrowed arrays (engine._jit.borrowed)."""
+    """One half-line per row (x, y, family, dx, dy) of ``seed_lines`` from row ``start``, for
+    :func:`trace_lines` (on borrowed arrays). Lines are marked as separatrices (origin 1); their
+    start end is a degenerate point (stop reason seed_end). Returns (next row, status, buffer)."""
     max_pts = int(prm[P_MAX_PTS])
     grace = prm[P_GRACE]
     done = 0
@@ -680,6 +686,9 @@ def _param_vector(p):
     return v
 
 
+_NO_SEED_LINES = np.zeros((0, 5))  # trace_lines' seed rows for a heap-only run
+
+
 class _Saturation:
     """Owns the growing arrays of one tracing run (item store, seed heap, line table)."""
 
@@ -757,21 +766,28 @@ class _Saturation:
         return int(self.lines.count[0])
 
     def run_seed_lines(self, seed_lines, tick):
-        start = 0
-        while True:
-            start, status, self.buf = trace_seed_lines(
-                self.field.data, self.prm, self.stores, self.lines, self.acc, seed_lines, start, 64, self.buf, self.hint
-            )
-            if status == 2:
-                self.grow()
-            elif status == 0:
-                return
-            tick()
+        """Trace the half-lines of ``seed_lines`` ((S, 5) float64 rows x, y, family, dx, dy)."""
+        self._run(np.ascontiguousarray(seed_lines, np.float64), tick)
 
     def run_heap(self, tick):
+        """Algorithm 1 until the seed heap is empty."""
+        self._run(_NO_SEED_LINES, tick)
+
+    def _run(self, seed_lines, tick):
+        start = 0
         while True:
-            status, self.buf = saturate(
-                self.field.data, self.prm, self.stores, self.heap, self.lines, self.acc, 64, self.buf, self.hint
+            start, status, self.buf = trace_lines(
+                self.field.data,
+                self.prm,
+                self.stores,
+                self.heap,
+                self.lines,
+                self.acc,
+                seed_lines,
+                start,
+                64,
+                self.buf,
+                self.hint,
             )
             if status == 2:
                 self.grow()

@@ -2,10 +2,10 @@
 
 A borrowed array is a view without NRT meminfo: the kernels that borrow must never hand one
 back to Python (it would not keep its memory alive). These tests check that the view reads and
-writes the original, and that ``saturate`` / ``trace_seed_lines`` return either the buffer
+writes the original, and that ``trace_lines`` (separatrices and the heap) returns either the buffer
 they were given or a properly owned larger one, whether or not the kernel grew it (a borrowed
 one would not even get that far: boxing it for Python crashes the interpreter, checked by
-making ``saturate`` return its borrowed buffer)."""
+making the kernel return its borrowed buffer)."""
 
 from collections import namedtuple
 
@@ -53,14 +53,18 @@ def test_borrowed_tuple_borrows_every_array_and_keeps_the_rest():
 
 
 def _spy(monkeypatch, name, buf_arg, buf_ret):
-    """Wrap placement.<name>: the first call gets a 1-slot buffer (the kernel must grow it);
-    records (buffer passed, buffer returned) of every call."""
+    """Wrap placement.<name>: the first call of each mode (seed lines given or not: separatrices
+    or the heap) gets a 1-slot buffer (the kernel must grow it); records (buffer passed, buffer
+    returned) of every call."""
     calls = []
+    modes = set()
     original = getattr(placement, name)
 
     def spy(*args):
         args = list(args)
-        if not calls:
+        mode = len(args[6]) > 0
+        if mode not in modes:
+            modes.add(mode)
             args[buf_arg] = np.empty(1, np.int64)
         out = original(*args)
         calls.append((args[buf_arg], out[buf_ret]))
@@ -74,17 +78,16 @@ def test_kernels_never_return_a_borrowed_buffer(monkeypatch):
     field = AnalyticField("eq13")
     rows = np.array([[3.5, 4.5, 0, 1.0, 0.0], [3.5, 4.5, 1, 0.0, 1.0], [1.0, 2.0, 0, -1.0, 0.0]])
     want = placement.trace(field, seed=0, seed_lines=rows)
-    heap_calls = _spy(monkeypatch, "saturate", 7, 1)
-    seed_calls = _spy(monkeypatch, "trace_seed_lines", 8, 2)
+    calls = _spy(monkeypatch, "trace_lines", 9, 2)
     got = placement.trace(field, seed=0, seed_lines=rows)
-    assert heap_calls and seed_calls
+    assert calls
     grown = 0
-    for passed, returned in heap_calls + seed_calls:
+    for passed, returned in calls:
         if returned is passed:
             continue
         grown += 1
         # a buffer the kernel allocated: owned by its numba MemInfo (a borrowed view has no base)
         assert returned.base is not None and len(returned) > len(passed)
-    assert grown >= 2  # the 1-slot buffers of the first calls were replaced
+    assert grown >= 2  # the 1-slot buffers of both modes' first calls were replaced
     assert got.n_lines == want.n_lines
     np.testing.assert_array_equal(got.points, want.points)

@@ -576,7 +576,7 @@ def test_ctrl_c_inside_a_constructor_prints_no_destructor_traceback(tmp_path):
         # an extension module whose initialisation was interrupted (numba's _helperlib)
         "try:\n        raise KeyboardInterrupt\n    except KeyboardInterrupt:\n"
         '        raise ImportError("numpy._core.multiarray failed to import")',
-        # numba, a Ctrl-C while a kernel's wrapper boxed its result (saturate, in CI)
+        # numba, a Ctrl-C while a kernel's wrapper boxed its result (the tracer, in CI)
         'raise SystemError("returned a result with an exception set") from KeyboardInterrupt()',
     ],
     ids=["runtime-error", "import-error", "system-error"],

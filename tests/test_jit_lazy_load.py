@@ -28,7 +28,7 @@ pm = trace(AnalyticField("eq13"))
 print("lines", pm.n_lines)
 print("registries loaded", bool(cpu_target.target_context._registries))
 from engine.fields import _metric_many, metric_at_cold
-from engine.placement import saturate
+from engine.placement import trace_lines
 
 def library(kernel):
     return next(iter(kernel.overloads.values())).library
@@ -37,9 +37,9 @@ def names_known(lib):
     names = set(engine._jit._defined_names(lib._shared_module))
     return bool(names) and names <= lib._codegen._engine._defined_symbols
 
-defined = library(saturate)._codegen._engine._defined_symbols
+defined = library(trace_lines)._codegen._engine._defined_symbols
 print("symbols walked", sum(walks), "of", len(defined))
-print("names known", names_known(library(saturate)), names_known(library(_metric_many)))
+print("names known", names_known(library(trace_lines)), names_known(library(_metric_many)))
 import numba
 from engine._jit import borrowed
 
