@@ -899,6 +899,9 @@ def trace(field, progress=None, cancel=None, seed_lines=None, preset="default", 
     Returns a :class:`engine.pseudomesh.PseudoMesh`.
     """
     p = resolve_params(preset, **params)
+    from .warmup import compile_tracer_in_parallel
+
+    compile_tracer_in_parallel(field)  # on an empty numba cache only: the first run, on two cores
     cells = check_cells(field, max_cells, p["max_step"])
     if cancel is not None and cancel():
         raise Cancelled("tracing cancelled")

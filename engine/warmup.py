@@ -20,6 +20,7 @@ compiler's (or the cache's), not the work's. Kernels are compiled for the same a
 the real calls use, so the first real trace compiles nothing (``tests/test_warmup.py``).
 """
 
+import os
 import time
 
 import numpy as np
@@ -44,24 +45,36 @@ def _stage_import():
     from . import fields, placement, quality  # noqa: F401  (numba and the kernel modules)
 
 
-def _stage_trace():
-    from . import fields, placement, quality
+def _tiny_field(kind="p1", metric="eq13", interpolation="linear"):
+    """A small field of one kind ("analytic", "p1" or "grid"; a P1 field on :func:`_grid`, the
+    grid field on the same nodes), sizes 3× the paper's: what a warm-up traces."""
+    from . import fields
 
+    if kind == "analytic":
+        return fields.AnalyticField(metric, size_scale=3.0)
     v, t = _grid()
     ny, nx = 8, 6
+    tensors = fields.AnalyticField(metric).metric(v)
+    if kind == "p1":
+        return fields.P1Field(v, t, tensors, interpolation=interpolation, size_scale=3.0, name="warm-up")
+    # a node lattice (an image, the Add Analytic Metric grid) is traced as a grid field
+    return fields.GridField(
+        tensors.reshape(ny, nx, 3),
+        origin=(v[0, 0], v[0, 1]),
+        spacing=(v[1, 0] - v[0, 0], v[nx, 1] - v[0, 1]),
+        interpolation=interpolation,
+        size_scale=3.0,
+        name="warm-up",
+    )
+
+
+def _stage_trace():
+    from . import placement, quality
+
     for metric, interpolation in (("eq13", "linear"), ("eq13", "log"), ("eq11", "linear")):
-        tensors = fields.AnalyticField(metric).metric(v)  # eq11: isotropic, filled (cross field)
-        p1 = fields.P1Field(v, t, tensors, interpolation=interpolation, size_scale=3.0, name="warm-up")
-        # a node lattice (an image, the Add Analytic Metric grid) is traced as a grid field
-        grid = fields.GridField(
-            tensors.reshape(ny, nx, 3),
-            origin=(v[0, 0], v[0, 1]),
-            spacing=(v[1, 0] - v[0, 0], v[nx, 1] - v[0, 1]),
-            interpolation=interpolation,
-            size_scale=3.0,
-            name="warm-up",
-        )
-        for field in (p1, grid):
+        # eq11: isotropic, filled (cross field)
+        for kind in ("p1", "grid"):
+            field = _tiny_field(kind, metric, interpolation)
             pm = placement.trace(field)
             if pm.n_lines:
                 quality.pseudomesh_stats(pm, field)
@@ -187,3 +200,197 @@ def _stage_progress(progress, counter, start, stage, done, total):
         progress((done + within * _WEIGHTS[stage]) / total, name)
 
     return on_end
+
+
+# ----------------------------------------------------------------------------------------------
+# the first, compiling trace on two cores
+# ----------------------------------------------------------------------------------------------
+#: Set to "0" to compile in one process (the helper runs with it set: it never starts another).
+PARALLEL_ENV = "MPM_PARALLEL_COMPILE"
+_PARALLEL = {"tried": False}
+
+# The helper's bootstrap: import the engine under the package name the parent knows it by
+# (numba caches a kernel under its module's name) without running the parent packages'
+# __init__ (the Blender extension's imports bpy): empty stand-ins, the last one pointing to the
+# folder that holds the engine.
+_HELPER = r"""
+import importlib, sys, types
+package, folder, kind, interpolation = sys.argv[1:5]
+parts = package.split(".")
+if len(parts) == 1:
+    sys.path.insert(0, folder)
+for i in range(1, len(parts)):
+    name = ".".join(parts[:i])
+    if name not in sys.modules:
+        stub = types.ModuleType(name)
+        stub.__path__ = [folder] if i == len(parts) - 1 else []
+        sys.modules[name] = stub
+importlib.import_module(package + ".warmup")._helper_main(kind, interpolation)
+"""
+
+
+def field_kind(field):
+    """ "analytic", "p1" or "grid": the kind of :func:`_tiny_field` that compiles what ``field``
+    needs (a cross-field-filled field is traced as its source's kind)."""
+    from . import fields
+
+    if isinstance(field, fields.AnalyticField):
+        return "analytic"
+    return "grid" if isinstance(field, fields.GridField) else "p1"
+
+
+def compile_tracer_in_parallel(field):
+    """On an empty numba cache, compile the kernels a trace of ``field`` needs on two cores.
+
+    numba compiles in the calling thread, one kernel after the other: a first trace compiled
+    about 35 s on this project's 2-core VM, of which the tracer's kernel (``trace_lines``: the
+    integrator, the seeding, the proximity queries, the field) is about 20 s and the rest
+    (topology, probes, the crossing check, the field evaluation) about 15 s. So this starts a
+    helper process that compiles the rest into the cache (:func:`_compile_around_tracer`) while
+    this one compiles the tracer (:func:`_compile_tracer`), both on tiny fields of ``field``'s
+    kind; then it waits for the helper, and the trace loads the helper's kernels from the cache.
+
+    Runs once per process, and only when it can help: the cache is on and does not hold the
+    tracer yet, this process has not compiled it, the machine has two cores or more, the numba
+    version is the one ``engine._jit`` patches (inner functions stay out of the helper's cache
+    saves, so that the two processes never write the same cache file) and ``MPM_PARALLEL_COMPILE``
+    is not "0". The helper's failure is not an error: what it did not compile, the trace
+    compiles in line. Outputs are the same either way (only where the machine code comes from
+    differs). Returns whether the helper ran."""
+    if _PARALLEL["tried"]:
+        return False
+    _PARALLEL["tried"] = True
+    if not _parallel_worthwhile():
+        return False
+    kind = field_kind(field)
+    interpolation = getattr(field, "interpolation", "linear") or "linear"
+    helper = _start_helper(kind, interpolation if interpolation in ("linear", "log") else "linear")
+    if helper is None:
+        return False
+    try:
+        _compile_tracer(_tiny_field(kind, "eq13", interpolation))
+    finally:
+        try:
+            helper.wait(timeout=600)
+        except Exception:  # a hung helper: the trace compiles what it lacks itself
+            helper.kill()
+            helper.wait()
+    return helper.returncode == 0
+
+
+def _cpus():
+    try:
+        return len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        return os.cpu_count() or 1
+
+
+def _parallel_worthwhile():
+    from . import _jit, placement
+
+    if os.environ.get(PARALLEL_ENV, "1") == "0" or _cpus() < 2:
+        return False
+    if not _jit.lazy_cache_loads():  # another numba: inner functions are cached as numba does
+        return False
+    kernel = placement.trace_lines
+    cache = getattr(kernel, "_cache", None)
+    index = getattr(getattr(cache, "_cache_file", None), "_index_path", None)
+    if not index or kernel.overloads:
+        return False
+    return not os.path.exists(index)
+
+
+def _start_helper(kind, interpolation):
+    """The helper process (:data:`_HELPER`), or None if it cannot start."""
+    import subprocess
+    import sys
+
+    import numba
+
+    package = __name__.rpartition(".")[0]  # "engine", or "<extension package>.engine"
+    folder = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    env = dict(os.environ)
+    env[PARALLEL_ENV] = "0"
+    env["NUMBA_CACHE_DIR"] = str(numba.config.CACHE_DIR)
+    env["PYTHONPATH"] = os.pathsep.join(p for p in sys.path if isinstance(p, str) and p)
+    try:
+        return subprocess.Popen(
+            [sys.executable, "-c", _HELPER, package, folder, kind, interpolation],
+            env=env,
+            stdin=subprocess.DEVNULL,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+        )
+    except OSError:
+        return None
+
+
+def _helper_main(kind, interpolation):
+    """In the helper: compile everything a trace needs but the tracer's kernel, into the cache."""
+    _inner_functions_not_saved()
+    _compile_around_tracer(_tiny_field(kind, "eq13", interpolation))
+
+
+def _inner_functions_not_saved():
+    """The helper saves entry kernels only: the inner functions it compiles are the parent's
+    too (the field, the queries), and two processes saving one function's cache entries at once
+    could give two signatures the same data file."""
+    from numba.core import caching
+
+    original = caching.Cache.save_overload
+
+    def save_overload(self, sig, data):
+        if not getattr(getattr(data, "library", None), "_engine_inner", False):
+            original(self, sig, data)
+
+    caching.Cache.save_overload = save_overload
+
+
+def _compile_tracer(field):
+    """Compile ``placement.trace_lines`` (both modes: a separatrix row, then the heap) and the
+    seed push on ``field``, with the argument types :func:`engine.placement.trace` passes."""
+    from . import placement
+    from .params import resolve
+
+    sat = placement._Saturation(field, placement._param_vector(resolve("default")))
+    x0, y0, x1, y1 = (float(v) for v in field.bbox)
+    cx, cy = 0.5 * (x0 + x1), 0.5 * (y0 + y1)
+    sat.run_seed_lines(np.array([[cx, cy, 0.0, 1.0, 0.0]]), lambda *a: None)
+    sat.push(np.array([[cx + 0.1 * (x1 - x0), cy]]), np.array([1]), np.array([0.5]))
+    sat.run_heap(lambda *a: None)
+
+
+def _compile_around_tracer(field):
+    """Compile, on ``field``, what :func:`engine.placement.trace` calls besides the tracer's
+    kernel: the work estimate, the topology (separatrix seeds), the metric probes and a probe
+    round, the seed push, the assembly of the lines, the crossing check and the metric at the
+    points (the same calls with the same argument types)."""
+    import math
+
+    from . import placement
+    from .crossings import cut_family_crossings
+    from .params import resolve
+    from .stops import STOP_PROXIMITY
+
+    p = resolve("default")
+    placement.check_cells(field, None, p["max_step"])
+    placement._topology_seeds(field, p)
+    probes = placement.metric_probes(field.data, np.asarray(field.bbox, np.float64), p["probe_spacing"], p["seed"])
+    tensors = np.ascontiguousarray(probes[:, 3:6])
+    xy = np.ascontiguousarray(probes[:, :2])
+    sat = placement._Saturation(field, placement._param_vector(p))
+    state = np.zeros(len(xy), np.int8)
+    cos_par = math.cos(math.radians(p["parallel_angle"]))
+    placement.update_probes(
+        sat.stores[0], xy, tensors, 0, state, p["max_step"], cos_par, p["min_anisotropy"], p["probe_cover"]
+    )
+    sat.push(xy[:1], np.full(1, 0), np.full(1, 0.5))
+    points, offsets, family, stops, origin, arc = sat.to_pseudomesh()
+    # two crossing lines of one family (the crossing kernel runs only when there are lines)
+    x0, y0, x1, y1 = (float(v) for v in field.bbox)
+    points = np.array([[x0, y0], [x1, y1], [x0, y1], [x1, y0]], np.float64)
+    offsets = np.array([0, 2, 4], offsets.dtype)
+    family, origin = np.zeros(2, family.dtype), np.zeros(2, origin.dtype)
+    stops, arc = np.zeros((2, 2), stops.dtype), np.array([0.0, 1.0, 0.0, 1.0], arc.dtype)
+    cut = cut_family_crossings(points, offsets, family, stops, origin, arc, field.bbox, STOP_PROXIMITY)
+    field.metric(cut[0])
