@@ -221,7 +221,7 @@ def qt_query_ellipse(tree, px, py, m11, m12, m22, r, out):
     return _collect(tree, px - hx, py - hy, px + hx, py + hy, True, px, py, m11, m12, m22, r * r, out)
 
 
-@njit_inline
+@njit_borrowing
 def _collect(tree, x0, y0, x1, y1, in_ball, px, py, m11, m12, m22, r2, out):
     """The one quadtree traversal of the queries: ids of the items in [x0, x1] × [y0, y1] and,
     if ``in_ball``, within squared metric distance ``r2`` of p (metric M; nodes the ball misses
