@@ -307,6 +307,8 @@ def _start_helper(kind, interpolation):
 
     import numba
 
+    if not os.path.basename(sys.executable or "").lower().startswith("python"):
+        return None  # not a Python interpreter (an embedding program's own binary): no helper
     package = __name__.rpartition(".")[0]  # "engine", or "<extension package>.engine"
     folder = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
     env = dict(os.environ)
