@@ -30,7 +30,10 @@ another seed (``pm/pm``), and MMG's mesh against a second MMG mesh of the same m
 again on its own result, ``MMG/MMG``). Two equally good meshes of one metric do not agree
 everywhere on cells of a few unit cells (a cell's count moves by the lines its border cuts);
 these columns say how far below them the pseudo-mesh against MMG is, i.e. how much of the gap
-is the measure and how much a real difference.
+is the measure and how much a real difference. ``unit/MMG``: the agreement a perfect unit
+pseudo-mesh (density exactly 1.0 in every cell) would have with MMG, the bound that MMG's own
+departures from unit density put on the comparison (where MMG's density is below 1/1.3 or above
+1/0.7, no unit pseudo-mesh agrees with it).
 
 ``--maps DIR`` writes, per case, DIR/density_<case>.png: the pseudo-mesh's density, MMG's and
 their ratio on the map cells (log scale), each cell labelled with its metric area.
@@ -157,6 +160,7 @@ def run_case(path, options, tol, maps=None, name="case", seed=0):
         "pm": pmd.density_global,
         "mmg": mmd.density_global,
         "agree": density_agreement(pmd, mmd, tol),
+        "unit_mmg": density_agreement(unit_density(pmd), mmd, tol),
         "pm_unit": density_agreement(pmd, None, tol),
         "mmg_unit": density_agreement(mmd, None, tol),
         "pm_pm": density_agreement(pm_again, pmd, tol),
@@ -168,6 +172,11 @@ def run_case(path, options, tol, maps=None, name="case", seed=0):
         "t_trace": t_trace,
         "t_mmg": t_mmg,
     }
+
+
+def unit_density(dmap):
+    """``dmap`` with density exactly 1.0 in every measured cell: a perfect unit pseudo-mesh."""
+    return dmap._replace(density=np.where(np.isfinite(dmap.density), 1.0, np.nan))
 
 
 def write_map(path, name, pmd, mmd):
@@ -220,7 +229,7 @@ def main(argv=None):
     pct = f"±{100 * args.tol:.0f}%"
     print(
         f"{'case':8s} {'∫√detM':>8s} {'cells':>5s} {'lines':>6s} {'MMG vx':>7s} {'pm dens':>8s} {'MMG dens':>8s} "
-        f"{'agree ' + pct:>10s} {'pm/pm':>7s} {'MMG/MMG':>8s} {'pm~1 ' + pct:>10s} {'MMG~1 ' + pct:>10s} "
+        f"{'agree ' + pct:>10s} {'unit/MMG':>8s} {'pm/pm':>7s} {'MMG/MMG':>8s} {'pm~1 ' + pct:>10s} {'MMG~1 ' + pct:>10s} "
         f"{'pm band':>8s} {'MMG band':>8s} {'pm wall':>8s} {'MMG wall':>8s} {'trace s':>8s} {'MMG s':>6s}"
     )
     for name in names:
@@ -230,7 +239,7 @@ def main(argv=None):
         r = run_case(path, options, args.tol, maps=args.maps, name=name, seed=args.seed)
         print(
             f"{name:8s} {r['unit_cells']:8.0f} {r['cells']:5d} {r['lines']:6d} {r['mmg_vertices']:7d} {r['pm']:8.3f} "
-            f"{r['mmg']:8.3f} {100 * r['agree']:9.1f}% {100 * r['pm_pm']:6.1f}% {100 * r['mmg_mmg']:7.1f}% "
+            f"{r['mmg']:8.3f} {100 * r['agree']:9.1f}% {100 * r['unit_mmg']:7.1f}% {100 * r['pm_pm']:6.1f}% {100 * r['mmg_mmg']:7.1f}% "
             f"{100 * r['pm_unit']:9.1f}% {100 * r['mmg_unit']:9.1f}% "
             f"{100 * r['pm_band']:7.1f}% {100 * r['mmg_band']:7.1f}% {100 * r['pm_band_wall']:7.1f}% "
             f"{100 * r['mmg_band_wall']:7.1f}% {r['t_trace']:8.1f} {r['t_mmg']:6.1f}",
