@@ -237,6 +237,23 @@ def _inner_code_on_demand():
     codegen.JITCPUCodegen.set_env = set_env
 
 
+def save_entry_kernels_only():
+    """From now on this process saves to the cache only kernels Python calls, never the inner
+    functions of :func:`_inner_code_on_demand` (engine.warmup's compile helper)."""
+    from numba.core import caching
+
+    original = caching.Cache.save_overload
+    if getattr(original, "engine_entries_only", False):
+        return
+
+    def save_overload(self, sig, data):
+        if not getattr(getattr(data, "library", None), "_engine_inner", False):
+            original(self, sig, data)
+
+    save_overload.engine_entries_only = True
+    caching.Cache.save_overload = save_overload
+
+
 def _is_inner(library, fndesc):
     """Whether ``library`` holds a function compiled without a CPython wrapper: flagged when it
     was compiled or loaded, or (being compiled, not finalized) has no wrapper function."""

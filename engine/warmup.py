@@ -262,9 +262,13 @@ def compile_tracer_in_parallel(field):
     _PARALLEL["tried"] = True
     if not _parallel_worthwhile():
         return False
+    from .fields import INTERPOLATIONS
+
     kind = field_kind(field)
-    interpolation = getattr(field, "interpolation", "linear") or "linear"
-    helper = _start_helper(kind, interpolation if interpolation in ("linear", "log") else "linear")
+    interpolation = getattr(field, "interpolation", None)  # analytic fields have none
+    if interpolation not in INTERPOLATIONS:
+        interpolation = "linear"
+    helper = _start_helper(kind, interpolation)
     if helper is None:
         return False
     try:
@@ -328,24 +332,14 @@ def _start_helper(kind, interpolation):
 
 
 def _helper_main(kind, interpolation):
-    """In the helper: compile everything a trace needs but the tracer's kernel, into the cache."""
-    _inner_functions_not_saved()
+    """In the helper: compile everything a trace needs but the tracer's kernel, into the cache.
+    It saves entry kernels only (:func:`engine._jit.save_entry_kernels_only`): the inner
+    functions it compiles are the parent's too (the field, the queries), and two processes
+    saving one function's cache entries at once could give two signatures the same data file."""
+    from ._jit import save_entry_kernels_only
+
+    save_entry_kernels_only()
     _compile_around_tracer(_tiny_field(kind, "eq13", interpolation))
-
-
-def _inner_functions_not_saved():
-    """The helper saves entry kernels only: the inner functions it compiles are the parent's
-    too (the field, the queries), and two processes saving one function's cache entries at once
-    could give two signatures the same data file."""
-    from numba.core import caching
-
-    original = caching.Cache.save_overload
-
-    def save_overload(self, sig, data):
-        if not getattr(getattr(data, "library", None), "_engine_inner", False):
-            original(self, sig, data)
-
-    caching.Cache.save_overload = save_overload
 
 
 def _compile_tracer(field):
