@@ -642,7 +642,9 @@ def test_ctrl_c_is_a_clean_interrupted_exit_130(tmp_path, delay):
     """SIGINT while numba imports (first second) or while tracing: no traceback, nothing written."""
     out = tmp_path / "x.npz"
     p = subprocess.Popen(
-        [sys.executable, "-m", "engine", "trace", "eq12", "--size-scale", "0.3", "-o", str(out)],
+        # size scale 0.2: a 3.4-s run here (0.3 ended in 2.2 s, before the 1.5-s signal, once the
+        # first run compiled faster): the signal always lands in it
+        [sys.executable, "-m", "engine", "trace", "eq12", "--size-scale", "0.2", "-o", str(out)],
         cwd=tmp_path,
         env=_env(),
         stdout=subprocess.PIPE,
@@ -652,8 +654,7 @@ def test_ctrl_c_is_a_clean_interrupted_exit_130(tmp_path, delay):
     time.sleep(delay)
     p.send_signal(signal.SIGINT)
     stdout, stderr = p.communicate(timeout=60)
-    if p.returncode == 0:
-        pytest.skip("the run finished before the signal")
+    assert p.returncode != 0, "the run finished before the signal: make it longer"
     assert p.returncode == 130, stderr
     assert "Traceback" not in stderr, stderr
     assert stderr.rstrip().endswith("interrupted"), stderr
