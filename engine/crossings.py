@@ -128,17 +128,28 @@ def _segment_boxes(segs):
     box = np.empty((len(segs.start), 4))
     np.minimum(a, b, out=box[:, :2])
     np.maximum(a, b, out=box[:, 2:])
-    box[~(a != b).any(axis=1)] = (np.inf, np.inf, -np.inf, -np.inf)
+    box[(a[:, 0] == b[:, 0]) & (a[:, 1] == b[:, 1])] = (np.inf, np.inf, -np.inf, -np.inf)
     return box
 
 
-def _family_segments(segs, box, family):
-    """:class:`FamilySegments` of one family (0 major, 1 minor)."""
+def _points_bbox(points):
+    """(xmin, ymin, xmax, ymax) of (P, 2) points, (0, 0, 1, 1) when there are none (column by
+    column: numpy reduces a contiguous column 20 × faster than axis 0 of the pairs)."""
+    if not len(points):
+        return (0.0, 0.0, 1.0, 1.0)
+    x, y = points[:, 0], points[:, 1]
+    return (x.min(), y.min(), x.max(), y.max())
+
+
+def _family_segments(segs, box, family, bbox=None):
+    """:class:`FamilySegments` of one family (0 major, 1 minor); ``bbox``: the points' own
+    (:func:`_points_bbox`, computed when not given), the root of the tree."""
     sel = np.flatnonzero((segs.family == family) & (box[:, 0] <= box[:, 2]))
     mid = 0.5 * (box[sel, :2] + box[sel, 2:])
-    lo = segs.points.min(axis=0) if len(segs.points) else np.zeros(2)
-    hi = segs.points.max(axis=0) if len(segs.points) else np.ones(2)
-    index = SpatialIndex((lo[0], lo[1], hi[0], hi[1]), item_capacity=len(sel) + 1)
+    if bbox is None:
+        bbox = _points_bbox(segs.points)
+    # as many free nodes as items: SpatialIndex.insert reserves that many, and grows otherwise
+    index = SpatialIndex(bbox, item_capacity=len(sel) + 1, node_capacity=len(sel) + 1)
     index.insert(mid)  # item ids 0, 1, ... in the order of ``sel``
     return FamilySegments(index.tree, node_extents(index.tree, np.ascontiguousarray(box[sel])), sel)
 
@@ -220,7 +231,8 @@ def family_crossings(pm, segs=None, tol=TOUCH_TOL):
         z = np.zeros(0, np.int64)
         return FamilyCrossings(np.zeros((0, 2)), z, z, np.zeros(0, np.bool_))
     box = _segment_boxes(segs)
-    found = [_family_crossings_kernel(_family_segments(segs, box, f), box, segs, float(tol)) for f in (0, 1)]
+    bbox = _points_bbox(segs.points)
+    found = [_family_crossings_kernel(_family_segments(segs, box, f, bbox), box, segs, float(tol)) for f in (0, 1)]
     xy = np.concatenate([f[0] for f in found])
     a = np.concatenate([f[1] for f in found])
     b = np.concatenate([f[2] for f in found])

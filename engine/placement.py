@@ -811,20 +811,19 @@ class _Saturation:
         sizes = 1 + n_first[:L] + n_second[:L]
         offsets = np.zeros(L + 1, np.int64)
         np.cumsum(sizes, out=offsets[1:])
-        order = np.empty(int(offsets[-1]), np.int64)
-        for i in range(L):
-            a0, n1, b0, n2 = int(first[i]), int(n_first[i]), int(second[i]), int(n_second[i])
-            o = int(offsets[i])
-            order[o : o + n2] = np.arange(b0 + n2 - 1, b0 - 1, -1)
-            order[o + n2 : o + n2 + 1 + n1] = np.arange(a0, a0 + n1 + 1)
-        fam_of_point = np.repeat(fam[:L], sizes)
+        # item of each output point: line i's k-th point is item second + n_second − 1 − k of
+        # its second half (k < n_second), then item first + (k − n_second) (its seed, first half)
+        line_of_point = np.repeat(np.arange(L), sizes)
+        k = np.arange(int(offsets[-1]), dtype=np.int64) - offsets[:-1][line_of_point]
+        n2 = n_second[:L][line_of_point]
+        order = np.where(k < n2, second[:L][line_of_point] + n2 - 1 - k, first[:L][line_of_point] + (k - n2))
+        fam_of_point = fam[:L][line_of_point]
         points = np.empty((len(order), 2))
         arc = np.empty(len(order))
         for f in (0, 1):
             sel = fam_of_point == f
             points[sel] = self.stores[f].tree.item_xy[order[sel]]
             arc[sel] = self.stores[f].item_arc[order[sel]]
-        line_of_point = np.repeat(np.arange(L), sizes)
         if L:
             arc -= arc[offsets[:-1]][line_of_point]
         return points, offsets, fam[:L].astype(np.int8), stops[:L].astype(np.int8), orig[:L].astype(np.int8), arc
