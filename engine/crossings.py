@@ -141,13 +141,11 @@ def _points_bbox(points):
     return (x.min(), y.min(), x.max(), y.max())
 
 
-def _family_segments(segs, box, family, bbox=None):
+def _family_segments(segs, box, family, bbox):
     """:class:`FamilySegments` of one family (0 major, 1 minor); ``bbox``: the points' own
-    (:func:`_points_bbox`, computed when not given), the root of the tree."""
+    (:func:`_points_bbox`), the root of the tree."""
     sel = np.flatnonzero((segs.family == family) & (box[:, 0] <= box[:, 2]))
     mid = 0.5 * (box[sel, :2] + box[sel, 2:])
-    if bbox is None:
-        bbox = _points_bbox(segs.points)
     # as many free nodes as items: SpatialIndex.insert reserves that many, and grows otherwise
     index = SpatialIndex(bbox, item_capacity=len(sel) + 1, node_capacity=len(sel) + 1)
     index.insert(mid)  # item ids 0, 1, ... in the order of ``sel``
