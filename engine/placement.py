@@ -626,17 +626,23 @@ PROBE_UNKNOWN, PROBE_COVERED, PROBE_SKIP, PROBE_PUSHED = 0, 1, 2, 3
 
 
 @njit
-def update_probes(store, probes, tensors, family, state, max_step, cos_par, min_aniso, cover):
-    """Classify probes still PROBE_UNKNOWN: COVERED if a line of ``family`` is within ``cover``
-    metric units (``probe_cover``), SKIP where the field is isotropic (anisotropy < min_aniso) or the probe is
-    outside (a NaN tensor); the others stay UNKNOWN (= far from every line: they become seeds).
-    Coverage only grows, so covered probes are never looked at again. ``tensors`` (n, 3) is
-    the metric at the probes, evaluated once per trace (a probe round locates no point)."""
+def update_probes(store, probes, tensors, family, state, max_step, cos_par, min_aniso, cover, max_far):
+    """Classify probes still PROBE_UNKNOWN, in order: COVERED if a line of ``family`` is within
+    ``cover`` metric units (``probe_cover``), SKIP where the field is isotropic (anisotropy <
+    min_aniso) or the probe is outside (a NaN tensor); the others stay UNKNOWN (= far from every
+    line: they become seeds). Stops once ``max_far`` probes were found far (the first round
+    pushes only the first one: the probes after it are classified by the next round, against
+    more lines, with the same outcome, since coverage only grows). Covered probes are never
+    looked at again. ``tensors`` (n, 3) is the metric at the probes, evaluated once per trace (a
+    probe round locates no point). Returns how many far probes were found."""
     store = borrowed(store)  # see engine._jit.borrowed
     buf = np.empty(256, np.int64)
+    far = 0
     for k in range(probes.shape[0]):
         if state[k] != PROBE_UNKNOWN:
             continue
+        if far >= max_far:
+            break
         x, y = probes[k, 0], probes[k, 1]
         m11, m12, m22 = tensors[k, 0], tensors[k, 1], tensors[k, 2]
         if not (m11 == m11):
@@ -649,6 +655,9 @@ def update_probes(store, probes, tensors, family, state, max_step, cos_par, min_
         r, buf = ig.any_line_within(store, family, x, y, dx, dy, m11, m12, m22, cover, max_step, cos_par, buf)
         if r == 1:
             state[k] = PROBE_COVERED
+        else:
+            far += 1
+    return far
 
 
 @njit
@@ -977,13 +986,15 @@ def trace(field, progress=None, cancel=None, seed_lines=None, preset="default", 
                 cos_par,
                 p["min_anisotropy"],
                 p["probe_cover"],
+                1 if rnd == 0 else len(probes),
             )
             far = state[fam] == PROBE_UNKNOWN
             if rnd == 0:
                 # start from one probe per family (the seed's permutation chooses it): pushed
                 # all at once, the probes that the lines grown from it cover would each be
                 # popped and rejected (31k of the peer problem's 35k pops after its 16
-                # separatrices, which seed no neighbours)
+                # separatrices, which seed no neighbours); the probes after it are classified by
+                # the next round
                 far &= np.cumsum(far) <= 1
             idx = np.flatnonzero(far)
             if len(idx):

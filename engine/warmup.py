@@ -378,7 +378,7 @@ def _compile_around_tracer(field):
     state = np.zeros(len(xy), np.int8)
     cos_par = math.cos(math.radians(p["parallel_angle"]))
     placement.update_probes(
-        sat.stores[0], xy, tensors, 0, state, p["max_step"], cos_par, p["min_anisotropy"], p["probe_cover"]
+        sat.stores[0], xy, tensors, 0, state, p["max_step"], cos_par, p["min_anisotropy"], p["probe_cover"], len(xy)
     )
     sat.push(xy[:1], np.full(1, 0), np.full(1, 0.5))
     points, offsets, family, stops, origin, arc = sat.to_pseudomesh()
