@@ -440,3 +440,30 @@ def test_close_wedge_trisector_pair_is_seeded_only_with_the_papers_rule():
     assert trace(field, preset="paper").params["cancel_distance"] == 0.0
     with pytest.raises(ParameterError, match="cancel_distance"):
         resolve_params(cancel_distance=-1.0)
+
+
+def test_a_probe_round_can_stop_at_its_first_far_probe():
+    """update_probes(max_far=1), the first probe round: probes are classified in order until
+    the first far one; those after it stay unclassified, and a full round classifies them as a
+    full round from the start would (coverage only grows)."""
+    from engine.placement import PROBE_COVERED, PROBE_UNKNOWN, _param_vector, _Saturation, metric_probes, update_probes
+
+    f = AnalyticField("eq13")
+    p = resolve_params("default")
+    pm = trace(f, max_probe_rounds=1)  # some lines, so that some probes are covered and some not
+    probes = metric_probes(f.data, np.asarray(f.bbox, np.float64), p["probe_spacing"], 1)
+    xy, tensors = np.ascontiguousarray(probes[:, :2]), np.ascontiguousarray(probes[:, 3:6])
+    sat = _Saturation(f, _param_vector(p))
+    sat.push(xy[:1], np.zeros(1, np.int64), np.full(1, 0.5))
+    sat.run_heap(lambda: None)
+    assert 0 < sat.n_lines < pm.n_lines
+    args = (p["max_step"], math.cos(math.radians(p["parallel_angle"])), p["min_anisotropy"], p["probe_cover"])
+    full = np.zeros(len(xy), np.int8)
+    n_far = update_probes(sat.stores[0], xy, tensors, 0, full, *args, len(xy))
+    assert 1 < n_far < len(xy) and (full == PROBE_COVERED).any()
+    first = np.zeros(len(xy), np.int8)
+    assert update_probes(sat.stores[0], xy, tensors, 0, first, *args, 1) == 1
+    k = int(np.flatnonzero(full == PROBE_UNKNOWN)[0])  # the first far probe
+    assert (first[: k + 1] == full[: k + 1]).all() and (first[k + 1 :] == PROBE_UNKNOWN).all()
+    assert update_probes(sat.stores[0], xy, tensors, 0, first, *args, len(xy)) == n_far  # the first one again
+    assert (first == full).all()
