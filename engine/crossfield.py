@@ -48,8 +48,8 @@ import time
 import numpy as np
 
 from ._jit import njit, njit_borrowing
+from .eigen import angle_of, major_angle
 from .eigen import anisotropy as tensor_anisotropy
-from .eigen import major_angle
 from .io import grid_triangles
 from .node_heap import TIES_ANY, heap_pop, heap_push
 from .walls import boundary_edges
@@ -401,7 +401,7 @@ class CrossField:
         bu = np.zeros((n, 2))
         if len(be):
             d = self.vertices[be[:, 1]] - self.vertices[be[:, 0]]
-            beta = np.arctan2(d[:, 1], d[:, 0])
+            beta = angle_of(d[:, 0], d[:, 1])
             for col in (0, 1):
                 np.add.at(bu, (be[:, col], 0), np.cos(4 * beta))
                 np.add.at(bu, (be[:, col], 1), np.sin(4 * beta))
@@ -431,7 +431,7 @@ class CrossField:
             it, self.residual = cg_solve(indptr, indices, data, wr, r2, x, tol, max_iter)
             self.iterations += it
         self.u = x
-        self.theta = 0.25 * np.arctan2(x[:, 1], x[:, 0])
+        self.theta = 0.25 * angle_of(x[:, 0], x[:, 1])
         c = np.column_stack([np.cos(2 * self.theta), np.sin(2 * self.theta)])
         fixed = alpha >= 0.5 * alpha1
         agree = c[:, 0] * np.cos(2 * phi) + c[:, 1] * np.sin(2 * phi)
@@ -443,7 +443,7 @@ class CrossField:
     def singularities(self):
         """(points (S, 2), valence (S,) int8: 3 for index +1/4, 5 for −1/4) at the zero of the
         linearly interpolated u in each triangle where arg u winds (triangle centroid if none)."""
-        ang = np.arctan2(self.u[:, 1], self.u[:, 0])
+        ang = angle_of(self.u[:, 0], self.u[:, 1])
         t = self.triangles
         wind = np.zeros(len(t))
         for k in range(3):
@@ -581,7 +581,7 @@ def singularity_seeds(filled, points, valence, samples=96):
     for (x, y), r, ring_m, ring_u in zip(points, rho, mm, uu):
         ok = np.isfinite(ring_m).all(axis=1) & np.isfinite(ring_u).all(axis=1)
         th = major_angle(ring_m)
-        four = np.arctan2(ring_u[:, 1], ring_u[:, 0]) - 4 * psi  # 4(θ − ψ)
+        four = angle_of(ring_u[:, 0], ring_u[:, 1]) - 4 * psi  # 4(θ − ψ)
         f, g = np.sin(four), np.cos(four)
         cross = ok & ok[nxt] & (np.sign(f) != np.sign(f[nxt])) & (g > 0) & (g[nxt] > 0)
         for k in np.flatnonzero(cross):

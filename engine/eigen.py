@@ -52,28 +52,64 @@ def metric_norm(m11, m12, m22, dx, dy):
     return np.sqrt(q) if q > 0 else 0.0
 
 
+def deviator_norm(a, b):
+    """r = √(a² + b²) elementwise, as the kernels' :func:`deviator` computes it: with correctly
+    rounded operations only, so the same in every numpy loop (numpy's own hypot differs from
+    libm's in the last bit on some inputs)."""
+    a = np.asarray(a, dtype=np.float64)
+    b = np.asarray(b, dtype=np.float64)
+    return np.sqrt(a * a + b * b)
+
+
+def angle_of(x, y):
+    """atan2(y, x) elementwise (radians), the same whatever the arrays' memory layout.
+
+    numpy's float64 arctan2 has a SIMD loop and a scalar (libm) loop that differ in the last
+    bit, and which one a strided input (a column of an (n, 3) array) gets depends on the state
+    of the process: the same metric came out 1 ulp apart in a process that had just compiled
+    the engine's kernels and in one that loaded them from the cache, and so did every line
+    traced from it. Contiguous inputs always take the same loop."""
+    return np.arctan2(np.ascontiguousarray(y, dtype=np.float64), np.ascontiguousarray(x, dtype=np.float64))
+
+
 def major_angle(tensors):
     """φ = ½ atan2(b, a) (radians, in (−π/2, π/2]) of rows (m11, m12, m22): the major
     eigenvector is (cos φ, sin φ). Rows need not be positive-definite."""
     t = np.asarray(tensors, dtype=np.float64).reshape(-1, 3)
-    return 0.5 * np.arctan2(t[:, 1], 0.5 * (t[:, 0] - t[:, 2]))
+    return 0.5 * angle_of(0.5 * (t[:, 0] - t[:, 2]), t[:, 1])
 
 
 def eigen_decompose(tensors):
     """Vectorised version for arrays: returns (lam1, lam2, e1 (n, 2)) for rows (m11, m12, m22)
-    (λ1 ≥ λ2; rows need not be positive-definite)."""
+    (λ1 ≥ λ2; rows need not be positive-definite).
+
+    e1 = (cos φ, sin φ), φ = ½ atan2(b, a), by the half-angle formulas (cos 2φ = a/r,
+    sin 2φ = b/r), with square roots only: each branch is free of cancellation, and a square
+    root is correctly rounded in every numpy loop, so the result does not depend on the
+    arrays' memory layout as numpy's trigonometric loops do (:func:`angle_of`). e1 = (1, 0)
+    for an isotropic row (r = 0)."""
     t = np.asarray(tensors, dtype=np.float64).reshape(-1, 3)
     tr = 0.5 * (t[:, 0] + t[:, 2])
-    r = np.hypot(0.5 * (t[:, 0] - t[:, 2]), t[:, 1])
-    phi = major_angle(t)
-    return tr + r, tr - r, np.stack([np.cos(phi), np.sin(phi)], axis=1)
+    a = 0.5 * (t[:, 0] - t[:, 2])
+    b = t[:, 1]
+    r = deviator_norm(a, b)
+    iso = ~(r > 0.0)
+    rs = np.where(iso, 1.0, r)
+    right = a >= 0.0  # φ in [−π/4, π/4]: cos φ ≥ 1/√2
+    with np.errstate(divide="ignore", invalid="ignore"):
+        big = np.sqrt((rs + np.abs(a)) / (2.0 * rs))  # |cos φ| (right) or |sin φ| (left)
+        small = np.abs(b) / np.sqrt(2.0 * rs * (rs + np.abs(a)))  # the other one, ≥ 0
+    c = np.where(right, big, small)
+    s = np.copysign(np.where(right, small, big), b)
+    c[iso], s[iso] = 1.0, 0.0
+    return tr + r, tr - r, np.stack([c, s], axis=1)
 
 
 def anisotropy(tensors):
     """(λ1 − λ2)/(λ1 + λ2) for rows (m11, m12, m22)."""
     t = np.asarray(tensors, dtype=np.float64).reshape(-1, 3)
     tr = 0.5 * (t[:, 0] + t[:, 2])
-    return np.hypot(0.5 * (t[:, 0] - t[:, 2]), t[:, 1]) / tr
+    return deviator_norm(0.5 * (t[:, 0] - t[:, 2]), t[:, 1]) / tr
 
 
 def sizes(tensors):

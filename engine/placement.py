@@ -35,7 +35,7 @@ import numpy as np
 from . import integrate as ig
 from . import node_heap
 from ._jit import borrowed, njit, njit_borrowing, njit_inline, njit_inner
-from .eigen import deviator, metric_norm
+from .eigen import deviator, deviator_norm, metric_norm
 from .errors import Cancelled, ParameterError
 from .fields import metric_at_cold
 from .integrate import (
@@ -1021,7 +1021,7 @@ def trace(field, progress=None, cancel=None, seed_lines=None, preset="default", 
     timings["crossings_cut"] = n_cut
     m = source.metric(points) if len(points) else np.zeros((0, 3))
     tr = 0.5 * (m[:, 0] + m[:, 2])
-    rr = np.hypot(0.5 * (m[:, 0] - m[:, 2]), m[:, 1])
+    rr = deviator_norm(0.5 * (m[:, 0] - m[:, 2]), m[:, 1])
     with np.errstate(divide="ignore", invalid="ignore"):
         aniso = rr / tr
         sizes = np.stack([1.0 / np.sqrt(tr + rr), 1.0 / np.sqrt(tr - rr)], axis=1) if len(points) else np.zeros((0, 2))

@@ -467,3 +467,37 @@ def test_a_probe_round_can_stop_at_its_first_far_probe():
     assert (first[: k + 1] == full[: k + 1]).all() and (first[k + 1 :] == PROBE_UNKNOWN).all()
     assert update_probes(sat.stores[0], xy, tensors, 0, first, *args, len(xy)) == n_far  # the first one again
     assert (first == full).all()
+
+
+def test_eigenvectors_do_not_depend_on_numpy_loops_or_memory_layout():
+    """eigen_decompose uses square roots only: each e1 is the correctly rounded scalar formula,
+    bit for bit, whatever the rows' layout (numpy's SIMD arctan2/cos/sin differ from libm in
+    the last bit and were chosen by the process's state: the same metric came out 1 ulp apart
+    in a cold and a warm process, and so did the whole pseudo-mesh)."""
+    rng = np.random.default_rng(5)
+    t = rng.normal(size=(4000, 3)) * 10.0 ** rng.uniform(-3, 3, size=(4000, 1))
+    t[:5, 1] = 0.0
+    t[5:10, 1] = -0.0
+    t[10:15, 2] = t[10:15, 0]  # a = 0
+    t[15] = (2.0, 0.0, 2.0)  # isotropic
+    l1, l2, e = eigen_decompose(t)
+
+    def scalar(m11, m12, m22):
+        a, b = 0.5 * (m11 - m22), m12
+        r = math.sqrt(a * a + b * b)
+        if not r > 0.0:
+            return 1.0, 0.0
+        big = math.sqrt((r + abs(a)) / (2.0 * r))
+        small = abs(b) / math.sqrt(2.0 * r * (r + abs(a)))
+        c, s = (big, small) if a >= 0.0 else (small, big)
+        return c, math.copysign(s, b)
+
+    assert np.array_equal(e, np.array([scalar(*row) for row in t]))
+    phi = 0.5 * np.arctan2(t[:, 1], 0.5 * (t[:, 0] - t[:, 2]))
+    assert np.abs(e - np.stack([np.cos(phi), np.sin(phi)], axis=1)).max() < 1e-15
+    for layout in (np.asfortranarray(t), np.repeat(t, 2, axis=0)[::2], np.c_[t, t][:, 3:]):
+        assert all(np.array_equal(x, y) for x, y in zip(eigen_decompose(layout), (l1, l2, e)))
+    assert tuple(e[15]) == (1.0, 0.0)
+    a = 0.5 * (t[:10, 0] - t[:10, 2])  # b = ±0: φ = ±0 (a > 0) or ±π/2 (a < 0), as atan2
+    assert np.array_equal(np.abs(e[:10]), np.where((a > 0)[:, None], [1.0, 0.0], [0.0, 1.0]))
+    assert np.array_equal(np.signbit(e[:10, 1]), np.signbit(t[:10, 1]))

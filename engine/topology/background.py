@@ -5,6 +5,7 @@ Part of :mod:`engine.topology` (see its docstring for the conventions and the pr
 import numpy as np
 
 from .._jit import njit, searchsorted_left
+from ..eigen import deviator_norm
 from ..errors import ParameterError
 from ..fields import INTERP_LOG, GridField, P1Field
 from ..io import grid_triangles
@@ -69,7 +70,7 @@ def _twice_areas(nodes, tris, out):
 
 def _anisotropy_rows(m):
     t = 0.5 * (m[:, 0] + m[:, 2])
-    r = np.hypot(0.5 * (m[:, 0] - m[:, 2]), m[:, 1])
+    r = deviator_norm(0.5 * (m[:, 0] - m[:, 2]), m[:, 1])
     with np.errstate(invalid="ignore", divide="ignore"):
         return np.where(t > 0, r / t, 0.0)
 
