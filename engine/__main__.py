@@ -5,8 +5,9 @@ import os
 import sys
 
 try:
-    from .cli import main
+    from .cli import main, watch_interrupts  # engine.cli imports neither numpy nor numba
 
+    watch_interrupts()
     code = main()
 except KeyboardInterrupt:  # Ctrl-C while the engine (numba, numpy) is still importing
     from .cli import interrupted

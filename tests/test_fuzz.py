@@ -593,6 +593,24 @@ def test_ctrl_c_wrapped_by_the_code_it_landed_in_exits_130(tmp_path, raising):
     assert p.stderr.rstrip().endswith("interrupted") and "Traceback" not in p.stderr, p.stderr
 
 
+def test_ctrl_c_that_numpy_prints_and_replaces_by_a_bare_import_error_exits_130(tmp_path):
+    """The timed Ctrl-C test met this in a fresh-clone CI run (delay 0.3 s): the interrupt
+    landed in numpy's C ``import_array`` while numba imported ``_helperlib``, which printed it
+    through ``sys.excepthook`` (a "Traceback ... KeyboardInterrupt" on stderr) and raised an
+    ImportError chained to nothing, so the CLI printed that too and exited 1. Made
+    deterministic: a sitecustomize makes the trace command do what import_array does."""
+    p = _trace_with_sitecustomize(
+        tmp_path,
+        "import sys\nimport engine.cli.trace as t\n\n\ndef run(args):\n"
+        "    try:\n        raise KeyboardInterrupt\n    except KeyboardInterrupt:\n"
+        "        sys.excepthook(*sys.exc_info())  # PyErr_Print\n"
+        "    raise ImportError('numpy._core.multiarray failed to import')\n\n\nt.run = run\n",
+    )
+    assert p.returncode == 130, (p.returncode, p.stderr)
+    assert p.stderr.rstrip().endswith("interrupted") and "Traceback" not in p.stderr, p.stderr
+    assert not (tmp_path / "x.npz").exists()
+
+
 def test_the_quick_exit_still_runs_atexit_handlers_and_flushes_output(tmp_path):
     """``python -m engine`` ends with ``os._exit`` (no interpreter teardown, engine/__main__.py):
     what a normal exit does that matters must still happen: an exit handler registered during

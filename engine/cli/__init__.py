@@ -81,13 +81,45 @@ def interrupted():
     return 130
 
 
+_INTERRUPTS = []  # the Ctrl-Cs this process received, once :func:`watch_interrupts` is on
+
+
+def watch_interrupts():
+    """For the process's own entry points (``python -m engine``, the console script): remember
+    every Ctrl-C, so that an error it causes counts as the interrupt even where the code it lands
+    in loses it. numpy's C ``import_array`` (numba's ``_helperlib`` while numba imports) prints
+    the KeyboardInterrupt with ``sys.excepthook`` and raises a bare ImportError ("numpy._core.
+    multiarray failed to import"), chained to nothing: the hook here records the interrupt
+    instead of printing its traceback, and :func:`caused_by_interrupt` sees it."""
+    import signal
+
+    def on_sigint(signum, frame):
+        _INTERRUPTS.append(signum)
+        raise KeyboardInterrupt
+
+    def excepthook(kind, value, tb, original=sys.excepthook):
+        if isinstance(kind, type) and issubclass(kind, KeyboardInterrupt):
+            _INTERRUPTS.append(value)
+            return
+        original(kind, value, tb)
+
+    try:
+        signal.signal(signal.SIGINT, on_sigint)
+    except ValueError:  # not the main thread: Python delivers signals to the main one only
+        pass
+    sys.excepthook = excepthook
+
+
 def caused_by_interrupt(exc):
-    """Whether a Ctrl-C is behind ``exc``: a KeyboardInterrupt somewhere in its chain of causes
-    and contexts. Code the interrupt lands in may wrap it: CPython turns it into a RuntimeError
-    inside a class body's ``__set_name__`` (numpy importing ``platform``), into an ImportError
-    while an extension module initialises (numba's ``_helperlib``), and numba into a
-    SystemError when it lands while a kernel's wrapper boxes the arrays it returns (the
-    wrapper calls back into Python for numpy's ndarray type)."""
+    """Whether a Ctrl-C is behind ``exc``: one was received (:func:`watch_interrupts`), or a
+    KeyboardInterrupt is somewhere in its chain of causes and contexts. Code the interrupt
+    lands in may wrap it: CPython turns it into a RuntimeError inside a class body's
+    ``__set_name__`` (numpy importing ``platform``), into an ImportError while an extension
+    module initialises (numba's ``_helperlib``), and numba into a SystemError when it lands
+    while a kernel's wrapper boxes the arrays it returns (the wrapper calls back into Python for
+    numpy's ndarray type)."""
+    if _INTERRUPTS:
+        return True
     seen = set()
     while exc is not None and id(exc) not in seen:
         if isinstance(exc, KeyboardInterrupt):
@@ -121,6 +153,7 @@ def quick_exit(code):
 def console_main():
     """The ``metric-pseudomesh`` console script (pyproject.toml): :func:`main`, then
     :func:`quick_exit`, as ``python -m engine``."""
+    watch_interrupts()
     quick_exit(main())
 
 
