@@ -68,7 +68,8 @@ def angle_of(x, y):
     bit, and which one a strided input (a column of an (n, 3) array) gets depends on the state
     of the process: the same metric came out 1 ulp apart in a process that had just compiled
     the engine's kernels and in one that loaded them from the cache, and so did every line
-    traced from it. Contiguous inputs always take the same loop."""
+    traced from it. Contiguous inputs took the same loop in every run measured (every
+    alignment, before and after numba's import; tests/test_same_output_every_process.py)."""
     return np.arctan2(np.ascontiguousarray(y, dtype=np.float64), np.ascontiguousarray(x, dtype=np.float64))
 
 

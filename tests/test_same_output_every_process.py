@@ -28,7 +28,7 @@ def _trace(out, cache):
     )
     assert res.returncode == 0, res.stderr[-3000:]
     with np.load(out) as z:
-        return {k: z[k] for k in ("points", "offsets", "family", "stop_reason", "sizes")}
+        return {k: z[k] for k in z.files if k != "meta"}  # meta: the timings
 
 
 def test_a_compiling_run_and_a_cached_run_trace_the_same_lines(tmp_path):
@@ -37,5 +37,6 @@ def test_a_compiling_run_and_a_cached_run_trace_the_same_lines(tmp_path):
     cold = _trace(tmp_path / "cold.npz", tmp_path / "cache")  # an empty cache: compiles
     warm = _trace(tmp_path / "warm.npz", tmp_path / "cache")  # loads what the first one cached
     assert len(cold["offsets"]) == len(warm["offsets"]) and len(cold["offsets"]) > 600
+    assert sorted(cold) == sorted(warm) and "degenerate_points" in cold  # the topology's arrays too
     for name in cold:
         np.testing.assert_array_equal(cold[name], warm[name], err_msg=name)
