@@ -5,7 +5,7 @@ Part of :mod:`engine.topology` (see its docstring for the conventions and the pr
 import numpy as np
 
 from .._jit import njit, searchsorted_left
-from ..eigen import deviator_norm
+from ..eigen import anisotropy as tensor_anisotropy
 from ..errors import ParameterError
 from ..fields import INTERP_LOG, GridField, P1Field
 from ..io import grid_triangles
@@ -69,10 +69,9 @@ def _twice_areas(nodes, tris, out):
 
 
 def _anisotropy_rows(m):
-    t = 0.5 * (m[:, 0] + m[:, 2])
-    r = deviator_norm(0.5 * (m[:, 0] - m[:, 2]), m[:, 1])
+    """engine.eigen.anisotropy of rows (m11, m12, m22), 0 where the trace is not positive."""
     with np.errstate(invalid="ignore", divide="ignore"):
-        return np.where(t > 0, r / t, 0.0)
+        return np.where(0.5 * (m[:, 0] + m[:, 2]) > 0, tensor_anisotropy(m), 0.0)
 
 
 def grid_neighbours(nx, ny):
