@@ -470,7 +470,11 @@ def _saturate(fd, prm, stores, heap, lines, acc, max_lines, buf, hint):
 def _trace_seed_lines(fd, prm, stores, lines, acc, seed_lines, start, max_lines, buf, hint):
     """One half-line per row (x, y, family, dx, dy) of ``seed_lines`` from row ``start``, for
     :func:`trace_lines` (on borrowed arrays). Lines are marked as separatrices (origin 1); their
-    start end is a degenerate point (stop reason seed_end). Returns (next row, status, buffer)."""
+    start end is a degenerate point (stop reason seed_end). A half-line shorter than
+    ``min_line_length`` is dropped, as any other line is (counted as a too_short rejection):
+    most are stubs that stop at once beside the separatrix of a nearby degenerate point (half
+    of the Riemann portrait's, 54-60 % of the shared CFD metrics'). Returns (next row, status,
+    buffer)."""
     max_pts = int(prm[P_MAX_PTS])
     grace = prm[P_GRACE]
     done = 0
@@ -501,7 +505,7 @@ def _trace_seed_lines(fd, prm, stores, lines, acc, seed_lines, start, max_lines,
         a0, n1, s1, b0, n2, s2, length, buf = _trace_line(
             fd, prm, store, line, x, y, family, dx / nrm, dy / nrm, False, grace, buf, hint
         )
-        if n1 == 0:
+        if n1 == 0 or length < prm[P_MIN_LEN]:
             _remove_items(store, a0)
             acc[ACC_REJECTED + REJECT_TOO_SHORT] += 1.0
             continue

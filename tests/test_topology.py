@@ -656,13 +656,53 @@ def sine_p1_traces():
     return field, trace(field, seed=3), trace(field, seed=3)
 
 
+def _separatrix_lengths(pm):
+    sep = np.flatnonzero(pm.line_origin == 1)
+    return sep, pm.arclength[pm.offsets[sep + 1] - 1] - pm.arclength[pm.offsets[sep]]
+
+
+def _seeds_of_lines(pm, lines, seeds):
+    """Row of ``seeds`` (x, y, family, dx, dy) each line of ``lines`` starts from: same family,
+    same start, leaving along the seed's direction (asserted)."""
+    rows = []
+    for i in lines:
+        line = pm.line(i)
+        assert len(line) >= 2
+        first = line[1] - line[0]
+        step = np.hypot(*first)
+        d0 = np.hypot(*(seeds[:, :2] - line[0]).T)
+        cosang = (seeds[:, 3:5] @ first) / step
+        k = int(np.argmax(np.where((seeds[:, 2] == pm.family[i]) & (d0 <= 1e-9), cosang, -2.0)))
+        assert d0[k] <= 1e-9 and cosang[k] >= np.cos(np.radians(5.0))
+        rows.append(k)
+    return np.array(rows, np.int64)
+
+
+def test_separatrices_shorter_than_min_line_length_are_dropped(sine_p1_traces):
+    """min_line_length drops every shorter line, separatrices too: with it at 0 all 24 half-lines
+    are drawn, four of them 0.06-unit stubs that stop at once; by default exactly those go."""
+    from engine.placement import trace
+
+    field, pm, _ = sine_p1_traces
+    seeds, _ = T.separatrix_seeds(field)
+    every = trace(field, seed=3, min_line_length=0.0)
+    sep_all, len_all = _separatrix_lengths(every)
+    assert len(sep_all) == len(seeds) == 24
+    short = set(_seeds_of_lines(every, sep_all[len_all < 0.5], seeds).tolist())
+    assert len(short) == 4
+    sep, lengths = _separatrix_lengths(pm)
+    assert lengths.min() >= 0.5 == pm.params["min_line_length"]
+    drawn = set(_seeds_of_lines(pm, sep, seeds).tolist())
+    assert drawn == set(range(len(seeds))) - short
+
+
 def test_separatrix_lines_start_at_their_point_along_their_direction(sine_p1_traces):
     field, pm, _ = sine_p1_traces
     seeds, topo = T.separatrix_seeds(field)
     assert len(seeds) == 24
     assert np.array_equal(pm.extras["degenerate_points"], topo["degenerate_points"])
     sep = np.flatnonzero(pm.line_origin == 1)
-    assert len(sep) == len(seeds)
+    assert len(sep) == len(seeds) - 4  # the four shorter than min_line_length (the test above)
     points = topo["degenerate_points"]
     owner = topo["separatrix_point"]
     matched = set()
@@ -679,7 +719,7 @@ def test_separatrix_lines_start_at_their_point_along_their_direction(sine_p1_tra
         # within one step of its degenerate point, leaving along its direction
         assert np.hypot(*(line[0] - points[owner[k]])) <= step
         matched.add(k)
-    assert len(matched) == len(seeds)
+    assert len(matched) == len(sep)
 
 
 def test_seeding_from_separatrices_is_deterministic(sine_p1_traces):
@@ -687,7 +727,7 @@ def test_seeding_from_separatrices_is_deterministic(sine_p1_traces):
     assert np.array_equal(a.points, b.points)
     assert np.array_equal(a.offsets, b.offsets)
     assert np.array_equal(a.line_origin, b.line_origin)
-    assert (a.line_origin == 1).sum() == 24
+    assert (a.line_origin == 1).sum() == 20
 
 
 # ----------------------------------------------------------------------------------------------
