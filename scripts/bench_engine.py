@@ -49,7 +49,8 @@ CLI_ARGS = {
     "eq13 paper": ["eq13", "--preset", "paper"],
     "eq12 s=0.25": ["eq12", "--size-scale", "0.25"],
 }
-LINES_CASE = dict(source="riemann", size_scale=0.48)  # 21.3k lines (0.53: 24.6k, 18.2k since separatrices obey min_line_length)
+# 21.3k lines (x0.53 gave 24.6k, 18.2k since separatrices obey min_line_length)
+LINES_CASE = dict(source="riemann", size_scale=0.48)
 TARGETS = (
     "targets: eq12/eq13 <= 0.5 s warm; eq12 s=0.25 <= 20x eq12; CLI warm <= 3 s, cold <= 30 s; "
     "spacing median in [0.85, 1.2], >= 80% in [1/sqrt2, sqrt2], coverage >= 99%, alignment p95 <= 1 deg"
