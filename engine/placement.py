@@ -22,11 +22,20 @@ lines with an end on the domain boundary shorter than ``min_boundary_line_length
 default; 1 removes the stubs in the corners a grid line leaves, and short lines at walls with
 them), are removed as soon as they are traced.
 
+The two families never look at each other (a line's proximity, crossing and seed tests are
+against its own family only), so each has its own store, heap and line table
+(:class:`_Saturation`) and, on a machine with two cores or more, its own thread: the minor
+family is traced beside the major one (the kernels release the GIL), with the same lines
+either way. The output lists them phase by phase (the separatrices, then each probe round),
+major lines before minor ones within a phase, each family in the order it was traced.
+
 Everything heavy is in numba kernels (engine.integrate, and below); Python only orchestrates,
 grows arrays, reports progress and checks for cancellation between batches of lines.
 """
 
 import math
+import os
+import threading
 import time
 from collections import namedtuple
 
@@ -887,7 +896,144 @@ def check_cells(field, max_cells=None, max_step=None):
     )
 
 
-def trace(field, progress=None, cancel=None, seed_lines=None, preset="default", max_cells=None, **params):
+def _family_rows(rows, fam):
+    """The rows of ``rows`` (x, y, family, dx, dy) that family ``fam``'s run traces: its own, and
+    for the major family also those of no valid family (rejected there as outside)."""
+    f = rows[:, 2]
+    sel = (f == 1) if fam == 1 else (f != 1)
+    return np.ascontiguousarray(rows[sel])
+
+
+class _FamilyRun:
+    """The saturation of one family: its separatrix half-lines, then probe rounds (the far
+    probes become seeds, Algorithm 1 runs until the heap is empty) until no probe is far from
+    the family's lines. ``phase_ends``: the family's line count after each phase (separatrices,
+    then each round that traced), for the output's order."""
+
+    def __init__(self, sat, family, seed_rows, probes, probe_tensors, state, p):
+        self.sat, self.family, self.seed_rows = sat, family, seed_rows
+        self.probes, self.probe_tensors, self.state, self.p = probes, probe_tensors, state, p
+        self.phase_ends = []
+        self.rounds = 0
+        self.seconds_seed_lines = 0.0
+
+    def __call__(self, tick):
+        sat, fam, p = self.sat, self.family, self.p
+        t0 = time.perf_counter()
+        if len(self.seed_rows):
+            sat.run_seed_lines(self.seed_rows, tick)
+        self.seconds_seed_lines = time.perf_counter() - t0
+        self.phase_ends.append(sat.n_lines)
+        cos_par = math.cos(math.radians(p["parallel_angle"]))
+        for rnd in range(max(1, p["max_probe_rounds"])):
+            self.rounds = rnd + 1
+            update_probes(
+                sat.stores[fam],
+                self.probes,
+                self.probe_tensors,
+                fam,
+                self.state,
+                p["max_step"],
+                cos_par,
+                p["min_anisotropy"],
+                p["probe_cover"],
+                1 if rnd == 0 else len(self.probes),
+            )
+            far = self.state == PROBE_UNKNOWN
+            if rnd == 0:
+                # start from one probe (the seed's permutation chooses it): pushed all at once,
+                # the probes that the lines grown from it cover would each be popped and
+                # rejected (31k of the peer problem's 35k pops after its 16 separatrices, which
+                # seed no neighbours); the probes after it are classified by the next round
+                far &= np.cumsum(far) <= 1
+            idx = np.flatnonzero(far)
+            if not len(idx):
+                return
+            self.state[idx] = PROBE_PUSHED
+            sat.push(self.probes[idx], np.full(len(idx), fam), np.full(len(idx), 0.5))
+            sat.run_heap(tick)
+            self.phase_ends.append(sat.n_lines)
+
+
+class _Stopped(Exception):
+    """Raised by the helper thread's tick: the main thread asked it to stop."""
+
+
+def _family_threads(threads):
+    """Threads for the two families: ``threads`` if given (1 or 2), else 2 when this process may
+    run on two cores or more."""
+    if threads is None:
+        cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+        return 2 if cores >= 2 else 1
+    if threads not in (1, 2):
+        raise ParameterError(f"threads must be 1 or 2 (one per family), got {threads!r}")
+    return threads
+
+
+def _run_families(runs, tick, threads):
+    """Run the two :class:`_FamilyRun` s: one after the other, or the minor one in a helper
+    thread while this one runs the major one. Only this thread calls ``tick`` (progress and
+    cancellation: also while it waits for the helper); when it raises, or anything here does,
+    the helper stops after its batch of lines and the exception goes on. The helper's own
+    exception is raised here."""
+    if threads == 1:
+        for run in runs:
+            run(tick)
+        return
+    stop = threading.Event()
+    errors = []
+
+    def helper_tick(phase="tracing"):
+        if stop.is_set():
+            raise _Stopped
+
+    def work():
+        try:
+            runs[1](helper_tick)
+        except _Stopped:
+            pass
+        except BaseException as e:  # noqa: BLE001 - handed to the main thread
+            errors.append(e)
+
+    helper = threading.Thread(target=work, name="pseudomesh-minor-family", daemon=True)
+    helper.start()
+    try:
+        runs[0](tick)
+        while helper.is_alive():
+            helper.join(0.05)
+            tick()
+    except BaseException:
+        stop.set()
+        helper.join()
+        raise
+    if errors:
+        raise errors[0]
+
+
+def _merged_lines(runs):
+    """The two families' lines as one set of arrays (as :meth:`_Saturation.to_pseudomesh`),
+    phase by phase, major lines before minor ones in each phase."""
+    parts = [run.sat.to_pseudomesh() for run in runs]
+    base = np.cumsum([0] + [len(part[2]) for part in parts])
+    order = []
+    for k in range(max(len(run.phase_ends) for run in runs)):
+        for f, run in enumerate(runs):
+            ends = run.phase_ends
+            if k < len(ends):
+                order.append(base[f] + np.arange(ends[k - 1] if k else 0, ends[k]))
+    order = np.concatenate(order).astype(np.int64)
+    points = np.concatenate([part[0] for part in parts])
+    offsets = np.concatenate([parts[0][1][:-1], parts[1][1] + parts[0][1][-1]])
+    family, stops, origin = (np.concatenate([part[i] for part in parts]) for i in (2, 3, 4))
+    arc = np.concatenate([part[5] for part in parts])
+    sizes = np.diff(offsets)[order]
+    new_offsets = np.zeros(len(order) + 1, np.int64)
+    np.cumsum(sizes, out=new_offsets[1:])
+    take = np.repeat(offsets[:-1][order] - new_offsets[:-1], sizes) + np.arange(new_offsets[-1])
+    return points[take], new_offsets, family[order], stops[order], origin[order], arc[take]
+
+
+def trace(field, progress=None, cancel=None, seed_lines=None, preset="default", max_cells=None, threads=None, **params):
     """Saturate the domain of ``field`` with tensor lines of both families.
 
     Parameters (metric units unless noted; defaults in :data:`DEFAULTS`, ``preset="paper"``
@@ -907,10 +1053,14 @@ def trace(field, progress=None, cancel=None, seed_lines=None, preset="default", 
 
     ``max_cells``: refuse (:class:`ParameterError`) fields whose estimated work exceeds it
     (:func:`check_cells`; default ``LIMITS["max_cells"]``, ``math.inf`` for no limit).
+    ``threads``: 2 traces the minor family in a second thread beside the major one, 1 both in
+    this thread; None (default) is 2 when the process may run on two cores or more. The output
+    is the same.
 
     Returns a :class:`engine.pseudomesh.PseudoMesh`.
     """
     p = resolve_params(preset, **params)
+    n_threads = _family_threads(threads)
     from .warmup import compile_tracer_in_parallel
 
     compile_tracer_in_parallel(field)  # on an empty numba cache only: the first run, on two cores
@@ -945,7 +1095,7 @@ def trace(field, progress=None, cancel=None, seed_lines=None, preset="default", 
                 else np.concatenate([np.asarray(seed_lines, np.float64).reshape(-1, 5), fill_seeds])
             )
         timings["cross_field"] = time.perf_counter() - t0
-    sat = _Saturation(field, prm)
+    sats = (_Saturation(field, prm), _Saturation(field, prm))  # one per family
 
     t0 = time.perf_counter()
     probes = metric_probes(field.data, np.asarray(field.bbox, np.float64), p["probe_spacing"], p["seed"])
@@ -962,60 +1112,29 @@ def trace(field, progress=None, cancel=None, seed_lines=None, preset="default", 
         if cancel is not None and cancel():
             raise Cancelled("tracing cancelled")
         if progress is not None:
-            frac = min(0.99, sat.acc[0] / expected)
-            progress(frac, f"{phase}: {sat.n_lines} lines")
+            frac = min(0.99, sum(s.acc[0] for s in sats) / expected)
+            progress(frac, f"{phase}: {sum(s.n_lines for s in sats)} lines")
 
     tick("starting")
     t0 = time.perf_counter()
+    rows = _NO_SEED_LINES
     if seed_lines is not None and len(seed_lines):
-        sl = np.ascontiguousarray(np.asarray(seed_lines, np.float64).reshape(-1, 5))
-        sat.run_seed_lines(sl, tick)
-    timings["separatrices"] = time.perf_counter() - t0
+        rows = np.ascontiguousarray(np.asarray(seed_lines, np.float64).reshape(-1, 5))
+    states = [np.zeros(len(probes), np.int8), np.zeros(len(probes), np.int8)]
+    runs = [
+        _FamilyRun(sats[fam], fam, _family_rows(rows, fam), probes, probe_tensors, states[fam], p) for fam in (0, 1)
+    ]
+    _run_families(runs, tick, n_threads)
+    isotropic_share = float(np.mean(states[0] == PROBE_SKIP)) if len(probes) else 1.0
+    timings["separatrices"] = max(r.seconds_seed_lines for r in runs)
+    timings["saturation"] = time.perf_counter() - t0 - timings["separatrices"]
+    timings["probe_rounds"] = max(r.rounds for r in runs)
+    acc = sats[0].acc + sats[1].acc
+    timings["seeds_popped"] = int(acc[1])
+    timings["seeds_rejected"] = {name: int(acc[ACC_REJECTED + k]) for k, name in SEED_REJECTIONS.items()}
 
     t0 = time.perf_counter()
-    cos_par = math.cos(math.radians(p["parallel_angle"]))
-    state = [np.zeros(len(probes), np.int8), np.zeros(len(probes), np.int8)]
-    rounds = 0
-    for rnd in range(max(1, p["max_probe_rounds"])):
-        rounds = rnd + 1
-        n_new = 0
-        for fam in (0, 1):
-            update_probes(
-                sat.stores[fam],
-                probes,
-                probe_tensors,
-                fam,
-                state[fam],
-                p["max_step"],
-                cos_par,
-                p["min_anisotropy"],
-                p["probe_cover"],
-                1 if rnd == 0 else len(probes),
-            )
-            far = state[fam] == PROBE_UNKNOWN
-            if rnd == 0:
-                # start from one probe per family (the seed's permutation chooses it): pushed
-                # all at once, the probes that the lines grown from it cover would each be
-                # popped and rejected (31k of the peer problem's 35k pops after its 16
-                # separatrices, which seed no neighbours); the probes after it are classified by
-                # the next round
-                far &= np.cumsum(far) <= 1
-            idx = np.flatnonzero(far)
-            if len(idx):
-                state[fam][idx] = PROBE_PUSHED
-                sat.push(probes[idx], np.full(len(idx), fam), np.full(len(idx), 0.5))
-                n_new += len(idx)
-        if n_new == 0:
-            break
-        sat.run_heap(tick)
-    isotropic_share = float(np.mean(state[0] == PROBE_SKIP)) if len(probes) else 1.0
-    timings["saturation"] = time.perf_counter() - t0
-    timings["probe_rounds"] = rounds
-    timings["seeds_popped"] = int(sat.acc[1])
-    timings["seeds_rejected"] = {name: int(sat.acc[ACC_REJECTED + k]) for k, name in SEED_REJECTIONS.items()}
-
-    t0 = time.perf_counter()
-    points, offsets, family, stops, origin, arc = sat.to_pseudomesh()
+    points, offsets, family, stops, origin, arc = _merged_lines(runs)
     # safety net of the no-crossing rule (issue 15 §3): cut what the tracer's step test missed
     from .crossings import cut_family_crossings
 

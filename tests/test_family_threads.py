@@ -1,0 +1,94 @@
+"""The two families in two threads (engine.placement: the minor family beside the major one).
+
+The families never look at each other, so a trace in one thread and a trace in two give the
+same pseudo-mesh, array for array; the lines come phase by phase (separatrices, then each probe
+round), major before minor within a phase. Progress, cancellation and errors go through the
+calling thread, and no helper thread outlives a trace.
+"""
+
+import threading
+
+import numpy as np
+import pytest
+
+from engine.errors import Cancelled, ParameterError
+from engine.fields import AnalyticField
+from engine.io import read_source
+from engine.placement import trace
+from engine.sources import load_source
+from scripts.shared_data import shared_data_dir
+
+SU2 = shared_data_dir() / "su2_naca0012_transonic" / "mesh_NACA0012_inv.su2"
+ARRAYS = ("points", "offsets", "family", "stop_reason", "line_origin", "anisotropy", "sizes", "arclength")
+
+
+@pytest.fixture(scope="module")
+def su2_field():
+    if not SU2.exists():
+        pytest.fail(f"shared data not found: {SU2}")
+    return load_source(read_source(str(SU2)), hessian_of="mach").to_field()
+
+
+def _assert_same(a, b):
+    for name in ARRAYS:
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
+    assert a.timings["seeds_popped"] == b.timings["seeds_popped"]
+    assert a.timings["seeds_rejected"] == b.timings["seeds_rejected"]
+    assert a.timings["probe_rounds"] == b.timings["probe_rounds"]
+
+
+@pytest.mark.parametrize("case", ["su2", "eq13"])
+def test_one_thread_and_two_trace_the_same_pseudomesh(case, su2_field):
+    field = su2_field if case == "su2" else AnalyticField("eq13")
+    one = trace(field, seed=1, threads=1)
+    two = trace(field, seed=1, threads=2)
+    assert one.n_lines > 200 and (one.family == 0).any() and (one.family == 1).any()
+    if case == "su2":
+        assert (one.line_origin == 1).sum() > 50  # separatrices of both families
+    _assert_same(one, two)
+    _assert_same(two, trace(field, seed=1))  # the default (two threads on this machine's 2 cores)
+
+
+def test_lines_come_phase_by_phase_major_first(su2_field):
+    pm = trace(su2_field, seed=0, threads=2)
+    origin, family = pm.line_origin, pm.family
+    n_sep = int((origin == 1).sum())
+    assert np.all(origin[:n_sep] == 1) and np.all(origin[n_sep:] == 0)  # separatrices first
+    assert np.all(np.diff(family[:n_sep].astype(int)) >= 0)  # their major lines, then minor
+    # every heap phase is a run of major lines then a run of minor ones: the family changes
+    # from minor back to major only where a probe round begins (at most rounds - 1 times)
+    back = int(np.sum(np.diff(family[n_sep:].astype(int)) < 0))
+    assert back <= pm.timings["probe_rounds"] - 1
+
+
+def _helpers_alive():
+    return [t for t in threading.enumerate() if t.name == "pseudomesh-minor-family" and t.is_alive()]
+
+
+def test_cancel_during_the_saturation_stops_both_families(su2_field):
+    ticks = []
+
+    def cancel():
+        ticks.append(1)
+        return len(ticks) > 4  # after the topology, the probes and a first batch
+
+    with pytest.raises(Cancelled):
+        trace(su2_field, cancel=cancel, threads=2)
+    assert len(ticks) == 5
+    assert not _helpers_alive()
+
+
+def test_an_error_in_the_progress_callback_stops_the_helper_and_is_raised(su2_field):
+    def progress(fraction, message):
+        if message.startswith("tracing"):
+            raise RuntimeError("the caller's progress bar broke")
+
+    with pytest.raises(RuntimeError, match="progress bar broke"):
+        trace(su2_field, progress=progress, threads=2)
+    assert not _helpers_alive()
+
+
+def test_threads_must_be_one_or_two():
+    for bad in (0, 3, "2"):
+        with pytest.raises(ParameterError, match="threads must be 1 or 2"):
+            trace(AnalyticField("eq13"), threads=bad)
