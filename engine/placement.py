@@ -915,7 +915,8 @@ class _FamilyRun:
         self.probes, self.probe_tensors, self.state, self.p = probes, probe_tensors, state, p
         self.phase_ends = []
         self.rounds = 0
-        self.seconds_seed_lines = 0.0
+        self.seconds_seed_lines = self.seconds_assemble = 0.0
+        self.part, self.n_cut = None, 0
 
     def __call__(self, tick):
         sat, fam, p = self.sat, self.family, self.p
@@ -948,11 +949,24 @@ class _FamilyRun:
                 far &= np.cumsum(far) <= 1
             idx = np.flatnonzero(far)
             if not len(idx):
-                return
+                break
             self.state[idx] = PROBE_PUSHED
             sat.push(self.probes[idx], np.full(len(idx), fam), np.full(len(idx), 0.5))
             sat.run_heap(tick)
             self.phase_ends.append(sat.n_lines)
+        self._assemble()
+
+    def _assemble(self):
+        """The family's polylines (``part``, as :meth:`_Saturation.to_pseudomesh`), cut where
+        they cross (``n_cut`` crossings; the check is per family, so it runs here, in the
+        family's thread)."""
+        from .crossings import cut_family_crossings
+
+        t0 = time.perf_counter()
+        # safety net of the no-crossing rule (issue 15 §3): cut what the tracer's step test missed
+        *part, self.n_cut = cut_family_crossings(*self.sat.to_pseudomesh(), self.sat.field.bbox, STOP_PROXIMITY)
+        self.part = tuple(part)
+        self.seconds_assemble = time.perf_counter() - t0
 
 
 class _Stopped(Exception):
@@ -1011,9 +1025,9 @@ def _run_families(runs, tick, threads):
 
 
 def _merged_lines(runs):
-    """The two families' lines as one set of arrays (as :meth:`_Saturation.to_pseudomesh`),
-    phase by phase, major lines before minor ones in each phase."""
-    parts = [run.sat.to_pseudomesh() for run in runs]
+    """The two families' lines (each run's ``part``) as one set of arrays, phase by phase,
+    major lines before minor ones in each phase."""
+    parts = [run.part for run in runs]
     base = np.cumsum([0] + [len(part[2]) for part in parts])
     order = []
     for k in range(max(len(run.phase_ends) for run in runs)):
@@ -1127,7 +1141,8 @@ def trace(field, progress=None, cancel=None, seed_lines=None, preset="default", 
     _run_families(runs, tick, n_threads)
     isotropic_share = float(np.mean(states[0] == PROBE_SKIP)) if len(probes) else 1.0
     timings["separatrices"] = max(r.seconds_seed_lines for r in runs)
-    timings["saturation"] = time.perf_counter() - t0 - timings["separatrices"]
+    timings["crossing_check"] = max(r.seconds_assemble for r in runs)  # cut per family, in its thread
+    timings["saturation"] = time.perf_counter() - t0 - timings["separatrices"] - timings["crossing_check"]
     timings["probe_rounds"] = max(r.rounds for r in runs)
     acc = sats[0].acc + sats[1].acc
     timings["seeds_popped"] = int(acc[1])
@@ -1135,13 +1150,7 @@ def trace(field, progress=None, cancel=None, seed_lines=None, preset="default", 
 
     t0 = time.perf_counter()
     points, offsets, family, stops, origin, arc = _merged_lines(runs)
-    # safety net of the no-crossing rule (issue 15 §3): cut what the tracer's step test missed
-    from .crossings import cut_family_crossings
-
-    points, offsets, family, stops, origin, arc, n_cut = cut_family_crossings(
-        points, offsets, family, stops, origin, arc, field.bbox, STOP_PROXIMITY
-    )
-    timings["crossings_cut"] = n_cut
+    timings["crossings_cut"] = sum(r.n_cut for r in runs)
     m = source.metric(points) if len(points) else np.zeros((0, 3))
     tr = 0.5 * (m[:, 0] + m[:, 2])
     rr = deviator_norm(0.5 * (m[:, 0] - m[:, 2]), m[:, 1])
