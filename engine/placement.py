@@ -91,12 +91,13 @@ ACC_REJECTED = 2  # acc[ACC_REJECTED + reason]: seeds rejected for reason (engin
 # ----------------------------------------------------------------------------------------------
 # seed heap (binary min-heap on (key, order)), flat arrays
 # ----------------------------------------------------------------------------------------------
-SeedHeap = namedtuple("SeedHeap", "priority node parent x y family count")
+SeedHeap = namedtuple("SeedHeap", "priority node parent x y family metric count")
 SeedHeap.__doc__ = """The seed heap: engine.node_heap's heap (``priority``, ``node``, ``parent``) of
 seeds by priority −|d − 1| (d: the metric distance to the family's nearest line), ties
 first-pushed first (``node`` is the seed's push number; ``parent`` is unused); the seeds
-themselves by push number: ``x``, ``y``, ``family``; ``count`` = [seeds in the heap, seeds ever
-pushed]."""
+themselves by push number: ``x``, ``y``, ``family`` and ``metric`` (m11, m12, m22 there: known
+when a seed is pushed, so a popped seed is not located in the mesh again); ``count`` = [seeds in
+the heap, seeds ever pushed]."""
 
 LineTable = namedtuple("LineTable", "family first n_first second n_second stops origin count")
 LineTable.__doc__ = """The traced lines, one row each: ``family``; the seed item ``first`` and the
@@ -109,14 +110,18 @@ NO_PARENT = np.int64(-1)  # typed: a literal argument compiles one more copy of 
 
 
 @njit_borrowing
-def heap_push(heap, key, x, y, fam):
-    """Push a seed of priority key = |d − 1| (smallest first); False if the heap is full."""
+def heap_push(heap, key, x, y, fam, m11, m12, m22):
+    """Push a seed of priority key = |d − 1| (smallest first) with the metric (m11, m12, m22) at
+    it; False if the heap is full."""
     n, m = heap.count[0], heap.count[1]
     if n >= len(heap.priority) or m >= len(heap.x):
         return False
     heap.x[m] = x
     heap.y[m] = y
     heap.family[m] = fam
+    heap.metric[m, 0] = m11
+    heap.metric[m, 1] = m12
+    heap.metric[m, 2] = m22
     heap.count[0] = node_heap.heap_push(heap.priority, heap.node, heap.parent, n, -key, m, NO_PARENT, TIES_BY_NODE)
     heap.count[1] = m + 1
     return True
@@ -130,11 +135,12 @@ def heap_top_key(heap):
 
 @njit_inline
 def heap_pop(heap):
-    """Pop the best seed: (key, x, y, family). The heap must not be empty."""
+    """Pop the best seed: (key, x, y, family, m11, m12, m22). The heap must not be empty."""
     key = heap_top_key(heap)
     m, _, size = node_heap.heap_pop(heap.priority, heap.node, heap.parent, heap.count[0], TIES_BY_NODE)
     heap.count[0] = size
-    return key, heap.x[m], heap.y[m], heap.family[m]
+    mt = heap.metric
+    return key, heap.x[m], heap.y[m], heap.family[m], mt[m, 0], mt[m, 1], mt[m, 2]
 
 
 def new_heap(capacity, pushes=None):
@@ -148,6 +154,7 @@ def new_heap(capacity, pushes=None):
         np.zeros(pushes),
         np.zeros(pushes),
         np.zeros(pushes, np.int64),
+        np.zeros((pushes, 3)),
         np.zeros(2, np.int64),
     )
 
@@ -163,7 +170,7 @@ def grow_heap(heap, free):
     out = new_heap(cap, pushes)
     for a, b in zip(out[:3], heap[:3]):
         a[:n] = b[:n]
-    for a, b in zip(out[3:6], heap[3:6]):
+    for a, b in zip(out[3:7], heap[3:7]):
         a[:m] = b[:m]
     out.count[:] = heap.count
     return out
@@ -277,7 +284,7 @@ def _add_line_seeds(fd, prm, store, heap, first, last, family, buf, hint):
             key = _seed_key(prm, dp, dm, dmin)
             if key < 0.0:
                 continue
-            if not heap_push(heap, key, sx, sy, family):
+            if not heap_push(heap, key, sx, sy, family, m11, m12, m22):
                 return buf
     return buf
 
@@ -295,28 +302,32 @@ def _checked_direction(fd, prm, family, x, y, hint):
 
 
 @njit_inner
-def _settle_seed(fd, prm, store, family, x, y, buf, hint):
-    """Where a popped seed at (x, y) is traced from, if anywhere.
+def _settle_seed(fd, prm, store, family, x, y, m11, m12, m22, buf, hint):
+    """Where a popped seed at (x, y), with the metric (m11, m12, m22) there, is traced from, if
+    anywhere.
 
-    Returns (rejection, x, y, dx, dy, dmin, buf): ``rejection`` an engine.stops.SeedRejection
-    code, or −1 when the seed is traced from (x, y) along (dx, dy) with its nearest same-family
-    line ``dmin`` metric units away (≥ d_accept). With ``midgap``, a seed in a gap narrower than
-    2·d_s moves to the middle of the gap first, so every gap of at least 2·d_accept gets a line.
+    Returns (rejection, x, y, dx, dy, dmin, m11, m12, m22, buf): ``rejection`` an
+    engine.stops.SeedRejection code, or −1 when the seed is traced from (x, y) along (dx, dy)
+    with its nearest same-family line ``dmin`` metric units away (≥ d_accept), the metric there
+    (m11, m12, m22). With ``midgap``, a seed in a gap narrower than 2·d_s moves to the middle of
+    the gap first, so every gap of at least 2·d_accept gets a line.
     """
     d_accept = prm[P_D_ACCEPT]
     cos_par = prm[P_COS_PAR]
     max_step = prm[P_MAX_STEP]
     near = _near_radius(prm)
-    rejection, dx, dy, m11, m12, m22 = _checked_direction(fd, prm, family, x, y, hint)
-    if rejection >= 0:
-        return rejection, x, y, dx, dy, 0.0, buf
+    if not (m11 == m11):  # NaN: pushed from outside the domain
+        return REJECT_OUTSIDE, x, y, 0.0, 0.0, 0.0, m11, m12, m22, buf
+    dx, dy, aniso = eigvec_aligned(m11, m12, m22, family, 0.0, 0.0)
+    if aniso < prm[P_MIN_ANISO]:
+        return REJECT_ISOTROPIC, x, y, dx, dy, 0.0, m11, m12, m22, buf
     dp, dm, dmin, buf = _distances_at(fd, store, family, x, y, dx, dy, m11, m12, m22, near, max_step, cos_par, buf)
     if dmin < near:
-        return REJECT_TOO_CLOSE, x, y, dx, dy, dmin, buf
+        return REJECT_TOO_CLOSE, x, y, dx, dy, dmin, m11, m12, m22, buf
     if not _in_gap(prm, dp, dm):
-        return (REJECT_TOO_CLOSE if dmin < d_accept else -1), x, y, dx, dy, dmin, buf
+        return (REJECT_TOO_CLOSE if dmin < d_accept else -1), x, y, dx, dy, dmin, m11, m12, m22, buf
     if dp + dm < 2.0 * d_accept:
-        return REJECT_TOO_CLOSE, x, y, dx, dy, dmin, buf
+        return REJECT_TOO_CLOSE, x, y, dx, dy, dmin, m11, m12, m22, buf
     shift = 0.5 * (dp - dm)
     nx, ny = -dy, dx
     ln = metric_norm(m11, m12, m22, nx, ny)
@@ -324,9 +335,9 @@ def _settle_seed(fd, prm, store, family, x, y, buf, hint):
     y += shift * ny / ln
     rejection, dx, dy, m11, m12, m22 = _checked_direction(fd, prm, family, x, y, hint)
     if rejection >= 0:
-        return rejection, x, y, dx, dy, 0.0, buf
+        return rejection, x, y, dx, dy, 0.0, m11, m12, m22, buf
     dp, dm, dmin, buf = _distances_at(fd, store, family, x, y, dx, dy, m11, m12, m22, d_accept, max_step, cos_par, buf)
-    return (REJECT_TOO_CLOSE if dmin < d_accept else -1), x, y, dx, dy, dmin, buf
+    return (REJECT_TOO_CLOSE if dmin < d_accept else -1), x, y, dx, dy, dmin, m11, m12, m22, buf
 
 
 @njit_inner
@@ -449,16 +460,18 @@ def _saturate(fd, prm, stores, heap, lines, acc, max_lines, buf, hint):
             or line >= len(lines.family)
         ):
             return 2, buf
-        key, x, y, family = heap_pop(heap)
+        key, x, y, family, m11, m12, m22 = heap_pop(heap)
         store = stores[family]
         acc[1] += 1.0
-        rejection, x, y, dx, dy, dmin, buf = _settle_seed(fd, prm, store, family, x, y, buf, hint)
+        rejection, x, y, dx, dy, dmin, m11, m12, m22, buf = _settle_seed(
+            fd, prm, store, family, x, y, m11, m12, m22, buf, hint
+        )
         if rejection >= 0:
             acc[ACC_REJECTED + rejection] += 1.0
             continue
         newkey = abs(min(dmin, DIST_CAP) - 1.0)
         if newkey > key + 1e-12 and hcnt[0] > 0 and newkey > heap_top_key(heap):
-            heap_push(heap, newkey, x, y, family)
+            heap_push(heap, newkey, x, y, family, m11, m12, m22)
             continue
         a0, n1, s1, b0, n2, s2, length, buf = _trace_line(
             fd, prm, store, line, x, y, family, dx, dy, True, 0.0, buf, hint
@@ -674,9 +687,11 @@ def update_probes(store, probes, tensors, family, state, max_step, cos_par, min_
 
 
 @njit
-def push_seeds(heap, xy, fam, keys):
+def push_seeds(heap, xy, fam, keys, tensors):
+    """Push the seeds xy (n, 2) of families ``fam`` with priorities ``keys`` and the metric
+    ``tensors`` (n, 3) at them; returns how many were pushed (all unless the heap is full)."""
     for k in range(xy.shape[0]):
-        if not heap_push(heap, keys[k], xy[k, 0], xy[k, 1], fam[k]):
+        if not heap_push(heap, keys[k], xy[k, 0], xy[k, 1], fam[k], tensors[k, 0], tensors[k, 1], tensors[k, 2]):
             return k
     return xy.shape[0]
 
@@ -817,13 +832,16 @@ class _Saturation:
                 return
             tick()
 
-    def push(self, xy, fam, keys):
+    def push(self, xy, fam, keys, tensors):
+        """Push seeds at ``xy`` (n, 2) of families ``fam``, priorities ``keys`` = |d − 1|, with
+        the metric ``tensors`` (n, 3) there (points inside the domain)."""
         self.heap = grow_heap(self.heap, len(xy) + 1)
         push_seeds(
             self.heap,
             np.ascontiguousarray(xy),
             np.ascontiguousarray(fam, np.int64),
             np.ascontiguousarray(keys, np.float64),
+            np.ascontiguousarray(tensors, np.float64),
         )
 
     def to_pseudomesh(self):
@@ -951,7 +969,7 @@ class _FamilyRun:
             if not len(idx):
                 break
             self.state[idx] = PROBE_PUSHED
-            sat.push(self.probes[idx], np.full(len(idx), fam), np.full(len(idx), 0.5))
+            sat.push(self.probes[idx], np.full(len(idx), fam), np.full(len(idx), 0.5), self.probe_tensors[idx])
             sat.run_heap(tick)
             self.phase_ends.append(sat.n_lines)
         self._assemble()

@@ -352,7 +352,8 @@ def _compile_tracer(field):
     x0, y0, x1, y1 = (float(v) for v in field.bbox)
     cx, cy = 0.5 * (x0 + x1), 0.5 * (y0 + y1)
     sat.run_seed_lines(np.array([[cx, cy, 0.0, 1.0, 0.0]]), lambda *a: None)
-    sat.push(np.array([[cx + 0.1 * (x1 - x0), cy]]), np.array([1]), np.array([0.5]))
+    xy = np.array([[cx + 0.1 * (x1 - x0), cy]])
+    sat.push(xy, np.array([1]), np.array([0.5]), field.metric(xy))
     sat.run_heap(lambda *a: None)
 
 
@@ -380,7 +381,7 @@ def _compile_around_tracer(field):
     placement.update_probes(
         sat.stores[0], xy, tensors, 0, state, p["max_step"], cos_par, p["min_anisotropy"], p["probe_cover"], len(xy)
     )
-    sat.push(xy[:1], np.full(1, 0), np.full(1, 0.5))
+    sat.push(xy[:1], np.full(1, 0), np.full(1, 0.5), tensors[:1])
     points, offsets, family, stops, origin, arc = sat.to_pseudomesh()
     # two crossing lines of one family (the crossing kernel runs only when there are lines)
     x0, y0, x1, y1 = (float(v) for v in field.bbox)

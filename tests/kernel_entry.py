@@ -49,16 +49,18 @@ def query_ellipse(tree, px, py, m11, m12, m22, r, cap):
 
 @njit
 def heap_round_trip(heap, keys, xs):
-    """Push (keys[i], x = xs[i], y = i, family i % 2) in order, then pop everything: the popped
-    (key, x, y) rows in pop order, and how many pushes the heap accepted."""
+    """Push (keys[i], x = xs[i], y = i, family i % 2, metric (i, −i, 2i)) in order, then pop
+    everything: the popped (key, x, y, family, m11, m12, m22) rows in pop order, and how many
+    pushes the heap accepted."""
     accepted = 0
     for i in range(keys.shape[0]):
-        if heap_push(heap, keys[i], xs[i], float(i), i % 2):
+        if heap_push(heap, keys[i], xs[i], float(i), i % 2, float(i), -float(i), 2.0 * i):
             accepted += 1
-    out = np.empty((accepted, 3))
+    out = np.empty((accepted, 7))
     for j in range(accepted):
-        k, x, y, f = heap_pop(heap)
-        out[j, 0], out[j, 1], out[j, 2] = k, x, y
+        k, x, y, f, m11, m12, m22 = heap_pop(heap)
+        out[j, 0], out[j, 1], out[j, 2], out[j, 3] = k, x, y, f
+        out[j, 4], out[j, 5], out[j, 6] = m11, m12, m22
     return out, accepted
 
 

@@ -454,7 +454,7 @@ def test_a_probe_round_can_stop_at_its_first_far_probe():
     probes = metric_probes(f.data, np.asarray(f.bbox, np.float64), p["probe_spacing"], 1)
     xy, tensors = np.ascontiguousarray(probes[:, :2]), np.ascontiguousarray(probes[:, 3:6])
     sat = _Saturation(f, _param_vector(p))
-    sat.push(xy[:1], np.zeros(1, np.int64), np.full(1, 0.5))
+    sat.push(xy[:1], np.zeros(1, np.int64), np.full(1, 0.5), tensors[:1])
     sat.run_heap(lambda: None)
     assert 0 < sat.n_lines < pm.n_lines
     args = (p["max_step"], math.cos(math.radians(p["parallel_angle"])), p["min_anisotropy"], p["probe_cover"])

@@ -72,6 +72,9 @@ def test_heap_pops_in_key_order_ties_first_in_first_out():
     np.testing.assert_array_equal(out[:, 0], keys[order])
     np.testing.assert_array_equal(out[:, 2], order.astype(float))
     np.testing.assert_array_equal(out[:, 1], xs[order])
+    # each seed comes back with its family and the metric it was pushed with
+    np.testing.assert_array_equal(out[:, 3], order % 2)
+    np.testing.assert_array_equal(out[:, 4:], np.stack([order, -order, 2 * order], axis=1).astype(float))
     # a full heap refuses pushes instead of writing past its arrays
     out, n = heap_round_trip(new_heap(100), keys, xs)
     assert n == 100 and (np.diff(out[:, 0]) >= 0).all()
