@@ -705,21 +705,12 @@ def test_separatrix_lines_start_at_their_point_along_their_direction(sine_p1_tra
     assert len(sep) == len(seeds) - 4  # the four shorter than min_line_length (the test above)
     points = topo["degenerate_points"]
     owner = topo["separatrix_point"]
-    matched = set()
-    for i in sep:
+    rows = _seeds_of_lines(pm, sep, seeds)  # same family, same start, leaving along its direction
+    for i, k in zip(sep, rows):
         line = pm.line(i)
-        assert len(line) >= 2
-        first = line[1] - line[0]
-        step = np.hypot(*first)
-        # the seed this line came from: same family, same start, same direction
-        d0 = np.hypot(*(seeds[:, :2] - line[0]).T)
-        cosang = (seeds[:, 3:5] @ first) / step
-        k = int(np.argmax(np.where((seeds[:, 2] == pm.family[i]) & (d0 <= 1e-9), cosang, -2.0)))
-        assert d0[k] <= 1e-9 and cosang[k] >= np.cos(np.radians(5.0))
-        # within one step of its degenerate point, leaving along its direction
-        assert np.hypot(*(line[0] - points[owner[k]])) <= step
-        matched.add(k)
-    assert len(matched) == len(sep)
+        # within one step of its degenerate point
+        assert np.hypot(*(line[0] - points[owner[k]])) <= np.hypot(*(line[1] - line[0]))
+    assert len(set(rows.tolist())) == len(sep)
 
 
 def test_seeding_from_separatrices_is_deterministic(sine_p1_traces):
