@@ -7,8 +7,8 @@ belongs to λ1, so it points along the *smallest* size h1; the minor one is e2 =
 Anisotropy r/t = (λ1 − λ2)/(λ1 + λ2) ∈ [0, 1); the paper's normalised speed (Eq. 10) is its
 square (r/t is what the engine tests). Family 0 = major (tangent e1), 1 = minor (tangent e2).
 
-The one home of this maths: kernels call :func:`deviator`, :func:`eigen_sym2`,
-:func:`family_direction`, :func:`metric_norm`; Python code the vectorised :func:`major_angle`,
+The one home of this maths: kernels call :func:`deviator`, :func:`major_cos_sin`,
+:func:`eigen_sym2`, :func:`family_direction`, :func:`metric_norm`; Python code the vectorised :func:`major_angle`,
 :func:`eigen_decompose`, :func:`anisotropy`, :func:`sizes`.
 """
 
@@ -25,20 +25,36 @@ def deviator(m11, m12, m22):
     return t, a, m12, np.sqrt(a * a + m12 * m12)
 
 
+@njit_inner
+def major_cos_sin(a, b, r):
+    """(cos φ, sin φ), φ = ½ atan2(b, a) ∈ (−π/2, π/2]: the unit major eigenvector, from the
+    deviator (a, b) and r = √(a² + b²), by the half-angle formulas (cos 2φ = a/r, sin 2φ = b/r)
+    with square roots only, as :func:`eigen_decompose` (so the kernels and the vectorised code
+    agree bit for bit, and a square root costs less than atan2, cos and sin); (1, 0) when r = 0
+    (isotropic), NaN for NaN."""
+    if r == 0.0:
+        return 1.0, 0.0
+    aa = abs(a)
+    big = np.sqrt((r + aa) / (2.0 * r))  # |cos φ| where a ≥ 0 (φ within ±π/4), else |sin φ|
+    small = abs(b) / np.sqrt(2.0 * r * (r + aa))  # the other one
+    if a >= 0.0:
+        return big, np.copysign(small, b)
+    return small, np.copysign(big, b)
+
+
 @njit
 def eigen_sym2(m11, m12, m22):
     """(λ1, λ2, e1x, e1y) with λ1 ≥ λ2 and e1 the unit major eigenvector."""
     t, a, b, r = deviator(m11, m12, m22)
-    phi = 0.5 * np.arctan2(b, a)
-    return t + r, t - r, np.cos(phi), np.sin(phi)
+    c, s = major_cos_sin(a, b, r)
+    return t + r, t - r, c, s
 
 
 @njit_inner
 def family_direction(m11, m12, m22, family):
     """Unit tangent (x, y) of the given family (0 major e1, 1 minor e2) and the anisotropy r/t."""
     t, a, b, r = deviator(m11, m12, m22)
-    phi = 0.5 * np.arctan2(b, a)
-    c, s = np.cos(phi), np.sin(phi)
+    c, s = major_cos_sin(a, b, r)
     aniso = r / t if t > 0 else 0.0
     if family == 0:
         return c, s, aniso

@@ -32,7 +32,7 @@ from collections import namedtuple
 import numpy as np
 
 from ._jit import njit_borrowing, njit_inline, njit_inner
-from .eigen import deviator, metric_norm
+from .eigen import deviator, major_cos_sin, metric_norm
 from .fields import metric_at, metric_at_cold
 from .nocross import step_crosses
 from .spatial import qt_insert, qt_query_ellipse, qt_query_ellipse_leaves
@@ -123,8 +123,7 @@ def eigvec_aligned(m11, m12, m22, family, rx, ry):
     """Unit eigenvector of ``family`` (0 major, 1 minor) of M, flipped to agree with (rx, ry)
     (no flip when (rx, ry) = 0). Returns (dx, dy, anisotropy r/t)."""
     t, a, b, r = deviator(m11, m12, m22)
-    phi = 0.5 * np.arctan2(b, a)
-    c, s = np.cos(phi), np.sin(phi)
+    c, s = major_cos_sin(a, b, r)
     if family == 0:
         dx, dy = c, s
     else:

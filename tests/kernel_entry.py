@@ -9,7 +9,8 @@ force or a known answer, instead of only through ``trace()``.
 import numba
 import numpy as np
 
-from engine.integrate import rk_step
+from engine.eigen import family_direction
+from engine.integrate import eigvec_aligned, rk_step
 from engine.placement import heap_pop, heap_push
 from engine.spatial import qt_query_box, qt_query_ellipse
 
@@ -71,3 +72,16 @@ def one_rk_step(fd, family, x, y, dx, dy, h, cos_turn):
     hint = np.zeros(1, np.int64)
     status, x5, y5, err, ex, ey, aniso, m11, m12, m22 = rk_step(fd, family, x, y, dx, dy, h, cos_turn, hint, k, False)
     return status, x5, y5, err, ex, ey
+
+
+@njit
+def family_directions(tensors, family):
+    """Per row (m11, m12, m22): the tracer's unit tangent of ``family`` (eigvec_aligned, no
+    flip) and the quality measures' (family_direction), as (n, 4) rows (dx, dy, cx, cy)."""
+    out = np.empty((tensors.shape[0], 4))
+    for i in range(tensors.shape[0]):
+        m11, m12, m22 = tensors[i, 0], tensors[i, 1], tensors[i, 2]
+        dx, dy, _ = eigvec_aligned(m11, m12, m22, family, 0.0, 0.0)
+        cx, cy, _ = family_direction(m11, m12, m22, family)
+        out[i, 0], out[i, 1], out[i, 2], out[i, 3] = dx, dy, cx, cy
+    return out

@@ -501,3 +501,13 @@ def test_eigenvectors_do_not_depend_on_numpy_loops_or_memory_layout():
     a = 0.5 * (t[:10, 0] - t[:10, 2])  # b = ±0: φ = ±0 (a > 0) or ±π/2 (a < 0), as atan2
     assert np.array_equal(np.abs(e[:10]), np.where((a > 0)[:, None], [1.0, 0.0], [0.0, 1.0]))
     assert np.array_equal(np.signbit(e[:10, 1]), np.signbit(t[:10, 1]))
+    # the tracer's kernels take their directions from the same formulas (engine.eigen.major_cos_sin)
+    from kernel_entry import family_directions
+
+    from engine.eigen import eigen_sym2
+
+    assert np.array_equal(np.array([eigen_sym2(*row)[2:] for row in t]), e)
+    for fam in (0, 1):
+        want = e if fam == 0 else np.stack([-e[:, 1], e[:, 0]], axis=1)
+        got = family_directions(np.ascontiguousarray(t), fam)
+        assert np.array_equal(got[:, :2], want) and np.array_equal(got[:, 2:], want)
