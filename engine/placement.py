@@ -380,8 +380,11 @@ def _record_line(lines, line, family, a0, n1, s1, b0, n2, s2, origin):
 
 @njit_borrowing
 def _has_room(store, max_pts):
-    """Room for one more line (two half-lines of at most max_pts points) in a store."""
+    """Room for one more line (two half-lines of at most max_pts points) in a store (always in
+    an empty store without items: that of the family a run does not trace)."""
     tree = store.tree
+    if len(tree.item_xy) == 0:
+        return True
     counts = tree.counts
     return len(tree.item_xy) - counts[1] >= 2 * max_pts + 4 and len(tree.node_box) - counts[0] >= 2 * max_pts
 
@@ -727,14 +730,15 @@ _NO_SEED_LINES = np.zeros((0, 5))  # trace_lines' seed rows for a heap-only run
 
 
 class _Saturation:
-    """Owns the growing arrays of one tracing run (item store, seed heap, line table)."""
+    """Owns the growing arrays of one tracing run (item stores, seed heap, line table): of both
+    families, or of ``family`` alone (the other family's store then has no room for items)."""
 
-    def __init__(self, field, prm):
+    def __init__(self, field, prm, family=None):
         self.field = field
         self.prm = prm
         max_pts = int(prm[P_MAX_PTS])
         cap = 4 * max_pts + 4096
-        self.stores = tuple(self._new_store(field.bbox, cap) for _ in range(2))
+        self.stores = tuple(self._new_store(field.bbox, cap if family in (None, f) else 0) for f in (0, 1))
         self.heap = new_heap(8 * max_pts + 4096)
         self.lines = self._new_lines(1024)
         self.acc = np.zeros(ACC_REJECTED + N_REJECT)
@@ -746,7 +750,7 @@ class _Saturation:
         """Item store of one family (engine.integrate.ItemStore): per line point its line,
         family, signed metric arc, unit tangent, previous point of its line and the metric
         (m11, m12, m22) there."""
-        tree = new_tree(bbox, item_capacity=cap, node_capacity=cap)
+        tree = new_tree(bbox, item_capacity=cap, node_capacity=max(cap, 1))
         return ItemStore(
             tree,
             np.full(cap, -1, np.int64),
@@ -788,7 +792,7 @@ class _Saturation:
 
     def grow(self):
         max_pts = int(self.prm[P_MAX_PTS])
-        self.stores = tuple(self._grow_store(s) for s in self.stores)
+        self.stores = tuple(s if len(s.tree.item_xy) == 0 else self._grow_store(s) for s in self.stores)
         self.heap = grow_heap(self.heap, 4 * max_pts + 8)
         n_lines = self.n_lines
         if n_lines >= len(self.lines.family) - 1:
@@ -1127,7 +1131,7 @@ def trace(field, progress=None, cancel=None, seed_lines=None, preset="default", 
                 else np.concatenate([np.asarray(seed_lines, np.float64).reshape(-1, 5), fill_seeds])
             )
         timings["cross_field"] = time.perf_counter() - t0
-    sats = (_Saturation(field, prm), _Saturation(field, prm))  # one per family
+    sats = (_Saturation(field, prm, 0), _Saturation(field, prm, 1))  # one per family
 
     t0 = time.perf_counter()
     probes = metric_probes(field.data, np.asarray(field.bbox, np.float64), p["probe_spacing"], p["seed"])

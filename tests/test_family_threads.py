@@ -92,3 +92,22 @@ def test_threads_must_be_one_or_two():
     for bad in (0, 3, "2"):
         with pytest.raises(ParameterError, match="threads must be 1 or 2"):
             trace(AnalyticField("eq13"), threads=bad)
+
+
+def test_a_family_run_keeps_no_store_for_the_other_family():
+    """Each family's _Saturation has an item store of its own family only: the other one has no
+    room for items and is never grown, even when the family's own store grows."""
+    from engine.params import resolve
+    from engine.placement import _param_vector, _Saturation, metric_probes
+
+    field = AnalyticField("eq12", size_scale=0.4)
+    p = resolve("default")
+    sat = _Saturation(field, _param_vector(p), 1)
+    cap = len(sat.stores[1].tree.item_xy)
+    probes = metric_probes(field.data, np.asarray(field.bbox, np.float64), p["probe_spacing"], 0)
+    xy, tensors = np.ascontiguousarray(probes[:, :2]), np.ascontiguousarray(probes[:, 3:6])
+    sat.push(xy, np.ones(len(xy), np.int64), np.full(len(xy), 0.5), tensors)
+    sat.run_heap(lambda *a: None)
+    assert sat.n_lines > 50 and (sat.lines.family[: sat.n_lines] == 1).all()
+    assert len(sat.stores[1].tree.item_xy) > cap  # grown
+    assert len(sat.stores[0].tree.item_xy) == 0 and sat.stores[0].tree.counts[1] == 0
