@@ -179,16 +179,6 @@ def grow_heap(heap, free):
 # ----------------------------------------------------------------------------------------------
 # kernels
 # ----------------------------------------------------------------------------------------------
-@njit_borrowing
-def _seed_direction(fd, family, x, y, hint):
-    """Unit eigenvector of ``family`` at a seed (either orientation): (inside, dx, dy, r/t, m)."""
-    ok, m11, m12, m22 = metric_at_cold(fd, x, y, hint)
-    if not ok:
-        return False, 0.0, 0.0, 0.0, m11, m12, m22
-    dx, dy, aniso = eigvec_aligned(m11, m12, m22, family, 0.0, 0.0)
-    return True, dx, dy, aniso, m11, m12, m22
-
-
 @njit_inner
 def _distances_at(fd, store, family, x, y, dx, dy, m11, m12, m22, near, margin, cos_par, buf):
     """Metric distances (d+, d−, d_min) from a seed candidate to its family's nearest lines on
@@ -290,15 +280,27 @@ def _add_line_seeds(fd, prm, store, heap, first, last, family, buf, hint):
 
 
 @njit_borrowing
-def _checked_direction(fd, prm, family, x, y, hint):
-    """(rejection, dx, dy, m11, m12, m22) of a seed at (x, y): REJECT_OUTSIDE or
-    REJECT_ISOTROPIC, or −1 with the family's direction and the metric there."""
-    ok, dx, dy, aniso, m11, m12, m22 = _seed_direction(fd, family, x, y, hint)
-    if not ok:
-        return REJECT_OUTSIDE, dx, dy, m11, m12, m22
+def _direction_of(prm, family, m11, m12, m22):
+    """(rejection, dx, dy) of a seed where the metric is (m11, m12, m22): REJECT_OUTSIDE (NaN:
+    outside the domain) or REJECT_ISOTROPIC, or −1 with the unit eigenvector of ``family``
+    (either orientation)."""
+    if not (m11 == m11):
+        return REJECT_OUTSIDE, 0.0, 0.0
+    dx, dy, aniso = eigvec_aligned(m11, m12, m22, family, 0.0, 0.0)
     if aniso < prm[P_MIN_ANISO]:
-        return REJECT_ISOTROPIC, dx, dy, m11, m12, m22
-    return -1, dx, dy, m11, m12, m22
+        return REJECT_ISOTROPIC, dx, dy
+    return -1, dx, dy
+
+
+@njit_borrowing
+def _checked_direction(fd, prm, family, x, y, hint):
+    """(rejection, dx, dy, m11, m12, m22) of a seed at (x, y), located in the mesh: as
+    :func:`_direction_of`, with the metric there."""
+    ok, m11, m12, m22 = metric_at_cold(fd, x, y, hint)
+    if not ok:
+        return REJECT_OUTSIDE, 0.0, 0.0, m11, m12, m22
+    rejection, dx, dy = _direction_of(prm, family, m11, m12, m22)
+    return rejection, dx, dy, m11, m12, m22
 
 
 @njit_inner
@@ -316,11 +318,9 @@ def _settle_seed(fd, prm, store, family, x, y, m11, m12, m22, buf, hint):
     cos_par = prm[P_COS_PAR]
     max_step = prm[P_MAX_STEP]
     near = _near_radius(prm)
-    if not (m11 == m11):  # NaN: pushed from outside the domain
-        return REJECT_OUTSIDE, x, y, 0.0, 0.0, 0.0, m11, m12, m22, buf
-    dx, dy, aniso = eigvec_aligned(m11, m12, m22, family, 0.0, 0.0)
-    if aniso < prm[P_MIN_ANISO]:
-        return REJECT_ISOTROPIC, x, y, dx, dy, 0.0, m11, m12, m22, buf
+    rejection, dx, dy = _direction_of(prm, family, m11, m12, m22)
+    if rejection >= 0:
+        return rejection, x, y, dx, dy, 0.0, m11, m12, m22, buf
     dp, dm, dmin, buf = _distances_at(fd, store, family, x, y, dx, dy, m11, m12, m22, near, max_step, cos_par, buf)
     if dmin < near:
         return REJECT_TOO_CLOSE, x, y, dx, dy, dmin, m11, m12, m22, buf
@@ -937,7 +937,7 @@ class _FamilyRun:
         self.probes, self.probe_tensors, self.state, self.p = probes, probe_tensors, state, p
         self.phase_ends = []
         self.rounds = 0
-        self.seconds_seed_lines = self.seconds_assemble = 0.0
+        self.seconds_seed_lines = self.seconds_crossing_check = 0.0
         self.part, self.n_cut = None, 0
 
     def __call__(self, tick):
@@ -988,7 +988,7 @@ class _FamilyRun:
         # safety net of the no-crossing rule (issue 15 §3): cut what the tracer's step test missed
         *part, self.n_cut = cut_family_crossings(*self.sat.to_pseudomesh(), self.sat.field.bbox, STOP_PROXIMITY)
         self.part = tuple(part)
-        self.seconds_assemble = time.perf_counter() - t0
+        self.seconds_crossing_check = time.perf_counter() - t0
 
 
 class _Stopped(Exception):
@@ -1163,7 +1163,7 @@ def trace(field, progress=None, cancel=None, seed_lines=None, preset="default", 
     _run_families(runs, tick, n_threads)
     isotropic_share = float(np.mean(states[0] == PROBE_SKIP)) if len(probes) else 1.0
     timings["separatrices"] = max(r.seconds_seed_lines for r in runs)
-    timings["crossing_check"] = max(r.seconds_assemble for r in runs)  # cut per family, in its thread
+    timings["crossing_check"] = max(r.seconds_crossing_check for r in runs)  # cut per family, in its thread
     timings["saturation"] = time.perf_counter() - t0 - timings["separatrices"] - timings["crossing_check"]
     timings["probe_rounds"] = max(r.rounds for r in runs)
     acc = sats[0].acc + sats[1].acc
