@@ -570,6 +570,17 @@ def _push_point(out, n, px, py, w, m11, m12, m22):
     return out
 
 
+@njit_inline
+def _size_sample(fd, x, y, hint):
+    """(h1, h2, √det M) of the metric at (x, y) for :func:`metric_probes` (Euclidean sizes);
+    (inf, inf, 0) outside the domain."""
+    ok, m11, m12, m22 = metric_at_cold(fd, x, y, hint)
+    if not ok:
+        return np.inf, np.inf, 0.0
+    t, a, b, r = deviator(m11, m12, m22)
+    return 1.0 / np.sqrt(t + r), 1.0 / np.sqrt(max(t - r, 1e-300)), np.sqrt(max(m11 * m22 - m12 * m12, 0.0))
+
+
 @njit
 def metric_probes(fd, bbox, spacing, seed):
     """Probe points spread over the domain, about 1/spacing² per unit of metric area.
@@ -587,6 +598,10 @@ def metric_probes(fd, bbox, spacing, seed):
     square grid at the smallest size. The first leaf inside the domain gets one whatever its
     area. Deterministic for ``seed``. Returns (n, 6) rows (x, y, metric area the probe stands
     for, m11, m12, m22 the metric there) of inside points.
+
+    A cell's corners come with it on the stack (its parent's corners, centre and edge
+    midpoints): each cell evaluates its centre, each split its four edge midpoints, 2.5 × fewer
+    point locations than five per cell.
     """
     fd = borrowed(fd)  # see engine._jit.borrowed
     state = np.array([(seed * 0x9E3779B97F4A7C15 + 0x2545F4914F6CDD1D) & 0x7FFFFFFFFFFFFFFF], np.uint64)
@@ -600,28 +615,27 @@ def metric_probes(fd, bbox, spacing, seed):
     n = 0
     owed = 1.0  # probes owed by the leaves so far (the first inside leaf gets one)
     unit = spacing * spacing
-    stack = np.empty((256, 3))
+    # a cell: x, y, side, then (h1, h2, √det M) at its corners (x + s·(c & 1), y + s·(c >> 1))
+    stack = np.empty((256, 15))
     stack[0, 0], stack[0, 1], stack[0, 2] = x0, y0, side
+    for c in range(4):
+        h1, h2, d = _size_sample(fd, x0 + side * (c & 1), y0 + side * (c >> 1), hint)
+        stack[0, 3 + 3 * c], stack[0, 4 + 3 * c], stack[0, 5 + 3 * c] = h1, h2, d
+    lattice = np.empty((3, 3, 3))  # (h1, h2, √det M) at a split cell's 3 × 3 corners and midpoints
     top = 1
     while top > 0:
         top -= 1
         cx, cy, s = stack[top, 0], stack[top, 1], stack[top, 2]
-        h1min = np.inf
-        h2min = np.inf
-        dmin = np.inf
-        dmax = 0.0
-        for k in range(5):  # the centre and the 4 corners
-            if k == 0:
-                px, py = cx + 0.5 * s, cy + 0.5 * s
-            else:
-                px = cx + (s if (k - 1) & 1 else 0.0)
-                py = cy + (s if (k - 1) & 2 else 0.0)
-            ok, m11, m12, m22 = metric_at_cold(fd, px, py, hint)
-            if ok:
-                t, a, b, r = deviator(m11, m12, m22)
-                h1min = min(h1min, 1.0 / np.sqrt(t + r))
-                h2min = min(h2min, 1.0 / np.sqrt(max(t - r, 1e-300)))
-                d = np.sqrt(max(m11 * m22 - m12 * m12, 0.0))
+        ch1, ch2, cd = _size_sample(fd, cx + 0.5 * s, cy + 0.5 * s, hint)
+        h1min, h2min = ch1, ch2
+        dmin = cd if ch1 < np.inf else np.inf
+        dmax = cd if ch1 < np.inf else 0.0
+        for c in range(4):
+            h1 = stack[top, 3 + 3 * c]
+            if h1 < np.inf:
+                d = stack[top, 5 + 3 * c]
+                h1min = min(h1min, h1)
+                h2min = min(h2min, stack[top, 4 + 3 * c])
                 dmin = min(dmin, d)
                 dmax = max(dmax, d)
         if h1min == np.inf:
@@ -630,10 +644,21 @@ def metric_probes(fd, bbox, spacing, seed):
             split = s > spacing * h2min or (s > spacing * h1min and dmax > 4.0 * dmin)
         if split and s > min_side and top + 4 <= stack.shape[0]:
             half = 0.5 * s
+            for c in range(4):
+                for v in range(3):
+                    lattice[2 * (c & 1), 2 * (c >> 1), v] = stack[top, 3 + 3 * c + v]
+            lattice[1, 1, 0], lattice[1, 1, 1], lattice[1, 1, 2] = ch1, ch2, cd
+            for i, j in ((1, 0), (0, 1), (2, 1), (1, 2)):
+                h1, h2, d = _size_sample(fd, cx + half * i, cy + half * j, hint)
+                lattice[i, j, 0], lattice[i, j, 1], lattice[i, j, 2] = h1, h2, d
             for q in range(4):
-                stack[top, 0] = cx + half * (q & 1)
-                stack[top, 1] = cy + half * (q >> 1)
+                qi, qj = q & 1, q >> 1
+                stack[top, 0] = cx + half * qi
+                stack[top, 1] = cy + half * qj
                 stack[top, 2] = half
+                for c in range(4):
+                    for v in range(3):
+                        stack[top, 3 + 3 * c + v] = lattice[qi + (c & 1), qj + (c >> 1), v]
                 top += 1
             continue
         if h1min == np.inf:
