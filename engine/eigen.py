@@ -129,6 +129,17 @@ def anisotropy(tensors):
     return deviator_norm(0.5 * (t[:, 0] - t[:, 2]), t[:, 1]) / tr
 
 
+def anisotropy_and_sizes(tensors):
+    """(anisotropy (n,), sizes (n, 2)) of rows (m11, m12, m22): (λ1 − λ2)/(λ1 + λ2) and the
+    target sizes (h1, h2) = (λ1^(-1/2), λ2^(-1/2)), Euclidean, h1 ≤ h2; NaN for NaN rows
+    (points outside the domain). The tracer's output per point (engine.placement.trace)."""
+    t = np.asarray(tensors, dtype=np.float64).reshape(-1, 3)
+    tr = 0.5 * (t[:, 0] + t[:, 2])
+    r = deviator_norm(0.5 * (t[:, 0] - t[:, 2]), t[:, 1])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return r / tr, np.stack([1.0 / np.sqrt(tr + r), 1.0 / np.sqrt(tr - r)], axis=1)
+
+
 def sizes(tensors):
     """Target sizes (n, 2) = (h1, h2), h1 = λ1^(-1/2) ≤ h2 = λ2^(-1/2), Euclidean."""
     l1, l2, _ = eigen_decompose(tensors)

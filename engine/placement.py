@@ -44,7 +44,7 @@ import numpy as np
 from . import integrate as ig
 from . import node_heap
 from ._jit import borrowed, njit, njit_borrowing, njit_inline, njit_inner
-from .eigen import deviator, deviator_norm, metric_norm
+from .eigen import anisotropy_and_sizes, deviator, metric_norm
 from .errors import Cancelled, ParameterError
 from .fields import metric_at_cold
 from .integrate import (
@@ -873,8 +873,10 @@ class _Saturation:
             np.ascontiguousarray(tensors, np.float64),
         )
 
-    def to_pseudomesh(self):
-        """Assemble the polylines: second half reversed, the seed, then the first half."""
+    def _point_items(self):
+        """(offsets (L+1,), line of each output point, item of each output point, family of
+        each output point) of the polylines: second half reversed, the seed, then the first
+        half."""
         fam, first, n_first, second, n_second, stops, orig, cnt = self.lines
         L = int(cnt[0])
         sizes = 1 + n_first[:L] + n_second[:L]
@@ -886,7 +888,14 @@ class _Saturation:
         k = np.arange(int(offsets[-1]), dtype=np.int64) - offsets[:-1][line_of_point]
         n2 = n_second[:L][line_of_point]
         order = np.where(k < n2, second[:L][line_of_point] + n2 - 1 - k, first[:L][line_of_point] + (k - n2))
-        fam_of_point = fam[:L][line_of_point]
+        return offsets, line_of_point, order, fam[:L][line_of_point]
+
+    def to_pseudomesh(self):
+        """Assemble the polylines: (points (P, 2), offsets (L+1,), family, stops (L, 2),
+        origin (L,), arc (P,) metric arc from each line's first point)."""
+        fam, first, n_first, second, n_second, stops, orig, cnt = self.lines
+        L = int(cnt[0])
+        offsets, line_of_point, order, fam_of_point = self._point_items()
         points = np.empty((len(order), 2))
         arc = np.empty(len(order))
         for f in (0, 1):
@@ -896,6 +905,16 @@ class _Saturation:
         if L:
             arc -= arc[offsets[:-1]][line_of_point]
         return points, offsets, fam[:L].astype(np.int8), stops[:L].astype(np.int8), orig[:L].astype(np.int8), arc
+
+    def point_metrics(self):
+        """The metric (P, 3) the tracer evaluated at each point of :meth:`to_pseudomesh` (kept
+        with its item: the field traced, not located again)."""
+        _, _, order, fam_of_point = self._point_items()
+        m = np.empty((len(order), 3))
+        for f in (0, 1):
+            sel = fam_of_point == f
+            m[sel] = self.stores[f].item_m[order[sel]]
+        return m
 
 
 def limit_value(name, value=None):
@@ -957,8 +976,8 @@ class _FamilyRun:
     the family's lines. ``phase_ends``: the family's line count after each phase (separatrices,
     then each round that traced), for the output's order."""
 
-    def __init__(self, sat, family, seed_rows, probes, probe_tensors, state, p):
-        self.sat, self.family, self.seed_rows = sat, family, seed_rows
+    def __init__(self, sat, family, seed_rows, probes, probe_tensors, state, p, source):
+        self.sat, self.family, self.seed_rows, self.source = sat, family, seed_rows, source
         self.probes, self.probe_tensors, self.state, self.p = probes, probe_tensors, state, p
         self.phase_ends = []
         self.rounds = 0
@@ -1004,15 +1023,25 @@ class _FamilyRun:
         self._assemble()
 
     def _assemble(self):
-        """The family's polylines (``part``, as :meth:`_Saturation.to_pseudomesh`), cut where
-        they cross (``n_cut`` crossings; the check is per family, so it runs here, in the
-        family's thread)."""
+        """The family's polylines (``part``: the arrays of :meth:`_Saturation.to_pseudomesh`
+        and the metric of ``source`` at the points), cut where they cross (``n_cut``
+        crossings). The check is per family, so it runs here, in the family's thread, and so
+        does the metric: the tracer's own at its points, unless the field traced is not the
+        source (filled isotropic regions) or a cut made new points; then located again."""
         from .crossings import cut_family_crossings
 
         t0 = time.perf_counter()
         # safety net of the no-crossing rule (issue 15 §3): cut what the tracer's step test missed
         *part, self.n_cut = cut_family_crossings(*self.sat.to_pseudomesh(), self.sat.field.bbox, STOP_PROXIMITY)
-        self.part = tuple(part)
+        if self.n_cut == 0 and self.sat.field is self.source:
+            metric = self.sat.point_metrics()
+            offsets = part[1]
+            if len(offsets) > 1:  # a line's end on the boundary keeps the metric of a step inside
+                ends = np.concatenate([offsets[:-1], offsets[1:] - 1])
+                metric[ends] = self.source.metric(part[0][ends])
+        else:
+            metric = self.source.metric(part[0]) if len(part[0]) else np.zeros((0, 3))
+        self.part = tuple(part) + (metric,)
         self.seconds_crossing_check = time.perf_counter() - t0
 
 
@@ -1072,8 +1101,9 @@ def _run_families(runs, tick, threads):
 
 
 def _merged_lines(runs):
-    """The two families' lines (each run's ``part``) as one set of arrays, phase by phase,
-    major lines before minor ones in each phase."""
+    """The two families' lines (each run's ``part``) as one set of arrays (points, offsets,
+    family, stops, origin, arc, metric), phase by phase, major lines before minor ones in each
+    phase."""
     parts = [run.part for run in runs]
     base = np.cumsum([0] + [len(part[2]) for part in parts])
     order = []
@@ -1087,11 +1117,12 @@ def _merged_lines(runs):
     offsets = np.concatenate([parts[0][1][:-1], parts[1][1] + parts[0][1][-1]])
     family, stops, origin = (np.concatenate([part[i] for part in parts]) for i in (2, 3, 4))
     arc = np.concatenate([part[5] for part in parts])
+    metric = np.concatenate([part[6] for part in parts])
     sizes = np.diff(offsets)[order]
     new_offsets = np.zeros(len(order) + 1, np.int64)
     np.cumsum(sizes, out=new_offsets[1:])
     take = np.repeat(offsets[:-1][order] - new_offsets[:-1], sizes) + np.arange(new_offsets[-1])
-    return points[take], new_offsets, family[order], stops[order], origin[order], arc[take]
+    return points[take], new_offsets, family[order], stops[order], origin[order], arc[take], metric[take]
 
 
 def trace(field, progress=None, cancel=None, seed_lines=None, preset="default", max_cells=None, threads=None, **params):
@@ -1183,7 +1214,8 @@ def trace(field, progress=None, cancel=None, seed_lines=None, preset="default", 
         rows = np.ascontiguousarray(np.asarray(seed_lines, np.float64).reshape(-1, 5))
     states = [np.zeros(len(probes), np.int8), np.zeros(len(probes), np.int8)]
     runs = [
-        _FamilyRun(sats[fam], fam, _family_rows(rows, fam), probes, probe_tensors, states[fam], p) for fam in (0, 1)
+        _FamilyRun(sats[fam], fam, _family_rows(rows, fam), probes, probe_tensors, states[fam], p, source)
+        for fam in (0, 1)
     ]
     _run_families(runs, tick, n_threads)
     isotropic_share = float(np.mean(states[0] == PROBE_SKIP)) if len(probes) else 1.0
@@ -1196,14 +1228,9 @@ def trace(field, progress=None, cancel=None, seed_lines=None, preset="default", 
     timings["seeds_rejected"] = {name: int(acc[ACC_REJECTED + k]) for k, name in SEED_REJECTIONS.items()}
 
     t0 = time.perf_counter()
-    points, offsets, family, stops, origin, arc = _merged_lines(runs)
+    points, offsets, family, stops, origin, arc, m = _merged_lines(runs)
     timings["crossings_cut"] = sum(r.n_cut for r in runs)
-    m = source.metric(points) if len(points) else np.zeros((0, 3))
-    tr = 0.5 * (m[:, 0] + m[:, 2])
-    rr = deviator_norm(0.5 * (m[:, 0] - m[:, 2]), m[:, 1])
-    with np.errstate(divide="ignore", invalid="ignore"):
-        aniso = rr / tr
-        sizes = np.stack([1.0 / np.sqrt(tr + rr), 1.0 / np.sqrt(tr - rr)], axis=1) if len(points) else np.zeros((0, 2))
+    aniso, sizes = anisotropy_and_sizes(m)
     timings["assemble"] = time.perf_counter() - t0
     timings["total"] = time.perf_counter() - t_start
     if len(family) == 0:

@@ -511,3 +511,34 @@ def test_eigenvectors_do_not_depend_on_numpy_loops_or_memory_layout():
         want = e if fam == 0 else np.stack([-e[:, 1], e[:, 0]], axis=1)
         got = family_directions(np.ascontiguousarray(t), fam)
         assert np.array_equal(got[:, :2], want) and np.array_equal(got[:, 2:], want)
+
+
+@pytest.mark.parametrize("case", ["eq13", "p1", "filled"])
+def test_output_anisotropy_and_sizes_are_the_source_metric_at_the_points(case):
+    """trace takes the metric at its points from the tracer's items (not located again), except
+    at each line's ends (on the boundary an end holds the metric of a step inside) and where
+    the field traced is not the source (isotropic regions filled): every point's anisotropy
+    and sizes must be those of the source metric there, ends included."""
+    from engine.io import grid_triangles, grid_vertices
+
+    if case == "eq13":
+        field = AnalyticField("eq13", size_scale=2.0)
+    else:
+        n = 41
+        verts = grid_vertices(n, n, (0.0, 0.0), (1.0 / (n - 1), 1.0 / (n - 1)))
+        x, y = verts[:, 0], verts[:, 1]
+        if case == "p1":
+            ratio = 1.5 + 0.5 * np.cos(3.0 * x + 2.0 * y) ** 2  # anisotropic everywhere
+        else:
+            ratio = np.where(x < 0.4, 1.0, 1.8)  # isotropic on the left: filled
+        l1, l2 = ratio / 0.05**2, np.full(n * n, 1.0 / 0.05**2)
+        c, s = np.cos(1.5 * x - y), np.sin(1.5 * x - y)
+        tensors = np.column_stack([l1 * c * c + l2 * s * s, (l1 - l2) * c * s, l1 * s * s + l2 * c * c])
+        field = P1Field(verts, grid_triangles(n, n), tensors)
+    pm = trace(field, seed=0)
+    assert pm.n_lines > 20
+    assert (np.asarray(pm.stop_reason) == 0).any(), "no line ends on the boundary: the test would not see them"
+    assert ("cross_singularities" in pm.extras) == (case == "filled")
+    m = field.metric(pm.points)
+    np.testing.assert_allclose(pm.anisotropy, anisotropy(m), rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(pm.sizes, sizes(m), rtol=1e-12)
