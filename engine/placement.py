@@ -1165,40 +1165,47 @@ def trace(field, progress=None, cancel=None, seed_lines=None, preset="default", 
     extras = {}
     messages = []
 
-    if seed_lines is None and p["separatrices"]:
-        seed_lines, topo, topo_messages = _topology_seeds(field, p)
-        extras.update(topo)
-        messages.extend(topo_messages)
-    timings["topology"] = time.perf_counter() - t_start
-    if cancel is not None and cancel():
-        raise Cancelled("tracing cancelled")
-    source = field
-    if p["isotropic"] == "fill":
-        t0 = time.perf_counter()
-        from .crossfield import fill_for_trace
+    # the probes do not depend on the topology: with two threads they are spread beside it, on
+    # the source field (spread again below if the field traced is a filled one)
+    early = _ProbeThread(field, p) if n_threads == 2 else None
+    try:
+        if seed_lines is None and p["separatrices"]:
+            seed_lines, topo, topo_messages = _topology_seeds(field, p)
+            extras.update(topo)
+            messages.extend(topo_messages)
+        timings["topology"] = time.perf_counter() - t_start
+        if cancel is not None and cancel():
+            raise Cancelled("tracing cancelled")
+        source = field
+        if p["isotropic"] == "fill":
+            t0 = time.perf_counter()
+            from .crossfield import fill_for_trace
 
-        field, fill_extras, fill_messages, fill_seeds = fill_for_trace(field, p, extras)
-        extras.update(fill_extras)
-        messages.extend(fill_messages)
-        if fill_seeds is not None and len(fill_seeds):
-            seed_lines = (
-                fill_seeds
-                if seed_lines is None or not len(seed_lines)
-                else np.concatenate([np.asarray(seed_lines, np.float64).reshape(-1, 5), fill_seeds])
-            )
-        timings["cross_field"] = time.perf_counter() - t0
+            field, fill_extras, fill_messages, fill_seeds = fill_for_trace(field, p, extras)
+            extras.update(fill_extras)
+            messages.extend(fill_messages)
+            if fill_seeds is not None and len(fill_seeds):
+                seed_lines = (
+                    fill_seeds
+                    if seed_lines is None or not len(seed_lines)
+                    else np.concatenate([np.asarray(seed_lines, np.float64).reshape(-1, 5), fill_seeds])
+                )
+            timings["cross_field"] = time.perf_counter() - t0
+    except BaseException:
+        if early is not None:
+            early.join()  # no helper left running: then the error goes on
+        raise
     sats = (_Saturation(field, prm, 0), _Saturation(field, prm, 1))  # one per family
 
     t0 = time.perf_counter()
-    probes = metric_probes(field.data, np.asarray(field.bbox, np.float64), p["probe_spacing"], p["seed"])
-    probe_tensors = probes[:, 3:6]  # the metric at the probes (a probe round locates no point)
-    rng = np.random.default_rng(p["seed"])
-    perm = rng.permutation(len(probes))
-    probes = probes[perm]
-    probe_tensors = np.ascontiguousarray(probe_tensors[perm])
-    expected = max(2.0 * float(probes[:, 2].sum()), 1e-9)  # metric length to trace ≈ 2 × metric area
-    probes = np.ascontiguousarray(probes[:, :2])
-    timings["probes"] = time.perf_counter() - t0
+    if early is not None and field is source:
+        probes, probe_tensors, expected, timings["probes"] = early.result()  # its own time, beside the topology
+    else:
+        if early is not None:
+            early.join()  # spread on the source field: the filled one gets its own
+        probes, probe_tensors, expected = spread_probes(field, p)
+        timings["probes"] = time.perf_counter() - t0
+    timings["probes_wait"] = time.perf_counter() - t0  # of the trace's wall time: after the topology
 
     def tick(phase="tracing"):
         if cancel is not None and cancel():
@@ -1275,6 +1282,45 @@ def trace(field, progress=None, cancel=None, seed_lines=None, preset="default", 
         extras=extras,
         messages=messages,
     )
+
+
+def spread_probes(field, p):
+    """The probes of a trace (:func:`metric_probes` with ``probe_spacing`` and ``seed``, in the
+    order of the seed's permutation): (xy (n, 2), metric (n, 3) there, metric length the trace
+    is expected to draw, 2 × the probes' metric area: for the progress fraction)."""
+    probes = metric_probes(field.data, np.asarray(field.bbox, np.float64), p["probe_spacing"], p["seed"])
+    rng = np.random.default_rng(p["seed"])
+    perm = rng.permutation(len(probes))
+    probes = probes[perm]
+    tensors = np.ascontiguousarray(probes[:, 3:6])  # the metric at the probes (a probe round locates no point)
+    expected = max(2.0 * float(probes[:, 2].sum()), 1e-9)
+    return np.ascontiguousarray(probes[:, :2]), tensors, expected
+
+
+class _ProbeThread:
+    """:func:`spread_probes` in a helper thread (the kernel releases the GIL), started at once;
+    :meth:`result` waits for (probes, tensors, expected, seconds) and raises what it raised."""
+
+    def __init__(self, field, p):
+        self._out, self._error = None, None
+        self._thread = threading.Thread(target=self._work, args=(field, p), name="pseudomesh-probes", daemon=True)
+        self._thread.start()
+
+    def _work(self, field, p):
+        t0 = time.perf_counter()
+        try:
+            self._out = (*spread_probes(field, p), time.perf_counter() - t0)
+        except BaseException as e:  # noqa: BLE001 - handed to the caller of result()
+            self._error = e
+
+    def join(self):
+        self._thread.join()
+
+    def result(self):
+        self._thread.join()
+        if self._error is not None:
+            raise self._error
+        return self._out
 
 
 def _topology_seeds(field, p):

@@ -333,7 +333,8 @@ def main():
         lfirst, llast = length_costs(lines["log"])
         # the saturation alone (after the separatrices, which the fill makes numerous on a photo)
         tm = lines["timings"]
-        t_sat = sum(tm.get(k, 0.0) for k in ("topology", "cross_field", "probes", "separatrices"))
+        # (the probes may be spread beside the topology: "probes_wait" is their share of the wall time)
+        t_sat = sum(tm.get(k, 0.0) for k in ("topology", "cross_field", "probes_wait", "separatrices"))
         sat_log = [row for row in lines["log"] if row[0] >= t_sat]
         sat_ratio = None
         if len(sat_log) > 10:

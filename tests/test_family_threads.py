@@ -62,7 +62,35 @@ def test_lines_come_phase_by_phase_major_first(su2_field):
 
 
 def _helpers_alive():
-    return [t for t in threading.enumerate() if t.name == "pseudomesh-minor-family" and t.is_alive()]
+    names = ("pseudomesh-minor-family", "pseudomesh-probes")
+    return [t for t in threading.enumerate() if t.name in names and t.is_alive()]
+
+
+def test_a_cancel_after_the_topology_leaves_no_probe_helper():
+    """With two threads the probes are spread beside the topology: a cancel at the poll after
+    the topology waits for that helper, then goes on."""
+    field = AnalyticField("eq13", size_scale=0.1)  # many probes, no topology: the helper is still running
+    polls = []
+
+    def cancel():
+        polls.append(1)
+        return len(polls) == 2  # the first poll is before the topology, the second after it
+
+    with pytest.raises(Cancelled):
+        trace(field, cancel=cancel, threads=2, separatrices=False, isotropic="blank", max_cells=float("inf"))
+    assert len(polls) == 2
+    assert not _helpers_alive()
+
+
+def test_probes_spread_beside_the_topology_are_those_spread_after_it():
+    """The early probes (two threads, a field that is not filled) are the trace's probes: the
+    same probe rounds and seeds as one thread, and the main thread waited for them no longer
+    than they took."""
+    field = AnalyticField("eq13")
+    one, two = trace(field, seed=3, threads=1), trace(field, seed=3, threads=2)
+    _assert_same(one, two)
+    assert two.timings["probes_wait"] <= two.timings["probes"] + 1e-3
+    assert one.timings["probes_wait"] >= one.timings["probes"]
 
 
 def test_cancel_during_the_saturation_stops_both_families(su2_field):
