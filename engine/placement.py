@@ -44,7 +44,7 @@ import numpy as np
 from . import integrate as ig
 from . import node_heap
 from ._jit import borrowed, njit, njit_borrowing, njit_inline, njit_inner
-from .eigen import anisotropy_and_sizes, deviator, metric_norm
+from .eigen import anisotropy, anisotropy_and_sizes, deviator, metric_norm
 from .errors import Cancelled, ParameterError
 from .fields import metric_at_cold
 from .integrate import (
@@ -1167,7 +1167,7 @@ def trace(field, progress=None, cancel=None, seed_lines=None, preset="default", 
 
     # the probes do not depend on the topology: with two threads they are spread beside it, on
     # the source field (spread again below if the field traced is a filled one)
-    early = _ProbeThread(field, p) if n_threads == 2 else None
+    early = _ProbeThread(field, p) if n_threads == 2 and not _fill_expected(field, p) else None
     try:
         if seed_lines is None and p["separatrices"]:
             seed_lines, topo, topo_messages = _topology_seeds(field, p)
@@ -1295,6 +1295,30 @@ def spread_probes(field, p):
     tensors = np.ascontiguousarray(probes[:, 3:6])  # the metric at the probes (a probe round locates no point)
     expected = max(2.0 * float(probes[:, 2].sum()), 1e-9)
     return np.ascontiguousarray(probes[:, :2]), tensors, expected
+
+
+def _fill_expected(field, p):
+    """Whether the trace is likely to fill isotropic regions (a guess before the topology, which
+    decides: the early probes are spread on the source field and wasted if it is filled). Yes
+    with ``isotropic="fill"`` when the share of isotropic samples (anisotropy below
+    ``min_anisotropy``) reaches the fill's own FILL_MIN_SHARE of the area: the nodes of the
+    field's mesh or grid (16-22 % on the shared CFD metrics and the Riemann portrait), or an
+    analytic field at the centres of 32 × 32 cells over its box (eq11 and eq12 with eps 0: all;
+    eq13's degenerate curves: 0.5 %). A wrong guess costs the early probes, or their gain, never
+    the output."""
+    if p["isotropic"] != "fill":
+        return False
+    from .crossfield import FILL_MIN_SHARE
+
+    tensors = getattr(field, "tensors", None)
+    if tensors is None:
+        x0, y0, x1, y1 = (float(v) for v in field.bbox)
+        u = (np.arange(32) + 0.5) / 32
+        gx, gy = np.meshgrid(x0 + u * (x1 - x0), y0 + u * (y1 - y0))
+        tensors = field.metric(np.stack([gx.ravel(), gy.ravel()], axis=1))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        isotropic = anisotropy(np.reshape(tensors, (-1, 3))) < p["min_anisotropy"]
+    return bool(np.mean(isotropic) >= FILL_MIN_SHARE)
 
 
 class _ProbeThread:

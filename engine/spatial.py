@@ -177,20 +177,32 @@ def qt_query_box(tree, x0, y0, x1, y1, out):
 def _box_metric_dist2(m11, m12, m22, px, py, bx, by, bs):
     """Squared metric distance (metric M) from p to the square [bx, bx+bs] × [by, by+bs].
 
-    0 if p is inside; otherwise the minimum over the four edges of the quadratic
-    (w)ᵀ M (w), w = edge point − p (a 1-D quadratic per edge, minimised and clamped).
+    0 if p is inside; otherwise the minimum over the edges facing p (those whose line has p on
+    its outer side: the nearest point of a convex polygon, in any norm, is on an edge seen from
+    p, since the segment to it meets the polygon nowhere else) of the quadratic (w)ᵀ M (w),
+    w = edge point − p (a 1-D quadratic per edge, minimised and clamped).
     """
-    if px >= bx and px <= bx + bs and py >= by and py <= by + bs:
+    left, right = px < bx, px > bx + bs
+    below, above = py < by, py > by + bs
+    if not (left or right or below or above):
         return 0.0
     best = np.inf
     for e in range(4):
         if e == 0:
+            if not below:
+                continue
             ax, ay, ux, uy = bx, by, bs, 0.0
         elif e == 1:
+            if not above:
+                continue
             ax, ay, ux, uy = bx, by + bs, bs, 0.0
         elif e == 2:
+            if not left:
+                continue
             ax, ay, ux, uy = bx, by, 0.0, bs
         else:
+            if not right:
+                continue
             ax, ay, ux, uy = bx + bs, by, 0.0, bs
         wx, wy = ax - px, ay - py
         uu = m11 * ux * ux + 2.0 * m12 * ux * uy + m22 * uy * uy

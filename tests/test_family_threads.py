@@ -139,3 +139,27 @@ def test_a_family_run_keeps_no_store_for_the_other_family():
     assert sat.n_lines > 50 and (sat.lines.family[: sat.n_lines] == 1).all()
     assert len(sat.stores[1].tree.item_xy) > cap  # grown
     assert len(sat.stores[0].tree.item_xy) == 0 and sat.stores[0].tree.counts[1] == 0
+
+
+@pytest.mark.parametrize(
+    "name, kw, filled", [("eq11", {}, True), ("eq12", {}, False), ("eq12", {"eps": 0.0}, True), ("eq13", {}, False)]
+)
+def test_the_fill_guess_before_the_topology_matches_the_fill(name, kw, filled):
+    """The probes are spread beside the topology only when the field will not be filled (they
+    would be spread on the wrong field): the guess agrees with what the trace then does."""
+    from engine.params import resolve
+    from engine.placement import _fill_expected
+
+    field = AnalyticField(name, **kw)
+    assert _fill_expected(field, resolve("default")) is filled
+    assert not _fill_expected(field, resolve("default", isotropic="blank"))
+    pm = trace(field, seed=0)
+    assert ("cross_singularities" in pm.extras or any("filled with" in m for m in pm.messages)) is filled
+
+
+def test_the_fill_guess_on_a_cfd_metric(su2_field):
+    from engine.params import resolve
+    from engine.placement import _fill_expected
+
+    assert _fill_expected(su2_field, resolve("default"))
+    assert any("filled with" in m for m in trace(su2_field, seed=0).messages)
