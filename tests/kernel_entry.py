@@ -12,7 +12,7 @@ import numpy as np
 from engine.eigen import family_direction
 from engine.integrate import eigvec_aligned, rk_step
 from engine.placement import heap_pop, heap_push
-from engine.spatial import qt_query_box, qt_query_ellipse
+from engine.spatial import _box_metric_dist2, qt_query_box, qt_query_ellipse
 
 # not cached: they inline engine kernels (qt_query_box, heap_pop), and numba would check a cached
 # copy against this file only, so an engine edit would go unseen (engine._jit's reason for its
@@ -46,6 +46,12 @@ def query_ellipse(tree, px, py, m11, m12, m22, r, cap):
         out = np.empty(n, np.int64)
         n = qt_query_ellipse(tree, px, py, m11, m12, m22, r, out)
     return np.sort(out[:n])
+
+
+@njit
+def box_metric_dist2(m11, m12, m22, px, py, bx, by, bs):
+    """engine.spatial._box_metric_dist2 (an inner kernel) from Python."""
+    return _box_metric_dist2(m11, m12, m22, px, py, bx, by, bs)
 
 
 @njit

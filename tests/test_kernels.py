@@ -5,7 +5,7 @@ import math
 
 import numpy as np
 import pytest
-from kernel_entry import heap_round_trip, one_rk_step, query_boxes, query_ellipse
+from kernel_entry import box_metric_dist2, heap_round_trip, one_rk_step, query_boxes, query_ellipse
 
 from engine.fields import GridField
 from engine.placement import new_heap
@@ -135,3 +135,46 @@ def test_grown_keeps_the_first_rows_in_a_larger_array():
     d = grown(c, 3, 8)
     assert d.shape == (8, 2) and d.dtype == np.float64 and np.array_equal(d[:3], c[:3])
     assert grown(np.zeros((0, 2)), 0, 4).shape == (4, 2)
+
+
+def test_box_metric_distance_is_the_minimum_over_the_whole_boundary():
+    """The squared metric distance from a point to a square, measured on the edges facing the
+    point only, is the exact minimum over all four edges (each minimised in closed form) and no
+    more than dense samples of the boundary give, for points on every side, near the corners
+    and inside, in anisotropic rotated metrics."""
+    rng = np.random.default_rng(7)
+
+    def q(m, wx, wy):
+        return m[0] * wx * wx + 2 * m[1] * wx * wy + m[2] * wy * wy
+
+    def all_edges(m, p, b, s):
+        exact, sampled = np.inf, np.inf
+        corners = (
+            ((b[0], b[1]), (s, 0.0)),
+            ((b[0], b[1] + s), (s, 0.0)),
+            ((b[0], b[1]), (0.0, s)),
+            ((b[0] + s, b[1]), (0.0, s)),
+        )
+        for (ax, ay), (ux, uy) in corners:
+            wx, wy = ax - p[0], ay - p[1]
+            uu = q(m, ux, uy)
+            uw = m[0] * ux * wx + m[1] * (ux * wy + uy * wx) + m[2] * uy * wy
+            t = min(max(-uw / uu, 0.0), 1.0)
+            exact = min(exact, q(m, wx + t * ux, wy + t * uy))
+            ts = np.linspace(0.0, 1.0, 501)
+            sampled = min(sampled, float(np.min(q(m, wx + ts * ux, wy + ts * uy))))
+        return exact, sampled
+
+    for _ in range(2000):
+        phi, l1, l2 = rng.uniform(0, np.pi), 10 ** rng.uniform(-2, 4), 10 ** rng.uniform(-2, 4)
+        c, s_ = np.cos(phi), np.sin(phi)
+        m = (l1 * c * c + l2 * s_ * s_, (l1 - l2) * c * s_, l1 * s_ * s_ + l2 * c * c)
+        b, side = rng.uniform(-1, 1, 2), rng.uniform(0.1, 1.0)
+        p = b + rng.uniform(-1.0, 2.0, 2) * side
+        d2 = box_metric_dist2(*m, p[0], p[1], b[0], b[1], side)
+        if b[0] <= p[0] <= b[0] + side and b[1] <= p[1] <= b[1] + side:
+            assert d2 == 0.0
+            continue
+        exact, sampled = all_edges(m, p, b, side)
+        assert d2 == pytest.approx(exact, rel=1e-9, abs=1e-300)
+        assert d2 <= sampled * (1 + 1e-9)
