@@ -242,10 +242,17 @@ def segment_candidates(store, family, px, py, dirx, diry, m11, m12, m22, r, cos_
 def _segment_candidates_once(store, family, px, py, dirx, diry, m11, m12, m22, r, cos_par, line, arc, excl, buf):
     """:func:`segment_candidates` into ``buf`` as it is: the number of candidates, or −(the
     number of items in the ball) when ``buf`` cannot hold them (nothing is filtered then)."""
-    item_line, item_fam, item_arc, item_dir = store.item_line, store.item_fam, store.item_arc, store.item_dir
     n = qt_query_ellipse(store.tree, px, py, m11, m12, m22, r, buf)
     if n > len(buf):
         return -n
+    return _keep_candidates(store, family, dirx, diry, cos_par, line, arc, excl, buf, n)
+
+
+@njit_borrowing
+def _keep_candidates(store, family, dirx, diry, cos_par, line, arc, excl, buf, n):
+    """Keep, in order at the front of ``buf``, the items of ``buf[:n]`` whose segments may
+    count (see :func:`segment_candidates`); returns how many."""
+    item_line, item_fam, item_arc, item_dir = store.item_line, store.item_fam, store.item_arc, store.item_dir
     k = 0
     for j in range(n):
         q = buf[j]
@@ -261,6 +268,13 @@ def _segment_candidates_once(store, family, px, py, dirx, diry, m11, m12, m22, r
 
 
 @njit_inline
+def proximity_radius(prm):
+    """Metric radius of the proximity test's query: d_p stretched (QUERY_STRETCH), plus the
+    longest segment."""
+    return QUERY_STRETCH * prm[P_DP] + prm[P_MAX_STEP]
+
+
+@njit_inline
 def proximity_hit(store, family, px, py, dirx, diry, m11, m12, m22, prm, line, arc, buf):
     """Is a same-family line within d_p of p, inside the ±θ_p cone about the normal?
 
@@ -269,10 +283,6 @@ def proximity_hit(store, family, px, py, dirx, diry, m11, m12, m22, prm, line, a
     hit is nearer than ``proximity_floor``: then the line stops at once, its proximity tolerance
     notwithstanding, the buffer).
     """
-    dp = prm[P_DP]
-    floor = min(prm[P_PROX_FLOOR], dp)
-    tolerant = prm[P_PROX_TOL] > 0.0 and floor > 0.0  # look on for a hit nearer than the floor
-    excl = prm[P_SELF_EXCL]
     n, buf = segment_candidates(
         store,
         family,
@@ -283,13 +293,35 @@ def proximity_hit(store, family, px, py, dirx, diry, m11, m12, m22, prm, line, a
         m11,
         m12,
         m22,
-        QUERY_STRETCH * dp + prm[P_MAX_STEP],
+        proximity_radius(prm),
         prm[P_COS_PAR],
         line,
         arc,
-        excl,
+        prm[P_SELF_EXCL],
         buf,
     )
+    first, hard = _proximity_among(store, px, py, dirx, diry, m11, m12, m22, prm, line, arc, buf, n)
+    return first, hard, buf
+
+
+@njit_inline
+def proximity_hit_in_ball(store, family, px, py, dirx, diry, m11, m12, m22, prm, line, arc, buf, n_ball):
+    """:func:`proximity_hit` on the items of the ball of radius :func:`proximity_radius` about p
+    (metric M = M(p)) that ``buf[:n_ball]`` already holds, in the query's order (the crossing
+    test's query, engine.nocross.step_crosses): the same result without a second traversal."""
+    n = _keep_candidates(store, family, dirx, diry, prm[P_COS_PAR], line, arc, prm[P_SELF_EXCL], buf, n_ball)
+    first, hard = _proximity_among(store, px, py, dirx, diry, m11, m12, m22, prm, line, arc, buf, n)
+    return first, hard, buf
+
+
+@njit_borrowing
+def _proximity_among(store, px, py, dirx, diry, m11, m12, m22, prm, line, arc, buf, n):
+    """The test of :func:`proximity_hit` on its candidates ``buf[:n]``: (first item hit or −1,
+    nearer than the floor). Returns no array: its arguments are borrowed (engine._jit)."""
+    dp = prm[P_DP]
+    floor = min(prm[P_PROX_FLOOR], dp)
+    tolerant = prm[P_PROX_TOL] > 0.0 and floor > 0.0  # look on for a hit nearer than the floor
+    excl = prm[P_SELF_EXCL]
     item_xy, item_back, item_line, item_arc, item_m = (
         store.tree.item_xy,
         store.item_back,
@@ -319,8 +351,8 @@ def proximity_hit(store, family, px, py, dirx, diry, m11, m12, m22, prm, line, a
             if first < 0:
                 first = q
             if d < floor or not tolerant:
-                return first, d < floor, buf
-    return first, False, buf
+                return first, d < floor
+    return first, False
 
 
 @njit_inline
@@ -468,6 +500,7 @@ def integrate_half(fd, family, store, start_item, x, y, dx, dy, arc_sign, line, 
     max_pts = int(prm[P_MAX_PTS])
     cos_turn = prm[P_COS_TURN]
     prox_tol = prm[P_PROX_TOL]
+    r_prox = proximity_radius(prm)
     kbuf = np.empty((7, 2))
     ok, m11, m12, m22 = metric_at_cold(fd, x, y, hint)
     if not ok:
@@ -530,7 +563,13 @@ def integrate_half(fd, family, store, start_item, x, y, dx, dy, arc_sign, line, 
             break
         n_added += 1
         # a step through a same-family segment ends the line before it (issue 15 §3)
-        crossed, buf = step_crosses(store, family, back, q, n11, n12, n22, QUERY_STRETCH * (dl + max_step), buf)
+        # one query of the tree for the crossing test and the proximity test below, when the
+        # crossing test's ball (step + longest segment, stretched) fits in the proximity one's
+        r_cross = QUERY_STRETCH * (dl + max_step)
+        shared = r_cross <= r_prox
+        crossed, n_ball, buf = step_crosses(
+            store, family, back, q, n11, n12, n22, r_cross, r_prox if shared else r_cross, buf
+        )
         if crossed == 1:
             stop = STOP_PROXIMITY
             if trigger < 0:
@@ -547,7 +586,12 @@ def integrate_half(fd, family, store, start_item, x, y, dx, dy, arc_sign, line, 
         if arc > 4.0 and metric_norm(m11, m12, m22, sx - x, sy - y) < 0.5 * max_step:
             stop, cut = STOP_LOOP, False
             break
-        hit, hard, buf = proximity_hit(store, family, x, y, dx, dy, m11, m12, m22, prm, line, arc_sign * arc, buf)
+        if shared:  # (x, y) is item q's point and m its metric: the ball step_crosses collected
+            hit, hard, buf = proximity_hit_in_ball(
+                store, family, x, y, dx, dy, m11, m12, m22, prm, line, arc_sign * arc, buf, n_ball
+            )
+        else:
+            hit, hard, buf = proximity_hit(store, family, x, y, dx, dy, m11, m12, m22, prm, line, arc_sign * arc, buf)
         if hit >= 0:
             if item_line[hit] == line and abs(item_arc[hit]) < 2.0:
                 stop, cut = STOP_LOOP, False

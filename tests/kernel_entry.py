@@ -10,7 +10,8 @@ import numba
 import numpy as np
 
 from engine.eigen import family_direction
-from engine.integrate import eigvec_aligned, rk_step
+from engine.integrate import eigvec_aligned, proximity_hit, proximity_hit_in_ball, proximity_radius, rk_step
+from engine.nocross import step_crosses
 from engine.placement import heap_pop, heap_push
 from engine.spatial import _box_metric_dist2, qt_query_box, qt_query_ellipse
 
@@ -46,6 +47,26 @@ def query_ellipse(tree, px, py, m11, m12, m22, r, cap):
         out = np.empty(n, np.int64)
         n = qt_query_ellipse(tree, px, py, m11, m12, m22, r, out)
     return np.sort(out[:n])
+
+
+@njit
+def crossing_and_proximity(store, family, a, b, r_cross, prm, shared):
+    """engine.integrate_half's two per-step tests for a step from item ``a`` to item ``b`` of
+    ``store`` (b's metric, direction, line and arc): (crossed, proximity hit, hard), with one
+    query of the tree for both (``shared``) or one each. A 4-slot buffer, so that it grows."""
+    buf = np.empty(4, np.int64)
+    r_prox = proximity_radius(prm)
+    m = store.item_m
+    m11, m12, m22 = m[b, 0], m[b, 1], m[b, 2]
+    crossed, n_ball, buf = step_crosses(store, family, a, b, m11, m12, m22, r_cross, r_prox if shared else r_cross, buf)
+    x, y = store.tree.item_xy[b, 0], store.tree.item_xy[b, 1]
+    dx, dy = store.item_dir[b, 0], store.item_dir[b, 1]
+    line, arc = store.item_line[b], store.item_arc[b]
+    if shared:
+        hit, hard, buf = proximity_hit_in_ball(store, family, x, y, dx, dy, m11, m12, m22, prm, line, arc, buf, n_ball)
+    else:
+        hit, hard, buf = proximity_hit(store, family, x, y, dx, dy, m11, m12, m22, prm, line, arc, buf)
+    return crossed, hit, hard
 
 
 @njit

@@ -5,7 +5,14 @@ import math
 
 import numpy as np
 import pytest
-from kernel_entry import box_metric_dist2, heap_round_trip, one_rk_step, query_boxes, query_ellipse
+from kernel_entry import (
+    box_metric_dist2,
+    crossing_and_proximity,
+    heap_round_trip,
+    one_rk_step,
+    query_boxes,
+    query_ellipse,
+)
 
 from engine.fields import GridField
 from engine.placement import new_heap
@@ -178,3 +185,53 @@ def test_box_metric_distance_is_the_minimum_over_the_whole_boundary():
         exact, sampled = all_edges(m, p, b, side)
         assert d2 == pytest.approx(exact, rel=1e-9, abs=1e-300)
         assert d2 <= sampled * (1 + 1e-9)
+
+
+def test_one_query_for_the_crossing_and_proximity_tests_gives_what_two_do():
+    """integrate_half collects the proximity test's ball once and runs the crossing test on the
+    part of it within the crossing radius: on every step of a saturated family (and on fake
+    steps between neighbouring lines, which do cross), the shared query and two separate ones
+    give the same crossing verdict, proximity hit and floor flag."""
+    from engine.fields import AnalyticField
+    from engine.integrate import P_DP
+    from engine.params import resolve
+    from engine.placement import _param_vector, _Saturation, metric_probes
+
+    field = AnalyticField("eq12", size_scale=0.5)
+    p = resolve("default")
+    prm = _param_vector(p)
+    sat = _Saturation(field, prm, 0)
+    probes = metric_probes(field.data, np.asarray(field.bbox, np.float64), p["probe_spacing"], 0)
+    xy, tensors = np.ascontiguousarray(probes[:, :2]), np.ascontiguousarray(probes[:, 3:6])
+    sat.push(xy, np.zeros(len(xy), np.int64), np.full(len(xy), 0.5), tensors)
+    sat.run_heap(lambda *a: None)
+    store = sat.stores[0]
+    n = int(store.tree.counts[1])
+    live = np.flatnonzero((store.item_line[:n] >= 0) & (store.item_back[:n] >= 0))
+    assert len(live) > 2000
+    r_cross = 1.5 * (2 * p["max_step"])
+    rng = np.random.default_rng(3)
+    steps = [(int(store.item_back[q]), int(q)) for q in live[::3]]
+    # fake steps over a neighbouring line: from a point q across the nearest other line, to
+    # the point nearest to q's mirror image in it (a crossing radius up to the proximity one's,
+    # so that the neighbour's segment is in the ball)
+    fake = []
+    pts = store.tree.item_xy
+    for q in rng.choice(live, 300, replace=False):
+        other = live[store.item_line[live] != store.item_line[q]]
+        near = other[np.argmin(np.hypot(*(pts[other] - pts[q]).T))]
+        target = 2.0 * pts[near] - pts[q]
+        fake.append((int(q), int(live[np.argmin(np.hypot(*(pts[live] - target).T))])))
+    crossed_any = hits = 0
+    wide = prm.copy()
+    wide[P_DP] = 1.2  # a proximity distance past the neighbours' (about 1): hits to compare
+    # (the fake steps also with a radius that misses the crossed line: the shared query holds
+    # its points, the crossing test must not look at them)
+    for (a, b), r in [(s, r_cross) for s in steps] + [(s, r) for s in fake for r in (1.3, 0.5)]:
+        for test_prm in (prm, wide):
+            shared = crossing_and_proximity(store, 0, a, b, r, test_prm, True)
+            apart = crossing_and_proximity(store, 0, a, b, r, test_prm, False)
+            assert shared == apart, (a, b)
+            crossed_any += shared[0]
+            hits += shared[1] >= 0
+    assert crossed_any > 20 and hits > 100  # both tests were exercised
