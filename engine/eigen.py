@@ -9,7 +9,7 @@ square (r/t is what the engine tests). Family 0 = major (tangent e1), 1 = minor 
 
 The one home of this maths: kernels call :func:`deviator`, :func:`major_cos_sin`,
 :func:`eigen_sym2`, :func:`family_direction`, :func:`metric_norm`; Python code the vectorised :func:`major_angle`,
-:func:`eigen_decompose`, :func:`anisotropy`, :func:`sizes`.
+:func:`eigen_decompose`, :func:`anisotropy`, :func:`anisotropy_and_sizes`, :func:`sizes`.
 """
 
 import numpy as np
@@ -122,20 +122,23 @@ def eigen_decompose(tensors):
     return tr + r, tr - r, np.stack([c, s], axis=1)
 
 
+def _trace_and_radius(tensors):
+    """(t, r) per row (m11, m12, m22): half the trace and the deviator's norm, λ = t ± r."""
+    t = np.asarray(tensors, dtype=np.float64).reshape(-1, 3)
+    return 0.5 * (t[:, 0] + t[:, 2]), deviator_norm(0.5 * (t[:, 0] - t[:, 2]), t[:, 1])
+
+
 def anisotropy(tensors):
     """(λ1 − λ2)/(λ1 + λ2) for rows (m11, m12, m22)."""
-    t = np.asarray(tensors, dtype=np.float64).reshape(-1, 3)
-    tr = 0.5 * (t[:, 0] + t[:, 2])
-    return deviator_norm(0.5 * (t[:, 0] - t[:, 2]), t[:, 1]) / tr
+    tr, r = _trace_and_radius(tensors)
+    return r / tr
 
 
 def anisotropy_and_sizes(tensors):
     """(anisotropy (n,), sizes (n, 2)) of rows (m11, m12, m22): (λ1 − λ2)/(λ1 + λ2) and the
     target sizes (h1, h2) = (λ1^(-1/2), λ2^(-1/2)), Euclidean, h1 ≤ h2; NaN for NaN rows
     (points outside the domain). The tracer's output per point (engine.placement.trace)."""
-    t = np.asarray(tensors, dtype=np.float64).reshape(-1, 3)
-    tr = 0.5 * (t[:, 0] + t[:, 2])
-    r = deviator_norm(0.5 * (t[:, 0] - t[:, 2]), t[:, 1])
+    tr, r = _trace_and_radius(tensors)
     with np.errstate(divide="ignore", invalid="ignore"):
         return r / tr, np.stack([1.0 / np.sqrt(tr + r), 1.0 / np.sqrt(tr - r)], axis=1)
 

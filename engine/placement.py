@@ -873,48 +873,45 @@ class _Saturation:
             np.ascontiguousarray(tensors, np.float64),
         )
 
-    def _point_items(self):
-        """(offsets (L+1,), line of each output point, item of each output point, family of
-        each output point) of the polylines: second half reversed, the seed, then the first
-        half."""
-        fam, first, n_first, second, n_second, stops, orig, cnt = self.lines
-        L = int(cnt[0])
-        sizes = 1 + n_first[:L] + n_second[:L]
+    def to_pseudomesh(self, with_metric=False):
+        """Assemble the polylines: (points (P, 2), offsets (L+1,), family, stops (L, 2),
+        origin (L,), arc (P,) metric arc from each line's first point), each line its second
+        half reversed, the seed, then its first half; with ``with_metric`` also the metric
+        (P, 3) the tracer evaluated at each point (kept with its item, not located again)."""
+        lines = self.lines
+        L = self.n_lines
+        sizes = 1 + lines.n_first[:L] + lines.n_second[:L]
         offsets = np.zeros(L + 1, np.int64)
         np.cumsum(sizes, out=offsets[1:])
         # item of each output point: line i's k-th point is item second + n_second − 1 − k of
         # its second half (k < n_second), then item first + (k − n_second) (its seed, first half)
         line_of_point = np.repeat(np.arange(L), sizes)
         k = np.arange(int(offsets[-1]), dtype=np.int64) - offsets[:-1][line_of_point]
-        n2 = n_second[:L][line_of_point]
-        order = np.where(k < n2, second[:L][line_of_point] + n2 - 1 - k, first[:L][line_of_point] + (k - n2))
-        return offsets, line_of_point, order, fam[:L][line_of_point]
-
-    def to_pseudomesh(self):
-        """Assemble the polylines: (points (P, 2), offsets (L+1,), family, stops (L, 2),
-        origin (L,), arc (P,) metric arc from each line's first point)."""
-        fam, first, n_first, second, n_second, stops, orig, cnt = self.lines
-        L = int(cnt[0])
-        offsets, line_of_point, order, fam_of_point = self._point_items()
+        n2 = lines.n_second[:L][line_of_point]
+        order = np.where(
+            k < n2, lines.second[:L][line_of_point] + n2 - 1 - k, lines.first[:L][line_of_point] + (k - n2)
+        )
+        fam_of_point = lines.family[:L][line_of_point]
         points = np.empty((len(order), 2))
         arc = np.empty(len(order))
+        metric = np.empty((len(order), 3)) if with_metric else None
         for f in (0, 1):
             sel = fam_of_point == f
             points[sel] = self.stores[f].tree.item_xy[order[sel]]
             arc[sel] = self.stores[f].item_arc[order[sel]]
+            if with_metric:
+                metric[sel] = self.stores[f].item_m[order[sel]]
         if L:
             arc -= arc[offsets[:-1]][line_of_point]
-        return points, offsets, fam[:L].astype(np.int8), stops[:L].astype(np.int8), orig[:L].astype(np.int8), arc
-
-    def point_metrics(self):
-        """The metric (P, 3) the tracer evaluated at each point of :meth:`to_pseudomesh` (kept
-        with its item: the field traced, not located again)."""
-        _, _, order, fam_of_point = self._point_items()
-        m = np.empty((len(order), 3))
-        for f in (0, 1):
-            sel = fam_of_point == f
-            m[sel] = self.stores[f].item_m[order[sel]]
-        return m
+        out = (
+            points,
+            offsets,
+            lines.family[:L].astype(np.int8),
+            lines.stops[:L].astype(np.int8),
+            lines.origin[:L].astype(np.int8),
+            arc,
+        )
+        return out + (metric,) if with_metric else out
 
 
 def limit_value(name, value=None):
@@ -1032,9 +1029,10 @@ class _FamilyRun:
 
         t0 = time.perf_counter()
         # safety net of the no-crossing rule (issue 15 §3): cut what the tracer's step test missed
-        *part, self.n_cut = cut_family_crossings(*self.sat.to_pseudomesh(), self.sat.field.bbox, STOP_PROXIMITY)
+        *arrays, item_metric = self.sat.to_pseudomesh(with_metric=True)
+        *part, self.n_cut = cut_family_crossings(*arrays, self.sat.field.bbox, STOP_PROXIMITY)
         if self.n_cut == 0 and self.sat.field is self.source:
-            metric = self.sat.point_metrics()
+            metric = item_metric
             offsets = part[1]
             if len(offsets) > 1:  # a line's end on the boundary keeps the metric of a step inside
                 ends = np.concatenate([offsets[:-1], offsets[1:] - 1])
