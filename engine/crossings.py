@@ -24,7 +24,7 @@ import numpy as np
 
 from ._jit import borrowed, grown, njit, njit_borrowing, njit_inner
 from .quality import SegmentIndex, _query_slot, _union_bbox
-from .spatial import SpatialIndex, leaves_meeting, node_extents
+from .spatial import SpatialIndex, leaf_order, leaves_meeting, node_extents
 
 TOUCH_TOL = 1e-6  # parameter units along a segment: closer to a line's end = a touch
 
@@ -115,9 +115,11 @@ def _segment_crossing(ax, ay, dx, dy, bx, by, ex, ey):
 
 
 #: One family's segments in a quadtree of their midpoints (:mod:`engine.spatial`): ``tree``,
-#: ``ext`` (per node, the union of its segments' bounding boxes, :func:`engine.spatial.node_extents`)
-#: and ``seg_of_item`` (item id → segment number). Zero-length segments are left out.
-FamilySegments = namedtuple("FamilySegments", "tree ext seg_of_item")
+#: ``ext`` (per node, the union of its segments' bounding boxes, :func:`engine.spatial.node_extents`),
+#: and the segments leaf by leaf (:func:`engine.spatial.leaf_order`): node k's are rows
+#: ``start[k]:start[k + 1]`` of ``seg`` (segment number) and ``seg_box`` (its bounding box).
+#: Zero-length segments are left out.
+FamilySegments = namedtuple("FamilySegments", "tree ext start seg seg_box")
 
 
 def _segment_boxes(segs):
@@ -145,11 +147,13 @@ def _family_segments(segs, box, family, bbox):
     """:class:`FamilySegments` of one family (0 major, 1 minor); ``bbox``: the points' own
     (:func:`_points_bbox`), the root of the tree."""
     sel = np.flatnonzero((segs.family == family) & (box[:, 0] <= box[:, 2]))
-    mid = 0.5 * (box[sel, :2] + box[sel, 2:])
+    fbox = box[sel]
+    mid = 0.5 * (fbox[:, :2] + fbox[:, 2:])
     # as many free nodes as items: SpatialIndex.insert reserves that many, and grows otherwise
     index = SpatialIndex(bbox, item_capacity=len(sel) + 1, node_capacity=len(sel) + 1)
     index.insert(mid)  # item ids 0, 1, ... in the order of ``sel``
-    return FamilySegments(index.tree, node_extents(index.tree, np.ascontiguousarray(box[sel])), sel)
+    start, order = leaf_order(index.tree)
+    return FamilySegments(index.tree, node_extents(index.tree, fbox), start, sel[order], fbox[order])
 
 
 @njit_borrowing
@@ -171,52 +175,61 @@ def _pair_crossing(segs, a, b, tol):
 
 
 @njit
-def _family_crossings_kernel(fs, box, segs, tol):
-    """Every crossing of two segments of one family (:class:`FamilySegments` ``fs``; ``box``
-    from :func:`_segment_boxes`; ``tol`` in parameter units). Leaf by leaf: the leaves whose
-    extent meets the leaf's are found once, then each of the leaf's segments is tested against
-    their segments whose boxes meet its own (a pair once, from its lower-numbered segment).
-    Returns (xy (n, 2), seg_a (n,), seg_b (n,)), seg_a < seg_b, unsorted.
+def _family_crossings_kernel(fs, segs, tol, xy, pair):
+    """Every crossing of two segments of one family (:class:`FamilySegments` ``fs``; ``tol``
+    in parameter units). Leaf by leaf: the leaves whose extent meets the leaf's are found once,
+    then each of the leaf's segments is tested against their segments whose boxes meet its own
+    (a pair once, from its lower-numbered segment).
+    Writes the first ``len(pair)`` crossings to ``xy`` (n, 2) and ``pair`` (n, 2: seg_a <
+    seg_b), unsorted, and returns how many there are (the caller asks again with larger
+    buffers when they fell short: no buffer grows inside the loops, where numba would count
+    its references at every turn).
 
     Its arguments are borrowed (engine._jit.borrowed): the per-leaf and per-pair calls pass
     the tree and the segments, namedtuples of arrays, whose references would otherwise be
     counted at every call."""
-    fs, box, segs = borrowed(fs), borrowed(box), borrowed(segs)
-    tree, ext, seg_of_item = fs
-    node_child, node_head, item_next = tree.node_child, tree.node_head, tree.item_next
-    out = np.empty((64, 2))
-    pair = np.empty((64, 2), np.int64)
+    fs, segs = borrowed(fs), borrowed(segs)
+    tree, ext, start, seg, box = fs.tree, fs.ext, fs.start, fs.seg, fs.seg_box
+    node_child, seg_line = tree.node_child, segs.line
+    cap = pair.shape[0]
     n_out = 0
-    leaves = np.empty(64, np.int64)
+    leaves = np.empty(tree.counts[0], np.int64)  # holds every leaf: never short
     for leaf in range(tree.counts[0]):
-        if node_child[leaf] >= 0 or node_head[leaf] < 0:
+        if node_child[leaf] >= 0 or start[leaf] == start[leaf + 1]:
             continue
-        nl, leaves = leaves_meeting(tree, ext, ext[leaf, 0], ext[leaf, 1], ext[leaf, 2], ext[leaf, 3], leaves)
-        it_j = node_head[leaf]
-        while it_j >= 0:
-            j = seg_of_item[it_j]
-            it_j = item_next[it_j]
-            x0, y0, x1, y1 = box[j, 0], box[j, 1], box[j, 2], box[j, 3]
+        nl = leaves_meeting(tree, ext, ext[leaf, 0], ext[leaf, 1], ext[leaf, 2], ext[leaf, 3], leaves)
+        for a in range(start[leaf], start[leaf + 1]):
+            j = seg[a]
+            x0, y0, x1, y1 = box[a, 0], box[a, 1], box[a, 2], box[a, 3]
             for k in range(nl):
                 node = leaves[k]
                 if ext[node, 0] > x1 or ext[node, 1] > y1 or ext[node, 2] < x0 or ext[node, 3] < y0:
                     continue
-                it = node_head[node]
-                while it >= 0:
-                    m = seg_of_item[it]
-                    it = item_next[it]
-                    if m <= j or box[m, 0] > x1 or box[m, 1] > y1 or box[m, 2] < x0 or box[m, 3] < y0:
+                for b in range(start[node], start[node + 1]):
+                    m = seg[b]
+                    if m <= j or box[b, 0] > x1 or box[b, 1] > y1 or box[b, 2] < x0 or box[b, 3] < y0:
                         continue
+                    if m == j + 1 and seg_line[m] == seg_line[j]:
+                        continue  # the next segment of j's line (most pairs): neighbours
                     found, cx, cy = _pair_crossing(segs, j, m, tol)
                     if not found:
                         continue
-                    if n_out == out.shape[0]:
-                        out = grown(out, n_out, 2 * n_out)
-                        pair = grown(pair, n_out, 2 * n_out)
-                    out[n_out, 0], out[n_out, 1] = cx, cy
-                    pair[n_out, 0], pair[n_out, 1] = j, m
+                    if n_out < cap:
+                        xy[n_out, 0], xy[n_out, 1] = cx, cy
+                        pair[n_out, 0], pair[n_out, 1] = j, m
                     n_out += 1
-    return out[:n_out].copy(), pair[:n_out, 0].copy(), pair[:n_out, 1].copy()
+    return n_out
+
+
+def _family_crossing_pairs(fs, segs, tol):
+    """:func:`_family_crossings_kernel`'s crossings of one family: (xy (n, 2), seg_a, seg_b)."""
+    cap = 64
+    while True:
+        xy, pair = np.empty((cap, 2)), np.empty((cap, 2), np.int64)
+        n = _family_crossings_kernel(fs, segs, tol, xy, pair)
+        if n <= cap:
+            return xy[:n].copy(), pair[:n, 0].copy(), pair[:n, 1].copy()
+        cap = n
 
 
 def family_crossings(pm, segs=None, tol=TOUCH_TOL):
@@ -230,7 +243,7 @@ def family_crossings(pm, segs=None, tol=TOUCH_TOL):
         return FamilyCrossings(np.zeros((0, 2)), z, z, np.zeros(0, np.bool_))
     box = _segment_boxes(segs)
     bbox = _points_bbox(segs.points)
-    found = [_family_crossings_kernel(_family_segments(segs, box, f, bbox), box, segs, float(tol)) for f in (0, 1)]
+    found = [_family_crossing_pairs(_family_segments(segs, box, f, bbox), segs, float(tol)) for f in (0, 1)]
     xy = np.concatenate([f[0] for f in found])
     a = np.concatenate([f[1] for f in found])
     b = np.concatenate([f[2] for f in found])

@@ -27,7 +27,7 @@ in their own arrays indexed by item id.
 
 Interface: :func:`qt_insert`, :func:`qt_query_box` (collect ids in a box), :func:`qt_query_ellipse`
 (ids within a metric distance), :func:`qt_nearest`; :func:`node_extents` and
-:func:`leaves_meeting` for items with an extent (segments indexed by their midpoints); :func:`query_box_into` and
+:func:`leaves_meeting` for items with an extent (segments indexed by their midpoints), :func:`leaf_order` to lay their data out leaf by leaf; :func:`query_box_into` and
 :func:`query_ellipse_into` grow a too-small buffer and ask again (callers keep the returned one).
 :class:`SpatialIndex` is the Python wrapper that grows the arrays.
 """
@@ -36,7 +36,7 @@ from collections import namedtuple
 
 import numpy as np
 
-from ._jit import borrowed, grown, njit, njit_borrowing, njit_inline, njit_inner
+from ._jit import borrowed, njit, njit_borrowing, njit_inline, njit_inner
 
 Quadtree = namedtuple("Quadtree", "node_box node_child node_head node_count item_xy item_next counts stack")
 
@@ -427,14 +427,18 @@ def node_extents(tree, item_box):
     return ext
 
 
-@njit_inner
+@njit_borrowing
 def leaves_meeting(tree, ext, x0, y0, x1, y1, out):
-    """Leaves whose extent (:func:`node_extents`) meets the closed box [x0, x1] × [y0, y1]:
-    (count, out), ``out`` grown when too small (callers keep the returned one)."""
+    """How many leaves' extents (:func:`node_extents`) meet the closed box [x0, x1] × [y0, y1];
+    the first ``len(out)`` of them are written to ``out`` (a buffer of the tree's node count
+    never falls short). Nothing is allocated or reassigned in the traversal: an array variable
+    reassigned inside a loop (a buffer grown on the spot) costs numba a reference count at
+    every turn, twice the traversal's own time."""
     node_child, stack = tree.node_child, tree.stack
     n = 0
     if tree.counts[1] == 0:
-        return 0, out
+        return 0
+    cap = out.shape[0]
     stack[0] = 0
     top = 1
     while top > 0:
@@ -448,11 +452,34 @@ def leaves_meeting(tree, ext, x0, y0, x1, y1, out):
                 stack[top] = c + q
                 top += 1
             continue
-        if n == out.shape[0]:
-            out = grown(out, n, 2 * n)
-        out[n] = node
+        if n < cap:
+            out[n] = node
         n += 1
-    return n, out
+    return n
+
+
+@njit
+def leaf_order(tree):
+    """The items grouped by leaf, in CSR form: ``order`` (items used,) lists the item ids of
+    node 0's leaf, then node 1's, ... and node k's items are ``order[start[k]:start[k + 1]]``
+    (none for an inner node); ``start`` is (nodes used + 1,). Arrays that follow this order
+    (one row per item) are read leaf by leaf from contiguous memory, not by chasing the linked
+    lists across the item arrays (on 66k segments: most of a pair search's time was cache
+    misses)."""
+    n_nodes = tree.counts[0]
+    start = np.zeros(n_nodes + 1, np.int64)
+    order = np.empty(tree.counts[1], np.int64)
+    n = 0
+    for node in range(n_nodes):
+        start[node] = n
+        if tree.node_child[node] < 0:
+            it = tree.node_head[node]
+            while it >= 0:
+                order[n] = it
+                n += 1
+                it = tree.item_next[it]
+    start[n_nodes] = n
+    return start, order[:n]
 
 
 @njit

@@ -227,3 +227,36 @@ def test_in_cells_counts_no_point_beyond_the_cells():
     size = np.ones((2, 2))
     pts = np.array([[0.5, 0.5], [1.5, 0.5], [2.0, 0.5], [2.5, 0.5], [-0.5, 0.5], [0.5, 1.5]])
     assert _in_cells(pts, corner, size).tolist() == [1.0, 2.0]  # (2, 0.5): the far edge
+
+
+def test_more_crossings_than_the_first_buffer_holds():
+    """30 horizontal and 30 vertical lines of one family, each of 12 segments: 900 crossings,
+    all of them found (the kernel's first buffers hold 64: the search is asked again)."""
+    t = np.linspace(0.02, 0.98, 13)
+    c = np.linspace(0.05, 0.95, 30) + 0.001  # off the vertices
+    lines = [np.column_stack([t, np.full(13, y)]) for y in c] + [np.column_stack([np.full(13, x), t]) for x in c]
+    pm = make_pm(lines, [0] * 60)
+    fc = family_crossings(pm)
+    assert len(fc.seg_a) == 900 and not fc.same_line.any()
+    gx, gy = np.meshgrid(c, c)
+    assert np.allclose(np.sort(fc.xy[:, 0] * 10 + fc.xy[:, 1]), np.sort((gx * 10 + gy).ravel()))
+
+
+def test_leaf_order_lists_every_item_once_by_its_leaf():
+    from engine.spatial import SpatialIndex, leaf_order
+
+    rng = np.random.default_rng(3)
+    xy = np.concatenate([rng.random((3000, 2)), 0.5 + 1e-4 * rng.random((500, 2))])  # a dense cluster
+    index = SpatialIndex((0.0, 0.0, 1.0, 1.0))
+    index.insert(xy)
+    tree = index.tree
+    start, order = leaf_order(tree)
+    assert sorted(order.tolist()) == list(range(len(xy)))
+    for node in range(int(tree.counts[0])):
+        ids = order[start[node] : start[node + 1]]
+        if tree.node_child[node] >= 0:
+            assert len(ids) == 0
+            continue
+        x0, y0, side = tree.node_box[node]
+        inside = (xy[ids, 0] >= x0) & (xy[ids, 0] <= x0 + side) & (xy[ids, 1] >= y0) & (xy[ids, 1] <= y0 + side)
+        assert inside.all() and len(ids) == tree.node_count[node]
