@@ -8,6 +8,10 @@
    field, the trace. Bad input is rejected here too, still before the scene is changed;
 3. :meth:`TraceJob.finish` (main thread): write the curves, store the stats.
 
+The quality stats the panel shows (spacing and coverage, when Quality Stats is on) are measured
+in step 2, after the trace: they take 1-6 × the trace's own time on the shared aerofoils and
+the portrait, which the main thread would spend with Blender's window frozen.
+
 Coordinates: the engine works in the source's local XY plane (local units); the curves are
 parented to the source so they follow its transform.
 """
@@ -147,9 +151,11 @@ class TraceJob:
         self.params = trace_params(settings)
         self.xy, self.tris, self.z, self._compute = source_arrays(obj, settings)
         self.interpolation, self.size_scale = settings.interpolation, float(settings.size_scale)
+        self.measure_quality = bool(settings.compute_quality)
         self.notes = []
         self.field = None
         self.pm = None
+        self.stats = None  # the panel's quality stats (measured in run)
         self.engine_time = 0.0
 
     def run(self, progress=None, cancel=None):
@@ -181,6 +187,12 @@ class TraceJob:
         placement = engine("placement")
         self.pm = placement.trace(self.field, progress=progress, cancel=cancel, **self.params)
         self.engine_time = time.perf_counter() - t0
+        if self.measure_quality:
+            if cancel is not None and cancel():
+                raise engine("errors").Cancelled("tracing cancelled")
+            if progress is not None:
+                progress(1.0, "measuring quality")
+            self.stats = panel_stats(self.pm, self.field)
         return self.pm
 
     def finish(self, context, settings):
@@ -204,29 +216,36 @@ class TraceJob:
         settings.last_total_time = time.perf_counter() - self.t_start
         messages = list(self.notes) + list(pm.messages)
         settings.last_message = "; ".join(messages)
-        for key in ("last_spacing", "last_spacing_band", "last_coverage_major", "last_coverage_minor"):
-            setattr(settings, key, -1.0)
-        if settings.compute_quality:
-            quality_stats(settings, pm, self.field)
+        store_stats(settings, self.stats if settings.compute_quality else None)
         self.written = written
         return f"{pm.n_lines} lines, {pm.n_points} points in {self.engine_time:.2f} s" + (
             f" ({settings.last_message})" if messages else ""
         )
 
 
-def quality_stats(settings, pm, field):
-    """Spacing and coverage of ``pm`` (engine.quality) into the panel's stats; returns the dict."""
+#: What the Last Run panel shows of engine.quality's measures (counts come with any).
+PANEL_MEASURES = ("spacing", "coverage")
+
+
+def panel_stats(pm, field):
+    """The panel's quality stats of ``pm`` (engine.quality, :data:`PANEL_MEASURES`), or None
+    when there is nothing to measure or the installed engine has no quality module. Any
+    thread: it does not touch Blender."""
     quality = engine_optional("quality")
     if quality is None or not hasattr(quality, "pseudomesh_stats") or pm.n_lines == 0:
         return None
-    stats = quality.pseudomesh_stats(pm, field)
-    spacing = stats.get("spacing", {})
-    coverage = stats.get("coverage", {})
+    return quality.pseudomesh_stats(pm, field, measures=PANEL_MEASURES)
+
+
+def store_stats(settings, stats):
+    """Spacing and coverage from :func:`panel_stats` into the panel's settings (−1: not
+    measured)."""
+    spacing = (stats or {}).get("spacing", {})
+    coverage = (stats or {}).get("coverage", {})
     settings.last_spacing = _number(spacing.get("median"))
     settings.last_spacing_band = _number(spacing.get("share_unit_band"))
     settings.last_coverage_major = _number(coverage.get("major"))
     settings.last_coverage_minor = _number(coverage.get("minor"))
-    return stats
 
 
 def _number(value):

@@ -82,6 +82,9 @@ DEFAULT_OWN_GAP = 1.0  # metric arc length before a line can be its own neighbou
 DEFAULT_PROBES = 20000  # coverage probes (about; the subdivision decides the exact count)
 DEFAULT_RADIUS = 1.0  # metric units: coverage radius
 DEFAULT_ISOTROPIC = 1e-3  # τ when the pseudo-mesh does not record min_anisotropy
+#: The measures :func:`pseudomesh_stats` can take (``measures``); counts and fragmentation,
+#: which cost nothing, come with any of them.
+MEASURES = ("spacing", "coverage", "alignment", "crossings", "cell_density")
 RAY_STEP = 0.1  # metric units per ray-marching step (at most)
 RAY_RATIO = 1.5  # a step is halved while √(nᵀMn) changes more than this
 RAY_CHUNK = 1.5  # metric units of ray marched between two index queries
@@ -633,6 +636,22 @@ class _Segments:
         )
 
 
+def _measures(measures):
+    """The names of :data:`MEASURES` asked for, in their order (all for ``None``)."""
+    if measures is None:
+        return MEASURES
+    if isinstance(measures, str):
+        measures = (measures,)
+    if not len(measures):
+        raise ParameterError(f"no quality measure given; measures are: {', '.join(MEASURES)}")
+    unknown = [m for m in measures if m not in MEASURES]
+    if unknown:
+        raise ParameterError(
+            f"unknown quality measure(s) {', '.join(map(repr, unknown))}; measures are: {', '.join(MEASURES)}"
+        )
+    return tuple(m for m in MEASURES if m in measures)
+
+
 def _check_inputs(pm, field):
     if not np.isfinite(pm.points).all():
         bad = int(np.flatnonzero(~np.isfinite(pm.points).all(axis=1))[0])
@@ -665,12 +684,16 @@ def pseudomesh_stats(
     radius=DEFAULT_RADIUS,
     isotropic_threshold=None,
     details=False,
+    measures=None,
 ):
     """Quality measures of pseudo-mesh ``pm`` against ``field`` (see the module docstring).
 
     Parameters: ``probes`` about how many coverage probes; ``seed`` their random seed;
     ``sample_step``, ``cutoff``, ``own_gap``, ``radius`` in metric units; ``isotropic_threshold``
-    τ (default: ``pm.params["min_anisotropy"]``, else 1e-3).
+    τ (default: ``pm.params["min_anisotropy"]``, else 1e-3); ``measures`` the names of
+    :data:`MEASURES` to take (default: all; the others' keys are left out: the Blender panel
+    shows spacing and coverage only, and the cell density alone costs about as much as both
+    on an aerofoil).
 
     Returns a JSON-serialisable dict::
 
@@ -695,6 +718,7 @@ def pseudomesh_stats(
 
     Same inputs and seed give the same numbers (timings aside).
     """
+    measures = _measures(measures)
     for name, value in (("sample_step", sample_step), ("cutoff", cutoff), ("radius", radius)):
         if not (np.isfinite(value) and value > 0):
             raise ParameterError(f"{name} must be a positive number of metric units, got {value!r}")
@@ -722,110 +746,121 @@ def pseudomesh_stats(
     if n_out:
         warnings.append(f"{n_out} of {len(segs.inside)} segments have their midpoint outside the domain")
 
-    # ------------------------------------------------------------------ spacing
-    t0 = time.perf_counter()
-    sxy, stan, sseg, sarc, sline = _line_samples(
-        pm.points, pm.offsets, segs.first, segs.length_for_sampling, float(sample_step)
-    )
-    line_loop = (pm.stop_reason == STOP_LOOP).any(axis=1) if pm.n_lines else np.zeros(0, np.bool_)
-    spacing_lr = np.full((len(sxy), 2), np.nan)
-    if len(sxy):
-        _spacing_kernel(
-            field.data,
-            index.arrays(),
-            segs.for_rays(line_loop),
-            sxy,
-            stan,
-            sseg,
-            sarc,
-            float(cutoff),
-            float(own_gap),
-            spacing_lr,
-        )
-    sample_family = segs.family[sseg] if len(sseg) else np.zeros(0, np.int64)
-    spacing = _distribution(spacing_lr[np.isfinite(spacing_lr)], UNIT_BAND)
-    spacing.update(
-        samples=int(len(sxy)),
-        sides_without_line=int((~np.isfinite(spacing_lr)).sum()),
-        unit="metric",
-        sample_step=float(sample_step),
-        cutoff=float(cutoff),
-        own_gap=float(own_gap),
-        unit_band=[UNIT_BAND[0], UNIT_BAND[1]],
-        per_family={},
-    )
-    for f, name in enumerate(FAMILY_NAMES):
-        v = spacing_lr[sample_family == f]
-        spacing["per_family"][name] = _distribution(v[np.isfinite(v)], UNIT_BAND)
-    # inside / outside isotropic regions (anisotropy < τ at the sample), as for coverage
-    sample_iso = (tensor_anisotropy(field.metric(sxy)) < tau) if len(sxy) else np.zeros(0, np.bool_)
-    for key, sel in (("isotropic", sample_iso), ("anisotropic", ~sample_iso)):
-        v = spacing_lr[sel]
-        spacing[key] = _distribution(v[np.isfinite(v)], UNIT_BAND)
-        spacing[key]["samples"] = int(sel.sum())
-    # within WALL_BAND metric units of a wall (a hole's boundary: an aerofoil), P1 fields only
     wall_dist = wall_distance(field) if isinstance(field, P1Field) else None
-    if wall_dist is not None:
-        near = wall_distance_at(field, sxy, wall_dist) <= WALL_BAND
-        v = spacing_lr[near]
-        spacing["near_wall"] = _distribution(v[np.isfinite(v)], UNIT_BAND)
-        spacing["near_wall"].update(samples=int(near.sum()), wall_band=WALL_BAND)
-    timings["spacing"] = time.perf_counter() - t0
-
+    measured, arrays = {}, {}
+    # ------------------------------------------------------------------ spacing
+    if "spacing" in measures:
+        t0 = time.perf_counter()
+        sxy, stan, sseg, sarc, sline = _line_samples(
+            pm.points, pm.offsets, segs.first, segs.length_for_sampling, float(sample_step)
+        )
+        line_loop = (pm.stop_reason == STOP_LOOP).any(axis=1) if pm.n_lines else np.zeros(0, np.bool_)
+        spacing_lr = np.full((len(sxy), 2), np.nan)
+        if len(sxy):
+            _spacing_kernel(
+                field.data,
+                index.arrays(),
+                segs.for_rays(line_loop),
+                sxy,
+                stan,
+                sseg,
+                sarc,
+                float(cutoff),
+                float(own_gap),
+                spacing_lr,
+            )
+        sample_family = segs.family[sseg] if len(sseg) else np.zeros(0, np.int64)
+        spacing = _distribution(spacing_lr[np.isfinite(spacing_lr)], UNIT_BAND)
+        spacing.update(
+            samples=int(len(sxy)),
+            sides_without_line=int((~np.isfinite(spacing_lr)).sum()),
+            unit="metric",
+            sample_step=float(sample_step),
+            cutoff=float(cutoff),
+            own_gap=float(own_gap),
+            unit_band=[UNIT_BAND[0], UNIT_BAND[1]],
+            per_family={},
+        )
+        for f, name in enumerate(FAMILY_NAMES):
+            v = spacing_lr[sample_family == f]
+            spacing["per_family"][name] = _distribution(v[np.isfinite(v)], UNIT_BAND)
+        # inside / outside isotropic regions (anisotropy < τ at the sample), as for coverage
+        sample_iso = (tensor_anisotropy(field.metric(sxy)) < tau) if len(sxy) else np.zeros(0, np.bool_)
+        for key, sel in (("isotropic", sample_iso), ("anisotropic", ~sample_iso)):
+            v = spacing_lr[sel]
+            spacing[key] = _distribution(v[np.isfinite(v)], UNIT_BAND)
+            spacing[key]["samples"] = int(sel.sum())
+        # within WALL_BAND metric units of a wall (a hole's boundary: an aerofoil), P1 fields only
+        if wall_dist is not None:
+            near = wall_distance_at(field, sxy, wall_dist) <= WALL_BAND
+            v = spacing_lr[near]
+            spacing["near_wall"] = _distribution(v[np.isfinite(v)], UNIT_BAND)
+            spacing["near_wall"].update(samples=int(near.sum()), wall_band=WALL_BAND)
+        timings["spacing"] = time.perf_counter() - t0
+        measured["spacing"] = spacing
+        arrays.update(sample_xy=sxy, sample_line=sline, spacing=spacing_lr)
     # ------------------------------------------------------------------ coverage
-    t0 = time.perf_counter()
-    pxy, pw, ptens = domain_probes(field, probes, seed)
-    covered = np.zeros((len(pxy), 2), np.bool_)
-    _coverage_kernel(index.arrays(), pm.points, segs.start, pxy, ptens, float(radius), covered)
-    iso = tensor_anisotropy(ptens) < tau
-    coverage = {
-        "major": _weighted_share(covered[:, 0], pw),
-        "minor": _weighted_share(covered[:, 1], pw),
-        "probes": int(len(pxy)),
-        "radius": float(radius),
-        "unit": "share of metric area",
-        "isotropic_threshold": tau,
-        "seed": int(seed),
-    }
-    sel_wall = ()
-    if wall_dist is not None:
-        sel_wall = (("near_wall", wall_distance_at(field, pxy, wall_dist) <= WALL_BAND),)
-    for key, sel in (("isotropic", iso), ("anisotropic", ~iso)) + sel_wall:
-        coverage[key] = {
-            "probes": int(sel.sum()),
-            "major": _weighted_share(covered[sel, 0], pw[sel]),
-            "minor": _weighted_share(covered[sel, 1], pw[sel]),
+    if "coverage" in measures:
+        t0 = time.perf_counter()
+        pxy, pw, ptens = domain_probes(field, probes, seed)
+        covered = np.zeros((len(pxy), 2), np.bool_)
+        _coverage_kernel(index.arrays(), pm.points, segs.start, pxy, ptens, float(radius), covered)
+        iso = tensor_anisotropy(ptens) < tau
+        coverage = {
+            "major": _weighted_share(covered[:, 0], pw),
+            "minor": _weighted_share(covered[:, 1], pw),
+            "probes": int(len(pxy)),
+            "radius": float(radius),
+            "unit": "share of metric area",
+            "isotropic_threshold": tau,
+            "seed": int(seed),
         }
-    if wall_dist is not None:
-        coverage["near_wall"]["wall_band"] = WALL_BAND
-    timings["coverage"] = time.perf_counter() - t0
-
+        sel_wall = ()
+        if wall_dist is not None:
+            sel_wall = (("near_wall", wall_distance_at(field, pxy, wall_dist) <= WALL_BAND),)
+        for key, sel in (("isotropic", iso), ("anisotropic", ~iso)) + sel_wall:
+            coverage[key] = {
+                "probes": int(sel.sum()),
+                "major": _weighted_share(covered[sel, 0], pw[sel]),
+                "minor": _weighted_share(covered[sel, 1], pw[sel]),
+            }
+        if wall_dist is not None:
+            coverage["near_wall"]["wall_band"] = WALL_BAND
+        timings["coverage"] = time.perf_counter() - t0
+        measured["coverage"] = coverage
+        arrays.update(probe_xy=pxy, probe_weight=pw, probe_covered=covered)
     # ------------------------------------------------------------------ alignment
-    usable = segs.inside & np.isfinite(segs.angle) & (segs.aniso >= tau)
-    alignment = _angle_summary(segs.angle[usable])
-    alignment.update(
-        segments=int(usable.sum()), excluded=int(len(usable) - usable.sum()), unit="degrees", per_family={}
-    )
-    for f, name in enumerate(FAMILY_NAMES):
-        alignment["per_family"][name] = _angle_summary(segs.angle[usable & (segs.family == f)])
-
+    if "alignment" in measures:
+        usable = segs.inside & np.isfinite(segs.angle) & (segs.aniso >= tau)
+        alignment = _angle_summary(segs.angle[usable])
+        alignment.update(
+            segments=int(usable.sum()), excluded=int(len(usable) - usable.sum()), unit="degrees", per_family={}
+        )
+        for f, name in enumerate(FAMILY_NAMES):
+            alignment["per_family"][name] = _angle_summary(segs.angle[usable & (segs.family == f)])
+        measured["alignment"] = alignment
+        arrays.update(segment_angle=segs.angle)
     # ------------------------------------------------------------------ same-family crossings
-    t0 = time.perf_counter()
     from .crossings import cell_density, density_summary, family_crossings, family_crossings_summary, line_segments
     from .crossings import crossings as major_minor_crossings
 
-    lsegs = line_segments(pm)
-    fc = family_crossings(pm, lsegs)
-    crossings = family_crossings_summary(pm, fc, lsegs)
-    timings["crossings"] = time.perf_counter() - t0
-
+    lsegs = line_segments(pm) if {"crossings", "cell_density"} & set(measures) else None
+    if "crossings" in measures:
+        t0 = time.perf_counter()
+        fc = family_crossings(pm, lsegs)
+        crossings = family_crossings_summary(pm, fc, lsegs)
+        timings["crossings"] = time.perf_counter() - t0
+        measured["crossings"] = crossings
+        arrays.update(family_crossings_xy=fc.xy)
     # ------------------------------------------------------------------ cell density
-    t0 = time.perf_counter()
-    cross_xy = major_minor_crossings(pm, lsegs, index)
-    dmap = cell_density(pm, field, cross=cross_xy)
-    density = density_summary(dmap)
-    timings["cell_density"] = time.perf_counter() - t0
-
+    if "cell_density" in measures:
+        t0 = time.perf_counter()
+        cross_xy = major_minor_crossings(pm, lsegs, index)
+        dmap = cell_density(pm, field, cross=cross_xy)
+        density = density_summary(dmap)
+        timings["cell_density"] = time.perf_counter() - t0
+        measured["cell_density"] = density
+        arrays.update(crossings_xy=cross_xy, density_cells=dmap.cells, cell_density=dmap.density)
     # ------------------------------------------------------------------ fragmentation
     if pm.n_lines and np.isfinite(pm.arclength).all():
         lengths, origin = pm.line_lengths_metric(), "arclength"
@@ -839,32 +874,13 @@ def pseudomesh_stats(
         "source": origin,
     }
 
-    out = {
-        "source": field.describe(),
-        "counts": counts,
-        "spacing": spacing,
-        "coverage": coverage,
-        "alignment": alignment,
-        "fragmentation": fragmentation,
-        "crossings": crossings,
-        "cell_density": density,
-        "timings": {k: round(v, 4) for k, v in timings.items()},
-        "warnings": warnings,
-    }
+    out = {"source": field.describe(), "counts": counts}
+    out.update((k, measured[k]) for k in ("spacing", "coverage", "alignment") if k in measured)
+    out["fragmentation"] = fragmentation
+    out.update((k, measured[k]) for k in ("crossings", "cell_density") if k in measured)
+    out.update(timings={k: round(v, 4) for k, v in timings.items()}, warnings=warnings)
     if details:
-        out["arrays"] = {
-            "sample_xy": sxy,
-            "sample_line": sline,
-            "spacing": spacing_lr,
-            "probe_xy": pxy,
-            "probe_weight": pw,
-            "probe_covered": covered,
-            "segment_angle": segs.angle,
-            "family_crossings_xy": fc.xy,
-            "crossings_xy": cross_xy,
-            "density_cells": dmap.cells,
-            "cell_density": dmap.density,
-        }
+        out["arrays"] = arrays
     return out
 
 

@@ -358,6 +358,14 @@ def test_cli_stats_prints_json(tmp_path, capsys):
     assert out["source"]["size_scale"] == 0.5 and out["warnings"] == []
     assert main(["stats", str(path), "eq12", "--probes", "500", "--size-scale", "1"]) == 0
     assert "size_scale" in json.loads(capsys.readouterr().out)["warnings"][0]
+    # --measures: only those (and the counts), or exit code 2 naming an unknown one
+    assert main(["stats", str(path), "eq12", "--probes", "500", "--measures", "coverage, crossings"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert {"coverage", "crossings", "counts"} <= set(out) and not {"spacing", "alignment", "cell_density"} & set(out)
+    assert main(["stats", str(path), "eq12", "--measures", "spacing,density"]) == 2
+    assert "unknown quality measure(s) 'density'" in capsys.readouterr().err
+    assert main(["stats", str(path), "eq12", "--measures", ","]) == 2
+    assert "no quality measure given" in capsys.readouterr().err
 
 
 def test_cli_stats_bad_inputs(tmp_path, capsys):
@@ -405,3 +413,25 @@ def test_empty_and_degenerate_pseudomeshes():
     assert st["spacing"]["samples"] == 0
     assert st["alignment"]["segments"] == 0 and st["alignment"]["excluded"] == 1
     assert st["fragmentation"]["total_length"] == 0.0
+
+
+def test_stats_take_only_the_measures_asked_for():
+    """``measures`` leaves the other measures out, gives the same numbers for those it takes,
+    and names an unknown one."""
+    from engine.placement import trace
+    from engine.quality import MEASURES
+
+    field = AnalyticField("eq13", size_scale=3.0)
+    pm = trace(field)
+    full = pseudomesh_stats(pm, field)
+    sub = pseudomesh_stats(pm, field, measures=("coverage", "spacing"))
+    assert set(MEASURES) <= set(full)
+    assert sub["spacing"] == full["spacing"] and sub["coverage"] == full["coverage"]
+    assert not {"alignment", "crossings", "cell_density"} & set(sub)
+    assert set(sub["timings"]) == {"segments", "spacing", "coverage"}
+    assert sub["counts"] == full["counts"] and sub["fragmentation"] == full["fragmentation"]
+    only = pseudomesh_stats(pm, field, measures="crossings", details=True)
+    assert only["crossings"] == full["crossings"] and "spacing" not in only
+    assert set(only["arrays"]) == {"family_crossings_xy"}
+    with pytest.raises(ParameterError, match=r"unknown quality measure\(s\) 'density'; measures are: spacing"):
+        pseudomesh_stats(pm, field, measures=("spacing", "density"))

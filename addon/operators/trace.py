@@ -101,6 +101,7 @@ class METRIC_PSEUDOMESH_OT_report(bpy.types.Operator, ExportHelper):
         result = tracing.last_result(obj.name, s.last_points) if s.last_source == obj.name else None
         if result is None:  # not traced in this session: trace again (same settings, same seed)
             job = tracing.TraceJob(context, obj, s)
+            job.measure_quality = False  # the report measures everything itself
             notice_compile(self)
             job.run()
             result = (job.pm, job.field)

@@ -10,7 +10,7 @@ HELP = "one-page visual report of a pseudo-mesh: maps, histograms, numbers (.png
 
 
 def add_arguments(parser):
-    stats.add_arguments(parser)
+    stats.add_arguments(parser, measures=False)
     parser.add_argument(
         "-o",
         "--output",

@@ -6,11 +6,12 @@ import sys
 
 from .source_options import add_source_arguments, field_from_args
 
-HELP = "quality of a pseudo-mesh: spacing, coverage, alignment, fragmentation (JSON)"
+HELP = "quality of a pseudo-mesh: spacing, coverage, alignment, crossings, cell density, fragmentation (JSON)"
 
 
-def add_arguments(parser):
-    """The pseudo-mesh, its source and the measurement options (also used by ``report``)."""
+def add_arguments(parser, measures=True):
+    """The pseudo-mesh, its source and the measurement options (also used by ``report``, which
+    takes every measure: ``measures=False`` leaves ``--measures`` out)."""
     from ..quality import DEFAULT_CUTOFF, DEFAULT_PROBES, DEFAULT_SAMPLE_STEP
 
     parser.add_argument("pseudomesh", metavar="OUT.npz", help="a pseudo-mesh written by `trace`")
@@ -46,6 +47,16 @@ def add_arguments(parser):
         help="anisotropy below which a probe counts as isotropic (default: the pseudo-mesh's min_anisotropy)",
     )
     parser.add_argument("--indent", type=int, default=2, help="JSON indentation (default 2)")
+    if measures:
+        from ..quality import MEASURES
+
+        parser.add_argument(
+            "--measures",
+            default=",".join(MEASURES),
+            metavar="NAMES",
+            help=f"comma-separated measures to take, of {', '.join(MEASURES)} (default: all; counts and "
+            "fragmentation come with any)",
+        )
 
 
 def pseudomesh_and_field(args):
@@ -77,7 +88,8 @@ def run(args):
     from ..quality import pseudomesh_stats
 
     pm, field = pseudomesh_and_field(args)
-    stats = pseudomesh_stats(pm, field, **measure_options(args))
+    measures = [m.strip() for m in args.measures.split(",") if m.strip()]
+    stats = pseudomesh_stats(pm, field, measures=measures, **measure_options(args))
     stats["pseudomesh"] = {"path": os.fspath(args.pseudomesh), "source": pm.source, "params": pm.params}
     json.dump(stats, sys.stdout, indent=args.indent if args.indent > 0 else None, allow_nan=False)
     sys.stdout.write("\n")

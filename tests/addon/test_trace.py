@@ -128,6 +128,40 @@ def test_background_trace_runs_in_a_thread_and_finishes_in_the_main_thread(addon
     )
 
 
+def test_quality_stats_are_measured_in_the_worker_thread(addon, eq13_grid, monkeypatch):
+    """The panel's spacing and coverage are measured with the trace, in the worker thread; the
+    main thread only stores them (they cost more than the trace on real metrics)."""
+    import threading
+
+    settings = bpy.context.scene.metric_pseudomesh
+    settings.size_scale = 3.0
+    settings.compute_quality = True
+    tracing = addon.addon.tracing
+    quality = engine_module("quality")
+    calls = []
+    real = quality.pseudomesh_stats
+
+    def recording(*args, **kwargs):
+        calls.append((threading.current_thread().name, kwargs.get("measures")))
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(quality, "pseudomesh_stats", recording)
+    run = tracing.BackgroundTrace(tracing.TraceJob(bpy.context, eq13_grid, settings)).start()
+    assert run.wait(timeout=600) and run.error is None
+    assert calls == [("metric-pseudomesh-trace", tracing.PANEL_MEASURES)]
+    assert run.message == "measuring quality"
+    run.job.finish(bpy.context, settings)
+    assert len(calls) == 1  # nothing measured in the main thread
+    assert 0.7 < settings.last_spacing < 1.4 and 0.5 < settings.last_spacing_band <= 1.0
+    assert settings.last_coverage_major > 0.9 and settings.last_coverage_minor > 0.9
+    # Quality Stats off: nothing measured, the panel shows none
+    settings.compute_quality = False
+    job = tracing.TraceJob(bpy.context, eq13_grid, settings)
+    job.run()
+    job.finish(bpy.context, settings)
+    assert len(calls) == 1 and settings.last_spacing == -1.0 and settings.last_coverage_major == -1.0
+
+
 def test_background_trace_cancel(addon, eq13_grid):
     settings = bpy.context.scene.metric_pseudomesh
     tracing = addon.addon.tracing
