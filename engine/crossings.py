@@ -378,12 +378,10 @@ def metric_area_samples(field, splits=TRIANGLE_SPLITS):
     return xy.reshape(-1, 2), w
 
 
-def _metric_area(field, corner, size, samples=None, sub=SUB_SAMPLES):
-    """∫√det M over each box (corner (n, 2), size (n, 2)); boxes of one quadtree (0 outside the
-    domain). From ``samples`` (:func:`metric_area_samples`) when given, else a midpoint rule on
-    ``sub`` × ``sub`` points of each box."""
-    if samples is not None:
-        return _in_cells(samples[0], corner, size, samples[1])
+def _metric_area(field, corner, size, sub=SUB_SAMPLES):
+    """∫√det M over each box (corner (n, 2), size (n, 2)) by a midpoint rule on ``sub`` × ``sub``
+    points of each box (0 outside the domain); :func:`density_cells` sums
+    :func:`metric_area_samples` instead on P1 fields."""
     u = (np.arange(sub) + 0.5) / sub
     U, V = np.meshgrid(u, u)
     uv = np.stack([U.ravel(), V.ravel()], axis=1)
@@ -414,11 +412,19 @@ def density_cells(field, target=BIN_CELLS, max_level=10):
     samples = metric_area_samples(field)
     leaves = []
     for level in range(max_level + 1):
-        area = _metric_area(field, corner, size, samples)
+        if samples is None:
+            area = _metric_area(field, corner, size)
+        else:
+            owner = _owner_cells(samples[0], corner, size)
+            area = np.bincount(owner[owner >= 0], weights=samples[1][owner >= 0], minlength=len(corner))
         split = (area > 4.0 * target) & (level < max_level)
         leaves.append((corner[~split], size[~split], area[~split]))
         if not split.any():
             break
+        if samples is not None:  # the next level's cells tile the split ones: only their samples
+            keep = owner >= 0
+            keep[keep] = split[owner[keep]]
+            samples = (samples[0][keep], samples[1][keep])
         c, s2 = corner[split], size[split] / 2.0
         corner = np.concatenate([c, c + s2 * [1, 0], c + s2 * [0, 1], c + s2])
         size = np.concatenate([s2] * 4)
@@ -428,10 +434,19 @@ def density_cells(field, target=BIN_CELLS, max_level=10):
 def _in_cells(xy, corner, size, weights=None):
     """Sum of ``weights`` (default 1) of the points in each cell (cells do not overlap)."""
     xy = np.asarray(xy, dtype=np.float64).reshape(-1, 2)
-    out = np.zeros(len(corner))
     if len(xy) == 0:
-        return out
+        return np.zeros(len(corner))
     w = np.ones(len(xy)) if weights is None else np.asarray(weights, dtype=np.float64)
+    o = _owner_cells(xy, corner, size)
+    ok = o >= 0
+    return np.bincount(o[ok], weights=w[ok], minlength=len(corner))
+
+
+def _owner_cells(xy, corner, size):
+    """The cell (index into ``corner``) holding each point of ``xy`` (n, 2), −1 for none; the
+    cells are leaves of one quadtree (they do not overlap)."""
+    if len(xy) == 0 or len(corner) == 0:
+        return np.full(len(xy), -1, np.int64)
     # leaves of one quadtree: locate by the finest level's integer grid
     fx, fy = size[:, 0].min(), size[:, 1].min()
     x0, y0 = corner[:, 0].min(), corner[:, 1].min()
@@ -452,9 +467,7 @@ def _in_cells(xy, corner, size, weights=None):
     inside = (fi >= -1e-9) & (fi <= nx + 1e-9) & (fj >= -1e-9) & (fj <= ny + 1e-9)
     pi = np.clip(np.floor(np.where(inside, fi, 0.0)).astype(np.int64), 0, nx - 1)
     pj = np.clip(np.floor(np.where(inside, fj, 0.0)).astype(np.int64), 0, ny - 1)
-    o = np.where(inside, owner[pj, pi], -1)
-    ok = o >= 0
-    return np.bincount(o[ok], weights=w[ok], minlength=len(corner))
+    return np.where(inside, owner[pj, pi], -1)
 
 
 def points_density(xy, weight, cells, total_area):
