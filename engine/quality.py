@@ -449,6 +449,47 @@ def _spacing_kernel(fd, ix, segs, sample_xy, sample_tan, sample_seg, sample_arc,
 # ==============================================================================================
 # coverage
 # ==============================================================================================
+class _DensityLattice:
+    """√det M at the points :func:`domain_probes` samples, each evaluated once: the corners and
+    centres of its cells are points of one integer lattice (a level-ℓ cell (i, j) has its
+    corners at (2i, 2j) + {0, 2}² and its centre at (2i + 1, 2j + 1) in units of half its side),
+    and a cell's corners are its parent's corners, centre or edge midpoints, and its
+    neighbours'. Every round of the subdivision asks again for the same points. About 3 × fewer
+    evaluations than 5 per cell and round (a point is evaluated where its first cell puts it)."""
+
+    def __init__(self, field, base, max_level):
+        self.field = field
+        self.top = max_level + 1  # the finest lattice: half the side of the finest cells
+        self.width = base * 2**self.top + 1  # lattice points per row
+        if self.width >= 2**31:  # codes y·width + x must fit in int64
+            raise ParameterError(f"coverage probes: base {base} × 2^{self.top} levels is too fine a lattice")
+        self.codes = np.zeros(0, np.int64)  # sorted
+        self.values = np.zeros(0)
+
+    def cell_density(self, corner, size, level, ij, offs):
+        shift = 2 ** (self.top - level - 1)  # one lattice step of this level's half cells, in finest steps
+        step = np.rint(2.0 * offs).astype(np.int64)  # (5, 2): centre (1, 1), corners (0|2, 0|2)
+        lx = (2 * ij[:, None, 0] + step[None, :, 0]) * shift
+        ly = (2 * ij[:, None, 1] + step[None, :, 1]) * shift
+        codes = (ly * self.width + lx).ravel()
+        uniq, first, inverse = np.unique(codes, return_index=True, return_inverse=True)
+        at = np.minimum(np.searchsorted(self.codes, uniq), max(len(self.codes) - 1, 0))
+        known = (self.codes[at] == uniq) if len(self.codes) else np.zeros(len(uniq), np.bool_)
+        values = np.empty(len(uniq))
+        values[known] = self.values[at[known]]
+        new = np.flatnonzero(~known)
+        if len(new):
+            cell, k = np.divmod(first[new], len(offs))
+            t = self.field.metric(corner[cell] + offs[k] * size)
+            with np.errstate(invalid="ignore"):
+                d = np.sqrt(np.maximum(t[:, 0] * t[:, 2] - t[:, 1] ** 2, 0.0))
+            values[new] = np.nan_to_num(d, nan=0.0)
+            order = np.argsort(np.concatenate([self.codes, uniq[new]]), kind="stable")
+            self.codes = np.concatenate([self.codes, uniq[new]])[order]
+            self.values = np.concatenate([self.values, values[new]])[order]
+        return values[inverse].reshape(len(corner), len(offs)).max(axis=1)
+
+
 def domain_probes(field, n_probes=DEFAULT_PROBES, seed=0, base=64, max_level=20, max_rounds=4):
     """Probes inside the domain with density ∝ √det M, and their weights (metric areas).
 
@@ -470,25 +511,21 @@ def domain_probes(field, n_probes=DEFAULT_PROBES, seed=0, base=64, max_level=20,
     start = np.stack([x0 + i.ravel() * w / base, y0 + j.ravel() * h / base], axis=1)
     start_size = np.array([w / base, h / base])
     offs = np.array([[0.5, 0.5], [0.0, 0.0], [1.0, 0.0], [0.0, 1.0], [1.0, 1.0]])
+    lattice = _DensityLattice(field, base, max_level)
 
-    def cell_density(corner, size):
+    def cell_density(corner, size, level, ij):
         """Largest √det M over 5 points of each cell (0 where all 5 are outside)."""
-        best = np.zeros(len(corner))
-        for o in offs:
-            t = field.metric(corner + o * size)
-            with np.errstate(invalid="ignore"):
-                dens = np.sqrt(np.maximum(t[:, 0] * t[:, 2] - t[:, 1] ** 2, 0.0))
-            best = np.fmax(best, np.nan_to_num(dens, nan=0.0))
-        return best
+        return lattice.cell_density(corner, size, level, ij, offs)
 
-    dens0 = cell_density(start, start_size)
+    start_ij = np.stack([i.ravel(), j.ravel()], axis=1).astype(np.int64)
+    dens0 = cell_density(start, start_size, 0, start_ij)
     total0 = float(dens0.sum() * start_size.prod())
     if not total0 > 0:
         raise EngineError(f"{field.name}: no coverage probe falls inside the domain")
     target = total0 / n_probes
     for _ in range(max_rounds):
         leaves_corner, leaves_size, leaves_area = [], [], []
-        corner, size, dens = start, start_size, dens0
+        corner, size, dens, ij = start, start_size, dens0, start_ij
         for level in range(max_level + 1):
             area = dens * size.prod()
             split = (area > target) & (level < max_level)
@@ -498,10 +535,11 @@ def domain_probes(field, n_probes=DEFAULT_PROBES, seed=0, base=64, max_level=20,
             leaves_area.append(area[keep])
             if not split.any():
                 break
-            parent = corner[split]
+            parent, pij = corner[split], 2 * ij[split]
             size = size / 2.0
             corner = np.concatenate([parent, parent + [size[0], 0.0], parent + [0.0, size[1]], parent + size])
-            dens = cell_density(corner, size)
+            ij = np.concatenate([pij, pij + [1, 0], pij + [0, 1], pij + [1, 1]])
+            dens = cell_density(corner, size, level + 1, ij)
         area = np.concatenate(leaves_area)
         expected = float(np.minimum(1.0, area / target).sum())
         if 0.8 * n_probes <= expected <= 1.25 * n_probes:

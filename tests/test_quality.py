@@ -435,3 +435,47 @@ def test_stats_take_only_the_measures_asked_for():
     assert set(only["arrays"]) == {"family_crossings_xy"}
     with pytest.raises(ParameterError, match=r"unknown quality measure\(s\) 'density'; measures are: spacing"):
         pseudomesh_stats(pm, field, measures=("spacing", "density"))
+
+
+def test_coverage_probe_lattice_evaluates_each_point_once():
+    """The subdivision's cell densities (largest √det M over each cell's centre and corners) from
+    the lattice equal the direct 5-point ones, level after level, while each lattice point is
+    evaluated once (a corner is shared by four cells and is its parent's corner, centre or
+    edge midpoint; a second round asks for the same points)."""
+    from engine.quality import _DensityLattice
+
+    field = AnalyticField("eq13")
+    offs = np.array([[0.5, 0.5], [0.0, 0.0], [1.0, 0.0], [0.0, 1.0], [1.0, 1.0]])
+
+    def sqrt_det(xy):
+        t = field.metric(xy)
+        return np.sqrt(t[:, 0] * t[:, 2] - t[:, 1] ** 2)
+
+    base = 8
+    x0, y0, x1, y1 = field.bbox
+    i, j = np.meshgrid(np.arange(base), np.arange(base), indexing="xy")
+    ij = np.stack([i.ravel(), j.ravel()], axis=1).astype(np.int64)
+    size = np.array([(x1 - x0) / base, (y1 - y0) / base])
+    corner = np.array([x0, y0]) + ij * size
+    evaluated = []
+
+    class Counting:
+        def metric(self, xy):
+            evaluated.append(len(xy))
+            return field.metric(xy)
+
+    lattice = _DensityLattice(Counting(), base, 6)
+    asked = 0
+    for level in range(4):
+        direct = np.max([sqrt_det(corner + o * size) for o in offs], axis=0)
+        np.testing.assert_allclose(lattice.cell_density(corner, size, level, ij, offs), direct, rtol=1e-12)
+        asked += 5 * len(corner)
+        before = sum(evaluated)
+        np.testing.assert_allclose(lattice.cell_density(corner, size, level, ij, offs), direct, rtol=1e-12)
+        assert sum(evaluated) == before  # the second round evaluates nothing
+        split = np.arange(len(corner)) % 3 != 0  # two cells in three
+        parent, pij = corner[split], 2 * ij[split]
+        size = size / 2.0
+        corner = np.concatenate([parent, parent + [size[0], 0.0], parent + [0.0, size[1]], parent + size])
+        ij = np.concatenate([pij, pij + [1, 0], pij + [0, 1], pij + [1, 1]])
+    assert sum(evaluated) < 0.4 * asked, (sum(evaluated), asked)
