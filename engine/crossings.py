@@ -293,7 +293,9 @@ DensityMap = namedtuple("DensityMap", "cells count density density_global")
 @njit
 def _crossings_kernel(ix, points, seg_start, seg_family):
     """Points where a major segment crosses a minor one: (n, 2). Parameters in [0, 1) on both
-    segments, so a crossing at a shared vertex of consecutive segments counts once."""
+    segments, so a crossing at a shared vertex of consecutive segments counts once. The index
+    and the points are borrowed (engine._jit.borrowed: no reference counts per query)."""
+    ix, points, seg_start, seg_family = borrowed(ix), borrowed(points), borrowed(seg_start), borrowed(seg_family)
     tree, seg_of_item, slot_radius, slot_family, shift, bbox = ix
     buf = np.empty(256, np.int64)
     out = np.empty((1024, 2))

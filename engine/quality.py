@@ -63,7 +63,7 @@ from collections import namedtuple
 
 import numpy as np
 
-from ._jit import njit, njit_inner
+from ._jit import borrowed, njit, njit_inner
 from .eigen import anisotropy as tensor_anisotropy
 from .eigen import family_direction
 from .errors import EngineError, ParameterError
@@ -412,7 +412,12 @@ def _cast_ray(fd, hint, ix, segs, fam, own_line, own_arc, own_gap, px, py, nx, n
 
 @njit
 def _spacing_kernel(fd, ix, segs, sample_xy, sample_tan, sample_seg, sample_arc, cutoff, own_gap, out):
-    """out[i, 0 / 1]: metric spacing on the left / right of sample i (NaN: no line there)."""
+    """out[i, 0 / 1]: metric spacing on the left / right of sample i (NaN: no line there).
+
+    The field, the index and the segments are borrowed (engine._jit.borrowed): passed down per
+    ray and per index query, their dozens of arrays were reference-counted at every call (30 %
+    of the measure's time on MMG supersonic)."""
+    fd, ix, segs = borrowed(fd), borrowed(ix), borrowed(segs)
     hint = np.zeros(1, np.int64)
     ts = np.empty(RAY_MAX_STEPS)
     ls = np.empty(RAY_MAX_STEPS)
@@ -575,7 +580,9 @@ def _segment_metric_dist2(m11, m12, m22, px, py, ax, ay, dx, dy):
 @njit
 def _coverage_kernel(ix, points, seg_start, probes, tensors, radius, out):
     """out[i, f] = True if a segment of family f is within metric ``radius`` of probe i (M of
-    the probe). The query box is the bounding box of the metric disc, grown by the class radius."""
+    the probe). The query box is the bounding box of the metric disc, grown by the class radius.
+    The index and the points are borrowed (engine._jit.borrowed: no reference counts per query)."""
+    ix, points, seg_start = borrowed(ix), borrowed(points), borrowed(seg_start)
     tree, seg_of_item, slot_radius, slot_family, shift, bbox = ix
     buf = np.empty(256, np.int64)
     r2 = radius * radius
