@@ -27,7 +27,8 @@ in their own arrays indexed by item id.
 
 Interface: :func:`qt_insert`, :func:`qt_query_box` (collect ids in a box), :func:`qt_query_ellipse`
 (ids within a metric distance), :func:`qt_nearest`; :func:`node_extents` and
-:func:`leaves_meeting` for items with an extent (segments indexed by their midpoints), :func:`leaf_order` to lay their data out leaf by leaf; :func:`query_box_into` and
+:func:`leaves_meeting` for items with an extent (segments indexed by their midpoints), and
+:func:`leaf_order` to lay their data out leaf by leaf; :func:`query_box_into` and
 :func:`query_ellipse_into` grow a too-small buffer and ask again (callers keep the returned one).
 :class:`SpatialIndex` is the Python wrapper that grows the arrays.
 """
