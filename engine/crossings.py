@@ -458,11 +458,10 @@ def _owner_cells(xy, corner, size):
     nx = int((ci + span).max())
     ny = int((cj + span).max())
     owner = np.full((ny, nx), -1, np.int64)
-    for k in np.unique(span):
+    for k in np.unique(span):  # the cells of one size at once (k × k fine squares each)
         sel = np.flatnonzero(span == k)
-        for di in range(k):
-            for dj in range(k):
-                owner[cj[sel] + dj, ci[sel] + di] = sel
+        d = np.arange(k)
+        owner[cj[sel][:, None, None] + d[None, :, None], ci[sel][:, None, None] + d[None, None, :]] = sel[:, None, None]
     fi, fj = (xy[:, 0] - x0) / fx, (xy[:, 1] - y0) / fy
     # beyond the cells' extent (a level's cells need not tile the box): no cell; on its far
     # edge (the bounding box's maximum, to rounding): the last row or column
