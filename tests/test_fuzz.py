@@ -660,9 +660,22 @@ def test_ctrl_c_is_a_clean_interrupted_exit_130(tmp_path, delay):
     """SIGINT while numba imports (first second) or while tracing: no traceback, nothing written."""
     out = tmp_path / "x.npz"
     p = subprocess.Popen(
-        # size scale 0.2: a 3.4-s run here (0.3 ended in 2.2 s, before the 1.5-s signal, once the
-        # first run compiled faster): the signal always lands in it
-        [sys.executable, "-m", "engine", "trace", "eq12", "--size-scale", "0.2", "-o", str(out)],
+        # size scale 0.15: a 3.8-s run here (0.3 ended in 2.2 s, before the 1.5-s signal, once the
+        # first run compiled faster; 0.2, 2.7 s, once the tracer got faster, 2026-12-25): the
+        # signal always lands in it
+        [
+            sys.executable,
+            "-m",
+            "engine",
+            "trace",
+            "eq12",
+            "--size-scale",
+            "0.15",
+            "--max-cells",
+            "100000",
+            "-o",
+            str(out),
+        ],
         cwd=tmp_path,
         env=_env(),
         stdout=subprocess.PIPE,
