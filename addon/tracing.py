@@ -22,7 +22,7 @@ import numpy as np
 
 from . import attributes, curves, warmup
 from .jobs import BackgroundJob
-from .numba_setup import engine, engine_optional
+from .numba_setup import engine, engine_optional, errors
 
 # source object name -> (PseudoMesh, field) of its last Trace in this session (for the Report)
 LAST_RESULTS = {}
@@ -189,7 +189,7 @@ class TraceJob:
         self.engine_time = time.perf_counter() - t0
         if self.measure_quality:
             if cancel is not None and cancel():
-                raise engine("errors").Cancelled("tracing cancelled")
+                raise errors().Cancelled("tracing cancelled")
             if progress is not None:
                 progress(1.0, "measuring quality")
             self.stats = panel_stats(self.pm, self.field)

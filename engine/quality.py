@@ -516,14 +516,9 @@ def domain_probes(field, n_probes=DEFAULT_PROBES, seed=0, base=64, max_level=20,
     start = np.stack([x0 + i.ravel() * w / base, y0 + j.ravel() * h / base], axis=1)
     start_size = np.array([w / base, h / base])
     offs = np.array([[0.5, 0.5], [0.0, 0.0], [1.0, 0.0], [0.0, 1.0], [1.0, 1.0]])
-    lattice = _DensityLattice(field, base, max_level)
-
-    def cell_density(corner, size, level, ij):
-        """Largest √det M over 5 points of each cell (0 where all 5 are outside)."""
-        return lattice.cell_density(corner, size, level, ij, offs)
-
+    lattice = _DensityLattice(field, base, max_level)  # largest √det M over each cell's 5 points
     start_ij = np.stack([i.ravel(), j.ravel()], axis=1).astype(np.int64)
-    dens0 = cell_density(start, start_size, 0, start_ij)
+    dens0 = lattice.cell_density(start, start_size, 0, start_ij, offs)
     total0 = float(dens0.sum() * start_size.prod())
     if not total0 > 0:
         raise EngineError(f"{field.name}: no coverage probe falls inside the domain")
@@ -544,7 +539,7 @@ def domain_probes(field, n_probes=DEFAULT_PROBES, seed=0, base=64, max_level=20,
             size = size / 2.0
             corner = np.concatenate([parent, parent + [size[0], 0.0], parent + [0.0, size[1]], parent + size])
             ij = np.concatenate([pij, pij + [1, 0], pij + [0, 1], pij + [1, 1]])
-            dens = cell_density(corner, size, level + 1, ij)
+            dens = lattice.cell_density(corner, size, level + 1, ij, offs)
         area = np.concatenate(leaves_area)
         expected = float(np.minimum(1.0, area / target).sum())
         if 0.8 * n_probes <= expected <= 1.25 * n_probes:
@@ -791,7 +786,9 @@ def pseudomesh_stats(
     if n_out:
         warnings.append(f"{n_out} of {len(segs.inside)} segments have their midpoint outside the domain")
 
-    wall_dist = wall_distance(field) if isinstance(field, P1Field) else None
+    # the near-wall shares of spacing and coverage (the wall distance is a Dijkstra over the mesh)
+    near_wall = isinstance(field, P1Field) and {"spacing", "coverage"} & set(measures)
+    wall_dist = wall_distance(field) if near_wall else None
     measured, arrays = {}, {}
     # ------------------------------------------------------------------ spacing
     if "spacing" in measures:
