@@ -8,6 +8,8 @@ new arrays and never modifies its inputs.
 - :func:`normalise_to_complexity`: L^p normalisation to a complexity N = ∫ √det M (Animate).
 - :func:`smooth`: Laplacian smoothing, paper Eq. 14, on mesh edges or pixel-grid edges.
 - :func:`gradation`: MMG-style size gradation (growth of at most ln(hgrad) per unit length).
+- :func:`edge_growth`, :func:`triangle_growth`: how fast the sizes grow, per metric unit, along
+  each edge (the measure :func:`gradation` bounds: after it, every edge's growth ≤ hgrad).
 - :func:`intersect`: metric intersection by simultaneous reduction (Alauzet–Frey).
 - :func:`clamp`: sizes in [h_min, h_max] and anisotropy h2/h1 ≤ a_max.
 - :func:`fix_spd`: eigenvalues clamped to a positive floor (for non-SPD input).
@@ -499,3 +501,41 @@ def gradation(vertices, edges, tensors, hgrad=1.3, max_sweeps=200):
     e = np.ascontiguousarray(np.asarray(edges, np.int64).reshape(-1, 2))
     sweeps = _gradation_kernel(v, e, t, float(np.log(hgrad)), int(max_sweeps), 1e-9)
     return t, int(sweeps)
+
+
+def _edge_metric_lengths(vertices, edges, tensors):
+    """(ℓ_a, ℓ_b): each edge's metric length in the metric of its first and of its second end."""
+    e = vertices[edges[:, 1]] - vertices[edges[:, 0]]
+
+    def length(m):
+        q = m[:, 0] * e[:, 0] ** 2 + 2.0 * m[:, 1] * e[:, 0] * e[:, 1] + m[:, 2] * e[:, 1] ** 2
+        return np.sqrt(np.maximum(q, 0.0))
+
+    return length(tensors[edges[:, 0]]), length(tensors[edges[:, 1]])
+
+
+def edge_growth(vertices, edges, tensors):
+    """How fast the metric's sizes grow along each edge: (E,) factors per metric unit, ≥ 1.
+
+    With ℓ_fine ≥ ℓ_coarse the edge's metric lengths in the metrics of its two ends (its size
+    along the edge is smaller at the fine end), the growth β solves
+    ℓ_fine / ℓ_coarse = 1 + ℓ_fine · ln β, the condition :func:`gradation` enforces with
+    β = hgrad: after ``gradation(hgrad=β)`` no edge grows faster than β. For a short edge, β is
+    the factor by which the size along it changes per metric unit of length (MMG's hgrad 1.3:
+    30 % per unit). A degenerate edge (zero length in a metric) grows by 1.
+    """
+    v = np.asarray(vertices, np.float64)[:, :2]
+    e = np.asarray(edges, np.int64).reshape(-1, 2)
+    t = _as_rows(tensors)
+    la, lb = _edge_metric_lengths(v, e, t)
+    fine, coarse = np.maximum(la, lb), np.minimum(la, lb)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        rate = np.where(coarse > 0.0, (fine / coarse - 1.0) / fine, 0.0)
+    return np.exp(rate)
+
+
+def triangle_growth(vertices, triangles, tensors):
+    """(T,) the fastest :func:`edge_growth` of each triangle's three edges (per metric unit)."""
+    t = np.asarray(triangles, np.int64).reshape(-1, 3)
+    edges = np.concatenate([t[:, [0, 1]], t[:, [1, 2]], t[:, [2, 0]]])
+    return edge_growth(vertices, edges, tensors).reshape(3, -1).max(axis=0)

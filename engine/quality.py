@@ -17,7 +17,13 @@ spacing
     not). A side with no line within ``cutoff`` (3) metric units, or whose ray leaves the domain
     first, gives no value (counted in ``sides_without_line``). Reported: median, p10, p90 and
     the share of values in the unit band [1/√2, √2]; also separately for samples inside / outside
-    isotropic regions (as for coverage below).
+    isotropic regions (as for coverage below) and, on a mesh (P1 field), by how fast the metric
+    grows where the sample is (``by_growth``: the fastest size growth per metric unit along an
+    edge of the sample's triangle, :func:`engine.operations.triangle_growth`, in the bins
+    :data:`GROWTH_BINS`). A family of lines can follow a size that changes only by ending lines
+    (T-junctions, whose tips leave a gap over √2) or starting them, so where the metric grows
+    fast the band falls whatever the tracer does: ``by_growth`` shows how much of a shortfall
+    is there, and a graded metric (``--hgrad``) is the remedy.
 coverage
     Probes are spread over the field's domain with density ∝ √det M (an adaptive subdivision of
     the bounding box into cells of at most a target metric area, one random probe per cell kept
@@ -68,6 +74,7 @@ from .eigen import anisotropy as tensor_anisotropy
 from .eigen import family_direction
 from .errors import EngineError, ParameterError
 from .fields import P1Field, metric_at
+from .operations import triangle_growth
 from .pseudomesh import PseudoMesh
 from .spatial import SpatialIndex, query_box_into
 from .stops import STOP_LOOP
@@ -82,6 +89,9 @@ DEFAULT_OWN_GAP = 1.0  # metric arc length before a line can be its own neighbou
 DEFAULT_PROBES = 20000  # coverage probes (about; the subdivision decides the exact count)
 DEFAULT_RADIUS = 1.0  # metric units: coverage radius
 DEFAULT_ISOTROPIC = 1e-3  # τ when the pseudo-mesh does not record min_anisotropy
+# the spacing band by the metric's size growth per metric unit (by_growth): 1.3 is MMG's
+# default hgrad; the last bin is open
+GROWTH_BINS = (1.0, 1.3, 2.0, 4.0, math.inf)
 #: The measures :func:`pseudomesh_stats` can take (``measures``); counts and fragmentation,
 #: which cost nothing, come with any of them.
 MEASURES = ("spacing", "coverage", "alignment", "crossings", "cell_density")
@@ -629,6 +639,23 @@ def _distribution(values, band=None):
     return out
 
 
+def _spacing_by_growth(field, sample_xy, values):
+    """The spacing distribution of the samples in each bin of :data:`GROWTH_BINS`, by the size
+    growth (per metric unit) of the P1 field's triangle each sample lies in; samples outside
+    the mesh are in no bin."""
+    tri, _ = field.locate(sample_xy) if len(sample_xy) else (np.zeros(0, np.int64), None)
+    growth = triangle_growth(field.vertices, field.triangles, field.tensors / field.size_scale**2)
+    g = np.where(tri >= 0, growth[np.maximum(tri, 0)], np.nan) if len(growth) else np.full(len(tri), np.nan)
+    rows = []
+    for lo, hi in zip(GROWTH_BINS[:-1], GROWTH_BINS[1:]):
+        sel = (g >= lo) & (g < hi)
+        v = values[sel]
+        row = _distribution(v[np.isfinite(v)], UNIT_BAND)
+        row.update(growth=[lo, _num(hi)], samples=int(sel.sum()))
+        rows.append(row)
+    return rows
+
+
 def _weighted_share(flags, weights):
     total = float(weights.sum())
     return _num((weights * flags).sum() / total) if total > 0 else None
@@ -743,6 +770,8 @@ def pseudomesh_stats(
                        isotropic / anisotropic {same keys, samples} (anisotropy < τ at the
                        sample or not), near_wall {same keys, samples, wall_band} (P1 fields
                        with a hole: within WALL_BAND metric units of it, engine.walls),
+                       by_growth [{growth [lo, hi or None], same keys, samples}] (P1 fields:
+                       by the metric's size growth per metric unit, GROWTH_BINS),
                        + settings
         coverage:      major, minor (weighted shares), probes, isotropic / anisotropic /
                        near_wall {probes, major, minor}, isotropic_threshold, radius
@@ -838,6 +867,8 @@ def pseudomesh_stats(
             v = spacing_lr[near]
             spacing["near_wall"] = _distribution(v[np.isfinite(v)], UNIT_BAND)
             spacing["near_wall"].update(samples=int(near.sum()), wall_band=WALL_BAND)
+        if isinstance(field, P1Field):
+            spacing["by_growth"] = _spacing_by_growth(field, sxy, spacing_lr)
         timings["spacing"] = time.perf_counter() - t0
         measured["spacing"] = spacing
         arrays.update(sample_xy=sxy, sample_line=sline, spacing=spacing_lr)

@@ -173,6 +173,37 @@ def test_gradation_leaves_a_graded_metric_alone():
         ops.gradation(p, ops.mesh_edges(t), M, 0.9)
 
 
+def test_edge_growth_is_the_size_change_per_metric_unit():
+    p = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]])
+    edges = np.array([[0, 1], [1, 0], [0, 2]])
+    # sizes along x: 0.1 at vertex 0, 0.2 at vertex 1 (lengths 10 and 5); along y 0.1 at both
+    M = np.array([[100.0, 0.0, 100.0], [25.0, 0.0, 100.0], [100.0, 0.0, 100.0]])
+    g = ops.edge_growth(p, edges, M)
+    # ℓ_fine / ℓ_coarse = 1 + ℓ_fine ln β: 2 = 1 + 10 ln β
+    np.testing.assert_allclose(g, [np.exp(0.1), np.exp(0.1), 1.0])
+    tris = np.array([[0, 1, 2]])
+    np.testing.assert_allclose(ops.triangle_growth(p, tris, M), [np.exp(0.1)])
+    # scaling every size by k scales the metric lengths by 1/k: growth per unit changes
+    np.testing.assert_allclose(ops.edge_growth(p, edges[:1], M / 4.0), [np.exp(0.2)])
+
+
+def test_gradation_bounds_edge_growth():
+    rng = np.random.default_rng(3)
+    p, t = mesh(12)
+    n = len(p)
+    R = [rot(a) for a in rng.uniform(0, np.pi, n)]
+    h1, h2 = np.exp(rng.uniform(np.log(0.005), np.log(0.2), (2, n)))
+    M = rows([r @ np.diag([a**-2, b**-2]) @ r.T for r, a, b in zip(R, h1, h2)])
+    edges = ops.mesh_edges(t)
+    before = ops.edge_growth(p, edges, M)
+    assert before.max() > 2.0  # random sizes: steep
+    for hgrad in (1.3, 2.0):
+        G, _ = ops.gradation(p, edges, M, hgrad)
+        after = ops.edge_growth(p, edges, G)
+        assert after.max() <= hgrad * (1 + 1e-6)
+        assert (after >= 1.0).all()
+
+
 # ---------------------------------------------------------------------------- clamping, fix_spd
 def test_clamp_sizes_and_anisotropy():
     R = rot(0.7)

@@ -225,6 +225,52 @@ def test_rays_stop_at_holes_of_the_domain():
     assert A["segment_angle"].shape == (4 * 12,)
 
 
+@pytest.mark.parametrize("a, expected_bin", [(0.1, 0), (0.5, 1), (1.0, 2), (2.0, 3)])
+def test_spacing_by_growth_bins_samples_by_the_metric_growth_per_unit(a, expected_bin):
+    """Sizes h = 0.05 + a·x grow by exactly e^a per metric unit along x (d ln h per metric unit
+    = dh/dx), so on a P1 grid of that metric every sample is in the bin of e^a; an analytic
+    field has no mesh and no ``by_growth``."""
+    from engine.io import grid_triangles
+    from engine.quality import GROWTH_BINS
+
+    n = 21
+    g = np.linspace(0.0, 1.0, n)
+    X, Y = np.meshgrid(g, g)
+    verts = np.c_[X.ravel(), Y.ravel()]
+    h = 0.05 + a * verts[:, 0]
+    field = P1Field(verts, grid_triangles(n, n), np.c_[h**-2, np.zeros(len(h)), h**-2], name="linear sizes")
+    x = np.linspace(0.02, 0.98, 49)
+    lines = [(np.c_[x, np.full(len(x), y)], 0) for y in (0.3, 0.35, 0.4)]
+    st = pseudomesh_stats(pseudomesh(lines, (0.0, 0.0, 1.0, 1.0)), field, measures="spacing")
+    rows = st["spacing"]["by_growth"]
+    assert [r["growth"] for r in rows] == [
+        [lo, hi if math.isfinite(hi) else None] for lo, hi in zip(GROWTH_BINS, GROWTH_BINS[1:])
+    ]
+    assert GROWTH_BINS[expected_bin] <= math.exp(a) < GROWTH_BINS[expected_bin + 1]
+    assert [r["samples"] for r in rows] == [st["spacing"]["samples"] if k == expected_bin else 0 for k in range(4)]
+    assert rows[expected_bin]["n"] == st["spacing"]["n"]
+    assert rows[expected_bin]["share_unit_band"] == st["spacing"]["share_unit_band"]
+    analytic = pseudomesh_stats(pseudomesh(lines, (0.0, 0.0, 1.0, 1.0)), AnalyticField("eq12"), measures="spacing")
+    assert "by_growth" not in analytic["spacing"]
+
+
+def test_the_band_falls_where_the_su2_metric_grows_fast():
+    """On the shared SU2 transonic metric (raw), the spacing band is highest where the metric's
+    sizes grow by less than 1.3 per unit and lowest where they grow by more than 4 (issue 15:
+    the T-junctions a family of lines needs to follow a fast-changing size)."""
+    from engine.io import read_source
+    from engine.placement import trace
+    from engine.sources import load_source
+    from scripts.shared_data import shared_data_dir
+
+    path = shared_data_dir() / "su2_naca0012_transonic" / "mesh_NACA0012_inv.su2"
+    field = load_source(read_source(str(path)), hessian_of="mach").to_field()
+    rows = pseudomesh_stats(trace(field), field, measures="spacing")["spacing"]["by_growth"]
+    bands = [r["share_unit_band"] for r in rows]
+    assert all(r["samples"] > 300 for r in rows)
+    assert bands[0] > 0.85 and bands[0] > bands[1] > bands[3] and bands[0] - bands[3] > 0.15
+
+
 # ----------------------------------------------------------------------------------------------
 # coverage
 # ----------------------------------------------------------------------------------------------
