@@ -21,6 +21,12 @@ the domain and within 10 metric units of the wall (edge midpoints, engine.walls)
 pseudo-mesh's spacing band (``stats``) on the same two regions. ``--smooth N`` smooths the
 metric first (Eq. 14 with engine.sources' default ω = 0.1), as the smoothed targets are measured.
 
+By the metric's size growth per metric unit (engine.operations.triangle_growth, in the bins
+of engine.quality.GROWTH_BINS: under 1.3, MMG's default hgrad, to over 4), a second line per
+case gives the share of the pseudo-mesh's spacing samples and of MMG's edges in each bin and
+their unit bands (``stats``' ``spacing.by_growth``; an edge by its midpoint's source triangle).
+``--hgrad X`` grades the metric first (engine.operations.gradation), as ``--smooth`` smooths it.
+
 Reported per case: both global densities, the share of metric area where the two agree within
 ±30 % (|d_pm − d_mmg| ≤ 0.3·d_mmg, cells with at least 2 unit cells of metric area), and the
 share where each is within ±30 % of 1.0 (its own unit-ness).
@@ -38,7 +44,8 @@ departures from unit density put on the comparison (where MMG's density is below
 ``--maps DIR`` writes, per case, DIR/density_<case>.png: the pseudo-mesh's density, MMG's and
 their ratio on the map cells (log scale), each cell labelled with its metric area.
 
-Usage: python scripts/bench_mmg_compare.py [--cases mmg,su2,laminar] [--tol 0.3] [--smooth N] [--maps DIR] [--seed S]
+Usage: python scripts/bench_mmg_compare.py [--cases mmg,su2,laminar] [--tol 0.3] [--smooth N] [--hgrad X] [--maps DIR]
+       [--seed S]
 """
 
 import argparse
@@ -123,6 +130,25 @@ def edge_bands(mesh, field):
     return float(inb.mean()), (float(inb[near].mean()) if near.any() else float("nan"))
 
 
+def edge_bands_by_growth(mesh, field):
+    """Share of MMG's edges in the unit band per bin of engine.quality.GROWTH_BINS, by the size
+    growth (per metric unit) of the source triangle holding the edge's midpoint, as the
+    pseudo-mesh's ``spacing.by_growth``: [(share of the edges, share in band)]."""
+    from engine.operations import triangle_growth
+    from engine.quality import GROWTH_BINS, UNIT_BAND
+
+    e, length = edge_lengths(mesh)
+    inb = (length >= UNIT_BAND[0]) & (length <= UNIT_BAND[1])
+    tri, _ = field.locate(0.5 * (mesh[0][e[:, 0]] + mesh[0][e[:, 1]]))
+    growth = triangle_growth(field.vertices, field.triangles, field.tensors / field.size_scale**2)
+    g = np.where(tri >= 0, growth[np.maximum(tri, 0)], np.nan)
+    rows = []
+    for lo, hi in zip(GROWTH_BINS[:-1], GROWTH_BINS[1:]):
+        sel = (g >= lo) & (g < hi)
+        rows.append((float(sel.mean()), float(inb[sel].mean()) if sel.any() else float("nan")))
+    return rows
+
+
 def mesh_density(mesh, cells, unit_cells):
     """MMG's :class:`~engine.crossings.DensityMap`: triangles × √3/4 per unit metric area, each
     triangle counted in the cell of its centroid."""
@@ -169,9 +195,30 @@ def run_case(path, options, tol, maps=None, name="case", seed=0):
         "pm_band_wall": spacing.get("near_wall", {}).get("share_unit_band", float("nan")),
         "mmg_band": mmg_band,
         "mmg_band_wall": mmg_band_wall,
+        "pm_by_growth": [
+            (r["samples"] / max(spacing["samples"], 1), r["share_unit_band"]) for r in spacing.get("by_growth", [])
+        ],
+        "mmg_by_growth": edge_bands_by_growth(mesh, field),
         "t_trace": t_trace,
         "t_mmg": t_mmg,
     }
+
+
+def growth_line(pm_rows, mmg_rows):
+    """One line: by the metric's size growth per unit, the share of the pseudo-mesh's samples
+    and of MMG's edges in each bin and their unit bands."""
+    from engine.quality import GROWTH_BINS
+
+    names = [f"<{GROWTH_BINS[1]:g}"] + [f"{a:g}-{b:g}" for a, b in zip(GROWTH_BINS[1:-2], GROWTH_BINS[2:-1])]
+    names.append(f">{GROWTH_BINS[-2]:g}")
+
+    def pct(rows, k):
+        return "/".join("-" if v is None or v != v else f"{100 * v:.1f}" for v in (r[k] for r in rows))
+
+    return (
+        f"by size growth per unit {' / '.join(names)}: pm samples {pct(pm_rows, 0)} %, band {pct(pm_rows, 1)} %; "
+        f"MMG edges {pct(mmg_rows, 0)} %, band {pct(mmg_rows, 1)} %"
+    )
 
 
 def unit_density(dmap):
@@ -217,6 +264,9 @@ def main(argv=None):
     ap.add_argument("--cases", default=",".join(CASES), help="comma-separated subset of: " + ", ".join(CASES))
     ap.add_argument("--tol", type=float, default=0.3, help="relative agreement tolerance (default 0.3)")
     ap.add_argument("--smooth", type=int, default=0, help="smooth the metric first: N iterations of Eq. 14 (default ω)")
+    ap.add_argument(
+        "--hgrad", type=float, help="grade the metric first (MMG-style gradation, engine.operations.gradation)"
+    )
     ap.add_argument("--maps", metavar="DIR", help="write density maps (PNG) per case into DIR")
     ap.add_argument(
         "--seed", type=int, default=0, help="the pseudo-mesh's seed (default 0; pm/pm traces it again with seed + 1)"
@@ -236,6 +286,8 @@ def main(argv=None):
         path, options = CASES[name]
         if args.smooth:
             options = dict(options, smooth=args.smooth)  # ω: engine.sources' default, 0.1
+        if args.hgrad:
+            options = dict(options, hgrad=args.hgrad)
         r = run_case(path, options, args.tol, maps=args.maps, name=name, seed=args.seed)
         print(
             f"{name:8s} {r['unit_cells']:8.0f} {r['cells']:5d} {r['lines']:6d} {r['mmg_vertices']:7d} {r['pm']:8.3f} "
@@ -245,6 +297,8 @@ def main(argv=None):
             f"{100 * r['mmg_band_wall']:7.1f}% {r['t_trace']:8.1f} {r['t_mmg']:6.1f}",
             flush=True,
         )
+        if r["pm_by_growth"]:
+            print("         " + growth_line(r["pm_by_growth"], r["mmg_by_growth"]), flush=True)
     return 0
 
 
