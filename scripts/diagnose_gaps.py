@@ -17,7 +17,12 @@ shares in band, over and under; then, by gap width, the middle's distance to the
 and the share that would accept a seed; the share of middles next to a line end and those
 ends' stop reasons, against the stop reasons of all line ends.
 
-    python scripts/diagnose_gaps.py [--cases su2,mmg,laminar] [--seed S] [--smooth N]
+Also printed: the share of the values over √2 by the metric's size growth per unit (the bins of
+``stats``' ``spacing.by_growth``). ``--pictures DIR`` writes DIR/gaps_<case>.png: a zoom
+(``--box``, default :data:`BOXES`) on the source triangles shaded by that growth, with the lines,
+their proximity ends and every over-spaced side.
+
+    python scripts/diagnose_gaps.py [--cases su2,mmg,laminar] [--seed S] [--smooth N] [--pictures DIR] [--box x0,x1,y0,y1]
 """
 
 import argparse
@@ -34,12 +39,16 @@ from bench_mmg_compare import CASES  # noqa: E402
 
 import engine.quality as Q  # noqa: E402
 from engine.io import read_source  # noqa: E402
+from engine.operations import triangle_growth  # noqa: E402
 from engine.params import DEFAULTS  # noqa: E402
 from engine.placement import trace  # noqa: E402
+from engine.quality import GROWTH_BINS  # noqa: E402
 from engine.sources import load_source  # noqa: E402
-from engine.stops import STOP_REASONS  # noqa: E402
+from engine.stops import STOP_PROXIMITY, STOP_REASONS  # noqa: E402
 
 SQRT2 = np.sqrt(2.0)
+# --pictures' default zooms (x0, x1, y0, y1): where the over-spaced sides crowd
+BOXES = {"su2": (0.57, 0.70, 0.04, 0.15), "mmg": (-0.03, 0.09, -0.045, 0.045), "laminar": (-0.02, 0.1, -0.05, 0.05)}
 CHUNK = 256  # gap middles per block of the brute-force distance search
 
 
@@ -124,7 +133,61 @@ def reason_counts(codes):
     return {STOP_REASONS.get(int(v), int(v)): int(c) for v, c in zip(values, counts)}
 
 
-def diagnose(name, seed=0, smooth=0):
+def growth_of_samples(field, xy):
+    """The metric's size growth per unit (engine.operations.triangle_growth) at each point (NaN
+    outside the mesh), and the growth of every source triangle."""
+    growth = triangle_growth(field.vertices, field.triangles, field.tensors / field.size_scale**2)
+    tri, _ = field.locate(xy)
+    return np.where(tri >= 0, growth[np.maximum(tri, 0)], np.nan), growth
+
+
+def picture(path, name, field, pm, sxy, stan, lr, box):
+    """A zoomed PNG of ``box`` (x0, x1, y0, y1): the source triangles coloured by the metric's
+    size growth per unit (log scale), the lines (major blue, minor red), their ends by proximity
+    (circles), and every over-spaced side as a black tick along its ray."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.collections import LineCollection
+    from matplotlib.colors import LogNorm
+
+    _, growth = growth_of_samples(field, np.zeros((0, 2)))
+    fig, ax = plt.subplots(figsize=(12, 12 * (box[3] - box[2]) / (box[1] - box[0]) + 0.8), dpi=100)
+    tp = ax.tripcolor(
+        field.vertices[:, 0],
+        field.vertices[:, 1],
+        field.triangles,
+        facecolors=np.clip(growth, 1.0, 8.0),
+        cmap="Greys",
+        norm=LogNorm(1.0, 8.0),
+        alpha=0.55,
+        edgecolors="none",
+    )
+    fig.colorbar(tp, ax=ax, fraction=0.03, pad=0.02, label="size growth per metric unit")
+    colours = ("#0d38b3", "#c72410")  # the figures' palette: major, minor
+    for i in range(pm.n_lines):
+        p = pm.points[pm.offsets[i] : pm.offsets[i + 1]]
+        ax.plot(p[:, 0], p[:, 1], lw=0.8, color=colours[pm.family[i]])
+        for end, q in ((0, p[0]), (1, p[-1])):
+            if pm.stop_reason[i, end] == STOP_PROXIMITY:
+                ax.plot(q[0], q[1], "o", ms=3, mfc="none", mew=0.6, color=colours[pm.family[i]])
+    tick = 0.012 * (box[1] - box[0])
+    for side, sign in ((0, 1.0), (1, -1.0)):
+        sel = np.flatnonzero(np.isfinite(lr[:, side]) & (lr[:, side] > SQRT2))
+        nx, ny = -sign * stan[sel, 1], sign * stan[sel, 0]
+        segs = np.stack([sxy[sel], sxy[sel] + tick * np.stack([nx, ny], axis=1)], axis=1)
+        ax.add_collection(LineCollection(segs, colors="k", linewidths=1.2))
+    ax.set_xlim(box[0], box[1])
+    ax.set_ylim(box[2], box[3])
+    ax.set_aspect("equal")
+    ax.set_title(f"{name}: spacing over √2 (black ticks, along the ray) on the metric's size growth")
+    os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
+    fig.savefig(path, bbox_inches="tight")
+    plt.close(fig)
+
+
+def diagnose(name, seed=0, smooth=0, pictures=None, box=None):
     path, options = CASES[name]
     options = dict(options, smooth=smooth) if smooth else options
     field = load_source(read_source(path), **options).to_field()
@@ -136,6 +199,15 @@ def diagnose(name, seed=0, smooth=0):
         f"{np.mean((v >= 1 / SQRT2) & (v <= SQRT2)):.1%}, over √2 {np.mean(v > SQRT2):.1%}, "
         f"under 1/√2 {np.mean(v < 1 / SQRT2):.1%}"
     )
+    g, _ = growth_of_samples(field, sxy)
+    parts = []
+    for lo, hi in zip(GROWTH_BINS[:-1], GROWTH_BINS[1:]):
+        w = lr[(g >= lo) & (g < hi)]
+        w = w[np.isfinite(w)]
+        parts.append(f"{lo:g}-{hi:g}: {len(w) / max(len(v), 1):.0%} of the values, over √2 {np.mean(w > SQRT2):.1%}")
+    print("  by the metric's size growth per unit: " + "; ".join(parts))
+    if pictures:
+        picture(os.path.join(pictures, f"gaps_{name}.png"), name, field, pm, sxy, stan, lr, box or BOXES[name])
     mid, gap, idx = gap_middles(field, sxy, stan, lr)
     mf = fam[idx]
     m = field.metric(mid)
@@ -181,9 +253,14 @@ def main():
     ap.add_argument("--cases", default="su2,mmg,laminar")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--smooth", type=int, default=0)
+    ap.add_argument("--pictures", metavar="DIR", help="write DIR/gaps_<case>.png, a zoom on the metric's growth")
+    ap.add_argument("--box", help="the zoom: x0,x1,y0,y1 (default: a region of each case, BOXES)")
     args = ap.parse_args()
+    box = [float(t) for t in args.box.split(",")] if args.box else None
+    if box is not None and (len(box) != 4 or not (box[0] < box[1] and box[2] < box[3])):
+        ap.error(f"--box must be x0,x1,y0,y1 with x0 < x1 and y0 < y1, got {args.box!r}")
     for name in args.cases.split(","):
-        diagnose(name.strip(), args.seed, args.smooth)
+        diagnose(name.strip(), args.seed, args.smooth, args.pictures, box)
 
 
 if __name__ == "__main__":
