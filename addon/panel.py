@@ -42,6 +42,7 @@ def draw_source(layout, context):
     row = layout.row(align=True)
     row.prop(s, "smooth_iterations")
     row.prop(s, "smooth_relax")
+    layout.prop(s, "gradation")
 
 
 def draw_metric_ops(layout, context):

@@ -140,6 +140,16 @@ class MetricPseudoMeshSettings(bpy.types.PropertyGroup):
         description="Iterations of Laplacian smoothing, Eq. 14, before tracing",
     )
     smooth_relax: FloatProperty(name="Relax", default=0.1, min=0.0, max=1.0, description="ω of Eq. 14")
+    gradation: FloatProperty(
+        name="Gradation",
+        default=0.0,
+        min=0.0,
+        soft_max=3.0,
+        description=(
+            "MMG-style gradation after smoothing: sizes grow by at most this factor per metric unit "
+            "(1.3 is MMG's default; lines follow a fast-growing size only by ending); 0: off"
+        ),
+    )
     size_scale: FloatProperty(
         name="Size Scale",
         default=1.0,

@@ -53,7 +53,7 @@ def source_arrays(obj, settings):
 
     Returns (xy, triangles, z, compute) where ``compute()`` (any thread) gives
     (tensors (N, 3), notes) following the panel settings: the metric attribute (clamped to SPD
-    when asked) or the Hessian metric of the solution attribute, then smoothing.
+    when asked) or the Hessian metric of the solution attribute, then smoothing, then gradation.
     """
     hessian = settings.source_kind == "HESSIAN"
     if hessian:
@@ -70,6 +70,9 @@ def source_arrays(obj, settings):
         n_clamped = mm.n_clamped
     solution_name = settings.solution_attribute
     iterations, relax = int(settings.smooth_iterations), float(settings.smooth_relax)
+    hgrad = float(settings.gradation)
+    if 0.0 < hgrad <= 1.0:
+        raise errors().ParameterError(f"Gradation must be 0 (off) or a factor above 1, got {hgrad:g}")
 
     def compute():
         notes = []
@@ -84,6 +87,9 @@ def source_arrays(obj, settings):
         if iterations > 0:
             tensors = smooth_tensors(xy, tris, tensors, iterations, relax)
             notes.append(f"{iterations} smoothing iterations, ω = {relax:g}")
+        if hgrad > 0.0:
+            tensors, sweeps = graded_tensors(xy, tris, tensors, hgrad)
+            notes.append(f"gradation {hgrad:g}: {sweeps} sweeps")
         return tensors, notes
 
     return xy, tris, z, compute
@@ -121,6 +127,12 @@ def hessian_tensors(xy, tris, values, c=0.0, hmin=0.0, hmax=0.0, method="lsq", n
 def smooth_tensors(xy, tris, tensors, iterations, relax):
     """Laplacian smoothing of Eq. 14 on the mesh edges (engine.operations.smooth_mesh)."""
     return engine("operations").smooth_mesh(xy, tris, tensors, int(iterations), float(relax))
+
+
+def graded_tensors(xy, tris, tensors, hgrad):
+    """MMG-style gradation on the mesh edges (engine.operations.gradation): (tensors, sweeps)."""
+    ops = engine("operations")
+    return ops.gradation(xy, ops.mesh_edges(tris), tensors, float(hgrad))
 
 
 def trace_params(settings):

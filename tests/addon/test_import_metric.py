@@ -184,3 +184,29 @@ def test_trace_with_smoothing_changes_the_metric_not_the_mesh(addon, eq13_grid):
     assert type(job.field).__name__ == "GridField"
     assert not np.allclose(job.field.tensors.reshape(-1, 3), raw)
     assert any("smoothing" in n for n in job.notes)
+
+
+def test_trace_with_gradation_bounds_the_metrics_growth(addon, eq13_grid):
+    """The panel's Gradation grades the metric before tracing (after smoothing): no edge of the
+    source mesh grows faster than it; 0 is off, a factor of 1 or less is refused, named."""
+    ops = engine_module("operations")
+    tracing = addon.addon.tracing
+    s = bpy.context.scene.metric_pseudomesh
+    s.size_scale = 3.0
+    xy, tris, _, compute = tracing.source_arrays(eq13_grid, s)
+    raw, notes = compute()
+    edges = ops.mesh_edges(tris)
+    assert ops.edge_growth(xy, edges, raw).max() > 1.05 and not any("gradation" in n for n in notes)
+    s.gradation = 1.05
+    graded, notes = tracing.source_arrays(eq13_grid, s)[3]()
+    assert ops.edge_growth(xy, edges, graded).max() <= 1.05 * (1 + 1e-6)
+    assert (graded[:, 0] >= raw[:, 0] * (1 - 1e-9)).all()  # gradation only refines
+    job = tracing.TraceJob(bpy.context, eq13_grid, s)
+    job.run()
+    assert any(n.startswith("gradation 1.05") for n in job.notes) and job.pm.n_lines > 0
+    s.gradation = 0.8
+    with pytest.raises(
+        engine_module("errors").ParameterError, match=r"Gradation must be 0 \(off\) or a factor above 1, got 0.8"
+    ):
+        tracing.TraceJob(bpy.context, eq13_grid, s)
+    s.gradation = 0.0
