@@ -66,6 +66,28 @@ def test_numbers_are_stats_numbers(eq13, built):
     assert 0.85 < n["cell density"] < 1.15
 
 
+def test_on_a_mesh_the_numbers_and_the_spacing_panel_give_the_band_by_size_growth(tmp_path):
+    """A P1 metric whose sizes grow by e per metric unit everywhere (h = 0.05 + x): the numbers
+    hold the band of every growth bin, all of it in 2-4, none elsewhere."""
+    from engine.fields import P1Field
+    from engine.io import grid_triangles
+
+    n = 21
+    g = np.linspace(0.0, 1.0, n)
+    X, Y = np.meshgrid(g, g)
+    verts = np.c_[X.ravel(), Y.ravel()]
+    h = 0.05 + verts[:, 0]
+    field = P1Field(verts, grid_triangles(n, n), np.c_[h**-2, np.zeros(n * n), h**-2], name="growing")
+    pm = engine.trace(field, seed=0)
+    res = report.build_report(pm, field, tmp_path / "r.png", probes=2000)
+    nums = res["numbers"]
+    assert nums["in band, size growth 2-4"] == nums["spacing in unit band"]
+    for key in ("in band, size growth 1-1.3", "in band, size growth 1.3-2", "in band, size growth > 4"):
+        assert nums[key] is None
+    assert report.growth_key([4.0, None]) == "in band, size growth > 4"
+    assert (tmp_path / "r.png").stat().st_size > 10000
+
+
 def test_crossings_of_a_grid():
     """3 horizontal (major) × 4 vertical (minor) lines of 2 segments each: 12 crossings."""
     lines, fam = [], []
