@@ -197,6 +197,8 @@ class TraceJob:
                 name=self.source_name,
             )
         placement = engine("placement")
+        if self.measure_quality:  # a first trace on an empty cache: its helper compiles them too
+            engine("warmup").compile_with_tracer("quality")
         self.pm = placement.trace(self.field, progress=progress, cancel=cancel, **self.params)
         self.engine_time = time.perf_counter() - t0
         if self.measure_quality:

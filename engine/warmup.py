@@ -71,6 +71,7 @@ def _tiny_field(kind="p1", metric="eq13", interpolation="linear"):
 def _stage_trace():
     from . import placement, quality
 
+    compile_with_tracer("quality")  # on an empty cache the first trace's helper compiles them
     for metric, interpolation in (("eq13", "linear"), ("eq13", "log"), ("eq11", "linear")):
         # eq11: isotropic, filled (cross field)
         for kind in ("p1", "grid"):
@@ -207,7 +208,9 @@ def _stage_progress(progress, counter, start, stage, done, total):
 # ----------------------------------------------------------------------------------------------
 #: Set to "0" to compile in one process (the helper runs with it set: it never starts another).
 PARALLEL_ENV = "MPM_PARALLEL_COMPILE"
-_PARALLEL = {"tried": False}
+_PARALLEL = {"tried": False, "extras": ()}
+#: What else the helper may compile, asked for with :func:`compile_with_tracer`.
+HELPER_EXTRAS = ("quality",)
 
 # The helper's bootstrap: import the engine under the package name the parent knows it by
 # (numba caches a kernel under its module's name) without running the parent packages'
@@ -216,6 +219,7 @@ _PARALLEL = {"tried": False}
 _HELPER = r"""
 import importlib, sys, types
 package, folder, kind, interpolation = sys.argv[1:5]
+extras = tuple(sys.argv[5:])
 parts = package.split(".")
 if len(parts) == 1:
     sys.path.insert(0, folder)
@@ -225,7 +229,7 @@ for i in range(1, len(parts)):
         stub = types.ModuleType(name)
         stub.__path__ = [folder] if i == len(parts) - 1 else []
         sys.modules[name] = stub
-importlib.import_module(package + ".warmup")._helper_main(kind, interpolation)
+importlib.import_module(package + ".warmup")._helper_main(kind, interpolation, extras)
 """
 
 
@@ -237,6 +241,20 @@ def field_kind(field):
     if isinstance(field, fields.AnalyticField):
         return "analytic"
     return "grid" if isinstance(field, fields.GridField) else "p1"
+
+
+def compile_with_tracer(*extras):
+    """Ask the helper of the first, compiling trace (:func:`compile_tracer_in_parallel`) to
+    compile ``extras`` too (names of :data:`HELPER_EXTRAS`; none: ask for nothing more).
+
+    "quality": the measures the Blender panel takes after every trace (spacing, coverage), which
+    a caller that measures right after its first trace would otherwise compile after it, on one
+    core (about 6 s on this project's VM). The command line's ``trace`` asks for nothing: the
+    helper would make it wait longer for kernels it never calls."""
+    unknown = [e for e in extras if e not in HELPER_EXTRAS]
+    if unknown:
+        raise ValueError(f"unknown helper extra(s) {unknown}; known: {list(HELPER_EXTRAS)}")
+    _PARALLEL["extras"] = tuple(extras)
 
 
 def compile_tracer_in_parallel(field):
@@ -268,7 +286,7 @@ def compile_tracer_in_parallel(field):
     interpolation = getattr(field, "interpolation", None)  # analytic fields have none
     if interpolation not in INTERPOLATIONS:
         interpolation = "linear"
-    helper = _start_helper(kind, interpolation)
+    helper = _start_helper(kind, interpolation, _PARALLEL["extras"])
     if helper is None:
         return False
     try:
@@ -304,7 +322,7 @@ def _parallel_worthwhile():
     return not os.path.exists(index)
 
 
-def _start_helper(kind, interpolation):
+def _start_helper(kind, interpolation, extras=()):
     """The helper process (:data:`_HELPER`), or None if it cannot start."""
     import subprocess
     import sys
@@ -321,7 +339,7 @@ def _start_helper(kind, interpolation):
     env["PYTHONPATH"] = os.pathsep.join(p for p in sys.path if isinstance(p, str) and p)
     try:
         return subprocess.Popen(
-            [sys.executable, "-c", _HELPER, package, folder, kind, interpolation],
+            [sys.executable, "-c", _HELPER, package, folder, kind, interpolation, *extras],
             env=env,
             stdin=subprocess.DEVNULL,
             stdout=subprocess.DEVNULL,
@@ -331,15 +349,42 @@ def _start_helper(kind, interpolation):
         return None
 
 
-def _helper_main(kind, interpolation):
-    """In the helper: compile everything a trace needs but the tracer's kernel, into the cache.
-    It saves entry kernels only (:func:`engine._jit.save_entry_kernels_only`): the inner
-    functions it compiles are the parent's too (the field, the queries), and two processes
-    saving one function's cache entries at once could give two signatures the same data file."""
+def _helper_main(kind, interpolation, extras=()):
+    """In the helper: compile everything a trace needs but the tracer's kernel, into the cache,
+    then the ``extras`` (:func:`compile_with_tracer`). It saves entry kernels only
+    (:func:`engine._jit.save_entry_kernels_only`): the inner functions it compiles are the
+    parent's too (the field, the queries), and two processes saving one function's cache
+    entries at once could give two signatures the same data file."""
     from ._jit import save_entry_kernels_only
 
     save_entry_kernels_only()
-    _compile_around_tracer(_tiny_field(kind, "eq13", interpolation))
+    field = _tiny_field(kind, "eq13", interpolation)
+    _compile_around_tracer(field)
+    if "quality" in extras:
+        _compile_panel_quality(field)
+
+
+def _compile_panel_quality(field):
+    """Compile the Blender panel's measures (spacing and coverage, engine.quality) on ``field``
+    without tracing it (the tracer is the parent's to compile): on two straight lines per
+    family across the field's box."""
+    from .pseudomesh import PseudoMesh
+    from .quality import pseudomesh_stats
+
+    x0, y0, x1, y1 = (float(v) for v in field.bbox)
+    ys = (y0 + 0.4 * (y1 - y0), y0 + 0.6 * (y1 - y0))
+    xs = (x0 + 0.4 * (x1 - x0), x0 + 0.6 * (x1 - x0))
+    t = np.linspace(0.05, 0.95, 9)
+    lines = [np.c_[x0 + t * (x1 - x0), np.full(9, y)] for y in ys]
+    lines += [np.c_[np.full(9, x), y0 + t * (y1 - y0)] for x in xs]
+    pm = PseudoMesh(
+        np.concatenate(lines),
+        np.arange(0, 37, 9),
+        np.array([0, 0, 1, 1]),
+        field.bbox,
+        stop_reason=np.zeros((4, 2), np.int64),
+    )
+    pseudomesh_stats(pm, field, measures=("spacing", "coverage"))
 
 
 def _compile_tracer(field):

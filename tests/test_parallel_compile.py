@@ -35,17 +35,24 @@ from engine import placement, warmup
 ran = []
 original = warmup._start_helper
 warmup._start_helper = lambda *a: ran.append(a) or original(*a)
-pm = placement.trace(warmup._tiny_field("p1"))
+if len(sys.argv) > 3:
+    warmup.compile_with_tracer(*sys.argv[3:])
+field = warmup._tiny_field("p1")
+pm = placement.trace(field)
+if len(sys.argv) > 3:
+    from engine.quality import pseudomesh_stats
+    pseudomesh_stats(pm, field, measures=("spacing", "coverage"))
 np.save(sys.argv[2], pm.points)
 after = compiled[compiled.index("trace_lines") + 1:] if "trace_lines" in compiled else compiled
-print(json.dumps({"helper": [list(a) for a in ran], "after_tracer": after, "lines": pm.n_lines}))
+helper = [[a[0], a[1], list(a[2]) if len(a) > 2 else []] for a in ran]
+print(json.dumps({"helper": helper, "after_tracer": after, "lines": pm.n_lines}))
 """
 
 
-def _probe(tmp_path, **env):
+def _probe(tmp_path, *extras, **env):
     out = tmp_path / "points.npy"
     res = subprocess.run(
-        [sys.executable, "-c", PROBE, str(ROOT), str(out)],
+        [sys.executable, "-c", PROBE, str(ROOT), str(out), *extras],
         capture_output=True,
         text=True,
         env=dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "cache"), **env),
@@ -59,7 +66,7 @@ def test_first_trace_compiles_on_two_cores_and_loads_the_helpers_kernels(tmp_pat
     if warmup._cpus() < 2:  # the helper is for machines with two cores or more (CI has two)
         raise AssertionError("this test needs two CPUs")
     got, points = _probe(tmp_path)
-    assert got["helper"] == [["p1", "linear"]]
+    assert got["helper"] == [["p1", "linear", []]]
     assert got["after_tracer"] == []  # the helper compiled the rest: loaded from the cache
     want = placement.trace(warmup._tiny_field("p1"))
     assert got["lines"] == want.n_lines > 0
@@ -68,6 +75,23 @@ def test_first_trace_compiles_on_two_cores_and_loads_the_helpers_kernels(tmp_pat
     again, points_again = _probe(tmp_path)  # the cache is warm now: no helper, same lines
     assert again["helper"] == [] and again["after_tracer"] == []
     np.testing.assert_array_equal(points_again, want.points)
+
+
+def test_the_helper_compiles_the_panels_quality_measures_when_asked(tmp_path):
+    """With ``compile_with_tracer("quality")`` (what the Blender add-on asks before a trace it
+    measures), the panel's spacing and coverage after the first trace compile nothing either;
+    an unknown extra is refused by name."""
+    if warmup._cpus() < 2:
+        raise AssertionError("this test needs two CPUs")
+    got, _ = _probe(tmp_path, "quality")
+    assert got["helper"] == [["p1", "linear", ["quality"]]]
+    assert got["after_tracer"] == []
+    try:
+        warmup.compile_with_tracer("alignment")
+    except ValueError as exc:
+        assert "unknown helper extra(s) ['alignment']" in str(exc)
+    else:
+        raise AssertionError("an unknown extra was accepted")
 
 
 def test_helper_only_on_an_empty_cache_with_two_cores_unless_switched_off(monkeypatch, tmp_path):
