@@ -17,10 +17,9 @@ spacing
     not). A side with no line within ``cutoff`` (3) metric units, or whose ray leaves the domain
     first, gives no value (counted in ``sides_without_line``). Reported: median, p10, p90 and
     the share of values in the unit band [1/√2, √2]; also separately for samples inside / outside
-    isotropic regions (as for coverage below) and, on a mesh (P1 field), by how fast the metric
+    isotropic regions (as for coverage below) and, on a mesh or a grid, by how fast the metric
     grows where the sample is (``by_growth``: the fastest size growth per metric unit along an
-    edge of the sample's triangle, :func:`engine.operations.triangle_growth`, in the bins
-    :data:`GROWTH_BINS`). A family of lines can follow a size that changes only by ending lines
+    edge of the sample's triangle, :func:`growth_at`, in the bins :data:`GROWTH_BINS`). A family of lines can follow a size that changes only by ending lines
     (T-junctions, whose tips leave a gap over √2) or starting them, so where the metric grows
     fast the band falls whatever the tracer does: ``by_growth`` shows how much of a shortfall
     is there, and a graded metric (``--hgrad``) is the remedy.
@@ -73,7 +72,8 @@ from ._jit import borrowed, njit, njit_inner
 from .eigen import anisotropy as tensor_anisotropy
 from .eigen import family_direction
 from .errors import EngineError, ParameterError
-from .fields import P1Field, metric_at
+from .fields import GridField, P1Field, metric_at
+from .io import grid_triangles, grid_vertices
 from .operations import triangle_growth
 from .pseudomesh import PseudoMesh
 from .spatial import SpatialIndex, query_box_into
@@ -639,13 +639,37 @@ def _distribution(values, band=None):
     return out
 
 
-def _spacing_by_growth(field, sample_xy, values):
+def growth_at(field, xy):
+    """The metric's size growth per metric unit (:func:`engine.operations.triangle_growth`)
+    where each point of ``xy`` (n, 2) lies: its triangle's on a P1 field; on a grid field the
+    faster of its cell's two triangles (the split of :func:`engine.io.grid_triangles`, on the
+    nodes' tensors). (n,), NaN outside the domain; None for a field without a mesh (analytic)."""
+    xy = np.asarray(xy, np.float64).reshape(-1, 2)
+    scale2 = field.size_scale**2
+    if isinstance(field, P1Field):
+        growth = triangle_growth(field.vertices, field.triangles, field.tensors / scale2)
+        tri, _ = field.locate(xy) if len(xy) else (np.zeros(0, np.int64), None)
+        return np.where(tri >= 0, growth[np.maximum(tri, 0)], np.nan)
+    if isinstance(field, GridField):
+        ny, nx = field.shape
+        nodes = grid_vertices(ny, nx, field.origin, field.spacing)
+        growth = triangle_growth(nodes, grid_triangles(ny, nx), field.tensors.reshape(-1, 3) / scale2)
+        cells = (ny - 1) * (nx - 1)
+        cell = np.maximum(growth[:cells], growth[cells:])
+        with np.errstate(invalid="ignore"):
+            u = (xy[:, 0] - field.origin[0]) / field.spacing[0]
+            v = (xy[:, 1] - field.origin[1]) / field.spacing[1]
+            inside = (u >= 0) & (v >= 0) & (u <= nx - 1) & (v <= ny - 1)
+        i = np.clip(np.where(inside, u, 0).astype(np.int64), 0, nx - 2)
+        j = np.clip(np.where(inside, v, 0).astype(np.int64), 0, ny - 2)
+        return np.where(inside, cell[j * (nx - 1) + i], np.nan)
+    return None
+
+
+def _spacing_by_growth(g, values):
     """The spacing distribution of the samples in each bin of :data:`GROWTH_BINS`, by the size
-    growth (per metric unit) of the P1 field's triangle each sample lies in; samples outside
-    the mesh are in no bin."""
-    tri, _ = field.locate(sample_xy) if len(sample_xy) else (np.zeros(0, np.int64), None)
-    growth = triangle_growth(field.vertices, field.triangles, field.tensors / field.size_scale**2)
-    g = np.where(tri >= 0, growth[np.maximum(tri, 0)], np.nan) if len(growth) else np.full(len(tri), np.nan)
+    growth ``g`` (per metric unit, :func:`growth_at`) where each sample lies; samples outside
+    the domain are in no bin."""
     rows = []
     for lo, hi in zip(GROWTH_BINS[:-1], GROWTH_BINS[1:]):
         sel = (g >= lo) & (g < hi)
@@ -770,8 +794,9 @@ def pseudomesh_stats(
                        isotropic / anisotropic {same keys, samples} (anisotropy < τ at the
                        sample or not), near_wall {same keys, samples, wall_band} (P1 fields
                        with a hole: within WALL_BAND metric units of it, engine.walls),
-                       by_growth [{growth [lo, hi or None], same keys, samples}] (P1 fields:
-                       by the metric's size growth per metric unit, GROWTH_BINS),
+                       by_growth [{growth [lo, hi or None], same keys, samples}] (P1 and
+                       grid fields: by the metric's size growth per metric unit where the
+                       sample lies, growth_at, GROWTH_BINS),
                        + settings
         coverage:      major, minor (weighted shares), probes, isotropic / anisotropic /
                        near_wall {probes, major, minor}, isotropic_threshold, radius
@@ -867,8 +892,9 @@ def pseudomesh_stats(
             v = spacing_lr[near]
             spacing["near_wall"] = _distribution(v[np.isfinite(v)], UNIT_BAND)
             spacing["near_wall"].update(samples=int(near.sum()), wall_band=WALL_BAND)
-        if isinstance(field, P1Field):
-            spacing["by_growth"] = _spacing_by_growth(field, sxy, spacing_lr)
+        growth = growth_at(field, sxy)
+        if growth is not None:  # a mesh or a grid: the band by how fast the metric grows
+            spacing["by_growth"] = _spacing_by_growth(growth, spacing_lr)
         timings["spacing"] = time.perf_counter() - t0
         measured["spacing"] = spacing
         arrays.update(sample_xy=sxy, sample_line=sline, spacing=spacing_lr)

@@ -134,14 +134,11 @@ def edge_bands_by_growth(mesh, field):
     """Share of MMG's edges in the unit band per bin of engine.quality.GROWTH_BINS, by the size
     growth (per metric unit) of the source triangle holding the edge's midpoint, as the
     pseudo-mesh's ``spacing.by_growth``: [(share of the edges, share in band)]."""
-    from engine.operations import triangle_growth
-    from engine.quality import GROWTH_BINS, UNIT_BAND
+    from engine.quality import GROWTH_BINS, UNIT_BAND, growth_at
 
     e, length = edge_lengths(mesh)
     inb = (length >= UNIT_BAND[0]) & (length <= UNIT_BAND[1])
-    tri, _ = field.locate(0.5 * (mesh[0][e[:, 0]] + mesh[0][e[:, 1]]))
-    growth = triangle_growth(field.vertices, field.triangles, field.tensors / field.size_scale**2)
-    g = np.where(tri >= 0, growth[np.maximum(tri, 0)], np.nan)
+    g = growth_at(field, 0.5 * (mesh[0][e[:, 0]] + mesh[0][e[:, 1]]))
     rows = []
     for lo, hi in zip(GROWTH_BINS[:-1], GROWTH_BINS[1:]):
         sel = (g >= lo) & (g < hi)

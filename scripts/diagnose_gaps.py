@@ -134,11 +134,10 @@ def reason_counts(codes):
 
 
 def growth_of_samples(field, xy):
-    """The metric's size growth per unit (engine.operations.triangle_growth) at each point (NaN
-    outside the mesh), and the growth of every source triangle."""
+    """The metric's size growth per unit at each point (engine.quality.growth_at; NaN outside
+    the mesh), and the growth of every source triangle (engine.operations.triangle_growth)."""
     growth = triangle_growth(field.vertices, field.triangles, field.tensors / field.size_scale**2)
-    tri, _ = field.locate(xy)
-    return np.where(tri >= 0, growth[np.maximum(tri, 0)], np.nan), growth
+    return Q.growth_at(field, xy), growth
 
 
 def picture(path, name, field, pm, sxy, stan, lr, box):

@@ -254,6 +254,32 @@ def test_spacing_by_growth_bins_samples_by_the_metric_growth_per_unit(a, expecte
     assert "by_growth" not in analytic["spacing"]
 
 
+def test_growth_at_on_a_grid_field_is_that_of_the_same_nodes_as_a_p1_mesh():
+    """A grid field's growth at a point is the faster of its cell's two triangles, the same
+    numbers as the P1 field on the grid's nodes and triangles; NaN outside both."""
+    from engine.io import grid_triangles, grid_vertices
+    from engine.quality import growth_at
+
+    ny, nx = 7, 9
+    verts = grid_vertices(ny, nx, (1.0, 2.0), (0.5, 0.25))
+    rng = np.random.default_rng(4)
+    h1, h2 = np.exp(rng.uniform(np.log(0.05), np.log(0.5), (2, len(verts))))
+    tens = np.c_[h1**-2, np.zeros(len(verts)), h2**-2]
+    grid = GridField(tens.reshape(ny, nx, 3), origin=(1.0, 2.0), spacing=(0.5, 0.25), size_scale=2.0)
+    mesh = P1Field(verts, grid_triangles(ny, nx), tens, size_scale=2.0)
+    cx = 1.0 + 0.5 * (np.arange(nx - 1) + 0.5)
+    cy = 2.0 + 0.25 * (np.arange(ny - 1) + 0.5)
+    X, Y = np.meshgrid(cx, cy)
+    centres = np.c_[X.ravel(), Y.ravel()]
+    # the two triangles of a cell, at points just inside each (either side of its diagonal)
+    lower = growth_at(mesh, centres + [0.1, -0.05])
+    upper = growth_at(mesh, centres + [-0.1, 0.05])
+    np.testing.assert_allclose(growth_at(grid, centres), np.maximum(lower, upper))
+    outside = np.array([[0.0, 0.0], [5.1, 2.5]])
+    assert np.isnan(growth_at(grid, outside)).all() and np.isnan(growth_at(mesh, outside)).all()
+    assert growth_at(AnalyticField("eq12"), centres) is None
+
+
 def test_the_band_falls_where_the_su2_metric_grows_fast():
     """On the shared SU2 transonic metric (raw), the spacing band is highest where the metric's
     sizes grow by less than 1.3 per unit and lowest where they grow by more than 4 (issue 15:
