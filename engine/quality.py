@@ -19,10 +19,11 @@ spacing
     the share of values in the unit band [1/√2, √2]; also separately for samples inside / outside
     isotropic regions (as for coverage below) and, on a mesh or a grid, by how fast the metric
     grows where the sample is (``by_growth``: the fastest size growth per metric unit along an
-    edge of the sample's triangle, :func:`growth_at`, in the bins :data:`GROWTH_BINS`). A family of lines can follow a size that changes only by ending lines
-    (T-junctions, whose tips leave a gap over √2) or starting them, so where the metric grows
-    fast the band falls whatever the tracer does: ``by_growth`` shows how much of a shortfall
-    is there, and a graded metric (``--hgrad``) is the remedy.
+    edge of the sample's triangle, :func:`growth_at`, in the bins :data:`GROWTH_BINS`). A
+    family of lines can follow a size that changes only by ending lines (T-junctions, whose
+    tips leave a gap over √2) or starting them, so where the metric grows fast the band falls
+    whatever the tracer does: ``by_growth`` shows how much of a shortfall is there, and a
+    graded metric (``--hgrad``) is the remedy.
 coverage
     Probes are spread over the field's domain with density ∝ √det M (an adaptive subdivision of
     the bounding box into cells of at most a target metric area, one random probe per cell kept

@@ -13,7 +13,7 @@ as a table) has :data:`PANELS` panels, all from data the engine already computes
    cell, on a log scale centred on 1.0 (a perfect unit pseudo-mesh): red too dense, blue too
    sparse;
 5. the spacing histogram (metric units; the unit band [1/√2, √2] shaded), from ``stats``, and
-   on a mesh the band by the metric's size growth per unit (``spacing.by_growth``);
+   on a mesh or a grid the band by the metric's size growth per unit (``spacing.by_growth``);
 6. the line-length histogram (metric units);
 7. line ends by stop reason (the npz's ``stop_reason``);
 8. degenerate points by kind (wedge, trisector) and the number of degenerate curves;
@@ -128,11 +128,16 @@ def _degenerate(pm):
     return out
 
 
-def growth_key(growth):
-    """The numbers' name of the spacing band in one bin [lo, hi] (hi None: open) of
-    ``spacing.by_growth``: "in band, size growth 1.3-2" (per metric unit)."""
+def growth_label(growth):
+    """One bin [lo, hi] (hi None: open) of ``spacing.by_growth``: "1.3-2", "> 4"."""
     lo, hi = growth
-    return f"in band, size growth > {lo:g}" if hi is None else f"in band, size growth {lo:g}-{hi:g}"
+    return f"> {lo:g}" if hi is None else f"{lo:g}-{hi:g}"
+
+
+def growth_key(growth):
+    """The numbers' name of the spacing band in one bin of ``spacing.by_growth``:
+    "in band, size growth 1.3-2" (per metric unit)."""
+    return f"in band, size growth {growth_label(growth)}"
 
 
 def report_numbers(pm, stats, n_crossings, unit_cells):
@@ -158,7 +163,7 @@ def report_numbers(pm, stats, n_crossings, unit_cells):
         "mean line length": f["mean_line_length"],
         "total line length": f["total_length"],
     }
-    for row in s.get("by_growth", ()):  # P1 fields: the band by the metric's size growth per unit
+    for row in s.get("by_growth", ()):  # a mesh or a grid: the band by the metric's size growth
         nums[growth_key(row["growth"])] = row["share_unit_band"]
     for reason in STOP_REASONS.values():
         nums[f"ends: {reason}"] = int(n["stop_reasons"].get(reason, 0))
@@ -368,10 +373,7 @@ def _draw(pm, field, stats, cross, maps, grid, cells, nums):
     ax.legend(fontsize=7, loc="upper right")
     by_growth = stats["spacing"].get("by_growth")
     if by_growth:  # where the metric's sizes grow fast, lines follow only by ending: the band falls
-        parts = [
-            f"{growth_key(r['growth'])[len('in band, size growth ') :]}: {_pct(r['share_unit_band'])}"
-            for r in by_growth
-        ]
+        parts = [f"{growth_label(r['growth'])}: {_pct(r['share_unit_band'])}" for r in by_growth]
         ax.text(
             0.98,
             0.62,
