@@ -162,6 +162,21 @@ def test_quality_stats_are_measured_in_the_worker_thread(addon, eq13_grid, monke
     assert len(calls) == 1 and settings.last_spacing == -1.0 and settings.last_coverage_major == -1.0
 
 
+def test_a_measured_trace_asks_the_compile_helper_for_the_quality_kernels(addon, eq13_grid, monkeypatch):
+    """With Quality Stats on, a Trace asks the first trace's compile helper to compile the
+    panel's measures too (engine.warmup.compile_with_tracer); with them off it asks nothing."""
+    settings = bpy.context.scene.metric_pseudomesh
+    settings.size_scale = 3.0
+    warmup = engine_module("warmup")
+    asked = []
+    monkeypatch.setattr(warmup, "compile_with_tracer", lambda *extras: asked.append(extras))
+    tracing = addon.addon.tracing
+    for quality_on in (True, False):
+        settings.compute_quality = quality_on
+        tracing.TraceJob(bpy.context, eq13_grid, settings).run()
+    assert asked == [("quality",)]
+
+
 def test_background_trace_cancel(addon, eq13_grid):
     settings = bpy.context.scene.metric_pseudomesh
     tracing = addon.addon.tracing
