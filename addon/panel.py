@@ -100,6 +100,11 @@ def draw_stats(layout, context):
     col.label(text=f"Engine: {s.last_time:.2f} s   Total: {s.last_total_time:.2f} s")
     if s.last_spacing >= 0:
         col.label(text=f"Spacing median: {s.last_spacing:.3f}   in unit band: {100 * s.last_spacing_band:.0f}%")
+    if s.last_band_slow_growth >= 0:
+        col.label(
+            text=f"Where sizes grow < 1.3/unit ({100 * s.last_slow_growth_share:.0f}% of samples): "
+            f"{100 * s.last_band_slow_growth:.0f}% in band"
+        )
     if s.last_coverage_major >= 0:
         col.label(text=f"Coverage: major {100 * s.last_coverage_major:.1f}%, minor {100 * s.last_coverage_minor:.1f}%")
     if s.last_message:

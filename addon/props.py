@@ -211,6 +211,20 @@ class MetricPseudoMeshSettings(bpy.types.PropertyGroup):
     last_total_time: FloatProperty(name="Total Time", unit="TIME_ABSOLUTE", precision=3)
     last_spacing: FloatProperty(name="Spacing Median", precision=3, default=-1.0)
     last_spacing_band: FloatProperty(name="Spacing in Unit Band", precision=3, default=-1.0, subtype="FACTOR")
+    last_band_slow_growth: FloatProperty(
+        name="In Band Where Sizes Grow Slowly",
+        precision=3,
+        default=-1.0,
+        subtype="FACTOR",
+        description="Spacing in the unit band where the metric's sizes grow by under 1.3 per metric unit (-1: none)",
+    )
+    last_slow_growth_share: FloatProperty(
+        name="Samples Where Sizes Grow Slowly",
+        precision=3,
+        default=-1.0,
+        subtype="FACTOR",
+        description="Share of the spacing samples where the metric's sizes grow by under 1.3 per metric unit",
+    )
     last_coverage_major: FloatProperty(name="Coverage Major", precision=3, default=-1.0, subtype="FACTOR")
     last_coverage_minor: FloatProperty(name="Coverage Minor", precision=3, default=-1.0, subtype="FACTOR")
     last_message: StringProperty(name="Message")

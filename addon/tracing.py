@@ -258,6 +258,12 @@ def store_stats(settings, stats):
     coverage = (stats or {}).get("coverage", {})
     settings.last_spacing = _number(spacing.get("median"))
     settings.last_spacing_band = _number(spacing.get("share_unit_band"))
+    # where the metric's sizes grow slowly (the first bin of engine.quality.GROWTH_BINS, under
+    # MMG's default 1.3 per unit): lines follow a fast-growing size only by ending
+    slow = (spacing.get("by_growth") or [{}])[0]
+    settings.last_band_slow_growth = _number(slow.get("share_unit_band"))
+    samples = spacing.get("samples") or 0
+    settings.last_slow_growth_share = slow["samples"] / samples if samples and "samples" in slow else -1.0
     settings.last_coverage_major = _number(coverage.get("major"))
     settings.last_coverage_minor = _number(coverage.get("minor"))
 

@@ -124,10 +124,34 @@ def test_panels_draw_known_properties_and_operators(addon, eq13_grid):
             "metric_pseudomesh.export_metric",
         } <= ops
         props = {name for what, name in log if what == "prop"}
-        assert {"theta_p", "d_p", "d_s", "seed", "min_anisotropy", "size_scale", "smooth_iterations"} <= props
+        assert {
+            "theta_p",
+            "d_p",
+            "d_s",
+            "seed",
+            "min_anisotropy",
+            "size_scale",
+            "smooth_iterations",
+            "gradation",
+        } <= props
         assert ("metric_attribute" in props) == (kind == "METRIC")
         assert ("solution_attribute" in props) == (kind == "HESSIAN")
     assert ("label", "No run yet") in log
+
+
+def test_the_last_run_panel_shows_the_band_where_sizes_grow_slowly(addon, eq13_grid):
+    panel = addon.addon.panel
+    settings = bpy.context.scene.metric_pseudomesh
+    settings.size_scale, settings.compute_quality = 3.0, True
+    assert bpy.ops.metric_pseudomesh.trace() == {"FINISHED"}
+    log = []
+    panel.draw_stats(RecordingLayout(log), bpy.context)
+    labels = [text for what, text in log if what == "label"]
+    want = (
+        f"Where sizes grow < 1.3/unit ({100 * settings.last_slow_growth_share:.0f}% of samples): "
+        f"{100 * settings.last_band_slow_growth:.0f}% in band"
+    )
+    assert settings.last_band_slow_growth >= 0 and want in labels
     for cls in panel.CLASSES:
         assert cls.bl_space_type == "VIEW_3D" and cls.bl_region_type == "UI" and cls.bl_category == "Metric"
 

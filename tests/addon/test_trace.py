@@ -141,9 +141,12 @@ def test_quality_stats_are_measured_in_the_worker_thread(addon, eq13_grid, monke
     calls = []
     real = quality.pseudomesh_stats
 
+    results = []
+
     def recording(*args, **kwargs):
         calls.append((threading.current_thread().name, kwargs.get("measures")))
-        return real(*args, **kwargs)
+        results.append(real(*args, **kwargs))
+        return results[-1]
 
     monkeypatch.setattr(quality, "pseudomesh_stats", recording)
     run = tracing.BackgroundTrace(tracing.TraceJob(bpy.context, eq13_grid, settings)).start()
@@ -154,12 +157,18 @@ def test_quality_stats_are_measured_in_the_worker_thread(addon, eq13_grid, monke
     assert len(calls) == 1  # nothing measured in the main thread
     assert 0.7 < settings.last_spacing < 1.4 and 0.5 < settings.last_spacing_band <= 1.0
     assert settings.last_coverage_major > 0.9 and settings.last_coverage_minor > 0.9
+    # the band where the metric's sizes grow by under 1.3 per unit (a grid field has by_growth)
+    slow = results[0]["spacing"]["by_growth"][0]
+    assert settings.last_band_slow_growth == pytest.approx(slow["share_unit_band"])
+    assert settings.last_slow_growth_share == pytest.approx(slow["samples"] / results[0]["spacing"]["samples"])
+    assert 0.0 < settings.last_slow_growth_share <= 1.0
     # Quality Stats off: nothing measured, the panel shows none
     settings.compute_quality = False
     job = tracing.TraceJob(bpy.context, eq13_grid, settings)
     job.run()
     job.finish(bpy.context, settings)
     assert len(calls) == 1 and settings.last_spacing == -1.0 and settings.last_coverage_major == -1.0
+    assert settings.last_band_slow_growth == -1.0 and settings.last_slow_growth_share == -1.0
 
 
 def test_a_measured_trace_asks_the_compile_helper_for_the_quality_kernels(addon, eq13_grid, monkeypatch):
