@@ -203,7 +203,8 @@ def diagnose(name, seed=0, smooth=0, pictures=None, box=None):
     for lo, hi in zip(GROWTH_BINS[:-1], GROWTH_BINS[1:]):
         w = lr[(g >= lo) & (g < hi)]
         w = w[np.isfinite(w)]
-        parts.append(f"{lo:g}-{hi:g}: {len(w) / max(len(v), 1):.0%} of the values, over √2 {np.mean(w > SQRT2):.1%}")
+        over = f"{np.mean(w > SQRT2):.1%}" if len(w) else "-"
+        parts.append(f"{lo:g}-{hi:g}: {len(w) / max(len(v), 1):.0%} of the values, over √2 {over}")
     print("  by the metric's size growth per unit: " + "; ".join(parts))
     if pictures:
         picture(os.path.join(pictures, f"gaps_{name}.png"), name, field, pm, sxy, stan, lr, box or BOXES[name])
