@@ -146,8 +146,9 @@ class MetricPseudoMeshSettings(bpy.types.PropertyGroup):
         min=0.0,
         soft_max=3.0,
         description=(
-            "MMG-style gradation after smoothing: sizes grow by at most this factor per metric unit "
-            "(1.3 is MMG's default; lines follow a fast-growing size only by ending); 0: off"
+            "MMG-style gradation after smoothing: sizes grow by at most this factor per unit of the "
+            "source metric, before Size Scale (H^s per unit of the traced metric at size scale s; 1.3 "
+            "is MMG's default; lines follow a fast-growing size only by ending); 0: off"
         ),
     )
     size_scale: FloatProperty(

@@ -202,6 +202,11 @@ def test_gradation_bounds_edge_growth():
         after = ops.edge_growth(p, edges, G)
         assert after.max() <= hgrad * (1 + 1e-6)
         assert (after >= 1.0).all()
+        # the size scale s divides metric lengths by s: the traced metric G / s² grows by up to
+        # hgrad^s per its unit (what --hgrad and the add-on's Gradation mean before --size-scale)
+        for s in (0.5, 2.0):
+            scaled = ops.edge_growth(p, edges, G / s**2)
+            assert scaled.max() <= hgrad**s * (1 + 1e-6) and scaled.max() >= hgrad**s * (1 - 1e-3)
 
 
 # ---------------------------------------------------------------------------- clamping, fix_spd

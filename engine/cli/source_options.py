@@ -106,7 +106,10 @@ def add_source_arguments(parser):
         const=1.3,
         default=None,
         metavar="H",
-        help="MMG-style gradation, sizes grow by at most H per unit (bare --hgrad: 1.3; default: none)",
+        help=(
+            "MMG-style gradation, sizes grow by at most H per unit of the metric as read, before "
+            "--size-scale S (H^S per unit of the traced metric; bare --hgrad: 1.3; default: none)"
+        ),
     )
     g.add_argument(
         "--intersect", metavar="SOURCE2", help="intersect with the metric of another source (its own default choice)"

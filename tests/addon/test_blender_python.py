@@ -172,7 +172,19 @@ active("naca-multiSols")
 s.solution_attribute = "solution"
 step("hessian_metric MMG", bpy.ops.metric_pseudomesh.hessian_metric, output="metric_h")
 import_metric("import SU2 transonic", inputs["su2_transonic"], hessian_of="mach")
-trace("trace SU2 transonic", "mesh_NACA0012_inv", 2.0)
+trace("trace SU2 transonic", "mesh_NACA0012_inv", 1.0)
+def growth_record(label):
+    emit(label=label, message=s.last_message, band=s.last_spacing_band, slow_share=s.last_slow_growth_share,
+         band_slow=s.last_band_slow_growth)
+growth_record("SU2 raw quality")
+# the panel's Gradation (MMG's hgrad), then a factor it refuses
+s.gradation = 1.3
+trace("trace SU2 graded", "mesh_NACA0012_inv", 1.0)
+growth_record("SU2 graded quality")
+s.gradation = 0.5
+active("mesh_NACA0012_inv")
+step("bad gradation", bpy.ops.metric_pseudomesh.trace)
+s.gradation = 0.0
 import_metric("import SU2 laminar", inputs["su2_laminar"])
 for key in ("msh", "pos_triangles", "pos_points", "vtu", "vtk"):
     name = os.path.splitext(os.path.basename(inputs[key]))[0]
@@ -302,6 +314,7 @@ OPERATOR_STEPS = [
     "hessian_metric MMG",
     "import SU2 transonic",
     "trace SU2 transonic",
+    "trace SU2 graded",
     "import SU2 laminar",
     "import msh",
     "trace msh",
@@ -365,8 +378,9 @@ def test_every_operator_finishes(blender_run, label):
     assert rec["result"] == ["FINISHED"], rec
     if label.startswith(("import", "add_analytic")):
         assert len(rec["new"]) == 1, rec
-    if label.startswith("trace"):
+    if label.startswith("trace") and label != "trace SU2 graded":  # that one replaces the raw trace's curves
         assert {n.split(" ")[-1] for n in rec["new"]} >= {"major", "minor"}, rec
+    if label.startswith("trace"):
         pts = steps[label + " points"]
         assert pts["points"] == pts["last_points"] > 50, pts
     if label == "report":
@@ -377,6 +391,16 @@ def test_every_operator_finishes(blender_run, label):
         assert rec["changed"] or rec["new"], rec
     if label == "tensor_surfaces":
         assert len(rec["new"]) >= 1, rec
+
+
+def test_gradation_bounds_the_growth_the_panel_measures(blender_run):
+    """The panel's Gradation in Blender's own Python: the note names it, and the share of the
+    spacing samples where the metric's sizes grow by under 1.3 per metric unit (Last Run panel)
+    rises above the raw metric's (SU2 transonic, the same size scale)."""
+    raw, graded = blender_run[0]["SU2 raw quality"], blender_run[0]["SU2 graded quality"]
+    assert "gradation" not in raw["message"] and "gradation 1.3: " in graded["message"], (raw, graded)
+    assert 0.0 < raw["slow_share"] < 0.9 and graded["slow_share"] > raw["slow_share"] + 0.05, (raw, graded)
+    assert 0.0 < graded["band_slow"] <= 1.0 and 0.0 < graded["band"] <= 1.0, graded
 
 
 def test_export_writes_the_metric_and_the_mesh(blender_run):
@@ -402,6 +426,7 @@ def test_bad_input_is_a_report_and_the_scene_is_unchanged(blender_run, key):
         ("bad tensor_surfaces hr", ["0.1+*r"]),
         ("bad tensor_surfaces file", ["no_such_grid.npz"]),
         ("bad export_metric folder", ["no_such_folder"]),
+        ("bad gradation", ["Gradation must be 0 (off) or a factor above 1", "0.5"]),
     ],
 )
 def test_bad_input_to_other_operators_is_a_report_naming_it(blender_run, label, words):
