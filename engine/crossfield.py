@@ -593,7 +593,7 @@ def singularity_seeds(filled, points, valence, samples=96):
     return np.array(rows, np.float64).reshape(-1, 5)
 
 
-def fill_for_trace(field, p, topo_extras=None):
+def fill_for_trace(field, p, topo_extras=None, get_cross=None):
     """(traced field, extras, messages, seed lines) for ``trace(..., isotropic="fill")``.
 
     Fills only when the metric has isotropic *regions* (engine.topology's area share ≥
@@ -608,7 +608,10 @@ def fill_for_trace(field, p, topo_extras=None):
     a −1/4 singularity closer than ``cancel_distance`` metric units make a pair of index 0, which
     one metric unit away (where the lines are) is a regular cross field, so neither seeds
     separatrices. In a noisy metric (a photo's Hessian: ~1,700 singularities, most in such pairs)
-    this is the difference between a few hundred separatrices and thousands of short ones."""
+    this is the difference between a few hundred separatrices and thousands of short ones.
+
+    ``get_cross``: a callable that returns :func:`cross_field` of ``field`` (computed beside the
+    topology, engine.placement), called only when the field is filled."""
     tau = float(p.get("min_anisotropy", 1e-3))
     share = None
     if topo_extras and "isotropic_area_share" in topo_extras:
@@ -619,7 +622,7 @@ def fill_for_trace(field, p, topo_extras=None):
         share = float(isotropic_regions(field, tau)[2]) if tau > 0 else 0.0
     if not share >= FILL_MIN_SHARE:
         return field, {}, [], None
-    cross = cross_field(field)
+    cross = get_cross() if get_cross is not None else cross_field(field)
     filled = filled_field(field, cross)
     pts, val, tri = cross.singularities()
     keep = cross.alpha[cross.triangles[tri]].min(axis=1) < FILL_ALPHA1 if len(tri) else np.zeros(0, bool)

@@ -46,7 +46,7 @@ from . import node_heap
 from ._jit import borrowed, njit, njit_borrowing, njit_inline, njit_inner
 from .eigen import anisotropy, anisotropy_and_sizes, deviator, metric_norm
 from .errors import Cancelled, ParameterError
-from .fields import metric_at_cold
+from .fields import GridField, P1Field, metric_at_cold
 from .integrate import (
     NO_ITEM,
     P_COS_PAR,
@@ -973,12 +973,13 @@ class _FamilyRun:
     the family's lines. ``phase_ends``: the family's line count after each phase (separatrices,
     then each round that traced), for the output's order."""
 
-    def __init__(self, sat, family, seed_rows, probes, probe_tensors, state, p, source):
+    def __init__(self, sat, family, seed_rows, probe_source, p, source):
         self.sat, self.family, self.seed_rows, self.source = sat, family, seed_rows, source
-        self.probes, self.probe_tensors, self.state, self.p = probes, probe_tensors, state, p
+        self.probe_source, self.p = probe_source, p  # :class:`_Helper` or :class:`_Done` of spread_probes
+        self.probes = self.probe_tensors = self.state = None  # from the probe source, at the first round
         self.phase_ends = []
         self.rounds = 0
-        self.seconds_seed_lines = self.seconds_crossing_check = 0.0
+        self.seconds_seed_lines = self.seconds_probe_wait = self.seconds_crossing_check = 0.0
         self.part, self.n_cut = None, 0
 
     def __call__(self, tick):
@@ -988,6 +989,10 @@ class _FamilyRun:
             sat.run_seed_lines(self.seed_rows, tick)
         self.seconds_seed_lines = time.perf_counter() - t0
         self.phase_ends.append(sat.n_lines)
+        t0 = time.perf_counter()
+        self.probes, self.probe_tensors, _ = self.probe_source.value()  # shared by both runs, read only
+        self.state = np.zeros(len(self.probes), np.int8)  # this family's
+        self.seconds_probe_wait = time.perf_counter() - t0
         cos_par = math.cos(math.radians(p["parallel_angle"]))
         for rnd in range(max(1, p["max_probe_rounds"])):
             self.rounds = rnd + 1
@@ -1143,9 +1148,11 @@ def trace(field, progress=None, cancel=None, seed_lines=None, preset="default", 
 
     ``max_cells``: refuse (:class:`ParameterError`) fields whose estimated work exceeds it
     (:func:`check_cells`; default ``LIMITS["max_cells"]``, ``math.inf`` for no limit).
-    ``threads``: 2 traces the minor family in a second thread beside the major one, 1 both in
-    this thread; None (default) is 2 when the process may run on two cores or more. The output
-    is the same.
+    ``threads``: 2 traces the minor family in a second thread beside the major one, and computes
+    the probes and a filled metric's cross field in helper threads beside the topology (the
+    families wait for the probes only after their separatrices); 1 does everything in this
+    thread, in turn. None (default) is 2 when the process may run on two cores or more. The
+    output is the same.
 
     Returns a :class:`engine.pseudomesh.PseudoMesh`.
     """
@@ -1163,9 +1170,22 @@ def trace(field, progress=None, cancel=None, seed_lines=None, preset="default", 
     extras = {}
     messages = []
 
-    # the probes do not depend on the topology: with two threads they are spread beside it, on
-    # the source field (spread again below if the field traced is a filled one)
-    early = _ProbeThread(field, p) if n_threads == 2 and not _fill_expected(field, p) else None
+    # Work that does not wait for what it does not need, with two threads: the probes do not
+    # depend on the topology, nor the cross field of a filled metric; each is computed in a
+    # helper beside it (the probes on the field traced: after the fill when the field is
+    # filled), and the family runs wait for the probes only at their first probe round, after
+    # their separatrices. One thread computes each in turn, as it is needed.
+    helpers = []
+    fill_guess = _fill_expected(field, p)
+    early_cross = None
+    if n_threads == 2 and fill_guess:
+        from .crossfield import cross_field
+
+        early_cross = _Helper("pseudomesh-cross-field", cross_field, field)
+        helpers.append(early_cross)
+    probe_source = _Helper("pseudomesh-probes", spread_probes, field, p) if n_threads == 2 and not fill_guess else None
+    if probe_source is not None:
+        helpers.append(probe_source)
     try:
         if seed_lines is None and p["separatrices"]:
             seed_lines, topo, topo_messages = _topology_seeds(field, p)
@@ -1179,7 +1199,8 @@ def trace(field, progress=None, cancel=None, seed_lines=None, preset="default", 
             t0 = time.perf_counter()
             from .crossfield import fill_for_trace
 
-            field, fill_extras, fill_messages, fill_seeds = fill_for_trace(field, p, extras)
+            get_cross = early_cross.value if early_cross is not None else None
+            field, fill_extras, fill_messages, fill_seeds = fill_for_trace(field, p, extras, get_cross)
             extras.update(fill_extras)
             messages.extend(fill_messages)
             if fill_seeds is not None and len(fill_seeds):
@@ -1189,44 +1210,44 @@ def trace(field, progress=None, cancel=None, seed_lines=None, preset="default", 
                     else np.concatenate([np.asarray(seed_lines, np.float64).reshape(-1, 5), fill_seeds])
                 )
             timings["cross_field"] = time.perf_counter() - t0
-    except BaseException:
-        if early is not None:
-            early.join()  # no helper left running: then the error goes on
-        raise
-    sats = (_Saturation(field, prm, 0), _Saturation(field, prm, 1))  # one per family
+        if probe_source is not None and field is not source:
+            probe_source.join()  # spread on the source field, which is not the one traced: wasted
+            probe_source = None
+        if probe_source is None:
+            if n_threads == 2:
+                probe_source = _Helper("pseudomesh-probes", spread_probes, field, p)
+                helpers.append(probe_source)
+            else:
+                probe_source = _Done(spread_probes, field, p)
+        sats = (_Saturation(field, prm, 0), _Saturation(field, prm, 1))  # one per family
 
-    t0 = time.perf_counter()
-    if early is not None and field is source:
-        probes, probe_tensors, expected, timings["probes"] = early.result()  # its own time, beside the topology
-    else:
-        if early is not None:
-            early.join()  # spread on the source field: the filled one gets its own
-        probes, probe_tensors, expected = spread_probes(field, p)
-        timings["probes"] = time.perf_counter() - t0
-    timings["probes_wait"] = time.perf_counter() - t0  # of the trace's wall time: after the topology
+        def tick(phase="tracing"):
+            if cancel is not None and cancel():
+                raise Cancelled("tracing cancelled")
+            if progress is not None:
+                spread = probe_source.peek()  # the expected length comes with the probes
+                frac = min(0.99, sum(s.acc[0] for s in sats) / spread[2]) if spread is not None else 0.0
+                progress(frac, f"{phase}: {sum(s.n_lines for s in sats)} lines")
 
-    def tick(phase="tracing"):
-        if cancel is not None and cancel():
-            raise Cancelled("tracing cancelled")
-        if progress is not None:
-            frac = min(0.99, sum(s.acc[0] for s in sats) / expected)
-            progress(frac, f"{phase}: {sum(s.n_lines for s in sats)} lines")
-
-    tick("starting")
-    t0 = time.perf_counter()
-    rows = _NO_SEED_LINES
-    if seed_lines is not None and len(seed_lines):
-        rows = np.ascontiguousarray(np.asarray(seed_lines, np.float64).reshape(-1, 5))
-    states = [np.zeros(len(probes), np.int8), np.zeros(len(probes), np.int8)]
-    runs = [
-        _FamilyRun(sats[fam], fam, _family_rows(rows, fam), probes, probe_tensors, states[fam], p, source)
-        for fam in (0, 1)
-    ]
-    _run_families(runs, tick, n_threads)
-    isotropic_share = float(np.mean(states[0] == PROBE_SKIP)) if len(probes) else 1.0
+        tick("starting")
+        t0 = time.perf_counter()
+        rows = _NO_SEED_LINES
+        if seed_lines is not None and len(seed_lines):
+            rows = np.ascontiguousarray(np.asarray(seed_lines, np.float64).reshape(-1, 5))
+        runs = [_FamilyRun(sats[fam], fam, _family_rows(rows, fam), probe_source, p, source) for fam in (0, 1)]
+        _run_families(runs, tick, n_threads)
+    finally:
+        for helper in helpers:
+            helper.join()  # no helper outlives the trace, whatever happened
+    probes = runs[0].probes
+    timings["probes"] = probe_source.seconds
+    run_wait = max(r.seconds_probe_wait for r in runs)  # the runs' wait at their first probe round
+    # of the trace's wall time: the runs' wait, or (one thread) the probes spread before them
+    timings["probes_wait"] = run_wait + (0.0 if isinstance(probe_source, _Helper) else probe_source.seconds)
+    isotropic_share = float(np.mean(runs[0].state == PROBE_SKIP)) if len(probes) else 1.0
     timings["separatrices"] = max(r.seconds_seed_lines for r in runs)
     timings["crossing_check"] = max(r.seconds_crossing_check for r in runs)  # cut per family, in its thread
-    timings["saturation"] = time.perf_counter() - t0 - timings["separatrices"] - timings["crossing_check"]
+    timings["saturation"] = time.perf_counter() - t0 - timings["separatrices"] - timings["crossing_check"] - run_wait
     timings["probe_rounds"] = max(r.rounds for r in runs)
     acc = sats[0].acc + sats[1].acc
     timings["seeds_popped"] = int(acc[1])
@@ -1297,51 +1318,92 @@ def spread_probes(field, p):
 
 def _fill_expected(field, p):
     """Whether the trace is likely to fill isotropic regions (a guess before the topology, which
-    decides: the early probes are spread on the source field and wasted if it is filled). Yes
-    with ``isotropic="fill"`` when the share of isotropic samples (anisotropy below
-    ``min_anisotropy``) reaches the fill's own FILL_MIN_SHARE of the area: the nodes of the
-    field's mesh or grid (16-22 % on the shared CFD metrics and the Riemann portrait), or an
-    analytic field at the centres of 32 × 32 cells over its box (eq11 and eq12 with eps 0: all;
-    eq13's degenerate curves: 0.5 %). A wrong guess costs the early probes, or their gain, never
-    the output."""
+    decides; with two threads, a filled metric's cross field is computed beside the topology,
+    and an unfilled one's probes: the early probes are spread on the source field and wasted if
+    it is filled, the early cross field is wasted if it is not).
+
+    Yes with ``isotropic="fill"`` when the cells whose every node is isotropic (anisotropy below
+    ``min_anisotropy``) make the fill's own FILL_MIN_SHARE of the area: the triangles of a P1
+    field's mesh (by area), the cells of a grid field, or of a 33 × 33 lattice over an analytic
+    field's box. That is nearly the topology's area share of the isotropic region, which clips
+    the cells across its border (the shared CFD metrics: 78.4, 93.3 and 93.9 % against 78.4,
+    93.4 and 93.9 %; the portrait: 17.4 against 17.4 %), while a few isotropic nodes on a
+    degenerate curve (eq13 sampled on a grid: a node share of 8 %) make no cell. A wrong guess
+    costs the early work, or its gain, never the output."""
     if p["isotropic"] != "fill":
         return False
     from .crossfield import FILL_MIN_SHARE
 
-    tensors = getattr(field, "tensors", None)
-    if tensors is None:
-        x0, y0, x1, y1 = (float(v) for v in field.bbox)
-        u = (np.arange(32) + 0.5) / 32
+    tau = p["min_anisotropy"]
+    if isinstance(field, P1Field):
+        tri, v = field.triangles, field.vertices
+        area = np.abs(np.cross(v[tri[:, 1]] - v[tri[:, 0]], v[tri[:, 2]] - v[tri[:, 0]]))
+        whole = _isotropic(field.tensors, tau)[tri].all(axis=1)
+        return bool(area[whole].sum() >= FILL_MIN_SHARE * area.sum())
+    if isinstance(field, GridField):
+        ny, nx = field.tensors.shape[:2]
+        node = _isotropic(field.tensors, tau).reshape(ny, nx)
+    else:
+        x0, y0, x1, y1 = (float(c) for c in field.bbox)
+        u = np.linspace(0.0, 1.0, 33)
         gx, gy = np.meshgrid(x0 + u * (x1 - x0), y0 + u * (y1 - y0))
-        tensors = field.metric(np.stack([gx.ravel(), gy.ravel()], axis=1))
+        node = _isotropic(field.metric(np.stack([gx.ravel(), gy.ravel()], axis=1)), tau).reshape(33, 33)
+    whole = node[:-1, :-1] & node[1:, :-1] & node[:-1, 1:] & node[1:, 1:]
+    return bool(np.mean(whole) >= FILL_MIN_SHARE)
+
+
+def _isotropic(tensors, tau):
+    """Per row (m11, m12, m22): anisotropy below ``tau`` (NaN rows, outside a domain: no)."""
     with np.errstate(invalid="ignore", divide="ignore"):
-        isotropic = anisotropy(np.reshape(tensors, (-1, 3))) < p["min_anisotropy"]
-    return bool(np.mean(isotropic) >= FILL_MIN_SHARE)
+        return anisotropy(np.reshape(tensors, (-1, 3))) < tau
 
 
-class _ProbeThread:
-    """:func:`spread_probes` in a helper thread (the kernel releases the GIL), started at once;
-    :meth:`result` waits for (probes, tensors, expected, seconds) and raises what it raised."""
+class _Helper:
+    """``fn(*args)`` in a helper thread named ``name`` (its kernels release the GIL), started
+    at once. :meth:`value` waits for the result and raises what ``fn`` raised; :meth:`peek` is
+    the result if it is there (None otherwise); ``seconds``: how long ``fn`` took."""
 
-    def __init__(self, field, p):
-        self._out, self._error = None, None
-        self._thread = threading.Thread(target=self._work, args=(field, p), name="pseudomesh-probes", daemon=True)
+    def __init__(self, name, fn, *args):
+        self._out, self._error, self.seconds = None, None, 0.0
+        self._thread = threading.Thread(target=self._work, args=(fn, args), name=name, daemon=True)
         self._thread.start()
 
-    def _work(self, field, p):
+    def _work(self, fn, args):
         t0 = time.perf_counter()
         try:
-            self._out = (*spread_probes(field, p), time.perf_counter() - t0)
-        except BaseException as e:  # noqa: BLE001 - handed to the caller of result()
+            self._out = fn(*args)
+        except BaseException as e:  # noqa: BLE001 - handed to the caller of value()
             self._error = e
+        self.seconds = time.perf_counter() - t0
 
     def join(self):
         self._thread.join()
 
-    def result(self):
+    def value(self):
         self._thread.join()
         if self._error is not None:
             raise self._error
+        return self._out
+
+    def peek(self):
+        return None if self._thread.is_alive() else self._out
+
+
+class _Done:
+    """:class:`_Helper`'s interface for ``fn(*args)`` computed here and now (one thread)."""
+
+    def __init__(self, fn, *args):
+        t0 = time.perf_counter()
+        self._out = fn(*args)
+        self.seconds = time.perf_counter() - t0
+
+    def join(self):
+        pass
+
+    def value(self):
+        return self._out
+
+    def peek(self):
         return self._out
 
 

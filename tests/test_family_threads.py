@@ -62,7 +62,7 @@ def test_lines_come_phase_by_phase_major_first(su2_field):
 
 
 def _helpers_alive():
-    names = ("pseudomesh-minor-family", "pseudomesh-probes")
+    names = ("pseudomesh-minor-family", "pseudomesh-probes", "pseudomesh-cross-field")
     return [t for t in threading.enumerate() if t.name in names and t.is_alive()]
 
 
@@ -91,6 +91,50 @@ def test_probes_spread_beside_the_topology_are_those_spread_after_it():
     _assert_same(one, two)
     assert two.timings["probes_wait"] <= two.timings["probes"] + 1e-3
     assert one.timings["probes_wait"] >= one.timings["probes"]
+
+
+def test_a_filled_metrics_cross_field_and_probes_are_computed_beside_other_work(su2_field, monkeypatch):
+    """Two threads on a filled metric (SU2): the cross field is computed in a helper beside the
+    topology (started before it), the probes in a helper beside the separatrices; the families
+    wait for the probes no longer than they took, the output is one thread's, and no helper
+    outlives the trace."""
+    import engine.crossfield as crossfield
+    import engine.topology as topology
+
+    events = []
+    cross_field, separatrix_seeds = crossfield.cross_field, topology.separatrix_seeds
+
+    def traced_cross_field(field, *a, **k):
+        events.append(("cross field", threading.current_thread().name))
+        return cross_field(field, *a, **k)
+
+    def traced_topology(field, *a, **k):
+        events.append(("topology", threading.current_thread().name))
+        return separatrix_seeds(field, *a, **k)
+
+    monkeypatch.setattr(crossfield, "cross_field", traced_cross_field)
+    monkeypatch.setattr(topology, "separatrix_seeds", traced_topology)
+    two = trace(su2_field, seed=2, threads=2)
+    # the helper starts before the topology; which of the two calls comes first is the scheduler's
+    assert sorted(events) == [("cross field", "pseudomesh-cross-field"), ("topology", "MainThread")], events
+    assert two.timings["probes_wait"] <= two.timings["probes"] + 1e-3
+    assert not _helpers_alive()
+    events.clear()
+    one = trace(su2_field, seed=2, threads=1)
+    assert events == [("topology", "MainThread"), ("cross field", "MainThread")], events
+    _assert_same(one, two)
+
+
+def test_an_error_in_the_cross_field_helper_is_raised_in_the_trace(su2_field, monkeypatch):
+    import engine.crossfield as crossfield
+
+    def broken(field, *a, **k):
+        raise RuntimeError("cross field broke")
+
+    monkeypatch.setattr(crossfield, "cross_field", broken)
+    with pytest.raises(RuntimeError, match="cross field broke"):
+        trace(su2_field, threads=2)
+    assert not _helpers_alive()
 
 
 def test_cancel_during_the_saturation_stops_both_families(su2_field):
@@ -155,6 +199,23 @@ def test_the_fill_guess_before_the_topology_matches_the_fill(name, kw, filled):
     assert not _fill_expected(field, resolve("default", isotropic="blank"))
     pm = trace(field, seed=0)
     assert ("cross_singularities" in pm.extras or any("filled with" in m for m in pm.messages)) is filled
+
+
+@pytest.mark.parametrize("kind", ["p1", "grid"])
+def test_isotropic_nodes_on_a_degenerate_curve_make_no_fill_guess(kind):
+    """eq13 sampled on a small grid: 4 of its 48 nodes lie on a degenerate curve (isotropic), but
+    no triangle or cell is isotropic at every node; the topology finds no isotropic region, and
+    the guess agrees (it once counted nodes: a cross field computed for nothing)."""
+    from engine.eigen import anisotropy
+    from engine.params import resolve
+    from engine.placement import _fill_expected
+    from engine.warmup import _tiny_field
+
+    field = _tiny_field(kind)
+    assert np.mean(anisotropy(np.reshape(field.tensors, (-1, 3))) < 1e-3) > 0.05
+    assert not _fill_expected(field, resolve("default"))
+    pm = trace(field, seed=0)
+    assert "cross_singularities" not in pm.extras and not any("filled with" in m for m in pm.messages)
 
 
 def test_the_fill_guess_on_a_cfd_metric(su2_field):
