@@ -227,6 +227,33 @@ def test_isolation_is_the_metric_distance_to_the_nearest_point_and_filters_seeds
         T.separatrix_seeds(field, topo=topo, min_isolation=-1)
 
 
+def test_isolation_equals_the_brute_force_nearest_neighbour_on_clusters():
+    """point_isolation's boxes (small first, then the full reach) give exactly the brute-force
+    nearest distance in units of h, capped at the reach: dense clusters (the noise of an image
+    metric), sparse points, and points beyond the reach of every other."""
+    rng = np.random.default_rng(5)
+    centres = rng.uniform(0, 10, (40, 2))
+    pts = np.concatenate(
+        [centres[rng.integers(0, 40, 3000)] + rng.normal(0, 0.01, (3000, 2)), rng.uniform(0, 10, (300, 2))]
+    )
+    pts = np.concatenate([pts, [[30.0, 30.0], [-20.0, 5.0]]])  # alone: capped at the reach
+    h = 0.2  # a constant metric
+    field = P1Field(
+        np.array([[-30.0, -30.0], [40.0, -30.0], [40.0, 40.0], [-30.0, 40.0]]),
+        np.array([[0, 1, 2], [0, 2, 3]]),
+        np.tile([1 / h**2, 0.0, 1 / h**2], (4, 1)),
+    )
+    got = T.point_isolation(field, pts)
+    d = np.sqrt(((pts[:, None, :] - pts[None, :, :]) ** 2).sum(-1))
+    np.fill_diagonal(d, np.inf)
+    want = np.minimum(d.min(axis=1) / h, 4.0)
+    np.testing.assert_allclose(got, want, rtol=1e-12, atol=0)
+    # every box settles some points: nearer than 1/8, 1/2, the reach, and none within it
+    assert [int(((want >= a) & (want < b)).sum() > 0) for a, b in ((0, 0.125), (0.125, 0.5), (0.5, 4), (4, 5))] == [
+        1
+    ] * 4
+
+
 def pair_field(eps, t=1.0, b_of=lambda x, y: y):
     """Deviator a = x² − eps², b = b_of(x, y) on [−3, 3]², trace t: zeros at (±eps, 0), h = 1/√t.
     With b = y, δ = 2x: a wedge at +eps and a trisector at −eps; with b = x·y, δ = 2x²: two wedges."""

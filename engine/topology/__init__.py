@@ -136,19 +136,28 @@ def _nearest_in_box(tree, xy, h, k, r, buf):
     return best / h[k], buf
 
 
+#: Half-sides of the boxes :func:`_isolation_kernel` tries before the full reach, in units of
+#: the point's size h: the nearest point inside a box closer than its half-side is the true
+#: nearest, and noise clusters are dense (the portrait's 115k degenerate points: median
+#: isolation 0.033 units). One box of 1 h first, as before 2026-12-25: 0.35 s there; these: 0.09 s.
+ISOLATION_BOXES = np.array([0.125, 0.5])
+
+
 @njit
-def _isolation_kernel(tree, xy, h, reach, out):
+def _isolation_kernel(tree, xy, h, reach, boxes, out):
     """Euclidean distance to the nearest other point, divided by h, capped at ``reach``.
 
-    A first query of half-side min(reach, 1)·h settles almost every point of a dense set (the
-    nearest point inside a box closer than its half-side is the true nearest); the others are
-    queried again with the full reach."""
+    Boxes of half-side ``boxes``·h (ascending, then ``reach``·h) are queried in turn until one
+    settles the point: its nearest point inside is closer than its half-side, hence the true
+    nearest. Small boxes first settle the points of dense sets cheaply."""
     buf = np.empty(64, np.int64)
-    first = min(reach, 1.0)
     for k in range(xy.shape[0]):
-        best, buf = _nearest_in_box(tree, xy, h, k, first * h[k], buf)
-        if best > first:
-            best, buf = _nearest_in_box(tree, xy, h, k, reach * h[k], buf)
+        best = np.inf
+        for b in range(boxes.shape[0] + 1):
+            r = min(boxes[b], reach) if b < boxes.shape[0] else reach
+            best, buf = _nearest_in_box(tree, xy, h, k, r * h[k], buf)
+            if best <= r:
+                break
         out[k] = min(best, reach)
 
 
@@ -181,7 +190,7 @@ def point_isolation(field, points, reach=4.0):
     if len(xy) == 0:
         return np.zeros(0)
     out = np.empty(len(xy))
-    _isolation_kernel(_point_index(xy).tree, xy, _point_sizes(field, xy), float(reach), out)
+    _isolation_kernel(_point_index(xy).tree, xy, _point_sizes(field, xy), float(reach), ISOLATION_BOXES, out)
     return out
 
 
