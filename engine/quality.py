@@ -63,6 +63,7 @@ pseudo-mesh was traced with (its ``meta``), so the field measured against is the
 import json
 import math
 import os
+import threading
 import time
 import zipfile
 from collections import namedtuple
@@ -206,9 +207,53 @@ class SegmentIndex:
             self.seg_of_item[ids] = sel
         self.tree = index.tree
 
-    def arrays(self):
-        """The :class:`SegmentSlots` kernels take."""
-        return SegmentSlots(self.tree, self.seg_of_item, self.radius, self.family, self.shift, self.bbox)
+    def arrays(self, own_stack=False):
+        """The :class:`SegmentSlots` kernels take; with ``own_stack``, on a tree of the same arrays
+        but a traversal stack of its own (engine.spatial: a tree answers one query at a time),
+        for a second thread."""
+        tree = self.tree._replace(stack=np.empty_like(self.tree.stack)) if own_stack else self.tree
+        return SegmentSlots(tree, self.seg_of_item, self.radius, self.family, self.shift, self.bbox)
+
+
+#: Fewer items than this are measured in one thread (a thread costs more than it saves).
+SPLIT_MIN_ITEMS = 2000
+
+
+def _measure_threads():
+    """Threads for the spacing and coverage kernels: 2 when this process may run on two cores."""
+    try:
+        cores = len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        cores = os.cpu_count() or 1
+    return 2 if cores >= 2 else 1
+
+
+def _in_two_threads(run, index, n, threads=None):
+    """Call ``run(ix, rows)`` on the rows 0..n-1 of a measure's inputs: at once with the index's
+    arrays, or (two threads, at least SPLIT_MIN_ITEMS rows) the even rows in a helper thread on
+    an index with a stack of its own and the odd rows here. Each row's result depends on that
+    row alone, so the output is the same either way. ``rows`` is None for all rows, else an
+    int64 index array; ``run`` writes the rows' results."""
+    threads = _measure_threads() if threads is None else threads
+    if threads < 2 or n < SPLIT_MIN_ITEMS:
+        run(index.arrays(), None)
+        return
+    errors = []
+
+    def helper():
+        try:
+            run(index.arrays(own_stack=True), np.arange(0, n, 2))
+        except BaseException as e:  # noqa: BLE001 - raised in the calling thread
+            errors.append(e)
+
+    t = threading.Thread(target=helper, name="pseudomesh-measure", daemon=True)
+    t.start()
+    try:
+        run(index.arrays(), np.arange(1, n, 2))
+    finally:
+        t.join()
+    if errors:
+        raise errors[0]
 
 
 @njit_inner
@@ -777,6 +822,7 @@ def pseudomesh_stats(
     isotropic_threshold=None,
     details=False,
     measures=None,
+    threads=None,
 ):
     """Quality measures of pseudo-mesh ``pm`` against ``field`` (see the module docstring).
 
@@ -785,7 +831,8 @@ def pseudomesh_stats(
     τ (default: ``pm.params["min_anisotropy"]``, else 1e-3); ``measures`` the names of
     :data:`MEASURES` to take (default: all; the others' keys are left out: the Blender panel
     shows spacing and coverage only, and the cell density alone costs about as much as both
-    on an aerofoil).
+    on an aerofoil); ``threads`` 1 or 2 for the spacing rays and the coverage probes (half of
+    them in a helper thread; default 2 on two cores or more): the same numbers either way.
 
     Returns a JSON-serialisable dict::
 
@@ -814,6 +861,8 @@ def pseudomesh_stats(
     Same inputs and seed give the same numbers (timings aside).
     """
     measures = _measures(measures)
+    if threads not in (None, 1, 2):
+        raise ParameterError(f"threads must be 1 or 2, got {threads!r}")
     for name, value in (("sample_step", sample_step), ("cutoff", cutoff), ("radius", radius)):
         if not (np.isfinite(value) and value > 0):
             raise ParameterError(f"{name} must be a positive number of metric units, got {value!r}")
@@ -854,18 +903,30 @@ def pseudomesh_stats(
         line_loop = (pm.stop_reason == STOP_LOOP).any(axis=1) if pm.n_lines else np.zeros(0, np.bool_)
         spacing_lr = np.full((len(sxy), 2), np.nan)
         if len(sxy):
-            _spacing_kernel(
-                field.data,
-                index.arrays(),
-                segs.for_rays(line_loop),
-                sxy,
-                stan,
-                sseg,
-                sarc,
-                float(cutoff),
-                float(own_gap),
-                spacing_lr,
-            )
+            ray_segs = segs.for_rays(line_loop)
+
+            def measure_spacing(ix, rows):
+                if rows is None:
+                    _spacing_kernel(
+                        field.data, ix, ray_segs, sxy, stan, sseg, sarc, float(cutoff), float(own_gap), spacing_lr
+                    )
+                    return
+                out = np.full((len(rows), 2), np.nan)
+                _spacing_kernel(
+                    field.data,
+                    ix,
+                    ray_segs,
+                    sxy[rows],
+                    stan[rows],
+                    sseg[rows],
+                    sarc[rows],
+                    float(cutoff),
+                    float(own_gap),
+                    out,
+                )
+                spacing_lr[rows] = out
+
+            _in_two_threads(measure_spacing, index, len(sxy), threads)
         sample_family = segs.family[sseg] if len(sseg) else np.zeros(0, np.int64)
         spacing = _distribution(spacing_lr[np.isfinite(spacing_lr)], UNIT_BAND)
         spacing.update(
@@ -904,7 +965,16 @@ def pseudomesh_stats(
         t0 = time.perf_counter()
         pxy, pw, ptens = domain_probes(field, probes, seed)
         covered = np.zeros((len(pxy), 2), np.bool_)
-        _coverage_kernel(index.arrays(), pm.points, segs.start, pxy, ptens, float(radius), covered)
+
+        def measure_coverage(ix, rows):
+            if rows is None:
+                _coverage_kernel(ix, pm.points, segs.start, pxy, ptens, float(radius), covered)
+                return
+            out = np.zeros((len(rows), 2), np.bool_)
+            _coverage_kernel(ix, pm.points, segs.start, pxy[rows], ptens[rows], float(radius), out)
+            covered[rows] = out
+
+        _in_two_threads(measure_coverage, index, len(pxy), threads)
         iso = tensor_anisotropy(ptens) < tau
         coverage = {
             "major": _weighted_share(covered[:, 0], pw),

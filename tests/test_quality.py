@@ -381,6 +381,50 @@ def test_same_seed_same_numbers_and_json_ready():
     json.dumps(a, allow_nan=False)
 
 
+@pytest.mark.parametrize("case", ["su2", "portrait"])
+def test_one_thread_and_two_measure_the_same(case, monkeypatch):
+    """The spacing rays and the coverage probes, half of them in a helper thread (a mesh and a
+    grid field): the same numbers and per-sample arrays as in one thread, and the helper did
+    measure (both threads ran each kernel)."""
+    import threading
+
+    import engine.quality as Q
+    from engine.io import read_source
+    from engine.placement import trace
+    from engine.sources import load_source
+    from scripts.shared_data import shared_data_dir
+
+    data = shared_data_dir()
+    if case == "su2":
+        field = load_source(
+            read_source(str(data / "su2_naca0012_transonic" / "mesh_NACA0012_inv.su2")), hessian_of="mach"
+        ).to_field()
+    else:
+        field = load_source(read_source(str(data / "riemann_portrait" / "Georg_Friedrich_Bernhard_Riemann.jpeg")))
+        field = field.to_field().with_size_scale(3.0)
+    pm = trace(field, seed=0)
+    ran = []
+    for name in ("_spacing_kernel", "_coverage_kernel"):
+        kernel = getattr(Q, name)
+
+        def recorded(*a, _kernel=kernel, _name=name):
+            ran.append((_name, threading.current_thread().name))
+            return _kernel(*a)
+
+        monkeypatch.setattr(Q, name, recorded)
+    one = pseudomesh_stats(pm, field, measures=("spacing", "coverage"), details=True, threads=1)
+    assert sorted(set(ran)) == [("_coverage_kernel", "MainThread"), ("_spacing_kernel", "MainThread")]
+    ran.clear()
+    two = pseudomesh_stats(pm, field, measures=("spacing", "coverage"), details=True, threads=2)
+    assert {t for _, t in ran} == {"MainThread", "pseudomesh-measure"} and len(ran) == 4, ran
+    for key in ("spacing", "coverage"):
+        assert one[key] == two[key]
+    for key, value in one["arrays"].items():
+        np.testing.assert_array_equal(value, two["arrays"][key], err_msg=key)
+    with pytest.raises(ParameterError, match="threads must be 1 or 2"):
+        pseudomesh_stats(pm, field, measures="spacing", threads=3)
+
+
 def test_mismatched_source_is_warned_about():
     f = constant_field(0.1, 0.2)
     box = (0.0, 0.0, 1.0, 1.0)
