@@ -102,7 +102,7 @@ def draw_stats(layout, context):
         col.label(text=f"Spacing median: {s.last_spacing:.3f}   in unit band: {100 * s.last_spacing_band:.0f}%")
     if s.last_band_slow_growth >= 0:
         col.label(
-            text=f"Where sizes grow < 1.3/unit ({100 * s.last_slow_growth_share:.0f}% of samples): "
+            text=f"Where sizes grow ≤ 1.3/unit ({100 * s.last_slow_growth_share:.0f}% of samples): "
             f"{100 * s.last_band_slow_growth:.0f}% in band"
         )
     if s.last_coverage_major >= 0:

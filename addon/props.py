@@ -217,14 +217,14 @@ class MetricPseudoMeshSettings(bpy.types.PropertyGroup):
         precision=3,
         default=-1.0,
         subtype="FACTOR",
-        description="Spacing in the unit band where the metric's sizes grow by under 1.3 per metric unit (-1: none)",
+        description="Spacing in the unit band where the metric's sizes grow by at most 1.3 per metric unit (-1: none)",
     )
     last_slow_growth_share: FloatProperty(
         name="Samples Where Sizes Grow Slowly",
         precision=3,
         default=-1.0,
         subtype="FACTOR",
-        description="Share of the spacing samples where the metric's sizes grow by under 1.3 per metric unit",
+        description="Share of the spacing samples where the metric's sizes grow by at most 1.3 per metric unit",
     )
     last_coverage_major: FloatProperty(name="Coverage Major", precision=3, default=-1.0, subtype="FACTOR")
     last_coverage_minor: FloatProperty(name="Coverage Minor", precision=3, default=-1.0, subtype="FACTOR")

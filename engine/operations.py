@@ -515,23 +515,47 @@ def _edge_metric_lengths(vertices, edges, tensors):
 
 
 def edge_growth(vertices, edges, tensors):
-    """How fast the metric's sizes grow along each edge: (E,) factors per metric unit, ≥ 1.
+    """How fast the metric changes along each edge: (E,) factors per metric unit, ≥ 1.
 
-    With ℓ_fine ≥ ℓ_coarse the edge's metric lengths in the metrics of its two ends (its size
-    along the edge is smaller at the fine end), the growth β solves
-    ℓ_fine / ℓ_coarse = 1 + ℓ_fine · ln β, the condition :func:`gradation` enforces with
-    β = hgrad: after ``gradation(hgrad=β)`` no edge grows faster than β. For a short edge, β is
-    the factor by which the size along it changes per metric unit of length (MMG's hgrad 1.3:
-    30 % per unit). A degenerate edge (zero length in a metric) grows by 1.
+    The growth β of edge pq is the smallest for which the gradation condition holds at both
+    ends in every direction: M_q ≥ M_p / (1 + ℓ_p ln β)² and M_p ≥ M_q / (1 + ℓ_q ln β)²,
+    ℓ_p, ℓ_q the edge's metric lengths in M_p and M_q; so ln β = max over the two ends of
+    (√μ − 1) / ℓ, μ the largest eigenvalue of M_q⁻¹ M_p (then of M_p⁻¹ M_q): the factor by which
+    a size, in the direction that changes most, changes along the edge. That is what
+    :func:`gradation` enforces with β = hgrad (it intersects M_q with M_p / (1 + ℓ_p ln hgrad)²),
+    so after ``gradation(hgrad=β)`` no edge grows faster than β. For a short edge, β is the factor
+    by which some size changes per metric unit along it (MMG's hgrad 1.3: 30 % per unit): the
+    size along the edge (for a line along it: where its points fall) or the size across it (for
+    a family of lines along it: how fast their spacing must change, ending or starting lines).
+    Until 2026-12-25 only the size along the edge counted: a metric whose sizes across a family
+    grow fast along it had a growth of 1. A degenerate edge (zero length in a metric) grows by 1.
     """
     v = np.asarray(vertices, np.float64)[:, :2]
     e = np.asarray(edges, np.int64).reshape(-1, 2)
     t = _as_rows(tensors)
     la, lb = _edge_metric_lengths(v, e, t)
-    fine, coarse = np.maximum(la, lb), np.minimum(la, lb)
+    ma, mb = t[e[:, 0]], t[e[:, 1]]
+    mu_ab, mu_ba = _relative_extremes(ma, mb)  # largest eigenvalues of M_b⁻¹ M_a and M_a⁻¹ M_b
     with np.errstate(divide="ignore", invalid="ignore"):
-        rate = np.where(coarse > 0.0, (fine / coarse - 1.0) / fine, 0.0)
-    return np.exp(rate)
+        rate_a = np.where(la > 0.0, (np.sqrt(mu_ab) - 1.0) / la, 0.0)
+        rate_b = np.where(lb > 0.0, (np.sqrt(mu_ba) - 1.0) / lb, 0.0)
+    rate = np.maximum(np.maximum(rate_a, rate_b), 0.0)
+    return np.exp(np.minimum(np.where(np.isfinite(rate), rate, 0.0), 700.0))  # e^700: a jump
+
+
+def _relative_extremes(ma, mb):
+    """(λ_max(M_b⁻¹ M_a), 1 / λ_min(M_b⁻¹ M_a)) of rows of SPD tensors: the generalised
+    eigenvalues λ of det(M_a − λ M_b) = 0, λ² det M_b − λ c + det M_a = 0 with
+    c = a11 b22 + a22 b11 − 2 a12 b12 (the largest factor by which M_a exceeds M_b in some
+    direction, and M_b exceeds M_a)."""
+    det_a = ma[:, 0] * ma[:, 2] - ma[:, 1] ** 2
+    det_b = mb[:, 0] * mb[:, 2] - mb[:, 1] ** 2
+    c = ma[:, 0] * mb[:, 2] + ma[:, 2] * mb[:, 0] - 2.0 * ma[:, 1] * mb[:, 1]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        root = np.sqrt(np.maximum(c * c - 4.0 * det_a * det_b, 0.0))
+        lam_max = (c + root) / (2.0 * det_b)
+        lam_min = 2.0 * det_a / (c + root)  # the other root, without cancellation
+        return np.maximum(lam_max, 1.0), np.maximum(1.0 / lam_min, 1.0)
 
 
 def triangle_growth(vertices, triangles, tensors):

@@ -18,8 +18,9 @@ spacing
     first, gives no value (counted in ``sides_without_line``). Reported: median, p10, p90 and
     the share of values in the unit band [1/√2, √2]; also separately for samples inside / outside
     isotropic regions (as for coverage below) and, on a mesh or a grid, by how fast the metric
-    grows where the sample is (``by_growth``: the fastest size growth per metric unit along an
-    edge of the sample's triangle, :func:`growth_at`, in the bins :data:`GROWTH_BINS`). A
+    grows where the sample is (``by_growth``: the fastest growth per metric unit along an edge
+    of the sample's triangle of any size, in the direction that changes most, as MMG's
+    gradation bounds it, :func:`growth_at`, in the bins :data:`GROWTH_BINS`). A
     family of lines can follow a size that changes only by ending lines (T-junctions, whose
     tips leave a gap over √2) or starting them, so where the metric grows fast the band falls
     whatever the tracer does: ``by_growth`` shows how much of a shortfall is there, and a
@@ -94,6 +95,21 @@ DEFAULT_ISOTROPIC = 1e-3  # τ when the pseudo-mesh does not record min_anisotro
 # the spacing band by the metric's size growth per metric unit (by_growth): 1.3 is MMG's
 # default hgrad; the last bin is open
 GROWTH_BINS = (1.0, 1.3, 2.0, 4.0, math.inf)
+GROWTH_EDGE_TOL = 1e-6  # a growth this little (relative) above a bin's top is in the bin
+
+
+def growth_bin(g):
+    """Bin of :data:`GROWTH_BINS` of each size growth ``g`` (per metric unit): 0 for [1, 1.3],
+    then (1.3, 2], (2, 4], (4, ∞); −1 for NaN (outside the domain). A bin holds its top (to
+    GROWTH_EDGE_TOL): a metric graded with hgrad 1.3 is in the first, whose edges
+    :func:`engine.operations.gradation` leaves at 1.3 within rounding."""
+    g = np.asarray(g, np.float64)
+    tops = np.asarray(GROWTH_BINS[1:-1]) * (1.0 + GROWTH_EDGE_TOL)
+    out = np.searchsorted(tops, g, side="left").astype(np.int64)
+    out[~(g >= GROWTH_BINS[0] - GROWTH_EDGE_TOL)] = -1
+    return out
+
+
 #: The measures :func:`pseudomesh_stats` can take (``measures``); counts and fragmentation,
 #: which cost nothing, come with any of them.
 MEASURES = ("spacing", "coverage", "alignment", "crossings", "cell_density")
@@ -717,8 +733,9 @@ def _spacing_by_growth(g, values):
     growth ``g`` (per metric unit, :func:`growth_at`) where each sample lies; samples outside
     the domain are in no bin."""
     rows = []
-    for lo, hi in zip(GROWTH_BINS[:-1], GROWTH_BINS[1:]):
-        sel = (g >= lo) & (g < hi)
+    bins = growth_bin(g)
+    for k, (lo, hi) in enumerate(zip(GROWTH_BINS[:-1], GROWTH_BINS[1:])):
+        sel = bins == k
         v = values[sel]
         row = _distribution(v[np.isfinite(v)], UNIT_BAND)
         row.update(growth=[lo, _num(hi)], samples=int(sel.sum()))

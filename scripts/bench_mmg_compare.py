@@ -22,7 +22,7 @@ pseudo-mesh's spacing band (``stats``) on the same two regions. ``--smooth N`` s
 metric first (Eq. 14 with engine.sources' default ω = 0.1), as the smoothed targets are measured.
 
 By the metric's size growth per metric unit (engine.operations.triangle_growth, in the bins
-of engine.quality.GROWTH_BINS: under 1.3, MMG's default hgrad, to over 4), a second line per
+of engine.quality.GROWTH_BINS: up to 1.3, MMG's default hgrad, to over 4), a second line per
 case gives the share of the pseudo-mesh's spacing samples and of MMG's edges in each bin and
 their unit bands (``stats``' ``spacing.by_growth``; an edge by its midpoint's source triangle).
 ``--hgrad X`` grades the metric first (engine.operations.gradation), as ``--smooth`` smooths it.
@@ -134,14 +134,15 @@ def edge_bands_by_growth(mesh, field):
     """Share of MMG's edges in the unit band per bin of engine.quality.GROWTH_BINS, by the size
     growth (per metric unit) of the source triangle holding the edge's midpoint, as the
     pseudo-mesh's ``spacing.by_growth``: [(share of the edges, share in band)]."""
-    from engine.quality import GROWTH_BINS, UNIT_BAND, growth_at
+    from engine.quality import GROWTH_BINS, UNIT_BAND, growth_at, growth_bin
 
     e, length = edge_lengths(mesh)
     inb = (length >= UNIT_BAND[0]) & (length <= UNIT_BAND[1])
     g = growth_at(field, 0.5 * (mesh[0][e[:, 0]] + mesh[0][e[:, 1]]))
     rows = []
-    for lo, hi in zip(GROWTH_BINS[:-1], GROWTH_BINS[1:]):
-        sel = (g >= lo) & (g < hi)
+    bins = growth_bin(g)
+    for k in range(len(GROWTH_BINS) - 1):
+        sel = bins == k
         rows.append((float(sel.mean()), float(inb[sel].mean()) if sel.any() else float("nan")))
     return rows
 
@@ -206,7 +207,7 @@ def growth_line(pm_rows, mmg_rows):
     and of MMG's edges in each bin and their unit bands."""
     from engine.quality import GROWTH_BINS
 
-    names = [f"<{GROWTH_BINS[1]:g}"] + [f"{a:g}-{b:g}" for a, b in zip(GROWTH_BINS[1:-2], GROWTH_BINS[2:-1])]
+    names = [f"<={GROWTH_BINS[1]:g}"] + [f"{a:g}-{b:g}" for a, b in zip(GROWTH_BINS[1:-2], GROWTH_BINS[2:-1])]
     names.append(f">{GROWTH_BINS[-2]:g}")
 
     def pct(rows, k):

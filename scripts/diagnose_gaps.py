@@ -200,8 +200,9 @@ def diagnose(name, seed=0, smooth=0, pictures=None, box=None):
     )
     g, _ = growth_of_samples(field, sxy)
     parts = []
-    for lo, hi in zip(GROWTH_BINS[:-1], GROWTH_BINS[1:]):
-        w = lr[(g >= lo) & (g < hi)]
+    bins = Q.growth_bin(g)
+    for k, (lo, hi) in enumerate(zip(GROWTH_BINS[:-1], GROWTH_BINS[1:])):
+        w = lr[bins == k]
         w = w[np.isfinite(w)]
         over = f"{np.mean(w > SQRT2):.1%}" if len(w) else "-"
         parts.append(f"{lo:g}-{hi:g}: {len(w) / max(len(v), 1):.0%} of the values, over √2 {over}")

@@ -187,6 +187,25 @@ def test_edge_growth_is_the_size_change_per_metric_unit():
     np.testing.assert_allclose(ops.edge_growth(p, edges[:1], M / 4.0), [np.exp(0.2)])
 
 
+def test_edge_growth_sees_a_size_across_the_edge_change_along_it():
+    """The size across an edge doubling along its 10 metric units is a growth of e^0.1 per unit,
+    as the size along it doing so (what gradation bounds: every direction), in either order."""
+    p = np.array([[0.0, 0.0], [1.0, 0.0]])
+    across = np.array([[100.0, 0.0, 100.0], [100.0, 0.0, 25.0]])  # size along x 0.1; across 0.1 -> 0.2
+    for edges in (np.array([[0, 1]]), np.array([[1, 0]])):
+        np.testing.assert_allclose(ops.edge_growth(p, edges, across), [np.exp(0.1)])
+    G, _ = ops.gradation(p, np.array([[0, 1]]), across, 1.05)
+    assert ops.edge_growth(p, np.array([[0, 1]]), G)[0] <= 1.05 * (1 + 1e-9)
+    assert G[1, 2] > across[1, 2]  # graded across, not along
+
+
+def test_growth_bins_hold_their_tops():
+    from engine.quality import growth_bin
+
+    g = [1.0, 1.2, 1.3, 1.3 * (1 + 1e-7), 1.3 * (1 + 1e-5), 2.0, 3.9, 4.0, 4.1, 1e300, np.nan]
+    assert growth_bin(g).tolist() == [0, 0, 0, 0, 1, 1, 2, 2, 3, 3, -1]
+
+
 def test_gradation_bounds_edge_growth():
     rng = np.random.default_rng(3)
     p, t = mesh(12)

@@ -395,7 +395,7 @@ def test_every_operator_finishes(blender_run, label):
 
 def test_gradation_bounds_the_growth_the_panel_measures(blender_run):
     """The panel's Gradation in Blender's own Python: the note names it, and the share of the
-    spacing samples where the metric's sizes grow by under 1.3 per metric unit (Last Run panel)
+    spacing samples where the metric's sizes grow by at most 1.3 per metric unit (Last Run panel)
     rises above the raw metric's (SU2 transonic, the same size scale)."""
     raw, graded = blender_run[0]["SU2 raw quality"], blender_run[0]["SU2 graded quality"]
     assert "gradation" not in raw["message"] and "gradation 1.3: " in graded["message"], (raw, graded)

@@ -148,7 +148,7 @@ def test_the_last_run_panel_shows_the_band_where_sizes_grow_slowly(addon, eq13_g
     panel.draw_stats(RecordingLayout(log), bpy.context)
     labels = [text for what, text in log if what == "label"]
     want = (
-        f"Where sizes grow < 1.3/unit ({100 * settings.last_slow_growth_share:.0f}% of samples): "
+        f"Where sizes grow ≤ 1.3/unit ({100 * settings.last_slow_growth_share:.0f}% of samples): "
         f"{100 * settings.last_band_slow_growth:.0f}% in band"
     )
     assert settings.last_band_slow_growth >= 0 and want in labels

@@ -157,7 +157,7 @@ def test_quality_stats_are_measured_in_the_worker_thread(addon, eq13_grid, monke
     assert len(calls) == 1  # nothing measured in the main thread
     assert 0.7 < settings.last_spacing < 1.4 and 0.5 < settings.last_spacing_band <= 1.0
     assert settings.last_coverage_major > 0.9 and settings.last_coverage_minor > 0.9
-    # the band where the metric's sizes grow by under 1.3 per unit (a grid field has by_growth)
+    # the band where the metric's sizes grow by at most 1.3 per unit (a grid field has by_growth)
     slow = results[0]["spacing"]["by_growth"][0]
     assert settings.last_band_slow_growth == pytest.approx(slow["share_unit_band"])
     assert settings.last_slow_growth_share == pytest.approx(slow["samples"] / results[0]["spacing"]["samples"])
