@@ -24,9 +24,12 @@ family (``stats``, mean over ``--seeds``), the lines, and MMG's edge band on the
 (MMG2D on the grid's triangles, ``hgrad`` −1, as ``bench_mmg_compare.py``). ``--param k=v``
 traces with other parameters (the engine's names), to try a change on this metric.
 
-An ideal ladder ends every other line where the gaps reach 2·d_p and keeps every gap within
-[d_p, 2·d_p] (in [1/√2, √2] with d_p = 1/√2) whatever β: what the minor family loses here is
-the tracer's, not the metric's.
+Measured 2026-12-25 (seeds 0 and 1; README, "A clean metric with growth alone"): the minor
+family's band falls with β as MMG's edge band does (β = 4: 79.9 and 78.7 %), since an element
+a unit wide sees the size across it change β times. An ideal ladder of lines (every other line
+ending where the gaps reach 2·d_p) would keep the lines' normal gaps within [d_p, 2·d_p]
+whatever β, so part of the lines' loss is the tracer's: ``--param seed_stride=0.25 --param
+min_line_length=0.1`` gains 7 points at β = 4 (and nothing on the CFD metrics).
 """
 
 import argparse
