@@ -34,7 +34,6 @@ grows arrays, reports progress and checks for cancellation between batches of li
 """
 
 import math
-import os
 import threading
 import time
 from collections import namedtuple
@@ -1056,8 +1055,9 @@ def _family_threads(threads):
     """Threads for the two families: ``threads`` if given (1 or 2), else 2 when this process may
     run on two cores or more."""
     if threads is None:
-        cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
-        return 2 if cores >= 2 else 1
+        from .warmup import _cpus  # the engine's one count of the cores this process may use
+
+        return 2 if _cpus() >= 2 else 1
     if threads not in (1, 2):
         raise ParameterError(f"threads must be 1 or 2 (one per family), got {threads!r}")
     return threads

@@ -237,11 +237,9 @@ SPLIT_MIN_ITEMS = 2000
 
 def _measure_threads():
     """Threads for the spacing and coverage kernels: 2 when this process may run on two cores."""
-    try:
-        cores = len(os.sched_getaffinity(0))
-    except (AttributeError, OSError):
-        cores = os.cpu_count() or 1
-    return 2 if cores >= 2 else 1
+    from .warmup import _cpus  # the engine's one count of the cores this process may use
+
+    return 2 if _cpus() >= 2 else 1
 
 
 def _in_two_threads(run, index, n, threads=None):

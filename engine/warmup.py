@@ -301,6 +301,8 @@ def compile_tracer_in_parallel(field):
 
 
 def _cpus():
+    """The cores this process may run on (its affinity, else the machine's count): the engine's
+    one count, for the compile helper, the family threads and the quality measures' threads."""
     try:
         return len(os.sched_getaffinity(0))
     except (AttributeError, OSError):
