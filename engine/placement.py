@@ -1176,7 +1176,7 @@ def trace(field, progress=None, cancel=None, seed_lines=None, preset="default", 
     # filled), and the family runs wait for the probes only at their first probe round, after
     # their separatrices. One thread computes each in turn, as it is needed.
     helpers = []
-    fill_guess = _fill_expected(field, p)
+    fill_guess = n_threads == 2 and _fill_expected(field, p)  # one thread starts nothing early
     early_cross = None
     if n_threads == 2 and fill_guess:
         from .crossfield import cross_field
